@@ -1,14 +1,44 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! # planner — the risk-aware multi-robot tracking planner (no_std, no alloc)
+//!
+//! Every tick it chooses each robot's next velocity command so that the targets' estimation
+//! uncertainty after the next measurement is small, the control effort is small, and the
+//! probability that a robot is attacked in an uncertain danger zone stays below ε. The method is
+//! Liu et al., "Risk-Aware Multi-Robot Target Tracking with Dangerous Zones"; equation numbers
+//! in the docs refer to it.
+//!
+//! ```text
+//! min_u  w1·Σ_j tr P_j⁺(y) + w2·Σ_i ‖u_i‖                       (eq. 14a)
+//! s.t.   y_i = x_i + dt·u_i,  |u_ik| ≤ u_max                     (eq. 14b)
+//!        g_l(y_i) ≥ 0   sensing zones, chance ≤ ε₁               (eq. 11, 14c)
+//!        h_k(y_i) ≥ 0   communication zones, chance ≤ 1 − ε₂     (eq. 13, 14d)
+//!        ‖y_i − y_j‖ ≥ d_min,  y in the workspace
+//! ```
+//!
+//! Modules, bottom up:
+//! - [`model`]: the configuration (robots, sensor, targets, zones, weights) and its validation;
+//! - [`measurement`]: the range–bearing sensor, its information and derivatives;
+//! - [`ekf`]: one extended Kalman filter per target;
+//! - [`risk`]: the chance constraints (eqs. 8–13) and [`erfinv`];
+//! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
+//! - [`solver`]: the log-barrier projected-Newton interior-point solver;
+//! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`).
+//!
+//! Generic over [`Real`]: `f32` on the MCU, `f64` on the host. Capacities are compile-time
+//! ([`capacity`]); no function allocates, and no function panics on any input (bad input is a
+//! typed error or a status).
+#![no_std]
+#![deny(unsafe_code)]
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+pub mod capacity;
+pub mod ekf;
+pub mod erfinv;
+pub mod linalg;
+pub mod measurement;
+pub mod model;
+pub mod problem;
+mod real;
+pub mod risk;
+pub mod solver;
+pub mod tick;
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub use real::Real;

@@ -1,0 +1,19 @@
+//! Compile-time capacities. Counts are runtime values checked against these by validation.
+//!
+//! They size every buffer in the crate, so the planner's memory is fixed at build time:
+//! the largest object is the solver's dense Newton matrix, `(2·MAX_ROBOTS + 1)²` scalars.
+
+/// Robots in the team.
+pub const MAX_ROBOTS: usize = 16;
+/// Targets tracked.
+pub const MAX_TARGETS: usize = 8;
+/// Sensing danger zones.
+pub const MAX_SENSING_ZONES: usize = 8;
+/// Communication danger zones.
+pub const MAX_COMM_ZONES: usize = 8;
+/// Measurements in one tick: every robot may measure every target once.
+pub const MAX_MEASUREMENTS: usize = MAX_ROBOTS * MAX_TARGETS;
+/// Decision variables: a 2-D command per robot.
+pub const MAX_VARS: usize = 2 * MAX_ROBOTS;
+/// Decision variables plus the phase-1 slack.
+pub const MAX_VARS_PHASE1: usize = MAX_VARS + 1;

@@ -1,0 +1,111 @@
+//! The inverse error function, for no_std.
+//!
+//! Used once per zone at configuration time to turn ε into the margin factor of Lemma 2
+//! (eq. 9): `erf⁻¹(1 − 2ε₁)` for sensing zones (eq. 11), `erf⁻¹(2ε₂ − 1)` for communication
+//! zones (eq. 13). It is always evaluated in `f64`.
+//!
+//! Method: M. Giles, "Approximating the erfinv function" (GPU Gems / 2010), single-precision
+//! polynomial as the starting point (relative error ≈ 3e-7), then two Newton steps on
+//! `erf(x) − y = 0` using `libm::erf`, each of which squares the relative error. The result is
+//! accurate to a few ulp of `f64` for |y| ≤ 1 − 1e-15, far below the 1e-7 the planner needs.
+
+/// `erf⁻¹(y)` for `y ∈ (−1, 1)`. Returns ±∞ at ±1 and NaN outside [−1, 1] or for NaN.
+pub fn erfinv(y: f64) -> f64 {
+    if y.is_nan() || !(-1.0..=1.0).contains(&y) {
+        return f64::NAN;
+    }
+    if y == 1.0 {
+        return f64::INFINITY;
+    }
+    if y == -1.0 {
+        return f64::NEG_INFINITY;
+    }
+    let mut x = giles(y);
+    // Newton on erf(x) = y: x ← x − (erf(x) − y) / (2/√π · e^(−x²)).
+    const TWO_OVER_SQRT_PI: f64 = 1.128_379_167_095_512_6;
+    for _ in 0..2 {
+        let err = libm::erf(x) - y;
+        let slope = TWO_OVER_SQRT_PI * libm::exp(-x * x);
+        if slope == 0.0 {
+            break;
+        }
+        x -= err / slope;
+    }
+    x
+}
+
+/// Giles' single-precision approximation (two polynomial branches in w = −ln(1 − y²)).
+fn giles(y: f64) -> f64 {
+    let w = -libm::log((1.0 - y) * (1.0 + y));
+    let p = if w < 5.0 {
+        let w = w - 2.5;
+        let mut p = 2.810_226_36e-08;
+        p = 3.432_739_39e-07 + p * w;
+        p = -3.523_387_7e-06 + p * w;
+        p = -4.391_506_54e-06 + p * w;
+        p = 0.000_218_580_87 + p * w;
+        p = -0.001_253_725_03 + p * w;
+        p = -0.004_177_681_64 + p * w;
+        p = 0.246_640_727 + p * w;
+        1.501_409_41 + p * w
+    } else {
+        let w = libm::sqrt(w) - 3.0;
+        let mut p = -0.000_200_214_257;
+        p = 0.000_100_950_558 + p * w;
+        p = 0.001_349_343_22 + p * w;
+        p = -0.003_673_428_44 + p * w;
+        p = 0.005_739_507_73 + p * w;
+        p = -0.007_622_461_3 + p * w;
+        p = 0.009_438_870_47 + p * w;
+        p = 1.001_674_06 + p * w;
+        2.832_976_82 + p * w
+    };
+    p * y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// erfinv(erf(x)) = x to ≤ 1e-7 relative error over the range the planner uses:
+    /// ε from 1e-9 to 1 − 1e-9, i.e. |y| ≤ 1 − 2e-9, |x| ≤ 4.2. (Beyond that, rounding y to
+    /// f64 alone moves x by more than 1e-7: erf is too flat there for any inverse.)
+    #[test]
+    fn erfinv_inverts_erf_to_1e_7_relative() {
+        let mut worst: f64 = 0.0;
+        for k in 1..20_000 {
+            let x = -4.2 + 8.4 * (k as f64) / 20_000.0;
+            if x == 0.0 {
+                continue;
+            }
+            let back = erfinv(libm::erf(x));
+            worst = worst.max(((back - x) / x).abs());
+        }
+        assert!(worst <= 1e-7, "worst relative error {worst:e}");
+        // The ε extremes themselves.
+        for eps in [1e-9, 1e-6, 0.01, 0.1, 0.49] {
+            let y = 1.0 - 2.0 * eps;
+            let x = erfinv(y);
+            let slope = 2.0 / core::f64::consts::PI.sqrt() * libm::exp(-x * x);
+            let dx = (libm::erf(x) - y) / slope;
+            assert!(
+                (dx / x).abs() <= 1e-7,
+                "eps {eps}: relative error {:e}",
+                dx / x
+            );
+        }
+    }
+
+    #[test]
+    fn erfinv_known_values() {
+        // erf⁻¹(0.5) = 0.476936276204469873381418353643130559808969749059470644703882695919383448...
+        assert!((erfinv(0.5) - 0.476_936_276_204_469_9).abs() < 1e-15);
+        // erf⁻¹(0.9) = 1.1630871536766740867262542605629475934779325500020816...
+        assert!((erfinv(0.9) - 1.163_087_153_676_674_1).abs() < 1e-14);
+        assert_eq!(erfinv(0.0), 0.0);
+        assert!((erfinv(-0.9) + erfinv(0.9)).abs() < 1e-15);
+        assert!(erfinv(1.5).is_nan());
+        assert!(erfinv(f64::NAN).is_nan());
+        assert_eq!(erfinv(1.0), f64::INFINITY);
+    }
+}

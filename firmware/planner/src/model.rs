@@ -1,0 +1,546 @@
+//! The planner's model: robots, sensor, targets, danger zones, weights; and its validation.
+//!
+//! A [`Config`] is everything the planner knows about the mission. It arrives over the wire
+//! (or from a JSON/TOML file on the host), so [`Config::validate`] checks every field before
+//! the planner accepts it, and each rejection is a [`ConfigError`] that names the field, e.g.
+//! `sensing_zones[1].cov: not positive definite`.
+
+use core::fmt;
+
+use heapless::Vec;
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+
+use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
+use crate::Real;
+
+/// How the measurement information decays with distance (the authors' model):
+/// `R⁻¹(d) = diag(range_peak·e^(−range_shape·d), bearing_peak·e^(−bearing_shape·d)) + 1e-4·I`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorModel<F> {
+    /// pr, information of a range measurement at d = 0 (1/m²).
+    pub range_peak: F,
+    /// sr, decay rate of range information (1/m).
+    pub range_shape: F,
+    /// pb, information of a bearing measurement at d = 0 (1/rad²).
+    pub bearing_peak: F,
+    /// sb, decay rate of bearing information (1/m).
+    pub bearing_shape: F,
+}
+
+impl<F: Real> Default for SensorModel<F> {
+    fn default() -> Self {
+        Self {
+            range_peak: F::lit(15.0),
+            range_shape: F::lit(0.2),
+            bearing_peak: F::lit(15.0),
+            bearing_shape: F::lit(0.2),
+        }
+    }
+}
+
+/// The control-effort term of eq. 14a.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ControlCost<F> {
+    /// The paper's `w2·‖u‖`, smoothed as `w2·√(‖u‖² + η²)` so it is differentiable at u = 0.
+    Norm {
+        /// η (m/s), default 1e-4.
+        eta: F,
+    },
+    /// `w2·‖u‖²`.
+    Squared,
+}
+
+/// How targets move between ticks, for the EKF prediction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MotionModel {
+    /// State [x, y, vx, vy], x⁺ = x + dt·v.
+    ConstantVelocity,
+    /// Position random walk: the velocity states are not integrated.
+    RandomWalk,
+}
+
+/// An axis-aligned workspace box the robots' next positions must stay in (m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Workspace<F> {
+    pub min: Vector2<F>,
+    pub max: Vector2<F>,
+}
+
+/// A target's initial estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TargetPrior<F> {
+    /// [x, y, vx, vy] (m, m/s).
+    pub mean: Vector4<F>,
+    /// Covariance of the state, symmetric positive definite.
+    pub cov: Matrix4<F>,
+}
+
+/// A sensing danger zone: a disc of radius r around a hostile sensor at N(μ, Σ) (Sec. II-A).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensingZone<F> {
+    /// μ (m).
+    pub mean: Vector2<F>,
+    /// Σ (m²), symmetric positive definite.
+    pub cov: Matrix2<F>,
+    /// r (m), > 0.
+    pub radius: F,
+    /// ε₁ ∈ (0, 0.5): the allowed probability of being inside (eq. 1).
+    pub eps: F,
+}
+
+/// A communication danger zone: a jammer at N(μ, Σ) (Sec. II-B).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CommZone<F> {
+    /// μ (m).
+    pub mean: Vector2<F>,
+    /// Σ (m²), symmetric positive definite.
+    pub cov: Matrix2<F>,
+    /// δ₂ > 0: the least signal-to-jamming ratio a/c (eq. 3).
+    pub delta: F,
+    /// ε₂ ∈ (0.5, 1): the required probability that a/c ≥ δ₂ (eq. 4).
+    pub eps: F,
+}
+
+/// Solver stopping rule (see [`crate::solver`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolverSettings<F> {
+    /// KKT-residual tolerance.
+    pub tolerance: F,
+    /// Newton-iteration cap per tick (bounds the work).
+    pub max_iterations: u16,
+}
+
+impl<F: Real> Default for SolverSettings<F> {
+    fn default() -> Self {
+        Self {
+            tolerance: F::default_tolerance(),
+            max_iterations: 60,
+        }
+    }
+}
+
+/// Everything the planner knows about the mission.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config<F> {
+    /// Tick period (s).
+    pub dt: F,
+    /// Per-axis command bound (m/s): |u_x|, |u_y| ≤ u_max.
+    pub u_max: F,
+    /// Optional box for the robots' next positions.
+    pub workspace: Option<Workspace<F>>,
+    /// w1, weight of the trace.
+    pub w_trace: F,
+    /// w2, weight of the control effort.
+    pub w_control: F,
+    pub control: ControlCost<F>,
+    pub sensor: SensorModel<F>,
+    pub motion: MotionModel,
+    /// q: each EKF prediction adds q·dt·I to the target covariance (q·I for a one-off problem).
+    pub process_noise: F,
+    /// Robots in the team, 1..=MAX_ROBOTS.
+    pub n_robots: usize,
+    pub targets: Vec<TargetPrior<F>, MAX_TARGETS>,
+    pub sensing_zones: Vec<SensingZone<F>, MAX_SENSING_ZONES>,
+    pub comm_zones: Vec<CommZone<F>, MAX_COMM_ZONES>,
+    /// Robots closer than this at the current positions are neighbours (m).
+    pub comm_range: F,
+    /// d_min, least distance between two robots' next positions (m).
+    pub min_separation: F,
+    pub solver: SolverSettings<F>,
+}
+
+impl<F: Real> Config<F> {
+    /// A configuration with the paper's defaults and no targets or zones.
+    pub fn new(n_robots: usize, dt: F, u_max: F) -> Self {
+        Self {
+            dt,
+            u_max,
+            workspace: None,
+            w_trace: F::one(),
+            w_control: F::lit(0.1),
+            control: ControlCost::Norm { eta: F::lit(1e-4) },
+            sensor: SensorModel::default(),
+            motion: MotionModel::ConstantVelocity,
+            process_noise: F::lit(0.01),
+            n_robots,
+            targets: Vec::new(),
+            sensing_zones: Vec::new(),
+            comm_zones: Vec::new(),
+            comm_range: F::lit(10.0),
+            min_separation: F::lit(0.2),
+            solver: SolverSettings::default(),
+        }
+    }
+
+    /// Checks every field; the first failure is returned, naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        use Field as Fd;
+        positive(self.dt, Fd::Dt)?;
+        positive(self.u_max, Fd::UMax)?;
+        if let Some(ws) = &self.workspace {
+            for v in [ws.min.x, ws.min.y, ws.max.x, ws.max.y] {
+                finite(v, Fd::Workspace)?;
+            }
+            if ws.min.x >= ws.max.x || ws.min.y >= ws.max.y {
+                return Err(ConfigError::new(Fd::Workspace, Reason::Empty));
+            }
+        }
+        non_negative(self.w_trace, Fd::WTrace)?;
+        non_negative(self.w_control, Fd::WControl)?;
+        if let ControlCost::Norm { eta } = self.control {
+            positive(eta, Fd::ControlEta)?;
+        }
+        positive(self.sensor.range_peak, Fd::SensorRangePeak)?;
+        non_negative(self.sensor.range_shape, Fd::SensorRangeShape)?;
+        positive(self.sensor.bearing_peak, Fd::SensorBearingPeak)?;
+        non_negative(self.sensor.bearing_shape, Fd::SensorBearingShape)?;
+        non_negative(self.process_noise, Fd::ProcessNoise)?;
+        if self.n_robots == 0 {
+            return Err(ConfigError::new(Fd::Robots, Reason::NotPositive));
+        }
+        check_count(self.n_robots, MAX_ROBOTS, Fd::Robots)?;
+        for (i, t) in self.targets.iter().enumerate() {
+            for v in t.mean.iter() {
+                finite(*v, Fd::TargetMean(i as u8))?;
+            }
+            spd4(&t.cov, Fd::TargetCov(i as u8))?;
+        }
+        for (i, z) in self.sensing_zones.iter().enumerate() {
+            let i = i as u8;
+            finite(z.mean.x, Fd::SensingMean(i))?;
+            finite(z.mean.y, Fd::SensingMean(i))?;
+            spd2(&z.cov, Fd::SensingCov(i))?;
+            positive(z.radius, Fd::SensingRadius(i))?;
+            open_interval(z.eps, 0.0, 0.5, Fd::SensingEps(i))?;
+        }
+        for (i, z) in self.comm_zones.iter().enumerate() {
+            let i = i as u8;
+            finite(z.mean.x, Fd::CommMean(i))?;
+            finite(z.mean.y, Fd::CommMean(i))?;
+            spd2(&z.cov, Fd::CommCov(i))?;
+            positive(z.delta, Fd::CommDelta(i))?;
+            open_interval(z.eps, 0.5, 1.0, Fd::CommEps(i))?;
+        }
+        non_negative(self.comm_range, Fd::CommRange)?;
+        non_negative(self.min_separation, Fd::MinSeparation)?;
+        positive(self.solver.tolerance, Fd::SolverTolerance)?;
+        if self.solver.max_iterations == 0 {
+            return Err(ConfigError::new(
+                Fd::SolverMaxIterations,
+                Reason::NotPositive,
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Returns `Err(OverCapacity)` naming `field` when `count > capacity`. Used by every decoder
+/// that fills a [`Config`] from a list.
+pub fn check_count(count: usize, capacity: usize, field: Field) -> Result<(), ConfigError> {
+    if count > capacity {
+        Err(ConfigError::new(field, Reason::OverCapacity))
+    } else {
+        Ok(())
+    }
+}
+
+fn finite<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
+    if v.finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::NotFinite))
+    }
+}
+
+fn positive<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
+    finite(v, field)?;
+    if v > F::zero() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::NotPositive))
+    }
+}
+
+fn non_negative<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
+    finite(v, field)?;
+    if v >= F::zero() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::Negative))
+    }
+}
+
+fn open_interval<F: Real>(v: F, lo: f64, hi: f64, field: Field) -> Result<(), ConfigError> {
+    finite(v, field)?;
+    if v > F::lit(lo) && v < F::lit(hi) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::OutOfRange))
+    }
+}
+
+/// Symmetric within a relative 1e-6 (room for f32 rounding on the wire), then positive
+/// definite (2×2: leading minor and determinant > 0).
+fn spd2<F: Real>(m: &Matrix2<F>, field: Field) -> Result<(), ConfigError> {
+    for v in m.iter() {
+        finite(*v, field)?;
+    }
+    let scale = m.amax();
+    if (m[(0, 1)] - m[(1, 0)]).abs() > F::lit(1e-6) * scale {
+        return Err(ConfigError::new(field, Reason::NotSymmetric));
+    }
+    let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+    if m[(0, 0)] > F::zero() && det > F::zero() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::NotPositiveDefinite))
+    }
+}
+
+fn spd4<F: Real>(m: &Matrix4<F>, field: Field) -> Result<(), ConfigError> {
+    for v in m.iter() {
+        finite(*v, field)?;
+    }
+    let scale = m.amax();
+    for r in 0..4 {
+        for c in 0..r {
+            if (m[(r, c)] - m[(c, r)]).abs() > F::lit(1e-6) * scale {
+                return Err(ConfigError::new(field, Reason::NotSymmetric));
+            }
+        }
+    }
+    if m.symmetric_part().cholesky().is_some() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::NotPositiveDefinite))
+    }
+}
+
+/// A configuration field, with the index of the list entry it belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    Dt,
+    UMax,
+    Workspace,
+    WTrace,
+    WControl,
+    ControlEta,
+    SensorRangePeak,
+    SensorRangeShape,
+    SensorBearingPeak,
+    SensorBearingShape,
+    ProcessNoise,
+    Robots,
+    Targets,
+    TargetMean(u8),
+    TargetCov(u8),
+    SensingZones,
+    SensingMean(u8),
+    SensingCov(u8),
+    SensingRadius(u8),
+    SensingEps(u8),
+    CommZones,
+    CommMean(u8),
+    CommCov(u8),
+    CommDelta(u8),
+    CommEps(u8),
+    CommRange,
+    MinSeparation,
+    SolverTolerance,
+    SolverMaxIterations,
+}
+
+impl fmt::Display for Field {
+    /// The field's path as written in a problem or scenario file.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use Field::*;
+        match self {
+            Dt => f.write_str("dt"),
+            UMax => f.write_str("u_max"),
+            Workspace => f.write_str("workspace"),
+            WTrace => f.write_str("w_trace"),
+            WControl => f.write_str("w_control"),
+            ControlEta => f.write_str("eta"),
+            SensorRangePeak => f.write_str("sensor.range_peak"),
+            SensorRangeShape => f.write_str("sensor.range_shape"),
+            SensorBearingPeak => f.write_str("sensor.bearing_peak"),
+            SensorBearingShape => f.write_str("sensor.bearing_shape"),
+            ProcessNoise => f.write_str("process_noise"),
+            Robots => f.write_str("robots"),
+            Targets => f.write_str("targets"),
+            TargetMean(i) => write!(f, "targets[{i}].mean"),
+            TargetCov(i) => write!(f, "targets[{i}].cov"),
+            SensingZones => f.write_str("sensing_zones"),
+            SensingMean(i) => write!(f, "sensing_zones[{i}].mean"),
+            SensingCov(i) => write!(f, "sensing_zones[{i}].cov"),
+            SensingRadius(i) => write!(f, "sensing_zones[{i}].radius"),
+            SensingEps(i) => write!(f, "sensing_zones[{i}].eps"),
+            CommZones => f.write_str("comm_zones"),
+            CommMean(i) => write!(f, "comm_zones[{i}].mean"),
+            CommCov(i) => write!(f, "comm_zones[{i}].cov"),
+            CommDelta(i) => write!(f, "comm_zones[{i}].delta"),
+            CommEps(i) => write!(f, "comm_zones[{i}].eps"),
+            CommRange => f.write_str("comm_range"),
+            MinSeparation => f.write_str("min_separation"),
+            SolverTolerance => f.write_str("solver.tolerance"),
+            SolverMaxIterations => f.write_str("solver.max_iterations"),
+        }
+    }
+}
+
+/// Why a field was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reason {
+    NotFinite,
+    NotPositive,
+    Negative,
+    /// ε outside (0, 0.5) for sensing zones or (0.5, 1) for communication zones.
+    OutOfRange,
+    NotSymmetric,
+    NotPositiveDefinite,
+    OverCapacity,
+    /// A box with min ≥ max.
+    Empty,
+}
+
+impl fmt::Display for Reason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Reason::NotFinite => "not finite",
+            Reason::NotPositive => "must be > 0",
+            Reason::Negative => "must be >= 0",
+            Reason::OutOfRange => "out of range",
+            Reason::NotSymmetric => "not symmetric",
+            Reason::NotPositiveDefinite => "not positive definite",
+            Reason::OverCapacity => "over capacity",
+            Reason::Empty => "empty (min >= max)",
+        })
+    }
+}
+
+/// A rejected configuration: which field, and why.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConfigError {
+    pub field: Field,
+    pub reason: Reason,
+}
+
+impl ConfigError {
+    pub const fn new(field: Field, reason: Reason) -> Self {
+        Self { field, reason }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.field, self.reason)?;
+        match (self.reason, self.field) {
+            (Reason::OutOfRange, Field::SensingEps(_)) => f.write_str(", need 0 < eps < 0.5"),
+            (Reason::OutOfRange, Field::CommEps(_)) => f.write_str(", need 0.5 < eps < 1"),
+            _ => Ok(()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base() -> Config<f64> {
+        let mut c = Config::new(2, 0.1, 1.0);
+        c.sensing_zones
+            .push(SensingZone {
+                mean: Vector2::new(1.0, 1.0),
+                cov: Matrix2::new(0.1, 0.0, 0.0, 0.1),
+                radius: 0.5,
+                eps: 0.1,
+            })
+            .unwrap();
+        c.comm_zones
+            .push(CommZone {
+                mean: Vector2::new(-1.0, 1.0),
+                cov: Matrix2::new(0.1, 0.02, 0.02, 0.1),
+                delta: 1.0,
+                eps: 0.9,
+            })
+            .unwrap();
+        c.targets
+            .push(TargetPrior {
+                mean: Vector4::zeros(),
+                cov: Matrix4::identity(),
+            })
+            .unwrap();
+        c
+    }
+
+    #[test]
+    fn base_config_is_valid() {
+        assert_eq!(base().validate(), Ok(()));
+    }
+
+    #[test]
+    fn each_bad_field_is_named() {
+        let cases: [(fn(&mut Config<f64>), Field, Reason); 10] = [
+            (|c| c.dt = f64::NAN, Field::Dt, Reason::NotFinite),
+            (|c| c.u_max = 0.0, Field::UMax, Reason::NotPositive),
+            (
+                |c| c.sensing_zones[0].cov = Matrix2::new(0.1, 0.2, 0.2, 0.1),
+                Field::SensingCov(0),
+                Reason::NotPositiveDefinite,
+            ),
+            (
+                |c| c.sensing_zones[0].cov = Matrix2::new(0.1, 0.01, 0.0, 0.1),
+                Field::SensingCov(0),
+                Reason::NotSymmetric,
+            ),
+            (
+                |c| c.sensing_zones[0].eps = 0.5,
+                Field::SensingEps(0),
+                Reason::OutOfRange,
+            ),
+            (
+                |c| c.sensing_zones[0].radius = -1.0,
+                Field::SensingRadius(0),
+                Reason::NotPositive,
+            ),
+            (
+                |c| c.comm_zones[0].eps = 0.5,
+                Field::CommEps(0),
+                Reason::OutOfRange,
+            ),
+            (
+                |c| c.comm_zones[0].mean.x = f64::INFINITY,
+                Field::CommMean(0),
+                Reason::NotFinite,
+            ),
+            (
+                |c| c.n_robots = MAX_ROBOTS + 1,
+                Field::Robots,
+                Reason::OverCapacity,
+            ),
+            (
+                |c| c.targets[0].cov[(3, 3)] = -1.0,
+                Field::TargetCov(0),
+                Reason::NotPositiveDefinite,
+            ),
+        ];
+        for (mutate, field, reason) in cases {
+            let mut c = base();
+            mutate(&mut c);
+            assert_eq!(c.validate(), Err(ConfigError::new(field, reason)));
+        }
+    }
+
+    #[test]
+    fn error_message_names_the_field() {
+        extern crate std;
+        use std::string::ToString;
+        let e = ConfigError::new(Field::SensingCov(1), Reason::NotPositiveDefinite);
+        assert_eq!(e.to_string(), "sensing_zones[1].cov: not positive definite");
+        let e = ConfigError::new(Field::CommEps(0), Reason::OutOfRange);
+        assert_eq!(
+            e.to_string(),
+            "comm_zones[0].eps: out of range, need 0.5 < eps < 1"
+        );
+    }
+}

@@ -1,0 +1,531 @@
+//! One tick's optimisation problem (eq. 14) over the robots' commands.
+//!
+//! # Decision variables and dynamics (eq. 14b)
+//! `u = [u_0x, u_0y, u_1x, …]` (m/s); robot i's next position is `y_i = x_i + dt·u_i`
+//! (single integrator). Box: `|u_ik| ≤ u_max`, intersected with the workspace box
+//! `(ws_min − x_i)/dt ≤ u_i ≤ (ws_max − x_i)/dt`, both clamped to [−u_max, u_max] so the box is
+//! never empty. The solver keeps `u` in this box by projection.
+//!
+//! # Objective (eq. 14a)
+//! ```text
+//! f(u) = w1·Σ_j tr(P_j⁺) + w2·Σ_i c(u_i)
+//! P_j⁺ = (A_j⁻¹ + Σ_{i senses} S(y_i − μ_j))⁻¹           (information form of the EKF update)
+//! c(u) = √(‖u‖² + η²)   or   ‖u‖²
+//! ```
+//! `A_j` is the position block of target j's predicted covariance and `μ_j` its predicted mean;
+//! the measurement Jacobian touches only the position, so the position block of the posterior
+//! is exactly `(A_j⁻¹ + S)⁻¹` and the velocity block never enters.
+//!
+//! With `J = A⁻¹ + Σ S_i`, `P = J⁻¹`, `M = P²` and `S` from [`crate::measurement`]:
+//!
+//! ```text
+//! ∂ tr P / ∂y_ik           = −tr(M ∂_k S_i)
+//! ∂² tr P / ∂y_ik ∂y_jl    = 2·tr(P ∂_k S_i P ∂_l S_j P) − δ_ij·tr(M ∂_k∂_l S_i)
+//! ```
+//!
+//! (from `dP = −P dJ P`), and `∂/∂u = dt·∂/∂y`, `∂²/∂u² = dt²·∂²/∂y²`. The first term couples
+//! every pair of robots that see the same target, so the Hessian is dense.
+//!
+//! # Constraints (eqs. 14c, 14d and the team's own)
+//! Enumerated in this order, which is the order of [`ConstraintId`] everywhere:
+//! for each robot i: its sensing zones l (eq. 11), then for each communication zone k its
+//! neighbours j in increasing order (eq. 13, one per neighbour, see [`crate::risk`]); then the
+//! separations `‖y_i − y_j‖² − d_min² ≥ 0` for i < j. Neighbours are fixed from the current
+//! positions (`‖x_i − x_j‖ ≤ comm_range`).
+
+use heapless::Vec;
+use nalgebra::{Matrix2, SMatrix, Vector2};
+
+use crate::capacity::{
+    MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS, MAX_VARS_PHASE1,
+};
+use crate::measurement::{information_derivatives, information_matrix, InformationDerivatives};
+use crate::model::{Config, ControlCost, SensorModel};
+use crate::risk::RiskZone;
+use crate::Real;
+
+/// Dense square matrix sized for the solver's largest system.
+pub type DenseMatrix<F> = SMatrix<F, MAX_VARS_PHASE1, MAX_VARS_PHASE1>;
+
+/// A target as the objective sees it: predicted position mean and prior position information.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TargetTerm<F> {
+    /// μ_j, predicted position (m).
+    pub mean: Vector2<F>,
+    /// A_j⁻¹, inverse of the predicted position covariance (1/m²).
+    pub prior_info: Matrix2<F>,
+}
+
+impl<F: Real> TargetTerm<F> {
+    /// From a predicted position covariance; `None` if it is not invertible.
+    pub fn new(mean: Vector2<F>, position_cov: Matrix2<F>) -> Option<Self> {
+        let prior_info = inverse2(&position_cov.symmetric_part())?;
+        Some(Self { mean, prior_info })
+    }
+}
+
+/// Which constraint a value belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConstraintId {
+    /// Eq. 11: robot × sensing zone.
+    Sensing { robot: u8, zone: u8 },
+    /// Eq. 13: robot × communication zone × neighbour.
+    Comm { robot: u8, zone: u8, neighbour: u8 },
+    /// `‖y_a − y_b‖² ≥ d_min²`, a < b.
+    Separation { a: u8, b: u8 },
+}
+
+/// A constraint's value and its derivatives with respect to the next positions of the one or
+/// two robots it involves (`y_a` then `y_b`).
+#[derive(Clone, Copy, Debug)]
+pub struct LocalConstraint<F> {
+    pub value: F,
+    pub robots: [usize; 2],
+    /// 1 or 2.
+    pub n_robots: usize,
+    pub grad: [F; 4],
+    pub hess: [[F; 4]; 4],
+}
+
+/// One tick's problem: everything the solver needs, owned, with fixed capacity.
+#[derive(Clone, Debug)]
+pub struct Problem<F: Real> {
+    pub n_robots: usize,
+    /// dt (s).
+    pub dt: F,
+    /// x_i, current positions (m).
+    pub positions: [Vector2<F>; MAX_ROBOTS],
+    /// Command box (m/s), per variable.
+    pub lower: [F; MAX_VARS],
+    pub upper: [F; MAX_VARS],
+    /// Bit i set: robot i's sensor works, so its measurement enters the objective.
+    pub sensing_mask: u32,
+    pub targets: Vec<TargetTerm<F>, MAX_TARGETS>,
+    pub sensor: SensorModel<F>,
+    pub w_trace: F,
+    pub w_control: F,
+    pub control: ControlCost<F>,
+    pub sensing: Vec<RiskZone<F>, MAX_SENSING_ZONES>,
+    pub comm: Vec<RiskZone<F>, MAX_COMM_ZONES>,
+    /// Bit j of `neighbours[i]`: j is a neighbour of i.
+    pub neighbours: [u32; MAX_ROBOTS],
+    /// d_min (m).
+    pub min_separation: F,
+}
+
+/// Inverse of a 2×2 matrix, `None` when singular or not finite.
+#[inline]
+pub fn inverse2<F: Real>(m: &Matrix2<F>) -> Option<Matrix2<F>> {
+    let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+    if !(det.abs() > F::zero()) || !det.finite() {
+        return None;
+    }
+    Some(Matrix2::new(m[(1, 1)], -m[(0, 1)], -m[(1, 0)], m[(0, 0)]) / det)
+}
+
+/// Trace of the inverse of a symmetric 2×2 matrix: (J00 + J11)/det J.
+#[inline]
+fn trace_of_inverse<F: Real>(j: &Matrix2<F>) -> F {
+    let det = j[(0, 0)] * j[(1, 1)] - j[(0, 1)] * j[(1, 0)];
+    (j[(0, 0)] + j[(1, 1)]) / det
+}
+
+/// tr(A·B) for symmetric B: Σ A∘B.
+#[inline]
+fn trace_product<F: Real>(a: &Matrix2<F>, b: &Matrix2<F>) -> F {
+    a[(0, 0)] * b[(0, 0)] + a[(0, 1)] * b[(1, 0)] + a[(1, 0)] * b[(0, 1)] + a[(1, 1)] * b[(1, 1)]
+}
+
+impl<F: Real> Problem<F> {
+    /// The problem for one tick, from a validated config, the current positions, which robots'
+    /// sensors work, and the targets' predicted means and position covariances. Zones and
+    /// neighbours are computed here; `targets` whose covariance is singular are skipped.
+    pub fn new(
+        config: &Config<F>,
+        positions: &[Vector2<F>],
+        sensing_mask: u32,
+        targets: &[TargetTerm<F>],
+    ) -> Self {
+        let n = positions.len().min(MAX_ROBOTS);
+        let mut p = Self {
+            n_robots: n,
+            dt: config.dt,
+            positions: [Vector2::zeros(); MAX_ROBOTS],
+            lower: [F::zero(); MAX_VARS],
+            upper: [F::zero(); MAX_VARS],
+            sensing_mask,
+            targets: Vec::new(),
+            sensor: config.sensor,
+            w_trace: config.w_trace,
+            w_control: config.w_control,
+            control: config.control,
+            sensing: config.sensing_zones.iter().map(RiskZone::sensing).collect(),
+            comm: config.comm_zones.iter().map(RiskZone::comm).collect(),
+            neighbours: [0; MAX_ROBOTS],
+            min_separation: config.min_separation,
+        };
+        p.positions[..n].copy_from_slice(&positions[..n]);
+        for t in targets.iter().take(MAX_TARGETS) {
+            // Capacity is MAX_TARGETS, so this push cannot fail.
+            let _ = p.targets.push(*t);
+        }
+        let u_max = config.u_max;
+        for i in 0..n {
+            for k in 0..2 {
+                let (mut lo, mut hi) = (-u_max, u_max);
+                if let Some(ws) = &config.workspace {
+                    let x = positions[i][k];
+                    lo = ((ws.min[k] - x) / config.dt).max(-u_max).min(u_max);
+                    hi = ((ws.max[k] - x) / config.dt).max(-u_max).min(u_max);
+                }
+                p.lower[2 * i + k] = lo;
+                p.upper[2 * i + k] = hi;
+            }
+        }
+        let range2 = config.comm_range * config.comm_range;
+        for i in 0..n {
+            for j in 0..n {
+                if i != j && (positions[i] - positions[j]).norm_squared() <= range2 {
+                    p.neighbours[i] |= 1 << j;
+                }
+            }
+        }
+        p
+    }
+
+    /// Number of decision variables, 2·n_robots.
+    #[inline]
+    pub fn n_vars(&self) -> usize {
+        2 * self.n_robots
+    }
+
+    /// y_i = x_i + dt·u_i.
+    #[inline]
+    pub fn next_position(&self, u: &[F], i: usize) -> Vector2<F> {
+        self.positions[i] + Vector2::new(u[2 * i], u[2 * i + 1]) * self.dt
+    }
+
+    #[inline]
+    fn senses(&self, i: usize) -> bool {
+        self.sensing_mask & (1 << i) != 0
+    }
+
+    /// Number of constraints (the length of [`Self::for_each_constraint`]'s sequence).
+    pub fn n_constraints(&self) -> usize {
+        let n = self.n_robots;
+        let mut comm = 0;
+        for i in 0..n {
+            comm += self.neighbours[i].count_ones() as usize;
+        }
+        n * self.sensing.len() + comm * self.comm.len() + n * (n.saturating_sub(1)) / 2
+    }
+
+    /// J_j = A_j⁻¹ + Σ_i S(y_i − μ_j), the posterior position information of target j.
+    fn posterior_information(&self, u: &[F], j: usize) -> Matrix2<F> {
+        let t = &self.targets[j];
+        let mut info = t.prior_info;
+        for i in 0..self.n_robots {
+            if self.senses(i) {
+                info += information_matrix(&self.sensor, &(self.next_position(u, i) - t.mean));
+            }
+        }
+        info
+    }
+
+    /// tr(P_j⁺) for each target (m²), written into `out`.
+    pub fn target_traces(&self, u: &[F], out: &mut [F]) {
+        for (j, o) in out.iter_mut().enumerate().take(self.targets.len()) {
+            *o = trace_of_inverse(&self.posterior_information(u, j));
+        }
+    }
+
+    /// The control-effort term for one robot.
+    #[inline]
+    fn control_cost(&self, ux: F, uy: F) -> F {
+        let n2 = ux * ux + uy * uy;
+        match self.control {
+            ControlCost::Norm { eta } => (n2 + eta * eta).sqrt(),
+            ControlCost::Squared => n2,
+        }
+    }
+
+    /// f(u), eq. 14a.
+    pub fn objective(&self, u: &[F]) -> F {
+        let mut trace = F::zero();
+        for j in 0..self.targets.len() {
+            trace += trace_of_inverse(&self.posterior_information(u, j));
+        }
+        let mut effort = F::zero();
+        for i in 0..self.n_robots {
+            effort += self.control_cost(u[2 * i], u[2 * i + 1]);
+        }
+        self.w_trace * trace + self.w_control * effort
+    }
+
+    /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
+    pub fn objective_derivatives(&self, u: &[F], grad: &mut [F], hess: &mut DenseMatrix<F>) -> F {
+        let n = self.n_vars();
+        let dt = self.dt;
+        let two = F::lit(2.0);
+        grad[..n].fill(F::zero());
+        for r in 0..n {
+            for c in 0..n {
+                hess[(r, c)] = F::zero();
+            }
+        }
+        let mut trace = F::zero();
+        let zero = Matrix2::zeros();
+        let mut derivs: [InformationDerivatives<F>; MAX_ROBOTS] = [InformationDerivatives {
+            s: zero,
+            d: [zero; 2],
+            dd: [zero; 3],
+        }; MAX_ROBOTS];
+        let mut z: [[Matrix2<F>; 2]; MAX_ROBOTS] = [[zero; 2]; MAX_ROBOTS];
+        let gw = self.w_trace * dt;
+        let hw = self.w_trace * dt * dt;
+        for t in self.targets.iter() {
+            let mut info = t.prior_info;
+            for i in 0..self.n_robots {
+                if self.senses(i) {
+                    derivs[i] =
+                        information_derivatives(&self.sensor, &(self.next_position(u, i) - t.mean));
+                    info += derivs[i].s;
+                }
+            }
+            let Some(p) = inverse2(&info) else { continue };
+            trace += p[(0, 0)] + p[(1, 1)];
+            let m = p * p;
+            for i in 0..self.n_robots {
+                if !self.senses(i) {
+                    continue;
+                }
+                for k in 0..2 {
+                    grad[2 * i + k] -= gw * trace_product(&m, &derivs[i].d[k]);
+                    z[i][k] = m * derivs[i].d[k] * p;
+                }
+                // Same-robot curvature of S: −tr(M ∂_k∂_l S_i).
+                hess[(2 * i, 2 * i)] -= hw * trace_product(&m, &derivs[i].dd[0]);
+                let off = hw * trace_product(&m, &derivs[i].dd[1]);
+                hess[(2 * i, 2 * i + 1)] -= off;
+                hess[(2 * i + 1, 2 * i)] -= off;
+                hess[(2 * i + 1, 2 * i + 1)] -= hw * trace_product(&m, &derivs[i].dd[2]);
+            }
+            // Coupling: 2·tr(P D_a P D_b P) = 2·tr(Z_a D_b), Z_a = M D_a P.
+            for i in 0..self.n_robots {
+                if !self.senses(i) {
+                    continue;
+                }
+                for k in 0..2 {
+                    let a = 2 * i + k;
+                    for j in i..self.n_robots {
+                        if !self.senses(j) {
+                            continue;
+                        }
+                        for l in 0..2 {
+                            let b = 2 * j + l;
+                            if b < a {
+                                continue;
+                            }
+                            let v = hw * two * trace_product(&z[i][k], &derivs[j].d[l]);
+                            hess[(a, b)] += v;
+                            if a != b {
+                                hess[(b, a)] += v;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let mut effort = F::zero();
+        let w2 = self.w_control;
+        for i in 0..self.n_robots {
+            let (ux, uy) = (u[2 * i], u[2 * i + 1]);
+            match self.control {
+                ControlCost::Norm { eta } => {
+                    let nrm = (ux * ux + uy * uy + eta * eta).sqrt();
+                    effort += nrm;
+                    grad[2 * i] += w2 * ux / nrm;
+                    grad[2 * i + 1] += w2 * uy / nrm;
+                    let n3 = nrm * nrm * nrm;
+                    hess[(2 * i, 2 * i)] += w2 * (F::one() / nrm - ux * ux / n3);
+                    hess[(2 * i + 1, 2 * i + 1)] += w2 * (F::one() / nrm - uy * uy / n3);
+                    let c = -w2 * ux * uy / n3;
+                    hess[(2 * i, 2 * i + 1)] += c;
+                    hess[(2 * i + 1, 2 * i)] += c;
+                }
+                ControlCost::Squared => {
+                    effort += ux * ux + uy * uy;
+                    grad[2 * i] += two * w2 * ux;
+                    grad[2 * i + 1] += two * w2 * uy;
+                    hess[(2 * i, 2 * i)] += two * w2;
+                    hess[(2 * i + 1, 2 * i + 1)] += two * w2;
+                }
+            }
+        }
+        self.w_trace * trace + w2 * effort
+    }
+
+    /// Calls `f(id, value)` for every constraint, in the documented order.
+    pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
+        let n = self.n_robots;
+        let guard = F::lit(crate::risk::CENTRE_GUARD);
+        for i in 0..n {
+            let y = self.next_position(u, i);
+            for (l, z) in self.sensing.iter().enumerate() {
+                f(
+                    ConstraintId::Sensing {
+                        robot: i as u8,
+                        zone: l as u8,
+                    },
+                    z.term(&y) - z.radius,
+                );
+            }
+            if self.neighbours[i] != 0 {
+                for (k, z) in self.comm.iter().enumerate() {
+                    let m = z.term(&y);
+                    for j in 0..n {
+                        if self.neighbours[i] & (1 << j) != 0 {
+                            let c = ((y - self.next_position(u, j)).norm_squared() + guard).sqrt();
+                            f(
+                                ConstraintId::Comm {
+                                    robot: i as u8,
+                                    zone: k as u8,
+                                    neighbour: j as u8,
+                                },
+                                m - z.delta * c,
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let d2 = self.min_separation * self.min_separation;
+        for a in 0..n {
+            let ya = self.next_position(u, a);
+            for b in a + 1..n {
+                let w = ya - self.next_position(u, b);
+                f(
+                    ConstraintId::Separation {
+                        a: a as u8,
+                        b: b as u8,
+                    },
+                    w.norm_squared() - d2,
+                );
+            }
+        }
+    }
+
+    /// The smallest constraint value (+∞ when there are none, −∞ if one is not finite).
+    pub fn min_constraint(&self, u: &[F]) -> F {
+        let inf = F::lit(f64::INFINITY);
+        let mut m = inf;
+        self.for_each_constraint(u, |_, v| m = if v.finite() { m.min(v) } else { -inf });
+        m
+    }
+
+    /// Calls `f(id, local)` for every constraint with its derivatives with respect to the
+    /// involved robots' next positions, in the documented order.
+    pub fn for_each_constraint_derivative(
+        &self,
+        u: &[F],
+        mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+    ) {
+        let n = self.n_robots;
+        let zero = F::zero();
+        let two = F::lit(2.0);
+        let guard = F::lit(crate::risk::CENTRE_GUARD);
+        for i in 0..n {
+            let y = self.next_position(u, i);
+            for (l, z) in self.sensing.iter().enumerate() {
+                let (m, g, h) = z.term_derivatives(&y);
+                let local = LocalConstraint {
+                    value: m - z.radius,
+                    robots: [i, i],
+                    n_robots: 1,
+                    grad: [g.x, g.y, zero, zero],
+                    hess: [
+                        [h[(0, 0)], h[(0, 1)], zero, zero],
+                        [h[(1, 0)], h[(1, 1)], zero, zero],
+                        [zero; 4],
+                        [zero; 4],
+                    ],
+                };
+                f(
+                    ConstraintId::Sensing {
+                        robot: i as u8,
+                        zone: l as u8,
+                    },
+                    &local,
+                );
+            }
+            if self.neighbours[i] == 0 {
+                continue;
+            }
+            for (k, z) in self.comm.iter().enumerate() {
+                let (m, g, h) = z.term_derivatives(&y);
+                for j in 0..n {
+                    if self.neighbours[i] & (1 << j) == 0 {
+                        continue;
+                    }
+                    // −δ·‖w‖, w = y_i − y_j (guarded so coincident robots stay finite).
+                    let w = y - self.next_position(u, j);
+                    let c = (w.norm_squared() + guard).sqrt();
+                    let gw = w / c;
+                    let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
+                    let d = z.delta;
+                    let mut local = LocalConstraint {
+                        value: m - d * c,
+                        robots: [i, j],
+                        n_robots: 2,
+                        grad: [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y],
+                        hess: [[zero; 4]; 4],
+                    };
+                    for r in 0..2 {
+                        for s in 0..2 {
+                            let q = d * hw[(r, s)];
+                            local.hess[r][s] = h[(r, s)] - q;
+                            local.hess[r][s + 2] = q;
+                            local.hess[r + 2][s] = q;
+                            local.hess[r + 2][s + 2] = -q;
+                        }
+                    }
+                    f(
+                        ConstraintId::Comm {
+                            robot: i as u8,
+                            zone: k as u8,
+                            neighbour: j as u8,
+                        },
+                        &local,
+                    );
+                }
+            }
+        }
+        let d2 = self.min_separation * self.min_separation;
+        for a in 0..n {
+            let ya = self.next_position(u, a);
+            for b in a + 1..n {
+                let w = ya - self.next_position(u, b);
+                let mut local = LocalConstraint {
+                    value: w.norm_squared() - d2,
+                    robots: [a, b],
+                    n_robots: 2,
+                    grad: [two * w.x, two * w.y, -two * w.x, -two * w.y],
+                    hess: [[zero; 4]; 4],
+                };
+                for r in 0..2 {
+                    local.hess[r][r] = two;
+                    local.hess[r + 2][r + 2] = two;
+                    local.hess[r][r + 2] = -two;
+                    local.hess[r + 2][r] = -two;
+                }
+                f(
+                    ConstraintId::Separation {
+                        a: a as u8,
+                        b: b as u8,
+                    },
+                    &local,
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,234 @@
+//! The chance constraints of Sec. III, linearised into deterministic constraints (eqs. 11, 13),
+//! and the probability bound each one guarantees (Lemma 1, eq. 8).
+//!
+//! # The zone term
+//! For a robot's next position `y` and a zone centre `x_Z ~ N(μ, Σ)`, let `v = μ − y`,
+//! `D = ‖v‖` and `a = v/D`. Then `aᵀ(μ − y) = D` and `aᵀΣa = vᵀΣv / vᵀv`, so the common part
+//! of eqs. 11 and 13 is
+//!
+//! ```text
+//! m(y) = D − c·σ(v),   σ(v) = √(vᵀΣv / vᵀv),   c = √2·erf⁻¹(1 − 2ε₁)  (sensing, eq. 11)
+//!                                               c = √2·erf⁻¹(2ε₂ − 1)  (communication, eq. 13)
+//! ```
+//!
+//! and the constraints are
+//!
+//! ```text
+//! g_l(y_i)      = m_l(y_i) − r_l ≥ 0                              (eq. 11, 14c)
+//! h_kj(y_i,y_j) = m_k(y_i) − δ₂·‖y_i − y_j‖ ≥ 0  for every neighbour j of i   (eq. 13, 14d)
+//! ```
+//!
+//! One constraint per neighbour is equivalent to `m_k(y_i) − δ₂·c*_i ≥ 0` with
+//! `c*_i = max_j ‖y_i − y_j‖` (eq. 6), and each is smooth. A robot with no neighbour has no
+//! link to jam, so it has no communication constraint.
+//!
+//! To stay finite when `y = μ` exactly, `vᵀv` is replaced by `N = vᵀv + γ` and `vᵀΣv` by
+//! `Q = vᵀΣv + γ·tr(Σ)/2` with `γ = 1e-12 m²`; this moves `m` by less than 1e-12 m anywhere
+//! a robot can be 1e-6 m from a centre.
+//!
+//! # Derivatives (with respect to v; with respect to y the gradient flips sign and the
+//! Hessian does not)
+//!
+//! ```text
+//! ∇D  = v/D,                       ∇²D  = (I − vvᵀ/D²)/D
+//! ψ = Q/N,  ∇ψ = 2(Σv − ψv)/N,     ∇²ψ  = [2Σ − 2ψI − 2∇ψ vᵀ − 2v ∇ψᵀ]/N
+//! σ = √ψ,   ∇σ = ∇ψ/(2σ),          ∇²σ  = ∇²ψ/(2σ) − ∇ψ∇ψᵀ/(4σ³)
+//! ```
+//!
+//! # The guarantee (Lemma 1, eq. 8)
+//! The tangent half-plane contains the disc, so with `w = x_Z − y ~ N(v, Σ)`
+//!
+//! ```text
+//! P(‖w‖ ≤ b) ≤ P(aᵀw ≤ b) = ½ + ½·erf((b − D)/(√2·σ)),
+//! ```
+//!
+//! with `b = r` for a sensing zone and `b = δ₂·c*` for a communication zone;
+//! `m − b ≥ 0` is exactly this bound being ≤ ε₁ (resp. ≤ 1 − ε₂).
+
+use nalgebra::{Matrix2, Vector2};
+
+use crate::erfinv::erfinv;
+use crate::model::{CommZone, SensingZone};
+use crate::Real;
+
+/// γ (m²), the guard that keeps the zone term finite at its centre.
+pub const CENTRE_GUARD: f64 = 1e-12;
+
+/// A danger zone as the constraints see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RiskZone<F> {
+    pub mean: Vector2<F>,
+    pub cov: Matrix2<F>,
+    /// c = √2·erf⁻¹(·), the margin factor of Lemma 2 (eq. 9).
+    pub c: F,
+    /// r (m) of a sensing zone; 0 for a communication zone.
+    pub radius: F,
+    /// δ₂ of a communication zone; 0 for a sensing zone.
+    pub delta: F,
+}
+
+impl<F: Real> RiskZone<F> {
+    /// Eq. 11's zone: `c = √2·erf⁻¹(1 − 2ε₁)`.
+    pub fn sensing(z: &SensingZone<F>) -> Self {
+        let k = erfinv(1.0 - 2.0 * z.eps.to_f64());
+        Self {
+            mean: z.mean,
+            cov: z.cov.symmetric_part(),
+            c: F::lit(core::f64::consts::SQRT_2 * k),
+            radius: z.radius,
+            delta: F::zero(),
+        }
+    }
+
+    /// Eq. 13's zone: `c = √2·erf⁻¹(2ε₂ − 1)`.
+    pub fn comm(z: &CommZone<F>) -> Self {
+        let k = erfinv(2.0 * z.eps.to_f64() - 1.0);
+        Self {
+            mean: z.mean,
+            cov: z.cov.symmetric_part(),
+            c: F::lit(core::f64::consts::SQRT_2 * k),
+            radius: F::zero(),
+            delta: z.delta,
+        }
+    }
+
+    #[inline]
+    fn guarded(&self, y: &Vector2<F>) -> (Vector2<F>, F, F) {
+        let v = self.mean - y;
+        let g = F::lit(CENTRE_GUARD);
+        let n = v.norm_squared() + g;
+        let q = (v.transpose() * self.cov * v)[0]
+            + g * (self.cov[(0, 0)] + self.cov[(1, 1)]) * F::lit(0.5);
+        (v, n, q)
+    }
+
+    /// D and σ at `y`: the distance to the mean and the standard deviation along it (m).
+    #[inline]
+    pub fn distance_and_sigma(&self, y: &Vector2<F>) -> (F, F) {
+        let (_, n, q) = self.guarded(y);
+        (n.sqrt(), (q / n).sqrt())
+    }
+
+    /// m(y) = D − c·σ.
+    #[inline]
+    pub fn term(&self, y: &Vector2<F>) -> F {
+        let (d, sigma) = self.distance_and_sigma(y);
+        d - self.c * sigma
+    }
+
+    /// m(y) with its gradient and Hessian with respect to y.
+    pub fn term_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
+        let (v, n, q) = self.guarded(y);
+        let two = F::lit(2.0);
+        let d = n.sqrt();
+        let psi = q / n;
+        let sigma = psi.sqrt();
+        let sv = self.cov * v;
+        let id = Matrix2::identity();
+        let grad_d = v / d;
+        let hess_d = (id - v * v.transpose() / n) / d;
+        let grad_psi = (sv - v * psi) * (two / n);
+        let hess_psi = (self.cov * two
+            - id * (two * psi)
+            - grad_psi * v.transpose() * two
+            - v * grad_psi.transpose() * two)
+            / n;
+        let grad_sigma = grad_psi / (two * sigma);
+        let hess_sigma = hess_psi / (two * sigma)
+            - grad_psi * grad_psi.transpose() / (F::lit(4.0) * sigma * psi);
+        let value = d - self.c * sigma;
+        // d/dy = −d/dv; the Hessian keeps its sign.
+        let grad = -(grad_d - grad_sigma * self.c);
+        let hess = hess_d - hess_sigma * self.c;
+        (value, grad, hess)
+    }
+
+    /// The bound of Lemma 1 (eq. 8) on the probability that the zone's disc of radius `b`
+    /// (r, or δ₂·c*) reaches `y`.
+    pub fn probability_bound(&self, y: &Vector2<F>, b: F) -> F {
+        let (d, sigma) = self.distance_and_sigma(y);
+        let half = F::lit(0.5);
+        half + half * ((b - d) / (F::lit(core::f64::consts::SQRT_2) * sigma)).erf()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn zone(rng: &mut ChaCha8Rng) -> RiskZone<f64> {
+        let a: f64 = rng.random_range(0.01..0.5);
+        let b: f64 = rng.random_range(0.01..0.5);
+        let c: f64 = rng.random_range(-0.9..0.9) * (a * b).sqrt();
+        RiskZone::sensing(&SensingZone {
+            mean: Vector2::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)),
+            cov: Matrix2::new(a, c, c, b),
+            radius: 0.5,
+            eps: rng.random_range(0.01..0.49),
+        })
+    }
+
+    #[test]
+    fn term_derivatives_match_central_differences() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..2000 {
+            let z = zone(&mut rng);
+            let y = Vector2::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0));
+            if (y - z.mean).norm() < 0.05 {
+                continue;
+            }
+            let (v, g, hs) = z.term_derivatives(&y);
+            assert!((v - z.term(&y)).abs() < 1e-12);
+            let h = 1e-6;
+            for k in 0..2 {
+                let mut yp = y;
+                let mut ym = y;
+                yp[k] += h;
+                ym[k] -= h;
+                let fd = (z.term(&yp) - z.term(&ym)) / (2.0 * h);
+                assert!((fd - g[k]).abs() <= 1e-6 * g.amax().max(1.0), "grad {k}");
+                let fdg = (z.term_derivatives(&yp).1 - z.term_derivatives(&ym).1) / (2.0 * h);
+                for l in 0..2 {
+                    assert!(
+                        (fdg[l] - hs[(l, k)]).abs() <= 1e-5 * hs.amax().max(1.0),
+                        "hess {l}{k}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn margin_factor_follows_lemma_2() {
+        // ε₁ = 0.5 − erf(1/√2)/2 ≈ 0.1587 gives κ√2 = 1 (one standard deviation).
+        let eps = 0.5 - 0.5 * libm::erf(core::f64::consts::FRAC_1_SQRT_2);
+        let z = RiskZone::sensing(&SensingZone {
+            mean: Vector2::zeros(),
+            cov: Matrix2::identity(),
+            radius: 1.0,
+            eps,
+        });
+        assert!((z.c - 1.0).abs() < 1e-12);
+        // On the constraint boundary the bound of eq. 8 equals ε.
+        let y = Vector2::new(2.0, 0.0); // D = 2 = r + c·σ
+        assert!(z.term(&y) - z.radius < 1e-12);
+        assert!((z.probability_bound(&y, z.radius) - eps).abs() < 1e-12);
+    }
+
+    #[test]
+    fn term_is_finite_at_the_centre() {
+        let z = RiskZone::<f64>::comm(&CommZone {
+            mean: Vector2::new(1.0, 2.0),
+            cov: Matrix2::new(0.2, 0.05, 0.05, 0.1),
+            delta: 1.0,
+            eps: 0.9,
+        });
+        let (v, g, h) = z.term_derivatives(&Vector2::new(1.0, 2.0));
+        assert!(
+            v.is_finite() && g.iter().all(|x| x.is_finite()) && h.iter().all(|x| x.is_finite())
+        );
+        assert!(v < 0.0);
+    }
+}

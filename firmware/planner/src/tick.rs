@@ -1,0 +1,356 @@
+//! The planner's state and its tick: inputs from the wire in, commands and telemetry out.
+//!
+//! One tick, in order:
+//! 1. reject a stale or duplicate sequence number (the tick is not run);
+//! 2. check every input entry: a robot position or a measurement that is not finite, names an
+//!    unknown robot or target, or comes from a robot whose sensor is reported broken, is
+//!    dropped and counted, and never reaches the EKF or the solver (a dropped position is
+//!    replaced by the last known one);
+//! 3. EKF: predict every target to the input's time, then apply the accepted measurements;
+//! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees the robots
+//!    whose sensor works;
+//! 5. solve, warm-started from the previous tick's commands;
+//! 6. report commands, status, traces, and every zone's margin and probability bound.
+//!
+//! The planner never reads world truth or a clock: time arrives in the input.
+
+use heapless::Vec;
+use nalgebra::Vector2;
+
+use crate::capacity::{
+    MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
+};
+use crate::ekf::TargetFilter;
+use crate::model::{Config, ConfigError};
+use crate::problem::{Problem, TargetTerm};
+use crate::solver::{Settings, Solver, Status};
+use crate::Real;
+
+/// Zones reported per robot: sensing zones first, then communication zones.
+pub const MAX_ZONES: usize = MAX_SENSING_ZONES + MAX_COMM_ZONES;
+
+/// One robot's state as reported by the world.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotInput<F> {
+    /// Current position x_i (m).
+    pub position: Vector2<F>,
+    /// The robot's sensor works (it is not damaged).
+    pub sensor_ok: bool,
+    /// The robot's link worked last tick (it was not jammed).
+    pub link_ok: bool,
+}
+
+/// One range–bearing measurement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasurementInput<F> {
+    pub robot: u8,
+    pub target: u8,
+    /// Range (m).
+    pub range: F,
+    /// Bearing (rad), world frame.
+    pub bearing: F,
+}
+
+/// What arrives each tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TickInput<F> {
+    /// Strictly increasing sequence number.
+    pub seq: u32,
+    /// Time of the measurements (s).
+    pub time: F,
+    pub robots: Vec<RobotInput<F>, MAX_ROBOTS>,
+    pub measurements: Vec<MeasurementInput<F>, MAX_MEASUREMENTS>,
+}
+
+/// A zone's margin and guarantee for one robot's planned next position.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ZoneReport<F> {
+    /// Constraint value (eq. 11 or 13; for eq. 13 the smallest over the neighbours, i.e. with
+    /// c*); ≥ 0 means satisfied. A robot without neighbours has no eq. 13 constraint: its
+    /// margin is reported with c* = 0.
+    pub margin: F,
+    /// The bound of Lemma 1 (eq. 8) on the probability of the attack at the planned position:
+    /// inside the sensing disc, or a/c* < δ₂.
+    pub probability_bound: F,
+}
+
+/// Why a tick produced a fallback instead of a plan.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TickStatus {
+    /// The solver ran; its status.
+    Planned(Status),
+    /// The solver hit a non-finite computation: every robot is told to stop.
+    SolverFault,
+}
+
+/// What the planner sends back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TickOutput<F> {
+    /// The input's sequence number.
+    pub seq: u32,
+    /// [ux, uy] per robot (m/s): always finite and within bounds.
+    pub commands: Vec<[F; 2], MAX_ROBOTS>,
+    pub status: TickStatus,
+    pub iterations: u16,
+    /// f(u), eq. 14a.
+    pub objective: F,
+    pub kkt_residual: F,
+    /// Trace of each target's position covariance after this tick's update (m²).
+    pub traces: Vec<F, MAX_TARGETS>,
+    /// Planned posterior trace per target, after the measurement from the planned positions.
+    pub planned_traces: Vec<F, MAX_TARGETS>,
+    /// Per robot, per zone (sensing zones first, then communication zones).
+    pub zones: Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS>,
+    /// Input entries dropped in this tick (non-finite, unknown index, broken sensor).
+    pub rejected_entries: u16,
+}
+
+/// A tick the planner refused to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TickError {
+    /// The sequence number is not newer than the last one served.
+    Stale { seq: u32, last: u32 },
+    /// The input lists a different number of robots than the config.
+    RobotCount { got: u8, expected: u8 },
+    /// The time is not finite or does not advance.
+    Time,
+    /// Robot `robot` has no valid position, now or before.
+    NoPosition { robot: u8 },
+}
+
+impl core::fmt::Display for TickError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            TickError::Stale { seq, last } => write!(f, "seq {seq} is not newer than {last}"),
+            TickError::RobotCount { got, expected } => {
+                write!(f, "robots: got {got}, config has {expected}")
+            }
+            TickError::Time => f.write_str("time: not finite or not increasing"),
+            TickError::NoPosition { robot } => {
+                write!(f, "robots[{robot}].position: no valid position")
+            }
+        }
+    }
+}
+
+/// Counters over the planner's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PlannerStats {
+    pub ticks: u32,
+    pub stale_inputs: u32,
+    pub rejected_entries: u32,
+    pub solver_faults: u32,
+}
+
+/// The planner: config, target filters, warm start, solver workspace.
+pub struct Planner<F: Real> {
+    config: Config<F>,
+    filters: Vec<TargetFilter<F>, MAX_TARGETS>,
+    last_time: Option<F>,
+    last_seq: Option<u32>,
+    positions: [Option<Vector2<F>>; MAX_ROBOTS],
+    warm: [F; MAX_VARS],
+    solver: Solver<F>,
+    stats: PlannerStats,
+}
+
+impl<F: Real> Planner<F> {
+    /// A planner for a validated config.
+    pub fn new(config: Config<F>) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let filters = config.targets.iter().map(TargetFilter::new).collect();
+        Ok(Self {
+            config,
+            filters,
+            last_time: None,
+            last_seq: None,
+            positions: [None; MAX_ROBOTS],
+            warm: [F::zero(); MAX_VARS],
+            solver: Solver::new(),
+            stats: PlannerStats::default(),
+        })
+    }
+
+    /// Replaces the config (and restarts the filters) if it is valid; otherwise keeps the
+    /// previous one and returns the error.
+    pub fn reconfigure(&mut self, config: Config<F>) -> Result<(), ConfigError> {
+        let stats = self.stats;
+        *self = Self::new(config)?;
+        self.stats = stats;
+        Ok(())
+    }
+
+    pub fn config(&self) -> &Config<F> {
+        &self.config
+    }
+
+    pub fn filters(&self) -> &[TargetFilter<F>] {
+        &self.filters
+    }
+
+    pub fn stats(&self) -> PlannerStats {
+        self.stats
+    }
+
+    /// Runs one tick.
+    pub fn tick(&mut self, input: &TickInput<F>) -> Result<TickOutput<F>, TickError> {
+        if let Some(last) = self.last_seq {
+            if input.seq <= last {
+                self.stats.stale_inputs += 1;
+                return Err(TickError::Stale {
+                    seq: input.seq,
+                    last,
+                });
+            }
+        }
+        let n = self.config.n_robots;
+        if input.robots.len() != n {
+            return Err(TickError::RobotCount {
+                got: input.robots.len() as u8,
+                expected: n as u8,
+            });
+        }
+        if !input.time.finite() || self.last_time.is_some_and(|t| input.time <= t) {
+            return Err(TickError::Time);
+        }
+        // Entry checks: positions.
+        let mut rejected = 0u16;
+        let mut positions = [Vector2::zeros(); MAX_ROBOTS];
+        let mut sensing_mask = 0u32;
+        for (i, r) in input.robots.iter().enumerate() {
+            let pos = if r.position.iter().all(|v| v.finite()) {
+                Some(r.position)
+            } else {
+                rejected += 1;
+                self.positions[i]
+            };
+            positions[i] = pos.ok_or(TickError::NoPosition { robot: i as u8 })?;
+            if r.sensor_ok {
+                sensing_mask |= 1 << i;
+            }
+        }
+        // The tick is accepted from here on.
+        self.last_seq = Some(input.seq);
+        for i in 0..n {
+            self.positions[i] = Some(positions[i]);
+        }
+        let (period, motion, q) = (
+            self.config.dt,
+            self.config.motion,
+            self.config.process_noise,
+        );
+        if let Some(last) = self.last_time {
+            let elapsed = input.time - last;
+            for f in self.filters.iter_mut() {
+                *f = f.predicted(elapsed, period, motion, q);
+            }
+        }
+        self.last_time = Some(input.time);
+        for m in input.measurements.iter() {
+            let (ri, ti) = (m.robot as usize, m.target as usize);
+            let ok = ri < n
+                && ti < self.filters.len()
+                && sensing_mask & (1 << ri) != 0
+                && m.range.finite()
+                && m.range >= F::zero()
+                && m.bearing.finite();
+            if !(ok
+                && self.filters[ti].update(&self.config.sensor, &positions[ri], m.range, m.bearing))
+            {
+                rejected += 1;
+            }
+        }
+        self.stats.rejected_entries += rejected as u32;
+        self.stats.ticks += 1;
+
+        // Plan one period ahead.
+        let mut terms: Vec<TargetTerm<F>, MAX_TARGETS> = Vec::new();
+        for f in self.filters.iter() {
+            let ahead = f.predicted(period, period, motion, q);
+            if let Some(t) = TargetTerm::new(ahead.position(), ahead.position_cov()) {
+                let _ = terms.push(t);
+            }
+        }
+        let problem = Problem::new(&self.config, &positions[..n], sensing_mask, &terms);
+        let settings = Settings {
+            tolerance: self.config.solver.tolerance,
+            max_iterations: self.config.solver.max_iterations,
+            ..Settings::default()
+        };
+        let nv = problem.n_vars();
+        let mut out = TickOutput {
+            seq: input.seq,
+            commands: Vec::new(),
+            status: TickStatus::SolverFault,
+            iterations: 0,
+            objective: F::zero(),
+            kkt_residual: F::zero(),
+            traces: self.filters.iter().map(|f| f.position_trace()).collect(),
+            planned_traces: Vec::new(),
+            zones: Vec::new(),
+            rejected_entries: rejected,
+        };
+        let commands = match self.solver.solve(&problem, &self.warm[..nv], &settings) {
+            Ok(sol) => {
+                out.status = TickStatus::Planned(sol.status);
+                out.iterations = sol.iterations;
+                out.objective = sol.objective;
+                out.kkt_residual = sol.kkt_residual;
+                sol.commands
+            }
+            Err(_) => {
+                self.stats.solver_faults += 1;
+                // Stop: zero clamped into the box (the box always contains a point).
+                let mut c = [F::zero(); MAX_VARS];
+                for k in 0..nv {
+                    c[k] = F::zero().max(problem.lower[k]).min(problem.upper[k]);
+                }
+                c
+            }
+        };
+        self.warm = commands;
+        for i in 0..n {
+            let _ = out.commands.push([commands[2 * i], commands[2 * i + 1]]);
+        }
+        let mut planned = [F::zero(); MAX_TARGETS];
+        problem.target_traces(&commands[..nv], &mut planned);
+        out.planned_traces = planned[..problem.targets.len()].iter().copied().collect();
+        out.zones = zone_reports(&problem, &commands[..nv]);
+        Ok(out)
+    }
+}
+
+/// Every robot's margin and probability bound for every zone, at the commands `u`.
+pub fn zone_reports<F: Real>(
+    p: &Problem<F>,
+    u: &[F],
+) -> Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS> {
+    let mut out = Vec::new();
+    let guard = F::lit(crate::risk::CENTRE_GUARD);
+    for i in 0..p.n_robots {
+        let y = p.next_position(u, i);
+        let mut row = [ZoneReport::default(); MAX_ZONES];
+        for (l, z) in p.sensing.iter().enumerate() {
+            row[l] = ZoneReport {
+                margin: z.term(&y) - z.radius,
+                probability_bound: z.probability_bound(&y, z.radius),
+            };
+        }
+        // c* = the farthest neighbour at the planned positions.
+        let mut c_star = F::zero();
+        for j in 0..p.n_robots {
+            if p.neighbours[i] & (1 << j) != 0 {
+                c_star = c_star.max(((y - p.next_position(u, j)).norm_squared() + guard).sqrt());
+            }
+        }
+        for (k, z) in p.comm.iter().enumerate() {
+            let b = z.delta * c_star;
+            row[p.sensing.len() + k] = ZoneReport {
+                margin: z.term(&y) - b,
+                probability_bound: z.probability_bound(&y, b),
+            };
+        }
+        let _ = out.push(row);
+    }
+    out
+}
