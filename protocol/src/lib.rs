@@ -1,3 +1,167 @@
-//! Serial wire protocol between the world and the planner (see `SPEC.md`).
+//! Serial wire protocol between the world (host, simulator) and the vigil planner.
+//!
+//! The wire format is specified in prose in `SPEC.md`; this crate is its implementation, shared
+//! by the firmware (no_std, no alloc) and the host.
+//!
+//! # Layers
+//!
+//! | module | holds | in one line |
+//! |---|---|---|
+//! | [`message`] | [`Message`] and its bodies | typed contents, serde + postcard |
+//! | [`units`] | fixed-point helpers | metres ↔ cm, m/s ↔ mm/s, radians ↔ [`Bearing`] |
+//! | [`frame`] | [`Header`], [`encode_frame`], [`decode_frame`] | tag + seq + payload + CRC-32C, COBS, 0x00 |
+//! | [`decoder`] | [`Decoder`] | finds frames in an arbitrary byte stream, counts errors |
+//! | [`config`] | [`ConfigSplitter`], [`ConfigAssembler`] | a Config larger than a frame, in chunks |
+//! | [`transport`] | [`Transport`] | frames over `embedded_io::Read + Write` |
+//!
+//! Every byte on the line is untrusted. A frame becomes a message only if its COBS is valid,
+//! its CRC-32C matches, its version and kind are known, and its payload parses exactly, with no
+//! byte left over, within the capacities below.
+//!
+//! # Panic contract
+//!
+//! No function in this crate panics on any input: not on bytes from the line, not on the
+//! values of a message to encode. Errors are returned as small `Copy` enums implementing
+//! `Display`. The crate never allocates and has no `unsafe` code.
+//!
+//! # Capacities
+//!
+//! Compile-time constants: [`MAX_ROBOTS`], [`MAX_TARGETS`], [`MAX_SENSING_ZONES`],
+//! [`MAX_COMM_ZONES`], [`MAX_MEASUREMENTS`]. The largest frame, [`MAX_FRAME_LEN`], is computed
+//! from them through postcard's `MaxSize` and checked at compile time to be ≤ 1 KiB.
+//!
+//! # Using it
+//!
+//! ```
+//! use protocol::{encode_frame, Decoder, FeedResult, Message, MAX_FRAME_LEN};
+//!
+//! let mut wire = [0u8; MAX_FRAME_LEN];
+//! let n = encode_frame(&Message::Heartbeat, 42, &mut wire).unwrap();
+//!
+//! let mut decoder = Decoder::new();
+//! match decoder.feed(&wire[..n]) {
+//!     FeedResult::Frame { header, message, remaining } => {
+//!         assert_eq!(header.seq, 42);
+//!         assert_eq!(message, Message::Heartbeat);
+//!         assert!(remaining.is_empty());
+//!     }
+//!     other => panic!("{other:?}"),
+//! }
+//! ```
 #![no_std]
 #![deny(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod decoder;
+pub mod frame;
+pub mod message;
+pub mod transport;
+pub mod units;
+
+pub use config::{ChunkError, ConfigAssembler, ConfigSplitter, CONFIG_MAX_CHUNKS, CONFIG_MAX_LEN};
+pub use decoder::{Decoder, DecoderStats, FeedResult};
+pub use frame::{decode_frame, encode_frame, DecodeError, EncodeError, Header, MAX_FRAME_LEN};
+pub use message::{
+    Capacities, CommZone, Command, Config, ConfigBegin, ConfigChunk, ControlCost, Hello, HelloAck,
+    Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, SensingZone, SensorModel,
+    SolverSettings, Status, TargetPrior, Telemetry, TickInput, TickInputError, TickOutput,
+};
+pub use transport::{RecvError, SendError, Transport};
+pub use units::Bearing;
+
+/// The protocol version in every frame header (4 bits, 1..=15) and in Hello / HelloAck.
+pub const PROTOCOL_VERSION: u8 = 1;
+
+/// Most robots in a Config or a TickInput (≤ 255: counts and indices are u8 on the wire).
+pub const MAX_ROBOTS: usize = 16;
+/// Most targets in a Config. At most 8: a TickInput carries one 8-bit target mask per robot.
+pub const MAX_TARGETS: usize = 8;
+/// Most sensing danger zones in a Config.
+pub const MAX_SENSING_ZONES: usize = 8;
+/// Most communication danger zones in a Config.
+pub const MAX_COMM_ZONES: usize = 8;
+/// Most measurements in a TickInput: every robot measures every target.
+pub const MAX_MEASUREMENTS: usize = MAX_ROBOTS * MAX_TARGETS;
+/// Data bytes per Config chunk (the last chunk may be shorter).
+pub const CONFIG_CHUNK_LEN: usize = 512;
+/// Longest Nack detail, bytes of UTF-8.
+pub const NACK_DETAIL_LEN: usize = 64;
+
+const _: () = assert!(MAX_ROBOTS <= 255 && MAX_TARGETS <= 8 && PROTOCOL_VERSION < 16);
+
+#[cfg(test)]
+mod budget {
+    //! The per-tick line budget of `SPEC.md`, "Budget".
+    use super::*;
+    use units::{cm_from_m, mm_s_from_mps, range_cm_from_m};
+
+    /// 115 200 baud, 8N1: 10 bits per byte; 10 % of a 100 ms tick.
+    const BUDGET_BITS: usize = 115_200 / 10 / 10;
+
+    fn example() -> (TickInput, TickOutput) {
+        let pos = [(3.2, -4.5), (12.7, 8.1), (-15.3, 2.2), (6.6, -18.9)];
+        let targets = [(5.0f32, 5.0f32), (-8.0, -10.0)];
+        let mut input = TickInput {
+            time_ms: 95_300,
+            ..TickInput::default()
+        };
+        for (r, &(x, y)) in pos.iter().enumerate() {
+            input
+                .robots
+                .push(RobotInput {
+                    pos_cm: [cm_from_m(x), cm_from_m(y)],
+                    sensor_ok: r != 2,
+                    link_ok: true,
+                })
+                .unwrap();
+            for (t, &(tx, ty)) in targets.iter().enumerate() {
+                let (dx, dy) = (tx - x, ty - y);
+                input
+                    .measurements
+                    .push(Measurement {
+                        robot: r as u8,
+                        target: t as u8,
+                        range_cm: range_cm_from_m(libm::sqrtf(dx * dx + dy * dy)),
+                        bearing: Bearing::from_rad(libm::atan2f(dy, dx)),
+                    })
+                    .unwrap();
+            }
+        }
+        let mut output = TickOutput {
+            commands: heapless::Vec::new(),
+            telemetry: Telemetry {
+                status: Status::IterationLimit,
+                iterations: 50,
+                objective: 12.34,
+                trace: heapless::Vec::from_slice(&[0.81, 1.27]).unwrap(),
+                // 10 ms at 168 MHz.
+                cost: 1_680_000,
+            },
+        };
+        for (vx, vy) in [(1.5, -1.5), (0.73, -1.2), (-1.5, 0.4), (1.1, 1.5)] {
+            output
+                .commands
+                .push(Command {
+                    vel_mm_s: [mm_s_from_mps(vx), mm_s_from_mps(vy)],
+                })
+                .unwrap();
+        }
+        (input, output)
+    }
+
+    #[test]
+    fn four_robots_two_targets_fit_ten_percent_of_a_100ms_tick() {
+        let (input, output) = example();
+        assert_eq!(input.measurements.len(), 8);
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let tick_seq = 953;
+        let n_in = encode_frame(&Message::TickInput(input), tick_seq, &mut buf).unwrap();
+        let n_out = encode_frame(&Message::TickOutput(output), tick_seq, &mut buf).unwrap();
+        // Exact counts, framing included (SPEC.md, "Budget"): a change of the format that moves
+        // them must update the spec.
+        assert_eq!(n_in, 65, "TickInput bytes");
+        assert_eq!(n_out, 44, "TickOutput bytes");
+        assert!((n_in + n_out) * 10 <= BUDGET_BITS, "{} bytes", n_in + n_out);
+    }
+}

@@ -1,0 +1,264 @@
+//! Chunked Config transfer.
+//!
+//! A [`Config`] at capacity is larger than a frame, so it travels as its postcard bytes cut in
+//! [`CONFIG_CHUNK_LEN`]-byte pieces: one [`ConfigBegin`] (length, chunk count, CRC-32C of the
+//! whole), then [`ConfigChunk`]s numbered 0, 1, … in order. [`ConfigSplitter`] produces these
+//! messages; [`ConfigAssembler`] collects them and yields the Config only when every chunk
+//! arrived, in order, with the right lengths, and the whole passes its CRC and parses exactly.
+//!
+//! Panic contract: nothing here panics on any input; each call does work bounded by
+//! [`CONFIG_MAX_LEN`].
+
+use postcard::experimental::max_size::MaxSize;
+
+use crate::frame::{EncodeError, FRAME_CRC};
+use crate::message::{Config, ConfigBegin, ConfigChunk, Message};
+use crate::CONFIG_CHUNK_LEN;
+
+/// Longest serialised Config, bytes.
+pub const CONFIG_MAX_LEN: usize = Config::POSTCARD_MAX_SIZE;
+/// Most chunks a Config can need.
+pub const CONFIG_MAX_CHUNKS: usize = CONFIG_MAX_LEN.div_ceil(CONFIG_CHUNK_LEN);
+
+const _: () = assert!(CONFIG_MAX_LEN <= u16::MAX as usize && CONFIG_MAX_CHUNKS <= u8::MAX as usize);
+
+/// Number of chunks for `total_len` bytes.
+pub const fn chunk_count(total_len: usize) -> usize {
+    total_len.div_ceil(CONFIG_CHUNK_LEN)
+}
+
+/// Splits a Config into its transfer messages: a [`Message::ConfigBegin`], then one
+/// [`Message::ConfigChunk`] per chunk, in order (as an iterator).
+#[derive(Debug, Clone)]
+pub struct ConfigSplitter {
+    buf: [u8; CONFIG_MAX_LEN],
+    len: usize,
+    next: usize,
+}
+
+impl ConfigSplitter {
+    /// Serialises `config`.
+    pub fn new(config: &Config) -> Result<Self, EncodeError> {
+        let mut buf = [0u8; CONFIG_MAX_LEN];
+        let len = postcard::to_slice(config, &mut buf)
+            .map_err(|_| EncodeError::Serialize)?
+            .len();
+        Ok(ConfigSplitter { buf, len, next: 0 })
+    }
+
+    /// The serialised Config.
+    pub fn bytes(&self) -> &[u8] {
+        self.buf.get(..self.len).unwrap_or(&[])
+    }
+
+    /// The announcing message.
+    pub fn begin(&self) -> ConfigBegin {
+        ConfigBegin {
+            total_len: self.len as u16,
+            chunk_count: self.chunk_count(),
+            crc32: FRAME_CRC.checksum(self.bytes()),
+        }
+    }
+
+    /// How many chunks follow the begin message.
+    pub fn chunk_count(&self) -> u8 {
+        chunk_count(self.len) as u8
+    }
+
+    /// Chunk `index`, if there is one.
+    pub fn chunk(&self, index: u8) -> Option<ConfigChunk> {
+        let start = usize::from(index) * CONFIG_CHUNK_LEN;
+        let end = (start + CONFIG_CHUNK_LEN).min(self.len);
+        let piece = self.bytes().get(start..end).filter(|p| !p.is_empty())?;
+        let data = heapless::Vec::from_slice(piece).ok()?;
+        Some(ConfigChunk { index, data })
+    }
+}
+
+impl Iterator for ConfigSplitter {
+    type Item = Message;
+
+    fn next(&mut self) -> Option<Message> {
+        let msg = match self.next {
+            0 => Message::ConfigBegin(self.begin()),
+            i => Message::ConfigChunk(self.chunk(u8::try_from(i - 1).ok()?)?),
+        };
+        self.next += 1;
+        Some(msg)
+    }
+}
+
+/// Why a Config transfer step was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ChunkError {
+    /// `ConfigBegin.total_len` is 0 or exceeds [`CONFIG_MAX_LEN`]. No transfer in progress.
+    BadTotalLength {
+        /// The announced length.
+        total_len: u16,
+    },
+    /// `ConfigBegin.chunk_count` does not match `total_len`. No transfer in progress.
+    BadChunkCount {
+        /// The announced count.
+        chunk_count: u8,
+    },
+    /// A chunk with no transfer in progress.
+    NoTransfer,
+    /// A chunk after a missing one; the transfer is aborted (it cannot complete).
+    OutOfOrder {
+        /// The index awaited.
+        expected: u8,
+        /// The index received.
+        got: u8,
+    },
+    /// A chunk already received; ignored, the transfer goes on.
+    Duplicate {
+        /// Its index.
+        index: u8,
+    },
+    /// A chunk of the wrong length; the transfer is aborted.
+    BadLength {
+        /// Its index.
+        index: u8,
+    },
+    /// All chunks arrived but the whole fails its CRC; the transfer is aborted.
+    CrcMismatch,
+    /// All chunks arrived and the CRC matches, but the bytes are no Config; aborted.
+    Malformed,
+}
+
+impl core::fmt::Display for ChunkError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ChunkError::BadTotalLength { total_len } => {
+                write!(
+                    f,
+                    "config_begin.total_len: {total_len} not in 1..={CONFIG_MAX_LEN}"
+                )
+            }
+            ChunkError::BadChunkCount { chunk_count } => {
+                write!(
+                    f,
+                    "config_begin.chunk_count: {chunk_count} does not match total_len"
+                )
+            }
+            ChunkError::NoTransfer => f.write_str("config_chunk: no transfer in progress"),
+            ChunkError::OutOfOrder { expected, got } => {
+                write!(f, "config_chunk.index: got {got}, expected {expected}")
+            }
+            ChunkError::Duplicate { index } => write!(f, "config_chunk.index: {index} duplicate"),
+            ChunkError::BadLength { index } => write!(f, "config_chunk[{index}].data: bad length"),
+            ChunkError::CrcMismatch => f.write_str("config: CRC mismatch"),
+            ChunkError::Malformed => f.write_str("config: does not parse"),
+        }
+    }
+}
+
+impl core::error::Error for ChunkError {}
+
+#[derive(Debug, Clone, Copy)]
+struct Transfer {
+    begin: ConfigBegin,
+    next: u8,
+}
+
+/// Collects Config chunks; see the module docs.
+#[derive(Debug, Clone)]
+pub struct ConfigAssembler {
+    buf: [u8; CONFIG_MAX_LEN],
+    transfer: Option<Transfer>,
+}
+
+impl Default for ConfigAssembler {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ConfigAssembler {
+    /// No transfer in progress.
+    pub const fn new() -> Self {
+        ConfigAssembler {
+            buf: [0; CONFIG_MAX_LEN],
+            transfer: None,
+        }
+    }
+
+    /// `(next chunk index, chunk count)` of the transfer in progress.
+    pub fn in_progress(&self) -> Option<(u8, u8)> {
+        self.transfer.map(|t| (t.next, t.begin.chunk_count))
+    }
+
+    /// Drops the transfer in progress.
+    pub fn abort(&mut self) {
+        self.transfer = None;
+    }
+
+    /// Starts a transfer, dropping any in progress.
+    pub fn begin(&mut self, begin: &ConfigBegin) -> Result<(), ChunkError> {
+        self.transfer = None;
+        let total = usize::from(begin.total_len);
+        if total == 0 || total > CONFIG_MAX_LEN {
+            return Err(ChunkError::BadTotalLength {
+                total_len: begin.total_len,
+            });
+        }
+        if usize::from(begin.chunk_count) != chunk_count(total) {
+            return Err(ChunkError::BadChunkCount {
+                chunk_count: begin.chunk_count,
+            });
+        }
+        self.transfer = Some(Transfer {
+            begin: *begin,
+            next: 0,
+        });
+        Ok(())
+    }
+
+    /// Takes one chunk. Returns the Config when this chunk completes a valid transfer.
+    pub fn chunk(&mut self, chunk: &ConfigChunk) -> Result<Option<Config>, ChunkError> {
+        let Some(mut t) = self.transfer else {
+            return Err(ChunkError::NoTransfer);
+        };
+        if chunk.index < t.next {
+            return Err(ChunkError::Duplicate { index: chunk.index });
+        }
+        self.transfer = None; // Every outcome below but success-in-progress aborts.
+        if chunk.index > t.next {
+            return Err(ChunkError::OutOfOrder {
+                expected: t.next,
+                got: chunk.index,
+            });
+        }
+        let total = usize::from(t.begin.total_len);
+        let start = usize::from(chunk.index) * CONFIG_CHUNK_LEN;
+        let end = (start + CONFIG_CHUNK_LEN).min(total);
+        let bad_length = ChunkError::BadLength { index: chunk.index };
+        let slot = self.buf.get_mut(start..end).ok_or(bad_length)?;
+        if slot.len() != chunk.data.len() {
+            return Err(bad_length);
+        }
+        slot.copy_from_slice(&chunk.data);
+        t.next += 1;
+        if t.next < t.begin.chunk_count {
+            self.transfer = Some(t);
+            return Ok(None);
+        }
+        let bytes = self.buf.get(..total).ok_or(ChunkError::Malformed)?;
+        if FRAME_CRC.checksum(bytes) != t.begin.crc32 {
+            return Err(ChunkError::CrcMismatch);
+        }
+        match postcard::take_from_bytes::<Config>(bytes) {
+            Ok((config, [])) => Ok(Some(config)),
+            _ => Err(ChunkError::Malformed),
+        }
+    }
+
+    /// Feeds a ConfigBegin or ConfigChunk message; other messages are ignored (`Ok(None)`).
+    pub fn handle(&mut self, msg: &Message) -> Result<Option<Config>, ChunkError> {
+        match msg {
+            Message::ConfigBegin(b) => self.begin(b).map(|()| None),
+            Message::ConfigChunk(c) => self.chunk(c),
+            _ => Ok(None),
+        }
+    }
+}
