@@ -1,0 +1,386 @@
+//! Shared test data: one fixed instance of every message, and proptest strategies.
+#![allow(dead_code)]
+
+use heapless::{String, Vec};
+use proptest::collection::vec;
+use proptest::prelude::*;
+use protocol::*;
+
+/// Finite or infinite f32s (not NaN, so that `==` is a fair round-trip check).
+pub fn f32_any() -> impl Strategy<Value = f32> {
+    use proptest::num::f32::*;
+    NORMAL | SUBNORMAL | ZERO | INFINITE
+}
+
+pub fn sample_config() -> Config {
+    Config {
+        dt_s: 0.1,
+        u_max_mps: 1.5,
+        workspace: Some([-20.0, -20.0, 20.0, 20.0]),
+        w_trace: 1.0,
+        w_control: 0.1,
+        control: ControlCost::Norm,
+        eta: Config::DEFAULT_ETA,
+        sensor: SensorModel::default(),
+        motion: MotionModel::ConstantVelocity,
+        process_noise: 0.05,
+        n_robots: 4,
+        targets: Vec::from_slice(&[
+            TargetPrior {
+                mean: [5.0, 5.0, 0.5, 0.0],
+                cov: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.25, 0.0, 0.25],
+            },
+            TargetPrior {
+                mean: [-8.0, -10.0, 0.0, -0.5],
+                cov: [2.0, 0.1, 0.0, 0.0, 2.0, 0.0, 0.0, 0.25, 0.0, 0.25],
+            },
+        ])
+        .unwrap(),
+        sensing_zones: Vec::from_slice(&[SensingZone {
+            mean: [0.0, 8.0],
+            cov: [0.2, 0.0, 0.2],
+            radius_m: 3.0,
+            eps: 0.1,
+        }])
+        .unwrap(),
+        comm_zones: Vec::from_slice(&[CommZone {
+            mean: [-5.0, 0.0],
+            cov: [0.5, 0.1, 0.5],
+            delta: 2.0,
+            eps: 0.9,
+        }])
+        .unwrap(),
+        comm_range_m: 15.0,
+        min_separation_m: 1.0,
+        solver: SolverSettings {
+            max_iterations: 200,
+            tolerance: 1e-4,
+        },
+    }
+}
+
+/// A Config at every capacity, so that it needs more than one chunk.
+pub fn full_config() -> Config {
+    let mut c = sample_config();
+    c.n_robots = MAX_ROBOTS as u8;
+    c.targets.clear();
+    for i in 0..MAX_TARGETS {
+        let t = TargetPrior {
+            mean: [i as f32, -(i as f32), 0.1, 0.2],
+            cov: [1.5; 10],
+        };
+        c.targets.push(t).unwrap();
+    }
+    c.sensing_zones.clear();
+    c.comm_zones.clear();
+    for i in 0..MAX_SENSING_ZONES {
+        let z = SensingZone {
+            mean: [i as f32 * 3.3, 1.0],
+            cov: [0.2, 0.01, 0.3],
+            radius_m: 2.5,
+            eps: 0.05,
+        };
+        c.sensing_zones.push(z).unwrap();
+    }
+    for i in 0..MAX_COMM_ZONES {
+        let z = CommZone {
+            mean: [-(i as f32) * 2.7, 4.0],
+            cov: [0.4, 0.0, 0.4],
+            delta: 1.5,
+            eps: 0.8,
+        };
+        c.comm_zones.push(z).unwrap();
+    }
+    c
+}
+
+pub fn sample_tick_input() -> TickInput {
+    let mut t = TickInput {
+        time_ms: 95_300,
+        ..TickInput::default()
+    };
+    let robots = [
+        ([320, -450], true, true),
+        ([1270, 810], true, false),
+        ([-1530, 220], false, true),
+    ];
+    for (pos_cm, sensor_ok, link_ok) in robots {
+        let r = RobotInput {
+            pos_cm,
+            sensor_ok,
+            link_ok,
+        };
+        t.robots.push(r).unwrap();
+    }
+    for (robot, target, range_cm, bearing) in [
+        (0, 0, 957, 0x4000),
+        (0, 1, 1312, 0xC123),
+        (2, 1, 200, 0x8000),
+    ] {
+        let m = Measurement {
+            robot,
+            target,
+            range_cm,
+            bearing: Bearing(bearing),
+        };
+        t.measurements.push(m).unwrap();
+    }
+    t
+}
+
+pub fn sample_tick_output() -> TickOutput {
+    TickOutput {
+        commands: Vec::from_slice(&[
+            Command {
+                vel_mm_s: [1500, -1500],
+            },
+            Command {
+                vel_mm_s: [730, -1200],
+            },
+            Command { vel_mm_s: [0, 5] },
+        ])
+        .unwrap(),
+        telemetry: Telemetry {
+            status: Status::IterationLimit,
+            iterations: 50,
+            objective: 12.34,
+            trace: Vec::from_slice(&[0.81, 1.27]).unwrap(),
+            cost: 1_680_000,
+        },
+    }
+}
+
+/// One instance of every message kind, in kind order (the config transfer is sample_config's).
+pub fn sample_messages() -> [Message; 8] {
+    let mut split = ConfigSplitter::new(&sample_config()).unwrap();
+    let begin = split.next().unwrap();
+    let chunk = split.next().unwrap();
+    [
+        Message::Hello(Hello::default()),
+        Message::HelloAck(HelloAck {
+            protocol_version: PROTOCOL_VERSION,
+            capacities: Capacities::THIS,
+        }),
+        begin,
+        chunk,
+        Message::TickInput(sample_tick_input()),
+        Message::TickOutput(sample_tick_output()),
+        Message::Nack(Nack::new(
+            NackCode::InvalidConfig,
+            "sensing_zones[1].cov: not positive definite",
+        )),
+        Message::Heartbeat,
+    ]
+}
+
+// ---- proptest strategies --------------------------------------------------------------------
+
+pub fn arb_tick_input() -> impl Strategy<Value = TickInput> {
+    (
+        any::<u32>(),
+        vec(
+            (any::<[i32; 2]>(), any::<bool>(), any::<bool>()),
+            0..=MAX_ROBOTS,
+        ),
+    )
+        .prop_flat_map(|(time_ms, robots)| {
+            let n = robots.len();
+            // For each (robot, target) pair: measured or not, with values.
+            vec((any::<bool>(), any::<u16>(), any::<u16>()), n * MAX_TARGETS).prop_map(
+                move |pairs| {
+                    let mut t = TickInput {
+                        time_ms,
+                        ..TickInput::default()
+                    };
+                    for &(pos_cm, sensor_ok, link_ok) in &robots {
+                        t.robots
+                            .push(RobotInput {
+                                pos_cm,
+                                sensor_ok,
+                                link_ok,
+                            })
+                            .unwrap();
+                    }
+                    for (i, &(on, range_cm, b)) in pairs.iter().enumerate() {
+                        if on {
+                            t.measurements
+                                .push(Measurement {
+                                    robot: (i / MAX_TARGETS) as u8,
+                                    target: (i % MAX_TARGETS) as u8,
+                                    range_cm,
+                                    bearing: Bearing(b),
+                                })
+                                .unwrap();
+                        }
+                    }
+                    t
+                },
+            )
+        })
+}
+
+pub fn arb_status() -> impl Strategy<Value = Status> {
+    prop_oneof![
+        Just(Status::Solved),
+        Just(Status::IterationLimit),
+        Just(Status::Infeasible),
+        Just(Status::NotConfigured),
+        Just(Status::InputRejected),
+    ]
+}
+
+pub fn arb_tick_output() -> impl Strategy<Value = TickOutput> {
+    (
+        vec(any::<[i16; 2]>(), 0..=MAX_ROBOTS),
+        arb_status(),
+        any::<u16>(),
+        f32_any(),
+        vec(f32_any(), 0..=MAX_TARGETS),
+        any::<u32>(),
+    )
+        .prop_map(
+            |(cmds, status, iterations, objective, trace, cost)| TickOutput {
+                commands: cmds
+                    .into_iter()
+                    .map(|vel_mm_s| Command { vel_mm_s })
+                    .collect(),
+                telemetry: Telemetry {
+                    status,
+                    iterations,
+                    objective,
+                    trace: Vec::from_slice(&trace).unwrap(),
+                    cost,
+                },
+            },
+        )
+}
+
+pub fn arb_nack() -> impl Strategy<Value = Nack> {
+    let code = prop_oneof![
+        Just(NackCode::InvalidConfig),
+        Just(NackCode::CapacityExceeded),
+        Just(NackCode::NotConfigured),
+        Just(NackCode::StaleSequence),
+        Just(NackCode::BadChunk),
+        Just(NackCode::UnsupportedVersion),
+        Just(NackCode::UnexpectedMessage),
+        Just(NackCode::InvalidInput),
+    ];
+    (code, "\\PC{0,70}").prop_map(|(code, s)| {
+        let n = Nack::new(code, &s);
+        let mut detail: String<NACK_DETAIL_LEN> = String::new();
+        detail.push_str(&n.detail).unwrap();
+        Nack { code, detail }
+    })
+}
+
+pub fn arb_config() -> impl Strategy<Value = Config> {
+    let target = (any::<[u32; 4]>(), any::<[u32; 10]>()).prop_map(|(m, c)| TargetPrior {
+        mean: m.map(finite),
+        cov: c.map(finite),
+    });
+    let szone = (any::<[u32; 6]>(), any::<[u32; 1]>()).prop_map(|(a, b)| SensingZone {
+        mean: [finite(a[0]), finite(a[1])],
+        cov: [finite(a[2]), finite(a[3]), finite(a[4])],
+        radius_m: finite(a[5]),
+        eps: finite(b[0]),
+    });
+    let czone = any::<[u32; 7]>().prop_map(|a| CommZone {
+        mean: [finite(a[0]), finite(a[1])],
+        cov: [finite(a[2]), finite(a[3]), finite(a[4])],
+        delta: finite(a[5]),
+        eps: finite(a[6]),
+    });
+    (
+        any::<[u32; 12]>(),
+        proptest::option::of(any::<[u32; 4]>()),
+        any::<(bool, bool, u8, u16)>(),
+        vec(target, 0..=MAX_TARGETS),
+        vec(szone, 0..=MAX_SENSING_ZONES),
+        vec(czone, 0..=MAX_COMM_ZONES),
+    )
+        .prop_map(
+            |(f, ws, (norm, cv, n_robots, max_iterations), t, s, c)| Config {
+                dt_s: finite(f[0]),
+                u_max_mps: finite(f[1]),
+                workspace: ws.map(|w| w.map(finite)),
+                w_trace: finite(f[2]),
+                w_control: finite(f[3]),
+                control: if norm {
+                    ControlCost::Norm
+                } else {
+                    ControlCost::Squared
+                },
+                eta: finite(f[4]),
+                sensor: SensorModel {
+                    range_peak: finite(f[5]),
+                    range_shape: finite(f[6]),
+                    bearing_peak: finite(f[7]),
+                    bearing_shape: finite(f[8]),
+                },
+                motion: if cv {
+                    MotionModel::ConstantVelocity
+                } else {
+                    MotionModel::RandomWalk
+                },
+                process_noise: finite(f[9]),
+                n_robots,
+                targets: Vec::from_slice(&t).unwrap(),
+                sensing_zones: Vec::from_slice(&s).unwrap(),
+                comm_zones: Vec::from_slice(&c).unwrap(),
+                comm_range_m: finite(f[10]),
+                min_separation_m: finite(f[11]),
+                solver: SolverSettings {
+                    max_iterations,
+                    tolerance: finite(f[0] ^ f[11]),
+                },
+            },
+        )
+}
+
+/// An f32 from raw bits, NaN mapped to a number so that `==` holds after a round trip.
+pub fn finite(bits: u32) -> f32 {
+    let x = f32::from_bits(bits);
+    if x.is_nan() {
+        1.0
+    } else {
+        x
+    }
+}
+
+/// Any message, of any kind.
+pub fn arb_message() -> impl Strategy<Value = Message> {
+    prop_oneof![
+        any::<u8>().prop_map(|protocol_version| Message::Hello(Hello { protocol_version })),
+        (any::<u8>(), any::<[u8; 4]>(), any::<[u16; 2]>()).prop_map(|(v, c, l)| {
+            Message::HelloAck(HelloAck {
+                protocol_version: v,
+                capacities: Capacities {
+                    max_robots: c[0],
+                    max_targets: c[1],
+                    max_sensing_zones: c[2],
+                    max_comm_zones: c[3],
+                    max_frame_len: l[0],
+                    config_chunk_len: l[1],
+                },
+            })
+        }),
+        any::<(u16, u8, u32)>().prop_map(|(total_len, chunk_count, crc32)| {
+            Message::ConfigBegin(ConfigBegin {
+                total_len,
+                chunk_count,
+                crc32,
+            })
+        }),
+        (any::<u8>(), vec(any::<u8>(), 0..=CONFIG_CHUNK_LEN)).prop_map(|(index, d)| {
+            Message::ConfigChunk(ConfigChunk {
+                index,
+                data: Vec::from_slice(&d).unwrap(),
+            })
+        }),
+        arb_tick_input().prop_map(Message::TickInput),
+        arb_tick_output().prop_map(Message::TickOutput),
+        arb_nack().prop_map(Message::Nack),
+        Just(Message::Heartbeat),
+    ]
+}

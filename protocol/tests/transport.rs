@@ -1,0 +1,52 @@
+//! The Transport over a real OS byte stream (a Unix socket pair standing in for a pty), via
+//! embedded-io-adapters, as the host uses it.
+
+mod common;
+
+use std::os::unix::net::UnixStream;
+
+use embedded_io_adapters::std::FromStd;
+use protocol::*;
+
+#[test]
+fn messages_cross_a_socket_pair_and_noise_is_reported_then_skipped() {
+    let (a, b) = UnixStream::pair().unwrap();
+    let mut host = Transport::new(FromStd::new(a));
+    let mut planner = Transport::new(FromStd::new(b));
+
+    // Line noise first: written raw, ended by a delimiter.
+    std::io::Write::write_all(host.inner_mut().inner_mut(), &[0x12, 0x34, 0x56, 0x00]).unwrap();
+    for (seq, msg) in common::sample_messages().iter().enumerate() {
+        host.send(seq as u32, msg).unwrap();
+    }
+    drop(host);
+
+    assert!(matches!(
+        planner.recv(),
+        Err(RecvError::Decode(DecodeError::Malformed))
+    ));
+    for (seq, msg) in common::sample_messages().iter().enumerate() {
+        let (header, back) = planner.recv().unwrap();
+        assert_eq!(header.seq, seq as u32);
+        assert_eq!(&back, msg);
+    }
+    assert!(matches!(planner.recv(), Err(RecvError::Eof)));
+    let stats = planner.stats();
+    assert_eq!(stats.frames_ok, 8);
+    assert_eq!(stats.malformed, 1);
+}
+
+#[test]
+fn send_refuses_an_inconsistent_tick_input() {
+    let (a, _b) = UnixStream::pair().unwrap();
+    let mut t = Transport::new(FromStd::new(a));
+    let mut input = common::sample_tick_input();
+    input.measurements[0].robot = 9;
+    let err = t.send(1, &Message::TickInput(input)).unwrap_err();
+    assert!(matches!(
+        err,
+        SendError::Encode(EncodeError::InvalidTickInput(
+            TickInputError::RobotOutOfRange { .. }
+        ))
+    ));
+}
