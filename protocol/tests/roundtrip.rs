@@ -98,7 +98,7 @@ proptest! {
         let mut buf = [0u8; MAX_FRAME_LEN];
         let split = ConfigSplitter::new(&config).unwrap();
         let chunks = usize::from(split.chunk_count());
-        prop_assert!(chunks >= 1 && chunks <= CONFIG_MAX_CHUNKS);
+        prop_assert!((1..=CONFIG_MAX_CHUNKS).contains(&chunks));
         for (i, msg) in split.enumerate() {
             let n = encode_frame(&msg, seq0.wrapping_add(i as u32), &mut buf).unwrap();
             wire.extend_from_slice(&buf[..n]);
