@@ -153,7 +153,7 @@ const CORRUPTED_FRAMES: usize = 1_000_000;
 fn a_million_corrupted_frames_none_accepted_and_the_next_good_frame_decodes() {
     let start = std::time::Instant::now();
     let pool = pool();
-    let mut rng = Rng(0x5EED_0F_C0FFEE);
+    let mut rng = Rng(0x5EED_C0FF_EE00_0001);
     let mut d = Decoder::new();
     let mut yielded = Vec::new();
     let mut survived = 0usize; // corrupted-looking streams whose original frame still arrived intact
