@@ -172,6 +172,75 @@ impl<F: Real> Config<F> {
         }
     }
 
+    /// The same configuration in another scalar type (e.g. the host's f64 config for the
+    /// MCU's f32 planner).
+    pub fn cast<G: Real>(&self) -> Config<G> {
+        let c = |x: F| G::lit(x.to_f64());
+        let v2 = |v: &Vector2<F>| Vector2::new(c(v.x), c(v.y));
+        let m2 = |m: &Matrix2<F>| m.map(c);
+        Config {
+            dt: c(self.dt),
+            u_max: c(self.u_max),
+            workspace: self.workspace.map(|w| Workspace {
+                min: v2(&w.min),
+                max: v2(&w.max),
+            }),
+            w_trace: c(self.w_trace),
+            w_control: c(self.w_control),
+            control: match self.control {
+                ControlCost::Norm { eta } => ControlCost::Norm { eta: c(eta) },
+                ControlCost::Squared => ControlCost::Squared,
+            },
+            sensor: SensorModel {
+                range_peak: c(self.sensor.range_peak),
+                range_shape: c(self.sensor.range_shape),
+                bearing_peak: c(self.sensor.bearing_peak),
+                bearing_shape: c(self.sensor.bearing_shape),
+            },
+            motion: self.motion,
+            process_noise: c(self.process_noise),
+            n_robots: self.n_robots,
+            targets: self
+                .targets
+                .iter()
+                .map(|t| TargetPrior {
+                    mean: t.mean.map(c),
+                    cov: t.cov.map(c),
+                })
+                .collect(),
+            sensing_zones: self
+                .sensing_zones
+                .iter()
+                .map(|z| SensingZone {
+                    mean: v2(&z.mean),
+                    cov: m2(&z.cov),
+                    radius: c(z.radius),
+                    eps: c(z.eps),
+                })
+                .collect(),
+            comm_zones: self
+                .comm_zones
+                .iter()
+                .map(|z| CommZone {
+                    mean: v2(&z.mean),
+                    cov: m2(&z.cov),
+                    delta: c(z.delta),
+                    eps: c(z.eps),
+                })
+                .collect(),
+            comm_range: c(self.comm_range),
+            min_separation: c(self.min_separation),
+            solver: SolverSettings {
+                tolerance: if self.solver.tolerance == F::default_tolerance() {
+                    G::default_tolerance()
+                } else {
+                    c(self.solver.tolerance)
+                },
+                max_iterations: self.solver.max_iterations,
+            },
+        }
+    }
+
     /// Checks every field; the first failure is returned, naming the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         use Field as Fd;

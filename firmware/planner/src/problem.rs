@@ -365,6 +365,24 @@ impl<F: Real> Problem<F> {
         self.w_trace * trace + w2 * effort
     }
 
+    /// The difference between the smoothed norm's majoriser curvature `w2·I/n` and its exact
+    /// Hessian `w2·(I/n − uuᵀ/n³)` for robot i: `w2·uuᵀ/n³` (zero for the squared norm).
+    ///
+    /// Away from u = 0 the smoothed norm is nearly a cone, with almost no curvature along u, so
+    /// an exact Newton step for a robot whose optimum is at rest jumps across the tip. The
+    /// solver adds this term for such a robot, which turns its step into the IRLS step of the
+    /// quadratic upper bound: it cannot overshoot the tip.
+    pub fn cone_tip_correction(&self, u: &[F], i: usize) -> Matrix2<F> {
+        match self.control {
+            ControlCost::Norm { eta } => {
+                let v = Vector2::new(u[2 * i], u[2 * i + 1]);
+                let n = (v.norm_squared() + eta * eta).sqrt();
+                v * v.transpose() * (self.w_control / (n * n * n))
+            }
+            ControlCost::Squared => Matrix2::zeros(),
+        }
+    }
+
     /// Calls `f(id, value)` for every constraint, in the documented order.
     pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
         let n = self.n_robots;

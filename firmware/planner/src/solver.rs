@@ -1,59 +1,72 @@
-//! The hand-written solver: a primal log-barrier interior-point method with projected Newton
-//! steps on the command box.
+//! The hand-written solver: a primal-dual interior-point method (log barrier, condensed Newton
+//! system, fraction-to-boundary steps) whose iterates never leave the command box.
 //!
 //! # The problem
 //! ```text
-//! min_u f(u)   s.t.  g_k(u) ≥ 0  (k = 1..m, the constraints of [`crate::problem`]),
-//!                    u ∈ B = [lo, hi]  (the command box)
+//! min_u f(u)   s.t.  g_k(u) ≥ 0   (k = 1..m, the constraints of [`crate::problem`]),
+//!                    lo ≤ u ≤ hi  (the command box)
 //! ```
 //!
-//! # Barrier subproblems
-//! For μ > 0 the solver minimises `φ_μ(u) = f(u) − μ·Σ_k ln g_k(u)` over `B`. Its gradient is
-//! `∇f − Σ_k λ_k ∇g_k` with `λ_k = μ/g_k`, which is the gradient of the Lagrangian
-//! `L = f − Σ λ_k g_k` at those multipliers. So at every iterate:
+//! # Optimality (KKT) conditions
+//! With multipliers λ ≥ 0 for g and ν_lo, ν_hi ≥ 0 for the box, the Lagrangian is
+//! `L = f − Σ λ_k g_k − ν_loᵀ(u − lo) − ν_hiᵀ(hi − u)` and a KKT point satisfies
 //!
 //! ```text
-//! primal feasibility   g_k(u) > 0, u ∈ B            (always: iterates stay strictly inside)
-//! dual feasibility     λ_k = μ/g_k > 0              (always)
-//! complementarity      λ_k·g_k = μ                  (exactly)
-//! stationarity         r(u) = ‖u − P_B(u − ∇_u L)‖_∞   (the projected gradient; it carries
-//!                                                     the box multipliers implicitly)
+//! stationarity       ∇f − Σ λ_k ∇g_k − ν_lo + ν_hi = 0
+//! complementarity    λ_k g_k = 0,  ν_lo,i (u_i − lo_i) = 0,  ν_hi,i (hi_i − u_i) = 0
+//! feasibility        g ≥ 0, lo ≤ u ≤ hi, λ, ν ≥ 0
 //! ```
 //!
-//! and the **KKT residual** is `max(r(u), μ)`. The solver reports `Solved` when it is
-//! ≤ `tolerance` (default 1e-8 in f64, 2e-4 in f32). No per-constraint multiplier is stored,
-//! so memory does not grow with the number of constraints (up to 2 000 at full capacity).
+//! The **KKT residual** is the ∞-norm of the stationarity and complementarity terms (the
+//! iterates are always feasible). `Solved` means KKT residual ≤ `tolerance` (default 1e-8
+//! in f64, 1e-5 in f32).
 //!
-//! # Iteration
-//! Each Newton iteration:
-//! 1. evaluates `∇f, ∇²f` and the barrier's `∇B = −Σ ∇g/g`, `∇²B = Σ (∇g∇gᵀ/g² − ∇²g/g)`
-//!    analytically (no finite differences);
-//! 2. if `r(u) ≤ 10·μ` lowers `μ ← max(μ_end, min(0.2·μ, μ^1.5))` (IPOPT's superlinear rule),
-//!    repeatedly, at no extra evaluation cost (`∇B`, `∇²B` are kept separately);
-//! 3. finds the ε-active set of the box, `A = {i : u_i within ε of a bound and ∇φ_i points
-//!    out}`, `ε = min(r(u), 10⁻³·(hi − lo))` (Bertsekas' projected Newton);
-//! 4. solves `(∇²f + μ∇²B + τI)_FF d_F = −∇φ_F` on the free variables by Cholesky, raising τ
-//!    from 0 until the factorisation succeeds (a non-convex f makes the Hessian indefinite);
-//! 5. backtracks `u(α) = P_B(u + α d)`, α = 1, ½, …, until `u(α)` is strictly feasible and
-//!    satisfies Armijo `φ(u(α)) ≤ φ(u) + 10⁻⁴·∇φᵀ(u(α) − u)`.
+//! # Barrier subproblems and the Newton step
+//! For μ > 0 the method follows the central path, where the complementarity products equal μ.
+//! Linearising the perturbed KKT system and eliminating the multiplier steps gives the
+//! condensed system (Σ = diag(λ/g), Σ_box = diag(ν_lo/(u − lo) + ν_hi/(hi − u)))
+//!
+//! ```text
+//! (∇²f − Σ λ_k ∇²g_k + Jᵀ Σ J + Σ_box + τI) d = −∇φ_μ,
+//! ∇φ_μ = ∇f − μ Σ ∇g_k/g_k − μ/(u − lo) + μ/(hi − u)       (gradient of the barrier function)
+//! dλ_k = μ/g_k − λ_k − (λ_k/g_k)·∇g_kᵀ d,   dν_lo = μ/(u − lo) − ν_lo − ν_lo/(u − lo)·d, …
+//! ```
+//!
+//! τ ≥ 0 is raised from 0 until the Cholesky factorisation succeeds (the trace objective is
+//! not convex), which makes d a descent direction for φ_μ.
+//!
+//! # One iteration
+//! 1. evaluate f, g and their exact derivatives (analytic, no finite differences);
+//! 2. if the μ-subproblem's residual is ≤ 10·μ, lower μ ← max(μ_end, min(0.2·μ, μ^1.5))
+//!    (IPOPT's superlinear rule), as often as it holds, at no extra evaluation cost;
+//! 3. solve the condensed system for d;
+//! 4. fraction-to-boundary: the largest α ≤ 1 that keeps u at least 1 % of its distance inside
+//!    each bound; then backtrack α ← α/2 until every g_k(u + αd) > 0 and Armijo holds:
+//!    `φ_μ(u + αd) ≤ φ_μ(u) + 10⁻⁴·α·∇φ_μᵀd`;
+//! 5. step the multipliers by the same α, each kept ≥ 1 % of its old value and within
+//!    [μ/(10¹⁰ g), 10¹⁰ μ/g] of the central path.
+//!
+//! The box is never violated: steps are cut to stay strictly inside it, and the returned
+//! command is projected onto it as a last safeguard.
 //!
 //! # Start, phase 1 and infeasibility
-//! The start is the warm start (last tick's commands) clamped to the box, blended toward zero
-//! (θ = 1, ¾, ½, 0) until every constraint is ≥ 10⁻⁴. If no blend is strictly feasible, phase 1
-//! solves `min s + ρ/2·‖u − u₀‖²  s.t. g_k(u) + s ≥ 0, u ∈ B` (ρ = 10⁻³) with the same barrier
-//! machinery, starting at `s = 1 − min_k g_k`. It stops as soon as `s ≤ −10⁻⁴` (a strictly
-//! feasible point: go to phase 2). If it converges with `s ≥ 0` there is no command that
-//! satisfies every constraint (to this tolerance, locally): the status is `Infeasible` and the
-//! command is the phase-1 minimiser, which minimises the largest violation.
+//! The start is the warm start (last tick's commands) pushed 1 % of the box width inside the
+//! box, blended toward zero (θ = 1, ¾, ½, 0) until every constraint is ≥ 10⁻⁴. If no blend
+//! is strictly feasible, phase 1 solves `min s + ρ/2·‖u − u₀‖²  s.t. g_k(u) + s ≥ 0, u ∈ box`
+//! (ρ = 10⁻³) with the same machinery from `s = 1 − min_k g_k`, and stops as soon as
+//! `s ≤ −10⁻⁴` (a strictly feasible point: on to phase 2). If phase 1 converges (residual
+//! ≤ max(tolerance, 10⁻⁶)) with `s ≥ 0`, no command satisfies every constraint, locally: the
+//! status is `Infeasible` and the command is the phase-1 solution, which minimises the largest
+//! violation.
 //!
 //! # Bounded work
-//! At most `max_iterations` Newton iterations in total (phase 1 + phase 2; default 60), each
-//! with one derivative evaluation, one Cholesky of at most (2M+1)² and at most 30 backtracking
-//! steps of one value evaluation each. On the cap the status is `IterationLimit` and the command
-//! is the best feasible iterate seen (lowest f), or, if phase 1 never reached feasibility, the
-//! least-violation iterate.
+//! At most `max_iterations` Newton iterations in total (phase 1 + phase 2; default 60). Each
+//! does two passes over the constraints with derivatives, one Cholesky of at most
+//! (2M + 1)² = 33², and at most 30 backtracking steps of one value evaluation each. On the cap
+//! the status is `IterationLimit` and the command is the best feasible iterate seen (lowest f),
+//! or, if phase 1 never reached feasibility, the least-violation iterate.
 
-use crate::capacity::{MAX_VARS, MAX_VARS_PHASE1};
+use crate::capacity::{MAX_CONSTRAINTS, MAX_VARS, MAX_VARS_PHASE1};
 use crate::linalg::{cholesky_in_place, cholesky_solve};
 use crate::problem::{DenseMatrix, Problem};
 use crate::Real;
@@ -85,7 +98,7 @@ impl Status {
 /// A fault in the computation itself (non-finite data), as opposed to a [`Status`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SolveError {
-    /// The problem produced a NaN or infinity at the start point.
+    /// The problem produced a NaN or infinity.
     NonFinite,
 }
 
@@ -129,19 +142,22 @@ pub struct Solution<F> {
     pub iterations: u16,
     /// f(u) at the returned commands.
     pub objective: F,
-    /// max(projected Lagrangian gradient, μ) at the last iterate.
+    /// KKT residual at the last iterate.
     pub kkt_residual: F,
     /// The smallest constraint value at the returned commands.
     pub min_constraint: F,
 }
 
-/// Tunables that are not user settings.
 const INTERIOR_MARGIN: f64 = 1e-4;
+const BOUND_PUSH: f64 = 1e-2;
 const PHASE1_PROX: f64 = 1e-3;
+const PHASE1_TOL: f64 = 1e-6;
 const MAX_BACKTRACKS: usize = 30;
 const ARMIJO: f64 = 1e-4;
 const KAPPA_EPS: f64 = 10.0;
 const KAPPA_MU: f64 = 0.2;
+const KAPPA_SIGMA: f64 = 1e10;
+const TAU_MIN: f64 = 0.99;
 
 enum LoopEnd {
     Converged,
@@ -150,16 +166,36 @@ enum LoopEnd {
     Phase1Feasible,
 }
 
+/// Residuals at the current iterate.
+#[derive(Clone, Copy)]
+struct Residuals<F> {
+    /// ‖∇_u L‖∞.
+    stationarity: F,
+    /// Smallest and largest complementarity product.
+    comp_min: F,
+    comp_max: F,
+}
+
+impl<F: Real> Residuals<F> {
+    /// The μ-subproblem's residual.
+    fn at(&self, mu: F) -> F {
+        self.stationarity
+            .max((self.comp_max - mu).abs())
+            .max((mu - self.comp_min).abs())
+    }
+}
+
 /// The solver's workspace: every buffer, allocated once and reused every tick.
 ///
-/// Holds three dense `(2M+1)²` matrices (objective Hessian, barrier Hessian, factor) and nine
-/// vectors of `2M+1` scalars: 3·33² + 9·33 = 3 564 scalars at M = 16 (14 KiB in f32).
+/// Two dense `(2M+1)²` matrices (Newton matrix and its factor), ten vectors of `2M+1` scalars
+/// and one multiplier per constraint: 2·33² + 10·33 + 2 168 = 4 676 scalars at full capacity
+/// (18.3 KiB in f32).
 #[derive(Clone)]
 pub struct Solver<F: Real> {
-    hess_f: DenseMatrix<F>,
-    hess_b: DenseMatrix<F>,
+    hess: DenseMatrix<F>,
     factor: DenseMatrix<F>,
     grad_f: [F; NP],
+    /// −Σ ∇g_k/g_k − 1/(u − lo) + 1/(hi − u): ∇φ_μ = grad_f + μ·grad_b.
     grad_b: [F; NP],
     grad: [F; NP],
     dir: [F; NP],
@@ -168,10 +204,21 @@ pub struct Solver<F: Real> {
     best: [F; NP],
     lo: [F; NP],
     hi: [F; NP],
-    free: [u8; NP],
+    nu_lo: [F; NP],
+    nu_hi: [F; NP],
+    lam: [F; MAX_CONSTRAINTS],
     z_ref: [F; NP],
+    free: [u8; NP],
     /// Last successful Hessian regularisation τ.
     reg: F,
+    /// Levenberg–Marquardt damping: the τ each factorisation starts from. Raised when the
+    /// line search had to cut a step short, lowered after full steps.
+    damping: F,
+    /// KKT residual at the last evaluated iterate.
+    kkt_of_last: F,
+    /// Largest diagonal entry of the objective's Hessian at the last iterate: the scale of
+    /// the regularisation τ.
+    curvature_scale: F,
 }
 
 impl<F: Real> Default for Solver<F> {
@@ -188,8 +235,7 @@ impl<F: Real> Solver<F> {
     pub fn new() -> Self {
         let z = [F::zero(); NP];
         Self {
-            hess_f: DenseMatrix::zeros(),
-            hess_b: DenseMatrix::zeros(),
+            hess: DenseMatrix::zeros(),
             factor: DenseMatrix::zeros(),
             grad_f: z,
             grad_b: z,
@@ -200,9 +246,15 @@ impl<F: Real> Solver<F> {
             best: z,
             lo: z,
             hi: z,
-            free: [0; NP],
+            nu_lo: z,
+            nu_hi: z,
+            lam: [F::zero(); MAX_CONSTRAINTS],
             z_ref: z,
+            free: [0; NP],
             reg: F::zero(),
+            damping: F::zero(),
+            kkt_of_last: F::zero(),
+            curvature_scale: F::one(),
         }
     }
 
@@ -223,10 +275,11 @@ impl<F: Real> Solver<F> {
         self.hi[n] = inf;
         let margin = F::lit(INTERIOR_MARGIN);
         let tol = settings.tolerance;
-        let mu_end = tol * F::lit(0.1);
         let cap = settings.max_iterations;
 
-        // Start: blend the clamped warm start toward zero until strictly inside.
+        // Start: the warm start pushed inside the box, blended toward zero until strictly
+        // feasible.
+        let push = F::lit(BOUND_PUSH);
         let mut best_min = -inf;
         let mut start = [F::zero(); NP];
         for theta in [1.0, 0.75, 0.5, 0.0] {
@@ -237,10 +290,13 @@ impl<F: Real> Solver<F> {
                     .copied()
                     .filter(|v| v.finite())
                     .unwrap_or(F::zero());
-                let w = clamp(w, self.lo[k], self.hi[k]);
-                self.trial[k] = clamp(th * w, self.lo[k], self.hi[k]);
+                let inset = push * (self.hi[k] - self.lo[k]);
+                self.trial[k] = clamp(th * w, self.lo[k] + inset, self.hi[k] - inset);
             }
             let m = p.min_constraint(&self.trial[..n]);
+            if !m.finite() && m != inf {
+                return Err(SolveError::NonFinite);
+            }
             if m > best_min || theta == 1.0 {
                 best_min = m;
                 start[..n].copy_from_slice(&self.trial[..n]);
@@ -249,40 +305,30 @@ impl<F: Real> Solver<F> {
                 break;
             }
         }
-        if !best_min.finite() && best_min != inf {
-            return Err(SolveError::NonFinite);
-        }
         self.z[..n].copy_from_slice(&start[..n]);
+        self.damping = F::zero();
         let mut iterations = 0u16;
 
         if !(best_min > F::zero()) {
-            // Phase 1: find a strictly feasible point, or the least-violation command.
+            // Phase 1: a strictly feasible point, or the least-violation command.
             self.z_ref[..n].copy_from_slice(&start[..n]);
             self.z[n] = F::one() - best_min;
-            let end = self.run(p, true, settings.mu_init, tol, mu_end, &mut iterations, cap);
-            let s = self.z[n];
-            let feasible = matches!(end, LoopEnd::Phase1Feasible) || s < F::zero();
-            if !feasible || p.min_constraint(&self.z[..n]) <= F::zero() {
+            let tol1 = tol.max(F::lit(PHASE1_TOL));
+            let end = self.run(p, true, settings.mu_init, tol1, &mut iterations, cap);
+            let feasible = matches!(end, LoopEnd::Phase1Feasible)
+                || (self.z[n] < F::zero() && p.min_constraint(&self.z[..n]) > F::zero());
+            if !feasible {
                 let status = match end {
                     LoopEnd::Converged => Status::Infeasible,
                     _ => Status::IterationLimit,
                 };
-                let kkt = self.residual(n + 1);
+                let kkt = self.kkt_of_last;
                 return self.finish(p, status, iterations, kkt);
             }
         }
 
-        // Phase 2.
-        let end = self.run(
-            p,
-            false,
-            settings.mu_init,
-            tol,
-            mu_end,
-            &mut iterations,
-            cap,
-        );
-        let kkt = self.residual(n);
+        let end = self.run(p, false, settings.mu_init, tol, &mut iterations, cap);
+        let kkt = self.kkt_of_last;
         match end {
             LoopEnd::Converged => self.finish(p, Status::Solved, iterations, kkt),
             _ => {
@@ -319,17 +365,12 @@ impl<F: Real> Solver<F> {
         })
     }
 
-    /// r(z) for the current gradient: ‖z − P(z − ∇φ)‖_∞ over `nn` variables.
-    fn residual(&self, nn: usize) -> F {
-        let mut r = F::zero();
-        for k in 0..nn {
-            let proj = clamp(self.z[k] - self.grad[k], self.lo[k], self.hi[k]);
-            r = r.max((self.z[k] - proj).abs());
-        }
-        r
+    #[inline]
+    fn is_free(&self, k: usize) -> bool {
+        self.hi[k] > self.lo[k]
     }
 
-    /// φ_μ and f at `z` (phase 1: f = s + ρ/2‖u − u₀‖²); `None` if not strictly feasible.
+    /// φ_μ and f at `z` (phase 1: f = s + ρ/2‖u − u₀‖²); `None` unless strictly feasible.
     fn barrier_value(&self, p: &Problem<F>, z: &[F], phase1: bool, mu: F) -> Option<(F, F)> {
         let n = p.n_vars();
         let s = if phase1 { z[n] } else { F::zero() };
@@ -353,87 +394,219 @@ impl<F: Real> Solver<F> {
                 ok = false;
             }
         });
+        for k in 0..n {
+            if self.is_free(k) {
+                let (a, b) = (z[k] - self.lo[k], self.hi[k] - z[k]);
+                if a > F::zero() && b > F::zero() {
+                    barrier -= a.ln() + b.ln();
+                } else {
+                    ok = false;
+                }
+            }
+        }
         let phi = f + mu * barrier;
         (ok && phi.finite()).then_some((phi, f))
     }
 
-    /// ∇f, ∇²f, ∇B, ∇²B at self.z.
-    fn derivatives(&mut self, p: &Problem<F>, phase1: bool) {
+    /// Central-path multipliers for the current point: λ_k = μ/g_k, ν = μ/distance.
+    fn init_duals(&mut self, p: &Problem<F>, phase1: bool, mu: F) {
+        let n = p.n_vars();
+        let s = if phase1 { self.z[n] } else { F::zero() };
+        let lam = &mut self.lam;
+        let mut k = 0;
+        p.for_each_constraint(&self.z[..n], |_, g| {
+            lam[k] = mu / (g + s);
+            k += 1;
+        });
+        for i in 0..n {
+            if self.is_free(i) {
+                self.nu_lo[i] = mu / (self.z[i] - self.lo[i]);
+                self.nu_hi[i] = mu / (self.hi[i] - self.z[i]);
+            } else {
+                self.nu_lo[i] = F::zero();
+                self.nu_hi[i] = F::zero();
+            }
+        }
+        self.nu_lo[n] = F::zero();
+        self.nu_hi[n] = F::zero();
+    }
+
+    /// At self.z: ∇f, the condensed Newton matrix, the barrier gradient, and the residuals.
+    /// Also pulls each multiplier back within [μ/(κΣ g), κΣ μ/g] of the central path.
+    fn derivatives(&mut self, p: &Problem<F>, phase1: bool, mu: F) -> Residuals<F> {
         let n = p.n_vars();
         let nn = n + phase1 as usize;
         let rho = F::lit(PHASE1_PROX);
         if phase1 {
             for r in 0..nn {
                 for c in 0..nn {
-                    self.hess_f[(r, c)] = F::zero();
+                    self.hess[(r, c)] = F::zero();
                 }
             }
             for k in 0..n {
                 self.grad_f[k] = rho * (self.z[k] - self.z_ref[k]);
-                self.hess_f[(k, k)] = rho;
+                self.hess[(k, k)] = rho;
             }
             self.grad_f[n] = F::one();
         } else {
-            p.objective_derivatives(&self.z[..n], &mut self.grad_f, &mut self.hess_f);
+            p.objective_derivatives(&self.z[..n], &mut self.grad_f, &mut self.hess);
         }
+        let mut scale = F::zero();
+        for k in 0..n {
+            scale = scale.max(self.hess[(k, k)].abs());
+        }
+        self.curvature_scale = scale.max(F::lit(1e-12));
+        // self.grad accumulates the Lagrangian gradient ∇f − Σλ∇g − ν_lo + ν_hi.
         for k in 0..nn {
             self.grad_b[k] = F::zero();
-            for c in 0..nn {
-                self.hess_b[(k, c)] = F::zero();
-            }
+            self.grad[k] = self.grad_f[k];
         }
         let s = if phase1 { self.z[n] } else { F::zero() };
         let dt = p.dt;
         let dt2 = dt * dt;
-        let (grad_b, hess_b) = (&mut self.grad_b, &mut self.hess_b);
-        p.for_each_constraint_derivative(&self.z[..n], |_, lc| {
-            let g = lc.value + s;
-            let inv = F::one() / g;
-            let inv2 = inv * inv;
-            let m = 2 * lc.n_robots;
-            let idx = [
-                2 * lc.robots[0],
-                2 * lc.robots[0] + 1,
-                2 * lc.robots[1],
-                2 * lc.robots[1] + 1,
-            ];
-            let mut gu = [F::zero(); 4];
-            for r in 0..m {
-                gu[r] = dt * lc.grad[r];
-                grad_b[idx[r]] -= gu[r] * inv;
-            }
-            for r in 0..m {
-                for c in 0..m {
-                    hess_b[(idx[r], idx[c])] += gu[r] * gu[c] * inv2 - dt2 * lc.hess[r][c] * inv;
-                }
-            }
-            if phase1 {
-                grad_b[n] -= inv;
+        let ks = F::lit(KAPPA_SIGMA);
+        let inf = F::lit(f64::INFINITY);
+        let (mut comp_min, mut comp_max) = (inf, F::zero());
+        let mut lam_sum = F::zero();
+        let mut count = 0usize;
+        {
+            let (grad_b, grad, hess, lam) = (
+                &mut self.grad_b,
+                &mut self.grad,
+                &mut self.hess,
+                &mut self.lam,
+            );
+            p.for_each_constraint_derivative(&self.z[..n], |_, lc| {
+                let g = lc.value + s;
+                let l = clamp(lam[count], mu / (ks * g), ks * mu / g);
+                lam[count] = l;
+                count += 1;
+                lam_sum += l;
+                let c = l * g;
+                comp_min = comp_min.min(c);
+                comp_max = comp_max.max(c);
+                let inv = F::one() / g;
+                let sigma = l * inv;
+                let m = 2 * lc.n_robots;
+                let idx = [
+                    2 * lc.robots[0],
+                    2 * lc.robots[0] + 1,
+                    2 * lc.robots[1],
+                    2 * lc.robots[1] + 1,
+                ];
+                let mut gu = [F::zero(); 4];
                 for r in 0..m {
-                    hess_b[(idx[r], n)] += gu[r] * inv2;
-                    hess_b[(n, idx[r])] += gu[r] * inv2;
+                    gu[r] = dt * lc.grad[r];
+                    grad_b[idx[r]] -= gu[r] * inv;
+                    grad[idx[r]] -= l * gu[r];
                 }
-                hess_b[(n, n)] += inv2;
+                for r in 0..m {
+                    for c in 0..m {
+                        hess[(idx[r], idx[c])] += sigma * gu[r] * gu[c] - l * dt2 * lc.hess[r][c];
+                    }
+                }
+                if phase1 {
+                    grad_b[n] -= inv;
+                    grad[n] -= l;
+                    for r in 0..m {
+                        hess[(idx[r], n)] += sigma * gu[r];
+                        hess[(n, idx[r])] += sigma * gu[r];
+                    }
+                    hess[(n, n)] += sigma;
+                }
+            });
+        }
+        for i in 0..n {
+            if !self.is_free(i) {
+                continue;
             }
-        });
+            let (a, b) = (self.z[i] - self.lo[i], self.hi[i] - self.z[i]);
+            let nl = clamp(self.nu_lo[i], mu / (ks * a), ks * mu / a);
+            let nh = clamp(self.nu_hi[i], mu / (ks * b), ks * mu / b);
+            self.nu_lo[i] = nl;
+            self.nu_hi[i] = nh;
+            lam_sum += nl + nh;
+            count += 2;
+            for c in [nl * a, nh * b] {
+                comp_min = comp_min.min(c);
+                comp_max = comp_max.max(c);
+            }
+            self.hess[(i, i)] += nl / a + nh / b;
+            self.grad_b[i] += F::one() / b - F::one() / a;
+            self.grad[i] += nh - nl;
+        }
+        let mut stat = F::zero();
+        for k in 0..nn {
+            if self.is_free(k) {
+                stat = stat.max(self.grad[k].abs());
+            }
+        }
+        // IPOPT's scaling: large multipliers relax the stationarity test.
+        let s_max = F::lit(100.0);
+        let s_d = if count > 0 {
+            (lam_sum / F::lit(count as f64)).max(s_max) / s_max
+        } else {
+            F::one()
+        };
+        if comp_min == inf {
+            comp_min = F::zero();
+        }
+        Residuals {
+            stationarity: stat / s_d,
+            comp_min,
+            comp_max,
+        }
     }
 
-    /// The barrier loop shared by both phases. Works on self.z; updates `iterations`.
-    #[allow(clippy::too_many_arguments)]
+    /// Steps every multiplier by α along its Newton direction, computed at self.z (the old
+    /// point) with the primal direction self.dir, keeping each ≥ (1 − τ) of its old value.
+    fn step_duals(&mut self, p: &Problem<F>, phase1: bool, mu: F, alpha: F, tau: F) {
+        let n = p.n_vars();
+        let s = if phase1 { self.z[n] } else { F::zero() };
+        let ds = if phase1 { self.dir[n] } else { F::zero() };
+        let dt = p.dt;
+        let floor = F::one() - tau;
+        let (lam, dir) = (&mut self.lam, &self.dir);
+        let mut k = 0;
+        p.for_each_constraint_derivative(&self.z[..n], |_, lc| {
+            let g = lc.value + s;
+            let mut jd = ds;
+            for r in 0..lc.n_robots {
+                let i = lc.robots[r];
+                jd += dt * (lc.grad[2 * r] * dir[2 * i] + lc.grad[2 * r + 1] * dir[2 * i + 1]);
+            }
+            let l = lam[k];
+            let dl = mu / g - l - l / g * jd;
+            lam[k] = (l + alpha * dl).max(floor * l);
+            k += 1;
+        });
+        for i in 0..n {
+            if !self.is_free(i) {
+                continue;
+            }
+            let (a, b) = (self.z[i] - self.lo[i], self.hi[i] - self.z[i]);
+            let (nl, nh, d) = (self.nu_lo[i], self.nu_hi[i], self.dir[i]);
+            self.nu_lo[i] = (nl + alpha * (mu / a - nl - nl / a * d)).max(floor * nl);
+            self.nu_hi[i] = (nh + alpha * (mu / b - nh + nh / b * d)).max(floor * nh);
+        }
+    }
+
+    /// The interior-point loop shared by both phases. Works on self.z.
     fn run(
         &mut self,
         p: &Problem<F>,
         phase1: bool,
         mu0: F,
         tol: F,
-        mu_end: F,
         iterations: &mut u16,
         cap: u16,
     ) -> LoopEnd {
         let n = p.n_vars();
         let nn = n + phase1 as usize;
         let margin = F::lit(INTERIOR_MARGIN);
+        let mu_end = tol * F::lit(0.1);
         let mut mu = mu0.max(mu_end);
+        self.init_duals(p, phase1, mu);
         let Some((mut phi, f0)) = self.barrier_value(p, &self.z, phase1, mu) else {
             return LoopEnd::Stall;
         };
@@ -441,27 +614,28 @@ impl<F: Real> Solver<F> {
         let mut best_f = f0;
         self.best = self.z;
         loop {
-            self.derivatives(p, phase1);
-            // Lower μ while the subproblem is solved well enough at this point.
-            let mut r;
+            let res = self.derivatives(p, phase1, mu);
             loop {
-                for k in 0..nn {
-                    self.grad[k] = self.grad_f[k] + mu * self.grad_b[k];
-                }
-                r = self.residual(nn);
-                if !r.finite() {
+                self.kkt_of_last = res.at(F::zero());
+                if !self.kkt_of_last.finite() {
                     return LoopEnd::Stall;
                 }
-                if mu <= mu_end && r <= tol {
+                if self.kkt_of_last <= tol {
                     return LoopEnd::Converged;
                 }
-                if mu > mu_end && r <= F::lit(KAPPA_EPS) * mu {
+                if mu > mu_end && res.at(mu) <= F::lit(KAPPA_EPS) * mu {
                     mu = mu_end.max((F::lit(KAPPA_MU) * mu).min(mu * mu.sqrt()));
                     continue;
                 }
                 break;
             }
-            // φ at this point depends on μ: re-evaluate it only if μ moved.
+            for k in 0..nn {
+                self.grad[k] = if self.is_free(k) {
+                    self.grad_f[k] + mu * self.grad_b[k]
+                } else {
+                    F::zero()
+                };
+            }
             if phi_mu != mu {
                 match self.barrier_value(p, &self.z, phase1, mu) {
                     Some((v, _)) => phi = v,
@@ -473,54 +647,160 @@ impl<F: Real> Solver<F> {
                 return LoopEnd::Cap;
             }
             *iterations += 1;
-            self.newton_direction(nn, mu, r);
-            // Projected backtracking line search.
-            let mut alpha = F::one();
-            let mut accepted = false;
-            let eps_f = F::lit(10.0) * F::default_epsilon() * phi.abs();
-            for _ in 0..MAX_BACKTRACKS {
-                let mut decrease = F::zero();
-                for k in 0..nn {
-                    self.trial[k] = clamp(self.z[k] + alpha * self.dir[k], self.lo[k], self.hi[k]);
-                    decrease += self.grad[k] * (self.trial[k] - self.z[k]);
-                }
-                if let Some((v, f)) = self.barrier_value(p, &self.trial, phase1, mu) {
-                    if v <= phi + F::lit(ARMIJO) * decrease + eps_f {
-                        phi = v;
-                        self.z[..nn].copy_from_slice(&self.trial[..nn]);
-                        if !phase1 && f < best_f {
-                            best_f = f;
-                            self.best = self.z;
-                        }
-                        accepted = true;
-                        break;
+            let tau = F::lit(TAU_MIN).max(F::one() - mu);
+            self.newton_direction(nn);
+            let (mut alpha, mut slope) = self.step_bounds(nn, tau);
+            // An exact Newton step that carries a robot across the tip of its norm's cone and
+            // fails the sufficient-decrease test is replaced by the safeguarded step.
+            let mut accepted = None;
+            if !phase1 && self.crosses_cone_tip(p) {
+                accepted = self.try_step(p, phase1, mu, phi, alpha, slope);
+                if accepted.is_none() {
+                    // First guess that those robots come to rest at the tip, then fall back
+                    // to the majorised (IRLS) step for them.
+                    self.aim_at_cone_tip(p);
+                    (alpha, slope) = self.step_bounds(nn, tau);
+                    if slope < F::zero() {
+                        accepted = self.try_step(p, phase1, mu, phi, alpha, slope);
+                    }
+                    if accepted.is_none() {
+                        self.newton_direction(nn);
+                        self.cone_tip_safeguard(p);
+                        self.newton_direction(nn);
+                        (alpha, slope) = self.step_bounds(nn, tau);
                     }
                 }
-                alpha *= F::lit(0.5);
             }
-            if phase1 && self.z[n] <= -margin {
-                return LoopEnd::Phase1Feasible;
-            }
-            if !accepted {
-                if mu > mu_end {
-                    mu = mu_end.max(F::lit(KAPPA_MU) * mu);
-                    continue;
+            for _ in 0..MAX_BACKTRACKS {
+                if accepted.is_some() {
+                    break;
                 }
+                accepted = self.try_step(p, phase1, mu, phi, alpha, slope);
+                if accepted.is_none() {
+                    alpha *= F::lit(0.5);
+                }
+            }
+            let Some((v, f)) = accepted else {
                 return LoopEnd::Stall;
+            };
+            // Short steps mean the quadratic model is poor here (negative curvature, the
+            // norm's cone): damp the next Newton step, as a trust region would.
+            if alpha < F::lit(0.25) {
+                let floor = F::lit(1e-4) * self.curvature_scale;
+                self.damping = (self.damping * F::lit(4.0)).max(floor);
+            } else if alpha == F::one() {
+                self.damping /= F::lit(4.0);
+                if self.damping < F::lit(1e-8) * self.curvature_scale {
+                    self.damping = F::zero();
+                }
+            }
+            self.step_duals(p, phase1, mu, alpha, tau);
+            self.z[..nn].copy_from_slice(&self.trial[..nn]);
+            phi = v;
+            if phase1 {
+                if self.z[n] <= -margin {
+                    return LoopEnd::Phase1Feasible;
+                }
+            } else if f < best_f {
+                best_f = f;
+                self.best = self.z;
             }
         }
     }
 
-    /// Projected-Newton direction into self.dir (zero on the ε-active set).
-    fn newton_direction(&mut self, nn: usize, mu: F, r: F) {
+    /// The fraction-to-boundary step bound for the box and the directional derivative ∇φᵀd.
+    fn step_bounds(&self, nn: usize, tau: F) -> (F, F) {
+        let inf = F::lit(f64::INFINITY);
+        let mut alpha = F::one();
+        let mut slope = F::zero();
+        for k in 0..nn {
+            let d = self.dir[k];
+            slope += self.grad[k] * d;
+            if d < F::zero() && self.lo[k] > -inf {
+                alpha = alpha.min(tau * (self.z[k] - self.lo[k]) / -d);
+            } else if d > F::zero() && self.hi[k] < inf {
+                alpha = alpha.min(tau * (self.hi[k] - self.z[k]) / d);
+            }
+        }
+        (alpha, slope)
+    }
+
+    /// Evaluates z + α·d into self.trial; returns (φ, f) there if it is strictly feasible and
+    /// satisfies Armijo (with a rounding allowance of 10 ulp of φ).
+    fn try_step(
+        &mut self,
+        p: &Problem<F>,
+        phase1: bool,
+        mu: F,
+        phi: F,
+        alpha: F,
+        slope: F,
+    ) -> Option<(F, F)> {
+        let nn = p.n_vars() + phase1 as usize;
+        for k in 0..nn {
+            self.trial[k] = self.z[k] + alpha * self.dir[k];
+        }
+        let eps_f = F::lit(10.0) * F::default_epsilon() * phi.abs();
+        let (v, f) = self.barrier_value(p, &self.trial, phase1, mu)?;
+        (v <= phi + F::lit(ARMIJO) * alpha * slope + eps_f).then_some((v, f))
+    }
+
+    /// Largest diagonal entry of the Newton matrix over the free variables (≥ 1e-8).
+    fn newton_diagonal_scale(&self, m: usize) -> F {
+        let mut max_diag = F::zero();
+        for a in 0..m {
+            let i = self.free[a] as usize;
+            max_diag = max_diag.max(self.hess[(i, i)].abs());
+        }
+        max_diag.max(F::lit(1e-8))
+    }
+
+    /// For every robot whose step reverses its command, replace its step by −u_i: the
+    /// step that brings it to rest at the tip of its norm's cone.
+    fn aim_at_cone_tip(&mut self, p: &Problem<F>) {
+        for i in 0..p.n_robots {
+            let (a, b) = (2 * i, 2 * i + 1);
+            if self.z[a] * (self.z[a] + self.dir[a]) + self.z[b] * (self.z[b] + self.dir[b])
+                < F::zero()
+            {
+                self.dir[a] = -self.z[a];
+                self.dir[b] = -self.z[b];
+            }
+        }
+    }
+
+    /// Whether the current direction reverses some robot's command.
+    fn crosses_cone_tip(&self, p: &Problem<F>) -> bool {
+        (0..p.n_robots).any(|i| {
+            let (a, b) = (2 * i, 2 * i + 1);
+            self.z[a] * (self.z[a] + self.dir[a]) + self.z[b] * (self.z[b] + self.dir[b])
+                < F::zero()
+        })
+    }
+
+    /// A robot whose Newton step would reverse its command crossed the tip of the smoothed
+    /// norm's cone (see [`Problem::cone_tip_correction`]): give it the majoriser's curvature.
+    fn cone_tip_safeguard(&mut self, p: &Problem<F>) {
+        for i in 0..p.n_robots {
+            let (a, b) = (2 * i, 2 * i + 1);
+            let next = (self.z[a] + self.dir[a], self.z[b] + self.dir[b]);
+            if self.z[a] * next.0 + self.z[b] * next.1 < F::zero() {
+                let c = p.cone_tip_correction(&self.z, i);
+                self.hess[(a, a)] += c[(0, 0)];
+                self.hess[(a, b)] += c[(0, 1)];
+                self.hess[(b, a)] += c[(1, 0)];
+                self.hess[(b, b)] += c[(1, 1)];
+            }
+        }
+    }
+
+    /// Newton direction on the free variables into self.dir, raising τ until the
+    /// factorisation succeeds.
+    fn newton_direction(&mut self, nn: usize) {
         let mut m = 0;
         for k in 0..nn {
-            let width = self.hi[k] - self.lo[k];
-            let eps = r.min(F::lit(1e-3) * width);
-            let at_lo = self.z[k] <= self.lo[k] + eps && self.grad[k] > F::zero();
-            let at_hi = self.z[k] >= self.hi[k] - eps && self.grad[k] < F::zero();
             self.dir[k] = F::zero();
-            if !(at_lo || at_hi) && width > F::zero() {
+            if self.is_free(k) {
                 self.free[m] = k as u8;
                 m += 1;
             }
@@ -528,19 +808,12 @@ impl<F: Real> Solver<F> {
         if m == 0 {
             return;
         }
-        let mut max_diag = F::zero();
-        for a in 0..m {
-            let i = self.free[a] as usize;
-            max_diag = max_diag.max((self.hess_f[(i, i)] + mu * self.hess_b[(i, i)]).abs());
-        }
-        let mut tau = F::zero();
-        let mut rhs = [F::zero(); NP];
+        let mut tau = self.damping;
         for _ in 0..40 {
             for a in 0..m {
                 let i = self.free[a] as usize;
                 for b in 0..=a {
-                    let j = self.free[b] as usize;
-                    self.factor[(a, b)] = self.hess_f[(i, j)] + mu * self.hess_b[(i, j)];
+                    self.factor[(a, b)] = self.hess[(i, self.free[b] as usize)];
                 }
                 self.factor[(a, a)] += tau;
             }
@@ -548,7 +821,7 @@ impl<F: Real> Solver<F> {
                 break;
             }
             tau = if tau == F::zero() {
-                let base = F::lit(1e-4) * max_diag.max(F::lit(1e-8));
+                let base = F::lit(1e-4) * self.newton_diagonal_scale(m);
                 if self.reg > F::zero() {
                     (self.reg / F::lit(3.0)).max(base * F::lit(1e-4))
                 } else {
@@ -559,6 +832,7 @@ impl<F: Real> Solver<F> {
             };
         }
         self.reg = tau;
+        let mut rhs = [F::zero(); NP];
         for a in 0..m {
             rhs[a] = -self.grad[self.free[a] as usize];
         }
