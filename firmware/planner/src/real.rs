@@ -58,7 +58,7 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn default_tolerance() -> Self {
-        1e-5
+        1e-6
     }
     #[inline(always)]
     fn finite(self) -> bool {

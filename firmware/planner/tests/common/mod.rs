@@ -57,6 +57,23 @@ impl Instance {
         }
     }
 
+    /// The same instance with every input rounded to f32 (still in f64), so an f64 and an f32
+    /// solve see identical numbers.
+    pub fn rounded_to_f32(&self) -> Instance {
+        let r = |x: f64| x as f32 as f64;
+        let cfg: Config<f64> = self.cfg.cast::<f32>().cast();
+        let positions = self.positions.iter().map(|p| p.map(r)).collect();
+        let terms = self
+            .terms
+            .iter()
+            .map(|t| TargetTerm {
+                mean: t.mean.map(r),
+                prior_info: t.prior_info.map(r),
+            })
+            .collect();
+        Instance::new(cfg, positions, self.mask, terms)
+    }
+
     /// The same instance in f32.
     pub fn problem_f32(&self) -> Problem<f32> {
         let positions: Vec<Vector2<f32>> = self.positions.iter().map(|p| p.cast()).collect();
