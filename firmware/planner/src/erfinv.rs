@@ -22,7 +22,7 @@ pub fn erfinv(y: f64) -> f64 {
     }
     let mut x = giles(y);
     // Newton on erf(x) = y: x ← x − (erf(x) − y) / (2/√π · e^(−x²)).
-    const TWO_OVER_SQRT_PI: f64 = 1.128_379_167_095_512_6;
+    const TWO_OVER_SQRT_PI: f64 = core::f64::consts::FRAC_2_SQRT_PI;
     for _ in 0..2 {
         let err = libm::erf(x) - y;
         let slope = TWO_OVER_SQRT_PI * libm::exp(-x * x);
@@ -101,7 +101,7 @@ mod tests {
         // erf⁻¹(0.5) = 0.476936276204469873381418353643130559808969749059470644703882695919383448...
         assert!((erfinv(0.5) - 0.476_936_276_204_469_9).abs() < 1e-15);
         // erf⁻¹(0.9) = 1.1630871536766740867262542605629475934779325500020816...
-        assert!((erfinv(0.9) - 1.163_087_153_676_674_1).abs() < 1e-14);
+        assert!((erfinv(0.9) - 1.163_087_153_676_674).abs() < 1e-14);
         assert_eq!(erfinv(0.0), 0.0);
         assert!((erfinv(-0.9) + erfinv(0.9)).abs() < 1e-15);
         assert!(erfinv(1.5).is_nan());

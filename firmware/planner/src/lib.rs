@@ -28,6 +28,10 @@
 //! typed error or a status).
 #![no_std]
 #![deny(unsafe_code)]
+// Dense linear algebra reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+// `!(x > 0)` is deliberate throughout: it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod capacity;
 pub mod ekf;

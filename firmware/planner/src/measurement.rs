@@ -1,5 +1,5 @@
 //! The range–bearing sensor: its measurement function, Jacobian and information, shared by the
-//! EKF update ([`crate::ekf`]) and the planning objective ([`crate::objective`]).
+//! EKF update ([`crate::ekf`]) and the planning objective ([`crate::problem`]).
 //!
 //! # Geometry (as in the authors' code)
 //! For a robot at `y` and a target at `t`, let `p = y − t`, `s = ‖p‖² + 1e-4` and `d = √s`.

@@ -511,6 +511,8 @@ impl fmt::Display for ConfigError {
     }
 }
 
+impl core::error::Error for ConfigError {}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -549,7 +551,8 @@ mod tests {
 
     #[test]
     fn each_bad_field_is_named() {
-        let cases: [(fn(&mut Config<f64>), Field, Reason); 10] = [
+        type Case = (fn(&mut Config<f64>), Field, Reason);
+        let cases: [Case; 10] = [
             (|c| c.dt = f64::NAN, Field::Dt, Reason::NotFinite),
             (|c| c.u_max = 0.0, Field::UMax, Reason::NotPositive),
             (

@@ -842,3 +842,5 @@ impl<F: Real> Solver<F> {
         }
     }
 }
+
+impl core::error::Error for SolveError {}

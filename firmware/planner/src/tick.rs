@@ -133,6 +133,8 @@ impl core::fmt::Display for TickError {
     }
 }
 
+impl core::error::Error for TickError {}
+
 /// Counters over the planner's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PlannerStats {

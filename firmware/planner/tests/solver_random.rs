@@ -1,5 +1,6 @@
 //! The solver on random instances: exact derivatives, KKT, local optimality, f32 vs f64,
 //! bounded commands on every path.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 

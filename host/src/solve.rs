@@ -1,0 +1,447 @@
+//! `host solve PROBLEM.json`: one tick's problem, solved offline.
+//!
+//! The file format is documented in README.md ("host solve"). Every field is checked: a JSON
+//! error names its path (`sensing_zones[0].cov`), a value error names the field and why.
+
+use std::fmt;
+use std::path::Path;
+use std::time::Instant;
+
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
+use planner::model::{
+    check_count, CommZone, Config, ConfigError, ControlCost, Field, SensingZone, SensorModel,
+    SolverSettings, TargetPrior, Workspace,
+};
+use planner::problem::{ConstraintId, Problem, TargetTerm};
+use planner::solver::{Settings, Solver};
+use planner::tick::zone_reports;
+use serde::{Deserialize, Serialize};
+
+/// The problem file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemFile {
+    pub dt: f64,
+    pub u_max: f64,
+    pub w_trace: f64,
+    pub w_control: f64,
+    #[serde(default)]
+    pub control: ControlKind,
+    #[serde(default = "default_eta")]
+    pub eta: f64,
+    #[serde(default)]
+    pub process_noise: f64,
+    #[serde(default)]
+    pub sensor: SensorFile,
+    pub robots: Vec<[f64; 2]>,
+    /// Which robots' sensors work (default: all).
+    #[serde(default)]
+    pub sensor_ok: Option<Vec<bool>>,
+    pub targets: Vec<TargetFile>,
+    #[serde(default)]
+    pub sensing_zones: Vec<SensingZoneFile>,
+    #[serde(default)]
+    pub comm_zones: Vec<CommZoneFile>,
+    pub comm_range: f64,
+    pub min_separation: f64,
+    #[serde(default)]
+    pub workspace: Option<WorkspaceFile>,
+    /// Commands to start from (default: zero).
+    #[serde(default)]
+    pub warm_start: Option<Vec<[f64; 2]>>,
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    #[serde(default)]
+    pub max_iterations: Option<u16>,
+}
+
+fn default_eta() -> f64 {
+    1e-4
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+pub enum ControlKind {
+    #[default]
+    Norm,
+    Sq,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFile {
+    pub range_peak: f64,
+    pub range_shape: f64,
+    pub bearing_peak: f64,
+    pub bearing_shape: f64,
+}
+
+impl Default for SensorFile {
+    fn default() -> Self {
+        let m = SensorModel::<f64>::default();
+        Self {
+            range_peak: m.range_peak,
+            range_shape: m.range_shape,
+            bearing_peak: m.bearing_peak,
+            bearing_shape: m.bearing_shape,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetFile {
+    pub mean: [f64; 2],
+    pub cov: [[f64; 2]; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensingZoneFile {
+    pub mean: [f64; 2],
+    pub cov: [[f64; 2]; 2],
+    pub radius: f64,
+    pub eps: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommZoneFile {
+    pub mean: [f64; 2],
+    pub cov: [[f64; 2]; 2],
+    pub delta: f64,
+    pub eps: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorkspaceFile {
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+}
+
+/// Why a problem file was refused.
+#[derive(Debug)]
+pub enum ProblemError {
+    Io(std::io::Error),
+    /// JSON syntax or type error, with the path of the offending field.
+    Parse {
+        path: String,
+        message: String,
+    },
+    /// A value the planner refuses.
+    Invalid(ConfigError),
+    /// A per-robot list whose length is not the number of robots.
+    Length {
+        field: &'static str,
+        got: usize,
+        expected: usize,
+    },
+    /// A value that is not finite in a field the planner config does not hold.
+    NotFinite {
+        field: String,
+    },
+}
+
+impl fmt::Display for ProblemError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ProblemError::Io(e) => write!(f, "cannot read the problem: {e}"),
+            ProblemError::Parse { path, message } => write!(f, "{path}: {message}"),
+            ProblemError::Invalid(e) => write!(f, "{e}"),
+            ProblemError::Length {
+                field,
+                got,
+                expected,
+            } => {
+                write!(
+                    f,
+                    "{field}: {got} entries, expected one per robot ({expected})"
+                )
+            }
+            ProblemError::NotFinite { field } => write!(f, "{field}: not finite"),
+        }
+    }
+}
+
+impl std::error::Error for ProblemError {}
+
+impl From<ConfigError> for ProblemError {
+    fn from(e: ConfigError) -> Self {
+        ProblemError::Invalid(e)
+    }
+}
+
+fn mat2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
+    Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
+}
+
+/// Parses a problem from JSON text.
+pub fn parse(text: &str) -> Result<ProblemFile, ProblemError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        ProblemError::Parse {
+            path: if path == "." { "(file)".into() } else { path },
+            message: inner.to_string(),
+        }
+    })
+}
+
+/// A validated problem: the tick's problem, the warm start and the solver settings.
+pub struct Validated {
+    pub problem: Problem<f64>,
+    pub warm: Vec<f64>,
+    pub settings: Settings<f64>,
+}
+
+impl ProblemFile {
+    /// Checks every field and builds the planner's problem.
+    pub fn validate(&self) -> Result<Validated, ProblemError> {
+        let n = self.robots.len();
+        check_count(n, MAX_ROBOTS, Field::Robots)?;
+        check_count(self.targets.len(), MAX_TARGETS, Field::Targets)?;
+        check_count(
+            self.sensing_zones.len(),
+            MAX_SENSING_ZONES,
+            Field::SensingZones,
+        )?;
+        check_count(self.comm_zones.len(), MAX_COMM_ZONES, Field::CommZones)?;
+        let mut cfg = Config::<f64>::new(n, self.dt, self.u_max);
+        cfg.w_trace = self.w_trace;
+        cfg.w_control = self.w_control;
+        cfg.control = match self.control {
+            ControlKind::Norm => ControlCost::Norm { eta: self.eta },
+            ControlKind::Sq => ControlCost::Squared,
+        };
+        cfg.process_noise = self.process_noise;
+        cfg.sensor = SensorModel {
+            range_peak: self.sensor.range_peak,
+            range_shape: self.sensor.range_shape,
+            bearing_peak: self.sensor.bearing_peak,
+            bearing_shape: self.sensor.bearing_shape,
+        };
+        cfg.comm_range = self.comm_range;
+        cfg.min_separation = self.min_separation;
+        cfg.workspace = self.workspace.as_ref().map(|w| Workspace {
+            min: Vector2::new(w.min[0], w.min[1]),
+            max: Vector2::new(w.max[0], w.max[1]),
+        });
+        let defaults = SolverSettings::<f64>::default();
+        cfg.solver = SolverSettings {
+            tolerance: self.tolerance.unwrap_or(defaults.tolerance),
+            max_iterations: self.max_iterations.unwrap_or(defaults.max_iterations),
+        };
+        for t in &self.targets {
+            let mut cov = Matrix4::identity();
+            cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&mat2(&t.cov));
+            // Capacity checked above.
+            let _ = cfg.targets.push(TargetPrior {
+                mean: Vector4::new(t.mean[0], t.mean[1], 0.0, 0.0),
+                cov,
+            });
+        }
+        for z in &self.sensing_zones {
+            let _ = cfg.sensing_zones.push(SensingZone {
+                mean: Vector2::new(z.mean[0], z.mean[1]),
+                cov: mat2(&z.cov),
+                radius: z.radius,
+                eps: z.eps,
+            });
+        }
+        for z in &self.comm_zones {
+            let _ = cfg.comm_zones.push(CommZone {
+                mean: Vector2::new(z.mean[0], z.mean[1]),
+                cov: mat2(&z.cov),
+                delta: z.delta,
+                eps: z.eps,
+            });
+        }
+        cfg.validate()?;
+        let positions: Vec<Vector2<f64>> = self
+            .robots
+            .iter()
+            .map(|r| Vector2::new(r[0], r[1]))
+            .collect();
+        for (i, r) in self.robots.iter().enumerate() {
+            if !(r[0].is_finite() && r[1].is_finite()) {
+                return Err(ProblemError::NotFinite {
+                    field: format!("robots[{i}]"),
+                });
+            }
+        }
+        let mut mask = u32::MAX;
+        if let Some(ok) = &self.sensor_ok {
+            if ok.len() != n {
+                return Err(ProblemError::Length {
+                    field: "sensor_ok",
+                    got: ok.len(),
+                    expected: n,
+                });
+            }
+            mask = ok
+                .iter()
+                .enumerate()
+                .filter(|(_, &b)| b)
+                .fold(0, |m, (i, _)| m | (1 << i));
+        }
+        let q = Matrix2::identity() * self.process_noise;
+        let terms: Vec<TargetTerm<f64>> = self
+            .targets
+            .iter()
+            .map(|t| TargetTerm::new(Vector2::new(t.mean[0], t.mean[1]), mat2(&t.cov) + q))
+            .collect::<Option<_>>()
+            .ok_or(ConfigError::new(
+                Field::TargetCov(0),
+                planner::model::Reason::NotPositiveDefinite,
+            ))?;
+        let mut warm = vec![0.0; 2 * n];
+        if let Some(w) = &self.warm_start {
+            if w.len() != n {
+                return Err(ProblemError::Length {
+                    field: "warm_start",
+                    got: w.len(),
+                    expected: n,
+                });
+            }
+            for (i, c) in w.iter().enumerate() {
+                if !(c[0].is_finite() && c[1].is_finite()) {
+                    return Err(ProblemError::NotFinite {
+                        field: format!("warm_start[{i}]"),
+                    });
+                }
+                warm[2 * i] = c[0];
+                warm[2 * i + 1] = c[1];
+            }
+        }
+        let problem = Problem::new(&cfg, &positions, mask, &terms);
+        let settings = Settings {
+            tolerance: cfg.solver.tolerance,
+            max_iterations: cfg.solver.max_iterations,
+            ..Settings::default()
+        };
+        Ok(Validated {
+            problem,
+            warm,
+            settings,
+        })
+    }
+}
+
+/// One constraint in the output.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct ConstraintOut {
+    /// `sensing`, `comm` or `separation`.
+    pub kind: String,
+    /// The robots involved: `[robot]` for sensing, `[robot, neighbour]` for comm, `[a, b]` for
+    /// separation.
+    pub robots: Vec<u8>,
+    /// The zone index, for sensing and comm.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub zone: Option<u8>,
+    /// ≥ 0 means satisfied (m, or m² for separation).
+    pub value: f64,
+}
+
+/// Per robot and zone: margin and Lemma-1 probability bound.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct RiskOut {
+    pub robot: usize,
+    /// `sensing` or `comm`.
+    pub kind: String,
+    pub zone: usize,
+    pub margin: f64,
+    pub probability_bound: f64,
+}
+
+/// The `host solve` output.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct SolveOutput {
+    pub commands: Vec<[f64; 2]>,
+    pub objective: f64,
+    pub status: String,
+    pub iterations: u16,
+    pub kkt_residual: f64,
+    pub constraints: Vec<ConstraintOut>,
+    /// Posterior position trace per target after the planned measurement (m²).
+    pub traces: Vec<f64>,
+    pub risk: Vec<RiskOut>,
+    pub solve_time_us: f64,
+}
+
+/// Solves a validated problem.
+pub fn solve(v: &Validated) -> Result<SolveOutput, planner::solver::SolveError> {
+    let mut solver = Solver::<f64>::new();
+    let start = Instant::now();
+    let sol = solver.solve(&v.problem, &v.warm, &v.settings)?;
+    let solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+    let p = &v.problem;
+    let n = p.n_vars();
+    let u = &sol.commands[..n];
+    let mut constraints = Vec::new();
+    p.for_each_constraint(u, |id, value| {
+        let (kind, robots, zone) = match id {
+            ConstraintId::Sensing { robot, zone } => ("sensing", vec![robot], Some(zone)),
+            ConstraintId::Comm {
+                robot,
+                zone,
+                neighbour,
+            } => ("comm", vec![robot, neighbour], Some(zone)),
+            ConstraintId::Separation { a, b } => ("separation", vec![a, b], None),
+        };
+        constraints.push(ConstraintOut {
+            kind: kind.into(),
+            robots,
+            zone,
+            value,
+        });
+    });
+    let mut traces = vec![0.0; p.targets.len()];
+    p.target_traces(u, &mut traces);
+    let mut risk = Vec::new();
+    for (i, row) in zone_reports(p, u).iter().enumerate() {
+        for (l, r) in row.iter().take(p.sensing.len()).enumerate() {
+            risk.push(RiskOut {
+                robot: i,
+                kind: "sensing".into(),
+                zone: l,
+                margin: r.margin,
+                probability_bound: r.probability_bound,
+            });
+        }
+        for (k, r) in row
+            .iter()
+            .skip(p.sensing.len())
+            .take(p.comm.len())
+            .enumerate()
+        {
+            risk.push(RiskOut {
+                robot: i,
+                kind: "comm".into(),
+                zone: k,
+                margin: r.margin,
+                probability_bound: r.probability_bound,
+            });
+        }
+    }
+    Ok(SolveOutput {
+        commands: (0..p.n_robots).map(|i| [u[2 * i], u[2 * i + 1]]).collect(),
+        objective: sol.objective,
+        status: sol.status.as_str().into(),
+        iterations: sol.iterations,
+        kkt_residual: sol.kkt_residual,
+        constraints,
+        traces,
+        risk,
+        solve_time_us,
+    })
+}
+
+/// Reads, validates and solves a problem file.
+pub fn run(path: &Path) -> Result<SolveOutput, Box<dyn std::error::Error>> {
+    let text = std::fs::read_to_string(path).map_err(ProblemError::Io)?;
+    let v = parse(&text)?.validate()?;
+    Ok(solve(&v)?)
+}
