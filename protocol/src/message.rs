@@ -43,11 +43,13 @@ pub enum Kind {
     Nack = 6,
     /// Either way: liveness, no body.
     Heartbeat = 7,
+    /// Planner → host: the Config just transferred was validated and applied.
+    ConfigAck = 8,
 }
 
 impl Kind {
     /// All kinds, in code order.
-    pub const ALL: [Kind; 8] = [
+    pub const ALL: [Kind; 9] = [
         Kind::Hello,
         Kind::HelloAck,
         Kind::ConfigBegin,
@@ -56,6 +58,7 @@ impl Kind {
         Kind::TickOutput,
         Kind::Nack,
         Kind::Heartbeat,
+        Kind::ConfigAck,
     ];
 
     /// The kind with this code, if any.
@@ -79,6 +82,7 @@ impl Kind {
             Kind::TickOutput => TickOutput::POSTCARD_MAX_SIZE,
             Kind::Nack => Nack::POSTCARD_MAX_SIZE,
             Kind::Heartbeat => 0,
+            Kind::ConfigAck => ConfigAck::POSTCARD_MAX_SIZE,
         }
     }
 }
@@ -103,6 +107,8 @@ pub enum Message {
     Nack(Nack),
     /// Liveness; the header's sequence number is the only content.
     Heartbeat,
+    /// See [`ConfigAck`].
+    ConfigAck(ConfigAck),
 }
 
 impl Message {
@@ -117,6 +123,7 @@ impl Message {
             Message::TickOutput(_) => Kind::TickOutput,
             Message::Nack(_) => Kind::Nack,
             Message::Heartbeat => Kind::Heartbeat,
+            Message::ConfigAck(_) => Kind::ConfigAck,
         }
     }
 
@@ -131,6 +138,7 @@ impl Message {
             Message::TickOutput(m) => postcard::to_slice(m, buf)?.len(),
             Message::Nack(m) => postcard::to_slice(m, buf)?.len(),
             Message::Heartbeat => 0,
+            Message::ConfigAck(m) => postcard::to_slice(m, buf)?.len(),
         };
         Ok(used)
     }
@@ -154,6 +162,7 @@ impl Message {
             Kind::Nack => Message::Nack(exact(bytes)?),
             Kind::Heartbeat if bytes.is_empty() => Message::Heartbeat,
             Kind::Heartbeat => return Err(postcard::Error::DeserializeBadEncoding),
+            Kind::ConfigAck => Message::ConfigAck(exact(bytes)?),
         })
     }
 }
@@ -212,6 +221,15 @@ impl Capacities {
         max_frame_len: crate::MAX_FRAME_LEN as u16,
         config_chunk_len: CONFIG_CHUNK_LEN as u16,
     };
+}
+
+/// Planner → host: the answer to the last [`ConfigChunk`] of a transfer, once the Config
+/// passed the planner's validation and replaced the previous one. The header's seq echoes the
+/// chunk's. A Config that fails validation is answered with a [`Nack`] instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct ConfigAck {
+    /// CRC-32C of the applied Config's bytes, as announced in its [`ConfigBegin`].
+    pub crc32: u32,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -803,7 +821,7 @@ mod tests {
         for k in Kind::ALL {
             assert_eq!(Kind::from_code(k.code()), Some(k));
         }
-        assert_eq!(Kind::from_code(8), None);
+        assert_eq!(Kind::from_code(9), None);
         assert_eq!(Kind::from_code(15), None);
     }
 }

@@ -20,7 +20,7 @@ fn wire(msg: &Message) -> Vec<u8> {
     buf[..n].to_vec()
 }
 
-const GOLDEN: [&str; 8] = [
+const GOLDEN: [&str; 9] = [
     "09 10 ac 02 01 9f 5f c1 b8 00",
     "11 11 ad 02 01 10 08 08 08 d5 06 80 04 28 f2 bd 61 00",
     "10 12 ae 02 f5 01 01 c6 80 f3 e8 02 5e a5 1b 40 00",
@@ -29,6 +29,7 @@ const GOLDEN: [&str; 8] = [
     "0d 15 b1 02 03 b8 17 b7 17 b4 0b df 12 18 0a 01 32 a4 70 45 41 02 29 5c 4f 3f 5c 8f a2 3f 80 c5 66 a2 0d 76 44 00",
     "04 16 b2 02 31 2b 73 65 6e 73 69 6e 67 5f 7a 6f 6e 65 73 5b 31 5d 2e 63 6f 76 3a 20 6e 6f 74 20 70 6f 73 69 74 69 76 65 20 64 65 66 69 6e 69 74 65 23 1b 4d 82 00",
     "08 17 b3 02 8d 8a 67 0a 00",
+    "0d 18 b4 02 de ca 82 da 01 99 57 f0 e4 00",
 ];
 
 #[test]

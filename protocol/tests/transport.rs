@@ -32,7 +32,7 @@ fn messages_cross_a_socket_pair_and_noise_is_reported_then_skipped() {
     }
     assert!(matches!(planner.recv(), Err(RecvError::Eof)));
     let stats = planner.stats();
-    assert_eq!(stats.frames_ok, 8);
+    assert_eq!(stats.frames_ok, common::sample_messages().len() as u32);
     assert_eq!(stats.malformed, 1);
 }
 

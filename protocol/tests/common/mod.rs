@@ -151,7 +151,7 @@ pub fn sample_tick_output() -> TickOutput {
 }
 
 /// One instance of every message kind, in kind order (the config transfer is sample_config's).
-pub fn sample_messages() -> [Message; 8] {
+pub fn sample_messages() -> [Message; 9] {
     let mut split = ConfigSplitter::new(&sample_config()).unwrap();
     let begin = split.next().unwrap();
     let chunk = split.next().unwrap();
@@ -170,6 +170,7 @@ pub fn sample_messages() -> [Message; 8] {
             "sensing_zones[1].cov: not positive definite",
         )),
         Message::Heartbeat,
+        Message::ConfigAck(ConfigAck { crc32: 0x1b40_a55e }),
     ]
 }
 
@@ -382,5 +383,6 @@ pub fn arb_message() -> impl Strategy<Value = Message> {
         arb_tick_output().prop_map(Message::TickOutput),
         arb_nack().prop_map(Message::Nack),
         Just(Message::Heartbeat),
+        any::<u32>().prop_map(|crc32| Message::ConfigAck(ConfigAck { crc32 })),
     ]
 }
