@@ -63,9 +63,10 @@ pub use config::{ChunkError, ConfigAssembler, ConfigSplitter, CONFIG_MAX_CHUNKS,
 pub use decoder::{Decoder, DecoderStats, FeedResult};
 pub use frame::{decode_frame, encode_frame, DecodeError, EncodeError, Header, MAX_FRAME_LEN};
 pub use message::{
-    Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost, Hello, HelloAck,
-    Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, SensingZone, SensorModel,
-    SolverSettings, Status, TargetPrior, Telemetry, TickInput, TickInputError, TickOutput,
+    Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost, Hello,
+    HelloAck, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, SensingZone,
+    SensorModel, SolverSettings, Status, TargetPrior, Telemetry, TickInput, TickInputError,
+    TickOutput,
 };
 pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;

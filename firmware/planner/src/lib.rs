@@ -42,6 +42,7 @@ pub mod model;
 pub mod problem;
 mod real;
 pub mod risk;
+pub mod serve;
 pub mod solver;
 pub mod tick;
 

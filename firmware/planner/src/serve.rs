@@ -1,0 +1,438 @@
+//! The planner's side of the wire: the firmware's tick loop.
+//!
+//! The same code runs under `host planner --port PTY` (SIL), on QEMU's emulated UART and on a
+//! board's UART: [`run`] receives frames from a [`protocol::Transport`], [`Server::handle`]
+//! answers each one, and every answer goes back with the request's sequence number.
+//!
+//! Session (protocol/SPEC.md §5):
+//!
+//! | request | answer |
+//! |---|---|
+//! | Hello | HelloAck with the capacities, or Nack{UnsupportedVersion} |
+//! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`] and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
+//! | TickInput | TickOutput (commands + telemetry), or Nack{NotConfigured, StaleSequence, InvalidInput} |
+//! | anything else | Nack{UnexpectedMessage} |
+//!
+//! A frame the decoder rejects (bad CRC, truncated, …) is never answered: it is counted by the
+//! transport's decoder and the loop goes on, so a corrupted frame can never become a command.
+
+use core::convert::Infallible;
+use core::fmt::Write as _;
+
+use heapless::{String, Vec};
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use protocol::units::{m_from_cm, m_from_range_cm, mm_s_from_mps};
+use protocol::{
+    Capacities, Command, ConfigAck, ConfigAssembler, Header, HelloAck, Message, Nack, NackCode,
+    RecvError, SendError, Telemetry, TickOutput as WireTickOutput, Transport, PROTOCOL_VERSION,
+};
+
+use crate::capacity::MAX_ROBOTS;
+use crate::model::{
+    check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
+    SensingZone, SensorModel, SolverSettings, TargetPrior, Workspace,
+};
+use crate::solver::Status;
+use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickStatus};
+use crate::Real;
+
+/// Measures a tick's cost: CPU cycles on the MCU (SysTick), microseconds on the host.
+pub trait CostClock {
+    fn start(&mut self);
+    fn elapsed(&mut self) -> u32;
+}
+
+/// A clock that always reads zero, for tests and for links that do not report cost.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoClock;
+
+impl CostClock for NoClock {
+    fn start(&mut self) {}
+    fn elapsed(&mut self) -> u32 {
+        0
+    }
+}
+
+/// Counters over the server's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ServerStats {
+    /// Frames handled (decoded successfully).
+    pub frames: u32,
+    /// TickOutputs sent.
+    pub ticks: u32,
+    /// Nacks sent.
+    pub nacks: u32,
+    /// Configs applied.
+    pub configs: u32,
+}
+
+/// The planner behind the wire.
+pub struct Server<F: Real> {
+    planner: Option<Planner<F>>,
+    assembler: ConfigAssembler,
+    /// CRC of the Config transfer in progress (from its ConfigBegin), echoed by ConfigAck.
+    pending_crc: u32,
+    stats: ServerStats,
+}
+
+impl<F: Real> Default for Server<F> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn nack(code: NackCode, detail: impl core::fmt::Display) -> Message {
+    let mut s: String<96> = String::new();
+    // Over-long details are cut by Nack::new; a formatting overflow only truncates.
+    let _ = write!(s, "{detail}");
+    Message::Nack(Nack::new(code, &s))
+}
+
+impl<F: Real> Server<F> {
+    pub fn new() -> Self {
+        Self {
+            planner: None,
+            assembler: ConfigAssembler::new(),
+            pending_crc: 0,
+            stats: ServerStats::default(),
+        }
+    }
+
+    pub fn stats(&self) -> ServerStats {
+        self.stats
+    }
+
+    /// The planner, once a Config has been applied.
+    pub fn planner(&self) -> Option<&Planner<F>> {
+        self.planner.as_ref()
+    }
+
+    /// One received frame in, at most one answer out.
+    pub fn handle(
+        &mut self,
+        header: &Header,
+        msg: &Message,
+        clock: &mut impl CostClock,
+    ) -> Option<Message> {
+        self.stats.frames += 1;
+        let reply = match msg {
+            Message::Hello(h) if h.protocol_version != PROTOCOL_VERSION => {
+                Some(nack(NackCode::UnsupportedVersion, h.protocol_version))
+            }
+            Message::Hello(_) => Some(Message::HelloAck(HelloAck {
+                protocol_version: PROTOCOL_VERSION,
+                capacities: Capacities::THIS,
+            })),
+            Message::ConfigBegin(_) | Message::ConfigChunk(_) => self.config_part(msg),
+            Message::TickInput(t) => Some(self.tick(header.seq, t, clock)),
+            Message::Heartbeat => None,
+            _ => Some(nack(
+                NackCode::UnexpectedMessage,
+                "only Hello, Config, TickInput and Heartbeat",
+            )),
+        };
+        match &reply {
+            Some(Message::Nack(_)) => self.stats.nacks += 1,
+            Some(Message::TickOutput(_)) => self.stats.ticks += 1,
+            _ => {}
+        }
+        reply
+    }
+
+    fn config_part(&mut self, msg: &Message) -> Option<Message> {
+        if let Message::ConfigBegin(b) = msg {
+            self.pending_crc = b.crc32;
+        }
+        match self.assembler.handle(msg) {
+            Ok(None) => None,
+            Err(protocol::ChunkError::Duplicate { .. }) => None,
+            Err(e) => Some(nack(NackCode::BadChunk, e)),
+            Ok(Some(wire)) => {
+                let applied = config_from_wire::<F>(&wire).and_then(|c| match &mut self.planner {
+                    Some(p) => p.reconfigure(c),
+                    None => Planner::new(c).map(|p| self.planner = Some(p)),
+                });
+                match applied {
+                    Ok(()) => {
+                        self.stats.configs += 1;
+                        Some(Message::ConfigAck(ConfigAck {
+                            crc32: self.pending_crc,
+                        }))
+                    }
+                    Err(e) if e.reason == Reason::OverCapacity => {
+                        Some(nack(NackCode::CapacityExceeded, e))
+                    }
+                    Err(e) => Some(nack(NackCode::InvalidConfig, e)),
+                }
+            }
+        }
+    }
+
+    fn tick(&mut self, seq: u32, t: &protocol::TickInput, clock: &mut impl CostClock) -> Message {
+        let Some(planner) = self.planner.as_mut() else {
+            return nack(NackCode::NotConfigured, "send a Config first");
+        };
+        let input = tick_from_wire::<F>(seq, t);
+        clock.start();
+        let result = planner.tick(&input);
+        let cost = clock.elapsed();
+        match result {
+            Ok(out) => {
+                let status = match out.status {
+                    TickStatus::Planned(Status::Solved) => protocol::Status::Solved,
+                    TickStatus::Planned(Status::IterationLimit) => protocol::Status::IterationLimit,
+                    TickStatus::Planned(Status::Infeasible) | TickStatus::SolverFault => {
+                        protocol::Status::Infeasible
+                    }
+                };
+                let commands: Vec<Command, { protocol::MAX_ROBOTS }> = out
+                    .commands
+                    .iter()
+                    .map(|c| Command {
+                        vel_mm_s: [
+                            mm_s_from_mps(c[0].to_f64() as f32),
+                            mm_s_from_mps(c[1].to_f64() as f32),
+                        ],
+                    })
+                    .collect();
+                Message::TickOutput(WireTickOutput {
+                    commands,
+                    telemetry: Telemetry {
+                        status,
+                        iterations: out.iterations,
+                        objective: out.objective.to_f64() as f32,
+                        trace: out.traces.iter().map(|v| v.to_f64() as f32).collect(),
+                        cost,
+                    },
+                })
+            }
+            Err(e @ TickError::Stale { .. }) => nack(NackCode::StaleSequence, e),
+            Err(e) => nack(NackCode::InvalidInput, e),
+        }
+    }
+}
+
+/// Why [`run`] stopped.
+#[derive(Debug)]
+pub enum ServeError<E> {
+    Recv(RecvError<E>),
+    Send(SendError<E>),
+}
+
+impl<E: core::fmt::Debug> core::fmt::Display for ServeError<E> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ServeError::Recv(e) => write!(f, "receive: {e:?}"),
+            ServeError::Send(e) => write!(f, "send: {e:?}"),
+        }
+    }
+}
+
+/// The tick loop: receive, answer, repeat. Returns only when the link fails or closes; a
+/// frame the decoder rejects is skipped (and counted in the transport's stats).
+pub fn run<T, F>(
+    t: &mut Transport<T>,
+    server: &mut Server<F>,
+    clock: &mut impl CostClock,
+) -> Result<Infallible, ServeError<T::Error>>
+where
+    T: embedded_io::Read + embedded_io::Write,
+    F: Real,
+{
+    loop {
+        match t.recv() {
+            Ok((header, msg)) => {
+                if let Some(reply) = server.handle(&header, &msg, clock) {
+                    t.send(header.seq, &reply).map_err(ServeError::Send)?;
+                }
+            }
+            Err(RecvError::Decode(_)) => continue,
+            Err(e) => return Err(ServeError::Recv(e)),
+        }
+    }
+}
+
+/// A wire TickInput as the planner's input.
+pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F> {
+    let c = |x: f32| F::lit(f64::from(x));
+    TickInput {
+        seq,
+        time: F::lit(f64::from(t.time_ms) / 1000.0),
+        robots: t
+            .robots
+            .iter()
+            .take(MAX_ROBOTS)
+            .map(|r| RobotInput {
+                position: Vector2::new(c(m_from_cm(r.pos_cm[0])), c(m_from_cm(r.pos_cm[1]))),
+                sensor_ok: r.sensor_ok,
+                link_ok: r.link_ok,
+            })
+            .collect(),
+        measurements: t
+            .measurements
+            .iter()
+            .map(|m| MeasurementInput {
+                robot: m.robot,
+                target: m.target,
+                range: c(m_from_range_cm(m.range_cm)),
+                bearing: c(m.bearing.to_rad()),
+            })
+            .collect(),
+    }
+}
+
+fn sym2(c: &[f32; 3]) -> Matrix2<f64> {
+    let (xx, xy, yy) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
+    Matrix2::new(xx, xy, xy, yy)
+}
+
+/// The wire Config as the planner's, validated.
+pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigError> {
+    let n = usize::from(c.n_robots);
+    check_count(n, MAX_ROBOTS, Field::Robots)?;
+    let d = |x: f32| f64::from(x);
+    let mut cfg = Config::<f64>::new(n, d(c.dt_s), d(c.u_max_mps));
+    cfg.workspace = c.workspace.map(|w| Workspace {
+        min: Vector2::new(d(w[0]), d(w[1])),
+        max: Vector2::new(d(w[2]), d(w[3])),
+    });
+    cfg.w_trace = d(c.w_trace);
+    cfg.w_control = d(c.w_control);
+    cfg.control = match c.control {
+        protocol::ControlCost::Norm => ControlCost::Norm { eta: d(c.eta) },
+        protocol::ControlCost::Squared => ControlCost::Squared,
+    };
+    cfg.sensor = SensorModel {
+        range_peak: d(c.sensor.range_peak),
+        range_shape: d(c.sensor.range_shape),
+        bearing_peak: d(c.sensor.bearing_peak),
+        bearing_shape: d(c.sensor.bearing_shape),
+    };
+    cfg.motion = match c.motion {
+        protocol::MotionModel::ConstantVelocity => MotionModel::ConstantVelocity,
+        protocol::MotionModel::RandomWalk => MotionModel::RandomWalk,
+    };
+    cfg.process_noise = d(c.process_noise);
+    for t in &c.targets {
+        let u = t.cov.map(d);
+        // Upper triangle row by row: 00 01 02 03 11 12 13 22 23 33.
+        let cov = Matrix4::new(
+            u[0], u[1], u[2], u[3], u[1], u[4], u[5], u[6], u[2], u[5], u[7], u[8], u[3], u[6],
+            u[8], u[9],
+        );
+        let m = t.mean.map(d);
+        // The wire lists hold at most the planner's capacities.
+        let _ = cfg.targets.push(TargetPrior {
+            mean: Vector4::new(m[0], m[1], m[2], m[3]),
+            cov,
+        });
+    }
+    for z in &c.sensing_zones {
+        let _ = cfg.sensing_zones.push(SensingZone {
+            mean: Vector2::new(d(z.mean[0]), d(z.mean[1])),
+            cov: sym2(&z.cov),
+            radius: d(z.radius_m),
+            eps: d(z.eps),
+        });
+    }
+    for z in &c.comm_zones {
+        let _ = cfg.comm_zones.push(CommZone {
+            mean: Vector2::new(d(z.mean[0]), d(z.mean[1])),
+            cov: sym2(&z.cov),
+            delta: d(z.delta),
+            eps: d(z.eps),
+        });
+    }
+    cfg.comm_range = d(c.comm_range_m);
+    cfg.min_separation = d(c.min_separation_m);
+    cfg.solver = SolverSettings {
+        tolerance: d(c.solver.tolerance),
+        max_iterations: c.solver.max_iterations,
+    };
+    let out = cfg.cast::<F>();
+    out.validate()?;
+    Ok(out)
+}
+
+/// The planner's Config on the wire (f32). The inverse of [`config_from_wire`] up to f32
+/// rounding.
+pub fn config_to_wire(c: &Config<f64>) -> protocol::Config {
+    let f = |x: f64| x as f32;
+    protocol::Config {
+        dt_s: f(c.dt),
+        u_max_mps: f(c.u_max),
+        workspace: c
+            .workspace
+            .map(|w| [f(w.min.x), f(w.min.y), f(w.max.x), f(w.max.y)]),
+        w_trace: f(c.w_trace),
+        w_control: f(c.w_control),
+        control: match c.control {
+            ControlCost::Norm { .. } => protocol::ControlCost::Norm,
+            ControlCost::Squared => protocol::ControlCost::Squared,
+        },
+        eta: match c.control {
+            ControlCost::Norm { eta } => f(eta),
+            ControlCost::Squared => protocol::Config::DEFAULT_ETA,
+        },
+        sensor: protocol::SensorModel {
+            range_peak: f(c.sensor.range_peak),
+            range_shape: f(c.sensor.range_shape),
+            bearing_peak: f(c.sensor.bearing_peak),
+            bearing_shape: f(c.sensor.bearing_shape),
+        },
+        motion: match c.motion {
+            MotionModel::ConstantVelocity => protocol::MotionModel::ConstantVelocity,
+            MotionModel::RandomWalk => protocol::MotionModel::RandomWalk,
+        },
+        process_noise: f(c.process_noise),
+        n_robots: c.n_robots.min(u8::MAX as usize) as u8,
+        targets: c
+            .targets
+            .iter()
+            .map(|t| {
+                let m = &t.cov;
+                protocol::TargetPrior {
+                    mean: [f(t.mean[0]), f(t.mean[1]), f(t.mean[2]), f(t.mean[3])],
+                    cov: [
+                        f(m[(0, 0)]),
+                        f(m[(0, 1)]),
+                        f(m[(0, 2)]),
+                        f(m[(0, 3)]),
+                        f(m[(1, 1)]),
+                        f(m[(1, 2)]),
+                        f(m[(1, 3)]),
+                        f(m[(2, 2)]),
+                        f(m[(2, 3)]),
+                        f(m[(3, 3)]),
+                    ],
+                }
+            })
+            .collect(),
+        sensing_zones: c
+            .sensing_zones
+            .iter()
+            .map(|z| protocol::SensingZone {
+                mean: [f(z.mean.x), f(z.mean.y)],
+                cov: [f(z.cov[(0, 0)]), f(z.cov[(0, 1)]), f(z.cov[(1, 1)])],
+                radius_m: f(z.radius),
+                eps: f(z.eps),
+            })
+            .collect(),
+        comm_zones: c
+            .comm_zones
+            .iter()
+            .map(|z| protocol::CommZone {
+                mean: [f(z.mean.x), f(z.mean.y)],
+                cov: [f(z.cov[(0, 0)]), f(z.cov[(0, 1)]), f(z.cov[(1, 1)])],
+                delta: f(z.delta),
+                eps: f(z.eps),
+            })
+            .collect(),
+        comm_range_m: f(c.comm_range),
+        min_separation_m: f(c.min_separation),
+        solver: protocol::SolverSettings {
+            max_iterations: c.solver.max_iterations,
+            tolerance: f(c.solver.tolerance),
+        },
+    }
+}
