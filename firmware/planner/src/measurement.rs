@@ -144,11 +144,12 @@ pub fn information_derivatives<F: Real>(
     let ep = [sym_outer(&e[0], p), sym_outer(&e[1], p)];
     let rq = [sym_outer(&r[0], &q), sym_outer(&r[1], &q)];
 
-    let d = [0, 1].map(|k| {
+    let first = |k: usize| {
         ppt * (two * alpha1 * p[k]) + ep[k] * alpha + qqt * (two * beta1 * p[k]) + rq[k] * beta
-    });
+    };
+    let d = [first(0), first(1)];
     let four = F::lit(4.0);
-    let dd = [(0usize, 0usize), (0, 1), (1, 1)].map(|(k, l)| {
+    let second = |k: usize, l: usize| {
         let delta = if k == l { F::one() } else { F::zero() };
         ppt * (four * alpha2 * p[k] * p[l] + two * alpha1 * delta)
             + ep[l] * (two * alpha1 * p[k])
@@ -158,7 +159,8 @@ pub fn information_derivatives<F: Real>(
             + rq[l] * (two * beta1 * p[k])
             + rq[k] * (two * beta1 * p[l])
             + sym_outer(&r[k], &r[l]) * beta
-    });
+    };
+    let dd = [second(0, 0), second(0, 1), second(1, 1)];
     InformationDerivatives {
         s: ppt * alpha + qqt * beta,
         d,

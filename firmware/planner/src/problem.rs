@@ -39,7 +39,7 @@ use nalgebra::{Matrix2, SMatrix, Vector2};
 use crate::capacity::{
     MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS, MAX_VARS_PHASE1,
 };
-use crate::measurement::{information_derivatives, information_matrix, InformationDerivatives};
+use crate::measurement::{information_derivatives, information_matrix};
 use crate::model::{Config, ControlCost, SensorModel};
 use crate::risk::RiskZone;
 use crate::Real;
@@ -274,59 +274,55 @@ impl<F: Real> Problem<F> {
             }
         }
         let mut trace = F::zero();
-        let zero = Matrix2::zeros();
-        let mut derivs: [InformationDerivatives<F>; MAX_ROBOTS] = [InformationDerivatives {
-            s: zero,
-            d: [zero; 2],
-            dd: [zero; 3],
-        }; MAX_ROBOTS];
-        let mut z: [[Matrix2<F>; 2]; MAX_ROBOTS] = [[zero; 2]; MAX_ROBOTS];
+        // Per sensing robot: (index, ∂S/∂y_x, ∂S/∂y_y) for the current target, then
+        // Z_a = M·∂_a S·P. Not initialised past the robots in use.
+        let mut firsts: Vec<(usize, [Matrix2<F>; 2]), MAX_ROBOTS> = Vec::new();
+        let mut zs: Vec<[Matrix2<F>; 2], MAX_ROBOTS> = Vec::new();
+        let mut seconds: Vec<[Matrix2<F>; 3], MAX_ROBOTS> = Vec::new();
         let gw = self.w_trace * dt;
         let hw = self.w_trace * dt * dt;
         for t in self.targets.iter() {
+            firsts.clear();
+            zs.clear();
+            seconds.clear();
             let mut info = t.prior_info;
             for i in 0..self.n_robots {
                 if self.senses(i) {
-                    derivs[i] =
+                    let dv =
                         information_derivatives(&self.sensor, &(self.next_position(u, i) - t.mean));
-                    info += derivs[i].s;
+                    info += dv.s;
+                    // Capacity MAX_ROBOTS: these pushes cannot fail.
+                    let _ = firsts.push((i, dv.d));
+                    let _ = seconds.push(dv.dd);
                 }
             }
             let Some(p) = inverse2(&info) else { continue };
             trace += p[(0, 0)] + p[(1, 1)];
             let m = p * p;
-            for i in 0..self.n_robots {
-                if !self.senses(i) {
-                    continue;
-                }
+            for ((i, d), dd) in firsts.iter().zip(seconds.iter()) {
+                let i = *i;
                 for k in 0..2 {
-                    grad[2 * i + k] -= gw * trace_product(&m, &derivs[i].d[k]);
-                    z[i][k] = m * derivs[i].d[k] * p;
+                    grad[2 * i + k] -= gw * trace_product(&m, &d[k]);
                 }
+                let _ = zs.push([m * d[0] * p, m * d[1] * p]);
                 // Same-robot curvature of S: −tr(M ∂_k∂_l S_i).
-                hess[(2 * i, 2 * i)] -= hw * trace_product(&m, &derivs[i].dd[0]);
-                let off = hw * trace_product(&m, &derivs[i].dd[1]);
+                hess[(2 * i, 2 * i)] -= hw * trace_product(&m, &dd[0]);
+                let off = hw * trace_product(&m, &dd[1]);
                 hess[(2 * i, 2 * i + 1)] -= off;
                 hess[(2 * i + 1, 2 * i)] -= off;
-                hess[(2 * i + 1, 2 * i + 1)] -= hw * trace_product(&m, &derivs[i].dd[2]);
+                hess[(2 * i + 1, 2 * i + 1)] -= hw * trace_product(&m, &dd[2]);
             }
             // Coupling: 2·tr(P D_a P D_b P) = 2·tr(Z_a D_b), Z_a = M D_a P.
-            for i in 0..self.n_robots {
-                if !self.senses(i) {
-                    continue;
-                }
+            for (ai, ((i, _), z)) in firsts.iter().zip(zs.iter()).enumerate() {
                 for k in 0..2 {
                     let a = 2 * i + k;
-                    for j in i..self.n_robots {
-                        if !self.senses(j) {
-                            continue;
-                        }
+                    for (j, dj) in firsts[ai..].iter() {
                         for l in 0..2 {
                             let b = 2 * j + l;
                             if b < a {
                                 continue;
                             }
-                            let v = hw * two * trace_product(&z[i][k], &derivs[j].d[l]);
+                            let v = hw * two * trace_product(&z[k], &dj[l]);
                             hess[(a, b)] += v;
                             if a != b {
                                 hess[(b, a)] += v;
@@ -363,6 +359,15 @@ impl<F: Real> Problem<F> {
             }
         }
         self.w_trace * trace + w2 * effort
+    }
+
+    /// η of the smoothed norm, or `None` for the squared norm: inside ‖u‖ < η the control
+    /// cost is a smooth quadratic bowl, outside it is nearly a cone.
+    pub fn cone_core(&self) -> Option<F> {
+        match self.control {
+            ControlCost::Norm { eta } => Some(eta),
+            ControlCost::Squared => None,
+        }
     }
 
     /// The difference between the smoothed norm's majoriser curvature `w2·I/n` and its exact

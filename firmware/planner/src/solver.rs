@@ -117,8 +117,11 @@ pub struct Settings<F> {
     pub tolerance: F,
     /// Newton-iteration cap per solve.
     pub max_iterations: u16,
-    /// Initial barrier parameter μ₀.
+    /// Initial barrier parameter μ₀ of a cold start.
     pub mu_init: F,
+    /// μ₀ of a warm start ([`Solver::solve_warm`]), where the previous solution and its
+    /// multipliers are close to the new optimum.
+    pub mu_warm: F,
 }
 
 impl<F: Real> Default for Settings<F> {
@@ -127,6 +130,7 @@ impl<F: Real> Default for Settings<F> {
             tolerance: F::default_tolerance(),
             max_iterations: 60,
             mu_init: F::lit(1e-2),
+            mu_warm: F::lit(1e-3),
         }
     }
 }
@@ -150,6 +154,7 @@ pub struct Solution<F> {
 
 const INTERIOR_MARGIN: f64 = 1e-4;
 const BOUND_PUSH: f64 = 1e-2;
+const WARM_BOUND_PUSH: f64 = 1e-5;
 const PHASE1_PROX: f64 = 1e-3;
 const PHASE1_TOL: f64 = 1e-6;
 const MAX_BACKTRACKS: usize = 30;
@@ -216,6 +221,11 @@ pub struct Solver<F: Real> {
     damping: F,
     /// KKT residual at the last evaluated iterate.
     kkt_of_last: F,
+    /// Whether the multipliers in `lam`, `nu_lo`, `nu_hi` are reused as the start.
+    warm_duals: bool,
+    /// The previous solve ended Solved, with (variables, constraints) = `last_layout`.
+    last_solved: bool,
+    last_layout: (usize, usize),
     /// Largest diagonal entry of the objective's Hessian at the last iterate: the scale of
     /// the regularisation τ.
     curvature_scale: F,
@@ -254,16 +264,71 @@ impl<F: Real> Solver<F> {
             reg: F::zero(),
             damping: F::zero(),
             kkt_of_last: F::zero(),
+            warm_duals: false,
+            last_solved: false,
+            last_layout: (0, 0),
             curvature_scale: F::one(),
         }
     }
 
-    /// Solves `problem` from the warm start `warm` (`2·n_robots` commands, e.g. last tick's).
+    /// Solves `problem` starting from the commands `warm` (`2·n_robots`, e.g. zero), with
+    /// multipliers on the central path of μ₀ = `mu_init`.
     pub fn solve(
         &mut self,
         p: &Problem<F>,
         warm: &[F],
         settings: &Settings<F>,
+    ) -> Result<Solution<F>, SolveError> {
+        self.warm_duals = false;
+        self.solve_inner(p, warm, settings, settings.mu_init, F::lit(BOUND_PUSH))
+    }
+
+    /// Solves a problem that follows the previous one (the next tick): starts from the
+    /// previous commands `warm` and, when the previous solve ended `Solved` on a problem with
+    /// the same constraints, from its multipliers, with the small μ₀ = `mu_warm`.
+    pub fn solve_warm(
+        &mut self,
+        p: &Problem<F>,
+        warm: &[F],
+        settings: &Settings<F>,
+    ) -> Result<Solution<F>, SolveError> {
+        let m = p.n_constraints();
+        self.warm_duals = self.last_solved && self.last_layout == (p.n_vars(), m);
+        let (mu, push) = if self.warm_duals {
+            (settings.mu_warm, F::lit(WARM_BOUND_PUSH))
+        } else {
+            (settings.mu_init, F::lit(BOUND_PUSH))
+        };
+        self.solve_inner(p, warm, settings, mu, push)
+    }
+
+    fn solve_inner(
+        &mut self,
+        p: &Problem<F>,
+        warm: &[F],
+        settings: &Settings<F>,
+        mu0: F,
+        push: F,
+    ) -> Result<Solution<F>, SolveError> {
+        let result = self.solve_phases(p, warm, settings, mu0, push);
+        self.last_solved = matches!(
+            result,
+            Ok(Solution {
+                status: Status::Solved,
+                ..
+            })
+        );
+        self.last_layout = (p.n_vars(), p.n_constraints());
+        result
+    }
+
+    fn solve_phases(
+        &mut self,
+        p: &Problem<F>,
+        warm: &[F],
+        settings: &Settings<F>,
+        mu0: F,
+        push: F,
     ) -> Result<Solution<F>, SolveError> {
         let n = p.n_vars();
         let inf = F::lit(f64::INFINITY);
@@ -279,7 +344,6 @@ impl<F: Real> Solver<F> {
 
         // Start: the warm start pushed inside the box, blended toward zero until strictly
         // feasible.
-        let push = F::lit(BOUND_PUSH);
         let mut best_min = -inf;
         let mut start = [F::zero(); NP];
         for theta in [1.0, 0.75, 0.5, 0.0] {
@@ -314,6 +378,7 @@ impl<F: Real> Solver<F> {
             self.z_ref[..n].copy_from_slice(&start[..n]);
             self.z[n] = F::one() - best_min;
             let tol1 = tol.max(F::lit(PHASE1_TOL));
+            self.warm_duals = false;
             let end = self.run(p, true, settings.mu_init, tol1, &mut iterations, cap);
             let feasible = matches!(end, LoopEnd::Phase1Feasible)
                 || (self.z[n] < F::zero() && p.min_constraint(&self.z[..n]) > F::zero());
@@ -327,7 +392,7 @@ impl<F: Real> Solver<F> {
             }
         }
 
-        let end = self.run(p, false, settings.mu_init, tol, &mut iterations, cap);
+        let end = self.run(p, false, mu0, tol, &mut iterations, cap);
         let kkt = self.kkt_of_last;
         match end {
             LoopEnd::Converged => self.finish(p, Status::Solved, iterations, kkt),
@@ -478,7 +543,8 @@ impl<F: Real> Solver<F> {
             );
             p.for_each_constraint_derivative(&self.z[..n], |_, lc| {
                 let g = lc.value + s;
-                let l = clamp(lam[count], mu / (ks * g), ks * mu / g);
+                let l = lam[count];
+                let l = clamp(l, mu / (ks * g), ks * mu / g);
                 lam[count] = l;
                 count += 1;
                 lam_sum += l;
@@ -521,8 +587,9 @@ impl<F: Real> Solver<F> {
                 continue;
             }
             let (a, b) = (self.z[i] - self.lo[i], self.hi[i] - self.z[i]);
-            let nl = clamp(self.nu_lo[i], mu / (ks * a), ks * mu / a);
-            let nh = clamp(self.nu_hi[i], mu / (ks * b), ks * mu / b);
+            let (nl, nh) = (self.nu_lo[i], self.nu_hi[i]);
+            let nl = clamp(nl, mu / (ks * a), ks * mu / a);
+            let nh = clamp(nh, mu / (ks * b), ks * mu / b);
             self.nu_lo[i] = nl;
             self.nu_hi[i] = nh;
             lam_sum += nl + nh;
@@ -606,7 +673,9 @@ impl<F: Real> Solver<F> {
         let margin = F::lit(INTERIOR_MARGIN);
         let mu_end = tol * F::lit(0.1);
         let mut mu = mu0.max(mu_end);
-        self.init_duals(p, phase1, mu);
+        if !self.warm_duals {
+            self.init_duals(p, phase1, mu);
+        }
         let Some((mut phi, f0)) = self.barrier_value(p, &self.z, phase1, mu) else {
             return LoopEnd::Stall;
         };
@@ -689,7 +758,7 @@ impl<F: Real> Solver<F> {
                 let floor = F::lit(1e-4) * self.curvature_scale;
                 self.damping = (self.damping * F::lit(4.0)).max(floor);
             } else if alpha == F::one() {
-                self.damping /= F::lit(4.0);
+                self.damping /= F::lit(10.0);
                 if self.damping < F::lit(1e-8) * self.curvature_scale {
                     self.damping = F::zero();
                 }
@@ -769,22 +838,31 @@ impl<F: Real> Solver<F> {
         }
     }
 
-    /// Whether the current direction reverses some robot's command.
-    fn crosses_cone_tip(&self, p: &Problem<F>) -> bool {
-        (0..p.n_robots).any(|i| {
-            let (a, b) = (2 * i, 2 * i + 1);
-            self.z[a] * (self.z[a] + self.dir[a]) + self.z[b] * (self.z[b] + self.dir[b])
+    /// Whether robot i's step reverses its command from outside the smoothed norm's quadratic
+    /// core (‖u_i‖ > 10η): there the norm is a cone and an exact Newton step jumps its tip.
+    /// Inside the core the norm is smooth and crossing zero is an ordinary step.
+    fn crosses_tip(&self, p: &Problem<F>, i: usize) -> bool {
+        let Some(eta) = p.cone_core() else {
+            return false;
+        };
+        let (a, b) = (2 * i, 2 * i + 1);
+        let outside = self.z[a] * self.z[a] + self.z[b] * self.z[b] > F::lit(100.0) * eta * eta;
+        outside
+            && self.z[a] * (self.z[a] + self.dir[a]) + self.z[b] * (self.z[b] + self.dir[b])
                 < F::zero()
-        })
+    }
+
+    /// Whether the current direction carries some robot across its cone's tip.
+    fn crosses_cone_tip(&self, p: &Problem<F>) -> bool {
+        (0..p.n_robots).any(|i| self.crosses_tip(p, i))
     }
 
     /// A robot whose Newton step would reverse its command crossed the tip of the smoothed
     /// norm's cone (see [`Problem::cone_tip_correction`]): give it the majoriser's curvature.
     fn cone_tip_safeguard(&mut self, p: &Problem<F>) {
         for i in 0..p.n_robots {
-            let (a, b) = (2 * i, 2 * i + 1);
-            let next = (self.z[a] + self.dir[a], self.z[b] + self.dir[b]);
-            if self.z[a] * next.0 + self.z[b] * next.1 < F::zero() {
+            if self.crosses_tip(p, i) {
+                let (a, b) = (2 * i, 2 * i + 1);
                 let c = p.cone_tip_correction(&self.z, i);
                 self.hess[(a, a)] += c[(0, 0)];
                 self.hess[(a, b)] += c[(0, 1)];

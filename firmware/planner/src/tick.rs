@@ -292,7 +292,10 @@ impl<F: Real> Planner<F> {
             zones: Vec::new(),
             rejected_entries: rejected,
         };
-        let commands = match self.solver.solve(&problem, &self.warm[..nv], &settings) {
+        let commands = match self
+            .solver
+            .solve_warm(&problem, &self.warm[..nv], &settings)
+        {
             Ok(sol) => {
                 out.status = TickStatus::Planned(sol.status);
                 out.iterations = sol.iterations;

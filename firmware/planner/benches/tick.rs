@@ -1,0 +1,41 @@
+//! One planner tick (EKF update + solve, warm-started from the previous tick) in f64 and f32,
+//! replaying a recorded closed-loop run (see `scenario.rs`). Run: `cargo bench -p planner`.
+
+mod scenario;
+
+use planner::tick::Planner;
+use planner::Real;
+use scenario::{cast_inputs, record, SIZES};
+
+fn main() {
+    divan::main();
+}
+
+const TICKS: usize = 200;
+
+fn replay<F: Real>(bencher: divan::Bencher, size_index: usize) {
+    let (cfg, inputs) = record(SIZES[size_index], 1, TICKS);
+    let inputs = cast_inputs::<F>(&inputs);
+    let cfg = cfg.cast::<F>();
+    let mut planner = Planner::new(cfg.clone()).unwrap();
+    let mut k = 0;
+    bencher.bench_local(|| {
+        if k == inputs.len() {
+            planner = Planner::new(cfg.clone()).unwrap();
+            k = 0;
+        }
+        let out = planner.tick(divan::black_box(&inputs[k])).unwrap();
+        k += 1;
+        out.iterations
+    });
+}
+
+#[divan::bench(args = [0, 1, 2, 3], name = "tick_f64", sample_count = 200, sample_size = 20)]
+fn tick_f64(bencher: divan::Bencher, size: usize) {
+    replay::<f64>(bencher, size);
+}
+
+#[divan::bench(args = [0, 1, 2, 3], name = "tick_f32", sample_count = 200, sample_size = 20)]
+fn tick_f32(bencher: divan::Bencher, size: usize) {
+    replay::<f32>(bencher, size);
+}
