@@ -114,7 +114,7 @@ impl<F: Real> Default for SolverSettings<F> {
     fn default() -> Self {
         Self {
             tolerance: F::default_tolerance(),
-            max_iterations: 60,
+            max_iterations: 50,
         }
     }
 }

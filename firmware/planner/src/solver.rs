@@ -60,7 +60,7 @@
 //! violation.
 //!
 //! # Bounded work
-//! At most `max_iterations` Newton iterations in total (phase 1 + phase 2; default 60). Each
+//! At most `max_iterations` Newton iterations in total (phase 1 + phase 2; default 50). Each
 //! does two passes over the constraints with derivatives, one Cholesky of at most
 //! (2M + 1)² = 33², and at most 30 backtracking steps of one value evaluation each. On the cap
 //! the status is `IterationLimit` and the command is the best feasible iterate seen (lowest f),
@@ -128,7 +128,7 @@ impl<F: Real> Default for Settings<F> {
     fn default() -> Self {
         Self {
             tolerance: F::default_tolerance(),
-            max_iterations: 60,
+            max_iterations: 50,
             mu_init: F::lit(1e-2),
             mu_warm: F::lit(1e-3),
         }
