@@ -46,12 +46,26 @@
 //! 5. step the multipliers by the same α, each kept ≥ 1 % of its old value and within
 //!    [μ/(10¹⁰ g), 10¹⁰ μ/g] of the central path.
 //!
+//! Two safeguards make the Newton model trustworthy on this problem:
+//! - **The norm's cone.** Outside its core ‖u‖ < η the smoothed norm √(‖u‖² + η²) is nearly
+//!   a cone with almost no curvature along u, so for a robot whose optimum is at rest the exact
+//!   Newton step jumps across the tip (to the far side, by up to 10³ m/s). When a step reverses
+//!   some robot's command from outside the core and fails the Armijo test, the solver first
+//!   tries that robot at rest (d_i = −u_i); if that fails too, it re-solves with the norm's
+//!   majoriser curvature w2·I/n for that robot (the IRLS step, which cannot overshoot).
+//! - **Damping.** A step that had to be cut below α = ¼ means the quadratic model is poor
+//!   there (the trace is not convex): the next factorisation starts from a Levenberg–Marquardt
+//!   τ ≥ 10⁻⁴ × the objective's curvature, ×4 per further short step, ÷10 per full step.
+//!
 //! The box is never violated: steps are cut to stay strictly inside it, and the returned
 //! command is projected onto it as a last safeguard.
 //!
 //! # Start, phase 1 and infeasibility
-//! The start is the warm start (last tick's commands) pushed 1 % of the box width inside the
-//! box, blended toward zero (θ = 1, ¾, ½, 0) until every constraint is ≥ 10⁻⁴. If no blend
+//! [`Solver::solve`] starts from the given commands pushed 1 % of the box width inside the
+//! box, with μ₀ = 10⁻² and central multipliers. [`Solver::solve_warm`] (each tick after the
+//! first) also reuses the previous tick's multipliers when the constraint layout is unchanged,
+//! with μ₀ = 10⁻³ and a push of 10⁻⁵. The start is blended toward zero (θ = 1, ¾, ½, 0) until
+//! every constraint is ≥ 10⁻⁴. If no blend
 //! is strictly feasible, phase 1 solves `min s + ρ/2·‖u − u₀‖²  s.t. g_k(u) + s ≥ 0, u ∈ box`
 //! (ρ = 10⁻³) with the same machinery from `s = 1 − min_k g_k`, and stops as soon as
 //! `s ≤ −10⁻⁴` (a strictly feasible point: on to phase 2). If phase 1 converges (residual
@@ -61,8 +75,10 @@
 //!
 //! # Bounded work
 //! At most `max_iterations` Newton iterations in total (phase 1 + phase 2; default 50). Each
-//! does two passes over the constraints with derivatives, one Cholesky of at most
-//! (2M + 1)² = 33², and at most 30 backtracking steps of one value evaluation each. On the cap
+//! does two passes over the constraints with derivatives, at most three Cholesky
+//! factorisations of at most (2M + 1)² = 33² (the cone safeguard re-solves), each retried with a
+//! larger τ at most 40 times, and at most 32 value evaluations (two cone trials and 30
+//! backtracking steps). On the cap
 //! the status is `IterationLimit` and the command is the best feasible iterate seen (lowest f),
 //! or, if phase 1 never reached feasibility, the least-violation iterate.
 
