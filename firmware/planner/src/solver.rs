@@ -388,6 +388,7 @@ impl<F: Real> Solver<F> {
         self.z[..n].copy_from_slice(&start[..n]);
         self.damping = F::zero();
         let mut iterations = 0u16;
+        let mut mu0 = mu0;
 
         if !(best_min > F::zero()) {
             // Phase 1: a strictly feasible point, or the least-violation command.
@@ -406,6 +407,8 @@ impl<F: Real> Solver<F> {
                 let kkt = self.kkt_of_last;
                 return self.finish(p, status, iterations, kkt);
             }
+            // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀.
+            mu0 = settings.mu_init;
         }
 
         let end = self.run(p, false, mu0, tol, &mut iterations, cap);
