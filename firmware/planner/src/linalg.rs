@@ -1,54 +1,109 @@
-//! Dense Cholesky factorisation of the leading `m × m` block of a statically sized matrix.
+//! The solver's dense symmetric matrices, stored packed, and their Cholesky factorisation.
 //!
-//! The solver's Newton system has a runtime size (the free variables of this iteration) inside
-//! a compile-time buffer, so nalgebra's fixed-size `Cholesky` (which factors the whole buffer)
-//! does not fit; this is the textbook column-oriented algorithm on the leading block.
-//! Work: m³/6 multiply-adds to factor, m² to solve. No allocation, no panics for m ≤ the
-//! buffer size.
+//! The Newton matrix is symmetric and its size is a runtime value (the free variables of this
+//! iteration) inside a compile-time capacity of `MAX_VARS_PHASE1 = 33`. Storing only the lower
+//! triangle, row by row (`(r, c)`, r ≥ c, at `r(r+1)/2 + c`), halves the memory of the solver's
+//! two matrices: 561 instead of 1 089 scalars each (4.2 KiB saved in f32 on the MCU). nalgebra's
+//! fixed-size `Cholesky` factors the whole buffer, so the factorisation is the textbook
+//! column-oriented algorithm on the leading `m × m` block. Work: m³/6 multiply-adds to factor,
+//! m² to solve. No allocation, no panics for indices below the capacity.
 
-use crate::problem::DenseMatrix;
+use crate::capacity::MAX_VARS_PHASE1;
 use crate::Real;
 
-/// Factors `a[..m, ..m] = L·Lᵀ` in place (L in the lower triangle; the upper triangle is not
-/// read). Returns the index of the first pivot that is not positive (or not finite) on failure.
-pub fn cholesky_in_place<F: Real>(a: &mut DenseMatrix<F>, m: usize) -> Result<(), usize> {
+/// Number of stored entries of a packed `MAX_VARS_PHASE1²` symmetric matrix.
+pub const PACKED_LEN: usize = MAX_VARS_PHASE1 * (MAX_VARS_PHASE1 + 1) / 2;
+
+/// A symmetric matrix of capacity `MAX_VARS_PHASE1²`, lower triangle packed by rows.
+#[derive(Clone, Debug)]
+pub struct SymMatrix<F> {
+    data: [F; PACKED_LEN],
+}
+
+#[inline(always)]
+fn index(r: usize, c: usize) -> usize {
+    let (r, c) = if r >= c { (r, c) } else { (c, r) };
+    r * (r + 1) / 2 + c
+}
+
+impl<F: Real> Default for SymMatrix<F> {
+    fn default() -> Self {
+        Self::zeros()
+    }
+}
+
+impl<F: Real> SymMatrix<F> {
+    pub fn zeros() -> Self {
+        Self {
+            data: [F::zero(); PACKED_LEN],
+        }
+    }
+
+    /// Zeroes the leading `n × n` block.
+    pub fn clear(&mut self, n: usize) {
+        self.data[..n * (n + 1) / 2].fill(F::zero());
+    }
+
+    /// Entry (r, c) = entry (c, r).
+    #[inline(always)]
+    pub fn get(&self, r: usize, c: usize) -> F {
+        self.data[index(r, c)]
+    }
+
+    /// Sets entry (r, c), and so (c, r).
+    #[inline(always)]
+    pub fn set(&mut self, r: usize, c: usize, v: F) {
+        self.data[index(r, c)] = v;
+    }
+
+    /// Adds `v` to entry (r, c), and so to (c, r): add each symmetric pair once.
+    #[inline(always)]
+    pub fn add(&mut self, r: usize, c: usize, v: F) {
+        self.data[index(r, c)] += v;
+    }
+}
+
+/// Factors the leading `m × m` block, `A = L·Lᵀ`, in place (L in the packed lower triangle).
+/// Returns the index of the first pivot that is not positive (or not finite) on failure.
+pub fn cholesky_in_place<F: Real>(a: &mut SymMatrix<F>, m: usize) -> Result<(), usize> {
     for j in 0..m {
-        let mut d = a[(j, j)];
+        let mut d = a.get(j, j);
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            let l = a.get(j, k);
+            d -= l * l;
         }
         if !(d > F::zero()) || !d.finite() {
             return Err(j);
         }
         let l = d.sqrt();
-        a[(j, j)] = l;
+        a.set(j, j, l);
         let inv = F::one() / l;
         for i in j + 1..m {
-            let mut s = a[(i, j)];
+            let mut s = a.get(i, j);
             for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
+                s -= a.get(i, k) * a.get(j, k);
             }
-            a[(i, j)] = s * inv;
+            a.set(i, j, s * inv);
         }
     }
     Ok(())
 }
 
 /// Solves `L·Lᵀ x = b` in place with the factor from [`cholesky_in_place`].
-pub fn cholesky_solve<F: Real>(l: &DenseMatrix<F>, m: usize, b: &mut [F]) {
+pub fn cholesky_solve<F: Real>(l: &SymMatrix<F>, m: usize, b: &mut [F]) {
     for i in 0..m {
         let mut s = b[i];
         for k in 0..i {
-            s -= l[(i, k)] * b[k];
+            s -= l.get(i, k) * b[k];
         }
-        b[i] = s / l[(i, i)];
+        b[i] = s / l.get(i, i);
     }
     for i in (0..m).rev() {
         let mut s = b[i];
         for k in i + 1..m {
-            s -= l[(k, i)] * b[k];
+            s -= l.get(k, i) * b[k];
         }
-        b[i] = s / l[(i, i)];
+        b[i] = s / l.get(i, i);
     }
 }
 
@@ -59,34 +114,46 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     #[test]
+    fn packed_storage_is_symmetric() {
+        let mut a = SymMatrix::<f64>::zeros();
+        a.set(3, 1, 2.0);
+        a.add(1, 3, 0.5);
+        assert_eq!(a.get(1, 3), 2.5);
+        assert_eq!(a.get(3, 1), 2.5);
+        a.set(MAX_VARS_PHASE1 - 1, MAX_VARS_PHASE1 - 1, 7.0);
+        assert_eq!(a.get(MAX_VARS_PHASE1 - 1, MAX_VARS_PHASE1 - 1), 7.0);
+        a.clear(4);
+        assert_eq!(a.get(3, 1), 0.0);
+        assert_eq!(a.get(MAX_VARS_PHASE1 - 1, MAX_VARS_PHASE1 - 1), 7.0);
+    }
+
+    #[test]
     fn solves_random_spd_systems() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        for m in 1..=crate::capacity::MAX_VARS_PHASE1 {
-            let mut b = DenseMatrix::<f64>::zeros();
-            for r in 0..m {
-                for c in 0..m {
-                    b[(r, c)] = rng.random_range(-1.0..1.0);
-                }
-            }
+        for m in 1..=MAX_VARS_PHASE1 {
+            let b: [[f64; MAX_VARS_PHASE1]; MAX_VARS_PHASE1] =
+                core::array::from_fn(|_| core::array::from_fn(|_| rng.random_range(-1.0..1.0)));
             // A = B Bᵀ + I on the leading block.
-            let mut a = DenseMatrix::<f64>::zeros();
+            let mut a = SymMatrix::<f64>::zeros();
+            let mut dense = [[0.0; MAX_VARS_PHASE1]; MAX_VARS_PHASE1];
             for r in 0..m {
-                for c in 0..m {
+                for c in 0..=r {
                     let mut s = if r == c { 1.0 } else { 0.0 };
                     for k in 0..m {
-                        s += b[(r, k)] * b[(c, k)];
+                        s += b[r][k] * b[c][k];
                     }
-                    a[(r, c)] = s;
+                    a.set(r, c, s);
+                    dense[r][c] = s;
+                    dense[c][r] = s;
                 }
             }
-            let x: [f64; 40] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
-            let mut rhs = [0.0; 40];
+            let x: [f64; MAX_VARS_PHASE1] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let mut rhs = [0.0; MAX_VARS_PHASE1];
             for r in 0..m {
-                rhs[r] = (0..m).map(|c| a[(r, c)] * x[c]).sum();
+                rhs[r] = (0..m).map(|c| dense[r][c] * x[c]).sum();
             }
-            let mut l = a;
-            cholesky_in_place(&mut l, m).unwrap();
-            cholesky_solve(&l, m, &mut rhs);
+            cholesky_in_place(&mut a, m).unwrap();
+            cholesky_solve(&a, m, &mut rhs);
             for r in 0..m {
                 assert!((rhs[r] - x[r]).abs() < 1e-9, "m={m} r={r}");
             }
@@ -95,10 +162,10 @@ mod tests {
 
     #[test]
     fn reports_the_failing_pivot() {
-        let mut a = DenseMatrix::<f64>::zeros();
-        a[(0, 0)] = 1.0;
-        a[(1, 1)] = -1.0;
-        a[(2, 2)] = 1.0;
+        let mut a = SymMatrix::<f64>::zeros();
+        a.set(0, 0, 1.0);
+        a.set(1, 1, -1.0);
+        a.set(2, 2, 1.0);
         assert_eq!(cholesky_in_place(&mut a, 3), Err(1));
     }
 }

@@ -34,18 +34,15 @@
 //! positions (`‖x_i − x_j‖ ≤ comm_range`).
 
 use heapless::Vec;
-use nalgebra::{Matrix2, SMatrix, Vector2};
+use nalgebra::{Matrix2, Vector2};
 
-use crate::capacity::{
-    MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS, MAX_VARS_PHASE1,
-};
+use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS};
 use crate::measurement::{information_derivatives, information_matrix};
 use crate::model::{Config, ControlCost, SensorModel};
 use crate::risk::RiskZone;
 use crate::Real;
 
-/// Dense square matrix sized for the solver's largest system.
-pub type DenseMatrix<F> = SMatrix<F, MAX_VARS_PHASE1, MAX_VARS_PHASE1>;
+pub use crate::linalg::SymMatrix;
 
 /// A target as the objective sees it: predicted position mean and prior position information.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -263,16 +260,12 @@ impl<F: Real> Problem<F> {
     }
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
-    pub fn objective_derivatives(&self, u: &[F], grad: &mut [F], hess: &mut DenseMatrix<F>) -> F {
+    pub fn objective_derivatives(&self, u: &[F], grad: &mut [F], hess: &mut SymMatrix<F>) -> F {
         let n = self.n_vars();
         let dt = self.dt;
         let two = F::lit(2.0);
         grad[..n].fill(F::zero());
-        for r in 0..n {
-            for c in 0..n {
-                hess[(r, c)] = F::zero();
-            }
-        }
+        hess.clear(n);
         let mut trace = F::zero();
         // Per sensing robot: (index, ∂S/∂y_x, ∂S/∂y_y) for the current target, then
         // Z_a = M·∂_a S·P. Not initialised past the robots in use.
@@ -306,11 +299,10 @@ impl<F: Real> Problem<F> {
                 }
                 let _ = zs.push([m * d[0] * p, m * d[1] * p]);
                 // Same-robot curvature of S: −tr(M ∂_k∂_l S_i).
-                hess[(2 * i, 2 * i)] -= hw * trace_product(&m, &dd[0]);
+                hess.add(2 * i, 2 * i, -hw * trace_product(&m, &dd[0]));
                 let off = hw * trace_product(&m, &dd[1]);
-                hess[(2 * i, 2 * i + 1)] -= off;
-                hess[(2 * i + 1, 2 * i)] -= off;
-                hess[(2 * i + 1, 2 * i + 1)] -= hw * trace_product(&m, &dd[2]);
+                hess.add(2 * i + 1, 2 * i, -off);
+                hess.add(2 * i + 1, 2 * i + 1, -hw * trace_product(&m, &dd[2]));
             }
             // Coupling: 2·tr(P D_a P D_b P) = 2·tr(Z_a D_b), Z_a = M D_a P.
             for (ai, ((i, _), z)) in firsts.iter().zip(zs.iter()).enumerate() {
@@ -323,10 +315,7 @@ impl<F: Real> Problem<F> {
                                 continue;
                             }
                             let v = hw * two * trace_product(&z[k], &dj[l]);
-                            hess[(a, b)] += v;
-                            if a != b {
-                                hess[(b, a)] += v;
-                            }
+                            hess.add(a, b, v);
                         }
                     }
                 }
@@ -343,18 +332,17 @@ impl<F: Real> Problem<F> {
                     grad[2 * i] += w2 * ux / nrm;
                     grad[2 * i + 1] += w2 * uy / nrm;
                     let n3 = nrm * nrm * nrm;
-                    hess[(2 * i, 2 * i)] += w2 * (F::one() / nrm - ux * ux / n3);
-                    hess[(2 * i + 1, 2 * i + 1)] += w2 * (F::one() / nrm - uy * uy / n3);
+                    hess.add(2 * i, 2 * i, w2 * (F::one() / nrm - ux * ux / n3));
+                    hess.add(2 * i + 1, 2 * i + 1, w2 * (F::one() / nrm - uy * uy / n3));
                     let c = -w2 * ux * uy / n3;
-                    hess[(2 * i, 2 * i + 1)] += c;
-                    hess[(2 * i + 1, 2 * i)] += c;
+                    hess.add(2 * i + 1, 2 * i, c);
                 }
                 ControlCost::Squared => {
                     effort += ux * ux + uy * uy;
                     grad[2 * i] += two * w2 * ux;
                     grad[2 * i + 1] += two * w2 * uy;
-                    hess[(2 * i, 2 * i)] += two * w2;
-                    hess[(2 * i + 1, 2 * i + 1)] += two * w2;
+                    hess.add(2 * i, 2 * i, two * w2);
+                    hess.add(2 * i + 1, 2 * i + 1, two * w2);
                 }
             }
         }

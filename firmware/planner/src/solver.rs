@@ -83,8 +83,9 @@
 //! or, if phase 1 never reached feasibility, the least-violation iterate.
 
 use crate::capacity::{MAX_CONSTRAINTS, MAX_VARS, MAX_VARS_PHASE1};
+use crate::linalg::SymMatrix;
 use crate::linalg::{cholesky_in_place, cholesky_solve};
-use crate::problem::{DenseMatrix, Problem};
+use crate::problem::Problem;
 use crate::Real;
 
 const NP: usize = MAX_VARS_PHASE1;
@@ -208,13 +209,13 @@ impl<F: Real> Residuals<F> {
 
 /// The solver's workspace: every buffer, allocated once and reused every tick.
 ///
-/// Two dense `(2M+1)²` matrices (Newton matrix and its factor), ten vectors of `2M+1` scalars
-/// and one multiplier per constraint: 2·33² + 10·33 + 2 168 = 4 676 scalars at full capacity
-/// (18.3 KiB in f32).
+/// Two packed symmetric `(2M+1)²` matrices (Newton matrix and its factor), twelve vectors of
+/// `2M+1` scalars and one multiplier per constraint: 2·561 + 12·33 + 2 168 = 3 686 scalars at
+/// full capacity (14.4 KiB in f32).
 #[derive(Clone)]
 pub struct Solver<F: Real> {
-    hess: DenseMatrix<F>,
-    factor: DenseMatrix<F>,
+    hess: SymMatrix<F>,
+    factor: SymMatrix<F>,
     grad_f: [F; NP],
     /// −Σ ∇g_k/g_k − 1/(u − lo) + 1/(hi − u): ∇φ_μ = grad_f + μ·grad_b.
     grad_b: [F; NP],
@@ -261,8 +262,8 @@ impl<F: Real> Solver<F> {
     pub fn new() -> Self {
         let z = [F::zero(); NP];
         Self {
-            hess: DenseMatrix::zeros(),
-            factor: DenseMatrix::zeros(),
+            hess: SymMatrix::zeros(),
+            factor: SymMatrix::zeros(),
             grad_f: z,
             grad_b: z,
             grad: z,
@@ -522,14 +523,10 @@ impl<F: Real> Solver<F> {
         let nn = n + phase1 as usize;
         let rho = F::lit(PHASE1_PROX);
         if phase1 {
-            for r in 0..nn {
-                for c in 0..nn {
-                    self.hess[(r, c)] = F::zero();
-                }
-            }
+            self.hess.clear(nn);
             for k in 0..n {
                 self.grad_f[k] = rho * (self.z[k] - self.z_ref[k]);
-                self.hess[(k, k)] = rho;
+                self.hess.set(k, k, rho);
             }
             self.grad_f[n] = F::one();
         } else {
@@ -537,7 +534,7 @@ impl<F: Real> Solver<F> {
         }
         let mut scale = F::zero();
         for k in 0..n {
-            scale = scale.max(self.hess[(k, k)].abs());
+            scale = scale.max(self.hess.get(k, k).abs());
         }
         self.curvature_scale = scale.max(F::lit(1e-12));
         // self.grad accumulates the Lagrangian gradient ∇f − Σλ∇g − ν_lo + ν_hi.
@@ -587,17 +584,22 @@ impl<F: Real> Solver<F> {
                 }
                 for r in 0..m {
                     for c in 0..m {
-                        hess[(idx[r], idx[c])] += sigma * gu[r] * gu[c] - l * dt2 * lc.hess[r][c];
+                        if idx[r] >= idx[c] {
+                            hess.add(
+                                idx[r],
+                                idx[c],
+                                sigma * gu[r] * gu[c] - l * dt2 * lc.hess[r][c],
+                            );
+                        }
                     }
                 }
                 if phase1 {
                     grad_b[n] -= inv;
                     grad[n] -= l;
                     for r in 0..m {
-                        hess[(idx[r], n)] += sigma * gu[r];
-                        hess[(n, idx[r])] += sigma * gu[r];
+                        hess.add(n, idx[r], sigma * gu[r]);
                     }
-                    hess[(n, n)] += sigma;
+                    hess.add(n, n, sigma);
                 }
             });
         }
@@ -617,7 +619,7 @@ impl<F: Real> Solver<F> {
                 comp_min = comp_min.min(c);
                 comp_max = comp_max.max(c);
             }
-            self.hess[(i, i)] += nl / a + nh / b;
+            self.hess.add(i, i, nl / a + nh / b);
             self.grad_b[i] += F::one() / b - F::one() / a;
             self.grad[i] += nh - nl;
         }
@@ -838,7 +840,7 @@ impl<F: Real> Solver<F> {
         let mut max_diag = F::zero();
         for a in 0..m {
             let i = self.free[a] as usize;
-            max_diag = max_diag.max(self.hess[(i, i)].abs());
+            max_diag = max_diag.max(self.hess.get(i, i).abs());
         }
         max_diag.max(F::lit(1e-8))
     }
@@ -883,10 +885,9 @@ impl<F: Real> Solver<F> {
             if self.crosses_tip(p, i) {
                 let (a, b) = (2 * i, 2 * i + 1);
                 let c = p.cone_tip_correction(&self.z, i);
-                self.hess[(a, a)] += c[(0, 0)];
-                self.hess[(a, b)] += c[(0, 1)];
-                self.hess[(b, a)] += c[(1, 0)];
-                self.hess[(b, b)] += c[(1, 1)];
+                self.hess.add(a, a, c[(0, 0)]);
+                self.hess.add(b, a, c[(1, 0)]);
+                self.hess.add(b, b, c[(1, 1)]);
             }
         }
     }
@@ -910,9 +911,10 @@ impl<F: Real> Solver<F> {
             for a in 0..m {
                 let i = self.free[a] as usize;
                 for b in 0..=a {
-                    self.factor[(a, b)] = self.hess[(i, self.free[b] as usize)];
+                    self.factor
+                        .set(a, b, self.hess.get(i, self.free[b] as usize));
                 }
-                self.factor[(a, a)] += tau;
+                self.factor.add(a, a, tau);
             }
             if cholesky_in_place(&mut self.factor, m).is_ok() {
                 break;

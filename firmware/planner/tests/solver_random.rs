@@ -6,7 +6,7 @@ mod common;
 
 use common::{random_instance, random_size, Instance};
 use nalgebra::Vector2;
-use planner::problem::{DenseMatrix, Problem};
+use planner::problem::{Problem, SymMatrix};
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -52,7 +52,7 @@ fn analytic_gradients_match_central_differences() {
         let n = p.n_vars();
         let u = random_point_in_box(&mut rng, p);
         let mut grad = [0.0; 40];
-        let mut hess = DenseMatrix::<f64>::zeros();
+        let mut hess = SymMatrix::<f64>::zeros();
         let f = p.objective_derivatives(&u, &mut grad, &mut hess);
         assert!((f - p.objective(&u)).abs() <= 1e-12 * f.abs().max(1.0));
         let mut fd = vec![0.0; n];
@@ -83,13 +83,13 @@ fn analytic_gradients_match_central_differences() {
             if k == case % n {
                 let mut gp = [0.0; 40];
                 let mut gm = [0.0; 40];
-                let mut scratch = DenseMatrix::<f64>::zeros();
+                let mut scratch = SymMatrix::<f64>::zeros();
                 p.objective_derivatives(&up, &mut gp, &mut scratch);
                 p.objective_derivatives(&um, &mut gm, &mut scratch);
                 for r in 0..n {
                     fd_hess_col[r] = (gp[r] - gm[r]) / (2.0 * h);
                 }
-                let col: Vec<f64> = (0..n).map(|r| hess[(r, k)]).collect();
+                let col: Vec<f64> = (0..n).map(|r| hess.get(r, k)).collect();
                 let e = rel_err(&fd_hess_col, &col, 1e-3);
                 assert!(
                     e <= 1e-5,
