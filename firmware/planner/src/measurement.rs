@@ -100,11 +100,25 @@ fn sym_outer<F: Real>(a: &Vector2<F>, b: &Vector2<F>) -> Matrix2<F> {
     m + m.transpose()
 }
 
-/// S(p) and its derivatives.
-pub fn information_derivatives<F: Real>(
+/// The scalar parts of `S(p) = α(s)·ppᵀ + β(s)·qqᵀ` at one p, and their s-derivatives
+/// (see the module docs). Everything else about S is built from these.
+#[derive(Clone, Copy, Debug)]
+pub struct InformationCoefficients<F: Real> {
+    pub p: Vector2<F>,
+    pub q: Vector2<F>,
+    pub alpha: F,
+    pub alpha1: F,
+    pub alpha2: F,
+    pub beta: F,
+    pub beta1: F,
+    pub beta2: F,
+}
+
+/// α, α', α'', β, β', β'' at p (two exponentials).
+pub fn information_coefficients<F: Real>(
     model: &SensorModel<F>,
     p: &Vector2<F>,
-) -> InformationDerivatives<F> {
+) -> InformationCoefficients<F> {
     let two = F::lit(2.0);
     let half = F::lit(0.5);
     let s = p.norm_squared() + F::lit(GEOMETRY_EPS);
@@ -114,57 +128,120 @@ pub fn information_derivatives<F: Real>(
     let e_a = model.range_peak * (-sr * rho).exp();
     let e_b = model.bearing_peak * (-sb * rho).exp();
     let (a, b) = (e_a + floor, e_b + floor);
-
     let s_inv = F::one() / s;
-    let s_inv_half = s_inv / rho; // s^(-3/2)
     let s2 = s_inv * s_inv; // s^(-2)
     let s3 = s2 * s_inv;
     let s4 = s2 * s2;
-    let alpha = a * s_inv;
-    let alpha1 = -half * sr * e_a * s_inv_half - a * s2;
-    let alpha2 =
-        F::lit(0.25) * sr * sr * e_a * s2 + F::lit(1.25) * sr * e_a * s2 / rho + two * a * s3;
-    let beta = b * s2;
-    let beta1 = -half * sb * e_b * s2 / rho - two * b * s3;
-    let beta2 = F::lit(0.25) * sb * sb * e_b * s3
-        + F::lit(2.25) * sb * e_b * s3 / rho
-        + F::lit(6.0) * b * s4;
+    InformationCoefficients {
+        p: *p,
+        q: Vector2::new(p.y, -p.x),
+        alpha: a * s_inv,
+        alpha1: -half * sr * e_a * s_inv / rho - a * s2,
+        alpha2: F::lit(0.25) * sr * sr * e_a * s2
+            + F::lit(1.25) * sr * e_a * s2 / rho
+            + two * a * s3,
+        beta: b * s2,
+        beta1: -half * sb * e_b * s2 / rho - two * b * s3,
+        beta2: F::lit(0.25) * sb * sb * e_b * s3
+            + F::lit(2.25) * sb * e_b * s3 / rho
+            + F::lit(6.0) * b * s4,
+    }
+}
 
-    let q = Vector2::new(p.y, -p.x);
+impl<F: Real> InformationCoefficients<F> {
+    /// S(p).
+    pub fn s(&self) -> Matrix2<F> {
+        self.p * self.p.transpose() * self.alpha + self.q * self.q.transpose() * self.beta
+    }
+
+    /// ∂S/∂p_k = 2α' p_k ppᵀ + α{e_k, p} + 2β' p_k qqᵀ + β{r_k, q}.
+    pub fn first(&self, k: usize) -> Matrix2<F> {
+        let two = F::lit(2.0);
+        let (p, q) = (&self.p, &self.q);
+        let (e, r) = unit_and_rotated(k);
+        p * p.transpose() * (two * self.alpha1 * p[k])
+            + sym_outer(&e, p) * self.alpha
+            + q * q.transpose() * (two * self.beta1 * p[k])
+            + sym_outer(&r, q) * self.beta
+    }
+
+    /// tr(M·∂_k∂_l S) for (k, l) = (0, 0), (0, 1), (1, 1), M symmetric, as scalars:
+    /// with A = pᵀMp, B = qᵀMq, m = Mp, w = RᵀMq,
+    /// `4α''p_k p_l A + 2α'δ_kl A + 4α'(p_k m_l + p_l m_k) + 2α M_kl`
+    /// `+ 4β''p_k p_l B + 2β'δ_kl B + 4β'(p_k w_l + p_l w_k) + 2β (RᵀMR)_kl`.
+    pub fn trace_second(&self, m: &Matrix2<F>) -> [F; 3] {
+        let (two, four) = (F::lit(2.0), F::lit(4.0));
+        let (p, q) = (&self.p, &self.q);
+        let mp = m * p;
+        let mq = m * q;
+        let a = p.dot(&mp);
+        let b = q.dot(&mq);
+        // Rᵀv = (−v_y, v_x); RᵀMR = [[M11, −M10], [−M01, M00]].
+        let w = Vector2::new(-mq.y, mq.x);
+        let rmr = [m[(1, 1)], -m[(1, 0)], m[(0, 0)]];
+        let mkl = [m[(0, 0)], m[(0, 1)], m[(1, 1)]];
+        let pairs = [(0usize, 0usize), (0, 1), (1, 1)];
+        let mut out = [F::zero(); 3];
+        for (idx, &(k, l)) in pairs.iter().enumerate() {
+            let delta = if k == l { two } else { F::zero() };
+            let pp = p[k] * p[l];
+            out[idx] = four * self.alpha2 * pp * a
+                + delta * self.alpha1 * a
+                + four * self.alpha1 * (p[k] * mp[l] + p[l] * mp[k])
+                + two * self.alpha * mkl[idx]
+                + four * self.beta2 * pp * b
+                + delta * self.beta1 * b
+                + four * self.beta1 * (p[k] * w[l] + p[l] * w[k])
+                + two * self.beta * rmr[idx];
+        }
+        out
+    }
+}
+
+/// e_k and r_k = R e_k, R = [[0, 1], [−1, 0]].
+#[inline]
+fn unit_and_rotated<F: Real>(k: usize) -> (Vector2<F>, Vector2<F>) {
+    if k == 0 {
+        (
+            Vector2::new(F::one(), F::zero()),
+            Vector2::new(F::zero(), -F::one()),
+        )
+    } else {
+        (
+            Vector2::new(F::zero(), F::one()),
+            Vector2::new(F::one(), F::zero()),
+        )
+    }
+}
+
+/// S(p) and its derivatives as matrices.
+pub fn information_derivatives<F: Real>(
+    model: &SensorModel<F>,
+    p: &Vector2<F>,
+) -> InformationDerivatives<F> {
+    let c = information_coefficients(model, p);
+    let two = F::lit(2.0);
+    let four = F::lit(4.0);
+    let (p, q) = (&c.p, &c.q);
     let ppt = p * p.transpose();
     let qqt = q * q.transpose();
-    let e = [
-        Vector2::new(F::one(), F::zero()),
-        Vector2::new(F::zero(), F::one()),
-    ];
-    let r = [
-        Vector2::new(F::zero(), -F::one()),
-        Vector2::new(F::one(), F::zero()),
-    ];
-    let ep = [sym_outer(&e[0], p), sym_outer(&e[1], p)];
-    let rq = [sym_outer(&r[0], &q), sym_outer(&r[1], &q)];
-
-    let first = |k: usize| {
-        ppt * (two * alpha1 * p[k]) + ep[k] * alpha + qqt * (two * beta1 * p[k]) + rq[k] * beta
-    };
-    let d = [first(0), first(1)];
-    let four = F::lit(4.0);
     let second = |k: usize, l: usize| {
         let delta = if k == l { F::one() } else { F::zero() };
-        ppt * (four * alpha2 * p[k] * p[l] + two * alpha1 * delta)
-            + ep[l] * (two * alpha1 * p[k])
-            + ep[k] * (two * alpha1 * p[l])
-            + sym_outer(&e[k], &e[l]) * alpha
-            + qqt * (four * beta2 * p[k] * p[l] + two * beta1 * delta)
-            + rq[l] * (two * beta1 * p[k])
-            + rq[k] * (two * beta1 * p[l])
-            + sym_outer(&r[k], &r[l]) * beta
+        let (ek, rk) = unit_and_rotated::<F>(k);
+        let (el, rl) = unit_and_rotated::<F>(l);
+        ppt * (four * c.alpha2 * p[k] * p[l] + two * c.alpha1 * delta)
+            + sym_outer(&el, p) * (two * c.alpha1 * p[k])
+            + sym_outer(&ek, p) * (two * c.alpha1 * p[l])
+            + sym_outer(&ek, &el) * c.alpha
+            + qqt * (four * c.beta2 * p[k] * p[l] + two * c.beta1 * delta)
+            + sym_outer(&rl, q) * (two * c.beta1 * p[k])
+            + sym_outer(&rk, q) * (two * c.beta1 * p[l])
+            + sym_outer(&rk, &rl) * c.beta
     };
-    let dd = [second(0, 0), second(0, 1), second(1, 1)];
     InformationDerivatives {
-        s: ppt * alpha + qqt * beta,
-        d,
-        dd,
+        s: c.s(),
+        d: [c.first(0), c.first(1)],
+        dd: [second(0, 0), second(0, 1), second(1, 1)],
     }
 }
 
@@ -260,6 +337,29 @@ mod tests {
                 assert!(
                     (fd - dv.dd[idx]).amax() / scale < 1e-5,
                     "d2S/dp{k}dp{l} at {p:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn scalar_second_traces_match_the_matrices() {
+        let m = model();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..500 {
+            let p = Vector2::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0));
+            let a: f64 = rng.random_range(0.1..2.0);
+            let b: f64 = rng.random_range(0.1..2.0);
+            let c = rng.random_range(-0.9..0.9) * (a * b).sqrt();
+            let mm = Matrix2::new(a, c, c, b);
+            let dv = information_derivatives(&m, &p);
+            let t = information_coefficients(&m, &p).trace_second(&mm);
+            for k in 0..3 {
+                let want = (mm * dv.dd[k]).trace();
+                assert!(
+                    (t[k] - want).abs() <= 1e-12 * want.abs().max(1.0),
+                    "{k}: {} vs {want}",
+                    t[k]
                 );
             }
         }

@@ -37,7 +37,7 @@ use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
 
 use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS};
-use crate::measurement::{information_derivatives, information_matrix};
+use crate::measurement::{information_coefficients, information_matrix, InformationCoefficients};
 use crate::model::{Config, ControlCost, SensorModel};
 use crate::risk::RiskZone;
 use crate::Real;
@@ -267,42 +267,45 @@ impl<F: Real> Problem<F> {
         grad[..n].fill(F::zero());
         hess.clear(n);
         let mut trace = F::zero();
-        // Per sensing robot: (index, ∂S/∂y_x, ∂S/∂y_y) for the current target, then
-        // Z_a = M·∂_a S·P. Not initialised past the robots in use.
+        // Per sensing robot, for the current target: (index, ∂S/∂y_x, ∂S/∂y_y), its
+        // information coefficients, then Z_a = M·∂_a S·P. Not initialised past the robots in
+        // use.
         let mut firsts: Vec<(usize, [Matrix2<F>; 2]), MAX_ROBOTS> = Vec::new();
+        let mut coefs: Vec<InformationCoefficients<F>, MAX_ROBOTS> = Vec::new();
         let mut zs: Vec<[Matrix2<F>; 2], MAX_ROBOTS> = Vec::new();
-        let mut seconds: Vec<[Matrix2<F>; 3], MAX_ROBOTS> = Vec::new();
         let gw = self.w_trace * dt;
         let hw = self.w_trace * dt * dt;
         for t in self.targets.iter() {
             firsts.clear();
+            coefs.clear();
             zs.clear();
-            seconds.clear();
             let mut info = t.prior_info;
             for i in 0..self.n_robots {
                 if self.senses(i) {
-                    let dv =
-                        information_derivatives(&self.sensor, &(self.next_position(u, i) - t.mean));
-                    info += dv.s;
+                    let c = information_coefficients(
+                        &self.sensor,
+                        &(self.next_position(u, i) - t.mean),
+                    );
+                    info += c.s();
                     // Capacity MAX_ROBOTS: these pushes cannot fail.
-                    let _ = firsts.push((i, dv.d));
-                    let _ = seconds.push(dv.dd);
+                    let _ = firsts.push((i, [c.first(0), c.first(1)]));
+                    let _ = coefs.push(c);
                 }
             }
             let Some(p) = inverse2(&info) else { continue };
             trace += p[(0, 0)] + p[(1, 1)];
             let m = p * p;
-            for ((i, d), dd) in firsts.iter().zip(seconds.iter()) {
+            for ((i, d), c) in firsts.iter().zip(coefs.iter()) {
                 let i = *i;
                 for k in 0..2 {
                     grad[2 * i + k] -= gw * trace_product(&m, &d[k]);
                 }
                 let _ = zs.push([m * d[0] * p, m * d[1] * p]);
                 // Same-robot curvature of S: −tr(M ∂_k∂_l S_i).
-                hess.add(2 * i, 2 * i, -hw * trace_product(&m, &dd[0]));
-                let off = hw * trace_product(&m, &dd[1]);
-                hess.add(2 * i + 1, 2 * i, -off);
-                hess.add(2 * i + 1, 2 * i + 1, -hw * trace_product(&m, &dd[2]));
+                let dd = c.trace_second(&m);
+                hess.add(2 * i, 2 * i, -hw * dd[0]);
+                hess.add(2 * i + 1, 2 * i, -hw * dd[1]);
+                hess.add(2 * i + 1, 2 * i + 1, -hw * dd[2]);
             }
             // Coupling: 2·tr(P D_a P D_b P) = 2·tr(Z_a D_b), Z_a = M D_a P.
             for (ai, ((i, _), z)) in firsts.iter().zip(zs.iter()).enumerate() {
