@@ -1,0 +1,461 @@
+#!/usr/bin/env python3
+"""Cross-check `host solve` against IPOPT (CasADi) on random feasible instances.
+
+The CasADi model below is written from README.md and the formulas in the planner's module
+docs, not from the Rust code. See README.md in this directory.
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+from scipy.special import erfinv
+
+SIDE = 12.0  # positions in [0, SIDE]^2
+MARGIN0 = 0.02  # every constraint at u = 0 must be >= this
+REL_TOL = 1e-6  # objective agreement
+CON_TOL = 1e-9  # constraint value agreement / feasibility
+DEFAULT_SENSOR = dict(range_peak=15.0, range_shape=0.2, bearing_peak=15.0, bearing_shape=0.2)
+
+
+# ----------------------------------------------------------------------------- generation
+def rand_spd(rng, lo, hi):
+    ev = 10 ** rng.uniform(math.log10(lo), math.log10(hi), size=2)
+    th = rng.uniform(0, math.pi)
+    r = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    c = r @ np.diag(ev) @ r.T
+    c = 0.5 * (c + c.T)
+    return [[float(c[0, 0]), float(c[0, 1])], [float(c[1, 0]), float(c[1, 1])]]
+
+
+def zone_term(y, mean, cov, cz):
+    """D - c*sigma for a zone, numpy (used only for generation)."""
+    v = np.asarray(mean) - np.asarray(y)
+    vv = v @ v
+    return math.sqrt(vv) - cz * math.sqrt(v @ np.asarray(cov) @ v / vv)
+
+
+def c_sense(eps):
+    return math.sqrt(2.0) * float(erfinv(1.0 - 2.0 * eps))
+
+
+def c_comm(eps):
+    return math.sqrt(2.0) * float(erfinv(2.0 * eps - 1.0))
+
+
+def robot_ok(x, i, pos, prob):
+    """Are all constraints that involve robot i and robots < i satisfied by >= MARGIN0 at u=0?"""
+    xi = np.asarray(x)
+    for z in prob["sensing_zones"]:
+        if zone_term(xi, z["mean"], z["cov"], c_sense(z["eps"])) - z["radius"] < MARGIN0:
+            return False
+    cr2 = prob["comm_range"] ** 2
+    dmin = prob["min_separation"]
+    for j in range(i):
+        xj = np.asarray(pos[j])
+        d2 = float((xi - xj) @ (xi - xj))
+        if d2 - dmin * dmin < MARGIN0:
+            return False
+        if d2 <= cr2:
+            d = math.sqrt(d2)
+            for z in prob["comm_zones"]:
+                cz = c_comm(z["eps"])
+                # constraint of i w.r.t. neighbour j and of j w.r.t. neighbour i
+                if zone_term(xi, z["mean"], z["cov"], cz) - z["delta"] * d < MARGIN0:
+                    return False
+                if zone_term(xj, z["mean"], z["cov"], cz) - z["delta"] * d < MARGIN0:
+                    return False
+    return True
+
+
+def propose(rng, i, pos, prob):
+    """A candidate position: uniform, or near a zone boundary / another robot (to make
+    constraints active at the optimum)."""
+    r = rng.uniform()
+    zones = [("s", z) for z in prob["sensing_zones"]] + [("c", z) for z in prob["comm_zones"]]
+    if r < 0.3 and zones:
+        kind, z = zones[rng.integers(len(zones))]
+        th = rng.uniform(0, 2 * math.pi)
+        a = np.array([math.cos(th), math.sin(th)])
+        sig = math.sqrt(a @ np.asarray(z["cov"]) @ a)
+        if kind == "s":
+            dist = z["radius"] + c_sense(z["eps"]) * sig + rng.uniform(MARGIN0, 0.4)
+        else:
+            dist = c_comm(z["eps"]) * sig + rng.uniform(MARGIN0, 3.0)
+        return np.asarray(z["mean"]) - dist * a  # v = mean - y = dist * a
+    if r < 0.5 and i > 0:
+        j = rng.integers(i)
+        th = rng.uniform(0, 2 * math.pi)
+        dist = math.sqrt(prob["min_separation"] ** 2 + MARGIN0) + rng.uniform(0.0, 0.3)
+        return np.asarray(pos[j]) + dist * np.array([math.cos(th), math.sin(th)])
+    return rng.uniform(0, SIDE, size=2)
+
+
+def generate(rng, wc_lo, wc_hi, extras):
+    while True:
+        m = int(rng.integers(2, 17))
+        nt = int(rng.integers(1, 9))
+        ns = int(rng.integers(0, 5))
+        nc = int(rng.integers(0, 5))
+        prob = {
+            "dt": 0.1,
+            "u_max": float(rng.uniform(0.5, 2.0)),
+            "w_trace": 1.0,
+            "w_control": float(10 ** rng.uniform(math.log10(wc_lo), math.log10(wc_hi))),
+            "control": "norm",
+            "process_noise": float(rng.uniform(0.0, 0.05)),
+            "targets": [
+                {"mean": [float(v) for v in rng.uniform(0, SIDE, 2)], "cov": rand_spd(rng, 0.02, 2.0)}
+                for _ in range(nt)
+            ],
+            "sensing_zones": [
+                {
+                    "mean": [float(v) for v in rng.uniform(0, SIDE, 2)],
+                    "cov": rand_spd(rng, 0.01, 0.5),
+                    "radius": float(rng.uniform(0.3, 1.5)),
+                    "eps": float(rng.uniform(0.02, 0.45)),
+                }
+                for _ in range(ns)
+            ],
+            "comm_zones": [
+                {
+                    "mean": [float(v) for v in rng.uniform(0, SIDE, 2)],
+                    "cov": rand_spd(rng, 0.01, 0.5),
+                    "delta": float(rng.uniform(0.2, 1.5)),
+                    "eps": float(rng.uniform(0.55, 0.98)),
+                }
+                for _ in range(nc)
+            ],
+            "comm_range": float(rng.uniform(2.0, 8.0)),
+            "min_separation": float(rng.uniform(0.1, 0.5)),
+        }
+        if extras:
+            if rng.uniform() < 0.25:
+                prob["control"] = "sq"
+        pos = []
+        failed = False
+        for i in range(m):
+            for _ in range(400):
+                x = propose(rng, i, pos, prob)
+                if np.all(x >= 0) and np.all(x <= SIDE) and robot_ok(x, i, pos, prob):
+                    pos.append([float(x[0]), float(x[1])])
+                    break
+            else:
+                failed = True
+                break
+        if failed:
+            continue
+        prob["robots"] = pos
+        if extras:
+            if rng.uniform() < 0.25:
+                # a workspace box around the team, tight enough to be active sometimes
+                p = np.asarray(pos)
+                lo = p.min(axis=0) - rng.uniform(0.005, 0.3, 2)
+                hi = p.max(axis=0) + rng.uniform(0.005, 0.3, 2)
+                prob["workspace"] = {"min": [float(v) for v in lo], "max": [float(v) for v in hi]}
+            if rng.uniform() < 0.2:
+                ok = [bool(rng.uniform() < 0.7) for _ in range(m)]
+                prob["sensor_ok"] = ok
+        model = Model(prob)
+        g0 = model.g_num(np.zeros(2 * m))
+        if len(g0) and g0.min() < MARGIN0:
+            continue  # the sequential check missed something: reject
+        return prob
+
+
+# ----------------------------------------------------------------------------- model
+class Model:
+    """Independent CasADi formulation of eq. 14."""
+
+    def __init__(self, prob):
+        self.prob = prob
+        m = len(prob["robots"])
+        self.m = m
+        dt = prob["dt"]
+        umax = prob["u_max"]
+        x = np.asarray(prob["robots"], dtype=float)
+        sen = dict(DEFAULT_SENSOR)
+        sen.update(prob.get("sensor", {}))
+        eta = prob.get("eta", 1e-4)
+        qn = prob.get("process_noise", 0.0)
+        ok = prob.get("sensor_ok", [True] * m)
+        u = ca.SX.sym("u", 2 * m)
+        self.u = u
+        y = [ca.vertcat(x[i, 0] + dt * u[2 * i], x[i, 1] + dt * u[2 * i + 1]) for i in range(m)]
+
+        # objective
+        tr_sum = 0
+        self.trace_exprs = []
+        for t in prob["targets"]:
+            mu = np.asarray(t["mean"], dtype=float)
+            a_mat = np.asarray(t["cov"], dtype=float) + qn * np.eye(2)
+            ainv = np.linalg.inv(a_mat)
+            j00, j01, j11 = ainv[0, 0], 0.5 * (ainv[0, 1] + ainv[1, 0]), ainv[1, 1]
+            for i in range(m):
+                if not ok[i]:
+                    continue
+                px = y[i][0] - mu[0]
+                py = y[i][1] - mu[1]
+                s = px * px + py * py + 1e-4
+                d = ca.sqrt(s)
+                aa = sen["range_peak"] * ca.exp(-sen["range_shape"] * d) + 1e-4
+                bb = sen["bearing_peak"] * ca.exp(-sen["bearing_shape"] * d) + 1e-4
+                al = aa / s
+                be = bb / (s * s)
+                qx, qy = py, -px
+                j00 = j00 + al * px * px + be * qx * qx
+                j01 = j01 + al * px * py + be * qx * qy
+                j11 = j11 + al * py * py + be * qy * qy
+            tr = (j00 + j11) / (j00 * j11 - j01 * j01)  # tr of the 2x2 inverse
+            self.trace_exprs.append(tr)
+            tr_sum = tr_sum + tr
+        ctl = 0
+        for i in range(m):
+            n2 = u[2 * i] ** 2 + u[2 * i + 1] ** 2
+            ctl = ctl + (ca.sqrt(n2 + eta * eta) if prob.get("control", "norm") == "norm" else n2)
+        f = prob["w_trace"] * tr_sum + prob["w_control"] * ctl
+
+        # constraints, in the README's order, each with its (kind, robots, zone) key
+        g, keys = [], []
+        cr2 = prob["comm_range"] ** 2
+
+        def zterm(yi, z, cz):
+            vx = z["mean"][0] - yi[0]
+            vy = z["mean"][1] - yi[1]
+            S = z["cov"]
+            vv = vx * vx + vy * vy
+            vsv = S[0][0] * vx * vx + 2 * S[0][1] * vx * vy + S[1][1] * vy * vy
+            return ca.sqrt(vv) - cz * ca.sqrt(vsv / vv)
+
+        nbr = [
+            [j for j in range(m) if j != i and float(((x[i] - x[j]) ** 2).sum()) <= cr2]
+            for i in range(m)
+        ]
+        for i in range(m):
+            for l, z in enumerate(prob["sensing_zones"]):
+                g.append(zterm(y[i], z, c_sense(z["eps"])) - z["radius"])
+                keys.append(("sensing", (i,), l))
+            for k, z in enumerate(prob["comm_zones"]):
+                mk = zterm(y[i], z, c_comm(z["eps"]))
+                for j in nbr[i]:
+                    dij = ca.sqrt((y[i][0] - y[j][0]) ** 2 + (y[i][1] - y[j][1]) ** 2)
+                    g.append(mk - z["delta"] * dij)
+                    keys.append(("comm", (i, j), k))
+        dmin2 = prob["min_separation"] ** 2
+        for i in range(m):
+            for j in range(i + 1, m):
+                g.append((y[i][0] - y[j][0]) ** 2 + (y[i][1] - y[j][1]) ** 2 - dmin2)
+                keys.append(("separation", (i, j), None))
+        self.keys = keys
+        self.f = f
+        self.g = ca.vertcat(*g) if g else ca.SX(0, 1)
+        self.ng = len(g)
+
+        lo = np.full(2 * m, -umax)
+        hi = np.full(2 * m, umax)
+        ws = prob.get("workspace")
+        if ws:
+            for i in range(m):
+                for k in range(2):
+                    lo[2 * i + k] = min(max((ws["min"][k] - x[i, k]) / dt, -umax), umax)
+                    hi[2 * i + k] = min(max((ws["max"][k] - x[i, k]) / dt, -umax), umax)
+        self.lo, self.hi = lo, hi
+        self.fg = ca.Function("fg", [u], [f, self.g, ca.vertcat(*self.trace_exprs)])
+
+    def f_num(self, u):
+        return float(self.fg(u)[0])
+
+    def g_num(self, u):
+        return np.asarray(self.fg(u)[1]).ravel()
+
+    def traces_num(self, u):
+        return np.asarray(self.fg(u)[2]).ravel()
+
+    def box_violation(self, u):
+        u = np.asarray(u)
+        return float(max(0.0, np.max(self.lo - u), np.max(u - self.hi)))
+
+    def ipopt(self, x0, warm):
+        opts = {
+            "ipopt.tol": 1e-9,
+            "ipopt.max_iter": 3000,
+            "ipopt.hessian_approximation": "exact",
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.bound_relax_factor": 0.0,
+            "print_time": False,
+        }
+        if warm:
+            opts.update({"ipopt.mu_init": 1e-6, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8})
+        nlp = {"x": self.u, "f": self.f, "g": self.g}
+        solver = ca.nlpsol("s", "ipopt", nlp, opts)
+        t0 = time.perf_counter()
+        res = solver(x0=x0, lbx=self.lo, ubx=self.hi, lbg=0.0, ubg=np.inf)
+        wall = time.perf_counter() - t0
+        st = solver.stats()
+        u = np.asarray(res["x"]).ravel()
+        g = self.g_num(u)
+        viol = max(self.box_violation(u), float(max(0.0, -g.min())) if len(g) else 0.0)
+        return {
+            "status": st.get("return_status", "?"),
+            "success": bool(st.get("success", False)),
+            "iters": int(st.get("iter_count", -1)),
+            "f": float(res["f"]),
+            "u": u.tolist(),
+            "viol": viol,
+            "t_ipopt_s": float(st.get("t_wall_total", wall)),
+            "t_call_s": wall,
+            "n_active": int(np.sum(g < 1e-6)) if len(g) else 0,
+        }
+
+
+# ----------------------------------------------------------------------------- checking
+def run_host(binary, path):
+    p = subprocess.run([binary, "solve", path], capture_output=True, text=True)
+    if p.returncode != 0:
+        return {"error": p.stderr.strip(), "rc": p.returncode}
+    return json.loads(p.stdout)
+
+
+def ipopt_good(r):
+    return r is not None and r["success"] and r["viol"] <= 1e-8
+
+
+def check_instance(prob, path, binary):
+    model = Model(prob)
+    m = model.m
+    host = run_host(binary, path)
+    rec = {"file": path, "m": m, "nt": len(prob["targets"]), "ng": model.ng,
+           "w_control": prob["w_control"], "control": prob.get("control", "norm")}
+    if "error" in host:
+        rec.update({"status": "HostError", "error": host["error"]})
+        return rec
+    uo = np.asarray(host["commands"], dtype=float).ravel()
+    rec.update({"status": host["status"], "iters": host["iterations"],
+                "kkt": host["kkt_residual"], "t_ours_us": host["solve_time_us"]})
+    f_mine = model.f_num(uo)
+    g_mine = model.g_num(uo)
+    rec["f_ours_reported"] = host["objective"]
+    rec["f_ours"] = f_mine
+    rec["obj_eval_rel"] = abs(host["objective"] - f_mine) / max(abs(f_mine), 1e-300)
+    rec["trace_eval_abs"] = float(np.max(np.abs(np.asarray(host["traces"]) - model.traces_num(uo))))
+    rec["box_viol_ours"] = model.box_violation(uo)
+    rec["min_g_ours"] = float(g_mine.min()) if len(g_mine) else None
+
+    # constraint set and values
+    mine = {k: float(v) for k, v in zip(model.keys, g_mine)}
+    theirs = {}
+    order_theirs = []
+    for c in host["constraints"]:
+        key = (c["kind"], tuple(c["robots"]), c.get("zone"))
+        theirs[key] = float(c["value"])
+        order_theirs.append(key)
+    missing = [k for k in mine if k not in theirs]
+    extra = [k for k in theirs if k not in mine]
+    common = [k for k in mine if k in theirs]
+    diffs = [abs(mine[k] - theirs[k]) for k in common]
+    rec["con_missing"] = [list(map(str, k)) for k in missing][:10]
+    rec["con_extra"] = [list(map(str, k)) for k in extra][:10]
+    rec["con_order_same"] = order_theirs == model.keys
+    rec["con_max_abs_diff"] = max(diffs) if diffs else 0.0
+    if diffs:
+        worst = common[int(np.argmax(diffs))]
+        rec["con_worst"] = [str(worst), mine[worst], theirs[worst]]
+
+    # IPOPT from zero and from ours
+    r0 = model.ipopt(np.zeros(2 * m), warm=False)
+    rw = model.ipopt(uo, warm=True)
+    if not ipopt_good(rw):  # retry from ours with IPOPT's default initialisation
+        rw2 = model.ipopt(uo, warm=False)
+        rw2["retry"] = True
+        rw = rw2 if ipopt_good(rw2) or not rw["success"] else rw
+    for tag, r in (("ip0", r0), ("ipw", rw)):
+        rec[tag] = {k: v for k, v in r.items() if k != "u"}
+        rec[tag + "_dist"] = float(np.max(np.abs(np.asarray(r["u"]) - uo)))
+    good = [r for r in (r0, rw) if ipopt_good(r)]
+    if good:
+        best = min(good, key=lambda r: r["f"])
+        f_best = model.f_num(best["u"])
+        rec["f_best"] = f_best
+        rec["rel"] = (f_mine - f_best) / abs(f_best)
+    else:
+        rec["f_best"] = None
+        rec["rel"] = None
+    rec["class"] = classify(rec)
+    return rec
+
+
+def classify(rec):
+    """'match' or the reason for a mismatch."""
+    if rec["status"] == "HostError":
+        return "host error"
+    con_bad = (rec["con_missing"] or rec["con_extra"] or rec["con_max_abs_diff"] > CON_TOL
+               or (rec["min_g_ours"] is not None and rec["min_g_ours"] < -CON_TOL)
+               or rec["box_viol_ours"] > 0.0)
+    if con_bad:
+        return "constraint formulation disagreement"
+    if rec["obj_eval_rel"] > 1e-9:
+        return "objective formulation disagreement"
+    if rec["rel"] is None:
+        return "IPOPT failed"
+    if abs(rec["rel"]) <= REL_TOL:
+        return "match"
+    f = rec["f_ours"]
+    tol = REL_TOL * abs(f)
+    ipw = rec["ipw"]
+    ipw_ok = ipw["success"] and ipw["viol"] <= 1e-8
+    if rec["rel"] < 0:  # ours is lower than every good IPOPT run
+        return "IPOPT worse (ours lower)"
+    if ipw_ok and ipw["f"] < f - tol:
+        return "our solver stopped early"
+    if ipw_ok and abs(ipw["f"] - f) <= tol:
+        return "different local minimum"
+    return "IPOPT failed"  # warm IPOPT failed and cold IPOPT found lower
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--n", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--wc", type=float, nargs=2, default=[1e-5, 1e-2], metavar=("LO", "HI"))
+    ap.add_argument("--extras", action="store_true",
+                    help="also randomise control=sq, workspace, sensor_ok (beyond the brief)")
+    ap.add_argument("--out", default="tools/ipopt_check/runs/default")
+    ap.add_argument("--binary", default="target/release/host")
+    ap.add_argument("--cases", default="tools/ipopt_check/cases")
+    args = ap.parse_args()
+
+    rng = np.random.default_rng(args.seed)
+    inst_dir = os.path.join(args.out, "instances")
+    os.makedirs(inst_dir, exist_ok=True)
+    os.makedirs(args.cases, exist_ok=True)
+    results_path = os.path.join(args.out, "results.jsonl")
+    tag = os.path.basename(os.path.normpath(args.out))
+    t_start = time.time()
+    with open(results_path, "w") as out:
+        for n in range(args.n):
+            prob = generate(rng, args.wc[0], args.wc[1], args.extras)
+            path = os.path.join(inst_dir, f"{n:04d}.json")
+            with open(path, "w") as fh:
+                json.dump(prob, fh, indent=1)
+            rec = check_instance(prob, path, args.binary)
+            rec["index"] = n
+            out.write(json.dumps(rec) + "\n")
+            out.flush()
+            if rec["class"] not in ("match",):
+                dst = os.path.join(args.cases, f"{tag}-{n:04d}.json")
+                with open(dst, "w") as fh:
+                    json.dump(prob, fh, indent=1)
+            if rec["class"] != "match" or n % 50 == 0:
+                print(f"[{n}] m={rec['m']} status={rec['status']} rel={rec.get('rel')} "
+                      f"class={rec['class']}  ({time.time() - t_start:.0f}s)", flush=True)
+    print("results:", results_path)
+
+
+if __name__ == "__main__":
+    main()
