@@ -281,6 +281,19 @@ class Model:
         return float(max(0.0, np.max(self.lo - u), np.max(u - self.hi)))
 
     def ipopt(self, x0, warm):
+        """IPOPT from x0; if it fails, retry with IPOPT's default bound relaxation (1e-8) and
+        then with the adaptive barrier strategy. Returns the first good run (or the last)."""
+        tried = []
+        for extra in ({}, {"ipopt.bound_relax_factor": 1e-8}, {"ipopt.mu_strategy": "adaptive"}):
+            r = self.ipopt_once(x0, warm, extra)
+            r["variant"] = len(tried)
+            tried.append(r)
+            if ipopt_good(r):
+                break
+        r["t_ipopt_total_s"] = sum(t["t_ipopt_s"] for t in tried)
+        return r
+
+    def ipopt_once(self, x0, warm, extra):
         opts = {
             "ipopt.tol": 1e-9,
             "ipopt.max_iter": 3000,
@@ -292,6 +305,7 @@ class Model:
         }
         if warm:
             opts.update({"ipopt.mu_init": 1e-6, "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8})
+        opts.update(extra)
         nlp = {"x": self.u, "f": self.f, "g": self.g}
         solver = ca.nlpsol("s", "ipopt", nlp, opts)
         t0 = time.perf_counter()
@@ -370,10 +384,6 @@ def check_instance(prob, path, binary):
     # IPOPT from zero and from ours
     r0 = model.ipopt(np.zeros(2 * m), warm=False)
     rw = model.ipopt(uo, warm=True)
-    if not ipopt_good(rw):  # retry from ours with IPOPT's default initialisation
-        rw2 = model.ipopt(uo, warm=False)
-        rw2["retry"] = True
-        rw = rw2 if ipopt_good(rw2) or not rw["success"] else rw
     for tag, r in (("ip0", r0), ("ipw", rw)):
         rec[tag] = {k: v for k, v in r.items() if k != "u"}
         rec[tag + "_dist"] = float(np.max(np.abs(np.asarray(r["u"]) - uo)))
@@ -387,7 +397,26 @@ def check_instance(prob, path, binary):
         rec["f_best"] = None
         rec["rel"] = None
     rec["class"] = classify(rec)
+    if rec["class"] != "match" and rec["rel"] is not None:
+        rec["probe"] = probe(model, uo, rec["f_ours"])
     return rec
+
+
+def probe(model, uo, f_ours, trials=4, size=1e-3):
+    """Is our point a local minimum? IPOPT (cold options) from small random perturbations of
+    it, projected into the box. Reports the lowest objective found and how far it moved."""
+    rng = np.random.default_rng(12345)
+    best = None
+    for _ in range(trials):
+        x0 = np.clip(uo + size * rng.standard_normal(uo.size), model.lo, model.hi)
+        if len(model.g_num(x0)) and model.g_num(x0).min() <= 0:
+            continue
+        r = model.ipopt(x0, warm=False)
+        if ipopt_good(r) and (best is None or r["f"] < best["f"]):
+            best = {"f": r["f"], "dist": float(np.max(np.abs(np.asarray(r["u"]) - uo)))}
+    if best is not None:
+        best["rel"] = (f_ours - best["f"]) / abs(best["f"])
+    return best
 
 
 def classify(rec):
