@@ -402,49 +402,22 @@ def check_instance(prob, path, binary):
     return rec
 
 
-def probe(model, uo, f_ours, trials=4, size=1e-3):
-    """Is our point a local minimum? IPOPT (cold options) from small random perturbations of
-    it, projected into the box. Reports the lowest objective found and how far it moved."""
+def probe(model, uo, f_ours, per_scale=100, scales=(1e-5, 1e-4, 1e-3)):
+    """Is our point a local minimum? The objective at random feasible perturbations of it
+    (per_scale samples at each scale, projected into the box): the lowest relative change
+    (negative = a nearby lower point exists). Also how many robots stay put (|u_i| < 1e-3), i.e.
+    sit in the eta-bowl of the smoothed norm at u = 0."""
     rng = np.random.default_rng(12345)
-    best = None
-    for _ in range(trials):
-        x0 = np.clip(uo + size * rng.standard_normal(uo.size), model.lo, model.hi)
-        if len(model.g_num(x0)) and model.g_num(x0).min() <= 0:
-            continue
-        r = model.ipopt(x0, warm=False)
-        if ipopt_good(r) and (best is None or r["f"] < best["f"]):
-            best = {"f": r["f"], "dist": float(np.max(np.abs(np.asarray(r["u"]) - uo)))}
-    if best is not None:
-        best["rel"] = (f_ours - best["f"]) / abs(best["f"])
-    return best
-
-
-def classify(rec):
-    """'match' or the reason for a mismatch."""
-    if rec["status"] == "HostError":
-        return "host error"
-    con_bad = (rec["con_missing"] or rec["con_extra"] or rec["con_max_abs_diff"] > CON_TOL
-               or (rec["min_g_ours"] is not None and rec["min_g_ours"] < -CON_TOL)
-               or rec["box_viol_ours"] > 0.0)
-    if con_bad:
-        return "constraint formulation disagreement"
-    if rec["obj_eval_rel"] > 1e-9:
-        return "objective formulation disagreement"
-    if rec["rel"] is None:
-        return "IPOPT failed"
-    if abs(rec["rel"]) <= REL_TOL:
-        return "match"
-    f = rec["f_ours"]
-    tol = REL_TOL * abs(f)
-    ipw = rec["ipw"]
-    ipw_ok = ipw["success"] and ipw["viol"] <= 1e-8
-    if rec["rel"] < 0:  # ours is lower than every good IPOPT run
-        return "IPOPT worse (ours lower)"
-    if ipw_ok and ipw["f"] < f - tol:
-        return "our solver stopped early"
-    if ipw_ok and abs(ipw["f"] - f) <= tol:
-        return "different local minimum"
-    return "IPOPT failed"  # warm IPOPT failed and cold IPOPT found lower
+    worst = 0.0
+    for sc in scales:
+        for _ in range(per_scale):
+            x = np.clip(uo + sc * rng.standard_normal(uo.size), model.lo, model.hi)
+            g = model.g_num(x)
+            if len(g) and g.min() < 0:
+                continue
+            worst = min(worst, (model.f_num(x) - f_ours) / abs(f_ours))
+    still = int(sum(1 for i in range(model.m) if np.hypot(uo[2 * i], uo[2 * i + 1]) < 1e-3))
+    return {"min_rel_change": worst, "robots_still": still, "robots": model.m}
 
 
 def main():
@@ -457,7 +430,22 @@ def main():
     ap.add_argument("--out", default="tools/ipopt_check/runs/default")
     ap.add_argument("--binary", default="target/release/host")
     ap.add_argument("--cases", default="tools/ipopt_check/cases")
+    ap.add_argument("--reprobe", metavar="RESULTS",
+                    help="only re-run the perturbation probe on the mismatches of RESULTS")
     args = ap.parse_args()
+    if args.reprobe:
+        recs = [json.loads(l) for l in open(args.reprobe)]
+        for rec in recs:
+            if rec["class"] != "match" and rec.get("rel") is not None:
+                prob = json.load(open(rec["file"]))
+                model = Model(prob)
+                uo = np.asarray(run_host(args.binary, rec["file"])["commands"]).ravel()
+                rec["probe"] = probe(model, uo, rec["f_ours"])
+                print(rec["index"], rec["probe"], flush=True)
+        with open(args.reprobe, "w") as out:
+            for rec in recs:
+                out.write(json.dumps(rec) + "\n")
+        return
 
     rng = np.random.default_rng(args.seed)
     inst_dir = os.path.join(args.out, "instances")

@@ -33,6 +33,13 @@ def summarize(path):
         print(f"- |rel objective diff| (Solved, ours − IPOPT best)/|IPOPT best|: p50 {pct(rel, 50):.2e}, "
               f"p90 {pct(rel, 90):.2e}, p99 {pct(rel, 99):.2e}, max {rel.max():.2e}; "
               f"ours lower than IPOPT in {int((signed < 0).sum())} (min signed {signed.min():.2e})")
+    r0 = [(r["f_ours"] - r["ip0"]["f"]) / abs(r["ip0"]["f"]) for r in solved
+          if r["ip0"]["success"] and r["ip0"]["viol"] <= 1e-8]
+    r0 = np.array(r0)
+    print(f"- ours vs IPOPT from u = 0 alone (both start at 0; {len(r0)} Solved with a good "
+          f"IPOPT-from-0 run): ours higher by > 1e-6 rel in {int((r0 > 1e-6).sum())}, lower by "
+          f"> 1e-6 rel in {int((r0 < -1e-6).sum())}, equal within 1e-6 in "
+          f"{int((abs(r0) <= 1e-6).sum())}")
     ce = np.array([r["con_max_abs_diff"] for r in recs if "con_max_abs_diff" in r])
     oe = np.array([r["obj_eval_rel"] for r in recs if "obj_eval_rel" in r])
     te = np.array([r["trace_eval_abs"] for r in recs if "trace_eval_abs" in r])
@@ -71,13 +78,13 @@ def summarize(path):
     bad = [r for r in recs if r["class"] != "match"]
     if bad:
         print("\n| # | robots | status | iters | kkt | f ours | f IPOPT0 | f IPOPT-from-ours | "
-              "dist ours→IPOPT-from-ours | IPOPT from ours+1e-3 noise (best of 4) | rel | class |")
+              "dist ours→IPOPT-from-ours | local probe: min rel Δf, 300 random perturbations; robots with ‖u‖<1e-3 | rel | class |")
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in bad:
             ip0, ipw = r.get("ip0", {}), r.get("ipw", {})
             rel = f"{r['rel']:.2e}" if r.get("rel") is not None else "-"
             pr = r.get("probe")
-            prs = (f"{pr['f']:.10g} (moved {pr['dist']:.1e})" if pr else "-")
+            prs = (f"{pr['min_rel_change']:.1e}; {pr['robots_still']}/{pr['robots']} still" if pr and "robots_still" in pr else "-")
             print(f"| {r['index']} | {r['m']} | {r['status']} | {r.get('iters')} | "
                   f"{r.get('kkt', 0):.1e} | {r.get('f_ours', float('nan')):.10g} | "
                   f"{ip0.get('f', float('nan')):.10g} ({ip0.get('status')}) | "
