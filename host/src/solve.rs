@@ -54,6 +54,9 @@ pub struct ProblemFile {
     pub tolerance: Option<f64>,
     #[serde(default)]
     pub max_iterations: Option<u16>,
+    /// Try a second start when a robot ends at rest (default true).
+    #[serde(default)]
+    pub second_start: Option<bool>,
 }
 
 fn default_eta() -> f64 {
@@ -320,6 +323,7 @@ impl ProblemFile {
         let settings = Settings {
             tolerance: cfg.solver.tolerance,
             max_iterations: cfg.solver.max_iterations,
+            second_start: self.second_start.unwrap_or(true),
             ..Settings::default()
         };
         Ok(Validated {

@@ -85,6 +85,7 @@
 use crate::capacity::{MAX_CONSTRAINTS, MAX_VARS, MAX_VARS_PHASE1};
 use crate::linalg::SymMatrix;
 use crate::linalg::{cholesky_in_place, cholesky_solve};
+use crate::model::ControlCost;
 use crate::problem::Problem;
 use crate::Real;
 
@@ -139,6 +140,9 @@ pub struct Settings<F> {
     /// μ₀ of a warm start ([`Solver::solve_warm`]), where the previous solution and its
     /// multipliers are close to the new optimum.
     pub mu_warm: F,
+    /// [`Solver::solve`] tries a second start when a robot ends at rest (see there). Off by
+    /// default; `host solve` turns it on. At most triples the work of a cold solve.
+    pub second_start: bool,
 }
 
 impl<F: Real> Default for Settings<F> {
@@ -146,8 +150,9 @@ impl<F: Real> Default for Settings<F> {
         Self {
             tolerance: F::default_tolerance(),
             max_iterations: 50,
-            mu_init: F::lit(1e-2),
+            mu_init: F::lit(1e-1),
             mu_warm: F::lit(1e-3),
+            second_start: false,
         }
     }
 }
@@ -288,8 +293,17 @@ impl<F: Real> Solver<F> {
         }
     }
 
-    /// Solves `problem` starting from the commands `warm` (`2·n_robots`, e.g. zero), with
-    /// multipliers on the central path of μ₀ = `mu_init`.
+    /// Solves `problem` from scratch, starting from the commands `warm` (`2·n_robots`, e.g.
+    /// zero), with multipliers on the central path of μ₀ = `mu_init`.
+    ///
+    /// **Second start** (`settings.second_start`). With the smoothed norm, a robot at rest sits
+    /// in a bowl of width η whose curvature w2/η makes rest a strict local minimum whenever its
+    /// trace gradient is below w2, even if moving would pay off. So when the first solve ends
+    /// `Solved` with a robot at rest (‖u_i‖ < 10η), the solver also solves the same problem
+    /// with the squared norm (no bowl) from the same start, then the original problem from
+    /// that solution, and returns the lower of the two `Solved` results. The iterations of all three solves are
+    /// reported (at most 3 × `max_iterations`). [`Solver::solve_warm`] never does this: a tick
+    /// starts from the previous tick's solution.
     pub fn solve(
         &mut self,
         p: &Problem<F>,
@@ -297,7 +311,41 @@ impl<F: Real> Solver<F> {
         settings: &Settings<F>,
     ) -> Result<Solution<F>, SolveError> {
         self.warm_duals = false;
-        self.solve_inner(p, warm, settings, settings.mu_init, F::lit(BOUND_PUSH))
+        let push = F::lit(BOUND_PUSH);
+        let first = self.solve_inner(p, warm, settings, settings.mu_init, push)?;
+        if !settings.second_start
+            || first.status != Status::Solved
+            || !Self::has_robot_at_rest(p, &first.commands)
+        {
+            return Ok(first);
+        }
+        let mut smooth = p.clone();
+        smooth.control = ControlCost::Squared;
+        let bridge = self.solve_inner(&smooth, warm, settings, settings.mu_init, push)?;
+        let n = p.n_vars();
+        let second =
+            self.solve_inner(p, &bridge.commands[..n], settings, settings.mu_init, push)?;
+        let iterations = first
+            .iterations
+            .saturating_add(bridge.iterations)
+            .saturating_add(second.iterations);
+        let better = second.status == Status::Solved
+            && second.objective < first.objective - F::lit(1e-12) * first.objective.abs();
+        let mut best = if better { second } else { first };
+        best.iterations = iterations;
+        // The multipliers in the workspace are the last solve's: a warm start after this must
+        // not reuse them unless the kept result is that solve's.
+        self.last_solved = better;
+        Ok(best)
+    }
+
+    /// Whether some robot's command is inside the smoothed norm's bowl (‖u_i‖ < 10η).
+    fn has_robot_at_rest(p: &Problem<F>, u: &[F]) -> bool {
+        let Some(eta) = p.cone_core() else {
+            return false;
+        };
+        let limit = F::lit(100.0) * eta * eta;
+        (0..p.n_robots).any(|i| u[2 * i] * u[2 * i] + u[2 * i + 1] * u[2 * i + 1] < limit)
     }
 
     /// Solves a problem that follows the previous one (the next tick): starts from the
