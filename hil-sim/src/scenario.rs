@@ -1,0 +1,554 @@
+//! Scenario files: the world (robots, targets and how they move, danger zones) and the planner's
+//! configuration, in TOML.
+//!
+//! The format is documented field by field in `scenarios/README.md`. Field names follow the
+//! planner's own (`dt`, `u_max`, `sensing_zones[0].radius`), so an error from
+//! [`planner::model::Config::validate`] names the field as written in the file.
+//!
+//! Loading is all-or-nothing: [`Scenario::from_toml`] parses (a syntax or type error names its
+//! path, through `serde_path_to_error`), checks the world fields, builds the planner's
+//! [`Config`] and validates it. A scenario that loads can be run.
+
+use std::fmt;
+
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
+use planner::model::{
+    CommZone, Config, ConfigError, ControlCost, Field, MotionModel, SensingZone, SensorModel,
+    SolverSettings, TargetPrior, Workspace,
+};
+use serde::Deserialize;
+
+/// A scenario as written in its TOML file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name: the default output folder is `runs/<name>-<seed>/`.
+    pub name: String,
+    /// One line for `host scenarios`.
+    pub description: String,
+    /// Tick period (s).
+    pub dt: f64,
+    /// Ticks to run unless `--ticks` says otherwise.
+    #[serde(default = "default_ticks")]
+    pub ticks: u32,
+    /// Seed unless `--seed` says otherwise.
+    #[serde(default)]
+    pub seed: u64,
+    /// Per-axis command bound (m/s), enforced by the planner and again by the robots.
+    pub u_max: f64,
+    /// w1, weight of the trace (eq. 14a).
+    pub w_trace: f64,
+    /// w2, weight of the control effort (eq. 14a).
+    pub w_control: f64,
+    /// `"norm"` (the paper's ‖u‖, smoothed by `eta`) or `"squared"`.
+    #[serde(default)]
+    pub control: ControlKind,
+    /// η of the smoothed norm (m/s).
+    #[serde(default = "default_eta")]
+    pub eta: f64,
+    /// q: the planner's EKF adds q·I to each target's covariance per tick.
+    #[serde(default = "default_process_noise")]
+    pub process_noise: f64,
+    /// The planner's motion model: `"constant_velocity"` or `"random_walk"`.
+    #[serde(default)]
+    pub motion_model: MotionKind,
+    /// Range–bearing sensor noise, for the world's sensors and the planner alike.
+    #[serde(default)]
+    pub sensor: SensorFile,
+    /// Robots closer than this are neighbours (m), for c* (eq. 6) in the planner and the world.
+    pub comm_range: f64,
+    /// d_min between two robots' next positions (m).
+    pub min_separation: f64,
+    /// Optional box `[x_min, y_min, x_max, y_max]` (m) for the robots' next positions.
+    #[serde(default)]
+    pub workspace: Option<[f64; 4]>,
+    /// Solver iteration cap per tick.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: u16,
+    /// Solver KKT tolerance; default: the planner's for its scalar type.
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    /// Robots.
+    pub robots: Vec<RobotFile>,
+    /// Targets.
+    pub targets: Vec<TargetFile>,
+    /// Sensing danger zones.
+    #[serde(default)]
+    pub sensing_zones: Vec<SensingZoneFile>,
+    /// Communication danger zones (jammers).
+    #[serde(default)]
+    pub comm_zones: Vec<CommZoneFile>,
+}
+
+fn default_ticks() -> u32 {
+    300
+}
+fn default_eta() -> f64 {
+    1e-4
+}
+fn default_process_noise() -> f64 {
+    0.01
+}
+fn default_max_iterations() -> u16 {
+    60
+}
+
+/// Control-effort term.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlKind {
+    /// w2·√(‖u‖² + η²).
+    #[default]
+    Norm,
+    /// w2·‖u‖².
+    Squared,
+}
+
+/// The planner's target motion model.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionKind {
+    /// State (x, y, vx, vy).
+    #[default]
+    ConstantVelocity,
+    /// Position random walk.
+    RandomWalk,
+}
+
+/// Sensor noise parameters (see [`planner::measurement::information`]).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFile {
+    /// Range information at d = 0 (1/m²).
+    pub range_peak: f64,
+    /// Its decay rate (1/m).
+    pub range_shape: f64,
+    /// Bearing information at d = 0 (1/rad²).
+    pub bearing_peak: f64,
+    /// Its decay rate (1/m).
+    pub bearing_shape: f64,
+}
+
+impl Default for SensorFile {
+    fn default() -> Self {
+        let d = SensorModel::<f64>::default();
+        SensorFile {
+            range_peak: d.range_peak,
+            range_shape: d.range_shape,
+            bearing_peak: d.bearing_peak,
+            bearing_shape: d.bearing_shape,
+        }
+    }
+}
+
+/// One robot.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotFile {
+    /// Start position (m).
+    pub position: [f64; 2],
+}
+
+/// How a target truly moves.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TargetMotion {
+    /// Constant velocity along a straight line.
+    Line {
+        /// Velocity (m/s).
+        velocity: [f64; 2],
+    },
+    /// Counter-clockwise circle through the start position.
+    Circle {
+        /// Centre of the circle (m); the radius is the start position's distance to it.
+        centre: [f64; 2],
+        /// Speed along the circle (m/s).
+        speed: f64,
+    },
+    /// Random walk: each tick the position moves by dt·v with v ~ N(0, sigma²·I).
+    RandomWalk {
+        /// Standard deviation of each velocity component (m/s).
+        sigma: f64,
+    },
+}
+
+/// One target.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetFile {
+    /// True start position (m).
+    pub position: [f64; 2],
+    /// How it moves.
+    pub motion: TargetMotion,
+    /// The planner's prior: standard deviations of the position (m) and of the velocity (m/s).
+    /// The prior mean is the true start state plus a draw from this covariance (seeded).
+    pub prior_std: [f64; 2],
+}
+
+/// A sensing danger zone.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensingZoneFile {
+    /// μ, the mean of the hostile sensor's position (m).
+    pub mean: [f64; 2],
+    /// Σ (m²); the true centre is drawn once per run from N(μ, Σ).
+    pub cov: [[f64; 2]; 2],
+    /// Disc radius (m).
+    pub radius: f64,
+    /// ε1, the allowed probability of entering, in (0, 0.5).
+    pub eps: f64,
+}
+
+/// A communication danger zone (jammer).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommZoneFile {
+    /// μ, the mean of the jammer's position (m).
+    pub mean: [f64; 2],
+    /// Σ (m²); the true position is drawn once per run from N(μ, Σ).
+    pub cov: [[f64; 2]; 2],
+    /// δ2, the least signal-to-jamming ratio a/c* (eq. 3).
+    pub delta: f64,
+    /// ε2, the required probability that a/c* ≥ δ2, in (0.5, 1).
+    pub eps: f64,
+}
+
+/// Why a scenario was refused. Its `Display` is `field: reason`; the caller prefixes the file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// TOML syntax or a field of the wrong type, missing or unknown.
+    Parse {
+        /// The field's path (`targets[1].motion.speed`), empty at the top level.
+        path: String,
+        /// The reason.
+        reason: String,
+    },
+    /// A value out of range.
+    Invalid {
+        /// The field's path.
+        path: String,
+        /// The reason.
+        reason: String,
+    },
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScenarioError::Parse { path, reason } if path.is_empty() || path == "." => {
+                write!(f, "{reason}")
+            }
+            ScenarioError::Parse { path, reason } | ScenarioError::Invalid { path, reason } => {
+                write!(f, "{path}: {reason}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+fn invalid(path: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        path: path.into(),
+        reason: reason.into(),
+    }
+}
+
+/// The built-in scenarios: (name, TOML text). Also in `scenarios/`.
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("fig3", include_str!("../../scenarios/fig3.toml")),
+    ("fig2", include_str!("../../scenarios/fig2.toml")),
+    ("line", include_str!("../../scenarios/line.toml")),
+    (
+        "random-walk",
+        include_str!("../../scenarios/random-walk.toml"),
+    ),
+];
+
+/// The scenario `host sil` runs without `--scenario`.
+pub const DEFAULT_SCENARIO: &str = "fig3";
+
+impl Scenario {
+    /// Parses and validates a scenario.
+    pub fn from_toml(text: &str) -> Result<Scenario, ScenarioError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError::Parse {
+            path: String::new(),
+            reason: one_line(&e.to_string()),
+        })?;
+        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            ScenarioError::Parse {
+                path,
+                reason: one_line(&e.into_inner().to_string()),
+            }
+        })?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// A built-in scenario by name.
+    pub fn builtin(name: &str) -> Option<Result<Scenario, ScenarioError>> {
+        BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, text)| Scenario::from_toml(text))
+    }
+
+    /// Checks the world's fields, then the planner's config (whose errors name the field).
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.ticks == 0 {
+            return Err(invalid("ticks", "must be at least 1"));
+        }
+        if self.robots.len() > MAX_ROBOTS {
+            return Err(invalid("robots", format!("more than {MAX_ROBOTS}")));
+        }
+        if self.targets.is_empty() {
+            return Err(invalid("targets", "at least one target is needed"));
+        }
+        if self.targets.len() > MAX_TARGETS {
+            return Err(invalid("targets", format!("more than {MAX_TARGETS}")));
+        }
+        if self.sensing_zones.len() > MAX_SENSING_ZONES {
+            return Err(invalid(
+                "sensing_zones",
+                format!("more than {MAX_SENSING_ZONES}"),
+            ));
+        }
+        if self.comm_zones.len() > MAX_COMM_ZONES {
+            return Err(invalid("comm_zones", format!("more than {MAX_COMM_ZONES}")));
+        }
+        // The wire carries time in whole ms: the period must be a whole number of them.
+        if self.dt.is_finite() && self.dt > 0.0 {
+            let ms = self.dt * 1000.0;
+            if (ms - ms.round()).abs() > 1e-9 || ms.round() < 1.0 {
+                return Err(invalid("dt", "must be a whole number of milliseconds"));
+            }
+        }
+        for (i, r) in self.robots.iter().enumerate() {
+            if !r.position.iter().all(|v| v.is_finite()) {
+                return Err(invalid(format!("robots[{i}].position"), "not finite"));
+            }
+        }
+        for (i, t) in self.targets.iter().enumerate() {
+            if !t.position.iter().all(|v| v.is_finite()) {
+                return Err(invalid(format!("targets[{i}].position"), "not finite"));
+            }
+            if !t.prior_std.iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(invalid(
+                    format!("targets[{i}].prior_std"),
+                    "must be finite and > 0",
+                ));
+            }
+            match t.motion {
+                TargetMotion::Line { velocity } => {
+                    if !velocity.iter().all(|v| v.is_finite()) {
+                        return Err(invalid(
+                            format!("targets[{i}].motion.velocity"),
+                            "not finite",
+                        ));
+                    }
+                }
+                TargetMotion::Circle { centre, speed } => {
+                    if !centre.iter().all(|v| v.is_finite()) {
+                        return Err(invalid(format!("targets[{i}].motion.centre"), "not finite"));
+                    }
+                    if !speed.is_finite() {
+                        return Err(invalid(format!("targets[{i}].motion.speed"), "not finite"));
+                    }
+                    let r = (Vector2::from(t.position) - Vector2::from(centre)).norm();
+                    if r < 1e-6 {
+                        return Err(invalid(
+                            format!("targets[{i}].motion.centre"),
+                            "the start position is on the centre: radius 0",
+                        ));
+                    }
+                }
+                TargetMotion::RandomWalk { sigma } => {
+                    if !(sigma.is_finite() && sigma >= 0.0) {
+                        return Err(invalid(
+                            format!("targets[{i}].motion.sigma"),
+                            "must be finite and ≥ 0",
+                        ));
+                    }
+                }
+            }
+        }
+        self.config_with_prior_means(None).map(|_| ())
+    }
+
+    /// The planner's configuration with each target's prior mean at its true start state.
+    pub fn config(&self) -> Result<Config<f64>, ScenarioError> {
+        self.config_with_prior_means(None)
+    }
+
+    /// The planner's configuration; `prior_means` replaces the targets' prior means (the world
+    /// draws them per run).
+    pub fn config_with_prior_means(
+        &self,
+        prior_means: Option<&[Vector4<f64>]>,
+    ) -> Result<Config<f64>, ScenarioError> {
+        let mut c = Config::new(self.robots.len(), self.dt, self.u_max);
+        c.workspace = self.workspace.map(|w| Workspace {
+            min: Vector2::new(w[0], w[1]),
+            max: Vector2::new(w[2], w[3]),
+        });
+        c.w_trace = self.w_trace;
+        c.w_control = self.w_control;
+        c.control = match self.control {
+            ControlKind::Norm => ControlCost::Norm { eta: self.eta },
+            ControlKind::Squared => ControlCost::Squared,
+        };
+        c.sensor = SensorModel {
+            range_peak: self.sensor.range_peak,
+            range_shape: self.sensor.range_shape,
+            bearing_peak: self.sensor.bearing_peak,
+            bearing_shape: self.sensor.bearing_shape,
+        };
+        c.motion = match self.motion_model {
+            MotionKind::ConstantVelocity => MotionModel::ConstantVelocity,
+            MotionKind::RandomWalk => MotionModel::RandomWalk,
+        };
+        c.process_noise = self.process_noise;
+        for (i, t) in self.targets.iter().enumerate() {
+            let mean = prior_means
+                .and_then(|m| m.get(i).copied())
+                .unwrap_or_else(|| self.true_start_state(i));
+            let (sp, sv) = (t.prior_std[0], t.prior_std[1]);
+            let cov = Matrix4::from_diagonal(&Vector4::new(sp * sp, sp * sp, sv * sv, sv * sv));
+            // Capacity was checked in validate().
+            let _ = c.targets.push(TargetPrior { mean, cov });
+        }
+        for z in &self.sensing_zones {
+            let _ = c.sensing_zones.push(SensingZone {
+                mean: Vector2::from(z.mean),
+                cov: matrix2(&z.cov),
+                radius: z.radius,
+                eps: z.eps,
+            });
+        }
+        for z in &self.comm_zones {
+            let _ = c.comm_zones.push(CommZone {
+                mean: Vector2::from(z.mean),
+                cov: matrix2(&z.cov),
+                delta: z.delta,
+                eps: z.eps,
+            });
+        }
+        c.comm_range = self.comm_range;
+        c.min_separation = self.min_separation;
+        c.solver = SolverSettings {
+            tolerance: self.tolerance.unwrap_or(1e-8),
+            max_iterations: self.max_iterations,
+        };
+        c.validate().map_err(|e| config_error(&e))?;
+        Ok(c)
+    }
+
+    /// Target `i`'s true start state (x, y, vx, vy).
+    pub fn true_start_state(&self, i: usize) -> Vector4<f64> {
+        let t = &self.targets[i];
+        let v = match t.motion {
+            TargetMotion::Line { velocity } => Vector2::from(velocity),
+            TargetMotion::Circle { centre, speed } => {
+                let r = Vector2::from(t.position) - Vector2::from(centre);
+                // Counter-clockwise: the tangent is r rotated by +90°.
+                Vector2::new(-r.y, r.x) * (speed / r.norm())
+            }
+            TargetMotion::RandomWalk { .. } => Vector2::zeros(),
+        };
+        Vector4::new(t.position[0], t.position[1], v.x, v.y)
+    }
+}
+
+fn matrix2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
+    Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// A planner validation error, with the field renamed to the scenario file's where they differ.
+fn config_error(e: &ConfigError) -> ScenarioError {
+    let path = match e.field {
+        Field::TargetMean(i) => format!("targets[{i}].position"),
+        Field::TargetCov(i) => format!("targets[{i}].prior_std"),
+        other => other.to_string(),
+    };
+    let text = e.to_string();
+    let reason = text
+        .split_once(": ")
+        .map(|(_, r)| r.to_string())
+        .unwrap_or(text);
+    ScenarioError::Invalid { path, reason }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_scenario_loads() {
+        for (name, text) in BUILTIN {
+            let s = Scenario::from_toml(text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(&s.name, name);
+        }
+    }
+
+    fn fig3_with(from: &str, to: &str) -> Result<Scenario, ScenarioError> {
+        let text = Scenario::builtin_text(DEFAULT_SCENARIO);
+        assert!(text.contains(from), "{from}");
+        Scenario::from_toml(&text.replacen(from, to, 1))
+    }
+
+    impl Scenario {
+        fn builtin_text(name: &str) -> &'static str {
+            BUILTIN.iter().find(|(n, _)| *n == name).unwrap().1
+        }
+    }
+
+    #[test]
+    fn a_type_error_names_the_field_path() {
+        let e = fig3_with("delta = ", "delta = \"x\" #").unwrap_err();
+        assert!(matches!(e, ScenarioError::Parse { .. }), "{e}");
+        assert!(e.to_string().starts_with("comm_zones[0].delta: "), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_field_is_refused_with_its_path() {
+        let e = fig3_with("u_max = ", "u_mux = 1.0\nu_max = ").unwrap_err();
+        assert!(e.to_string().contains("u_mux"), "{e}");
+    }
+
+    #[test]
+    fn a_value_error_from_the_planner_names_the_scenario_field() {
+        let e = fig3_with("eps = 0.", "eps = 1.5 #").unwrap_err();
+        assert_eq!(
+            e,
+            ScenarioError::Invalid {
+                path: "comm_zones[0].eps".into(),
+                reason: "out of range, need 0.5 < eps < 1".into()
+            }
+        );
+        let e = fig3_with("dt = 0.1", "dt = 0.0001").unwrap_err();
+        assert_eq!(e.to_string(), "dt: must be a whole number of milliseconds");
+        let e = fig3_with("prior_std = [", "prior_std = [-1.0, ").unwrap_err();
+        assert!(e.to_string().starts_with("targets[0].prior_std: "), "{e}");
+    }
+
+    #[test]
+    fn circle_targets_start_moving_counter_clockwise() {
+        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        for (i, t) in s.targets.iter().enumerate() {
+            let TargetMotion::Circle { centre, speed } = t.motion else {
+                panic!("fig3 targets circle");
+            };
+            let x = s.true_start_state(i);
+            let r = Vector2::new(x[0] - centre[0], x[1] - centre[1]);
+            let v = Vector2::new(x[2], x[3]);
+            assert!((v.norm() - speed).abs() < 1e-12);
+            assert!(r.x * v.y - r.y * v.x > 0.0, "counter-clockwise");
+        }
+    }
+}

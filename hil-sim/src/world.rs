@@ -1,0 +1,487 @@
+//! The world: targets, robots, sensors and the danger zones' attacks. It knows the truth the
+//! planner never sees (the zones' true centres, the targets' true positions).
+//!
+//! One tick at time `t = k·dt`, in this order:
+//! 1. [`World::observe`]: the attacks at the current positions, then the measurements:
+//!    - **sensor damage** (sensing zone, Sec. II-A): a robot inside a true sensing disc
+//!      (`‖x_i − x_S‖ ≤ r`) has its sensor damaged and makes no measurement. *Recovery rule:* it
+//!      recovers one tick after it leaves the disc, so `sensor_ok(k) = ¬inside(k) ∧ ¬inside(k−1)`;
+//!    - **jamming** (communication zone, Sec. II-B): a robot is jammed for the tick when, for a
+//!      true jammer, `a / c* < δ2` (eq. 3, 6), with `a` its distance to the jammer and `c*` its
+//!      distance to its farthest neighbour within `comm_range`. A robot without neighbours has
+//!      no link to jam (`c* = 0`). A jammed robot's measurements and its command are lost this
+//!      tick, and the world reports `link_ok = false` in the next tick's input;
+//!    - **measurements**: every robot whose sensor works and that is not jammed measures every
+//!      target: range and bearing with noise `R(d) = diag(1/a(d), 1/b(d))` from
+//!      [`planner::measurement::information`] at `d = √(‖x − t‖² + 1e-4)`, the planner's
+//!      geometry; the noiseless value is [`planner::measurement::predict`].
+//! 2. The host exchanges the tick with the planner.
+//! 3. [`World::advance`]: each robot applies the command it received this tick, clamped to
+//!    `±u_max` per axis (single integrator, `x ← x + dt·u`); a robot that received none (jammed,
+//!    or the planner did not answer) applies the failsafe: it stops. Then the targets move.
+//!
+//! Randomness: one seed fixes the run. Separate ChaCha8 streams of that seed draw the zones'
+//! true centres (once, from N(μ, Σ)), the planner's prior means, the sensor noise and the
+//! targets' random walks, so that changing, say, a target's motion does not move the zones.
+//! The sensor noise is drawn for every robot–target pair every tick, measured or not.
+
+use nalgebra::{Cholesky, Matrix2, Vector2, Vector4};
+use planner::measurement::{information, predict, wrap_angle, GEOMETRY_EPS};
+use planner::model::SensorModel;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::scenario::{Scenario, TargetMotion};
+
+/// ChaCha streams of the run's seed.
+const STREAM_ZONES: u64 = 1;
+const STREAM_PRIORS: u64 = 2;
+const STREAM_SENSOR: u64 = 3;
+const STREAM_TARGETS: u64 = 4;
+
+fn stream(seed: u64, k: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(k);
+    r
+}
+
+fn normal2(rng: &mut ChaCha8Rng) -> Vector2<f64> {
+    Vector2::new(StandardNormal.sample(rng), StandardNormal.sample(rng))
+}
+
+/// A draw from N(mean, cov); `cov` is positive definite (validated with the scenario).
+fn gaussian2(rng: &mut ChaCha8Rng, mean: [f64; 2], cov: &[[f64; 2]; 2]) -> Vector2<f64> {
+    let m = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
+    let l = Cholesky::new(m)
+        .map(|c| c.l())
+        .unwrap_or_else(Matrix2::zeros);
+    Vector2::from(mean) + l * normal2(rng)
+}
+
+/// A sensing zone's truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueSensingZone {
+    /// The hostile sensor's true position (m).
+    pub centre: Vector2<f64>,
+    /// Disc radius (m).
+    pub radius: f64,
+}
+
+/// A jammer's truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueCommZone {
+    /// The jammer's true position (m).
+    pub centre: Vector2<f64>,
+    /// δ2.
+    pub delta: f64,
+}
+
+/// A target's true state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    /// Position (m).
+    pub position: Vector2<f64>,
+    /// Velocity (m/s) over the last step (the start velocity before the first).
+    pub velocity: Vector2<f64>,
+    motion: TargetMotion,
+}
+
+/// A robot's true state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Robot {
+    /// Position (m).
+    pub position: Vector2<f64>,
+    /// Inside a true sensing disc at the last observation.
+    inside_last: bool,
+    /// Jammed at the last observation.
+    jammed_last: bool,
+}
+
+/// One robot's view of the tick, as [`World::observe`] found it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotObservation {
+    /// Position (m).
+    pub position: Vector2<f64>,
+    /// Inside a true sensing disc now.
+    pub inside_sensing: bool,
+    /// The sensor works (see the recovery rule in the module docs).
+    pub sensor_ok: bool,
+    /// Jammed this tick: its measurements and command are lost.
+    pub jammed: bool,
+    /// What the input reports: the link worked last tick (the robot was not jammed).
+    pub link_ok_reported: bool,
+    /// Distance to the farthest neighbour within `comm_range` (m); 0 without neighbours.
+    pub c_star: f64,
+}
+
+/// One delivered measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldMeasurement {
+    /// Robot index.
+    pub robot: u8,
+    /// Target index.
+    pub target: u8,
+    /// Range (m), ≥ 0.
+    pub range: f64,
+    /// Bearing (rad), world frame, in (−π, π].
+    pub bearing: f64,
+}
+
+/// What the world shows at one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// Tick index k.
+    pub tick: u32,
+    /// Time k·dt (s).
+    pub time: f64,
+    /// Per robot.
+    pub robots: Vec<RobotObservation>,
+    /// Measurements that reach the planner (not from a damaged or jammed robot).
+    pub measurements: Vec<WorldMeasurement>,
+}
+
+/// The world simulation.
+#[derive(Debug, Clone)]
+pub struct World {
+    dt: f64,
+    u_max: f64,
+    comm_range: f64,
+    sensor: SensorModel<f64>,
+    tick: u32,
+    /// Robots' truth.
+    pub robots: Vec<Robot>,
+    /// Targets' truth.
+    pub targets: Vec<Target>,
+    /// The sensing zones' true centres, drawn once.
+    pub sensing_zones: Vec<TrueSensingZone>,
+    /// The jammers' true positions, drawn once.
+    pub comm_zones: Vec<TrueCommZone>,
+    /// The planner's prior means, drawn once (the true start state plus prior noise).
+    pub prior_means: Vec<Vector4<f64>>,
+    sensor_rng: ChaCha8Rng,
+    target_rng: ChaCha8Rng,
+}
+
+impl World {
+    /// The world of a (validated) scenario for one seed.
+    pub fn new(s: &Scenario, seed: u64) -> World {
+        let mut zones = stream(seed, STREAM_ZONES);
+        let sensing_zones = s
+            .sensing_zones
+            .iter()
+            .map(|z| TrueSensingZone {
+                centre: gaussian2(&mut zones, z.mean, &z.cov),
+                radius: z.radius,
+            })
+            .collect();
+        let comm_zones = s
+            .comm_zones
+            .iter()
+            .map(|z| TrueCommZone {
+                centre: gaussian2(&mut zones, z.mean, &z.cov),
+                delta: z.delta,
+            })
+            .collect();
+        let mut priors = stream(seed, STREAM_PRIORS);
+        let prior_means = (0..s.targets.len())
+            .map(|i| {
+                let [sp, sv] = s.targets[i].prior_std;
+                let (p, v) = (normal2(&mut priors), normal2(&mut priors));
+                s.true_start_state(i) + Vector4::new(sp * p.x, sp * p.y, sv * v.x, sv * v.y)
+            })
+            .collect();
+        World {
+            dt: s.dt,
+            u_max: s.u_max,
+            comm_range: s.comm_range,
+            sensor: SensorModel {
+                range_peak: s.sensor.range_peak,
+                range_shape: s.sensor.range_shape,
+                bearing_peak: s.sensor.bearing_peak,
+                bearing_shape: s.sensor.bearing_shape,
+            },
+            tick: 0,
+            robots: s
+                .robots
+                .iter()
+                .map(|r| Robot {
+                    position: Vector2::from(r.position),
+                    inside_last: false,
+                    jammed_last: false,
+                })
+                .collect(),
+            targets: (0..s.targets.len())
+                .map(|i| {
+                    let x = s.true_start_state(i);
+                    Target {
+                        position: Vector2::new(x[0], x[1]),
+                        velocity: Vector2::new(x[2], x[3]),
+                        motion: s.targets[i].motion,
+                    }
+                })
+                .collect(),
+            sensing_zones,
+            comm_zones,
+            prior_means,
+            sensor_rng: stream(seed, STREAM_SENSOR),
+            target_rng: stream(seed, STREAM_TARGETS),
+        }
+    }
+
+    /// The current tick index.
+    pub fn tick(&self) -> u32 {
+        self.tick
+    }
+
+    /// The current time (s).
+    pub fn time(&self) -> f64 {
+        f64::from(self.tick) * self.dt
+    }
+
+    /// Distance to the farthest neighbour within `comm_range` (c*, eq. 6), 0 without any.
+    pub fn c_star(&self, i: usize) -> f64 {
+        let xi = self.robots[i].position;
+        self.robots
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .map(|(_, r)| (r.position - xi).norm())
+            .filter(|&c| c <= self.comm_range)
+            .fold(0.0, f64::max)
+    }
+
+    /// The attacks at the current positions and this tick's measurements (module docs, step 1).
+    pub fn observe(&mut self) -> Observation {
+        let mut robots = Vec::with_capacity(self.robots.len());
+        for i in 0..self.robots.len() {
+            let x = self.robots[i].position;
+            let inside = self
+                .sensing_zones
+                .iter()
+                .any(|z| (x - z.centre).norm() <= z.radius);
+            let c_star = self.c_star(i);
+            let jammed = self
+                .comm_zones
+                .iter()
+                .any(|z| (x - z.centre).norm() < z.delta * c_star);
+            let r = &self.robots[i];
+            robots.push(RobotObservation {
+                position: x,
+                inside_sensing: inside,
+                sensor_ok: !inside && !r.inside_last,
+                jammed,
+                link_ok_reported: !r.jammed_last,
+                c_star,
+            });
+        }
+        let mut measurements = Vec::new();
+        for (i, obs) in robots.iter().enumerate() {
+            for (j, t) in self.targets.iter().enumerate() {
+                let noise = normal2(&mut self.sensor_rng);
+                if !obs.sensor_ok || obs.jammed {
+                    continue;
+                }
+                let d = ((t.position - obs.position).norm_squared() + GEOMETRY_EPS).sqrt();
+                let (a, b) = information(&self.sensor, d);
+                let z = predict(&obs.position, &t.position);
+                measurements.push(WorldMeasurement {
+                    robot: i as u8,
+                    target: j as u8,
+                    range: (z.x + noise.x / a.sqrt()).max(0.0),
+                    bearing: wrap_angle(z.y + noise.y / b.sqrt()),
+                });
+            }
+        }
+        for (r, o) in self.robots.iter_mut().zip(&robots) {
+            r.inside_last = o.inside_sensing;
+            r.jammed_last = o.jammed;
+        }
+        Observation {
+            tick: self.tick,
+            time: self.time(),
+            robots,
+            measurements,
+        }
+    }
+
+    /// Applies the commands (m/s) and moves the targets (module docs, step 3). `None` for a
+    /// robot means it received no command: it stops. Returns the velocities applied.
+    pub fn advance(&mut self, commands: &[Option<[f64; 2]>]) -> Vec<[f64; 2]> {
+        let mut applied = Vec::with_capacity(self.robots.len());
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            let u = commands
+                .get(i)
+                .copied()
+                .flatten()
+                .filter(|u| u.iter().all(|v| v.is_finite()))
+                .map(|u| u.map(|v| v.clamp(-self.u_max, self.u_max)))
+                .unwrap_or([0.0, 0.0]);
+            r.position += Vector2::from(u) * self.dt;
+            applied.push(u);
+        }
+        for t in self.targets.iter_mut() {
+            let before = t.position;
+            match t.motion {
+                TargetMotion::Line { velocity } => t.position += Vector2::from(velocity) * self.dt,
+                TargetMotion::Circle { centre, speed } => {
+                    let c = Vector2::from(centre);
+                    let r = t.position - c;
+                    let radius = r.norm();
+                    let angle = r.y.atan2(r.x) + speed * self.dt / radius;
+                    t.position = c + Vector2::new(angle.cos(), angle.sin()) * radius;
+                }
+                TargetMotion::RandomWalk { sigma } => {
+                    t.position += normal2(&mut self.target_rng) * (sigma * self.dt);
+                }
+            }
+            t.velocity = (t.position - before) / self.dt;
+        }
+        self.tick += 1;
+        applied
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::DEFAULT_SCENARIO;
+
+    fn fig3() -> Scenario {
+        Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+    }
+
+    #[test]
+    fn a_seed_fixes_the_world_and_another_seed_changes_it() {
+        let s = fig3();
+        let (mut a, mut b, mut c) = (World::new(&s, 7), World::new(&s, 7), World::new(&s, 8));
+        assert_eq!(a.comm_zones, b.comm_zones);
+        assert_ne!(a.comm_zones, c.comm_zones);
+        for _ in 0..20 {
+            assert_eq!(a.observe(), b.observe());
+            let _ = c.observe();
+            a.advance(&[]);
+            b.advance(&[]);
+            c.advance(&[]);
+        }
+    }
+
+    #[test]
+    fn a_circling_target_stays_on_its_circle_counter_clockwise() {
+        let s = fig3();
+        let mut w = World::new(&s, 1);
+        let TargetMotion::Circle { centre, .. } = s.targets[0].motion else {
+            panic!()
+        };
+        let c = Vector2::from(centre);
+        let r0 = (w.targets[0].position - c).norm();
+        for _ in 0..100 {
+            let before = w.targets[0].position - c;
+            w.advance(&[]);
+            let after = w.targets[0].position - c;
+            assert!(((after).norm() - r0).abs() < 1e-9);
+            assert!(before.x * after.y - before.y * after.x > 0.0);
+        }
+    }
+
+    #[test]
+    fn robots_apply_clamped_commands_and_stop_without_one() {
+        let s = fig3();
+        let mut w = World::new(&s, 1);
+        let x0: Vec<_> = w.robots.iter().map(|r| r.position).collect();
+        let applied = w.advance(&[Some([5.0, -0.5]), None, Some([f64::NAN, 0.0])]);
+        assert_eq!(applied[0], [1.0, -0.5]);
+        assert_eq!(applied[1], [0.0, 0.0]);
+        assert_eq!(applied[2], [0.0, 0.0]);
+        assert_eq!(applied[3], [0.0, 0.0]);
+        assert!((w.robots[0].position - x0[0] - Vector2::new(0.1, -0.05)).norm() < 1e-12);
+        assert_eq!(w.robots[1].position, x0[1]);
+    }
+
+    #[test]
+    fn sensor_damage_lasts_one_tick_past_leaving_the_disc() {
+        let s = fig3();
+        let mut w = World::new(&s, 1);
+        w.sensing_zones.push(TrueSensingZone {
+            centre: w.robots[0].position,
+            radius: 0.05,
+        });
+        let o = w.observe();
+        assert!(o.robots[0].inside_sensing && !o.robots[0].sensor_ok);
+        assert!(o.measurements.iter().all(|m| m.robot != 0));
+        assert!(o.robots[1].sensor_ok);
+        w.advance(&[Some([1.0, 0.0])]);
+        let o = w.observe();
+        assert!(
+            !o.robots[0].inside_sensing && !o.robots[0].sensor_ok,
+            "one more tick"
+        );
+        w.advance(&[]);
+        let o = w.observe();
+        assert!(o.robots[0].sensor_ok, "recovered");
+        assert!(o.measurements.iter().any(|m| m.robot == 0));
+    }
+
+    #[test]
+    fn a_robot_near_a_jammer_relative_to_its_neighbours_is_jammed_and_reported_next_tick() {
+        let s = fig3();
+        let mut w = World::new(&s, 1);
+        // Robot 0 sits 0.2 m from the jammer; its farthest neighbour is 3 m away: 0.2/3 < δ2.
+        w.comm_zones[0].centre = w.robots[0].position + Vector2::new(0.0, 0.2);
+        let o = w.observe();
+        assert!((o.robots[0].c_star - 3.0).abs() < 1e-12);
+        assert!(o.robots[0].jammed && o.robots[0].link_ok_reported);
+        assert!(!o.robots[3].jammed);
+        assert!(o.measurements.iter().all(|m| m.robot != 0));
+        w.advance(&[]);
+        let o = w.observe();
+        assert!(!o.robots[0].link_ok_reported);
+    }
+
+    #[test]
+    fn a_robot_without_neighbours_cannot_be_jammed() {
+        let mut s = fig3();
+        s.comm_range = 0.1;
+        let mut w = World::new(&s, 1);
+        w.comm_zones[0].centre = w.robots[0].position;
+        let o = w.observe();
+        assert_eq!(o.robots[0].c_star, 0.0);
+        assert!(!o.robots[0].jammed);
+    }
+
+    #[test]
+    fn measurement_noise_follows_the_planners_model() {
+        // Robot at distance d from a still target: the sample variance of range and bearing
+        // matches 1/a(d), 1/b(d).
+        let mut s = fig3();
+        s.robots.truncate(1);
+        s.robots[0].position = [0.0, 0.0];
+        s.targets.truncate(1);
+        s.targets[0].position = [3.0, 4.0];
+        s.targets[0].motion = TargetMotion::RandomWalk { sigma: 0.0 };
+        s.comm_zones.clear();
+        let mut w = World::new(&s, 3);
+        let n = 20_000;
+        let (mut sr, mut sb) = (0.0, 0.0);
+        let bearing = 4.0f64.atan2(3.0);
+        for _ in 0..n {
+            let o = w.observe();
+            let m = o.measurements[0];
+            sr += (m.range - 5.0).powi(2);
+            sb += (m.bearing - bearing).powi(2);
+        }
+        let d = (25.0 + GEOMETRY_EPS).sqrt();
+        let (a, b) = information(&w.sensor, d);
+        let (vr, vb) = (sr / n as f64, sb / n as f64);
+        assert!(
+            (vr * a - 1.0).abs() < 0.05,
+            "range variance {vr} vs {}",
+            1.0 / a
+        );
+        assert!(
+            (vb * b - 1.0).abs() < 0.05,
+            "bearing variance {vb} vs {}",
+            1.0 / b
+        );
+    }
+}
