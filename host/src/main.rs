@@ -1,12 +1,17 @@
 //! `host`: the vigil command line.
 //!
-//! - `host solve PROBLEM.json` solves one tick's problem offline and prints JSON.
+//! - `host solve PROBLEM.json` solves one tick's problem offline and prints JSON;
+//! - `host sil` runs a scenario in the loop with the planner (pty, in-process or a board);
+//! - `host planner --port DEV` is the planner's tick loop on a serial device or pty;
+//! - `host scenarios` lists the built-in scenarios.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod planner_cmd;
+mod sil;
 mod solve;
 
 #[derive(Parser)]
@@ -27,6 +32,22 @@ enum Command {
         /// The problem file (format: README.md, "host solve").
         problem: PathBuf,
     },
+    /// Run a scenario in the loop with the planner; write summary, logs and plots.
+    Sil(sil::SilArgs),
+    /// Serve the planner's tick loop on a serial device or pseudo-terminal.
+    Planner {
+        /// The device (e.g. /dev/pts/3, /dev/ttyUSB0).
+        #[arg(long)]
+        port: String,
+        /// Baud rate.
+        #[arg(long, default_value_t = 115_200)]
+        baud: u32,
+        /// Run the planner in f32, as on the MCU.
+        #[arg(long)]
+        f32: bool,
+    },
+    /// List the built-in scenarios.
+    Scenarios,
 }
 
 fn main() -> ExitCode {
@@ -45,5 +66,36 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+        Command::Sil(args) => match sil::main(&args) {
+            Ok((summary, out)) => {
+                println!("{}", sil::table(&summary, &out));
+                ExitCode::SUCCESS
+            }
+            Err(sil::SilError::Scenario(e)) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+            Err(sil::SilError::Run(e)) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Planner { port, baud, f32 } => match planner_cmd::main(&port, baud, f32) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("planner: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Scenarios => {
+            for (name, _) in hil_sim::scenario::BUILTIN {
+                match hil_sim::scenario::Scenario::builtin(name) {
+                    Some(Ok(s)) => println!("{name:<12} {}", s.description),
+                    Some(Err(e)) => println!("{name:<12} (invalid: {e})"),
+                    None => {}
+                }
+            }
+            ExitCode::SUCCESS
+        }
     }
 }

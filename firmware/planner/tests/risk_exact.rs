@@ -43,7 +43,13 @@ fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
 }
 
 /// P(‖X − y‖ ≤ b) for X ~ N(μ, Σ).
-fn disc_probability(mu: &Vector2<f64>, cov: &Matrix2<f64>, y: &Vector2<f64>, b: f64, gl: &[(f64, f64)]) -> f64 {
+fn disc_probability(
+    mu: &Vector2<f64>,
+    cov: &Matrix2<f64>,
+    y: &Vector2<f64>,
+    b: f64,
+    gl: &[(f64, f64)],
+) -> f64 {
     let inv = cov.try_inverse().unwrap();
     let norm = 1.0 / (2.0 * std::f64::consts::PI * cov.determinant().sqrt());
     let n_theta = 256;
@@ -67,7 +73,13 @@ fn quadrature_matches_closed_form_and_monte_carlo() {
     // Centred isotropic: Rayleigh, P = 1 − exp(−b²/2σ²).
     let s2 = 0.3;
     for b in [0.1, 0.5, 1.0, 2.0] {
-        let p = disc_probability(&Vector2::zeros(), &(Matrix2::identity() * s2), &Vector2::zeros(), b, &gl);
+        let p = disc_probability(
+            &Vector2::zeros(),
+            &(Matrix2::identity() * s2),
+            &Vector2::zeros(),
+            b,
+            &gl,
+        );
         let want = 1.0 - (-b * b / (2.0 * s2)).exp();
         assert!((p - want).abs() < 1e-10, "b {b}: {p} vs {want}");
     }
@@ -81,14 +93,20 @@ fn quadrature_matches_closed_form_and_monte_carlo() {
     let n = 1_000_000;
     let mut hits = 0;
     for _ in 0..n {
-        let z = Vector2::new(StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+        let z = Vector2::new(
+            StandardNormal.sample(&mut rng),
+            StandardNormal.sample(&mut rng),
+        );
         if (mu + l * z - y).norm() <= b {
             hits += 1;
         }
     }
     let mc = hits as f64 / n as f64;
     let q = disc_probability(&mu, &cov, &y, b, &gl);
-    assert!((mc - q).abs() < 2.5e-3, "quadrature {q} vs Monte Carlo {mc}");
+    assert!(
+        (mc - q).abs() < 2.5e-3,
+        "quadrature {q} vs Monte Carlo {mc}"
+    );
 }
 
 /// Moves robots to just outside a zone's margin with a target on the far side, so that the
@@ -116,7 +134,11 @@ fn near_zones(rng: &mut ChaCha8Rng, inst: Instance) -> Instance {
             }
         }
         let cand = Instance::new(inst.cfg.clone(), positions, inst.mask, terms);
-        if cand.problem.min_constraint(&vec![0.0; cand.problem.n_vars()]) >= 0.005 {
+        if cand
+            .problem
+            .min_constraint(&vec![0.0; cand.problem.n_vars()])
+            >= 0.005
+        {
             return cand;
         }
     }
@@ -141,7 +163,9 @@ fn exact_risk_of_returned_commands_is_below_epsilon() {
         let inst = near_zones(&mut rng, base);
         let p = &inst.problem;
         let n = p.n_vars();
-        let sol = solver.solve(p, &vec![0.0; n], &Settings::default()).unwrap();
+        let sol = solver
+            .solve(p, &vec![0.0; n], &Settings::default())
+            .unwrap();
         *statuses.entry(sol.status).or_insert(0) += 1;
         if sol.status != Status::Solved {
             continue;
@@ -158,7 +182,11 @@ fn exact_risk_of_returned_commands_is_below_epsilon() {
                 checked += 1;
                 tight += (margin < 1e-4) as usize;
                 worst_ratio = worst_ratio.max(exact / z.eps);
-                assert!(exact <= z.eps + 1e-9, "case {case}: robot {i} sensing zone {l}: {exact} > ε₁ = {}", z.eps);
+                assert!(
+                    exact <= z.eps + 1e-9,
+                    "case {case}: robot {i} sensing zone {l}: {exact} > ε₁ = {}",
+                    z.eps
+                );
             }
             let c_star = (0..p.n_robots)
                 .filter(|&j| p.neighbours[i] & (1 << j) != 0)
@@ -175,11 +203,17 @@ fn exact_risk_of_returned_commands_is_below_epsilon() {
                 checked += 1;
                 tight += (margin < 1e-4) as usize;
                 worst_ratio = worst_ratio.max(exact / (1.0 - z.eps));
-                assert!(exact <= 1.0 - z.eps + 1e-9, "case {case}: robot {i} comm zone {k}: {exact} > 1 − ε₂");
+                assert!(
+                    exact <= 1.0 - z.eps + 1e-9,
+                    "case {case}: robot {i} comm zone {k}: {exact} > 1 − ε₂"
+                );
             }
         }
     }
     println!("{statuses:?}");
     println!("checked {checked} robot-zone pairs, {tight} with an active constraint; worst exact/ε = {worst_ratio:.3}");
-    assert!(checked >= 250 && tight >= 30, "too few near or active constraints: {checked}, {tight}");
+    assert!(
+        checked >= 250 && tight >= 30,
+        "too few near or active constraints: {checked}, {tight}"
+    );
 }

@@ -1,0 +1,430 @@
+//! Links to the planner: whatever carries protocol frames between the world and the planner.
+//!
+//! Every link encodes and decodes every frame through [`protocol::Transport`], so the in-process
+//! link exercises the same bytes as a pseudo-terminal or a board's UART:
+//!
+//! | link | [`LinkKind`] | the planner |
+//! |---|---|---|
+//! | [`InProcLink`] | `inproc` | a [`planner::serve::Server`] in this process, behind an in-memory byte pipe |
+//! | [`PtyLink::spawn`] | `pty` | `host planner --port PTY`, a child process on a pseudo-terminal pair |
+//! | [`PtyLink::open`] | `serial` | an already running planner on a serial device (a board) |
+//!
+//! A link hands back only frames that passed every check; rejected frames are counted by the
+//! decoder ([`LinkStats::decoder`]) and skipped. [`Link::recv`] returns [`LinkError::Timeout`]
+//! when nothing valid arrived in time, and [`LinkError::Closed`] when the peer is gone.
+
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::fmt;
+use std::io;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+
+use embedded_io_adapters::std::FromStd;
+use planner::serve::{CostClock, Server};
+use planner::Real;
+use protocol::{DecoderStats, Header, Message, RecvError, SendError, Transport};
+use serde::Serialize;
+use serialport::{SerialPort, TTYPort};
+
+/// Which kind of link a run used (`summary.json`'s `link`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinkKind {
+    /// The planner as a child process on a pseudo-terminal.
+    Pty,
+    /// The planner in this process behind an in-memory byte pipe.
+    Inproc,
+    /// The firmware under QEMU, on its emulated UART.
+    Qemu,
+    /// A board on a serial device.
+    Serial,
+}
+
+impl fmt::Display for LinkKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            LinkKind::Pty => "pty",
+            LinkKind::Inproc => "inproc",
+            LinkKind::Qemu => "qemu",
+            LinkKind::Serial => "serial",
+        })
+    }
+}
+
+/// Counters of one link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    /// Frames written.
+    pub frames_sent: u64,
+    /// Frames that passed every check.
+    pub frames_received: u64,
+    /// The receiving decoder's counters (bad CRC, malformed, …).
+    pub decoder: DecoderStats,
+}
+
+/// Why a link call failed.
+#[derive(Debug)]
+pub enum LinkError {
+    /// Nothing valid arrived within the timeout.
+    Timeout,
+    /// The peer closed the link or vanished (end of stream, I/O error on the device).
+    Closed(String),
+    /// A message could not be encoded (a bug on this side).
+    Encode(String),
+}
+
+impl fmt::Display for LinkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LinkError::Timeout => f.write_str("timed out waiting for the planner"),
+            LinkError::Closed(why) => write!(f, "link to the planner closed: {why}"),
+            LinkError::Encode(why) => write!(f, "cannot encode a frame: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for LinkError {}
+
+/// A bidirectional message link to a planner.
+pub trait Link {
+    /// What kind of link this is.
+    fn kind(&self) -> LinkKind;
+    /// Encodes and writes one frame.
+    fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError>;
+    /// The next frame that passes every check, waiting at most `timeout`.
+    fn recv(&mut self, timeout: Duration) -> Result<(Header, Message), LinkError>;
+    /// Counters so far.
+    fn stats(&self) -> LinkStats;
+    /// What is known about the peer when the link failed (e.g. the planner process's exit).
+    fn peer_status(&mut self) -> Option<String> {
+        None
+    }
+    /// Called once the session is established (after HelloAck).
+    fn connected(&mut self) {}
+}
+
+/// The planner's cost clock on the host: microseconds of wall time.
+#[derive(Debug, Clone, Copy)]
+pub struct MicrosClock(Instant);
+
+impl Default for MicrosClock {
+    fn default() -> Self {
+        MicrosClock(Instant::now())
+    }
+}
+
+impl CostClock for MicrosClock {
+    fn start(&mut self) {
+        self.0 = Instant::now();
+    }
+    fn elapsed(&mut self) -> u32 {
+        u32::try_from(self.0.elapsed().as_micros()).unwrap_or(u32::MAX)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// In-process
+
+type Queue = Rc<RefCell<VecDeque<u8>>>;
+
+/// One end of an in-memory byte pipe. A read of an empty pipe returns 0 bytes (end of stream,
+/// for now): the in-process link is single-threaded and runs the planner side between the
+/// host's send and receive.
+#[derive(Debug, Clone, Default)]
+pub struct PipeEnd {
+    rx: Queue,
+    tx: Queue,
+}
+
+impl PipeEnd {
+    /// Two connected ends.
+    pub fn pair() -> (PipeEnd, PipeEnd) {
+        let (a, b) = (Queue::default(), Queue::default());
+        (
+            PipeEnd {
+                rx: a.clone(),
+                tx: b.clone(),
+            },
+            PipeEnd { rx: b, tx: a },
+        )
+    }
+}
+
+impl io::Read for PipeEnd {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let mut q = self.rx.borrow_mut();
+        let n = buf.len().min(q.len());
+        for (dst, src) in buf.iter_mut().zip(q.drain(..n)) {
+            *dst = src;
+        }
+        Ok(n)
+    }
+}
+
+impl io::Write for PipeEnd {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.tx.borrow_mut().extend(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The planner in this process: a [`Server`] behind its own [`Transport`], connected to the
+/// host's transport by an in-memory byte pipe. Deterministic and single-threaded: each
+/// [`Link::send`] lets the server consume every complete frame and write its answers.
+pub struct InProcLink<F: Real> {
+    host: Transport<FromStd<PipeEnd>>,
+    planner: Transport<FromStd<PipeEnd>>,
+    server: Server<F>,
+    clock: MicrosClock,
+    stats: LinkStats,
+}
+
+impl<F: Real> Default for InProcLink<F> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<F: Real> InProcLink<F> {
+    /// A fresh, unconfigured planner.
+    pub fn new() -> Self {
+        let (h, p) = PipeEnd::pair();
+        InProcLink {
+            host: Transport::new(FromStd::new(h)),
+            planner: Transport::new(FromStd::new(p)),
+            server: Server::new(),
+            clock: MicrosClock::default(),
+            stats: LinkStats::default(),
+        }
+    }
+
+    /// The planner-side server (its counters, its planner).
+    pub fn server(&self) -> &Server<F> {
+        &self.server
+    }
+
+    fn pump(&mut self) -> Result<(), LinkError> {
+        loop {
+            match self.planner.recv() {
+                Ok((header, msg)) => {
+                    if let Some(reply) = self.server.handle(&header, &msg, &mut self.clock) {
+                        self.planner
+                            .send(header.seq, &reply)
+                            .map_err(|e| LinkError::Encode(e.to_string()))?;
+                    }
+                }
+                Err(RecvError::Decode(_)) => continue,
+                Err(RecvError::Eof) => return Ok(()),
+                Err(RecvError::Io(e)) => return Err(LinkError::Closed(e.to_string())),
+            }
+        }
+    }
+}
+
+impl<F: Real> Link for InProcLink<F> {
+    fn kind(&self) -> LinkKind {
+        LinkKind::Inproc
+    }
+
+    fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+        self.host.send(seq, msg).map_err(send_error)?;
+        self.stats.frames_sent += 1;
+        self.pump()
+    }
+
+    fn recv(&mut self, _timeout: Duration) -> Result<(Header, Message), LinkError> {
+        loop {
+            match self.host.recv() {
+                Ok(m) => {
+                    self.stats.frames_received += 1;
+                    return Ok(m);
+                }
+                Err(RecvError::Decode(_)) => continue,
+                // The server has run; nothing more will come.
+                Err(RecvError::Eof) => return Err(LinkError::Timeout),
+                Err(RecvError::Io(e)) => return Err(LinkError::Closed(e.to_string())),
+            }
+        }
+    }
+
+    fn stats(&self) -> LinkStats {
+        LinkStats {
+            decoder: self.host.stats(),
+            ..self.stats
+        }
+    }
+}
+
+fn send_error(e: SendError<io::Error>) -> LinkError {
+    match e {
+        SendError::Encode(e) => LinkError::Encode(e.to_string()),
+        SendError::Io(e) => LinkError::Closed(format!("write: {e}")),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Serial devices and pseudo-terminals
+
+/// A serial port whose every read waits at most until a deadline.
+struct DeadlinePort {
+    port: TTYPort,
+    deadline: Instant,
+}
+
+impl io::Read for DeadlinePort {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let left = self.deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err(io::ErrorKind::TimedOut.into());
+        }
+        self.port
+            .set_timeout(left)
+            .map_err(|e| io::Error::other(e.to_string()))?;
+        match self.port.read(buf) {
+            // A serial read never returns 0 bytes unless the other side is gone.
+            Ok(0) => Err(io::ErrorKind::UnexpectedEof.into()),
+            other => other,
+        }
+    }
+}
+
+impl io::Write for DeadlinePort {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.port.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.port.flush()
+    }
+}
+
+/// A planner on a serial device or a pseudo-terminal; for a spawned planner, its process.
+pub struct PtyLink {
+    transport: Transport<FromStd<DeadlinePort>>,
+    kind: LinkKind,
+    child: Option<Child>,
+    /// The slave end, held open until the child has answered, so that the first bytes are not
+    /// lost while it starts.
+    slave: Option<TTYPort>,
+    stats: LinkStats,
+}
+
+impl PtyLink {
+    /// Opens a pseudo-terminal pair and starts `program args… --port <slave>` on it.
+    pub fn spawn(program: &Path, args: &[String]) -> io::Result<PtyLink> {
+        let (master, slave) = TTYPort::pair().map_err(|e| io::Error::other(e.to_string()))?;
+        let name = slave
+            .name()
+            .ok_or_else(|| io::Error::other("the pseudo-terminal has no name"))?;
+        let child = Command::new(program)
+            .args(args)
+            .arg("--port")
+            .arg(&name)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", program.display())))?;
+        Ok(PtyLink::new(
+            master,
+            LinkKind::Pty,
+            Some(child),
+            Some(slave),
+        ))
+    }
+
+    /// Opens a serial device on which a planner is already running (a board).
+    pub fn open(device: &str, baud: u32) -> io::Result<PtyLink> {
+        let port = serialport::new(device, baud)
+            .timeout(Duration::from_secs(1))
+            .open_native()
+            .map_err(|e| io::Error::other(format!("{device}: {e}")))?;
+        Ok(PtyLink::new(port, LinkKind::Serial, None, None))
+    }
+
+    fn new(port: TTYPort, kind: LinkKind, child: Option<Child>, slave: Option<TTYPort>) -> Self {
+        PtyLink {
+            transport: Transport::new(FromStd::new(DeadlinePort {
+                port,
+                deadline: Instant::now(),
+            })),
+            kind,
+            child,
+            slave,
+            stats: LinkStats::default(),
+        }
+    }
+
+    /// The child's process id, for a spawned planner.
+    pub fn child_id(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+}
+
+impl Link for PtyLink {
+    fn kind(&self) -> LinkKind {
+        self.kind
+    }
+
+    fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+        self.transport.send(seq, msg).map_err(send_error)?;
+        self.stats.frames_sent += 1;
+        Ok(())
+    }
+
+    fn recv(&mut self, timeout: Duration) -> Result<(Header, Message), LinkError> {
+        self.transport.inner_mut().inner_mut().deadline = Instant::now() + timeout;
+        loop {
+            match self.transport.recv() {
+                Ok(m) => {
+                    self.stats.frames_received += 1;
+                    return Ok(m);
+                }
+                Err(RecvError::Decode(_)) => continue,
+                Err(RecvError::Eof) => return Err(LinkError::Closed("end of stream".into())),
+                Err(RecvError::Io(e)) if e.kind() == io::ErrorKind::TimedOut => {
+                    return Err(LinkError::Timeout)
+                }
+                Err(RecvError::Io(e)) => return Err(LinkError::Closed(e.to_string())),
+            }
+        }
+    }
+
+    fn stats(&self) -> LinkStats {
+        LinkStats {
+            decoder: self.transport.stats(),
+            ..self.stats
+        }
+    }
+
+    fn peer_status(&mut self) -> Option<String> {
+        let child = self.child.as_mut()?;
+        match child.try_wait() {
+            Ok(Some(status)) => Some(format!("the planner process exited ({status})")),
+            Ok(None) => Some(format!(
+                "the planner process {} is still running",
+                child.id()
+            )),
+            Err(e) => Some(format!("the planner process: {e}")),
+        }
+    }
+
+    fn connected(&mut self) {
+        self.slave = None;
+    }
+}
+
+impl Drop for PtyLink {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            // The planner would exit by itself once the master closes; do not leave it behind.
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}

@@ -1,0 +1,421 @@
+//! A run's output files: `summary.json`, `ticks.csv`, `targets.csv`, `events.csv`,
+//! `trajectories.png`, `trace.png`. Every format is documented in README.md ("host sil").
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::io;
+use std::path::Path;
+
+use nalgebra::Vector2;
+use serde::Serialize;
+
+use crate::plot;
+use crate::run::{Answer, RunLog};
+use crate::scenario::Scenario;
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// Ticks run.
+    pub ticks: u32,
+    /// Tick period (s).
+    pub dt_s: f64,
+    /// `pty`, `inproc`, `qemu` or `serial`.
+    pub link: String,
+    /// Wall time of the tick loop (s).
+    pub wall_s: f64,
+    /// Ticks per second of wall time.
+    pub ticks_per_s: f64,
+    /// Simulated time over wall time.
+    pub speed_vs_real_time: f64,
+    /// Mean of the planner's trace over all ticks and targets (m²).
+    pub mean_trace: f64,
+    /// Maximum of the planner's trace (m²).
+    pub max_trace: f64,
+    /// Mean trace over the first ten ticks (m²).
+    pub mean_trace_first_10: f64,
+    /// Mean trace over the last half of the run (m²).
+    pub mean_trace_last_half: f64,
+    /// Per robot.
+    pub robots: Vec<RobotSummary>,
+    /// The zones: what the planner knew (mean) and the truth.
+    pub zones: ZonesSummary,
+    /// Solver statistics over the ticks that got a TickOutput.
+    pub solver: SolverSummary,
+    /// The planner's tick cost from telemetry (µs on the host, cycles on an MCU).
+    pub tick_cost: Percentiles,
+    /// Host-side round trip of a tick, TickInput sent to TickOutput received (µs).
+    pub round_trip_us: Percentiles,
+    /// Link counters.
+    pub link_counters: LinkCounters,
+    /// Events by kind (`events.csv`).
+    pub events: BTreeMap<String, u32>,
+}
+
+/// One robot's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotSummary {
+    /// Index.
+    pub robot: usize,
+    /// Per sensing zone: min over ticks of (distance to the true centre − radius) (m);
+    /// negative means the robot was inside.
+    pub min_clearance_sensing_disc_m: Vec<f64>,
+    /// Per sensing zone: min distance to the zone's mean μ (m).
+    pub min_clearance_sensing_mean_m: Vec<f64>,
+    /// Per comm zone: min over ticks of (distance to the true jammer − δ2·c*) (m); negative
+    /// means jammed. The jamming disc's radius δ2·c* moves with the neighbours.
+    pub min_clearance_comm_disc_m: Vec<f64>,
+    /// Per comm zone: min distance to the jammer's mean μ (m).
+    pub min_clearance_comm_mean_m: Vec<f64>,
+    /// Ticks inside a true sensing disc (sensor attacked).
+    pub ticks_attacked: u32,
+    /// Ticks the sensor was reported broken (attacked, or recovering).
+    pub ticks_sensor_down: u32,
+    /// Ticks jammed (command and measurements lost).
+    pub ticks_jammed: u32,
+    /// Ticks the robot applied the failsafe stop (jammed, no answer, Nack).
+    pub ticks_failsafe: u32,
+}
+
+/// Zones, known and true.
+#[derive(Debug, Clone, Serialize)]
+pub struct ZonesSummary {
+    /// Sensing zones.
+    pub sensing: Vec<ZoneSummary>,
+    /// Communication zones.
+    pub comm: Vec<ZoneSummary>,
+}
+
+/// One zone.
+#[derive(Debug, Clone, Serialize)]
+pub struct ZoneSummary {
+    /// μ (m).
+    pub mean: [f64; 2],
+    /// The centre drawn for this run (m).
+    pub true_centre: [f64; 2],
+    /// Radius (m) for a sensing zone, δ2 for a comm zone.
+    pub size: f64,
+}
+
+/// Solver figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct SolverSummary {
+    /// Ticks per answer: solved, iteration_limit, infeasible, …, nack, no_reply.
+    pub status: BTreeMap<String, u32>,
+    /// Median iterations.
+    pub iterations_p50: f64,
+    /// 99th percentile of iterations.
+    pub iterations_p99: f64,
+}
+
+/// Two percentiles (nearest rank).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+}
+
+/// Link counters.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct LinkCounters {
+    /// Frames the host sent.
+    pub frames_sent: u64,
+    /// Frames the host received that passed every check.
+    pub frames_received: u64,
+    /// Frames the host's decoder rejected for a CRC mismatch.
+    pub crc_errors: u32,
+    /// Every frame the host's decoder rejected (CRC, malformed, oversize, version, kind).
+    pub decode_errors: u32,
+    /// Ticks without an answer within the timeout.
+    pub timeouts: u32,
+    /// Replies dropped because they answered an older frame.
+    pub stale_replies: u32,
+}
+
+/// Nearest-rank percentile of `v` (sorted in place); NaN for an empty slice.
+pub fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let rank = ((p / 100.0) * v.len() as f64).ceil() as usize;
+    v[rank.clamp(1, v.len()) - 1]
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v
+        .filter(|x| x.is_finite())
+        .fold((0.0, 0u32), |(s, n), x| (s + x, n + 1));
+    if n == 0 {
+        f64::NAN
+    } else {
+        s / f64::from(n)
+    }
+}
+
+impl Summary {
+    /// The summary of a run.
+    pub fn of(log: &RunLog, s: &Scenario) -> Summary {
+        let n_ticks = log.ticks.len();
+        let traces = |r: std::ops::Range<usize>| {
+            mean(
+                log.ticks[r]
+                    .iter()
+                    .flat_map(|t| t.targets.iter().map(|g| g.trace)),
+            )
+        };
+        let all = traces(0..n_ticks);
+        let max_trace = log
+            .ticks
+            .iter()
+            .flat_map(|t| t.targets.iter().map(|g| g.trace))
+            .filter(|v| v.is_finite())
+            .fold(f64::NAN, f64::max);
+        let robots = (0..s.robots.len())
+            .map(|i| {
+                let path = || log.ticks.iter().map(move |t| (t, t.robots[i]));
+                let min_over = |f: &dyn Fn(&crate::run::TickRecord, Vector2<f64>) -> f64| {
+                    path()
+                        .map(|(t, r)| f(t, r.position))
+                        .fold(f64::INFINITY, f64::min)
+                };
+                let sensing = &log.world.sensing_zones;
+                let comm = &log.world.comm_zones;
+                RobotSummary {
+                    robot: i,
+                    min_clearance_sensing_disc_m: sensing
+                        .iter()
+                        .map(|z| min_over(&|_, x| (x - z.centre).norm() - z.radius))
+                        .collect(),
+                    min_clearance_sensing_mean_m: s
+                        .sensing_zones
+                        .iter()
+                        .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
+                        .collect(),
+                    min_clearance_comm_disc_m: comm
+                        .iter()
+                        .map(|z| {
+                            min_over(&|t, x| (x - z.centre).norm() - z.delta * t.robots[i].c_star)
+                        })
+                        .collect(),
+                    min_clearance_comm_mean_m: s
+                        .comm_zones
+                        .iter()
+                        .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
+                        .collect(),
+                    ticks_attacked: path().filter(|(_, r)| r.attacked).count() as u32,
+                    ticks_sensor_down: path().filter(|(_, r)| !r.sensor_ok).count() as u32,
+                    ticks_jammed: path().filter(|(_, r)| r.jammed).count() as u32,
+                    ticks_failsafe: path()
+                        .filter(|(t, r)| r.jammed || !matches!(t.answer, Answer::Planned(_)))
+                        .count() as u32,
+                }
+            })
+            .collect();
+        let mut status = BTreeMap::new();
+        for t in &log.ticks {
+            *status.entry(t.answer.as_str().to_string()).or_insert(0) += 1;
+        }
+        let planned = || {
+            log.ticks
+                .iter()
+                .filter(|t| matches!(t.answer, Answer::Planned(_)))
+        };
+        let mut iterations: Vec<f64> = planned().map(|t| f64::from(t.iterations)).collect();
+        let mut cost: Vec<f64> = planned().map(|t| f64::from(t.cost)).collect();
+        let mut rtt: Vec<f64> = planned().map(|t| t.round_trip_us as f64).collect();
+        let mut events = BTreeMap::new();
+        for e in &log.events {
+            *events.entry(e.kind.as_str().to_string()).or_insert(0) += 1;
+        }
+        let zone = |mean: [f64; 2], c: Vector2<f64>, size: f64| ZoneSummary {
+            mean,
+            true_centre: [c.x, c.y],
+            size,
+        };
+        let sim_s = n_ticks as f64 * log.dt;
+        Summary {
+            scenario: log.scenario.clone(),
+            seed: log.seed,
+            ticks: n_ticks as u32,
+            dt_s: log.dt,
+            link: log.link.to_string(),
+            wall_s: log.wall_s,
+            ticks_per_s: n_ticks as f64 / log.wall_s,
+            speed_vs_real_time: sim_s / log.wall_s,
+            mean_trace: all,
+            max_trace,
+            mean_trace_first_10: traces(0..n_ticks.min(10)),
+            mean_trace_last_half: traces(n_ticks / 2..n_ticks),
+            robots,
+            zones: ZonesSummary {
+                sensing: s
+                    .sensing_zones
+                    .iter()
+                    .zip(&log.world.sensing_zones)
+                    .map(|(f, t)| zone(f.mean, t.centre, t.radius))
+                    .collect(),
+                comm: s
+                    .comm_zones
+                    .iter()
+                    .zip(&log.world.comm_zones)
+                    .map(|(f, t)| zone(f.mean, t.centre, t.delta))
+                    .collect(),
+            },
+            solver: SolverSummary {
+                status,
+                iterations_p50: percentile(&mut iterations, 50.0),
+                iterations_p99: percentile(&mut iterations, 99.0),
+            },
+            tick_cost: Percentiles {
+                p50: percentile(&mut cost, 50.0),
+                p99: percentile(&mut cost, 99.0),
+            },
+            round_trip_us: Percentiles {
+                p50: percentile(&mut rtt, 50.0),
+                p99: percentile(&mut rtt, 99.0),
+            },
+            link_counters: LinkCounters {
+                frames_sent: log.link_stats.frames_sent,
+                frames_received: log.link_stats.frames_received,
+                crc_errors: log.link_stats.decoder.bad_crc,
+                decode_errors: log.link_stats.decoder.errors(),
+                timeouts: log.timeouts,
+                stale_replies: log.stale_replies,
+            },
+            events,
+        }
+    }
+
+    /// Pretty JSON; a figure that could not be computed (NaN, e.g. no trace at all) is null.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+/// The files written into the output folder.
+pub const FILES: &[&str] = &[
+    "summary.json",
+    "ticks.csv",
+    "targets.csv",
+    "events.csv",
+    "trajectories.png",
+    "trace.png",
+];
+
+/// Writes every output file into `dir` (created if needed); returns the summary.
+pub fn write_all(dir: &Path, log: &RunLog, s: &Scenario) -> io::Result<Summary> {
+    fs::create_dir_all(dir)?;
+    let summary = Summary::of(log, s);
+    fs::write(dir.join("summary.json"), summary.to_json() + "\n")?;
+    write_ticks(&dir.join("ticks.csv"), log)?;
+    write_targets(&dir.join("targets.csv"), log)?;
+    write_events(&dir.join("events.csv"), log)?;
+    plot::trajectories(&dir.join("trajectories.png"), log, s)
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    plot::traces(&dir.join("trace.png"), log).map_err(|e| io::Error::other(e.to_string()))?;
+    Ok(summary)
+}
+
+fn csv_err(e: csv::Error) -> io::Error {
+    io::Error::other(e)
+}
+
+fn write_ticks(path: &Path, log: &RunLog) -> io::Result<()> {
+    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
+    w.write_record([
+        "tick",
+        "t",
+        "robot",
+        "x",
+        "y",
+        "ux",
+        "uy",
+        "sensor_ok",
+        "link_ok",
+        "status",
+    ])
+    .map_err(csv_err)?;
+    for t in &log.ticks {
+        for (i, r) in t.robots.iter().enumerate() {
+            w.write_record([
+                t.tick.to_string(),
+                format!("{:.1}", t.time),
+                i.to_string(),
+                format!("{:.4}", r.position.x),
+                format!("{:.4}", r.position.y),
+                format!("{:.3}", r.applied[0]),
+                format!("{:.3}", r.applied[1]),
+                u8::from(r.sensor_ok).to_string(),
+                u8::from(!r.jammed).to_string(),
+                t.answer.as_str().to_string(),
+            ])
+            .map_err(csv_err)?;
+        }
+    }
+    w.flush()
+}
+
+fn write_targets(path: &Path, log: &RunLog) -> io::Result<()> {
+    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
+    w.write_record([
+        "tick", "target", "x_true", "y_true", "x_est", "y_est", "trace",
+    ])
+    .map_err(csv_err)?;
+    for t in &log.ticks {
+        for (j, g) in t.targets.iter().enumerate() {
+            w.write_record([
+                t.tick.to_string(),
+                j.to_string(),
+                format!("{:.4}", g.truth.x),
+                format!("{:.4}", g.truth.y),
+                format!("{:.4}", g.estimate.x),
+                format!("{:.4}", g.estimate.y),
+                if g.trace.is_finite() {
+                    format!("{:.6}", g.trace)
+                } else {
+                    String::new()
+                },
+            ])
+            .map_err(csv_err)?;
+        }
+    }
+    w.flush()
+}
+
+fn write_events(path: &Path, log: &RunLog) -> io::Result<()> {
+    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
+    w.write_record(["tick", "robot", "event", "detail"])
+        .map_err(csv_err)?;
+    for e in &log.events {
+        w.write_record([
+            e.tick.to_string(),
+            e.robot.to_string(),
+            e.kind.as_str().to_string(),
+            e.detail.clone(),
+        ])
+        .map_err(csv_err)?;
+    }
+    w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        assert_eq!(percentile(&mut v, 50.0), 50.0);
+        assert_eq!(percentile(&mut v, 99.0), 99.0);
+        assert_eq!(percentile(&mut v, 100.0), 100.0);
+        assert_eq!(percentile(&mut [3.0], 99.0), 3.0);
+        assert!(percentile(&mut [], 50.0).is_nan());
+    }
+}

@@ -1,0 +1,68 @@
+//! `host planner --port DEV [--f32]`: the firmware's tick loop ([`planner::serve::run`]) on the
+//! host, over a serial device or a pseudo-terminal. `host sil` starts it on its pty.
+//!
+//! It serves until the link closes (the host closed its end: EOF or an I/O error), then exits
+//! with status 0 after end of stream and 1 after an I/O error, with the reason on stderr.
+
+use std::io;
+use std::time::Duration;
+
+use embedded_io_adapters::std::FromStd;
+use hil_sim::link::MicrosClock;
+use planner::serve::{run, ServeError, Server};
+use planner::Real;
+use protocol::{RecvError, Transport};
+use serialport::{SerialPort, TTYPort};
+
+/// A serial port whose reads wait as long as it takes: a read that times out is retried, so the
+/// tick loop blocks until bytes arrive or the device fails.
+struct BlockingPort(TTYPort);
+
+impl io::Read for BlockingPort {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        loop {
+            match self.0.read(buf) {
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                    ) => {}
+                other => return other,
+            }
+        }
+    }
+}
+
+impl io::Write for BlockingPort {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.0.flush()
+    }
+}
+
+fn serve<F: Real>(port: TTYPort) -> Result<(), String> {
+    let mut transport = Transport::new(FromStd::new(BlockingPort(port)));
+    let mut server = Server::<F>::new();
+    let mut clock = MicrosClock::default();
+    match run(&mut transport, &mut server, &mut clock) {
+        Ok(never) => match never {},
+        Err(ServeError::Recv(RecvError::Eof)) => Ok(()),
+        Err(e) => Err(format!("link closed: {e}")),
+    }
+}
+
+/// Opens `device` and serves until the link closes.
+pub fn main(device: &str, baud: u32, f32: bool) -> Result<(), String> {
+    let mut port = serialport::new(device, baud)
+        .open_native()
+        .map_err(|e| format!("{device}: {e}"))?;
+    port.set_timeout(Duration::from_secs(3600))
+        .map_err(|e| format!("{device}: {e}"))?;
+    if f32 {
+        serve::<f32>(port)
+    } else {
+        serve::<f64>(port)
+    }
+}

@@ -1,0 +1,220 @@
+//! `host sil`: software in the loop. The world runs here; the planner runs in its own process
+//! on a pseudo-terminal (`--link pty`, the default), in this process behind an in-memory byte
+//! pipe (`--link inproc`), or on a board (`--port DEV`). Formats: README.md, "host sil".
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+use hil_sim::link::{InProcLink, Link, PtyLink};
+use hil_sim::output::{write_all, Summary};
+use hil_sim::run::{run, RunOptions};
+use hil_sim::scenario::{Scenario, BUILTIN, DEFAULT_SCENARIO};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// Which link to the planner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LinkArg {
+    /// The planner in its own process (`host planner`) on a pseudo-terminal pair.
+    Pty,
+    /// The planner in this process; every frame still goes through the protocol.
+    Inproc,
+}
+
+/// `host sil` arguments.
+#[derive(Args, Debug)]
+pub struct SilArgs {
+    /// A scenario file (TOML) or a built-in scenario's name (`host scenarios`).
+    #[arg(long, default_value = DEFAULT_SCENARIO)]
+    pub scenario: String,
+    /// Output folder; default `runs/<scenario>-<seed>/`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seed (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Ticks to run (default: the scenario's).
+    #[arg(long)]
+    pub ticks: Option<u32>,
+    /// Link to the planner.
+    #[arg(long, value_enum, default_value_t = LinkArg::Pty, conflicts_with = "port")]
+    pub link: LinkArg,
+    /// Talk to a planner already running on this serial device (a board) instead.
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Baud rate for `--port`.
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// How long to wait for each answer (ms).
+    #[arg(long, default_value_t = 1000)]
+    pub timeout_ms: u64,
+    /// Run the planner in f32, as on the MCU (the solver tolerance defaults to f32's, 1e-6).
+    #[arg(long)]
+    pub f32: bool,
+}
+
+/// Why `host sil` failed: a refused scenario (exit 2, nothing ran) or a failed run (exit 1).
+pub enum SilError {
+    /// The scenario was refused.
+    Scenario(String),
+    /// The run failed.
+    Run(String),
+}
+
+/// Loads a scenario by file name or built-in name; errors name the file, the field, the reason.
+pub fn load_scenario(arg: &str) -> Result<Scenario, String> {
+    let path = Path::new(arg);
+    if path.is_file() {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{arg}: {e}"))?;
+        return Scenario::from_toml(&text).map_err(|e| format!("{arg}: {e}"));
+    }
+    match Scenario::builtin(arg) {
+        Some(s) => s.map_err(|e| format!("built-in scenario {arg}: {e}")),
+        None => {
+            let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+            Err(format!(
+                "{arg}: no such file, and not a built-in scenario ({})",
+                names.join(", ")
+            ))
+        }
+    }
+}
+
+/// Runs `host sil`; returns the summary and the output folder.
+pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
+    let s = load_scenario(&args.scenario).map_err(SilError::Scenario)?;
+    let mut opts = RunOptions::for_scenario(&s);
+    if let Some(seed) = args.seed {
+        opts.seed = seed;
+    }
+    if let Some(ticks) = args.ticks {
+        opts.ticks = ticks;
+    }
+    opts.timeout = Duration::from_millis(args.timeout_ms);
+    // A board runs the planner in f32.
+    if args.f32 || args.port.is_some() {
+        opts.default_tolerance = 1e-6;
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", s.name, opts.seed)));
+
+    let mut link: Box<dyn Link> = match (&args.port, args.link) {
+        (Some(dev), _) => Box::new(PtyLink::open(dev, args.baud).map_err(run_err)?),
+        (None, LinkArg::Inproc) if args.f32 => Box::new(InProcLink::<f32>::new()),
+        (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::new()),
+        (None, LinkArg::Pty) => {
+            let exe = std::env::current_exe().map_err(run_err)?;
+            let mut planner_args = vec!["planner".to_string()];
+            if args.f32 {
+                planner_args.push("--f32".into());
+            }
+            Box::new(PtyLink::spawn(&exe, &planner_args).map_err(run_err)?)
+        }
+    };
+
+    let bar =
+        ProgressBar::with_draw_target(Some(u64::from(opts.ticks)), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} ticks {per_sec} {eta}")
+            .map(|s| s.progress_chars("=> "))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_prefix(format!("{} seed {}", s.name, opts.seed));
+    let result = run(&s, link.as_mut(), &opts, &mut |done| {
+        bar.set_position(u64::from(done))
+    });
+    bar.finish_and_clear();
+    let log = result.map_err(|e| SilError::Run(e.to_string()))?;
+    drop(link);
+    let summary =
+        write_all(&out, &log, &s).map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
+    Ok((summary, out))
+}
+
+fn run_err(e: impl std::fmt::Display) -> SilError {
+    SilError::Run(e.to_string())
+}
+
+/// The summary table printed at the end of a run.
+pub fn table(s: &Summary, out: &Path) -> String {
+    let mut t = String::new();
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            "-".into()
+        }
+    };
+    let _ = writeln!(
+        t,
+        "{} · seed {} · {} ticks · {} link · {:.3} s wall ({:.0} ticks/s, {:.0}× real time)",
+        s.scenario, s.seed, s.ticks, s.link, s.wall_s, s.ticks_per_s, s.speed_vs_real_time
+    );
+    let _ = writeln!(
+        t,
+        "trace (m²): mean {} max {} · first 10 ticks {} · last half {}",
+        f(s.mean_trace),
+        f(s.max_trace),
+        f(s.mean_trace_first_10),
+        f(s.mean_trace_last_half)
+    );
+    let _ = writeln!(
+        t,
+        "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
+        "robot",
+        "sensing disc",
+        "sensing mean",
+        "jam disc",
+        "jammer mean",
+        "attacked",
+        "jammed",
+        "failsafe"
+    );
+    let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    for r in &s.robots {
+        let _ = writeln!(
+            t,
+            "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
+            r.robot,
+            f(min(&r.min_clearance_sensing_disc_m)),
+            f(min(&r.min_clearance_sensing_mean_m)),
+            f(min(&r.min_clearance_comm_disc_m)),
+            f(min(&r.min_clearance_comm_mean_m)),
+            r.ticks_attacked,
+            r.ticks_jammed,
+            r.ticks_failsafe
+        );
+    }
+    let _ = writeln!(
+        t,
+        "(clearances: minimum over the run and over the zones, m)"
+    );
+    let status: Vec<String> = s
+        .solver
+        .status
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    let _ = writeln!(
+        t,
+        "solver: {} · iterations p50 {} p99 {} · tick cost p50 {} p99 {} · round trip p50 {} p99 {} µs",
+        status.join(", "),
+        s.solver.iterations_p50,
+        s.solver.iterations_p99,
+        s.tick_cost.p50,
+        s.tick_cost.p99,
+        s.round_trip_us.p50,
+        s.round_trip_us.p99
+    );
+    let l = &s.link_counters;
+    let _ = writeln!(
+        t,
+        "link: sent {} received {} · CRC errors {} · decode errors {} · timeouts {} · stale replies {}",
+        l.frames_sent, l.frames_received, l.crc_errors, l.decode_errors, l.timeouts, l.stale_replies
+    );
+    let _ = write!(t, "outputs: {}", out.display());
+    t
+}
