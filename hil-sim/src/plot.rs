@@ -121,7 +121,7 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         cy + span / 2.0,
     );
 
-    let root = BitMapBackend::new(path, (1000, 1060)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1000, 1090)).into_drawing_area();
     root.fill(&WHITE)?;
     let title = format!(
         "{} · seed {} · {} ticks ({:.1} s) · {} link",
@@ -134,7 +134,7 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 26))
         .margin(16)
-        .x_label_area_size(50)
+        .x_label_area_size(55)
         .y_label_area_size(60)
         .build_cartesian_2d(x0..x1, y0..y1)?;
     chart
@@ -166,7 +166,7 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
     for (i, (z, truth)) in s.comm_zones.iter().zip(&log.world.comm_zones).enumerate() {
         let disc = chart.draw_series(std::iter::once(Polygon::new(
             circle(truth.centre, truth.delta * mean_c_star),
-            COMM.mix(0.18).filled(),
+            COMM.mix(0.10).filled(),
         )))?;
         if i == 0 {
             disc.label("jammer: true position, disc δ2·mean c*")
@@ -241,7 +241,7 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .draw()?;
     root.draw(&Text::new(
         "○ start  ● end  × jammed or in a sensing disc; dashed: the zone's mean with its 1σ and 2σ ellipses",
-        (20, 1035),
+        (20, 1062),
         ("sans-serif", 16).into_font(),
     ))?;
     root.present()?;

@@ -621,3 +621,118 @@ fn send_config(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::InProcLink;
+    use crate::scenario::DEFAULT_SCENARIO;
+    use protocol::Header;
+
+    fn fig3() -> Scenario {
+        Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+    }
+
+    fn opts(s: &Scenario, ticks: u32) -> RunOptions {
+        RunOptions {
+            ticks,
+            timeout: Duration::from_millis(20),
+            ..RunOptions::for_scenario(s)
+        }
+    }
+
+    #[test]
+    fn the_host_mirror_has_the_f64_planners_traces() {
+        let s = fig3();
+        let log = run(
+            &s,
+            &mut InProcLink::<f64>::new(),
+            &opts(&s, 60),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(log.ticks.len(), 60);
+        for t in &log.ticks {
+            assert_eq!(t.answer, Answer::Planned(Status::Solved), "tick {}", t.tick);
+            for g in &t.targets {
+                // The telemetry trace is the f64 planner's, rounded to f32.
+                assert!(g.estimate.iter().all(|v| v.is_finite()));
+                assert!(g.trace > 0.0);
+            }
+        }
+        let mut mirror = Mirror::new(
+            config_from_wire(&config_to_wire(
+                &s.config_with_prior_means(Some(&World::new(&s, s.seed).prior_means))
+                    .unwrap(),
+            ))
+            .unwrap(),
+        );
+        // Replaying the first tick by hand gives the logged estimate.
+        let mut w = World::new(&s, s.seed);
+        let obs = w.observe();
+        mirror.update(3 + 1, &tick_input(&obs, 100));
+        let f = &mirror.filters[0];
+        assert_eq!(f.position(), log.ticks[0].targets[0].estimate);
+        let trace = f.position_trace() as f32;
+        assert_eq!(trace, log.ticks[0].targets[0].trace as f32);
+    }
+
+    /// Answers the session, then goes silent.
+    struct SilentAfterConfig {
+        inner: InProcLink<f64>,
+        configured: bool,
+    }
+
+    impl Link for SilentAfterConfig {
+        fn kind(&self) -> LinkKind {
+            LinkKind::Inproc
+        }
+        fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+            if matches!(msg, Message::TickInput(_)) {
+                self.configured = true;
+                return Ok(());
+            }
+            self.inner.send(seq, msg)
+        }
+        fn recv(&mut self, t: Duration) -> Result<(Header, Message), LinkError> {
+            if self.configured {
+                std::thread::sleep(t);
+                return Err(LinkError::Timeout);
+            }
+            self.inner.recv(t)
+        }
+        fn stats(&self) -> LinkStats {
+            self.inner.stats()
+        }
+    }
+
+    #[test]
+    fn a_silent_planner_ends_the_run_after_the_allowed_timeouts() {
+        let s = fig3();
+        let mut link = SilentAfterConfig {
+            inner: InProcLink::new(),
+            configured: false,
+        };
+        let o = opts(&s, 50);
+        let started = Instant::now();
+        let e = run(&s, &mut link, &o, &mut |_| {}).unwrap_err();
+        assert!(started.elapsed() < Duration::from_secs(2));
+        match &e {
+            RunError::NoAnswer { tick, count, .. } => {
+                assert_eq!((*tick, *count), (2, 3));
+            }
+            other => panic!("{other}"),
+        }
+        assert!(e
+            .to_string()
+            .contains("no answer from the planner for 3 ticks"));
+    }
+
+    #[test]
+    fn a_config_that_fails_validation_never_starts_the_run() {
+        let mut s = fig3();
+        s.comm_range = f64::NAN;
+        let e = run(&s, &mut InProcLink::<f64>::new(), &opts(&s, 5), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("comm_range"), "{e}");
+    }
+}

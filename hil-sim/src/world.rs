@@ -460,6 +460,7 @@ mod tests {
         s.targets[0].position = [3.0, 4.0];
         s.targets[0].motion = TargetMotion::RandomWalk { sigma: 0.0 };
         s.comm_zones.clear();
+        s.sensor = crate::scenario::SensorFile::default();
         let mut w = World::new(&s, 3);
         let n = 20_000;
         let (mut sr, mut sb) = (0.0, 0.0);

@@ -1,0 +1,218 @@
+//! SIL end to end: `host sil` runs the world and spawns `host planner` in its own process on a
+//! real pseudo-terminal pair.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::thread::sleep;
+use std::time::{Duration, Instant};
+
+/// The `host` binary, beside this test's executable (target/<profile>/deps/sil-… → ../host).
+fn host() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps");
+    let host = dir.join("host");
+    assert!(
+        host.is_file(),
+        "{} is missing: build it first (cargo test --workspace does, or cargo build -p host)",
+        host.display()
+    );
+    host
+}
+
+fn sil(args: &[&str]) -> Output {
+    Command::new(host())
+        .arg("sil")
+        .args(args)
+        .output()
+        .expect("run host sil")
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "host sil failed: {}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let header = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+
+#[test]
+fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let ticks = 120;
+    let o = sil(&["--ticks", "120", "--out", out.to_str().unwrap()]);
+    ok(&o);
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["link"], "pty");
+    assert_eq!(summary["scenario"], "fig3");
+    assert_eq!(summary["ticks"], ticks);
+    // Every tick got its command: a TickOutput each, no timeout, no refusal.
+    let status = summary["solver"]["status"].as_object().unwrap();
+    let planned: u64 = ["solved", "iteration_limit", "infeasible"]
+        .iter()
+        .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
+        .sum();
+    assert_eq!(planned, ticks, "status counts {status:?}");
+    let link = &summary["link_counters"];
+    assert_eq!(link["timeouts"], 0);
+    assert_eq!(link["crc_errors"], 0, "a clean link has no CRC errors");
+    assert_eq!(link["decode_errors"], 0);
+    // Hello, ConfigBegin, the chunks and one TickInput per tick; one answer each (chunks but
+    // the last are not answered).
+    let sent = link["frames_sent"].as_u64().unwrap();
+    let received = link["frames_received"].as_u64().unwrap();
+    assert!(sent >= ticks + 3, "{sent}");
+    assert_eq!(
+        received,
+        ticks + 2,
+        "HelloAck, ConfigAck, one TickOutput per tick"
+    );
+    // Tracking works: the uncertainty falls.
+    let first = summary["mean_trace_first_10"].as_f64().unwrap();
+    let last = summary["mean_trace_last_half"].as_f64().unwrap();
+    assert!(last < first, "last half {last} vs first ten ticks {first}");
+    assert!(summary["tick_cost"]["p50"].as_f64().unwrap() > 0.0);
+
+    let (h, rows) = read_csv(&out.join("ticks.csv"));
+    assert_eq!(
+        h,
+        [
+            "tick",
+            "t",
+            "robot",
+            "x",
+            "y",
+            "ux",
+            "uy",
+            "sensor_ok",
+            "link_ok",
+            "status"
+        ]
+    );
+    assert_eq!(rows.len(), 4 * ticks as usize);
+    for r in &rows {
+        for v in &r[3..7] {
+            assert!(v.parse::<f64>().unwrap().is_finite());
+        }
+        assert_ne!(r[9], "no_reply");
+    }
+    let (h, rows) = read_csv(&out.join("targets.csv"));
+    assert_eq!(
+        h,
+        ["tick", "target", "x_true", "y_true", "x_est", "y_est", "trace"]
+    );
+    assert_eq!(rows.len(), 2 * ticks as usize);
+    for r in &rows {
+        for v in &r[2..7] {
+            assert!(v.parse::<f64>().unwrap().is_finite(), "{r:?}");
+        }
+    }
+    let (h, _) = read_csv(&out.join("events.csv"));
+    assert_eq!(h, ["tick", "robot", "event", "detail"]);
+    for png in ["trajectories.png", "trace.png"] {
+        let bytes = fs::read(out.join(png)).unwrap();
+        assert!(bytes.len() > 10_000, "{png}: {} bytes", bytes.len());
+        assert_eq!(bytes[..8], PNG_SIGNATURE, "{png}");
+    }
+    // The summary table names the outputs.
+    assert!(String::from_utf8_lossy(&o.stdout).contains(out.to_str().unwrap()));
+}
+
+#[test]
+fn inproc_and_pty_links_give_identical_ticks() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("pty"), dir.path().join("inproc"));
+    let common = ["--ticks", "100", "--seed", "5", "--out"];
+    ok(&sil(&[&common[..], &[a.to_str().unwrap()]].concat()));
+    ok(&sil(&[
+        &common[..],
+        &[b.to_str().unwrap(), "--link", "inproc"],
+    ]
+    .concat()));
+    for file in ["ticks.csv", "targets.csv", "events.csv"] {
+        let (x, y) = (
+            fs::read(a.join(file)).unwrap(),
+            fs::read(b.join(file)).unwrap(),
+        );
+        assert!(x.len() > 100, "{file}: {} bytes", x.len());
+        assert!(x == y, "{file} differs between the pty and the inproc link");
+    }
+}
+
+/// The planner process `host sil` started (its only child), from /proc.
+fn child_of(pid: u32) -> Option<u32> {
+    let children = fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).ok()?;
+    children.split_whitespace().next()?.parse().ok()
+}
+
+#[test]
+fn killing_the_planner_mid_run_ends_the_run_with_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Command::new(host())
+        .args(["sil", "--ticks", "1000000", "--timeout-ms", "500", "--out"])
+        .arg(dir.path().join("run"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let planner = loop {
+        if let Some(p) = child_of(run.id()) {
+            break p;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "no planner process"
+        );
+        sleep(Duration::from_millis(10));
+    };
+    // Let the session start and some ticks run.
+    sleep(Duration::from_millis(500));
+    assert!(run.try_wait().unwrap().is_none(), "the run ended by itself");
+    let killed = Command::new("kill")
+        .args(["-KILL", &planner.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let killed_at = Instant::now();
+    let status = loop {
+        if let Some(s) = run.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            killed_at.elapsed() < Duration::from_secs(10),
+            "host sil hangs after the planner died"
+        );
+        sleep(Duration::from_millis(10));
+    };
+    // Bounded by the link failing or by the timeouts (3 × 500 ms).
+    assert!(killed_at.elapsed() < Duration::from_secs(3));
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(1), "stderr: {stderr}");
+    assert!(stderr.contains("error: tick "), "stderr: {stderr}");
+    assert!(
+        stderr.contains("planner process exited") || stderr.contains("closed"),
+        "stderr: {stderr}"
+    );
+}
