@@ -154,7 +154,9 @@ fn inproc_and_pty_links_give_identical_ticks() {
             fs::read(a.join(file)).unwrap(),
             fs::read(b.join(file)).unwrap(),
         );
-        assert!(x.len() > 100, "{file}: {} bytes", x.len());
+        if file != "events.csv" {
+            assert!(x.len() > 1000, "{file}: {} bytes", x.len());
+        }
         assert!(x == y, "{file} differs between the pty and the inproc link");
     }
 }

@@ -121,8 +121,9 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         cy + span / 2.0,
     );
 
-    let root = BitMapBackend::new(path, (1000, 1090)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let canvas = BitMapBackend::new(path, (1000, 1090)).into_drawing_area();
+    canvas.fill(&WHITE)?;
+    let (root, footer) = canvas.split_vertically(1055);
     let title = format!(
         "{} · seed {} · {} ticks ({:.1} s) · {} link",
         log.scenario,
@@ -208,8 +209,12 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
             .iter()
             .map(|t| (t.robots[i].position.x, t.robots[i].position.y))
             .collect();
+        // Segment by segment: plotters joins a thick polyline with spikes at sharp turns.
         chart
-            .draw_series(LineSeries::new(path.clone(), colour.stroke_width(3)))?
+            .draw_series(
+                path.windows(2)
+                    .map(|w| PathElement::new(vec![w[0], w[1]], colour.stroke_width(3))),
+            )?
             .label(format!("robot {i}"))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3)));
         if let Some(&p) = path.first() {
@@ -239,12 +244,12 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()?;
-    root.draw(&Text::new(
+    footer.draw(&Text::new(
         "○ start  ● end  × jammed or in a sensing disc; dashed: the zone's mean with its 1σ and 2σ ellipses",
-        (20, 1062),
+        (20, 8),
         ("sans-serif", 16).into_font(),
     ))?;
-    root.present()?;
+    canvas.present()?;
     Ok(())
 }
 
