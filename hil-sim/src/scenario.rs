@@ -91,7 +91,7 @@ fn default_process_noise() -> f64 {
     0.01
 }
 fn default_max_iterations() -> u16 {
-    60
+    SolverSettings::<f64>::default().max_iterations
 }
 
 /// Control-effort term.
@@ -438,7 +438,9 @@ impl Scenario {
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
         c.solver = SolverSettings {
-            tolerance: self.tolerance.unwrap_or(1e-8),
+            tolerance: self
+                .tolerance
+                .unwrap_or(SolverSettings::<f64>::default().tolerance),
             max_iterations: self.max_iterations,
         };
         c.validate().map_err(|e| config_error(&e))?;

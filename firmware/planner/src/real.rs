@@ -16,6 +16,9 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn erf(self) -> Self;
     /// The solver's default KKT tolerance for this type (see [`crate::solver`]).
     fn default_tolerance() -> Self;
+    /// The tightest KKT tolerance this type can reach: a configured tolerance below it is
+    /// raised to it (an f32 planner given the host's 1e-8 works at 1e-6).
+    fn min_tolerance() -> Self;
     /// `true` when the value is neither NaN nor infinite.
     fn finite(self) -> bool;
 }
@@ -38,6 +41,10 @@ impl Real for f64 {
         1e-8
     }
     #[inline(always)]
+    fn min_tolerance() -> Self {
+        1e-12
+    }
+    #[inline(always)]
     fn finite(self) -> bool {
         self.is_finite()
     }
@@ -58,6 +65,10 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn default_tolerance() -> Self {
+        1e-6
+    }
+    #[inline(always)]
+    fn min_tolerance() -> Self {
         1e-6
     }
     #[inline(always)]

@@ -275,7 +275,7 @@ impl<F: Real> Planner<F> {
         }
         let problem = Problem::new(&self.config, &positions[..n], sensing_mask, &terms);
         let settings = Settings {
-            tolerance: self.config.solver.tolerance,
+            tolerance: self.config.solver.tolerance.max(F::min_tolerance()),
             max_iterations: self.config.solver.max_iterations,
             ..Settings::default()
         };
