@@ -19,7 +19,7 @@
 //!
 //! The **KKT residual** is the ∞-norm of the stationarity and complementarity terms (the
 //! iterates are always feasible). `Solved` means KKT residual ≤ `tolerance` (default 1e-8
-//! in f64, 1e-5 in f32).
+//! in f64, 1e-6 in f32; a configured tolerance is never taken below 1e-6 in f32).
 //!
 //! # Barrier subproblems and the Newton step
 //! For μ > 0 the method follows the central path, where the complementarity products equal μ.
