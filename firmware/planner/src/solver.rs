@@ -18,7 +18,9 @@
 //! ```
 //!
 //! The **KKT residual** is the ∞-norm of the stationarity and complementarity terms (the
-//! iterates are always feasible). `Solved` means KKT residual ≤ `tolerance` (default 1e-8
+//! iterates are always feasible), with the stationarity divided by IPOPT's scale
+//! `s_d = max(1, mean multiplier / 100)` so that large multipliers do not demand more digits
+//! than the arithmetic has. `Solved` means KKT residual ≤ `tolerance` (default 1e-8
 //! in f64, 1e-6 in f32; a configured tolerance is never taken below 1e-6 in f32).
 //!
 //! # Barrier subproblems and the Newton step
