@@ -340,6 +340,26 @@ def ipopt_good(r):
     return r is not None and r["success"] and r["viol"] <= 1e-8
 
 
+def classify(rec):
+    """The README's classes, in priority order."""
+    disagree = (rec["con_missing"] or rec["con_extra"] or not rec["con_order_same"]
+                or rec["con_max_abs_diff"] > 1e-9 or rec["obj_eval_rel"] > 1e-9
+                or (rec["min_g_ours"] is not None and rec["min_g_ours"] < -1e-9)
+                or rec["box_viol_ours"] > 1e-12)
+    if disagree:
+        return "constraint/objective disagreement"
+    if rec["rel"] is None:
+        return "IPOPT failed"
+    if abs(rec["rel"]) <= 1e-6:
+        return "match"
+    if rec["rel"] < -1e-6:
+        return "IPOPT worse"
+    ipw = rec.get("ipw")
+    if ipw and ipw.get("success") and abs(ipw["f"] - rec["f_ours"]) <= 1e-6 * abs(rec["f_ours"]):
+        return "different local minimum"
+    return "our solver stopped early"
+
+
 def check_instance(prob, path, binary):
     model = Model(prob)
     m = model.m
