@@ -399,12 +399,7 @@ impl Scenario {
             ControlKind::Norm => ControlCost::Norm { eta: self.eta },
             ControlKind::Squared => ControlCost::Squared,
         };
-        c.sensor = SensorModel {
-            range_peak: self.sensor.range_peak,
-            range_shape: self.sensor.range_shape,
-            bearing_peak: self.sensor.bearing_peak,
-            bearing_shape: self.sensor.bearing_shape,
-        };
+        c.sensor = self.sensor.model();
         c.motion = match self.motion_model {
             MotionKind::ConstantVelocity => MotionModel::ConstantVelocity,
             MotionKind::RandomWalk => MotionModel::RandomWalk,
@@ -420,20 +415,10 @@ impl Scenario {
             let _ = c.targets.push(TargetPrior { mean, cov });
         }
         for z in &self.sensing_zones {
-            let _ = c.sensing_zones.push(SensingZone {
-                mean: Vector2::from(z.mean),
-                cov: matrix2(&z.cov),
-                radius: z.radius,
-                eps: z.eps,
-            });
+            let _ = c.sensing_zones.push(z.zone());
         }
         for z in &self.comm_zones {
-            let _ = c.comm_zones.push(CommZone {
-                mean: Vector2::from(z.mean),
-                cov: matrix2(&z.cov),
-                delta: z.delta,
-                eps: z.eps,
-            });
+            let _ = c.comm_zones.push(z.zone());
         }
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
@@ -463,8 +448,45 @@ impl Scenario {
     }
 }
 
-fn matrix2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
+/// A 2×2 matrix from rows, as written in scenario and problem files.
+pub fn matrix2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
     Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
+}
+
+impl SensorFile {
+    /// The planner's sensor model.
+    pub fn model(&self) -> SensorModel<f64> {
+        SensorModel {
+            range_peak: self.range_peak,
+            range_shape: self.range_shape,
+            bearing_peak: self.bearing_peak,
+            bearing_shape: self.bearing_shape,
+        }
+    }
+}
+
+impl SensingZoneFile {
+    /// The zone as the planner knows it (its mean and covariance, not its true centre).
+    pub fn zone(&self) -> SensingZone<f64> {
+        SensingZone {
+            mean: Vector2::from(self.mean),
+            cov: matrix2(&self.cov),
+            radius: self.radius,
+            eps: self.eps,
+        }
+    }
+}
+
+impl CommZoneFile {
+    /// The zone as the planner knows it (its mean and covariance, not its true centre).
+    pub fn zone(&self) -> CommZone<f64> {
+        CommZone {
+            mean: Vector2::from(self.mean),
+            cov: matrix2(&self.cov),
+            delta: self.delta,
+            eps: self.eps,
+        }
+    }
 }
 
 fn one_line(s: &str) -> String {

@@ -7,11 +7,11 @@ use std::fmt;
 use std::path::Path;
 use std::time::Instant;
 
+use hil_sim::scenario::{matrix2, CommZoneFile, SensingZoneFile, SensorFile};
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
 use planner::model::{
-    check_count, CommZone, Config, ConfigError, ControlCost, Field, SensingZone, SensorModel,
-    SolverSettings, TargetPrior, Workspace,
+    check_count, Config, ConfigError, ControlCost, Field, SolverSettings, TargetPrior, Workspace,
 };
 use planner::problem::{ConstraintId, Problem, TargetTerm};
 use planner::solver::{Settings, Solver};
@@ -73,48 +73,9 @@ pub enum ControlKind {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct SensorFile {
-    pub range_peak: f64,
-    pub range_shape: f64,
-    pub bearing_peak: f64,
-    pub bearing_shape: f64,
-}
-
-impl Default for SensorFile {
-    fn default() -> Self {
-        let m = SensorModel::<f64>::default();
-        Self {
-            range_peak: m.range_peak,
-            range_shape: m.range_shape,
-            bearing_peak: m.bearing_peak,
-            bearing_shape: m.bearing_shape,
-        }
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct TargetFile {
     pub mean: [f64; 2],
     pub cov: [[f64; 2]; 2],
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SensingZoneFile {
-    pub mean: [f64; 2],
-    pub cov: [[f64; 2]; 2],
-    pub radius: f64,
-    pub eps: f64,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CommZoneFile {
-    pub mean: [f64; 2],
-    pub cov: [[f64; 2]; 2],
-    pub delta: f64,
-    pub eps: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -176,10 +137,6 @@ impl From<ConfigError> for ProblemError {
     }
 }
 
-fn mat2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
-    Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
-}
-
 /// Parses a problem from JSON text.
 pub fn parse(text: &str) -> Result<ProblemFile, ProblemError> {
     let de = &mut serde_json::Deserializer::from_str(text);
@@ -220,12 +177,7 @@ impl ProblemFile {
             ControlKind::Sq => ControlCost::Squared,
         };
         cfg.process_noise = self.process_noise;
-        cfg.sensor = SensorModel {
-            range_peak: self.sensor.range_peak,
-            range_shape: self.sensor.range_shape,
-            bearing_peak: self.sensor.bearing_peak,
-            bearing_shape: self.sensor.bearing_shape,
-        };
+        cfg.sensor = self.sensor.model();
         cfg.comm_range = self.comm_range;
         cfg.min_separation = self.min_separation;
         cfg.workspace = self.workspace.as_ref().map(|w| Workspace {
@@ -239,7 +191,7 @@ impl ProblemFile {
         };
         for t in &self.targets {
             let mut cov = Matrix4::identity();
-            cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&mat2(&t.cov));
+            cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&matrix2(&t.cov));
             // Capacity checked above.
             let _ = cfg.targets.push(TargetPrior {
                 mean: Vector4::new(t.mean[0], t.mean[1], 0.0, 0.0),
@@ -247,20 +199,10 @@ impl ProblemFile {
             });
         }
         for z in &self.sensing_zones {
-            let _ = cfg.sensing_zones.push(SensingZone {
-                mean: Vector2::new(z.mean[0], z.mean[1]),
-                cov: mat2(&z.cov),
-                radius: z.radius,
-                eps: z.eps,
-            });
+            let _ = cfg.sensing_zones.push(z.zone());
         }
         for z in &self.comm_zones {
-            let _ = cfg.comm_zones.push(CommZone {
-                mean: Vector2::new(z.mean[0], z.mean[1]),
-                cov: mat2(&z.cov),
-                delta: z.delta,
-                eps: z.eps,
-            });
+            let _ = cfg.comm_zones.push(z.zone());
         }
         cfg.validate()?;
         let positions: Vec<Vector2<f64>> = self
@@ -294,7 +236,7 @@ impl ProblemFile {
         let terms: Vec<TargetTerm<f64>> = self
             .targets
             .iter()
-            .map(|t| TargetTerm::new(Vector2::new(t.mean[0], t.mean[1]), mat2(&t.cov) + q))
+            .map(|t| TargetTerm::new(Vector2::new(t.mean[0], t.mean[1]), matrix2(&t.cov) + q))
             .collect::<Option<_>>()
             .ok_or(ConfigError::new(
                 Field::TargetCov(0),
