@@ -50,16 +50,28 @@ enum Command {
     Scenarios,
 }
 
+/// Writes `text` and a newline to stdout. A closed stdout (`host solve … | head`) ends the
+/// program quietly instead of panicking as `println!` would.
+fn out_line(text: &str) -> ExitCode {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: writing the output: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Solve { problem } => match solve::run(&problem) {
             Ok(out) => {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&out).expect("output serialises")
-                );
-                ExitCode::SUCCESS
+                let text = serde_json::to_string_pretty(&out).expect("output serialises");
+                out_line(&text)
             }
             Err(e) => {
                 eprintln!("error: {}: {e}", problem.display());
@@ -67,10 +79,7 @@ fn main() -> ExitCode {
             }
         },
         Command::Sil(args) => match sil::main(&args) {
-            Ok((summary, out)) => {
-                println!("{}", sil::table(&summary, &out));
-                ExitCode::SUCCESS
-            }
+            Ok((summary, out)) => out_line(&sil::table(&summary, &out)),
             Err(sil::SilError::Scenario(e)) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
@@ -88,14 +97,15 @@ fn main() -> ExitCode {
             }
         },
         Command::Scenarios => {
+            let mut text = String::new();
             for (name, _) in hil_sim::scenario::BUILTIN {
                 match hil_sim::scenario::Scenario::builtin(name) {
-                    Some(Ok(s)) => println!("{name:<12} {}", s.description),
-                    Some(Err(e)) => println!("{name:<12} (invalid: {e})"),
+                    Some(Ok(s)) => text += &format!("{name:<12} {}\n", s.description),
+                    Some(Err(e)) => text += &format!("{name:<12} (invalid: {e})\n"),
                     None => {}
                 }
             }
-            ExitCode::SUCCESS
+            out_line(text.trim_end())
         }
     }
 }

@@ -1,0 +1,85 @@
+//! `host solve`: the output contract, and refusal of bad problem files with the field named
+//! and exit code 2.
+
+use assert_cmd::Command;
+
+const EXAMPLE: &str = include_str!("../../examples/problem-4robots.json");
+
+fn solve(text: &str) -> std::process::Output {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("p.json");
+    std::fs::write(&file, text).unwrap();
+    Command::cargo_bin("host")
+        .unwrap()
+        .arg("solve")
+        .arg(&file)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn the_example_is_solved_and_every_output_field_is_there() {
+    let out = solve(EXAMPLE);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "Solved");
+    let commands = v["commands"].as_array().unwrap();
+    assert_eq!(commands.len(), 4);
+    for c in commands {
+        for x in c.as_array().unwrap() {
+            assert!(x.as_f64().unwrap().abs() <= 1.0);
+        }
+    }
+    // 4 robots × 1 sensing zone, 4 × 3 neighbours × 1 comm zone, 6 pairs.
+    let constraints = v["constraints"].as_array().unwrap();
+    assert_eq!(constraints.len(), 4 + 12 + 6);
+    assert!(constraints
+        .iter()
+        .all(|c| c["value"].as_f64().unwrap() >= -1e-9));
+    assert!(v["kkt_residual"].as_f64().unwrap() <= 1e-8);
+    for key in ["objective", "iterations", "solve_time_us", "traces", "risk"] {
+        assert!(!v[key].is_null(), "{key} missing");
+    }
+}
+
+#[test]
+fn bad_files_are_refused_naming_the_field_with_exit_code_2() {
+    let cases = [
+        (
+            EXAMPLE.replace("\"dt\": 0.1", "\"dt\": -0.1"),
+            "dt: must be > 0",
+        ),
+        (
+            EXAMPLE.replace(
+                "[[0.1, 0.0], [0.0, 0.1]], \"radius\"",
+                "[[0.1, 0.3], [0.3, 0.1]], \"radius\"",
+            ),
+            "sensing_zones[0].cov: not positive definite",
+        ),
+        (
+            EXAMPLE.replace("\"eps\": 0.9", "\"eps\": 1.5"),
+            "comm_zones[0].eps: out of range",
+        ),
+        (
+            EXAMPLE.replace("\"radius\": 0.8", "\"radius\": \"far\""),
+            "sensing_zones[0].radius",
+        ),
+        (
+            EXAMPLE.replace("\"u_max\": 1.0,", ""),
+            "missing field `u_max`",
+        ),
+        (EXAMPLE.replace("\"dt\"", "\"dtt\""), "unknown field `dtt`"),
+        ("{ not json".to_string(), "key must be a string"),
+    ];
+    for (text, want) in cases {
+        let out = solve(&text);
+        assert_eq!(out.status.code(), Some(2), "{want}");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains(want), "expected {want:?} in {err:?}");
+        assert!(out.stdout.is_empty());
+    }
+}
