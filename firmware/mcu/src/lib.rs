@@ -1,0 +1,91 @@
+//! The vigil planner as a Cortex-M4F program.
+//!
+//! The binary (`src/bin/firmware.rs`) is board init plus [`planner::serve::run`] with `f32`:
+//! the tick loop, the Config transfer and every answer are the planner crate's, shared with
+//! the host's SIL build. This crate holds only what differs per board:
+//!
+//! - [`board`]: one module per board, selected by feature — a UART implementing
+//!   `embedded_io::{Read, Write}`, a [`planner::serve::CostClock`], logging, exit.
+//! - [`stack`]: stack painting at boot and the high-water mark.
+//! - [`Watched`]: the UART wrapped so that the high-water mark is checked after every reply.
+//! - [`TICK_BUDGET_CYCLES`]: the per-tick cost budget the QEMU test holds the image to.
+//!
+//! Features (exactly one; `build.rs` refuses none or both): `qemu` (default, QEMU
+//! `mps2-an386`) and `nucleo-f446re` (STM32F446RE).
+#![no_std]
+
+#[cfg(all(feature = "qemu", feature = "nucleo-f446re"))]
+compile_error!("features `qemu` and `nucleo-f446re` are exclusive: pick one board");
+#[cfg(not(any(feature = "qemu", feature = "nucleo-f446re")))]
+compile_error!("enable a board feature: `qemu` (default) or `nucleo-f446re`");
+
+pub mod board;
+pub mod stack;
+
+#[doc(hidden)]
+#[cfg(feature = "qemu")]
+pub use cortex_m_semihosting as __semihosting;
+#[doc(hidden)]
+#[cfg(feature = "nucleo-f446re")]
+pub use defmt as __defmt;
+
+/// Logs a line: semihosting (QEMU's stdout) under `qemu`, defmt over RTT on a board. The
+/// arguments must format under both (`{}` with integers and `&str` does).
+#[macro_export]
+macro_rules! info {
+    ($($arg:tt)*) => {{
+        #[cfg(feature = "qemu")]
+        $crate::__semihosting::hprintln!($($arg)*);
+        #[cfg(feature = "nucleo-f446re")]
+        $crate::__defmt::info!($($arg)*);
+    }};
+}
+
+/// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU), for the
+/// 4-robot, 2-target, 1-sensing-zone, 1-comm-zone closed loop of `firmware/qemu/tests`:
+/// the measured maximum over that run plus about 30 %. `firmware/qemu/tests/qemu_session.rs`
+/// fails if a tick goes over it.
+pub const TICK_BUDGET_CYCLES: u32 = 0;
+
+/// Message printed when the stack high-water mark grows; the QEMU test parses it.
+pub const STACK_REPORT_PREFIX: &str = "stack peak bytes:";
+
+/// A byte stream that reports the stack high-water mark (over [`info!`]) each time it has
+/// grown, checked after every flush, i.e. after every reply has left — never inside a tick, so
+/// the scan does not count in the tick's cost.
+pub struct Watched<U> {
+    inner: U,
+    reported: usize,
+}
+
+impl<U> Watched<U> {
+    pub fn new(inner: U) -> Self {
+        Self { inner, reported: 0 }
+    }
+}
+
+impl<U: embedded_io::ErrorType> embedded_io::ErrorType for Watched<U> {
+    type Error = U::Error;
+}
+
+impl<U: embedded_io::Read> embedded_io::Read for Watched<U> {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        self.inner.read(buf)
+    }
+}
+
+impl<U: embedded_io::Write> embedded_io::Write for Watched<U> {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.inner.write(buf)
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        self.inner.flush()?;
+        let peak = stack::high_water();
+        if peak > self.reported {
+            self.reported = peak;
+            info!("{} {}", STACK_REPORT_PREFIX, peak as u32);
+        }
+        Ok(())
+    }
+}
