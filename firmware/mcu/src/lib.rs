@@ -45,22 +45,23 @@ macro_rules! info {
 /// 4-robot, 2-target, 1-sensing-zone, 1-comm-zone closed loop of `firmware/qemu/tests`:
 /// the measured maximum over that run plus about 30 %. `firmware/qemu/tests/qemu_session.rs`
 /// fails if a tick goes over it.
-pub const TICK_BUDGET_CYCLES: u32 = 0;
+pub const TICK_BUDGET_CYCLES: u32 = 56_000;
 
-/// Message printed when the stack high-water mark grows; the QEMU test parses it.
-pub const STACK_REPORT_PREFIX: &str = "stack peak bytes:";
+/// Start of the line printed after every reply: `stack: reply N used B`, the bytes of stack
+/// used (high-water mark) while serving the request that reply answered. The QEMU test parses it.
+pub const STACK_REPORT_PREFIX: &str = "stack: reply";
 
-/// A byte stream that reports the stack high-water mark (over [`info!`]) each time it has
-/// grown, checked after every flush, i.e. after every reply has left — never inside a tick, so
-/// the scan does not count in the tick's cost.
+/// A byte stream that measures the stack used per request: after every flush (every reply has
+/// left, the request's frames are popped) it reports the high-water mark over [`info!`] and
+/// paints the free stack again. Never inside a tick, so none of it counts in a tick's cost.
 pub struct Watched<U> {
     inner: U,
-    reported: usize,
+    replies: u32,
 }
 
 impl<U> Watched<U> {
     pub fn new(inner: U) -> Self {
-        Self { inner, reported: 0 }
+        Self { inner, replies: 0 }
     }
 }
 
@@ -81,11 +82,10 @@ impl<U: embedded_io::Write> embedded_io::Write for Watched<U> {
 
     fn flush(&mut self) -> Result<(), Self::Error> {
         self.inner.flush()?;
-        let peak = stack::high_water();
-        if peak > self.reported {
-            self.reported = peak;
-            info!("{} {}", STACK_REPORT_PREFIX, peak as u32);
-        }
+        let used = stack::high_water();
+        info!("{} {} used {}", STACK_REPORT_PREFIX, self.replies, used as u32);
+        self.replies = self.replies.wrapping_add(1);
+        stack::paint();
         Ok(())
     }
 }

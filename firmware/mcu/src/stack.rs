@@ -33,8 +33,10 @@ pub fn size() -> usize {
     top() - bottom()
 }
 
-/// Paints from the end of the static data up to just below the current stack pointer. Call
-/// once, first thing in `main`, before interrupts are enabled.
+/// Paints from the end of the static data up to just below the current stack pointer: first
+/// thing in `main`, and again whenever a measurement is done, to start the next one. Words
+/// pushed below the stack pointer by an exception while painting are simply painted over, so
+/// the next measurement misses at most that exception's frame.
 #[inline(never)]
 pub fn paint() {
     let sp = cortex_m::register::msp::read() as usize;

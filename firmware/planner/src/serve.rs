@@ -345,8 +345,17 @@ pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, Conf
     }
     cfg.comm_range = d(c.comm_range_m);
     cfg.min_separation = d(c.min_separation_m);
+    // The wire carries f32: the f64 default tolerance (1e-8) arrives as 1e-8f32, which widens
+    // to 9.99999994e-9, not to f64's default. Map it back, so that `cast` below still sees
+    // "the default" and gives an f32 planner its own default (1e-6) rather than a tolerance
+    // f32 cannot reach.
+    let default_tolerance = <f64 as Real>::default_tolerance();
     cfg.solver = SolverSettings {
-        tolerance: d(c.solver.tolerance),
+        tolerance: if c.solver.tolerance == default_tolerance as f32 {
+            default_tolerance
+        } else {
+            d(c.solver.tolerance)
+        },
         max_iterations: c.solver.max_iterations,
     };
     let out = cfg.cast::<F>();

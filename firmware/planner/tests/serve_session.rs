@@ -178,3 +178,17 @@ fn config_round_trips_through_the_wire_format() {
     assert!((back.targets[0].cov - c.targets[0].cov).amax() < 1e-7);
     assert!((back.w_control - 1e-3).abs() < 1e-10);
 }
+
+#[test]
+fn the_default_tolerance_survives_the_wire_for_each_scalar_type() {
+    let wire = config_to_wire(&mission());
+    let f64_cfg: Config<f64> = config_from_wire(&wire).unwrap();
+    let f32_cfg: Config<f32> = config_from_wire(&wire).unwrap();
+    assert_eq!(f64_cfg.solver.tolerance, 1e-8);
+    assert_eq!(f32_cfg.solver.tolerance, 1e-6);
+    // A tolerance the user chose is kept as sent.
+    let mut tight = wire.clone();
+    tight.solver.tolerance = 1e-5;
+    let c: Config<f32> = config_from_wire(&tight).unwrap();
+    assert_eq!(c.solver.tolerance, 1e-5);
+}

@@ -205,6 +205,6 @@ fn panic(info: &core::panic::PanicInfo) -> ! {
 
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
-    hprintln!("hard fault: {:?}", frame);
+    hprintln!("hard fault: pc {:#010x}, lr {:#010x}", frame.pc(), frame.lr());
     fail()
 }

@@ -1,0 +1,271 @@
+//! The firmware under QEMU as a byte stream: boot `firmware/mcu`'s image on QEMU's
+//! `mps2-an386` and talk to its UART0 like to any serial port.
+//!
+//! ```no_run
+//! use std::io::{Read, Write};
+//! let elf = qemu_link::build_firmware()?;
+//! let mut link = qemu_link::QemuLink::boot(&elf)?;
+//! link.write_all(&[0x00])?; // frames from `protocol`, e.g. through embedded_io_adapters::std::FromStd
+//! # Ok::<(), std::io::Error>(())
+//! ```
+//!
+//! QEMU runs as `qemu-system-arm -M mps2-an386 -nographic -monitor none -serial pty
+//! -semihosting-config enable=on,target=native -icount shift=0 -kernel ELF`:
+//!
+//! - the UART is a pseudo-terminal; QEMU names it on stdout ("char device redirected to
+//!   /dev/pts/N"), [`QemuLink::boot`] opens it raw;
+//! - the firmware's semihosting output (logs, the stack high-water mark, panics) arrives on
+//!   QEMU's stdout too and is kept line by line in [`QemuLink::console`];
+//! - `-icount shift=0` ties the emulated clock to the instruction count, so the firmware's
+//!   SysTick cost figures repeat exactly from boot to boot.
+//!
+//! Dropping the link kills QEMU.
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufRead, BufReader, Read, Write};
+use std::os::fd::AsFd;
+use std::os::unix::fs::OpenOptionsExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use std::thread;
+use std::time::Duration;
+
+use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
+
+/// The QEMU executable.
+pub const QEMU: &str = "qemu-system-arm";
+/// How long [`QemuLink::boot`] waits for QEMU to name its pty.
+pub const BOOT_TIMEOUT: Duration = Duration::from_secs(10);
+/// The read timeout a new link starts with.
+pub const DEFAULT_READ_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// QEMU's arguments before the ELF path.
+pub fn qemu_args() -> [&'static str; 12] {
+    [
+        "-M",
+        "mps2-an386",
+        "-nographic",
+        "-monitor",
+        "none",
+        "-serial",
+        "pty",
+        "-semihosting-config",
+        "enable=on,target=native",
+        "-icount",
+        "shift=0",
+        "-kernel",
+    ]
+}
+
+/// Whether `qemu-system-arm` can be started.
+pub fn qemu_available() -> bool {
+    Command::new(QEMU)
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// `firmware/mcu`, the firmware crate.
+pub fn firmware_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../mcu")
+}
+
+/// Builds the QEMU image (`cargo build --release` in `firmware/mcu`, default board) and
+/// returns the ELF's path. Cargo makes this a no-op when the image is up to date.
+pub fn build_firmware() -> io::Result<PathBuf> {
+    let dir = firmware_dir();
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(&dir).args(["build", "--release", "--quiet"]);
+    // The image has its own target, profile and target directory: none of an enclosing
+    // build's settings apply.
+    for var in [
+        "CARGO_TARGET_DIR",
+        "CARGO_BUILD_TARGET",
+        "CARGO_BUILD_TARGET_DIR",
+        "RUSTFLAGS",
+        "CARGO_ENCODED_RUSTFLAGS",
+        "CARGO_BUILD_RUSTFLAGS",
+        "RUSTC_WRAPPER",
+        "RUSTC_WORKSPACE_WRAPPER",
+    ] {
+        cmd.env_remove(var);
+    }
+    let status = cmd.status()?;
+    if !status.success() {
+        return Err(io::Error::other(format!(
+            "cargo build --release in {} failed: {status}",
+            dir.display()
+        )));
+    }
+    let elf = dir.join("target/thumbv7em-none-eabihf/release/firmware");
+    if elf.is_file() {
+        Ok(elf)
+    } else {
+        Err(io::Error::new(
+            io::ErrorKind::NotFound,
+            format!("no image at {}", elf.display()),
+        ))
+    }
+}
+
+/// A running QEMU with the firmware, its UART as a byte stream.
+pub struct QemuLink {
+    child: Child,
+    pty: File,
+    pty_path: PathBuf,
+    read_timeout: Duration,
+    console: Arc<Mutex<Vec<String>>>,
+}
+
+impl QemuLink {
+    /// Starts QEMU on `elf` and opens its UART. Fails if QEMU cannot start, exits, or does not
+    /// name its pty within [`BOOT_TIMEOUT`].
+    pub fn boot(elf: &Path) -> io::Result<Self> {
+        let mut child = Command::new(QEMU)
+            .args(qemu_args())
+            .arg(elf)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()?;
+        let console = Arc::new(Mutex::new(Vec::new()));
+        let (tx, rx) = mpsc::channel();
+        for stream in [
+            child.stdout.take().map(|s| Box::new(s) as Box<dyn Read + Send>),
+            child.stderr.take().map(|s| Box::new(s) as Box<dyn Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let (console, tx) = (Arc::clone(&console), tx.clone());
+            thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    if let Some(path) = pty_path_in(&line) {
+                        let _ = tx.send(path);
+                    }
+                    console.lock().unwrap_or_else(|e| e.into_inner()).push(line);
+                }
+            });
+        }
+        drop(tx);
+        let pty_path = match rx.recv_timeout(BOOT_TIMEOUT) {
+            Ok(p) => p,
+            Err(_) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                let said = console.lock().unwrap_or_else(|e| e.into_inner()).join("\n");
+                return Err(io::Error::other(format!(
+                    "QEMU did not open its serial pty within {BOOT_TIMEOUT:?}; it said:\n{said}"
+                )));
+            }
+        };
+        let pty = match open_raw(&pty_path) {
+            Ok(f) => f,
+            Err(e) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(e);
+            }
+        };
+        Ok(QemuLink {
+            child,
+            pty,
+            pty_path,
+            read_timeout: DEFAULT_READ_TIMEOUT,
+            console,
+        })
+    }
+
+    /// How long `read` waits for the first byte before failing with `TimedOut`.
+    pub fn set_read_timeout(&mut self, timeout: Duration) {
+        self.read_timeout = timeout;
+    }
+
+    /// The pty QEMU connected the UART to.
+    pub fn pty_path(&self) -> &Path {
+        &self.pty_path
+    }
+
+    /// Everything QEMU and the firmware's semihosting printed so far, line by line.
+    pub fn console(&self) -> Vec<String> {
+        self.console
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+}
+
+fn pty_path_in(line: &str) -> Option<PathBuf> {
+    let rest = line.split("char device redirected to ").nth(1)?;
+    let path = rest.split_whitespace().next()?;
+    Some(PathBuf::from(path))
+}
+
+fn open_raw(path: &Path) -> io::Result<File> {
+    let file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(nix::libc::O_NOCTTY)
+        .open(path)?;
+    let mut t = tcgetattr(file.as_fd()).map_err(io::Error::from)?;
+    cfmakeraw(&mut t);
+    tcsetattr(file.as_fd(), SetArg::TCSANOW, &t).map_err(io::Error::from)?;
+    Ok(file)
+}
+
+impl Read for QemuLink {
+    /// Waits up to the read timeout for a byte, then returns what is there. `TimedOut` if
+    /// none came; an error (EIO) once QEMU is gone.
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        if buf.is_empty() {
+            return Ok(0);
+        }
+        let timeout = PollTimeout::try_from(self.read_timeout).unwrap_or(PollTimeout::MAX);
+        let mut fds = [PollFd::new(self.pty.as_fd(), PollFlags::POLLIN)];
+        let ready = poll(&mut fds, timeout).map_err(io::Error::from)?;
+        if ready == 0 {
+            return Err(io::Error::new(
+                io::ErrorKind::TimedOut,
+                format!("no byte from the firmware within {:?}", self.read_timeout),
+            ));
+        }
+        self.pty.read(buf)
+    }
+}
+
+impl Write for QemuLink {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.pty.write(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.pty.flush()
+    }
+}
+
+impl Drop for QemuLink {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_the_pty_in_qemus_message() {
+        assert_eq!(
+            pty_path_in("char device redirected to /dev/pts/7 (label serial0)"),
+            Some(PathBuf::from("/dev/pts/7"))
+        );
+        assert_eq!(pty_path_in("QEMU 7.2.0 monitor"), None);
+    }
+}

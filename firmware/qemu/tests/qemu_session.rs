@@ -1,0 +1,396 @@
+//! The firmware image under QEMU: Hello, a Config transfer and a closed loop of ticks over the
+//! emulated UART; cost determinism across boots; agreement with the host's f64 planner; the
+//! image's flash, RAM, stack and tick-cost budgets.
+//!
+//! Needs `qemu-system-arm`. Without it the tests print why they skip, unless `CI` is set, in
+//! which case they fail.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+use embedded_io_adapters::std::FromStd;
+use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use object::{Object, ObjectSection, ObjectSymbol};
+use planner::measurement::predict;
+use planner::model::{CommZone, Config, SensingZone, TargetPrior};
+use planner::serve::{config_from_wire, config_to_wire, tick_from_wire};
+use planner::solver::Status as SolverStatus;
+use planner::tick::{Planner, TickStatus};
+use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
+use protocol::{
+    Bearing, ConfigSplitter, Hello, Measurement, Message, RobotInput, Status, TickInput,
+    TickOutput, Transport, PROTOCOL_VERSION,
+};
+use qemu_link::{build_firmware, qemu_available, QemuLink};
+
+/// Ticks in the closed loop.
+const TICKS: u32 = 60;
+/// Flash budget: .vector_table + .text + .rodata + .data.
+const FLASH_BUDGET: u64 = 64 * 1024;
+/// RAM budget: .data + .bss + .uninit + peak stack.
+const RAM_BUDGET: u64 = 32 * 1024;
+/// Largest difference allowed between the firmware's (f32, quantised to mm/s) and the host's
+/// (f64) command components, m/s.
+const COMMAND_TOLERANCE: f32 = 1e-2;
+
+/// `firmware::TICK_BUDGET_CYCLES`, read from firmware/mcu/src/lib.rs (the firmware crate
+/// builds only for the MCU target, so the test cannot link it).
+fn tick_budget_cycles() -> u32 {
+    let src = std::fs::read_to_string(qemu_link::firmware_dir().join("src/lib.rs")).unwrap();
+    let line = src
+        .lines()
+        .find_map(|l| l.strip_prefix("pub const TICK_BUDGET_CYCLES: u32 = "))
+        .expect("TICK_BUDGET_CYCLES in firmware/mcu/src/lib.rs");
+    line.trim_end_matches(';').replace('_', "").parse().unwrap()
+}
+
+/// The image, built once per test binary; `None` (after saying why) where QEMU is absent and
+/// this is not CI.
+fn firmware() -> Option<PathBuf> {
+    static ELF: OnceLock<Option<PathBuf>> = OnceLock::new();
+    ELF.get_or_init(|| {
+        if !qemu_available() {
+            if std::env::var_os("CI").is_some() {
+                panic!("qemu-system-arm is missing and CI is set: install it (.ci/run does)");
+            }
+            eprintln!(
+                "SKIPPED: qemu-system-arm not found; install it (apt-get install \
+                 qemu-system-arm) to run the firmware under QEMU"
+            );
+            return None;
+        }
+        Some(build_firmware().expect("firmware build"))
+    })
+    .clone()
+}
+
+/// The 4-robot, 2-target, 1-sensing-zone, 1-comm-zone mission of the planner's benchmarks
+/// (firmware/planner/benches/scenario.rs, size 4r-2t-1s-1c), with fixed zone covariances.
+fn mission() -> (Config<f64>, Vec<Vector2<f64>>, Vec<(Vector2<f64>, f64, f64)>) {
+    use std::f64::consts::TAU;
+    let m = 4;
+    let mut cfg = Config::<f64>::new(m, 0.1, 1.0);
+    cfg.w_control = 2e-3;
+    cfg.comm_range = 6.0;
+    cfg.min_separation = 0.3;
+    cfg.process_noise = 0.01;
+    let mut circles = Vec::new();
+    for j in 0..2 {
+        let a = TAU * j as f64 / 2.0;
+        let centre = Vector2::new(4.0 * a.cos(), 4.0 * a.sin());
+        circles.push((centre, 1.5, 0.4));
+        cfg.targets
+            .push(TargetPrior {
+                mean: Vector4::new(centre.x + 1.5, centre.y, 0.0, 0.6),
+                cov: Matrix4::identity() * 0.5,
+            })
+            .unwrap();
+    }
+    cfg.sensing_zones
+        .push(SensingZone {
+            mean: Vector2::new(0.0, 6.5),
+            cov: Matrix2::identity() * 0.1,
+            radius: 0.8,
+            eps: 0.1,
+        })
+        .unwrap();
+    cfg.comm_zones
+        .push(CommZone {
+            mean: Vector2::new(0.0, 8.0),
+            cov: Matrix2::identity() * 0.15,
+            delta: 0.5,
+            eps: 0.9,
+        })
+        .unwrap();
+    let robots = (0..m)
+        .map(|i| {
+            let a = TAU * i as f64 / m as f64;
+            Vector2::new(2.0 * a.cos(), 2.0 * a.sin())
+        })
+        .collect();
+    (cfg, robots, circles)
+}
+
+/// What one boot saw.
+struct Session {
+    inputs: Vec<(u32, TickInput)>,
+    outputs: Vec<TickOutput>,
+    /// Stack bytes used (high-water mark) while booting and answering Hello, while applying
+    /// the Config, and over all ticks.
+    stack_hello: u64,
+    stack_config: u64,
+    stack_tick: u64,
+}
+
+impl Session {
+    fn stack_peak(&self) -> u64 {
+        self.stack_hello.max(self.stack_config).max(self.stack_tick)
+    }
+}
+
+fn seq_of(k: u32) -> u32 {
+    1000 + k
+}
+
+/// Boots the image and runs Hello, the Config transfer and the closed loop: targets circle
+/// counter-clockwise, robots move by the commands the firmware returns, every robot measures
+/// every target (noise-free range and bearing, quantised as on the wire).
+fn session(elf: &std::path::Path) -> Session {
+    let (cfg, mut robots, circles) = mission();
+    let link = QemuLink::boot(elf).expect("boot QEMU");
+    let mut t = Transport::new(FromStd::new(link));
+
+    t.send(1, &Message::Hello(Hello::default())).unwrap();
+    let (h, m) = t.recv().expect("HelloAck");
+    assert_eq!(h.seq, 1);
+    match m {
+        Message::HelloAck(a) => assert_eq!(a.protocol_version, PROTOCOL_VERSION),
+        other => panic!("expected HelloAck, got {other:?}"),
+    }
+
+    let wire = config_to_wire(&cfg);
+    let mut seq = 1;
+    for part in ConfigSplitter::new(&wire).unwrap() {
+        seq += 1;
+        t.send(seq, &part).unwrap();
+    }
+    let (h, m) = t.recv().expect("ConfigAck");
+    assert_eq!(h.seq, seq, "the ConfigAck answers the last chunk");
+    assert!(matches!(m, Message::ConfigAck(_)), "expected ConfigAck, got {m:?}");
+
+    let mut inputs = Vec::new();
+    let mut outputs = Vec::new();
+    for k in 0..TICKS {
+        let time = f64::from(k) * cfg.dt;
+        let mut input = TickInput {
+            time_ms: 100 * k,
+            robots: Default::default(),
+            measurements: Default::default(),
+        };
+        for (i, r) in robots.iter().enumerate() {
+            input
+                .robots
+                .push(RobotInput {
+                    pos_cm: [cm_from_m(r.x as f32), cm_from_m(r.y as f32)],
+                    sensor_ok: true,
+                    link_ok: true,
+                })
+                .unwrap();
+            for (j, (c, radius, w)) in circles.iter().enumerate() {
+                let target = c + Vector2::new((w * time).cos(), (w * time).sin()) * *radius;
+                let z = predict(r, &target);
+                input
+                    .measurements
+                    .push(Measurement {
+                        robot: i as u8,
+                        target: j as u8,
+                        range_cm: range_cm_from_m(z.x as f32),
+                        bearing: Bearing::from_rad(z.y as f32),
+                    })
+                    .unwrap();
+            }
+        }
+        let s = seq_of(k);
+        t.send(s, &Message::TickInput(input.clone())).unwrap();
+        let (h, m) = t
+            .recv()
+            .unwrap_or_else(|e| panic!("tick {k}: no TickOutput: {e}"));
+        assert_eq!(h.seq, s, "tick {k}: the answer echoes the sequence number");
+        let Message::TickOutput(out) = m else {
+            panic!("tick {k}: expected TickOutput, got {m:?}")
+        };
+        assert_eq!(out.commands.len(), robots.len(), "tick {k}: one command per robot");
+        for (r, c) in robots.iter_mut().zip(&out.commands) {
+            let v = c.vel_mm_s.map(mps_from_mm_s);
+            assert!(v.iter().all(|x| x.is_finite()), "tick {k}: {v:?}");
+            // Per-axis bound |u_x|, |u_y| ≤ u_max; mm/s rounding is toward zero.
+            assert!(
+                v.iter().all(|x| x.abs() <= cfg.u_max as f32),
+                "tick {k}: {v:?} m/s over u_max"
+            );
+            *r += Vector2::new(f64::from(v[0]), f64::from(v[1])) * cfg.dt;
+        }
+        assert!(out.telemetry.objective.is_finite(), "tick {k}");
+        assert_eq!(out.telemetry.trace.len(), 2, "tick {k}");
+        assert!(out.telemetry.trace.iter().all(|x| x.is_finite()), "tick {k}");
+        assert!(out.telemetry.cost > 0, "tick {k}: the SysTick cost clock runs");
+        inputs.push((s, input));
+        outputs.push(out);
+    }
+
+    // Each reply is followed by the firmware's stack report for the request it answered
+    // (firmware::STACK_REPORT_PREFIX); give the console reader a moment to see the last one.
+    let link = t.into_inner().into_inner();
+    let replies = 2 + TICKS as usize;
+    let mut stack = Vec::new();
+    for _ in 0..100 {
+        stack = link
+            .console()
+            .iter()
+            .filter_map(|l| l.strip_prefix("stack: reply "))
+            .filter_map(|v| {
+                let (n, used) = v.split_once(" used ")?;
+                Some((n.parse::<usize>().ok()?, used.trim().parse::<u64>().ok()?))
+            })
+            .collect::<Vec<_>>();
+        if stack.len() >= replies {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert_eq!(
+        stack.iter().map(|(n, _)| *n).collect::<Vec<_>>(),
+        (0..replies).collect::<Vec<_>>(),
+        "one stack report per reply; console: {:#?}",
+        link.console()
+    );
+    let used: Vec<u64> = stack.into_iter().map(|(_, b)| b).collect();
+    Session {
+        inputs,
+        outputs,
+        stack_hello: used[0],
+        stack_config: used[1],
+        stack_tick: used[2..].iter().copied().max().unwrap_or(0),
+    }
+}
+
+fn percentile(sorted: &[u32], p: f64) -> u32 {
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i]
+}
+
+#[test]
+fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
+    let Some(elf) = firmware() else { return };
+    let started = Instant::now();
+    let a = session(&elf);
+    let b = session(&elf);
+    let wall = started.elapsed();
+
+    // Same inputs, same costs: the closed loop itself repeats only if the commands do.
+    assert_eq!(
+        a.inputs.iter().map(|(s, i)| (*s, i.clone())).collect::<Vec<_>>(),
+        b.inputs.iter().map(|(s, i)| (*s, i.clone())).collect::<Vec<_>>(),
+        "the two boots saw different inputs"
+    );
+    let costs_a: Vec<u32> = a.outputs.iter().map(|o| o.telemetry.cost).collect();
+    let costs_b: Vec<u32> = b.outputs.iter().map(|o| o.telemetry.cost).collect();
+    assert_eq!(costs_a, costs_b, "SysTick cost differs between two boots");
+    assert_eq!(
+        (a.stack_hello, a.stack_config, a.stack_tick),
+        (b.stack_hello, b.stack_config, b.stack_tick),
+        "stack use differs between boots"
+    );
+
+    // The host's f64 planner on the same wire inputs.
+    let wire = config_to_wire(&mission().0);
+    let mut host = Planner::<f64>::new(config_from_wire::<f64>(&wire).unwrap()).unwrap();
+    let mut worst = 0.0f32;
+    for (k, ((seq, input), fw)) in a.inputs.iter().zip(&a.outputs).enumerate() {
+        let out = host.tick(&tick_from_wire::<f64>(*seq, input)).unwrap();
+        let status = match out.status {
+            TickStatus::Planned(SolverStatus::Solved) => Status::Solved,
+            TickStatus::Planned(SolverStatus::IterationLimit) => Status::IterationLimit,
+            _ => Status::Infeasible,
+        };
+        assert_eq!(fw.telemetry.status, status, "tick {k}: status");
+        for (i, (c, h)) in fw.commands.iter().zip(&out.commands).enumerate() {
+            for d in 0..2 {
+                let diff = (mps_from_mm_s(c.vel_mm_s[d]) - h[d] as f32).abs();
+                worst = worst.max(diff);
+                assert!(
+                    diff <= COMMAND_TOLERANCE,
+                    "tick {k}, robot {i}, axis {d}: firmware {} vs host {} m/s",
+                    mps_from_mm_s(c.vel_mm_s[d]),
+                    h[d]
+                );
+            }
+        }
+    }
+
+    let mut sorted = costs_a.clone();
+    sorted.sort_unstable();
+    let (p50, max) = (percentile(&sorted, 0.5), *sorted.last().unwrap());
+    let budget = tick_budget_cycles();
+    let iters: Vec<u16> = a.outputs.iter().map(|o| o.telemetry.iterations).collect();
+    println!(
+        "ticks {TICKS}; SysTick counts per tick p50 {p50}, max {max} (budget {budget}); \
+         iterations {iters:?}; stack bytes: Hello {}, Config {}, ticks {}; \
+         worst |u_fw - u_host| {worst:.4} m/s; two boots {:.1} s",
+        a.stack_hello,
+        a.stack_config,
+        a.stack_tick,
+        wall.as_secs_f64()
+    );
+    println!("costs {costs_a:?}");
+    assert!(
+        max <= budget,
+        "a tick took {max} SysTick counts, over the budget {budget}"
+    );
+
+    let sizes = Sizes::of(&elf);
+    let ram = sizes.static_ram + a.stack_peak();
+    println!(
+        "flash {} bytes, static RAM {} bytes + stack {} = {ram} bytes",
+        sizes.flash,
+        sizes.static_ram,
+        a.stack_peak()
+    );
+    assert!(ram <= RAM_BUDGET, "RAM {ram} bytes over {RAM_BUDGET}");
+}
+
+/// Section sizes of the image.
+struct Sizes {
+    /// .vector_table + .text + .rodata + .data
+    flash: u64,
+    /// .data + .bss + .uninit
+    static_ram: u64,
+    symbols: Vec<String>,
+}
+
+impl Sizes {
+    fn of(elf: &std::path::Path) -> Self {
+        let data = std::fs::read(elf).unwrap();
+        let file = object::File::parse(&*data).unwrap();
+        let size = |name: &str| file.section_by_name(name).map_or(0, |s| s.size());
+        Sizes {
+            flash: size(".vector_table") + size(".text") + size(".rodata") + size(".data"),
+            static_ram: size(".data") + size(".bss") + size(".uninit"),
+            symbols: file
+                .symbols()
+                .filter_map(|s| s.name().ok().map(str::to_owned))
+                .collect(),
+        }
+    }
+}
+
+#[test]
+fn the_image_fits_the_flash_budget_without_a_heap() {
+    let Some(elf) = firmware() else { return };
+    let sizes = Sizes::of(&elf);
+    println!(
+        "flash (.vector_table + .text + .rodata + .data) {} bytes; static RAM (.data + .bss + \
+         .uninit) {} bytes",
+        sizes.flash, sizes.static_ram
+    );
+    let allocator: Vec<&String> = sizes
+        .symbols
+        .iter()
+        .filter(|s| {
+            ["__rust_alloc", "__rg_alloc", "__rdl_alloc", "__rust_no_alloc_shim"]
+                .iter()
+                .any(|a| s.contains(a))
+        })
+        .collect();
+    assert!(allocator.is_empty(), "an allocator is linked: {allocator:?}");
+    assert!(
+        sizes.symbols.iter().any(|s| s == "__sheap"),
+        "the stack-painting symbol is there (the symbol table was read)"
+    );
+    assert!(
+        sizes.flash <= FLASH_BUDGET,
+        "flash {} bytes over {FLASH_BUDGET}",
+        sizes.flash
+    );
+}
