@@ -68,7 +68,9 @@ pub struct ServerStats {
 
 /// The planner behind the wire.
 pub struct Server<F: Real> {
-    planner: Option<Planner<F>>,
+    /// Until the first Config is applied (`configured`), a placeholder that is never ticked.
+    planner: Planner<F>,
+    configured: bool,
     assembler: ConfigAssembler,
     /// CRC of the Config transfer in progress (from its ConfigBegin), echoed by ConfigAck.
     pending_crc: u32,
@@ -91,7 +93,9 @@ fn nack(code: NackCode, detail: impl core::fmt::Display) -> Message {
 impl<F: Real> Server<F> {
     pub fn new() -> Self {
         Self {
-            planner: None,
+            planner: Planner::new(Config::new(1, F::one(), F::one()))
+                .expect("the placeholder config is valid"),
+            configured: false,
             assembler: ConfigAssembler::new(),
             pending_crc: 0,
             stats: ServerStats::default(),
@@ -104,7 +108,7 @@ impl<F: Real> Server<F> {
 
     /// The planner, once a Config has been applied.
     pub fn planner(&self) -> Option<&Planner<F>> {
-        self.planner.as_ref()
+        self.configured.then_some(&self.planner)
     }
 
     /// One received frame in, at most one answer out.
@@ -139,6 +143,9 @@ impl<F: Real> Server<F> {
         reply
     }
 
+    // Not inlined into `handle` (nor `tick`): on the MCU every request pays `handle`'s stack
+    // frame, and the Config path's temporaries (a whole Planner) must not be part of it.
+    #[inline(never)]
     fn config_part(&mut self, msg: &Message) -> Option<Message> {
         if let Message::ConfigBegin(b) = msg {
             self.pending_crc = b.crc32;
@@ -148,9 +155,12 @@ impl<F: Real> Server<F> {
             Err(protocol::ChunkError::Duplicate { .. }) => None,
             Err(e) => Some(nack(NackCode::BadChunk, e)),
             Ok(Some(wire)) => {
-                let applied = config_from_wire::<F>(&wire).and_then(|c| match &mut self.planner {
-                    Some(p) => p.reconfigure(c),
-                    None => Planner::new(c).map(|p| self.planner = Some(p)),
+                // In place either way (see `Planner::reconfigure`): the first Config turns the
+                // placeholder planner of `Server::new` into the real one.
+                let applied = config_from_wire::<F>(&wire).and_then(|c| {
+                    self.planner.reconfigure(c)?;
+                    self.configured = true;
+                    Ok(())
                 });
                 match applied {
                     Ok(()) => {
@@ -168,10 +178,12 @@ impl<F: Real> Server<F> {
         }
     }
 
+    #[inline(never)]
     fn tick(&mut self, seq: u32, t: &protocol::TickInput, clock: &mut impl CostClock) -> Message {
-        let Some(planner) = self.planner.as_mut() else {
+        if !self.configured {
             return nack(NackCode::NotConfigured, "send a Config first");
-        };
+        }
+        let planner = &mut self.planner;
         let input = tick_from_wire::<F>(seq, t);
         clock.start();
         let result = planner.tick(&input);

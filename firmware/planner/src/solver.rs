@@ -287,6 +287,39 @@ impl<F: Real> Solver<F> {
         }
     }
 
+    /// Back to the state of [`Solver::new`], in place (field by field, so that no temporary
+    /// `Solver` is built on the stack).
+    pub fn reset(&mut self) {
+        let zero = F::zero();
+        self.hess.fill(zero);
+        self.factor.fill(zero);
+        for v in [
+            &mut self.grad_f,
+            &mut self.grad_b,
+            &mut self.grad,
+            &mut self.dir,
+            &mut self.z,
+            &mut self.trial,
+            &mut self.best,
+            &mut self.lo,
+            &mut self.hi,
+            &mut self.nu_lo,
+            &mut self.nu_hi,
+            &mut self.z_ref,
+        ] {
+            v.fill(zero);
+        }
+        self.lam.fill(zero);
+        self.free.fill(0);
+        self.reg = zero;
+        self.damping = zero;
+        self.kkt_of_last = zero;
+        self.warm_duals = false;
+        self.last_solved = false;
+        self.last_layout = (0, 0);
+        self.curvature_scale = F::one();
+    }
+
     /// Solves `problem` starting from the commands `warm` (`2·n_robots`, e.g. zero), with
     /// multipliers on the central path of μ₀ = `mu_init`.
     pub fn solve(

@@ -173,12 +173,20 @@ impl<F: Real> Planner<F> {
         })
     }
 
-    /// Replaces the config (and restarts the filters) if it is valid; otherwise keeps the
-    /// previous one and returns the error.
+    /// Replaces the config (and restarts the filters, the warm start and the solver) if it is
+    /// valid; otherwise keeps the previous one and returns the error. The counters are kept.
+    ///
+    /// Works in place: no second `Planner` is built, so on the MCU the Config path needs no
+    /// stack for a copy of the solver's workspace (≈ 19 KiB in f32).
     pub fn reconfigure(&mut self, config: Config<F>) -> Result<(), ConfigError> {
-        let stats = self.stats;
-        *self = Self::new(config)?;
-        self.stats = stats;
+        config.validate()?;
+        self.filters = config.targets.iter().map(TargetFilter::new).collect();
+        self.config = config;
+        self.last_time = None;
+        self.last_seq = None;
+        self.positions = [None; MAX_ROBOTS];
+        self.warm = [F::zero(); MAX_VARS];
+        self.solver.reset();
         Ok(())
     }
 

@@ -4,10 +4,12 @@
 #![no_main]
 
 use cortex_m_rt::entry;
-use firmware::board::{self, Board};
+use firmware::board::{self, Board, CostClock};
 use firmware::{info, stack, Watched};
-use planner::serve::{run, Server};
+use planner::serve::{run, ServeError, Server};
 use protocol::Transport;
+
+type Link = Transport<Watched<board::Uart>>;
 
 #[entry]
 fn main() -> ! {
@@ -17,21 +19,27 @@ fn main() -> ! {
     // on the stack: `singleton!` places them in .bss and hands out the only `&'static mut`.
     let server: &'static mut Server<f32> =
         cortex_m::singleton!(: Server<f32> = Server::new()).expect("main runs once");
-    let link: &'static mut Transport<Watched<board::Uart>> =
-        cortex_m::singleton!(: Transport<Watched<board::Uart>> = Transport::new(Watched::new(uart)))
-            .expect("main runs once");
+    let link: &'static mut Link =
+        cortex_m::singleton!(: Link = Transport::new(Watched::new(uart))).expect("main runs once");
     info!(
         "vigil firmware {} on {}: serving; {} bytes of stack painted",
         env!("CARGO_PKG_VERSION"),
         board::NAME,
         stack::size() as u32
     );
+    serve(link, server, &mut clock)
+}
+
+/// The tick loop in a frame of its own, so that `main`'s one-off temporaries are not part of
+/// the stack every request pays for.
+#[inline(never)]
+fn serve(link: &mut Link, server: &mut Server<f32>, clock: &mut CostClock) -> ! {
     // `run` returns only when the link fails: the UART's error type is `Infallible` and its
     // `read` blocks, so only an encode failure of a reply gets here.
-    let Err(e) = run(link, server, &mut clock);
+    let Err(e) = run(link, server, clock);
     match e {
-        planner::serve::ServeError::Recv(_) => info!("tick loop stopped: receive"),
-        planner::serve::ServeError::Send(_) => info!("tick loop stopped: send"),
+        ServeError::Recv(_) => info!("tick loop stopped: receive"),
+        ServeError::Send(_) => info!("tick loop stopped: send"),
     }
     board::fail()
 }
