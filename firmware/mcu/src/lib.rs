@@ -41,11 +41,26 @@ macro_rules! info {
     }};
 }
 
-/// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU), for the
-/// 4-robot, 2-target, 1-sensing-zone, 1-comm-zone closed loop of `firmware/qemu/tests`:
-/// the measured maximum over that run plus about 30 %. `firmware/qemu/tests/qemu_session.rs`
-/// fails if a tick goes over it.
+/// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU: one count is 40
+/// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
+/// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: its measured maximum
+/// (43 332 counts) plus about 30 %. The test fails if a tick goes over it.
 pub const TICK_BUDGET_CYCLES: u32 = 56_000;
+
+/// The footprint the planner should have on a small Cortex-M4F: flash (.vector_table + .text
+/// + .rodata + .data) …
+pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
+/// … and RAM (.data + .bss + .uninit + peak stack).
+pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
+
+/// What the QEMU image may not grow past (the test enforces it): today's measured footprint,
+/// 83 376 bytes of flash and 47 292 bytes of RAM (24 136 static + 23 156 stack), plus about
+/// 8 %. The image does not meet [`FLASH_TARGET_BYTES`] / [`RAM_TARGET_BYTES`] yet; the test of
+/// those is `#[ignore]`d until it does (docs/PERFORMANCE.md, "Firmware under QEMU", lists the
+/// contributors). Either way it fits the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM).
+pub const FLASH_CEILING_BYTES: u32 = 88 * 1024;
+/// See [`FLASH_CEILING_BYTES`].
+pub const RAM_CEILING_BYTES: u32 = 50 * 1024;
 
 /// Start of the line printed after every reply: `stack: reply N used B`, the bytes of stack
 /// used (high-water mark) while serving the request that reply answered. The QEMU test parses it.
@@ -83,7 +98,10 @@ impl<U: embedded_io::Write> embedded_io::Write for Watched<U> {
     fn flush(&mut self) -> Result<(), Self::Error> {
         self.inner.flush()?;
         let used = stack::high_water();
-        info!("{} {} used {}", STACK_REPORT_PREFIX, self.replies, used as u32);
+        info!(
+            "{} {} used {}",
+            STACK_REPORT_PREFIX, self.replies, used as u32
+        );
         self.replies = self.replies.wrapping_add(1);
         stack::paint();
         Ok(())

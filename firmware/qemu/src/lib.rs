@@ -81,7 +81,8 @@ pub fn build_firmware() -> io::Result<PathBuf> {
     let dir = firmware_dir();
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.current_dir(&dir).args(["build", "--release", "--quiet"]);
+    cmd.current_dir(&dir)
+        .args(["build", "--release", "--quiet"]);
     // The image has its own target, profile and target directory: none of an enclosing
     // build's settings apply.
     for var in [
@@ -114,6 +115,12 @@ pub fn build_firmware() -> io::Result<PathBuf> {
     }
 }
 
+/// Another program of `firmware/mcu` (`src/bin/NAME.rs`), built by [`build_firmware`] next to
+/// the firmware image.
+pub fn program_path(firmware_elf: &Path, name: &str) -> PathBuf {
+    firmware_elf.with_file_name(name)
+}
+
 /// A running QEMU with the firmware, its UART as a byte stream.
 pub struct QemuLink {
     child: Child,
@@ -137,8 +144,14 @@ impl QemuLink {
         let console = Arc::new(Mutex::new(Vec::new()));
         let (tx, rx) = mpsc::channel();
         for stream in [
-            child.stdout.take().map(|s| Box::new(s) as Box<dyn Read + Send>),
-            child.stderr.take().map(|s| Box::new(s) as Box<dyn Read + Send>),
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|s| Box::new(s) as Box<dyn Read + Send>),
         ]
         .into_iter()
         .flatten()
@@ -190,6 +203,24 @@ impl QemuLink {
     /// The pty QEMU connected the UART to.
     pub fn pty_path(&self) -> &Path {
         &self.pty_path
+    }
+
+    /// Waits up to `timeout` for QEMU to exit (a program that ends calls semihosting exit) and
+    /// returns its status; `TimedOut` if it is still running.
+    pub fn wait_exit(&mut self, timeout: Duration) -> io::Result<std::process::ExitStatus> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait()? {
+                return Ok(status);
+            }
+            if std::time::Instant::now() >= deadline {
+                return Err(io::Error::new(
+                    io::ErrorKind::TimedOut,
+                    format!("QEMU still running after {timeout:?}"),
+                ));
+            }
+            thread::sleep(Duration::from_millis(10));
+        }
     }
 
     /// Everything QEMU and the firmware's semihosting printed so far, line by line.

@@ -4,7 +4,8 @@
 //!   `Infallible`: line noise is the protocol decoder's business) and `clock` (a
 //!   [`planner::serve::CostClock`]);
 //! - [`CostClock`], the clock's type, whose counts are what `Telemetry.cost` carries;
-//! - `fail() -> !`: report and stop after the tick loop returned.
+//! - `fail() -> !`: report and stop after the tick loop returned; `done() -> !`: stop after a
+//!   program that finishes (QEMU exits with status 0).
 
 #[cfg(feature = "nucleo-f446re")]
 mod nucleo_f446re;

@@ -129,9 +129,11 @@ impl Board {
     pub fn init() -> Self {
         let dp = pac::Peripherals::take().expect("Board::init is called once");
         let cp = cortex_m::Peripherals::take().expect("Board::init is called once");
-        let mut rcc = dp
-            .RCC
-            .freeze(Config::hse(8.MHz()).bypass_hse_oscillator().sysclk(CORE_HZ.Hz()));
+        let mut rcc = dp.RCC.freeze(
+            Config::hse(8.MHz())
+                .bypass_hse_oscillator()
+                .sysclk(CORE_HZ.Hz()),
+        );
         let gpioa = dp.GPIOA.split(&mut rcc);
         let serial = dp
             .USART2
@@ -144,6 +146,14 @@ impl Board {
             },
             clock: CostClock::new(cp.DCB, cp.DWT),
         }
+    }
+}
+
+/// Stops the program: the core sleeps, RTT stays readable.
+pub fn done() -> ! {
+    defmt::info!("done");
+    loop {
+        cortex_m::asm::wfi();
     }
 }
 

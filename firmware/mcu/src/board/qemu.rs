@@ -189,7 +189,15 @@ impl Board {
     }
 }
 
-/// Reports the failure and ends the QEMU run with a failing exit status.
+/// Ends the QEMU run with a successful exit status.
+pub fn done() -> ! {
+    debug::exit(debug::EXIT_SUCCESS);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// Ends the QEMU run with a failing exit status.
 pub fn fail() -> ! {
     debug::exit(debug::EXIT_FAILURE);
     loop {
@@ -205,6 +213,10 @@ fn panic(info: &core::panic::PanicInfo) -> ! {
 
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
-    hprintln!("hard fault: pc {:#010x}, lr {:#010x}", frame.pc(), frame.lr());
+    hprintln!(
+        "hard fault: pc {:#010x}, lr {:#010x}",
+        frame.pc(),
+        frame.lr()
+    );
     fail()
 }
