@@ -5,6 +5,7 @@
 //! Needs `qemu-system-arm`. Without it the tests print why they skip, unless `CI` is set, in
 //! which case they fail.
 
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::Instant;
@@ -57,7 +58,10 @@ fn firmware() -> Option<PathBuf> {
             if std::env::var_os("CI").is_some() {
                 panic!("qemu-system-arm is missing and CI is set: install it (.ci/run does)");
             }
-            eprintln!(
+            // Straight to the process's stderr, past the test harness's capture, so that a
+            // skip is seen even though the test then passes.
+            let _ = writeln!(
+                std::io::stderr(),
                 "SKIPPED: qemu-system-arm not found; install it (apt-get install \
                  qemu-system-arm) to run the firmware under QEMU"
             );
@@ -68,13 +72,12 @@ fn firmware() -> Option<PathBuf> {
     .clone()
 }
 
+/// A target's circle: centre (m), radius (m), angular speed (rad/s, counter-clockwise).
+type Circle = (Vector2<f64>, f64, f64);
+
 /// The 4-robot, 2-target, 1-sensing-zone, 1-comm-zone mission of the planner's benchmarks
 /// (firmware/planner/benches/scenario.rs, size 4r-2t-1s-1c), with fixed zone covariances.
-fn mission() -> (
-    Config<f64>,
-    Vec<Vector2<f64>>,
-    Vec<(Vector2<f64>, f64, f64)>,
-) {
+fn mission() -> (Config<f64>, Vec<Vector2<f64>>, Vec<Circle>) {
     use std::f64::consts::TAU;
     let m = 4;
     let mut cfg = Config::<f64>::new(m, 0.1, 1.0);
@@ -322,14 +325,13 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
         };
         assert_eq!(fw.telemetry.status, status, "tick {k}: status");
         for (i, (c, h)) in fw.commands.iter().zip(&out.commands).enumerate() {
-            for d in 0..2 {
-                let diff = (mps_from_mm_s(c.vel_mm_s[d]) - h[d] as f32).abs();
+            for (d, (&fw_mm_s, &host_mps)) in c.vel_mm_s.iter().zip(h).enumerate() {
+                let fw_mps = mps_from_mm_s(fw_mm_s);
+                let diff = (fw_mps - host_mps as f32).abs();
                 worst = worst.max(diff);
                 assert!(
                     diff <= COMMAND_TOLERANCE,
-                    "tick {k}, robot {i}, axis {d}: firmware {} vs host {} m/s",
-                    mps_from_mm_s(c.vel_mm_s[d]),
-                    h[d]
+                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host {host_mps} m/s"
                 );
             }
         }
