@@ -471,7 +471,7 @@ fn a_systick_count_is_forty_instructions_under_qemu() {
     let Some(elf) = firmware() else { return };
     let mut link = QemuLink::boot(&program_path(&elf, "calibrate")).expect("boot QEMU");
     let status = link
-        .wait_exit(std::time::Duration::from_secs(10))
+        .wait_exit(std::time::Duration::from_secs(30))
         .expect("calibrate exits");
     assert!(
         status.success(),
@@ -487,7 +487,9 @@ fn a_systick_count_is_forty_instructions_under_qemu() {
             Some((n.parse().ok()?, c.strip_suffix(" counts")?.parse().ok()?))
         })
         .collect();
-    assert_eq!(results.len(), 3, "{:#?}", link.console());
+    // The last loop (800 M instructions, 20 M counts) outlasts the 24-bit counter: its count
+    // is right only if the wraps are counted.
+    assert_eq!(results.len(), 4, "{:#?}", link.console());
     for (instructions, counts) in results {
         println!("{instructions} instructions -> {counts} SysTick counts");
         // Exact up to the clock calls' own few instructions and the truncation to whole counts.

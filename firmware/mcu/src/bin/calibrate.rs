@@ -17,7 +17,9 @@ const PREFIX: &str = "calibrate:";
 #[entry]
 fn main() -> ! {
     let Board { mut clock, .. } = Board::init();
-    for loops in [1_000u32, 100_000, 1_000_000] {
+    // The last loop is longer than one SysTick period (2^24 counts): the count must include
+    // the wraps.
+    for loops in [1_000u32, 100_000, 1_000_000, 400_000_000] {
         clock.start();
         // Two instructions per iteration (subs, bne).
         // SAFETY: register-only arithmetic and a local branch.
