@@ -75,9 +75,24 @@ pub fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../mcu")
 }
 
-/// Builds the QEMU image (`cargo build --release` in `firmware/mcu`, default board) and
-/// returns the ELF's path. Cargo makes this a no-op when the image is up to date.
+/// Names a prebuilt QEMU image for [`build_firmware`] to return instead of building one.
+pub const FIRMWARE_ELF_VAR: &str = "VIGIL_FIRMWARE_ELF";
+
+/// The QEMU image's path: `$VIGIL_FIRMWARE_ELF` if set (a prebuilt image; it must exist),
+/// else `cargo build --release` in `firmware/mcu` (default board) and the ELF it produced.
+/// Cargo makes the build a no-op when the image is up to date.
 pub fn build_firmware() -> io::Result<PathBuf> {
+    if let Some(elf) = std::env::var_os(FIRMWARE_ELF_VAR) {
+        let elf = PathBuf::from(elf);
+        return if elf.is_file() {
+            Ok(elf)
+        } else {
+            Err(io::Error::new(
+                io::ErrorKind::NotFound,
+                format!("{FIRMWARE_ELF_VAR}={} is not a file", elf.display()),
+            ))
+        };
+    }
     let dir = firmware_dir();
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
