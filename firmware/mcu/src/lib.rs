@@ -1,0 +1,109 @@
+//! The vigil planner as a Cortex-M4F program.
+//!
+//! The binary (`src/bin/firmware.rs`) is board init plus [`planner::serve::run`] with `f32`:
+//! the tick loop, the Config transfer and every answer are the planner crate's, shared with
+//! the host's SIL build. This crate holds only what differs per board:
+//!
+//! - [`board`]: one module per board, selected by feature — a UART implementing
+//!   `embedded_io::{Read, Write}`, a [`planner::serve::CostClock`], logging, exit.
+//! - [`stack`]: stack painting at boot and the high-water mark.
+//! - [`Watched`]: the UART wrapped so that the high-water mark is checked after every reply.
+//! - [`TICK_BUDGET_CYCLES`]: the per-tick cost budget the QEMU test holds the image to.
+//!
+//! Features (exactly one; `build.rs` refuses none or both): `qemu` (default, QEMU
+//! `mps2-an386`) and `nucleo-f446re` (STM32F446RE).
+#![no_std]
+
+#[cfg(all(feature = "qemu", feature = "nucleo-f446re"))]
+compile_error!("features `qemu` and `nucleo-f446re` are exclusive: pick one board");
+#[cfg(not(any(feature = "qemu", feature = "nucleo-f446re")))]
+compile_error!("enable a board feature: `qemu` (default) or `nucleo-f446re`");
+
+pub mod board;
+pub mod stack;
+
+#[doc(hidden)]
+#[cfg(feature = "qemu")]
+pub use cortex_m_semihosting as __semihosting;
+#[doc(hidden)]
+#[cfg(feature = "nucleo-f446re")]
+pub use defmt as __defmt;
+
+/// Logs a line: semihosting (QEMU's stdout) under `qemu`, defmt over RTT on a board. The
+/// arguments must format under both (`{}` with integers and `&str` does).
+#[macro_export]
+macro_rules! info {
+    ($($arg:tt)*) => {{
+        #[cfg(feature = "qemu")]
+        $crate::__semihosting::hprintln!($($arg)*);
+        #[cfg(feature = "nucleo-f446re")]
+        $crate::__defmt::info!($($arg)*);
+    }};
+}
+
+/// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU: one count is 40
+/// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
+/// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: its measured maximum
+/// (43 332 counts) plus about 30 %. The test fails if a tick goes over it.
+pub const TICK_BUDGET_CYCLES: u32 = 56_000;
+
+/// The footprint the planner should have on a small Cortex-M4F: flash (.vector_table + .text
+/// + .rodata + .data) …
+pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
+/// … and RAM (.data + .bss + .uninit + peak stack).
+pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
+
+/// What the QEMU image may not grow past (the test enforces it): today's measured footprint,
+/// 83 376 bytes of flash and 47 292 bytes of RAM (24 136 static + 23 156 stack), plus about
+/// 8 %. The image does not meet [`FLASH_TARGET_BYTES`] / [`RAM_TARGET_BYTES`] yet; the test of
+/// those is `#[ignore]`d until it does (docs/PERFORMANCE.md, "Firmware under QEMU", lists the
+/// contributors). Either way it fits the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM).
+pub const FLASH_CEILING_BYTES: u32 = 88 * 1024;
+/// See [`FLASH_CEILING_BYTES`].
+pub const RAM_CEILING_BYTES: u32 = 50 * 1024;
+
+/// Start of the line printed after every reply: `stack: reply N used B`, the bytes of stack
+/// used (high-water mark) while serving the request that reply answered. The QEMU test parses it.
+pub const STACK_REPORT_PREFIX: &str = "stack: reply";
+
+/// A byte stream that measures the stack used per request: after every flush (every reply has
+/// left, the request's frames are popped) it reports the high-water mark over [`info!`] and
+/// paints the free stack again. Never inside a tick, so none of it counts in a tick's cost.
+pub struct Watched<U> {
+    inner: U,
+    replies: u32,
+}
+
+impl<U> Watched<U> {
+    pub fn new(inner: U) -> Self {
+        Self { inner, replies: 0 }
+    }
+}
+
+impl<U: embedded_io::ErrorType> embedded_io::ErrorType for Watched<U> {
+    type Error = U::Error;
+}
+
+impl<U: embedded_io::Read> embedded_io::Read for Watched<U> {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        self.inner.read(buf)
+    }
+}
+
+impl<U: embedded_io::Write> embedded_io::Write for Watched<U> {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.inner.write(buf)
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        self.inner.flush()?;
+        let used = stack::high_water();
+        info!(
+            "{} {} used {}",
+            STACK_REPORT_PREFIX, self.replies, used as u32
+        );
+        self.replies = self.replies.wrapping_add(1);
+        stack::paint();
+        Ok(())
+    }
+}
