@@ -442,6 +442,24 @@ impl<F: Real> Problem<F> {
     pub fn for_each_constraint_derivative(
         &self,
         u: &[F],
+        f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+    ) {
+        self.for_each_constraint_local::<true>(u, f)
+    }
+
+    /// As [`Self::for_each_constraint_derivative`] without the Hessians (left zero): for the
+    /// multiplier step, which needs ∇g only.
+    pub fn for_each_constraint_gradient(
+        &self,
+        u: &[F],
+        f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+    ) {
+        self.for_each_constraint_local::<false>(u, f)
+    }
+
+    fn for_each_constraint_local<const HESS: bool>(
+        &self,
+        u: &[F],
         mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
     ) {
         let n = self.n_robots;
@@ -451,7 +469,12 @@ impl<F: Real> Problem<F> {
         for i in 0..n {
             let y = self.next_position(u, i);
             for (l, z) in self.sensing.iter().enumerate() {
-                let (m, g, h) = z.term_derivatives(&y);
+                let (m, g, h) = if HESS {
+                    z.term_derivatives(&y)
+                } else {
+                    let (m, g) = z.term_gradient(&y);
+                    (m, g, Matrix2::zeros())
+                };
                 let local = LocalConstraint {
                     value: m - z.radius,
                     robots: [i, i],
@@ -476,7 +499,12 @@ impl<F: Real> Problem<F> {
                 continue;
             }
             for (k, z) in self.comm.iter().enumerate() {
-                let (m, g, h) = z.term_derivatives(&y);
+                let (m, g, h) = if HESS {
+                    z.term_derivatives(&y)
+                } else {
+                    let (m, g) = z.term_gradient(&y);
+                    (m, g, Matrix2::zeros())
+                };
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;
@@ -485,7 +513,6 @@ impl<F: Real> Problem<F> {
                     let w = y - self.next_position(u, j);
                     let c = (w.norm_squared() + guard).sqrt();
                     let gw = w / c;
-                    let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
                     let d = z.delta;
                     let mut local = LocalConstraint {
                         value: m - d * c,
@@ -494,13 +521,16 @@ impl<F: Real> Problem<F> {
                         grad: [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y],
                         hess: [[zero; 4]; 4],
                     };
-                    for r in 0..2 {
-                        for s in 0..2 {
-                            let q = d * hw[(r, s)];
-                            local.hess[r][s] = h[(r, s)] - q;
-                            local.hess[r][s + 2] = q;
-                            local.hess[r + 2][s] = q;
-                            local.hess[r + 2][s + 2] = -q;
+                    if HESS {
+                        let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
+                        for r in 0..2 {
+                            for s in 0..2 {
+                                let q = d * hw[(r, s)];
+                                local.hess[r][s] = h[(r, s)] - q;
+                                local.hess[r][s + 2] = q;
+                                local.hess[r + 2][s] = q;
+                                local.hess[r + 2][s + 2] = -q;
+                            }
                         }
                     }
                     f(
@@ -526,11 +556,13 @@ impl<F: Real> Problem<F> {
                     grad: [two * w.x, two * w.y, -two * w.x, -two * w.y],
                     hess: [[zero; 4]; 4],
                 };
-                for r in 0..2 {
-                    local.hess[r][r] = two;
-                    local.hess[r + 2][r + 2] = two;
-                    local.hess[r][r + 2] = -two;
-                    local.hess[r + 2][r] = -two;
+                if HESS {
+                    for r in 0..2 {
+                        local.hess[r][r] = two;
+                        local.hess[r + 2][r + 2] = two;
+                        local.hess[r][r + 2] = -two;
+                        local.hess[r + 2][r] = -two;
+                    }
                 }
                 f(
                     ConstraintId::Separation {

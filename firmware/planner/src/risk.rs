@@ -54,6 +54,18 @@ use crate::Real;
 /// γ (m²), the guard that keeps the zone term finite at its centre.
 pub const CENTRE_GUARD: f64 = 1e-12;
 
+/// Intermediate values of the zone term at one point (see the module docs).
+struct TermParts<F> {
+    v: Vector2<F>,
+    n: F,
+    d: F,
+    psi: F,
+    sigma: F,
+    grad_d: Vector2<F>,
+    grad_psi: Vector2<F>,
+    grad_sigma: Vector2<F>,
+}
+
 /// A danger zone as the constraints see it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RiskZone<F> {
@@ -116,29 +128,53 @@ impl<F: Real> RiskZone<F> {
         d - self.c * sigma
     }
 
-    /// m(y) with its gradient and Hessian with respect to y.
-    pub fn term_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
+    /// The pieces shared by the gradient and the Hessian of m.
+    #[inline]
+    fn parts(&self, y: &Vector2<F>) -> TermParts<F> {
         let (v, n, q) = self.guarded(y);
         let two = F::lit(2.0);
         let d = n.sqrt();
         let psi = q / n;
         let sigma = psi.sqrt();
-        let sv = self.cov * v;
-        let id = Matrix2::identity();
         let grad_d = v / d;
-        let hess_d = (id - v * v.transpose() / n) / d;
-        let grad_psi = (sv - v * psi) * (two / n);
-        let hess_psi = (self.cov * two
-            - id * (two * psi)
-            - grad_psi * v.transpose() * two
-            - v * grad_psi.transpose() * two)
-            / n;
+        let grad_psi = (self.cov * v - v * psi) * (two / n);
         let grad_sigma = grad_psi / (two * sigma);
-        let hess_sigma = hess_psi / (two * sigma)
-            - grad_psi * grad_psi.transpose() / (F::lit(4.0) * sigma * psi);
-        let value = d - self.c * sigma;
+        TermParts {
+            v,
+            n,
+            d,
+            psi,
+            sigma,
+            grad_d,
+            grad_psi,
+            grad_sigma,
+        }
+    }
+
+    /// m(y) with its gradient with respect to y.
+    #[inline]
+    pub fn term_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
+        let t = self.parts(y);
+        // d/dy = −d/dv.
+        (t.d - self.c * t.sigma, -(t.grad_d - t.grad_sigma * self.c))
+    }
+
+    /// m(y) with its gradient and Hessian with respect to y.
+    pub fn term_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
+        let t = self.parts(y);
+        let two = F::lit(2.0);
+        let id = Matrix2::identity();
+        let hess_d = (id - t.v * t.v.transpose() / t.n) / t.d;
+        let hess_psi = (self.cov * two
+            - id * (two * t.psi)
+            - t.grad_psi * t.v.transpose() * two
+            - t.v * t.grad_psi.transpose() * two)
+            / t.n;
+        let hess_sigma = hess_psi / (two * t.sigma)
+            - t.grad_psi * t.grad_psi.transpose() / (F::lit(4.0) * t.sigma * t.psi);
+        let value = t.d - self.c * t.sigma;
         // d/dy = −d/dv; the Hessian keeps its sign.
-        let grad = -(grad_d - grad_sigma * self.c);
+        let grad = -(t.grad_d - t.grad_sigma * self.c);
         let hess = hess_d - hess_sigma * self.c;
         (value, grad, hess)
     }
@@ -181,6 +217,7 @@ mod tests {
             }
             let (v, g, hs) = z.term_derivatives(&y);
             assert!((v - z.term(&y)).abs() < 1e-12);
+            assert_eq!(z.term_gradient(&y), (v, g));
             let h = 1e-6;
             for k in 0..2 {
                 let mut yp = y;

@@ -739,7 +739,7 @@ impl<F: Real> Solver<F> {
         let floor = F::one() - tau;
         let (lam, dir) = (&mut self.lam, &self.dir);
         let mut k = 0;
-        p.for_each_constraint_derivative(&self.z[..n], |_, lc| {
+        p.for_each_constraint_gradient(&self.z[..n], |_, lc| {
             let g = lc.value + s;
             let mut jd = ds;
             for r in 0..lc.n_robots {
