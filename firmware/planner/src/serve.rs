@@ -293,17 +293,13 @@ pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F
     }
 }
 
-fn sym2(c: &[f32; 3]) -> Matrix2<f64> {
-    let (xx, xy, yy) = (f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
-    Matrix2::new(xx, xy, xy, yy)
-}
-
 /// The wire Config as the planner's, validated.
 pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigError> {
     let n = usize::from(c.n_robots);
     check_count(n, MAX_ROBOTS, Field::Robots)?;
-    let d = |x: f32| f64::from(x);
-    let mut cfg = Config::<f64>::new(n, d(c.dt_s), d(c.u_max_mps));
+    // Built directly in F (no f64 intermediate: on the MCU the Config path's stack is the peak).
+    let d = |x: f32| F::lit(f64::from(x));
+    let mut cfg = Config::<F>::new(n, d(c.dt_s), d(c.u_max_mps));
     cfg.workspace = c.workspace.map(|w| Workspace {
         min: Vector2::new(d(w[0]), d(w[1])),
         max: Vector2::new(d(w[2]), d(w[3])),
@@ -339,6 +335,7 @@ pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, Conf
             cov,
         });
     }
+    let sym2 = |c: &[f32; 3]| Matrix2::new(d(c[0]), d(c[1]), d(c[1]), d(c[2]));
     for z in &c.sensing_zones {
         let _ = cfg.sensing_zones.push(SensingZone {
             mean: Vector2::new(d(z.mean[0]), d(z.mean[1])),
@@ -357,22 +354,20 @@ pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, Conf
     }
     cfg.comm_range = d(c.comm_range_m);
     cfg.min_separation = d(c.min_separation_m);
-    // The wire carries f32: the f64 default tolerance (1e-8) arrives as 1e-8f32, which widens
-    // to 9.99999994e-9, not to f64's default. Map it back, so that `cast` below still sees
-    // "the default" and gives an f32 planner its own default (1e-6) rather than a tolerance
-    // f32 cannot reach.
+    // The wire carries f32: the f64 default tolerance (1e-8) arrives as 1e-8f32. Read that as
+    // "the default", which is this planner's own (1e-6 for an f32 planner, which cannot reach
+    // 1e-8; the planner also never goes below `Real::min_tolerance`).
     let default_tolerance = <f64 as Real>::default_tolerance();
     cfg.solver = SolverSettings {
         tolerance: if c.solver.tolerance == default_tolerance as f32 {
-            default_tolerance
+            F::default_tolerance()
         } else {
             d(c.solver.tolerance)
         },
         max_iterations: c.solver.max_iterations,
     };
-    let out = cfg.cast::<F>();
-    out.validate()?;
-    Ok(out)
+    cfg.validate()?;
+    Ok(cfg)
 }
 
 /// The planner's Config on the wire (f32). The inverse of [`config_from_wire`] up to f32

@@ -10,7 +10,8 @@
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees the robots
 //!    whose sensor works;
 //! 5. solve, warm-started from the previous tick's commands;
-//! 6. report commands, status, traces, and every zone's margin and probability bound.
+//! 6. report commands, status and traces; every zone's margin and probability bound at the
+//!    planned positions is available from [`Planner::zone_reports`] until the next tick.
 //!
 //! The planner never reads world truth or a clock: time arrives in the input.
 
@@ -99,8 +100,6 @@ pub struct TickOutput<F> {
     pub traces: Vec<F, MAX_TARGETS>,
     /// Planned posterior trace per target, after the measurement from the planned positions.
     pub planned_traces: Vec<F, MAX_TARGETS>,
-    /// Per robot, per zone (sensing zones first, then communication zones).
-    pub zones: Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS>,
     /// Input entries dropped in this tick (non-finite, unknown index, broken sensor).
     pub rejected_entries: u16,
 }
@@ -152,6 +151,8 @@ pub struct Planner<F: Real> {
     last_seq: Option<u32>,
     positions: [Option<Vector2<F>>; MAX_ROBOTS],
     warm: [F; MAX_VARS],
+    /// The last tick's problem, for [`Planner::zone_reports`].
+    problem: Option<Problem<F>>,
     solver: Solver<F>,
     stats: PlannerStats,
 }
@@ -168,6 +169,7 @@ impl<F: Real> Planner<F> {
             last_seq: None,
             positions: [None; MAX_ROBOTS],
             warm: [F::zero(); MAX_VARS],
+            problem: None,
             solver: Solver::new(),
             stats: PlannerStats::default(),
         })
@@ -186,8 +188,19 @@ impl<F: Real> Planner<F> {
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
+        self.problem = None;
         self.solver.reset();
         Ok(())
+    }
+
+    /// Every robot's margin and probability bound for every zone at the last tick's commands
+    /// (sensing zones first, then communication zones; empty before the first tick). Computed
+    /// on demand: the MCU does not send them, and a tick should not pay for them.
+    pub fn zone_reports(&self) -> Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS> {
+        match &self.problem {
+            Some(p) => zone_reports(p, &self.warm[..p.n_vars()]),
+            None => Vec::new(),
+        }
     }
 
     pub fn config(&self) -> &Config<F> {
@@ -297,7 +310,6 @@ impl<F: Real> Planner<F> {
             kkt_residual: F::zero(),
             traces: self.filters.iter().map(|f| f.position_trace()).collect(),
             planned_traces: Vec::new(),
-            zones: Vec::new(),
             rejected_entries: rejected,
         };
         let commands = match self
@@ -328,7 +340,7 @@ impl<F: Real> Planner<F> {
         let mut planned = [F::zero(); MAX_TARGETS];
         problem.target_traces(&commands[..nv], &mut planned);
         out.planned_traces = planned[..problem.targets.len()].iter().copied().collect();
-        out.zones = zone_reports(&problem, &commands[..nv]);
+        self.problem = Some(problem);
         Ok(out)
     }
 }

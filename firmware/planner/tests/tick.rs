@@ -128,7 +128,7 @@ fn a_closed_loop_run_tracks_the_targets_with_bounded_commands() {
         for c in &out.commands {
             assert!(c.iter().all(|v| v.is_finite() && v.abs() <= u_max));
         }
-        for row in &out.zones {
+        for row in &p.zone_reports() {
             assert!(row
                 .iter()
                 .all(|z| z.margin.is_finite() && (0.0..=1.0).contains(&z.probability_bound)));
