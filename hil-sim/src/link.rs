@@ -8,6 +8,9 @@
 //! | [`InProcLink`] | `inproc` | a [`planner::serve::Server`] in this process, behind an in-memory byte pipe |
 //! | [`PtyLink::spawn`] | `pty` | `host planner --port PTY`, a child process on a pseudo-terminal pair |
 //! | [`PtyLink::open`] | `serial` | an already running planner on a serial device (a board) |
+//! | [`SerialLink::qemu`] | `qemu` | the firmware image under QEMU (`qemu_link::QemuLink`), on its emulated UART |
+//!
+//! The last three are one [`SerialLink`] over a [`Port`] (a byte stream with a read timeout).
 //!
 //! A link hands back only frames that passed every check; rejected frames are counted by the
 //! decoder ([`LinkStats::decoder`]) and skipped. [`Link::recv`] returns [`LinkError::Timeout`]
@@ -26,6 +29,7 @@ use embedded_io_adapters::std::FromStd;
 use planner::serve::{CostClock, Server};
 use planner::Real;
 use protocol::{DecoderStats, Header, Message, RecvError, SendError, Transport};
+use qemu_link::QemuLink;
 use serde::Serialize;
 use serialport::{SerialPort, TTYPort};
 
@@ -271,21 +275,67 @@ fn send_error(e: SendError<io::Error>) -> LinkError {
 // ---------------------------------------------------------------------------------------------
 // Serial devices and pseudo-terminals
 
-/// A serial port whose every read waits at most until a deadline.
-struct DeadlinePort {
-    port: TTYPort,
+/// A byte stream to a planner whose reads can be given a timeout: a serial device or
+/// pseudo-terminal ([`TTYPort`]), or the firmware's UART under QEMU ([`QemuLink`]).
+pub trait Port: io::Read + io::Write {
+    /// How long the next `read` may wait for its first byte before failing with `TimedOut`.
+    fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()>;
+    /// What is known about the other side when the link failed.
+    fn peer_status(&mut self) -> Option<String> {
+        None
+    }
+}
+
+impl Port for TTYPort {
+    fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        self.set_timeout(timeout)
+            .map_err(|e| io::Error::other(e.to_string()))
+    }
+}
+
+impl Port for QemuLink {
+    fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        QemuLink::set_read_timeout(self, timeout);
+        Ok(())
+    }
+
+    /// Whether QEMU still runs, and the last lines the firmware printed (a panic's message).
+    fn peer_status(&mut self) -> Option<String> {
+        let state = match self.wait_exit(Duration::ZERO) {
+            Ok(status) => format!("QEMU exited ({status})"),
+            Err(e) if e.kind() == io::ErrorKind::TimedOut => "QEMU is still running".to_string(),
+            Err(e) => format!("QEMU: {e}"),
+        };
+        let console = self.console();
+        let tail: Vec<&str> = console
+            .iter()
+            .rev()
+            .filter(|l| !l.starts_with("stack: "))
+            .take(3)
+            .map(String::as_str)
+            .collect();
+        Some(if tail.is_empty() {
+            state
+        } else {
+            let tail: Vec<&str> = tail.into_iter().rev().collect();
+            format!("{state}; its console ends: {}", tail.join(" | "))
+        })
+    }
+}
+
+/// A port whose every read waits at most until a deadline.
+pub struct DeadlinePort<P> {
+    port: P,
     deadline: Instant,
 }
 
-impl io::Read for DeadlinePort {
+impl<P: Port> io::Read for DeadlinePort<P> {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         let left = self.deadline.saturating_duration_since(Instant::now());
         if left.is_zero() {
             return Err(io::ErrorKind::TimedOut.into());
         }
-        self.port
-            .set_timeout(left)
-            .map_err(|e| io::Error::other(e.to_string()))?;
+        self.port.set_read_timeout(left)?;
         match self.port.read(buf) {
             // A serial read never returns 0 bytes unless the other side is gone.
             Ok(0) => Err(io::ErrorKind::UnexpectedEof.into()),
@@ -294,7 +344,7 @@ impl io::Read for DeadlinePort {
     }
 }
 
-impl io::Write for DeadlinePort {
+impl<P: Port> io::Write for DeadlinePort<P> {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         self.port.write(buf)
     }
@@ -303,9 +353,11 @@ impl io::Write for DeadlinePort {
     }
 }
 
-/// A planner on a serial device or a pseudo-terminal; for a spawned planner, its process.
-pub struct PtyLink {
-    transport: Transport<FromStd<DeadlinePort>>,
+/// A planner on a [`Port`]: a serial device or a pseudo-terminal ([`PtyLink`]; for a spawned
+/// planner, its process), or the firmware under QEMU ([`QemuPortLink`]). One implementation
+/// of [`Link`] for every byte stream with a read timeout.
+pub struct SerialLink<P: Port> {
+    transport: Transport<FromStd<DeadlinePort<P>>>,
     kind: LinkKind,
     child: Option<Child>,
     /// The slave end, held open until the child has answered, so that the first bytes are not
@@ -314,7 +366,25 @@ pub struct PtyLink {
     stats: LinkStats,
 }
 
-impl PtyLink {
+/// A planner on a serial device or a pseudo-terminal.
+pub type PtyLink = SerialLink<TTYPort>;
+
+/// The firmware under QEMU (`qemu_link::QemuLink`), link kind `qemu`. Dropping it kills QEMU.
+pub type QemuPortLink = SerialLink<QemuLink>;
+
+impl SerialLink<QemuLink> {
+    /// The firmware's UART under QEMU, as booted by [`QemuLink::boot`].
+    pub fn qemu(link: QemuLink) -> QemuPortLink {
+        SerialLink::new(link, LinkKind::Qemu, None, None)
+    }
+
+    /// The QEMU process and its console.
+    pub fn qemu_link(&self) -> &QemuLink {
+        &self.transport.inner().inner().port
+    }
+}
+
+impl SerialLink<TTYPort> {
     /// Opens a pseudo-terminal pair and starts `program args… --port <slave>` on it.
     pub fn spawn(program: &Path, args: &[String]) -> io::Result<PtyLink> {
         let (master, slave) = TTYPort::pair().map_err(|e| io::Error::other(e.to_string()))?;
@@ -347,8 +417,15 @@ impl PtyLink {
         Ok(PtyLink::new(port, LinkKind::Serial, None, None))
     }
 
-    fn new(port: TTYPort, kind: LinkKind, child: Option<Child>, slave: Option<TTYPort>) -> Self {
-        PtyLink {
+    /// The child's process id, for a spawned planner.
+    pub fn child_id(&self) -> Option<u32> {
+        self.child.as_ref().map(Child::id)
+    }
+}
+
+impl<P: Port> SerialLink<P> {
+    fn new(port: P, kind: LinkKind, child: Option<Child>, slave: Option<TTYPort>) -> Self {
+        SerialLink {
             transport: Transport::new(FromStd::new(DeadlinePort {
                 port,
                 deadline: Instant::now(),
@@ -359,14 +436,9 @@ impl PtyLink {
             stats: LinkStats::default(),
         }
     }
-
-    /// The child's process id, for a spawned planner.
-    pub fn child_id(&self) -> Option<u32> {
-        self.child.as_ref().map(Child::id)
-    }
 }
 
-impl Link for PtyLink {
+impl<P: Port> Link for SerialLink<P> {
     fn kind(&self) -> LinkKind {
         self.kind
     }
@@ -403,7 +475,9 @@ impl Link for PtyLink {
     }
 
     fn peer_status(&mut self) -> Option<String> {
-        let child = self.child.as_mut()?;
+        let Some(child) = self.child.as_mut() else {
+            return self.transport.inner_mut().inner_mut().port.peer_status();
+        };
         match child.try_wait() {
             Ok(Some(status)) => Some(format!("the planner process exited ({status})")),
             Ok(None) => Some(format!(
@@ -419,7 +493,7 @@ impl Link for PtyLink {
     }
 }
 
-impl Drop for PtyLink {
+impl<P: Port> Drop for SerialLink<P> {
     fn drop(&mut self) {
         if let Some(mut child) = self.child.take() {
             // The planner would exit by itself once the master closes; do not leave it behind.

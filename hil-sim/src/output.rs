@@ -9,8 +9,9 @@ use std::path::Path;
 use nalgebra::Vector2;
 use serde::Serialize;
 
+use crate::link::LinkKind;
 use crate::plot;
-use crate::run::{Answer, RunLog};
+use crate::run::{Answer, RunLog, TickRecord};
 use crate::scenario::Scenario;
 
 /// `summary.json`.
@@ -48,6 +49,11 @@ pub struct Summary {
     pub solver: SolverSummary,
     /// The planner's tick cost from telemetry (µs on the host, cycles on an MCU).
     pub tick_cost: Percentiles,
+    /// Emulated instructions per tick on the `qemu` link (nearest-rank median of
+    /// [`instructions`]); `null` on other links.
+    pub instructions_p50: Option<u64>,
+    /// The most emulated instructions of a tick on the `qemu` link; `null` on other links.
+    pub instructions_max: Option<u64>,
     /// Host-side round trip of a tick, TickInput sent to TickOutput received (µs).
     pub round_trip_us: Percentiles,
     /// Link counters.
@@ -136,6 +142,15 @@ pub struct LinkCounters {
     pub timeouts: u32,
     /// Replies dropped because they answered an older frame.
     pub stale_replies: u32,
+}
+
+/// The emulated instructions of a tick: on the `qemu` link the telemetry cost (SysTick counts)
+/// × [`qemu_link::INSTRUCTIONS_PER_COST_COUNT`] (40 under `-icount shift=0`). `None` on every
+/// other link (there the cost is µs of host time or a board's cycles, not instructions) and for
+/// a tick without a TickOutput.
+pub fn instructions(link: LinkKind, t: &TickRecord) -> Option<u64> {
+    (link == LinkKind::Qemu && matches!(t.answer, Answer::Planned(_)))
+        .then(|| u64::from(t.cost) * qemu_link::INSTRUCTIONS_PER_COST_COUNT)
 }
 
 /// Nearest-rank percentile of `v` (sorted in place); NaN for an empty slice.
@@ -230,6 +245,14 @@ impl Summary {
         let mut iterations: Vec<f64> = planned().map(|t| f64::from(t.iterations)).collect();
         let mut cost: Vec<f64> = planned().map(|t| f64::from(t.cost)).collect();
         let mut rtt: Vec<f64> = planned().map(|t| t.round_trip_us as f64).collect();
+        let mut instr: Vec<u64> = log
+            .ticks
+            .iter()
+            .filter_map(|t| instructions(log.link, t))
+            .collect();
+        instr.sort_unstable();
+        let instructions_p50 = (!instr.is_empty()).then(|| instr[instr.len().div_ceil(2) - 1]);
+        let instructions_max = instr.last().copied();
         let mut events = BTreeMap::new();
         for e in &log.events {
             *events.entry(e.kind.as_str().to_string()).or_insert(0) += 1;
@@ -277,6 +300,8 @@ impl Summary {
                 p50: percentile(&mut cost, 50.0),
                 p99: percentile(&mut cost, 99.0),
             },
+            instructions_p50,
+            instructions_max,
             round_trip_us: Percentiles {
                 p50: percentile(&mut rtt, 50.0),
                 p99: percentile(&mut rtt, 99.0),
@@ -340,6 +365,7 @@ fn write_ticks(path: &Path, log: &RunLog) -> io::Result<()> {
         "sensor_ok",
         "link_ok",
         "status",
+        "instructions",
     ])
     .map_err(csv_err)?;
     for t in &log.ticks {
@@ -355,6 +381,7 @@ fn write_ticks(path: &Path, log: &RunLog) -> io::Result<()> {
                 u8::from(r.sensor_ok).to_string(),
                 u8::from(!r.jammed).to_string(),
                 t.answer.as_str().to_string(),
+                instructions(log.link, t).map_or_else(String::new, |n| n.to_string()),
             ])
             .map_err(csv_err)?;
         }
@@ -417,5 +444,31 @@ mod tests {
         assert_eq!(percentile(&mut v, 100.0), 100.0);
         assert_eq!(percentile(&mut [3.0], 99.0), 3.0);
         assert!(percentile(&mut [], 50.0).is_nan());
+    }
+
+    fn record(answer: Answer, cost: u32) -> TickRecord {
+        TickRecord {
+            tick: 0,
+            time: 0.0,
+            robots: Vec::new(),
+            targets: Vec::new(),
+            answer,
+            iterations: 3,
+            cost,
+            round_trip_us: 0,
+        }
+    }
+
+    #[test]
+    fn instructions_are_forty_per_systick_count_on_the_qemu_link_only() {
+        let planned = record(Answer::Planned(protocol::Status::Solved), 24_535);
+        assert_eq!(instructions(LinkKind::Qemu, &planned), Some(981_400));
+        for link in [LinkKind::Pty, LinkKind::Inproc, LinkKind::Serial] {
+            assert_eq!(instructions(link, &planned), None, "{link}");
+        }
+        assert_eq!(
+            instructions(LinkKind::Qemu, &record(Answer::NoReply, 0)),
+            None
+        );
     }
 }

@@ -28,7 +28,7 @@ use planner::model::Config;
 use planner::serve::{config_from_wire, config_to_wire, tick_from_wire};
 use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
 use protocol::{
-    Bearing, ConfigSplitter, Hello, Message, NackCode, RobotInput, Status, TickInput,
+    Bearing, ConfigSplitter, Hello, Message, NackCode, RobotInput, Status, TickInput, TickOutput,
     PROTOCOL_VERSION,
 };
 
@@ -184,6 +184,17 @@ pub struct TickRecord {
     pub round_trip_us: u64,
 }
 
+/// One tick's exchange exactly as it went over the link: what a replay needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exchange {
+    /// The TickInput's sequence number (its header's seq).
+    pub seq: u32,
+    /// The TickInput sent.
+    pub input: TickInput,
+    /// The TickOutput received for it; `None` after a Nack or a timeout.
+    pub output: Option<TickOutput>,
+}
+
 /// A finished run.
 #[derive(Debug, Clone)]
 pub struct RunLog {
@@ -199,6 +210,10 @@ pub struct RunLog {
     pub world: World,
     /// Every tick.
     pub ticks: Vec<TickRecord>,
+    /// Every tick's TickInput and TickOutput as sent and received, in tick order.
+    pub exchanges: Vec<Exchange>,
+    /// The Config as sent (wire form).
+    pub wire_config: protocol::Config,
     /// Events.
     pub events: Vec<Event>,
     /// The link's counters.
@@ -377,6 +392,7 @@ pub fn run(
     let n_robots = s.robots.len();
     let mut mirror = Mirror::new(planner_config);
     let mut ticks = Vec::with_capacity(opts.ticks as usize);
+    let mut exchanges = Vec::with_capacity(opts.ticks as usize);
     let mut events = Vec::new();
     let (mut timeouts, mut in_a_row, mut stale_replies) = (0u32, 0u32, 0u32);
     let mut sensor_was_ok = vec![true; n_robots];
@@ -393,7 +409,7 @@ pub fn run(
             error,
             peer: link.peer_status(),
         };
-        if let Err(e) = link.send(tick_seq, &Message::TickInput(wire)) {
+        if let Err(e) = link.send(tick_seq, &Message::TickInput(wire.clone())) {
             return Err(link_err(e, link));
         }
         let deadline = sent + opts.timeout;
@@ -409,6 +425,11 @@ pub fn run(
             }
         };
         let round_trip_us = sent.elapsed().as_micros() as u64;
+        exchanges.push(Exchange {
+            seq: tick_seq,
+            input: wire,
+            output: reply.as_ref().and_then(|r| r.as_ref().ok()).cloned(),
+        });
         let mut commands: Vec<Option<[f64; 2]>> = vec![None; n_robots];
         let (answer, iterations, cost, traces) = match reply {
             Some(Ok(out)) => {
@@ -525,6 +546,8 @@ pub fn run(
         dt: s.dt,
         world,
         ticks,
+        exchanges,
+        wire_config,
         events,
         link_stats: link.stats(),
         timeouts,

@@ -2,6 +2,7 @@
 //!
 //! - `host solve PROBLEM.json` solves one tick's problem offline and prints JSON;
 //! - `host sil` runs a scenario in the loop with the planner (pty, in-process or a board);
+//! - `host hil` runs a scenario with the firmware: under QEMU (`--qemu`) or on a board (`--port`);
 //! - `host planner --port DEV` is the planner's tick loop on a serial device or pty;
 //! - `host scenarios` lists the built-in scenarios.
 
@@ -10,6 +11,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod hil;
 mod planner_cmd;
 mod sil;
 mod solve;
@@ -34,6 +36,8 @@ enum Command {
     },
     /// Run a scenario in the loop with the planner; write summary, logs and plots.
     Sil(sil::SilArgs),
+    /// Run a scenario with the firmware in the loop: under QEMU (--qemu) or on a board (--port).
+    Hil(hil::HilArgs),
     /// Serve the planner's tick loop on a serial device or pseudo-terminal.
     Planner {
         /// The device (e.g. /dev/pts/3, /dev/ttyUSB0).
@@ -65,6 +69,21 @@ fn out_line(text: &str) -> ExitCode {
     }
 }
 
+/// The end of `host sil` and `host hil`: the summary table, or the error and its exit code.
+fn finish(result: Result<(hil_sim::output::Summary, PathBuf), sil::SilError>) -> ExitCode {
+    match result {
+        Ok((summary, out)) => out_line(&sil::table(&summary, &out)),
+        Err(sil::SilError::Scenario(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(sil::SilError::Run(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -78,17 +97,8 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Command::Sil(args) => match sil::main(&args) {
-            Ok((summary, out)) => out_line(&sil::table(&summary, &out)),
-            Err(sil::SilError::Scenario(e)) => {
-                eprintln!("error: {e}");
-                ExitCode::from(2)
-            }
-            Err(sil::SilError::Run(e)) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        },
+        Command::Sil(args) => finish(sil::main(&args)),
+        Command::Hil(args) => finish(hil::main(&args)),
         Command::Planner { port, baud, f32 } => match planner_cmd::main(&port, baud, f32) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {

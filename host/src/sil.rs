@@ -22,9 +22,9 @@ pub enum LinkArg {
     Inproc,
 }
 
-/// `host sil` arguments.
+/// The scenario options of `host sil` and `host hil`.
 #[derive(Args, Debug)]
-pub struct SilArgs {
+pub struct ScenarioArgs {
     /// A scenario file (TOML) or a built-in scenario's name (`host scenarios`).
     #[arg(long, default_value = DEFAULT_SCENARIO)]
     pub scenario: String,
@@ -37,6 +37,34 @@ pub struct SilArgs {
     /// Ticks to run (default: the scenario's).
     #[arg(long)]
     pub ticks: Option<u32>,
+}
+
+impl ScenarioArgs {
+    /// The scenario, its run options (seed, ticks, the given timeout) and the output folder.
+    pub fn load(&self, timeout: Duration) -> Result<(Scenario, RunOptions, PathBuf), SilError> {
+        let s = load_scenario(&self.scenario).map_err(SilError::Scenario)?;
+        let mut opts = RunOptions::for_scenario(&s);
+        if let Some(seed) = self.seed {
+            opts.seed = seed;
+        }
+        if let Some(ticks) = self.ticks {
+            opts.ticks = ticks;
+        }
+        opts.timeout = timeout;
+        let out = self
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", s.name, opts.seed)));
+        Ok((s, opts, out))
+    }
+}
+
+/// `host sil` arguments.
+#[derive(Args, Debug)]
+pub struct SilArgs {
+    /// Scenario, output folder, seed, ticks.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
     /// Link to the planner.
     #[arg(long, value_enum, default_value_t = LinkArg::Pty, conflicts_with = "port")]
     pub link: LinkArg,
@@ -83,25 +111,13 @@ pub fn load_scenario(arg: &str) -> Result<Scenario, String> {
 
 /// Runs `host sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
-    let s = load_scenario(&args.scenario).map_err(SilError::Scenario)?;
-    let mut opts = RunOptions::for_scenario(&s);
-    if let Some(seed) = args.seed {
-        opts.seed = seed;
-    }
-    if let Some(ticks) = args.ticks {
-        opts.ticks = ticks;
-    }
-    opts.timeout = Duration::from_millis(args.timeout_ms);
+    let (s, mut opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
     // A board runs the planner in f32.
     if args.f32 || args.port.is_some() {
-        opts.default_tolerance = 1e-6;
+        opts.default_tolerance = F32_TOLERANCE;
     }
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", s.name, opts.seed)));
 
-    let mut link: Box<dyn Link> = match (&args.port, args.link) {
+    let link: Box<dyn Link> = match (&args.port, args.link) {
         (Some(dev), _) => Box::new(PtyLink::open(dev, args.baud).map_err(run_err)?),
         (None, LinkArg::Inproc) if args.f32 => Box::new(InProcLink::<f32>::new()),
         (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::new()),
@@ -114,7 +130,21 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
             Box::new(PtyLink::spawn(&exe, &planner_args).map_err(run_err)?)
         }
     };
+    execute(&s, &opts, link, out)
+}
 
+/// The solver tolerance sent to an f32 planner (a board, QEMU, `--f32`) when the scenario sets
+/// none.
+pub const F32_TOLERANCE: f64 = 1e-6;
+
+/// Runs `s` over `link` with a progress bar, drops the link (a child planner or QEMU ends),
+/// writes every output into `out`; the one run loop of `host sil` and `host hil`.
+pub fn execute(
+    s: &Scenario,
+    opts: &RunOptions,
+    mut link: Box<dyn Link>,
+    out: PathBuf,
+) -> Result<(Summary, PathBuf), SilError> {
     let bar =
         ProgressBar::with_draw_target(Some(u64::from(opts.ticks)), ProgressDrawTarget::stderr());
     bar.set_style(
@@ -123,18 +153,19 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_prefix(format!("{} seed {}", s.name, opts.seed));
-    let result = run(&s, link.as_mut(), &opts, &mut |done| {
+    let result = run(s, link.as_mut(), opts, &mut |done| {
         bar.set_position(u64::from(done))
     });
     bar.finish_and_clear();
     let log = result.map_err(|e| SilError::Run(e.to_string()))?;
     drop(link);
     let summary =
-        write_all(&out, &log, &s).map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
+        write_all(&out, &log, s).map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
     Ok((summary, out))
 }
 
-fn run_err(e: impl std::fmt::Display) -> SilError {
+/// A failure to set a link up, as a failed run.
+pub fn run_err(e: impl std::fmt::Display) -> SilError {
     SilError::Run(e.to_string())
 }
 
@@ -209,6 +240,12 @@ pub fn table(s: &Summary, out: &Path) -> String {
         s.round_trip_us.p50,
         s.round_trip_us.p99
     );
+    if let (Some(p50), Some(max)) = (s.instructions_p50, s.instructions_max) {
+        let _ = writeln!(
+            t,
+            "emulated instructions per tick: p50 {p50} max {max} (QEMU, SysTick counts × 40)"
+        );
+    }
     let l = &s.link_counters;
     let _ = writeln!(
         t,

@@ -123,6 +123,11 @@ impl<T: Read + Write> Transport<T> {
         self.decoder.stats()
     }
 
+    /// The underlying stream, to look at.
+    pub fn inner(&self) -> &T {
+        &self.io
+    }
+
     /// The underlying stream.
     pub fn inner_mut(&mut self) -> &mut T {
         &mut self.io

@@ -42,6 +42,11 @@ pub const BOOT_TIMEOUT: Duration = Duration::from_secs(10);
 /// The read timeout a new link starts with.
 pub const DEFAULT_READ_TIMEOUT: Duration = Duration::from_secs(10);
 
+/// Emulated instructions per count of the firmware's cost clock (`Telemetry.cost`, SysTick at
+/// the 25 MHz core clock) under `-icount shift=0`, one instruction per nanosecond; measured by
+/// `firmware/mcu/src/bin/calibrate.rs` and checked by this crate's tests.
+pub const INSTRUCTIONS_PER_COST_COUNT: u64 = 40;
+
 /// QEMU's arguments before the ELF path.
 pub fn qemu_args() -> [&'static str; 12] {
     [

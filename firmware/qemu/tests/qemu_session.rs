@@ -493,6 +493,10 @@ fn a_systick_count_is_forty_instructions_under_qemu() {
     for (instructions, counts) in results {
         println!("{instructions} instructions -> {counts} SysTick counts");
         // Exact up to the clock calls' own few instructions and the truncation to whole counts.
-        assert_eq!(counts, instructions / 40, "{instructions} instructions");
+        assert_eq!(
+            counts,
+            instructions / qemu_link::INSTRUCTIONS_PER_COST_COUNT,
+            "{instructions} instructions"
+        );
     }
 }

@@ -1,0 +1,67 @@
+//! `host hil`: the world here, the planner on the firmware: the image under QEMU (`--qemu`) or
+//! a board on a serial port (`--port DEV`). The same run loop and outputs as `host sil`, with
+//! the f32 solver tolerance and a longer default tick timeout. Formats: README.md, "host hil".
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use clap::{ArgGroup, Args};
+use hil_sim::link::{Link, PtyLink, SerialLink};
+use hil_sim::output::Summary;
+use qemu_link::{build_firmware, QemuLink};
+
+use crate::sil::{execute, run_err, ScenarioArgs, SilError, F32_TOLERANCE};
+
+/// `host hil` arguments.
+#[derive(Args, Debug)]
+#[command(group(ArgGroup::new("target").required(true).args(["qemu", "port"])))]
+pub struct HilArgs {
+    /// Run the firmware image under QEMU (`qemu-system-arm -M mps2-an386 -icount shift=0`).
+    #[arg(long)]
+    pub qemu: bool,
+    /// The QEMU image; default: built by `cargo build --release` in firmware/mcu, or
+    /// `$VIGIL_FIRMWARE_ELF`.
+    #[arg(long, requires = "qemu")]
+    pub elf: Option<PathBuf>,
+    /// A board running the firmware on this serial device (e.g. /dev/ttyACM0).
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Baud rate for `--port`.
+    #[arg(long, default_value_t = 115_200, requires = "port")]
+    pub baud: u32,
+    /// Scenario, output folder, seed, ticks.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// How long to wait for each answer (ms); the f32 planner runs emulated or on an MCU.
+    #[arg(long, default_value_t = 2000)]
+    pub timeout_ms: u64,
+}
+
+/// The QEMU image: `--elf`, else [`build_firmware`].
+fn firmware_elf(elf: Option<&Path>) -> Result<PathBuf, SilError> {
+    match elf {
+        Some(p) if p.is_file() => Ok(p.to_path_buf()),
+        Some(p) => Err(SilError::Run(format!(
+            "--elf {}: no such file",
+            p.display()
+        ))),
+        None => build_firmware().map_err(|e| SilError::Run(format!("firmware image: {e}"))),
+    }
+}
+
+/// Runs `host hil`; returns the summary and the output folder.
+pub fn main(args: &HilArgs) -> Result<(Summary, PathBuf), SilError> {
+    let (s, mut opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
+    // The firmware's planner is f32.
+    opts.default_tolerance = F32_TOLERANCE;
+    let link: Box<dyn Link> = match &args.port {
+        Some(dev) => Box::new(PtyLink::open(dev, args.baud).map_err(run_err)?),
+        None => {
+            let elf = firmware_elf(args.elf.as_deref())?;
+            let qemu = QemuLink::boot(&elf)
+                .map_err(|e| SilError::Run(format!("booting {} in QEMU: {e}", elf.display())))?;
+            Box::new(SerialLink::qemu(qemu))
+        }
+    };
+    execute(&s, &opts, link, out)
+}

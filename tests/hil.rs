@@ -1,0 +1,214 @@
+//! HIL under QEMU: the firmware image (f32) serves the default scenario (fig3) over its emulated
+//! UART, through the same run loop as `host sil`; the host's f64 planner, fed the very TickInputs
+//! the run sent, agrees with every status and every command; `host hil --qemu` writes the
+//! outputs with the instruction counts.
+//!
+//! Needs `qemu-system-arm`. Without it the tests print SKIPPED and pass, unless `CI` is set, in
+//! which case they fail.
+
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use hil_sim::link::SerialLink;
+use hil_sim::run::{run, Answer, RunOptions};
+use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use planner::serve::{config_from_wire, tick_from_wire};
+use planner::solver::Status as SolverStatus;
+use planner::tick::{Planner, TickStatus};
+use protocol::units::mps_from_mm_s;
+use protocol::Status;
+use qemu_link::{build_firmware, qemu_available, QemuLink, INSTRUCTIONS_PER_COST_COUNT};
+
+/// Ticks of the QEMU runs.
+const TICKS: u32 = 60;
+/// Largest difference allowed between the firmware's (f32, quantised to mm/s) and the host's
+/// (f64) command components (m/s).
+const COMMAND_TOLERANCE: f64 = 1e-2;
+
+/// The image, built once per test binary; `None` (after saying why) where QEMU is absent and
+/// this is not CI.
+fn firmware() -> Option<PathBuf> {
+    static ELF: OnceLock<Option<PathBuf>> = OnceLock::new();
+    ELF.get_or_init(|| {
+        if !qemu_available() {
+            if std::env::var_os("CI").is_some() {
+                panic!("qemu-system-arm is missing and CI is set: install it (.ci/run does)");
+            }
+            // Past the harness's capture, so that the skip is seen although the test passes.
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED: qemu-system-arm not found; install it (apt-get install \
+                 qemu-system-arm) to run HIL under QEMU"
+            );
+            return None;
+        }
+        Some(build_firmware().expect("firmware build"))
+    })
+    .clone()
+}
+
+/// The `host` binary, beside this test's executable (target/<profile>/deps/hil-… → ../host).
+fn host() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let host = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps")
+        .join("host");
+    assert!(host.is_file(), "{} is missing", host.display());
+    host
+}
+
+fn host_status(s: SolverStatus) -> Status {
+    match s {
+        SolverStatus::Solved => Status::Solved,
+        SolverStatus::IterationLimit => Status::IterationLimit,
+        SolverStatus::Infeasible => Status::Infeasible,
+    }
+}
+
+#[test]
+fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
+    let Some(elf) = firmware() else { return };
+    let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    let opts = RunOptions {
+        ticks: TICKS,
+        timeout: Duration::from_secs(2),
+        default_tolerance: 1e-6,
+        ..RunOptions::for_scenario(&s)
+    };
+    let mut link = SerialLink::qemu(QemuLink::boot(&elf).expect("boot QEMU"));
+    let started = Instant::now();
+    let log = run(&s, &mut link, &opts, &mut |_| {})
+        .unwrap_or_else(|e| panic!("{e}; console: {:#?}", link.qemu_link().console()));
+    let wall = started.elapsed();
+
+    assert_eq!(log.link.to_string(), "qemu");
+    assert_eq!(log.ticks.len(), TICKS as usize);
+    assert_eq!(log.exchanges.len(), TICKS as usize);
+    // Every tick got its command; the link was clean.
+    assert_eq!(log.timeouts, 0);
+    assert_eq!(log.stale_replies, 0);
+    assert_eq!(log.link_stats.decoder.bad_crc, 0, "CRC errors");
+    assert_eq!(log.link_stats.decoder.errors(), 0, "decode errors");
+    assert_eq!(log.link_stats.frames_received, u64::from(TICKS) + 2);
+
+    let mut host = Planner::<f64>::new(config_from_wire::<f64>(&log.wire_config).unwrap()).unwrap();
+    let mut worst = 0.0f64;
+    let mut statuses = std::collections::BTreeMap::<String, u32>::new();
+    for (k, (x, t)) in log.exchanges.iter().zip(&log.ticks).enumerate() {
+        let fw = x
+            .output
+            .as_ref()
+            .unwrap_or_else(|| panic!("tick {k}: no TickOutput"));
+        assert!(matches!(t.answer, Answer::Planned(_)), "tick {k}");
+        assert_eq!(
+            fw.commands.len(),
+            s.robots.len(),
+            "tick {k}: one command each"
+        );
+        assert!(
+            fw.telemetry.cost > 0,
+            "tick {k}: the SysTick cost clock runs"
+        );
+        let out = host
+            .tick(&tick_from_wire::<f64>(x.seq, &x.input))
+            .unwrap_or_else(|e| panic!("tick {k}: the host refused the input: {e:?}"));
+        let TickStatus::Planned(status) = out.status else {
+            panic!("tick {k}: the host did not plan: {:?}", out.status)
+        };
+        assert_eq!(fw.telemetry.status, host_status(status), "tick {k}: status");
+        *statuses.entry(t.answer.as_str().into()).or_default() += 1;
+        for (i, (c, h)) in fw.commands.iter().zip(&out.commands).enumerate() {
+            for (d, (&fw_mm_s, &host_mps)) in c.vel_mm_s.iter().zip(h).enumerate() {
+                let fw_mps = f64::from(mps_from_mm_s(fw_mm_s));
+                let diff = (fw_mps - host_mps).abs();
+                worst = worst.max(diff);
+                assert!(
+                    diff <= COMMAND_TOLERANCE,
+                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host {host_mps} m/s"
+                );
+            }
+        }
+    }
+    let mut costs: Vec<u32> = log.ticks.iter().map(|t| t.cost).collect();
+    costs.sort_unstable();
+    println!(
+        "fig3 under QEMU, {TICKS} ticks in {:.2} s: statuses {statuses:?}; worst |u_fw - u_host| \
+         {worst:.4} m/s; SysTick counts per tick p50 {} max {}",
+        wall.as_secs_f64(),
+        costs[costs.len().div_ceil(2) - 1],
+        costs[costs.len() - 1]
+    );
+}
+
+#[test]
+fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
+    let Some(elf) = firmware() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = Command::new(host())
+        .args(["hil", "--qemu", "--elf"])
+        .arg(&elf)
+        .args(["--ticks", "50", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run host hil");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "host hil failed: {}\nstdout:\n{stdout}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.contains("emulated instructions per tick"),
+        "{stdout}"
+    );
+    for f in hil_sim::output::FILES {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["link"], "qemu");
+    assert_eq!(summary["scenario"], "fig3");
+    assert_eq!(summary["ticks"], 50);
+    let status = summary["solver"]["status"].as_object().unwrap();
+    let planned: u64 = ["solved", "iteration_limit", "infeasible"]
+        .iter()
+        .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
+        .sum();
+    assert_eq!(planned, 50, "every tick got its command: {status:?}");
+    let link = &summary["link_counters"];
+    assert_eq!(link["crc_errors"], 0);
+    assert_eq!(link["decode_errors"], 0);
+    assert_eq!(link["timeouts"], 0);
+    let p50 = summary["instructions_p50"]
+        .as_u64()
+        .expect("instructions_p50");
+    let max = summary["instructions_max"]
+        .as_u64()
+        .expect("instructions_max");
+    assert!(0 < p50 && p50 <= max, "p50 {p50}, max {max}");
+    // The tick cost is in SysTick counts; the instructions are 40 per count.
+    let cost_p50 = summary["tick_cost"]["p50"].as_f64().unwrap() as u64;
+    assert_eq!(p50, cost_p50 * INSTRUCTIONS_PER_COST_COUNT);
+
+    let mut r = csv::Reader::from_path(out.join("ticks.csv")).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header.last().map(String::as_str), Some("instructions"));
+    let mut seen = Vec::new();
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        let n: u64 = rec[header.len() - 1].parse().expect("an instruction count");
+        assert!(n > 0 && n % INSTRUCTIONS_PER_COST_COUNT == 0, "{n}");
+        seen.push(n);
+    }
+    assert_eq!(seen.len(), 50 * 4, "one row per tick and robot");
+    assert_eq!(seen.iter().copied().max(), Some(max));
+}
