@@ -106,7 +106,8 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
             "uy",
             "sensor_ok",
             "link_ok",
-            "status"
+            "status",
+            "instructions"
         ]
     );
     assert_eq!(rows.len(), 4 * ticks as usize);
@@ -115,6 +116,8 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
             assert!(v.parse::<f64>().unwrap().is_finite());
         }
         assert_ne!(r[9], "no_reply");
+        // Instruction counts exist only on the qemu link.
+        assert_eq!(r[10], "");
     }
     let (h, rows) = read_csv(&out.join("targets.csv"));
     assert_eq!(
