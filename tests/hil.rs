@@ -216,7 +216,10 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     for rec in r.records() {
         let rec = rec.unwrap();
         let n: u64 = rec[header.len() - 1].parse().expect("an instruction count");
-        assert!(n > 0 && n.is_multiple_of(INSTRUCTIONS_PER_COST_COUNT), "{n}");
+        assert!(
+            n > 0 && n.is_multiple_of(INSTRUCTIONS_PER_COST_COUNT),
+            "{n}"
+        );
         seen.push(n);
     }
     assert_eq!(seen.len(), 50 * 4, "one row per tick and robot");
