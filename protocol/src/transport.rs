@@ -81,6 +81,11 @@ impl<T: Read + Write> Transport<T> {
     }
 
     /// Encodes `msg` with sequence number `seq`, writes the frame and flushes.
+    ///
+    /// Never inlined (like [`Transport::recv`]): the encoder's temporaries then live in a frame
+    /// of their own, popped before the caller's next step, instead of widening the caller's
+    /// frame (on the MCU the tick loop's frame was 10.7 KB with both inlined).
+    #[inline(never)]
     pub fn send(&mut self, seq: u32, msg: &Message) -> Result<(), SendError<T::Error>> {
         let n = encode_frame(msg, seq, &mut self.tx).map_err(SendError::Encode)?;
         let frame = self.tx.get(..n).unwrap_or(&[]);
@@ -89,6 +94,7 @@ impl<T: Read + Write> Transport<T> {
     }
 
     /// Reads until a frame ends; returns its message, or the reason it was rejected.
+    #[inline(never)]
     pub fn recv(&mut self) -> Result<(Header, Message), RecvError<T::Error>> {
         loop {
             if self.rx_start < self.rx_end {

@@ -158,7 +158,7 @@ impl<F: Real> Server<F> {
                 // In place either way (see `Planner::reconfigure`): the first Config turns the
                 // placeholder planner of `Server::new` into the real one.
                 let applied = config_from_wire::<F>(&wire).and_then(|c| {
-                    self.planner.reconfigure(c)?;
+                    self.planner.reconfigure(&c)?;
                     self.configured = true;
                     Ok(())
                 });
@@ -294,6 +294,9 @@ pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F
 }
 
 /// The wire Config as the planner's, validated.
+///
+/// Never inlined: on the MCU its temporaries then do not widen the Config path's frame.
+#[inline(never)]
 pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigError> {
     let n = usize::from(c.n_robots);
     check_count(n, MAX_ROBOTS, Field::Robots)?;

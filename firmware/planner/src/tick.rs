@@ -151,8 +151,6 @@ pub struct Planner<F: Real> {
     last_seq: Option<u32>,
     positions: [Option<Vector2<F>>; MAX_ROBOTS],
     warm: [F; MAX_VARS],
-    /// The last tick's problem, for [`Planner::zone_reports`].
-    problem: Option<Problem<F>>,
     solver: Solver<F>,
     stats: PlannerStats,
 }
@@ -169,7 +167,6 @@ impl<F: Real> Planner<F> {
             last_seq: None,
             positions: [None; MAX_ROBOTS],
             warm: [F::zero(); MAX_VARS],
-            problem: None,
             solver: Solver::new(),
             stats: PlannerStats::default(),
         })
@@ -180,15 +177,14 @@ impl<F: Real> Planner<F> {
     ///
     /// Works in place: no second `Planner` is built, so on the MCU the Config path needs no
     /// stack for a copy of the solver's workspace (≈ 19 KiB in f32).
-    pub fn reconfigure(&mut self, config: Config<F>) -> Result<(), ConfigError> {
+    pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
         self.filters = config.targets.iter().map(TargetFilter::new).collect();
-        self.config = config;
+        self.config.clone_from(config);
         self.last_time = None;
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
-        self.problem = None;
         self.solver.reset();
         Ok(())
     }
@@ -197,10 +193,17 @@ impl<F: Real> Planner<F> {
     /// (sensing zones first, then communication zones; empty before the first tick). Computed
     /// on demand: the MCU does not send them, and a tick should not pay for them.
     pub fn zone_reports(&self) -> Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS> {
-        match &self.problem {
-            Some(p) => zone_reports(p, &self.warm[..p.n_vars()]),
-            None => Vec::new(),
+        let n = self.config.n_robots;
+        let mut positions = [Vector2::zeros(); MAX_ROBOTS];
+        for i in 0..n {
+            match self.positions[i] {
+                Some(p) => positions[i] = p,
+                None => return Vec::new(),
+            }
         }
+        // The zones, neighbours and box depend only on the config and the positions.
+        let problem = Problem::new(&self.config, &positions[..n], 0, &[]);
+        zone_reports(&problem, &self.warm[..problem.n_vars()])
     }
 
     pub fn config(&self) -> &Config<F> {
@@ -340,7 +343,6 @@ impl<F: Real> Planner<F> {
         let mut planned = [F::zero(); MAX_TARGETS];
         problem.target_traces(&commands[..nv], &mut planned);
         out.planned_traces = planned[..problem.targets.len()].iter().copied().collect();
-        self.problem = Some(problem);
         Ok(out)
     }
 }
