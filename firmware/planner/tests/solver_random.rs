@@ -264,9 +264,9 @@ fn random_feasible_instances_are_solved_to_kkt_and_locally_optimal() {
 /// robot whose motion barely changes any trace, with a small w2 — no f32 solver can agree
 /// to 1e-3 m/s; there the test checks that the objectives agree instead. Flatness is measured
 /// in f64 alone: the instance is well-conditioned when the f64 solutions at tolerances 1e-6
-/// and 1e-9 are within 3e-4 m/s. Both solvers see identical (f32-rounded) inputs. Among the
-/// well-conditioned instances at most 2 % may differ by more than 1e-3 m/s (seen: 4 of 326,
-/// the worst by 2.2e-3) and none by more than 1e-2.
+/// and 1e-9 are within 3e-4 m/s. Both solvers see identical (f32-rounded) inputs. On every
+/// well-conditioned instance the commands agree to 1e-3 m/s (seen: 380 instances, worst
+/// 3.7e-4 m/s).
 #[test]
 fn f32_and_f64_agree_and_f32_is_feasible() {
     let mut rng = ChaCha8Rng::seed_from_u64(99);
@@ -282,7 +282,7 @@ fn f32_and_f64_agree_and_f32_is_feasible() {
     };
     let mut worst: f64 = 0.0;
     let mut worst_gap: f64 = 0.0;
-    let (mut compared, mut flat, mut solved32, mut over) = (0, 0, 0, 0);
+    let (mut compared, mut flat, mut solved32) = (0, 0, 0);
     for case in 0..1000 {
         let inst: Instance = {
             let size = random_size(&mut rng);
@@ -334,15 +334,9 @@ fn f32_and_f64_agree_and_f32_is_feasible() {
             .map(|k| (a.commands[k] - u32_as_64[k]).abs())
             .fold(0.0, f64::max);
         worst = worst.max(d);
-        if d > 1e-3 {
-            println!(
-                "case {case}: f32 and f64 differ by {d:e} m/s (f64 sensitivity {sensitivity:e})"
-            );
-            over += 1;
-        }
         assert!(
-            d <= 1e-2,
-            "case {case}: f32 and f64 commands differ by {d} m/s"
+            d <= 1e-3,
+            "case {case}: f32 and f64 commands differ by {d} m/s (f64 sensitivity {sensitivity:e})"
         );
     }
     println!(
@@ -352,10 +346,6 @@ fn f32_and_f64_agree_and_f32_is_feasible() {
     assert!(
         compared >= 300,
         "only {compared} well-conditioned instances compared"
-    );
-    assert!(
-        over * 50 <= compared,
-        "{over} of {compared} differ by more than 1e-3 m/s"
     );
 }
 
