@@ -7,10 +7,8 @@
 //! which case they fail.
 
 use std::fs;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use hil_sim::link::SerialLink;
@@ -21,7 +19,7 @@ use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
 use protocol::units::mps_from_mm_s;
 use protocol::Status;
-use qemu_link::{build_firmware, qemu_available, QemuLink, INSTRUCTIONS_PER_COST_COUNT};
+use qemu_link::{QemuLink, INSTRUCTIONS_PER_COST_COUNT};
 
 /// Ticks of the QEMU runs.
 const TICKS: u32 = 60;
@@ -34,26 +32,9 @@ const COMMAND_TOLERANCE: f64 = 1.5e-2;
 /// The agreement aimed at (m/s); components beyond it are counted and printed.
 const COMMAND_AIM: f64 = 1e-2;
 
-/// The image, built once per test binary; `None` (after saying why) where QEMU is absent and
-/// this is not CI.
+/// The image, built once per test binary (see `qemu_link::firmware_for_test`).
 fn firmware() -> Option<PathBuf> {
-    static ELF: OnceLock<Option<PathBuf>> = OnceLock::new();
-    ELF.get_or_init(|| {
-        if !qemu_available() {
-            if std::env::var_os("CI").is_some() {
-                panic!("qemu-system-arm is missing and CI is set: install it (.ci/run does)");
-            }
-            // Past the harness's capture, so that the skip is seen although the test passes.
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED: qemu-system-arm not found; install it (apt-get install \
-                 qemu-system-arm) to run HIL under QEMU"
-            );
-            return None;
-        }
-        Some(build_firmware().expect("firmware build"))
-    })
-    .clone()
+    qemu_link::firmware_for_test("HIL under QEMU")
 }
 
 /// The `host` binary, beside this test's executable (target/<profile>/deps/hil-… → ../host).

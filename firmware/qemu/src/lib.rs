@@ -75,6 +75,28 @@ pub fn qemu_available() -> bool {
         .is_ok_and(|s| s.success())
 }
 
+/// The firmware image for a test, built once per test process. Where `qemu-system-arm` is
+/// missing it prints `SKIPPED: …` (`what` names the test) straight to the process's stderr,
+/// past the harness's capture, and returns `None` so the test can pass; under `CI` it panics
+/// instead, since CI installs QEMU and a skip there would hide a regression.
+pub fn firmware_for_test(what: &str) -> Option<PathBuf> {
+    static ELF: std::sync::OnceLock<Option<PathBuf>> = std::sync::OnceLock::new();
+    ELF.get_or_init(|| {
+        if !qemu_available() {
+            if std::env::var_os("CI").is_some() {
+                panic!("qemu-system-arm is missing and CI is set: install it (.ci/run does)");
+            }
+            let _ = writeln!(
+                io::stderr(),
+                "SKIPPED: qemu-system-arm not found; install it (apt-get install qemu-system-arm) to run {what}"
+            );
+            return None;
+        }
+        Some(build_firmware().expect("firmware build"))
+    })
+    .clone()
+}
+
 /// `firmware/mcu`, the firmware crate.
 pub fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../mcu")

@@ -5,9 +5,7 @@
 //! Needs `qemu-system-arm`. Without it the tests print why they skip, unless `CI` is set, in
 //! which case they fail.
 
-use std::io::Write as _;
 use std::path::PathBuf;
-use std::sync::OnceLock;
 use std::time::Instant;
 
 use embedded_io_adapters::std::FromStd;
@@ -23,7 +21,7 @@ use protocol::{
     Bearing, ConfigSplitter, Hello, Measurement, Message, RobotInput, Status, TickInput,
     TickOutput, Transport, PROTOCOL_VERSION,
 };
-use qemu_link::{build_firmware, program_path, qemu_available, QemuLink};
+use qemu_link::{program_path, QemuLink};
 
 /// Ticks in the closed loop.
 const TICKS: u32 = 60;
@@ -49,27 +47,9 @@ fn firmware_const(name: &str) -> u64 {
         .product()
 }
 
-/// The image, built once per test binary; `None` (after saying why) where QEMU is absent and
-/// this is not CI.
+/// The image, built once per test binary (see `qemu_link::firmware_for_test`).
 fn firmware() -> Option<PathBuf> {
-    static ELF: OnceLock<Option<PathBuf>> = OnceLock::new();
-    ELF.get_or_init(|| {
-        if !qemu_available() {
-            if std::env::var_os("CI").is_some() {
-                panic!("qemu-system-arm is missing and CI is set: install it (.ci/run does)");
-            }
-            // Straight to the process's stderr, past the test harness's capture, so that a
-            // skip is seen even though the test then passes.
-            let _ = writeln!(
-                std::io::stderr(),
-                "SKIPPED: qemu-system-arm not found; install it (apt-get install \
-                 qemu-system-arm) to run the firmware under QEMU"
-            );
-            return None;
-        }
-        Some(build_firmware().expect("firmware build"))
-    })
-    .clone()
+    qemu_link::firmware_for_test("the firmware under QEMU")
 }
 
 /// A target's circle: centre (m), radius (m), angular speed (rad/s, counter-clockwise).
