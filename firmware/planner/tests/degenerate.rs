@@ -149,8 +149,8 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
             }
             planner::model::ControlCost::Squared => planner::model::ControlCost::Squared,
         },
-        sensing: p.sensing.iter().map(|z| zone32(z)).collect(),
-        comm: p.comm.iter().map(|z| zone32(z)).collect(),
+        sensing: p.sensing.iter().map(zone32).collect(),
+        comm: p.comm.iter().map(zone32).collect(),
         neighbours: p.neighbours,
         min_separation: c(p.min_separation),
     }
