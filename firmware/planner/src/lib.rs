@@ -20,8 +20,11 @@
 //! - [`ekf`]: one extended Kalman filter per target;
 //! - [`risk`]: the chance constraints (eqs. 8–13) and [`erfinv`];
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
-//! - [`solver`]: the log-barrier projected-Newton interior-point solver;
-//! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`).
+//! - [`linalg`]: packed symmetric matrices and their Cholesky factorisation;
+//! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
+//!   the command box);
+//! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
+//! - [`serve`]: the firmware's tick loop over the wire protocol, shared by host, QEMU and boards.
 //!
 //! Generic over [`Real`]: `f32` on the MCU, `f64` on the host. Capacities are compile-time
 //! ([`capacity`]); no function allocates, and no function panics on any input (bad input is a
