@@ -336,8 +336,9 @@ impl<F: Real> Solver<F> {
     /// trace gradient is below w2, even if moving would pay off. So when the first solve ends
     /// `Solved` with a robot at rest (‖u_i‖ < 10η), the solver also solves the same problem
     /// with the squared norm (no bowl) from the same start, then the original problem from
-    /// that solution, and returns the lower of the two `Solved` results. The iterations of all three solves are
-    /// reported (at most 3 × `max_iterations`). [`Solver::solve_warm`] never does this: a tick
+    /// that solution, and the same again with the norm smoothed by η = 0.1 m/s (a bowl 10³
+    /// times wider and shallower), and returns the lowest `Solved` result. The iterations of
+    /// all five solves are reported (at most 5 × `max_iterations`). [`Solver::solve_warm`] never does this: a tick
     /// starts from the previous tick's solution.
     pub fn solve(
         &mut self,
@@ -354,23 +355,32 @@ impl<F: Real> Solver<F> {
         {
             return Ok(first);
         }
-        let mut smooth = p.clone();
-        smooth.control = ControlCost::Squared;
-        let bridge = self.solve_inner(&smooth, warm, settings, settings.mu_init, push)?;
         let n = p.n_vars();
-        let second =
-            self.solve_inner(p, &bridge.commands[..n], settings, settings.mu_init, push)?;
-        let iterations = first
-            .iterations
-            .saturating_add(bridge.iterations)
-            .saturating_add(second.iterations);
-        let better = second.status == Status::Solved
-            && second.objective < first.objective - F::lit(1e-12) * first.objective.abs();
-        let mut best = if better { second } else { first };
+        let mut best = first;
+        let mut iterations = first.iterations;
+        let mut best_is_last = true;
+        // Two bridges out of the bowl: the squared norm (no bowl at all), and a norm smoothed
+        // 10³ times wider (η = 0.1 m/s), whose shallow bowl lets the trace pull robots out.
+        for bridge_control in [ControlCost::Squared, ControlCost::Norm { eta: F::lit(0.1) }] {
+            let mut smooth = p.clone();
+            smooth.control = bridge_control;
+            let bridge = self.solve_inner(&smooth, warm, settings, settings.mu_init, push)?;
+            let second =
+                self.solve_inner(p, &bridge.commands[..n], settings, settings.mu_init, push)?;
+            iterations = iterations
+                .saturating_add(bridge.iterations)
+                .saturating_add(second.iterations);
+            let better = second.status == Status::Solved
+                && second.objective < best.objective - F::lit(1e-12) * best.objective.abs();
+            if better {
+                best = second;
+            }
+            best_is_last = better;
+        }
         best.iterations = iterations;
         // The multipliers in the workspace are the last solve's: a warm start after this must
         // not reuse them unless the kept result is that solve's.
-        self.last_solved = better;
+        self.last_solved = best_is_last;
         Ok(best)
     }
 
