@@ -54,7 +54,7 @@ pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
 pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 
 /// What the QEMU image may not grow past (the test enforces it): today's measured footprint,
-/// 75 032 bytes of flash and 34 356 bytes of RAM (19 912 static + 14 444 stack), plus about
+/// 74 896 bytes of flash and 33 176 bytes of RAM (19 912 static + 13 264 stack), plus about
 /// 8 %. The image does not meet [`FLASH_TARGET_BYTES`] / [`RAM_TARGET_BYTES`] yet; the test of
 /// those is `#[ignore]`d until it does (docs/PERFORMANCE.md, "Firmware under QEMU", lists the
 /// contributors). Either way it fits the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM).

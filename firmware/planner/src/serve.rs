@@ -155,13 +155,7 @@ impl<F: Real> Server<F> {
             Err(protocol::ChunkError::Duplicate { .. }) => None,
             Err(e) => Some(nack(NackCode::BadChunk, e)),
             Ok(Some(wire)) => {
-                // In place either way (see `Planner::reconfigure`): the first Config turns the
-                // placeholder planner of `Server::new` into the real one.
-                let applied = config_from_wire::<F>(&wire).and_then(|c| {
-                    self.planner.reconfigure(&c)?;
-                    self.configured = true;
-                    Ok(())
-                });
+                let applied = self.apply(&wire);
                 match applied {
                     Ok(()) => {
                         self.stats.configs += 1;
@@ -176,6 +170,18 @@ impl<F: Real> Server<F> {
                 }
             }
         }
+    }
+
+    /// Validates a complete wire Config and, if it is valid, replaces the planner's, in place
+    /// (see `Planner::reconfigure`): the first Config turns the placeholder planner of
+    /// `Server::new` into the real one. A frame of its own, so that the planner-side copy of
+    /// the Config does not sit on the stack beside the assembler's.
+    #[inline(never)]
+    fn apply(&mut self, wire: &protocol::Config) -> Result<(), ConfigError> {
+        let c = config_from_wire::<F>(wire)?;
+        self.planner.reconfigure(&c)?;
+        self.configured = true;
+        Ok(())
     }
 
     #[inline(never)]
