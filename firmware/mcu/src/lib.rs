@@ -44,7 +44,7 @@ macro_rules! info {
 /// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU: one count is 40
 /// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
 /// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: its measured maximum
-/// (34 844 counts) plus about 30 %. The test fails if a tick goes over it.
+/// (34 002 counts) plus about 30 %. The test fails if a tick goes over it.
 pub const TICK_BUDGET_CYCLES: u32 = 45_000;
 
 /// The footprint the planner should have on a small Cortex-M4F: flash (.vector_table + .text
@@ -54,11 +54,11 @@ pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
 pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 
 /// What the QEMU image may not grow past (the test enforces it): today's measured footprint,
-/// 74 896 bytes of flash and 33 176 bytes of RAM (19 912 static + 13 264 stack), plus about
+/// 69 628 bytes of flash and 33 176 bytes of RAM (19 912 static + 13 264 stack), plus about
 /// 8 %. The image does not meet [`FLASH_TARGET_BYTES`] / [`RAM_TARGET_BYTES`] yet; the test of
 /// those is `#[ignore]`d until it does (docs/PERFORMANCE.md, "Firmware under QEMU", lists the
 /// contributors). Either way it fits the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM).
-pub const FLASH_CEILING_BYTES: u32 = 80 * 1024;
+pub const FLASH_CEILING_BYTES: u32 = 74 * 1024;
 /// See [`FLASH_CEILING_BYTES`].
 pub const RAM_CEILING_BYTES: u32 = 37 * 1024;
 

@@ -9,6 +9,8 @@
 //! `erf(x) − y = 0` using `libm::erf`, each of which squares the relative error. The result is
 //! accurate to a few ulp of `f64` for |y| ≤ 1 − 1e-15, far below the 1e-7 the planner needs.
 
+use crate::Real;
+
 /// `erf⁻¹(y)` for `y ∈ (−1, 1)`. Returns ±∞ at ±1 and NaN outside [−1, 1] or for NaN.
 pub fn erfinv(y: f64) -> f64 {
     if y.is_nan() || !(-1.0..=1.0).contains(&y) {
@@ -30,6 +32,72 @@ pub fn erfinv(y: f64) -> f64 {
             break;
         }
         x -= err / slope;
+    }
+    x
+}
+
+/// `erf⁻¹(1 − t)` for a tail `t ∈ (0, 2)`, in the planner's scalar type.
+///
+/// The planner needs `erf⁻¹(1 − 2ε₁)` and `erf⁻¹(2ε₂ − 1) = erf⁻¹(1 − 2(1 − ε₂))`; forming
+/// `1 − 2ε` first would round it to 1 in f32 for ε below 3·10⁻⁸. Working from the tail keeps
+/// full relative precision: Giles' polynomial in `w = −ln(t·(2 − t))`, then two Newton steps on
+/// `erfc(x) = t`. In f64 it agrees with [`erfinv`] to a few ulp; in f32 to the type's rounding
+/// (≤ 3·10⁻⁷ relative, tested), so an f32 planner needs no f64 arithmetic for it.
+pub fn erfinv_tail<F: Real>(t: F) -> F {
+    let two = F::lit(2.0);
+    if !(t > F::zero() && t < two) {
+        return if t == F::zero() {
+            F::lit(f64::INFINITY)
+        } else if t == two {
+            F::lit(f64::NEG_INFINITY)
+        } else {
+            F::lit(f64::NAN)
+        };
+    }
+    let y = F::one() - t;
+    let w = -(t * (two - t)).ln();
+    let p = if w < F::lit(5.0) {
+        let w = w - F::lit(2.5);
+        let mut p = F::lit(2.810_226_36e-08);
+        for c in [
+            3.432_739_39e-07,
+            -3.523_387_7e-06,
+            -4.391_506_54e-06,
+            0.000_218_580_87,
+            -0.001_253_725_03,
+            -0.004_177_681_64,
+            0.246_640_727,
+            1.501_409_41,
+        ] {
+            p = F::lit(c) + p * w;
+        }
+        p
+    } else {
+        let w = w.sqrt() - F::lit(3.0);
+        let mut p = F::lit(-0.000_200_214_257);
+        for c in [
+            0.000_100_950_558,
+            0.001_349_343_22,
+            -0.003_673_428_44,
+            0.005_739_507_73,
+            -0.007_622_461_3,
+            0.009_438_870_47,
+            1.001_674_06,
+            2.832_976_82,
+        ] {
+            p = F::lit(c) + p * w;
+        }
+        p
+    };
+    let mut x = p * y;
+    // Newton on erfc(x) = t: x ← x + (erfc(x) − t) / (2/√π · e^(−x²)).
+    let slope_scale = F::lit(core::f64::consts::FRAC_2_SQRT_PI);
+    for _ in 0..2 {
+        let slope = slope_scale * (-x * x).exp();
+        if !(slope > F::zero()) {
+            break;
+        }
+        x += (x.erfc() - t) / slope;
     }
     x
 }
@@ -94,6 +162,35 @@ mod tests {
                 dx / x
             );
         }
+    }
+
+    /// The tail form in f64 agrees with erfinv; in f32 it is accurate to f32 rounding over
+    /// every ε the planner accepts, including ε₁ far below f32's 1 − 2ε resolution.
+    #[test]
+    fn erfinv_tail_matches_in_f64_and_is_accurate_in_f32() {
+        let mut worst32: f64 = 0.0;
+        for k in 0..4000 {
+            // ε from 1e-9 to 0.4999, log-spaced.
+            let eps = 10f64.powf(-9.0 + 8.7 * k as f64 / 4000.0).min(0.4999);
+            let want = erfinv(1.0 - 2.0 * eps);
+            let got64 = erfinv_tail(2.0 * eps);
+            // 1e-8: at ε = 1e-9 rounding 1 − 2ε to f64 alone moves erfinv by 1.4e-9 relative
+            // (the tail form does not form 1 − 2ε and is the more accurate of the two there).
+            assert!(
+                ((got64 - want) / want).abs() < 1e-8,
+                "eps {eps}: {got64} vs {want}"
+            );
+            // The f32 planner's ε is itself rounded to f32: compare with erf⁻¹ of that ε.
+            let eps32 = eps as f32;
+            let want32 = erfinv_tail(2.0 * eps32 as f64);
+            let got32 = erfinv_tail(2.0 * eps32) as f64;
+            worst32 = worst32.max(((got32 - want32) / want32).abs());
+            // Communication side: erf⁻¹(2ε₂ − 1) with ε₂ = 1 − ε.
+            let e2 = 1.0 - eps;
+            let got = erfinv_tail(2.0 * (1.0 - e2));
+            assert!(((got - erfinv(2.0 * e2 - 1.0)) / want).abs() < 1e-6 || eps < 1e-6);
+        }
+        assert!(worst32 <= 3e-7, "f32 worst relative error {worst32:e}");
     }
 
     #[test]

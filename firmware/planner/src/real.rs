@@ -14,6 +14,8 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn to_f64(self) -> f64;
     /// The error function, from `libm`.
     fn erf(self) -> Self;
+    /// The complementary error function 1 − erf, from `libm`.
+    fn erfc(self) -> Self;
     /// The solver's default KKT tolerance for this type (see [`crate::solver`]).
     fn default_tolerance() -> Self;
     /// The tightest KKT tolerance this type can reach: a configured tolerance below it is
@@ -35,6 +37,10 @@ impl Real for f64 {
     #[inline(always)]
     fn erf(self) -> Self {
         libm::erf(self)
+    }
+    #[inline(always)]
+    fn erfc(self) -> Self {
+        libm::erfc(self)
     }
     #[inline(always)]
     fn default_tolerance() -> Self {
@@ -62,6 +68,10 @@ impl Real for f32 {
     #[inline(always)]
     fn erf(self) -> Self {
         libm::erff(self)
+    }
+    #[inline(always)]
+    fn erfc(self) -> Self {
+        libm::erfcf(self)
     }
     #[inline(always)]
     fn default_tolerance() -> Self {

@@ -47,7 +47,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
-use crate::erfinv::erfinv;
+use crate::erfinv::erfinv_tail;
 use crate::model::{CommZone, SensingZone};
 use crate::Real;
 
@@ -82,11 +82,11 @@ pub struct RiskZone<F> {
 impl<F: Real> RiskZone<F> {
     /// Eq. 11's zone: `c = √2·erf⁻¹(1 − 2ε₁)`.
     pub fn sensing(z: &SensingZone<F>) -> Self {
-        let k = erfinv(1.0 - 2.0 * z.eps.to_f64());
+        let k = erfinv_tail(F::lit(2.0) * z.eps);
         Self {
             mean: z.mean,
             cov: z.cov.symmetric_part(),
-            c: F::lit(core::f64::consts::SQRT_2 * k),
+            c: F::lit(core::f64::consts::SQRT_2) * k,
             radius: z.radius,
             delta: F::zero(),
         }
@@ -94,11 +94,11 @@ impl<F: Real> RiskZone<F> {
 
     /// Eq. 13's zone: `c = √2·erf⁻¹(2ε₂ − 1)`.
     pub fn comm(z: &CommZone<F>) -> Self {
-        let k = erfinv(2.0 * z.eps.to_f64() - 1.0);
+        let k = erfinv_tail(F::lit(2.0) * (F::one() - z.eps));
         Self {
             mean: z.mean,
             cov: z.cov.symmetric_part(),
-            c: F::lit(core::f64::consts::SQRT_2 * k),
+            c: F::lit(core::f64::consts::SQRT_2) * k,
             radius: F::zero(),
             delta: z.delta,
         }
