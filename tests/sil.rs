@@ -221,3 +221,103 @@ fn killing_the_planner_mid_run_ends_the_run_with_a_clear_error() {
         "stderr: {stderr}"
     );
 }
+
+fn summary_of(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn faults_over_a_real_pty_are_counted_detected_and_survived() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("faulty");
+    let o = sil(&[
+        "--ticks",
+        "80",
+        "--timeout-ms",
+        "150",
+        "--faults",
+        "corrupt=0.15,dup=0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let s = summary_of(&out);
+    assert_eq!(s["ticks"], 80);
+    let f = &s["faults"];
+    let (corrupted, duplicated) = (
+        f["corrupted"].as_u64().unwrap(),
+        f["duplicated"].as_u64().unwrap(),
+    );
+    assert!(corrupted > 0 && duplicated > 0, "{f}");
+    assert_eq!(f["dropped"], 0);
+    assert_eq!(f["delayed"], 0);
+    assert_eq!(
+        corrupted,
+        f["to_planner"]["corrupted"].as_u64().unwrap()
+            + f["to_host"]["corrupted"].as_u64().unwrap()
+    );
+    // Every corrupted frame that reached the host was rejected by the host's decoder.
+    assert_eq!(
+        s["link_counters"]["decode_errors"], f["to_host"]["corrupted"],
+        "{s}"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("faults injected: "));
+}
+
+#[test]
+fn an_outage_stops_the_robots_and_the_run_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("outage");
+    let o = sil(&[
+        "--link",
+        "inproc",
+        "--ticks",
+        "150",
+        "--faults",
+        "outage=100..120",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let s = summary_of(&out);
+    assert_eq!(s["faults"]["dropped"], 20);
+    assert_eq!(s["link_counters"]["timeouts"], 20);
+    assert_eq!(s["events"]["failsafe_resumed"], 4);
+    assert_eq!(s["events"]["no_reply_failsafe"], 80);
+    let (h, rows) = read_csv(&out.join("ticks.csv"));
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (tick, ux, uy, status) = (col("tick"), col("ux"), col("uy"), col("status"));
+    for r in &rows {
+        let k: u32 = r[tick].parse().unwrap();
+        let u: f64 = r[ux].parse::<f64>().unwrap().abs() + r[uy].parse::<f64>().unwrap().abs();
+        if (100..120).contains(&k) {
+            assert_eq!((r[status].as_str(), u), ("no_reply", 0.0), "tick {k}");
+        }
+    }
+    let moving_after = rows
+        .iter()
+        .filter(|r| r[tick].parse::<u32>().unwrap() >= 120)
+        .any(|r| r[ux] != "0.000" || r[uy] != "0.000");
+    assert!(moving_after);
+    let (_, events) = read_csv(&out.join("events.csv"));
+    assert!(events
+        .iter()
+        .any(|e| e[0] == "120" && e[2] == "failsafe_resumed" && e[3] == "after 20 ticks stopped"));
+}
+
+#[test]
+fn a_bad_faults_flag_names_the_key_and_exits_2() {
+    for (spec, want) in [
+        ("corrupt=1.2", "corrupt: 1.2 is not a probability in [0, 1]"),
+        (
+            "delay=abc",
+            "delay: \"abc\" is not a whole number of milliseconds",
+        ),
+        ("loss=0.1", "loss: unknown key"),
+    ] {
+        let o = sil(&["--link", "inproc", "--faults", spec]);
+        assert_eq!(o.status.code(), Some(2), "{spec}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{spec}: {err}");
+    }
+}

@@ -8,12 +8,14 @@
 //!
 //! - [`scenario`]: scenario files, their validation, the built-in scenarios;
 //! - [`world`]: targets, robots, sensors, the zones' attacks (the truth the planner never sees).
+//! - [`fault`]: fault injection (drop, corrupt, duplicate, delay, outage) on a link's bytes;
 //! - [`link`]: links to the planner (in-process, pty, serial device), all through `protocol`;
 //! - [`run`]: the session and the tick loop, faults and failsafes, the host-side EKF mirror;
 //! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv; [`plot`]: the PNGs.
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod fault;
 pub mod link;
 pub mod output;
 pub mod plot;

@@ -15,6 +15,9 @@
 //! A link hands back only frames that passed every check; rejected frames are counted by the
 //! decoder ([`LinkStats::decoder`]) and skipped. [`Link::recv`] returns [`LinkError::Timeout`]
 //! when nothing valid arrived in time, and [`LinkError::Closed`] when the peer is gone.
+//!
+//! Every link's byte stream goes through a [`Faulty`] injector (pass-through unless given a
+//! [`FaultConfig`] by `with_faults`).
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
@@ -28,10 +31,12 @@ use std::time::{Duration, Instant};
 use embedded_io_adapters::std::FromStd;
 use planner::serve::{CostClock, Server};
 use planner::Real;
-use protocol::{DecoderStats, Header, Message, RecvError, SendError, Transport};
+use protocol::{DecoderStats, Header, Message, RecvError, SendError, TickOutput, Transport};
 use qemu_link::QemuLink;
 use serde::Serialize;
 use serialport::{SerialPort, TTYPort};
+
+use crate::fault::{FaultConfig, FaultStats, Faulty};
 
 /// Which kind of link a run used (`summary.json`'s `link`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -67,6 +72,8 @@ pub struct LinkStats {
     pub frames_received: u64,
     /// The receiving decoder's counters (bad CRC, malformed, …).
     pub decoder: DecoderStats,
+    /// Faults injected on the link, per direction.
+    pub faults: FaultStats,
 }
 
 /// Why a link call failed.
@@ -108,6 +115,8 @@ pub trait Link {
     }
     /// Called once the session is established (after HelloAck).
     fn connected(&mut self) {}
+    /// Called by the run loop before each tick's exchange (arms fault injection).
+    fn begin_tick(&mut self, _tick: u32) {}
 }
 
 /// The planner's cost clock on the host: microseconds of wall time.
@@ -168,6 +177,13 @@ impl io::Read for PipeEnd {
     }
 }
 
+/// A read of an empty pipe returns 0 at once; the timeout is not used.
+impl Port for PipeEnd {
+    fn set_read_timeout(&mut self, _timeout: Duration) -> io::Result<()> {
+        Ok(())
+    }
+}
+
 impl io::Write for PipeEnd {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         self.tx.borrow_mut().extend(buf);
@@ -182,11 +198,12 @@ impl io::Write for PipeEnd {
 /// host's transport by an in-memory byte pipe. Deterministic and single-threaded: each
 /// [`Link::send`] lets the server consume every complete frame and write its answers.
 pub struct InProcLink<F: Real> {
-    host: Transport<FromStd<PipeEnd>>,
+    host: Transport<FromStd<Faulty<PipeEnd>>>,
     planner: Transport<FromStd<PipeEnd>>,
     server: Server<F>,
     clock: MicrosClock,
     stats: LinkStats,
+    replies: Vec<(u32, TickOutput)>,
 }
 
 impl<F: Real> Default for InProcLink<F> {
@@ -198,14 +215,31 @@ impl<F: Real> Default for InProcLink<F> {
 impl<F: Real> InProcLink<F> {
     /// A fresh, unconfigured planner.
     pub fn new() -> Self {
+        Self::with_faults(FaultConfig::default(), 0)
+    }
+
+    /// A fresh planner behind a pipe with the faults of `faults`, drawn from `seed`.
+    pub fn with_faults(faults: FaultConfig, seed: u64) -> Self {
         let (h, p) = PipeEnd::pair();
         InProcLink {
-            host: Transport::new(FromStd::new(h)),
+            host: Transport::new(FromStd::new(Faulty::new(h, faults, seed))),
             planner: Transport::new(FromStd::new(p)),
             server: Server::new(),
             clock: MicrosClock::default(),
             stats: LinkStats::default(),
+            replies: Vec::new(),
         }
+    }
+
+    /// Every TickOutput the planner wrote, with its header's seq, in order: what it sent,
+    /// before any fault on the way back.
+    pub fn planner_replies(&self) -> &[(u32, TickOutput)] {
+        &self.replies
+    }
+
+    /// The planner-side decoder's counters (frames from the host).
+    pub fn planner_decoder_stats(&self) -> DecoderStats {
+        self.planner.stats()
     }
 
     /// The planner-side server (its counters, its planner).
@@ -218,6 +252,9 @@ impl<F: Real> InProcLink<F> {
             match self.planner.recv() {
                 Ok((header, msg)) => {
                     if let Some(reply) = self.server.handle(&header, &msg, &mut self.clock) {
+                        if let Message::TickOutput(out) = &reply {
+                            self.replies.push((header.seq, out.clone()));
+                        }
                         self.planner
                             .send(header.seq, &reply)
                             .map_err(|e| LinkError::Encode(e.to_string()))?;
@@ -242,16 +279,31 @@ impl<F: Real> Link for InProcLink<F> {
         self.pump()
     }
 
-    fn recv(&mut self, _timeout: Duration) -> Result<(Header, Message), LinkError> {
+    /// Waits (sleeping) only for frames the fault injector holds back and releases before the
+    /// timeout; otherwise the server has run and nothing more will come.
+    fn recv(&mut self, timeout: Duration) -> Result<(Header, Message), LinkError> {
+        let deadline = Instant::now() + timeout;
         loop {
+            let faulty = self.host.inner_mut().inner_mut();
+            faulty
+                .poll()
+                .map_err(|e| LinkError::Closed(e.to_string()))?;
+            self.pump()?;
             match self.host.recv() {
                 Ok(m) => {
                     self.stats.frames_received += 1;
                     return Ok(m);
                 }
                 Err(RecvError::Decode(_)) => continue,
-                // The server has run; nothing more will come.
-                Err(RecvError::Eof) => return Err(LinkError::Timeout),
+                Err(RecvError::Eof) => {
+                    let next = self.host.inner().inner().next_release();
+                    match next {
+                        Some(t) if t <= deadline => {
+                            std::thread::sleep(t.saturating_duration_since(Instant::now()));
+                        }
+                        _ => return Err(LinkError::Timeout),
+                    }
+                }
                 Err(RecvError::Io(e)) => return Err(LinkError::Closed(e.to_string())),
             }
         }
@@ -260,8 +312,13 @@ impl<F: Real> Link for InProcLink<F> {
     fn stats(&self) -> LinkStats {
         LinkStats {
             decoder: self.host.stats(),
+            faults: self.host.inner().inner().stats(),
             ..self.stats
         }
+    }
+
+    fn begin_tick(&mut self, tick: u32) {
+        self.host.inner_mut().inner_mut().begin_tick(tick);
     }
 }
 
@@ -357,7 +414,7 @@ impl<P: Port> io::Write for DeadlinePort<P> {
 /// planner, its process), or the firmware under QEMU ([`QemuPortLink`]). One implementation
 /// of [`Link`] for every byte stream with a read timeout.
 pub struct SerialLink<P: Port> {
-    transport: Transport<FromStd<DeadlinePort<P>>>,
+    transport: Transport<FromStd<DeadlinePort<Faulty<P>>>>,
     kind: LinkKind,
     child: Option<Child>,
     /// The slave end, held open until the child has answered, so that the first bytes are not
@@ -380,7 +437,7 @@ impl SerialLink<QemuLink> {
 
     /// The QEMU process and its console.
     pub fn qemu_link(&self) -> &QemuLink {
-        &self.transport.inner().inner().port
+        self.transport.inner().inner().port.inner()
     }
 }
 
@@ -427,7 +484,7 @@ impl<P: Port> SerialLink<P> {
     fn new(port: P, kind: LinkKind, child: Option<Child>, slave: Option<TTYPort>) -> Self {
         SerialLink {
             transport: Transport::new(FromStd::new(DeadlinePort {
-                port,
+                port: Faulty::new(port, FaultConfig::default(), 0),
                 deadline: Instant::now(),
             })),
             kind,
@@ -435,6 +492,16 @@ impl<P: Port> SerialLink<P> {
             slave,
             stats: LinkStats::default(),
         }
+    }
+
+    /// The same link with the faults of `faults` on its byte stream, drawn from `seed`.
+    pub fn with_faults(mut self, faults: FaultConfig, seed: u64) -> Self {
+        self.transport
+            .inner_mut()
+            .inner_mut()
+            .port
+            .set_faults(faults, seed);
+        self
     }
 }
 
@@ -470,8 +537,13 @@ impl<P: Port> Link for SerialLink<P> {
     fn stats(&self) -> LinkStats {
         LinkStats {
             decoder: self.transport.stats(),
+            faults: self.transport.inner().inner().port.stats(),
             ..self.stats
         }
+    }
+
+    fn begin_tick(&mut self, tick: u32) {
+        self.transport.inner_mut().inner_mut().port.begin_tick(tick);
     }
 
     fn peer_status(&mut self) -> Option<String> {

@@ -9,6 +9,7 @@ use std::path::Path;
 use nalgebra::Vector2;
 use serde::Serialize;
 
+use crate::fault::FaultCounts;
 use crate::link::LinkKind;
 use crate::plot;
 use crate::run::{Answer, RunLog, TickRecord};
@@ -58,6 +59,8 @@ pub struct Summary {
     pub round_trip_us: Percentiles,
     /// Link counters.
     pub link_counters: LinkCounters,
+    /// Faults injected on the link (`--faults`), both directions together and per direction.
+    pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
     pub events: BTreeMap<String, u32>,
 }
@@ -125,6 +128,23 @@ pub struct Percentiles {
     pub p50: f64,
     /// 99th percentile.
     pub p99: f64,
+}
+
+/// Faults injected on the link.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FaultSummary {
+    /// Frames dropped, both directions (outage included).
+    pub dropped: u64,
+    /// Frame copies corrupted, both directions.
+    pub corrupted: u64,
+    /// Frames duplicated, both directions.
+    pub duplicated: u64,
+    /// Frames delayed, both directions.
+    pub delayed: u64,
+    /// On frames from the host to the planner.
+    pub to_planner: FaultCounts,
+    /// On frames from the planner to the host.
+    pub to_host: FaultCounts,
 }
 
 /// Link counters.
@@ -313,6 +333,18 @@ impl Summary {
                 decode_errors: log.link_stats.decoder.errors(),
                 timeouts: log.timeouts,
                 stale_replies: log.stale_replies,
+            },
+            faults: {
+                let f = log.link_stats.faults;
+                let t = f.total();
+                FaultSummary {
+                    dropped: t.dropped,
+                    corrupted: t.corrupted,
+                    duplicated: t.duplicated,
+                    delayed: t.delayed,
+                    to_planner: f.to_planner,
+                    to_host: f.to_host,
+                }
             },
             events,
         }

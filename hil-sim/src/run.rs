@@ -8,7 +8,10 @@
 //! Faults, as a robot would see them:
 //! - a jammed robot loses its command: it stops (failsafe), logged as [`EventKind::JammedFailsafe`];
 //! - no TickOutput within the timeout (or a Nack): every robot stops for the tick, logged and
-//!   counted; after `max_consecutive_timeouts` such ticks in a row the run ends with an error;
+//!   counted; after `max_consecutive_timeouts` such ticks in a row (0: never) the run ends
+//!   with an error. A command is valid only for the tick whose TickInput it answers, so a robot
+//!   never applies an old command: it stops on the first tick without one and resumes on the
+//!   next valid one ([`EventKind::FailsafeResumed`]);
 //! - a reply that answers an older tick (its seq is not the tick's) is dropped and counted;
 //! - the link closing (the planner process died, the device vanished) ends the run at once.
 //!
@@ -45,7 +48,7 @@ pub struct RunOptions {
     pub seed: u64,
     /// How long to wait for each answer.
     pub timeout: Duration,
-    /// Ticks in a row without an answer after which the run ends with an error.
+    /// Ticks in a row without an answer after which the run ends with an error; 0: never.
     pub max_consecutive_timeouts: u32,
     /// Hello attempts before giving up (each waits `timeout`).
     pub hello_attempts: u32,
@@ -81,6 +84,8 @@ pub enum EventKind {
     SensorDamaged,
     /// Sensor works again (one tick after leaving the disc).
     SensorRecovered,
+    /// A valid command again after ticks stopped by the no-reply or Nack failsafe.
+    FailsafeResumed,
 }
 
 impl EventKind {
@@ -92,6 +97,7 @@ impl EventKind {
             EventKind::NackFailsafe => "nack_failsafe",
             EventKind::SensorDamaged => "sensor_damaged",
             EventKind::SensorRecovered => "sensor_recovered",
+            EventKind::FailsafeResumed => "failsafe_resumed",
         }
     }
 }
@@ -396,6 +402,8 @@ pub fn run(
     let mut events = Vec::new();
     let (mut timeouts, mut in_a_row, mut stale_replies) = (0u32, 0u32, 0u32);
     let mut sensor_was_ok = vec![true; n_robots];
+    // Ticks in a row every robot was stopped by the no-reply or Nack failsafe.
+    let mut stopped_for = 0u32;
     let started = Instant::now();
     for _ in 0..opts.ticks {
         let obs = world.observe();
@@ -403,6 +411,7 @@ pub fn run(
         let wire = tick_input(&obs, dt_ms);
         let tick_seq = seq.next();
         mirror.update(tick_seq, &wire);
+        link.begin_tick(k);
         let sent = Instant::now();
         let link_err = |error, link: &mut dyn Link| RunError::Link {
             tick: k,
@@ -434,6 +443,17 @@ pub fn run(
         let (answer, iterations, cost, traces) = match reply {
             Some(Ok(out)) => {
                 in_a_row = 0;
+                if stopped_for > 0 {
+                    for robot in 0..n_robots {
+                        events.push(Event {
+                            tick: k,
+                            robot,
+                            kind: EventKind::FailsafeResumed,
+                            detail: format!("after {stopped_for} ticks stopped"),
+                        });
+                    }
+                    stopped_for = 0;
+                }
                 for (c, cmd) in commands.iter_mut().zip(out.commands.iter()) {
                     *c = Some(cmd.vel_mm_s.map(|v| f64::from(mps_from_mm_s(v))));
                 }
@@ -443,6 +463,7 @@ pub fn run(
             }
             Some(Err(nack)) => {
                 in_a_row = 0;
+                stopped_for += 1;
                 for robot in 0..n_robots {
                     events.push(Event {
                         tick: k,
@@ -456,7 +477,8 @@ pub fn run(
             None => {
                 timeouts += 1;
                 in_a_row += 1;
-                if in_a_row >= opts.max_consecutive_timeouts {
+                stopped_for += 1;
+                if opts.max_consecutive_timeouts > 0 && in_a_row >= opts.max_consecutive_timeouts {
                     return Err(RunError::NoAnswer {
                         tick: k,
                         count: in_a_row,

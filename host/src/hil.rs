@@ -54,13 +54,18 @@ pub fn main(args: &HilArgs) -> Result<(Summary, PathBuf), SilError> {
     let (s, mut opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
     // The firmware's planner is f32.
     opts.default_tolerance = F32_TOLERANCE;
+    let faults = args.scenario.faults.clone().unwrap_or_default();
     let link: Box<dyn Link> = match &args.port {
-        Some(dev) => Box::new(PtyLink::open(dev, args.baud).map_err(run_err)?),
+        Some(dev) => Box::new(
+            PtyLink::open(dev, args.baud)
+                .map_err(run_err)?
+                .with_faults(faults, opts.seed),
+        ),
         None => {
             let elf = firmware_elf(args.elf.as_deref())?;
             let qemu = QemuLink::boot(&elf)
                 .map_err(|e| SilError::Run(format!("booting {} in QEMU: {e}", elf.display())))?;
-            Box::new(SerialLink::qemu(qemu))
+            Box::new(SerialLink::qemu(qemu).with_faults(faults, opts.seed))
         }
     };
     execute(&s, &opts, link, out)

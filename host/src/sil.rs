@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
+use hil_sim::fault::FaultConfig;
 use hil_sim::link::{InProcLink, Link, PtyLink};
 use hil_sim::output::{write_all, Summary};
 use hil_sim::run::{run, RunOptions};
@@ -37,6 +38,14 @@ pub struct ScenarioArgs {
     /// Ticks to run (default: the scenario's).
     #[arg(long)]
     pub ticks: Option<u32>,
+    /// Faults to inject on the link per frame, both ways, seeded by the run's seed:
+    /// `drop=P,corrupt=P,dup=P,delay=MS,delay_p=P,outage=A..B` (any subset).
+    #[arg(long, value_name = "SPEC")]
+    pub faults: Option<FaultConfig>,
+    /// Ticks in a row without an answer that end the run; 0: never (default 3, 0 with
+    /// `--faults`).
+    #[arg(long, value_name = "N")]
+    pub max_missed: Option<u32>,
 }
 
 impl ScenarioArgs {
@@ -51,6 +60,9 @@ impl ScenarioArgs {
             opts.ticks = ticks;
         }
         opts.timeout = timeout;
+        opts.max_consecutive_timeouts =
+            self.max_missed
+                .unwrap_or(if self.faults.is_some() { 0 } else { 3 });
         let out = self
             .out
             .clone()
@@ -117,17 +129,29 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
         opts.default_tolerance = F32_TOLERANCE;
     }
 
+    let faults = args.scenario.faults.clone().unwrap_or_default();
+    let seed = opts.seed;
     let link: Box<dyn Link> = match (&args.port, args.link) {
-        (Some(dev), _) => Box::new(PtyLink::open(dev, args.baud).map_err(run_err)?),
-        (None, LinkArg::Inproc) if args.f32 => Box::new(InProcLink::<f32>::new()),
-        (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::new()),
+        (Some(dev), _) => Box::new(
+            PtyLink::open(dev, args.baud)
+                .map_err(run_err)?
+                .with_faults(faults, seed),
+        ),
+        (None, LinkArg::Inproc) if args.f32 => {
+            Box::new(InProcLink::<f32>::with_faults(faults, seed))
+        }
+        (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::with_faults(faults, seed)),
         (None, LinkArg::Pty) => {
             let exe = std::env::current_exe().map_err(run_err)?;
             let mut planner_args = vec!["planner".to_string()];
             if args.f32 {
                 planner_args.push("--f32".into());
             }
-            Box::new(PtyLink::spawn(&exe, &planner_args).map_err(run_err)?)
+            Box::new(
+                PtyLink::spawn(&exe, &planner_args)
+                    .map_err(run_err)?
+                    .with_faults(faults, seed),
+            )
         }
     };
     execute(&s, &opts, link, out)
@@ -252,6 +276,13 @@ pub fn table(s: &Summary, out: &Path) -> String {
         "link: sent {} received {} · CRC errors {} · decode errors {} · timeouts {} · stale replies {}",
         l.frames_sent, l.frames_received, l.crc_errors, l.decode_errors, l.timeouts, l.stale_replies
     );
+    if s.faults.dropped + s.faults.corrupted + s.faults.duplicated + s.faults.delayed > 0 {
+        let _ = writeln!(
+            t,
+            "faults injected: dropped {} corrupted {} duplicated {} delayed {}",
+            s.faults.dropped, s.faults.corrupted, s.faults.duplicated, s.faults.delayed
+        );
+    }
     let _ = write!(t, "outputs: {}", out.display());
     t
 }

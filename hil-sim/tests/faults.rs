@@ -1,0 +1,251 @@
+//! Fault injection and the robots' failsafe over the in-process link, where both ends can be
+//! observed: the planner's own decoder and every TickOutput the planner wrote.
+
+use std::collections::HashMap;
+use std::time::Duration;
+
+use hil_sim::link::InProcLink;
+use hil_sim::output::write_all;
+use hil_sim::run::{run, Answer, EventKind, RunLog, RunOptions};
+use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use protocol::units::mps_from_mm_s;
+use protocol::TickOutput;
+
+fn fig3() -> Scenario {
+    Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+}
+
+fn opts(s: &Scenario, ticks: u32, max_missed: u32) -> RunOptions {
+    RunOptions {
+        ticks,
+        timeout: Duration::from_millis(50),
+        max_consecutive_timeouts: max_missed,
+        ..RunOptions::for_scenario(s)
+    }
+}
+
+fn faulty_run(spec: &str, ticks: u32, max_missed: u32) -> (Scenario, RunLog, InProcLink<f64>) {
+    let s = fig3();
+    let o = opts(&s, ticks, max_missed);
+    let mut link = InProcLink::<f64>::with_faults(spec.parse().unwrap(), o.seed);
+    let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+    (s, log, link)
+}
+
+/// A planner's command for one robot as the world applies it (m/s, clamped).
+fn as_applied(out: &TickOutput, robot: usize, u_max: f64) -> [f64; 2] {
+    out.commands[robot]
+        .vel_mm_s
+        .map(|v| f64::from(mps_from_mm_s(v)).clamp(-u_max, u_max))
+}
+
+#[test]
+fn corrupted_frames_are_all_detected_and_never_applied() {
+    let (s, log, link) = faulty_run("corrupt=0.2", 200, 0);
+    assert_eq!(log.ticks.len(), 200);
+
+    // Both directions were hit, and every corrupted frame was rejected by the decoder that
+    // received it: one decoder error per corruption, on each end.
+    let f = log.link_stats.faults;
+    assert!(f.to_planner.corrupted >= 20, "{f:?}");
+    assert!(f.to_host.corrupted >= 20, "{f:?}");
+    assert_eq!(
+        f.total().dropped + f.total().duplicated + f.total().delayed,
+        0
+    );
+    assert_eq!(
+        u64::from(log.link_stats.decoder.errors()),
+        f.to_host.corrupted,
+        "host decoder {:?}",
+        log.link_stats.decoder
+    );
+    let planner_dec = link.planner_decoder_stats();
+    assert_eq!(
+        u64::from(planner_dec.errors()),
+        f.to_planner.corrupted,
+        "planner decoder {planner_dec:?}"
+    );
+
+    // What the planner sent, by the seq it answered.
+    let sent: HashMap<u32, &TickOutput> = link
+        .planner_replies()
+        .iter()
+        .map(|(seq, out)| (*seq, out))
+        .collect();
+    let mut applied_planned = 0;
+    let mut failsafe_ticks = 0;
+    for (t, x) in log.ticks.iter().zip(&log.exchanges) {
+        let planned = sent.get(&x.seq);
+        match &x.output {
+            // What the host accepted is exactly what the planner sent for this tick.
+            Some(got) => assert_eq!(Some(&got), planned, "tick {}", t.tick),
+            None => failsafe_ticks += 1,
+        }
+        for (i, r) in t.robots.iter().enumerate() {
+            if r.applied == [0.0, 0.0] {
+                continue;
+            }
+            let out =
+                planned.unwrap_or_else(|| panic!("tick {} robot {i} moved unplanned", t.tick));
+            assert!(
+                x.output.is_some(),
+                "tick {}: robot {i} moved without a received command",
+                t.tick
+            );
+            assert_eq!(
+                r.applied,
+                as_applied(out, i, s.u_max),
+                "tick {} robot {i}",
+                t.tick
+            );
+            applied_planned += 1;
+        }
+    }
+    assert!(applied_planned > 300, "{applied_planned} commands applied");
+    assert!(failsafe_ticks > 20, "{failsafe_ticks} ticks in failsafe");
+    assert_eq!(failsafe_ticks, log.timeouts as usize);
+
+    // ticks.csv says the same: each row's (ux, uy) is the planner's command or zero.
+    let dir = tempfile::tempdir().unwrap();
+    write_all(dir.path(), &log, &s).unwrap();
+    let mut rows = csv::Reader::from_path(dir.path().join("ticks.csv")).unwrap();
+    let mut n = 0;
+    for rec in rows.records() {
+        let rec = rec.unwrap();
+        let tick: usize = rec[0].parse().unwrap();
+        let robot: usize = rec[2].parse().unwrap();
+        let (ux, uy) = (&rec[5], &rec[6]);
+        let zero = ux.trim_start_matches('-') == "0.000" && uy.trim_start_matches('-') == "0.000";
+        let matches_sent = sent.get(&log.exchanges[tick].seq).is_some_and(|out| {
+            let u = as_applied(out, robot, s.u_max);
+            log.exchanges[tick].output.is_some()
+                && format!("{:.3}", u[0]) == ux
+                && format!("{:.3}", u[1]) == uy
+        });
+        assert!(
+            zero || matches_sent,
+            "ticks.csv tick {tick} robot {robot}: {ux} {uy}"
+        );
+        n += 1;
+    }
+    assert_eq!(n, 200 * s.robots.len());
+}
+
+#[test]
+fn the_same_seed_injects_the_same_faults() {
+    let (_, a, _) = faulty_run("corrupt=0.1,drop=0.1,dup=0.1", 40, 0);
+    let (_, b, _) = faulty_run("corrupt=0.1,drop=0.1,dup=0.1", 40, 0);
+    assert_eq!(a.link_stats.faults, b.link_stats.faults);
+    // The same inputs and the same commands tick by tick (the telemetry's cost is wall time).
+    let key = |l: &RunLog| -> Vec<_> {
+        l.exchanges
+            .iter()
+            .map(|x| {
+                (
+                    x.seq,
+                    x.input.clone(),
+                    x.output.as_ref().map(|o| o.commands.clone()),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(key(&a), key(&b));
+    let t = a.link_stats.faults.total();
+    assert!(
+        t.dropped > 0 && t.corrupted > 0 && t.duplicated > 0,
+        "{t:?}"
+    );
+}
+
+#[test]
+fn an_outage_stops_every_robot_at_once_and_tracking_resumes_after_it() {
+    let (s, log, _) = faulty_run("outage=100..120", 200, 0);
+    assert_eq!(log.ticks.len(), 200);
+    let moving = |k: usize| log.ticks[k].robots.iter().any(|r| r.applied != [0.0, 0.0]);
+    assert!(moving(99), "the robots move before the outage");
+    for k in 100..120 {
+        let t = &log.ticks[k];
+        assert_eq!(t.answer, Answer::NoReply, "tick {k}");
+        assert!(t.robots.iter().all(|r| r.applied == [0.0, 0.0]), "tick {k}");
+        for robot in 0..s.robots.len() {
+            assert!(
+                log.events.iter().any(|e| e.tick == k as u32
+                    && e.robot == robot
+                    && e.kind == EventKind::NoReplyFailsafe),
+                "tick {k} robot {robot}: no failsafe event"
+            );
+        }
+    }
+    // The first tick after the outage is answered and every robot resumes.
+    assert!(matches!(log.ticks[120].answer, Answer::Planned(_)));
+    let resumed: Vec<_> = log
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::FailsafeResumed)
+        .collect();
+    assert_eq!(resumed.len(), s.robots.len());
+    assert!(resumed
+        .iter()
+        .all(|e| e.tick == 120 && e.detail == "after 20 ticks stopped"));
+    assert!(moving(120), "commands non-zero again after the outage");
+    assert!(log.ticks[120..]
+        .iter()
+        .all(|t| matches!(t.answer, Answer::Planned(_))));
+    // Tracking continues: the planner's traces stay bounded after the outage.
+    let last = log.ticks.last().unwrap();
+    assert!(
+        last.targets
+            .iter()
+            .all(|g| g.trace.is_finite() && g.trace < 1.0),
+        "{:?}",
+        last.targets
+    );
+    assert_eq!(log.timeouts, 20);
+    assert_eq!(log.link_stats.faults.total().dropped, 20);
+}
+
+#[test]
+fn without_the_unlimited_option_an_outage_ends_the_run() {
+    let s = fig3();
+    let o = opts(&s, 200, 3);
+    let mut link = InProcLink::<f64>::with_faults("outage=100..120".parse().unwrap(), o.seed);
+    let e = run(&s, &mut link, &o, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().starts_with("tick 102: no answer"), "{e}");
+}
+
+#[test]
+fn a_delay_within_the_timeout_is_waited_for_and_a_longer_one_is_not() {
+    let (_, log, _) = faulty_run("delay=5", 10, 0);
+    assert!(log
+        .ticks
+        .iter()
+        .all(|t| matches!(t.answer, Answer::Planned(_))));
+    // Both ways delayed: the round trip is at least 10 ms.
+    assert!(log.ticks.iter().all(|t| t.round_trip_us >= 10_000));
+    assert_eq!(log.link_stats.faults.total().delayed, 20);
+
+    let s = fig3();
+    let o = RunOptions {
+        timeout: Duration::from_millis(5),
+        ..opts(&s, 10, 0)
+    };
+    let mut link = InProcLink::<f64>::with_faults("delay=20".parse().unwrap(), o.seed);
+    let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+    assert!(log.ticks.iter().all(|t| t.answer == Answer::NoReply));
+    assert!(log
+        .ticks
+        .iter()
+        .all(|t| t.robots.iter().all(|r| r.applied == [0.0, 0.0])));
+}
+
+#[test]
+fn duplicated_frames_are_answered_once_and_the_copies_dropped() {
+    let (_, log, link) = faulty_run("dup=1", 20, 0);
+    assert!(log
+        .ticks
+        .iter()
+        .all(|t| matches!(t.answer, Answer::Planned(_))));
+    assert!(log.stale_replies > 0);
+    // The planner planned each tick once, whatever the copies.
+    assert_eq!(link.planner_replies().len(), 20);
+}
