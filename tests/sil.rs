@@ -174,7 +174,16 @@ fn child_of(pid: u32) -> Option<u32> {
 fn killing_the_planner_mid_run_ends_the_run_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let mut run = Command::new(host())
-        .args(["sil", "--ticks", "1000000", "--timeout-ms", "500", "--out"])
+        .args([
+            "sil",
+            "--ticks",
+            "1000000",
+            "--timeout-ms",
+            "500",
+            "--planner-restarts",
+            "0",
+            "--out",
+        ])
         .arg(dir.path().join("run"))
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -320,4 +329,92 @@ fn a_bad_faults_flag_names_the_key_and_exits_2() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(want), "{spec}: {err}");
     }
+}
+
+#[test]
+fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("restart");
+    // Long enough (seconds) that the kill lands mid-run on a fast machine.
+    let ticks = 60_000;
+    let mut run = Command::new(host())
+        .args([
+            "sil",
+            "--ticks",
+            &ticks.to_string(),
+            "--timeout-ms",
+            "500",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let first = loop {
+        if let Some(p) = child_of(run.id()) {
+            break p;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "no planner process"
+        );
+        sleep(Duration::from_millis(10));
+    };
+    sleep(Duration::from_millis(300));
+    assert!(run.try_wait().unwrap().is_none(), "the run ended by itself");
+    let killed = Command::new("kill")
+        .args(["-KILL", &first.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    // A new planner process takes over.
+    let killed_at = Instant::now();
+    loop {
+        match child_of(run.id()) {
+            Some(p) if p != first => break,
+            _ => {}
+        }
+        assert!(
+            killed_at.elapsed() < Duration::from_secs(5),
+            "no new planner process"
+        );
+        sleep(Duration::from_millis(5));
+    }
+    let o = run.wait_with_output().unwrap();
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("planner restarts: 1"));
+
+    let s = summary_of(&out);
+    assert_eq!(s["ticks"], ticks);
+    assert_eq!(s["planner_restarts"], 1);
+    assert_eq!(s["events"]["planner_restart_failsafe"], 4);
+    let (_, events) = read_csv(&out.join("events.csv"));
+    let restart: Vec<&Vec<String>> = events
+        .iter()
+        .filter(|e| e[2] == "planner_restart_failsafe")
+        .collect();
+    let k: u32 = restart[0][0].parse().unwrap();
+    assert!(restart.iter().all(|e| e[0] == restart[0][0]));
+    assert!(
+        restart[0][3].contains("closed") && restart[0][3].contains("exited (signal: 9"),
+        "{:?}",
+        restart[0]
+    );
+    // That tick every robot stood still; the next ones are planned again and the robots move.
+    let (h, rows) = read_csv(&out.join("ticks.csv"));
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (tick, ux, uy, status) = (col("tick"), col("ux"), col("uy"), col("status"));
+    let at = |t: u32| rows.iter().filter(move |r| r[tick] == t.to_string());
+    for r in at(k) {
+        assert_eq!(r[status], "no_reply");
+        assert_eq!(
+            (r[ux].trim_start_matches('-'), r[uy].trim_start_matches('-')),
+            ("0.000", "0.000")
+        );
+    }
+    assert!(at(k + 1).all(|r| r[status] == "solved" || r[status] == "iteration_limit"));
+    assert!((k + 1..ticks).any(|t| at(t).any(|r| r[ux] != "0.000" || r[uy] != "0.000")));
+    assert_eq!(s["link_counters"]["timeouts"], 0);
 }

@@ -307,6 +307,18 @@ impl<S> Faulty<S> {
         self.rx = Direction::new(seed, STREAM_TO_HOST);
     }
 
+    /// Swaps the stream underneath (a restarted peer): frames in flight are lost, the counts
+    /// and draws go on, and faults are disarmed until the next tick.
+    pub fn replace_inner(&mut self, inner: S) -> S {
+        self.armed = false;
+        for d in [&mut self.tx, &mut self.rx] {
+            d.partial.clear();
+            d.held.clear();
+        }
+        self.ready.clear();
+        std::mem::replace(&mut self.inner, inner)
+    }
+
     /// The run loop starts tick `tick`: faults are armed from now on.
     pub fn begin_tick(&mut self, tick: u32) {
         self.armed = self.cfg.is_active();

@@ -117,6 +117,12 @@ pub trait Link {
     fn connected(&mut self) {}
     /// Called by the run loop before each tick's exchange (arms fault injection).
     fn begin_tick(&mut self, _tick: u32) {}
+    /// Starts the planner afresh after the link closed, if this link started it (a spawned
+    /// planner process): `Ok(None)` when it cannot, else what became of the old one. The
+    /// session must then be set up again.
+    fn restart(&mut self) -> Result<Option<String>, LinkError> {
+        Ok(None)
+    }
 }
 
 /// The planner's cost clock on the host: microseconds of wall time.
@@ -421,7 +427,11 @@ pub struct SerialLink<P: Port> {
     /// lost while it starts.
     slave: Option<TTYPort>,
     stats: LinkStats,
+    respawn: Option<Respawn<P>>,
 }
+
+/// Starts the peer again: its new port, its process, the slave end to hold until it answers.
+type Respawn<P> = Box<dyn FnMut() -> io::Result<(P, Child, TTYPort)>>;
 
 /// A planner on a serial device or a pseudo-terminal.
 pub type PtyLink = SerialLink<TTYPort>;
@@ -442,27 +452,14 @@ impl SerialLink<QemuLink> {
 }
 
 impl SerialLink<TTYPort> {
-    /// Opens a pseudo-terminal pair and starts `program args… --port <slave>` on it.
+    /// Opens a pseudo-terminal pair and starts `program args… --port <slave>` on it;
+    /// [`Link::restart`] does the same again on a new pair.
     pub fn spawn(program: &Path, args: &[String]) -> io::Result<PtyLink> {
-        let (master, slave) = TTYPort::pair().map_err(|e| io::Error::other(e.to_string()))?;
-        let name = slave
-            .name()
-            .ok_or_else(|| io::Error::other("the pseudo-terminal has no name"))?;
-        let child = Command::new(program)
-            .args(args)
-            .arg("--port")
-            .arg(&name)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", program.display())))?;
-        Ok(PtyLink::new(
-            master,
-            LinkKind::Pty,
-            Some(child),
-            Some(slave),
-        ))
+        let (master, child, slave) = spawn_on_pty(program, args)?;
+        let mut link = PtyLink::new(master, LinkKind::Pty, Some(child), Some(slave));
+        let (program, args) = (program.to_path_buf(), args.to_vec());
+        link.respawn = Some(Box::new(move || spawn_on_pty(&program, &args)));
+        Ok(link)
     }
 
     /// Opens a serial device on which a planner is already running (a board).
@@ -480,6 +477,24 @@ impl SerialLink<TTYPort> {
     }
 }
 
+/// Opens a pseudo-terminal pair and starts `program args… --port <slave>` on it.
+fn spawn_on_pty(program: &Path, args: &[String]) -> io::Result<(TTYPort, Child, TTYPort)> {
+    let (master, slave) = TTYPort::pair().map_err(|e| io::Error::other(e.to_string()))?;
+    let name = slave
+        .name()
+        .ok_or_else(|| io::Error::other("the pseudo-terminal has no name"))?;
+    let child = Command::new(program)
+        .args(args)
+        .arg("--port")
+        .arg(&name)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", program.display())))?;
+    Ok((master, child, slave))
+}
+
 impl<P: Port> SerialLink<P> {
     fn new(port: P, kind: LinkKind, child: Option<Child>, slave: Option<TTYPort>) -> Self {
         SerialLink {
@@ -491,6 +506,7 @@ impl<P: Port> SerialLink<P> {
             child,
             slave,
             stats: LinkStats::default(),
+            respawn: None,
         }
     }
 
@@ -562,6 +578,32 @@ impl<P: Port> Link for SerialLink<P> {
 
     fn connected(&mut self) {
         self.slave = None;
+    }
+
+    fn restart(&mut self) -> Result<Option<String>, LinkError> {
+        let Some(respawn) = self.respawn.as_mut() else {
+            return Ok(None);
+        };
+        let fate = match self.child.take() {
+            Some(mut old) => {
+                let _ = old.kill();
+                match old.wait() {
+                    Ok(status) => format!("the planner process {} exited ({status})", old.id()),
+                    Err(e) => format!("the planner process {}: {e}", old.id()),
+                }
+            }
+            None => "no planner process".to_string(),
+        };
+        let (port, child, slave) =
+            respawn().map_err(|e| LinkError::Closed(format!("restarting the planner: {e}")))?;
+        self.transport
+            .inner_mut()
+            .inner_mut()
+            .port
+            .replace_inner(port);
+        self.child = Some(child);
+        self.slave = Some(slave);
+        Ok(Some(fate))
     }
 }
 

@@ -59,6 +59,8 @@ pub struct Summary {
     pub round_trip_us: Percentiles,
     /// Link counters.
     pub link_counters: LinkCounters,
+    /// Times the planner was restarted after its link closed.
+    pub planner_restarts: u32,
     /// Faults injected on the link (`--faults`), both directions together and per direction.
     pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
@@ -334,6 +336,7 @@ impl Summary {
                 timeouts: log.timeouts,
                 stale_replies: log.stale_replies,
             },
+            planner_restarts: log.planner_restarts,
             faults: {
                 let f = log.link_stats.faults;
                 let t = f.total();

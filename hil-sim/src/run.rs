@@ -13,7 +13,12 @@
 //!   never applies an old command: it stops on the first tick without one and resumes on the
 //!   next valid one ([`EventKind::FailsafeResumed`]);
 //! - a reply that answers an older tick (its seq is not the tick's) is dropped and counted;
-//! - the link closing (the planner process died, the device vanished) ends the run at once.
+//! - the link closing (the planner process died, the device vanished) ends the run at once,
+//!   unless the link can restart the planner ([`Link::restart`], a spawned planner process) and
+//!   `max_planner_restarts` allows it: then the planner is started afresh, Hello and the Config
+//!   are sent again, the tick is a failsafe tick for every robot
+//!   ([`EventKind::PlannerRestartFailsafe`]) and the run goes on; the host's EKF mirror starts
+//!   afresh with it.
 //!
 //! Estimates: the planner reports each target's trace in its telemetry, not its estimate. The
 //! host runs a mirror of the planner's EKF ([`planner::ekf::TargetFilter`], f64) on exactly what
@@ -54,11 +59,13 @@ pub struct RunOptions {
     pub hello_attempts: u32,
     /// The solver tolerance sent in the Config when the scenario sets none.
     pub default_tolerance: f64,
+    /// How often a planner whose link closed may be restarted before the run ends with an error.
+    pub max_planner_restarts: u32,
 }
 
 impl RunOptions {
     /// The scenario's ticks and seed, a 1 s timeout, 3 timeouts in a row, 5 Hello attempts, the
-    /// f64 planner's tolerance.
+    /// f64 planner's tolerance, no planner restarts.
     pub fn for_scenario(s: &Scenario) -> RunOptions {
         RunOptions {
             ticks: s.ticks,
@@ -67,6 +74,7 @@ impl RunOptions {
             max_consecutive_timeouts: 3,
             hello_attempts: 5,
             default_tolerance: 1e-8,
+            max_planner_restarts: 0,
         }
     }
 }
@@ -86,6 +94,8 @@ pub enum EventKind {
     SensorRecovered,
     /// A valid command again after ticks stopped by the no-reply or Nack failsafe.
     FailsafeResumed,
+    /// The planner's link closed; the planner was restarted and the robot stopped for the tick.
+    PlannerRestartFailsafe,
 }
 
 impl EventKind {
@@ -98,6 +108,7 @@ impl EventKind {
             EventKind::SensorDamaged => "sensor_damaged",
             EventKind::SensorRecovered => "sensor_recovered",
             EventKind::FailsafeResumed => "failsafe_resumed",
+            EventKind::PlannerRestartFailsafe => "planner_restart_failsafe",
         }
     }
 }
@@ -228,6 +239,8 @@ pub struct RunLog {
     pub timeouts: u32,
     /// Replies dropped because they answered an older frame.
     pub stale_replies: u32,
+    /// Times the planner was restarted after its link closed.
+    pub planner_restarts: u32,
     /// Wall time of the tick loop (s), session set-up excluded.
     pub wall_s: f64,
 }
@@ -396,7 +409,8 @@ pub fn run(
 
     let dt_ms = (s.dt * 1000.0).round() as u32;
     let n_robots = s.robots.len();
-    let mut mirror = Mirror::new(planner_config);
+    let mut mirror = Mirror::new(planner_config.clone());
+    let mut planner_restarts = 0u32;
     let mut ticks = Vec::with_capacity(opts.ticks as usize);
     let mut exchanges = Vec::with_capacity(opts.ticks as usize);
     let mut events = Vec::new();
@@ -418,20 +432,30 @@ pub fn run(
             error,
             peer: link.peer_status(),
         };
-        if let Err(e) = link.send(tick_seq, &Message::TickInput(wire.clone())) {
-            return Err(link_err(e, link));
-        }
-        let deadline = sent + opts.timeout;
-        let reply = loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match link.recv(left) {
-                Ok((h, _)) if h.seq != tick_seq => stale_replies += 1,
-                Ok((_, Message::TickOutput(out))) => break Some(Ok(out)),
-                Ok((_, Message::Nack(n))) => break Some(Err(n)),
-                Ok(_) => stale_replies += 1,
-                Err(LinkError::Timeout) => break None,
-                Err(e) => return Err(link_err(e, link)),
+        let mut restarted = None;
+        let reply = match exchange(
+            link,
+            tick_seq,
+            &wire,
+            sent + opts.timeout,
+            &mut stale_replies,
+        ) {
+            Ok(reply) => reply,
+            Err(e @ LinkError::Closed(_)) if planner_restarts < opts.max_planner_restarts => {
+                let why = match link.restart() {
+                    Ok(Some(fate)) => format!("{e}; {fate}; restarted"),
+                    Ok(None) => return Err(link_err(e, link)),
+                    Err(again) => return Err(link_err(again, link)),
+                };
+                handshake(link, &mut seq, opts)?;
+                link.connected();
+                send_config(link, &mut seq, &wire_config, opts)?;
+                mirror = Mirror::new(planner_config.clone());
+                planner_restarts += 1;
+                restarted = Some(why);
+                None
             }
+            Err(e) => return Err(link_err(e, link)),
         };
         let round_trip_us = sent.elapsed().as_micros() as u64;
         exchanges.push(Exchange {
@@ -473,6 +497,19 @@ pub fn run(
                     });
                 }
                 (Answer::Refused(nack.code), 0, 0, Vec::new())
+            }
+            None if restarted.is_some() => {
+                stopped_for += 1;
+                let why = restarted.take().unwrap_or_default();
+                for robot in 0..n_robots {
+                    events.push(Event {
+                        tick: k,
+                        robot,
+                        kind: EventKind::PlannerRestartFailsafe,
+                        detail: why.clone(),
+                    });
+                }
+                (Answer::NoReply, 0, 0, Vec::new())
             }
             None => {
                 timeouts += 1;
@@ -574,8 +611,32 @@ pub fn run(
         link_stats: link.stats(),
         timeouts,
         stale_replies,
+        planner_restarts,
         wall_s,
     })
+}
+
+/// One tick's TickInput out and its answer back: `None` when nothing answered it in time.
+/// Answers to other frames are dropped and counted in `stale`.
+fn exchange(
+    link: &mut dyn Link,
+    tick_seq: u32,
+    wire: &TickInput,
+    deadline: Instant,
+    stale: &mut u32,
+) -> Result<Option<Result<TickOutput, protocol::Nack>>, LinkError> {
+    link.send(tick_seq, &Message::TickInput(wire.clone()))?;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match link.recv(left) {
+            Ok((h, _)) if h.seq != tick_seq => *stale += 1,
+            Ok((_, Message::TickOutput(out))) => return Ok(Some(Ok(out))),
+            Ok((_, Message::Nack(n))) => return Ok(Some(Err(n))),
+            Ok(_) => *stale += 1,
+            Err(LinkError::Timeout) => return Ok(None),
+            Err(e) => return Err(e),
+        }
+    }
 }
 
 fn handshake(link: &mut dyn Link, seq: &mut Seq, opts: &RunOptions) -> Result<(), RunError> {
@@ -771,6 +832,49 @@ mod tests {
         assert!(e
             .to_string()
             .contains("no answer from the planner for 3 ticks"));
+    }
+
+    /// Closes at the 10th TickInput; cannot restart its planner.
+    struct ClosesAtTick10 {
+        inner: InProcLink<f64>,
+        ticks: u32,
+    }
+
+    impl Link for ClosesAtTick10 {
+        fn kind(&self) -> LinkKind {
+            LinkKind::Inproc
+        }
+        fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+            if matches!(msg, Message::TickInput(_)) {
+                self.ticks += 1;
+                if self.ticks == 10 {
+                    return Err(LinkError::Closed("gone".into()));
+                }
+            }
+            self.inner.send(seq, msg)
+        }
+        fn recv(&mut self, t: Duration) -> Result<(Header, Message), LinkError> {
+            self.inner.recv(t)
+        }
+        fn stats(&self) -> LinkStats {
+            self.inner.stats()
+        }
+    }
+
+    #[test]
+    fn a_closed_link_that_cannot_restart_its_planner_ends_the_run() {
+        let s = fig3();
+        let o = RunOptions {
+            max_planner_restarts: 3,
+            ..opts(&s, 50)
+        };
+        let mut link = ClosesAtTick10 {
+            inner: InProcLink::new(),
+            ticks: 0,
+        };
+        let e = run(&s, &mut link, &o, &mut |_| {}).unwrap_err();
+        assert!(matches!(e, RunError::Link { tick: 9, .. }), "{e}");
+        assert!(e.to_string().contains("closed: gone"), "{e}");
     }
 
     #[test]

@@ -92,6 +92,10 @@ pub struct SilArgs {
     /// Run the planner in f32, as on the MCU (the solver tolerance defaults to f32's, 1e-6).
     #[arg(long)]
     pub f32: bool,
+    /// How often a planner process that died is restarted (`--link pty`); 0: a dead planner
+    /// ends the run.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub planner_restarts: u32,
 }
 
 /// Why `host sil` failed: a refused scenario (exit 2, nothing ran) or a failed run (exit 1).
@@ -128,6 +132,7 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     if args.f32 || args.port.is_some() {
         opts.default_tolerance = F32_TOLERANCE;
     }
+    opts.max_planner_restarts = args.planner_restarts;
 
     let faults = args.scenario.faults.clone().unwrap_or_default();
     let seed = opts.seed;
@@ -282,6 +287,9 @@ pub fn table(s: &Summary, out: &Path) -> String {
             "faults injected: dropped {} corrupted {} duplicated {} delayed {}",
             s.faults.dropped, s.faults.corrupted, s.faults.duplicated, s.faults.delayed
         );
+    }
+    if s.planner_restarts > 0 {
+        let _ = writeln!(t, "planner restarts: {}", s.planner_restarts);
     }
     let _ = write!(t, "outputs: {}", out.display());
     t
