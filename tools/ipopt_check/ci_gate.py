@@ -1,5 +1,5 @@
 """CI gate on a check.py run: no constraint/objective disagreement, every instance Solved, and
-at least 90 % matching IPOPT's best local optimum (RESULTS.md: 98.6 % over 900 instances).
+at least 90 % matching IPOPT's best local optimum (RESULTS.md: 894 of 900).
 
     python3 tools/ipopt_check/ci_gate.py RESULTS.jsonl
 """
