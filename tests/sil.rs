@@ -189,26 +189,8 @@ fn killing_the_planner_mid_run_ends_the_run_with_a_clear_error() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    let planner = loop {
-        if let Some(p) = child_of(run.id()) {
-            break p;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "no planner process"
-        );
-        sleep(Duration::from_millis(10));
-    };
     // Let the session start and some ticks run.
-    sleep(Duration::from_millis(500));
-    assert!(run.try_wait().unwrap().is_none(), "the run ended by itself");
-    let killed = Command::new("kill")
-        .args(["-KILL", &planner.to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let killed_at = Instant::now();
+    let (_planner, killed_at) = kill_planner_after(&mut run, Duration::from_millis(500));
     let status = loop {
         if let Some(s) = run.try_wait().unwrap() {
             break s;
@@ -351,26 +333,8 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    let first = loop {
-        if let Some(p) = child_of(run.id()) {
-            break p;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "no planner process"
-        );
-        sleep(Duration::from_millis(10));
-    };
-    sleep(Duration::from_millis(300));
-    assert!(run.try_wait().unwrap().is_none(), "the run ended by itself");
-    let killed = Command::new("kill")
-        .args(["-KILL", &first.to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    let (first, killed_at) = kill_planner_after(&mut run, Duration::from_millis(300));
     // A new planner process takes over.
-    let killed_at = Instant::now();
     loop {
         match child_of(run.id()) {
             Some(p) if p != first => break,
@@ -417,4 +381,28 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
     assert!(at(k + 1).all(|r| r[status] == "solved" || r[status] == "iteration_limit"));
     assert!((k + 1..ticks).any(|t| at(t).any(|r| r[ux] != "0.000" || r[uy] != "0.000")));
     assert_eq!(s["link_counters"]["timeouts"], 0);
+}
+
+/// Waits for `run`'s planner child process, lets it serve for `after`, checks the run is still
+/// going and kills the planner with SIGKILL. Returns its pid and when it was killed.
+fn kill_planner_after(run: &mut std::process::Child, after: Duration) -> (u32, Instant) {
+    let start = Instant::now();
+    let planner = loop {
+        if let Some(p) = child_of(run.id()) {
+            break p;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "no planner process"
+        );
+        sleep(Duration::from_millis(10));
+    };
+    sleep(after);
+    assert!(run.try_wait().unwrap().is_none(), "the run ended by itself");
+    let killed = Command::new("kill")
+        .args(["-KILL", &planner.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    (planner, Instant::now())
 }
