@@ -1,0 +1,124 @@
+//! Soak: the planner behind its wire protocol (every frame encoded, decoded, answered by
+//! `serve::Server`) in a closed loop of many ticks: no panic, every command finite and within
+//! its bound, and no memory growth (the process's resident set, sampled from /proc).
+//!
+//! The default run is 3 000 ticks; `VIGIL_SOAK=1` runs the full 10⁵
+//! (`VIGIL_SOAK=1 cargo test -p planner --release --test soak`).
+
+#[path = "../benches/scenario.rs"]
+mod scenario;
+
+use nalgebra::Vector2;
+use planner::measurement::predict;
+use planner::serve::{config_to_wire, NoClock, Server};
+use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
+use protocol::{
+    decode_frame, encode_frame, Bearing, ConfigSplitter, Header, Hello, Measurement, Message,
+    RobotInput, TickInput, MAX_FRAME_LEN,
+};
+use scenario::{mission, SIZES};
+
+fn ticks() -> u32 {
+    if std::env::var_os("VIGIL_SOAK").is_some() {
+        100_000
+    } else {
+        3_000
+    }
+}
+
+/// Resident set size in bytes (Linux /proc/self/statm, second field, in pages).
+fn rss_bytes() -> u64 {
+    let statm = std::fs::read_to_string("/proc/self/statm").expect("/proc/self/statm");
+    let pages: u64 = statm.split_whitespace().nth(1).unwrap().parse().unwrap();
+    pages * 4096
+}
+
+/// Encodes, decodes and hands one message to the server, as the wire would.
+fn exchange(server: &mut Server<f64>, seq: u32, msg: &Message) -> Option<Message> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode_frame(msg, seq, &mut buf).expect("encode");
+    // The frame without its trailing delimiter, as the decoder sees it.
+    let (header, decoded): (Header, Message) = decode_frame(&mut buf[..n - 1]).expect("decode");
+    let reply = server.handle(&header, &decoded, &mut NoClock)?;
+    let n = encode_frame(&reply, header.seq, &mut buf).expect("encode reply");
+    Some(decode_frame(&mut buf[..n - 1]).expect("decode reply").1)
+}
+
+#[test]
+fn a_long_closed_loop_stays_finite_bounded_and_flat_in_memory() {
+    let (cfg, mut robots, circles) = mission(SIZES[1], 7);
+    let u_max = cfg.u_max;
+    let mut server = Server::<f64>::new();
+    assert!(matches!(
+        exchange(&mut server, 1, &Message::Hello(Hello::default())),
+        Some(Message::HelloAck(_))
+    ));
+    let mut seq = 1;
+    let mut ack = None;
+    for m in ConfigSplitter::new(&config_to_wire(&cfg)).unwrap() {
+        seq += 1;
+        ack = exchange(&mut server, seq, &m);
+    }
+    assert!(matches!(ack, Some(Message::ConfigAck(_))));
+
+    let total = ticks();
+    let mut rss_after_warmup = 0;
+    for k in 0..total {
+        let t = f64::from(k) * cfg.dt;
+        let mut input = TickInput {
+            time_ms: k * 100,
+            robots: Default::default(),
+            measurements: Default::default(),
+        };
+        for (i, r) in robots.iter().enumerate() {
+            input
+                .robots
+                .push(RobotInput {
+                    pos_cm: [cm_from_m(r.x as f32), cm_from_m(r.y as f32)],
+                    sensor_ok: true,
+                    link_ok: true,
+                })
+                .unwrap();
+            for (j, (c, radius, w)) in circles.iter().enumerate() {
+                let truth = c + Vector2::new((w * t).cos(), (w * t).sin()) * *radius;
+                let z = predict(r, &truth);
+                input
+                    .measurements
+                    .push(Measurement {
+                        robot: i as u8,
+                        target: j as u8,
+                        range_cm: range_cm_from_m(z.x as f32),
+                        bearing: Bearing::from_rad(z.y as f32),
+                    })
+                    .unwrap();
+            }
+        }
+        seq += 1;
+        let Some(Message::TickOutput(out)) = exchange(&mut server, seq, &Message::TickInput(input))
+        else {
+            panic!("tick {k}: no TickOutput");
+        };
+        assert_eq!(out.commands.len(), robots.len());
+        for (r, c) in robots.iter_mut().zip(out.commands.iter()) {
+            let u = c.vel_mm_s.map(|v| f64::from(mps_from_mm_s(v)));
+            assert!(
+                u.iter().all(|v| v.is_finite() && v.abs() <= u_max + 1e-9),
+                "tick {k}: {u:?}"
+            );
+            *r += Vector2::new(u[0], u[1]) * cfg.dt;
+        }
+        assert!(
+            out.telemetry.trace.iter().all(|v| v.is_finite()),
+            "tick {k}"
+        );
+        assert!(out.telemetry.objective.is_finite(), "tick {k}");
+        if k == total / 10 {
+            rss_after_warmup = rss_bytes();
+        }
+    }
+    let growth = rss_bytes().saturating_sub(rss_after_warmup);
+    println!("{total} ticks; resident set grew by {growth} bytes after the first tenth");
+    // Nothing in the planner or the protocol allocates: any growth is the test harness's.
+    assert!(growth < 256 * 1024, "resident set grew by {growth} bytes");
+    assert_eq!(server.stats().ticks, total);
+}
