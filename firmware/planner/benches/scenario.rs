@@ -167,3 +167,45 @@ pub fn cast_inputs<G: Real>(inputs: &[TickInput<f64>]) -> Vec<TickInput<G>> {
         })
         .collect()
 }
+
+/// The wire TickInput at tick `k` of a closed loop: the robots at `robots`, every robot
+/// measuring every target on its circle noise-free, quantised as on the wire. Shared by the
+/// soak test and the firmware's QEMU session test.
+pub fn wire_input(
+    k: u32,
+    dt: f64,
+    robots: &[Vector2<f64>],
+    circles: &[Circle],
+) -> protocol::TickInput {
+    use protocol::units::{cm_from_m, range_cm_from_m};
+    let t = f64::from(k) * dt;
+    let mut input = protocol::TickInput {
+        time_ms: 100 * k,
+        robots: Default::default(),
+        measurements: Default::default(),
+    };
+    for (i, r) in robots.iter().enumerate() {
+        input
+            .robots
+            .push(protocol::RobotInput {
+                pos_cm: [cm_from_m(r.x as f32), cm_from_m(r.y as f32)],
+                sensor_ok: true,
+                link_ok: true,
+            })
+            .unwrap();
+        for (j, (c, radius, w)) in circles.iter().enumerate() {
+            let truth = c + Vector2::new((w * t).cos(), (w * t).sin()) * *radius;
+            let z = predict(r, &truth);
+            input
+                .measurements
+                .push(protocol::Measurement {
+                    robot: i as u8,
+                    target: j as u8,
+                    range_cm: range_cm_from_m(z.x as f32),
+                    bearing: protocol::Bearing::from_rad(z.y as f32),
+                })
+                .unwrap();
+        }
+    }
+    input
+}

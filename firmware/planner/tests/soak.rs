@@ -9,14 +9,10 @@
 mod scenario;
 
 use nalgebra::Vector2;
-use planner::measurement::predict;
 use planner::serve::{config_to_wire, NoClock, Server};
-use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
-use protocol::{
-    decode_frame, encode_frame, Bearing, ConfigSplitter, Header, Hello, Measurement, Message,
-    RobotInput, TickInput, MAX_FRAME_LEN,
-};
-use scenario::{mission, SIZES};
+use protocol::units::mps_from_mm_s;
+use protocol::{decode_frame, encode_frame, ConfigSplitter, Header, Hello, Message, MAX_FRAME_LEN};
+use scenario::{mission, wire_input, SIZES};
 
 fn ticks() -> u32 {
     if std::env::var_os("VIGIL_SOAK").is_some() {
@@ -64,35 +60,7 @@ fn a_long_closed_loop_stays_finite_bounded_and_flat_in_memory() {
     let total = ticks();
     let mut rss_after_warmup = 0;
     for k in 0..total {
-        let t = f64::from(k) * cfg.dt;
-        let mut input = TickInput {
-            time_ms: k * 100,
-            robots: Default::default(),
-            measurements: Default::default(),
-        };
-        for (i, r) in robots.iter().enumerate() {
-            input
-                .robots
-                .push(RobotInput {
-                    pos_cm: [cm_from_m(r.x as f32), cm_from_m(r.y as f32)],
-                    sensor_ok: true,
-                    link_ok: true,
-                })
-                .unwrap();
-            for (j, (c, radius, w)) in circles.iter().enumerate() {
-                let truth = c + Vector2::new((w * t).cos(), (w * t).sin()) * *radius;
-                let z = predict(r, &truth);
-                input
-                    .measurements
-                    .push(Measurement {
-                        robot: i as u8,
-                        target: j as u8,
-                        range_cm: range_cm_from_m(z.x as f32),
-                        bearing: Bearing::from_rad(z.y as f32),
-                    })
-                    .unwrap();
-            }
-        }
+        let input = wire_input(k, cfg.dt, &robots, &circles);
         seq += 1;
         let Some(Message::TickOutput(out)) = exchange(&mut server, seq, &Message::TickInput(input))
         else {

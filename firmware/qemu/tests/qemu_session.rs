@@ -11,15 +11,13 @@ use std::time::Instant;
 use embedded_io_adapters::std::FromStd;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use object::{Object, ObjectSection, ObjectSymbol};
-use planner::measurement::predict;
 use planner::model::{CommZone, Config, SensingZone, TargetPrior};
 use planner::serve::{config_from_wire, config_to_wire, tick_from_wire};
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
-use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
+use protocol::units::mps_from_mm_s;
 use protocol::{
-    Bearing, ConfigSplitter, Hello, Measurement, Message, RobotInput, Status, TickInput,
-    TickOutput, Transport, PROTOCOL_VERSION,
+    ConfigSplitter, Hello, Message, Status, TickInput, TickOutput, Transport, PROTOCOL_VERSION,
 };
 use qemu_link::{program_path, QemuLink};
 
@@ -52,8 +50,10 @@ fn firmware() -> Option<PathBuf> {
     qemu_link::firmware_for_test("the firmware under QEMU")
 }
 
-/// A target's circle: centre (m), radius (m), angular speed (rad/s, counter-clockwise).
-type Circle = (Vector2<f64>, f64, f64);
+#[path = "../../planner/benches/scenario.rs"]
+mod scenario;
+
+use scenario::Circle;
 
 /// The 4-robot, 2-target, 1-sensing-zone, 1-comm-zone mission of the planner's benchmarks
 /// (firmware/planner/benches/scenario.rs, size 4r-2t-1s-1c), with fixed zone covariances.
@@ -155,35 +155,7 @@ fn session(elf: &std::path::Path) -> Session {
     let mut inputs = Vec::new();
     let mut outputs = Vec::new();
     for k in 0..TICKS {
-        let time = f64::from(k) * cfg.dt;
-        let mut input = TickInput {
-            time_ms: 100 * k,
-            robots: Default::default(),
-            measurements: Default::default(),
-        };
-        for (i, r) in robots.iter().enumerate() {
-            input
-                .robots
-                .push(RobotInput {
-                    pos_cm: [cm_from_m(r.x as f32), cm_from_m(r.y as f32)],
-                    sensor_ok: true,
-                    link_ok: true,
-                })
-                .unwrap();
-            for (j, (c, radius, w)) in circles.iter().enumerate() {
-                let target = c + Vector2::new((w * time).cos(), (w * time).sin()) * *radius;
-                let z = predict(r, &target);
-                input
-                    .measurements
-                    .push(Measurement {
-                        robot: i as u8,
-                        target: j as u8,
-                        range_cm: range_cm_from_m(z.x as f32),
-                        bearing: Bearing::from_rad(z.y as f32),
-                    })
-                    .unwrap();
-            }
-        }
+        let input = scenario::wire_input(k, cfg.dt, &robots, &circles);
         let s = seq_of(k);
         t.send(s, &Message::TickInput(input.clone())).unwrap();
         let (h, m) = t
