@@ -23,4 +23,14 @@ fn main() {
     if nucleo {
         println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
     }
+    if qemu {
+        // cortex-m-rt's `device` feature makes link.x include a device.x (a PAC's list of
+        // interrupt handler aliases). The QEMU board has no PAC: its `__INTERRUPTS` points every
+        // IRQ at DefaultHandler, so the list is empty.
+        fs::write(
+            out.join("device.x"),
+            "/* mps2-an386: every IRQ is DefaultHandler (src/board/qemu.rs) */\n",
+        )
+        .expect("write device.x");
+    }
 }

@@ -126,30 +126,46 @@ pub enum ChunkError {
     Malformed,
 }
 
-impl core::fmt::Display for ChunkError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
+impl crate::describe::Describe for ChunkError {
+    fn describe(&self, out: &mut dyn crate::describe::Sink) {
+        match *self {
             ChunkError::BadTotalLength { total_len } => {
-                write!(
-                    f,
-                    "config_begin.total_len: {total_len} not in 1..={CONFIG_MAX_LEN}"
-                )
+                out.text("config_begin.total_len: ");
+                out.number(u32::from(total_len));
+                out.text(" not in 1..=");
+                out.number(CONFIG_MAX_LEN as u32);
             }
             ChunkError::BadChunkCount { chunk_count } => {
-                write!(
-                    f,
-                    "config_begin.chunk_count: {chunk_count} does not match total_len"
-                )
+                out.text("config_begin.chunk_count: ");
+                out.number(u32::from(chunk_count));
+                out.text(" does not match total_len");
             }
-            ChunkError::NoTransfer => f.write_str("config_chunk: no transfer in progress"),
+            ChunkError::NoTransfer => out.text("config_chunk: no transfer in progress"),
             ChunkError::OutOfOrder { expected, got } => {
-                write!(f, "config_chunk.index: got {got}, expected {expected}")
+                out.text("config_chunk.index: got ");
+                out.number(u32::from(got));
+                out.text(", expected ");
+                out.number(u32::from(expected));
             }
-            ChunkError::Duplicate { index } => write!(f, "config_chunk.index: {index} duplicate"),
-            ChunkError::BadLength { index } => write!(f, "config_chunk[{index}].data: bad length"),
-            ChunkError::CrcMismatch => f.write_str("config: CRC mismatch"),
-            ChunkError::Malformed => f.write_str("config: does not parse"),
+            ChunkError::Duplicate { index } => {
+                out.text("config_chunk.index: ");
+                out.number(u32::from(index));
+                out.text(" duplicate");
+            }
+            ChunkError::BadLength { index } => {
+                out.text("config_chunk[");
+                out.number(u32::from(index));
+                out.text("].data: bad length");
+            }
+            ChunkError::CrcMismatch => out.text("config: CRC mismatch"),
+            ChunkError::Malformed => out.text("config: does not parse"),
         }
+    }
+}
+
+impl core::fmt::Display for ChunkError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        crate::describe::display(self, f)
     }
 }
 

@@ -13,6 +13,7 @@
 //! | [`decoder`] | [`Decoder`] | finds frames in an arbitrary byte stream, counts errors |
 //! | [`config`] | [`ConfigSplitter`], [`ConfigAssembler`] | a Config larger than a frame, in chunks |
 //! | [`transport`] | [`Transport`] | frames over `embedded_io::Read + Write` |
+//! | [`describe`] | [`describe::Describe`], [`describe::Sink`] | error texts and log lines without `core::fmt` |
 //!
 //! Every byte on the line is untrusted. A frame becomes a message only if its COBS is valid,
 //! its CRC-32C matches, its version and kind are known, and its payload parses exactly, with no
@@ -54,6 +55,7 @@
 
 pub mod config;
 pub mod decoder;
+pub mod describe;
 pub mod frame;
 pub mod message;
 pub mod transport;

@@ -701,6 +701,16 @@ impl Nack {
         }
         Nack { code, detail: s }
     }
+
+    /// A Nack whose detail is `detail`'s text ([`crate::describe`]), cut to fit.
+    pub fn describing(code: NackCode, detail: &(impl crate::describe::Describe + ?Sized)) -> Nack {
+        let mut t = crate::describe::Text::<NACK_DETAIL_LEN>::new();
+        detail.describe(&mut t);
+        Nack {
+            code,
+            detail: t.into_string(),
+        }
+    }
 }
 
 impl core::fmt::Display for NackCode {

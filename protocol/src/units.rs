@@ -36,19 +36,52 @@ pub fn m_from_range_cm(cm: u16) -> f32 {
     f32::from(cm) / CM_PER_M
 }
 
-/// A velocity component in m/s to mm/s, rounded toward zero and saturating at the i16 range.
+/// A velocity component in m/s to mm/s, rounded toward zero and saturating at the i16 range
+/// (NaN is 0).
 ///
 /// Rounding toward zero means `|mps_from_mm_s(mm_s_from_mps(v))| <= |v|`: a quantised command
-/// never exceeds the bound the planner enforced on the float. The product is formed in f64,
-/// where an f32 times 1000 is exact, so no rounding of the product can push it up.
+/// never exceeds the bound the planner enforced on the float. The product v·1000 is formed
+/// exactly, in integers (v = ±m·2^e with m < 2²⁴, so m·1000 < 2³⁴), so no rounding of it can
+/// push it up; this is the value `(f64::from(v) * 1000.0) as i16` gives (an f32 times 1000 is
+/// exact in f64), without f64 arithmetic, which is software on the Cortex-M4F.
 pub fn mm_s_from_mps(v: f32) -> i16 {
-    (f64::from(v) * MM_S_PER_M_S) as i16
+    let bits = v.to_bits();
+    let negative = bits >> 31 != 0;
+    let biased = (bits >> 23) & 0xFF;
+    let fraction = bits & 0x7F_FFFF;
+    let magnitude: u64 = if biased == 0xFF {
+        if fraction != 0 {
+            return 0; // NaN
+        }
+        u64::MAX // ±∞
+    } else {
+        // |v| = m · 2^(e − 150), subnormals with e = 1 and no implicit bit.
+        let (m, e) = if biased == 0 {
+            (fraction, 1)
+        } else {
+            (fraction | 0x80_0000, biased)
+        };
+        let product = u64::from(m) * MM_S_PER_M_S as u64;
+        if e >= 150 {
+            // |v| ≥ 2²³ m/s: saturated whatever the shift.
+            product << (e - 150).min(20)
+        } else {
+            product.checked_shr(150 - e).unwrap_or(0)
+        }
+    };
+    if negative {
+        // −32 768 ..= 0
+        -(magnitude.min(32_768) as i32) as i16
+    } else {
+        magnitude.min(i16::MAX as u64) as i16
+    }
 }
 
-/// A velocity component in mm/s to m/s. Correctly rounded, hence monotone: see
-/// [`mm_s_from_mps`].
+/// A velocity component in mm/s to m/s, correctly rounded, hence monotone: see
+/// [`mm_s_from_mps`]. (One f32 division of two exact operands: the same value as rounding the
+/// f64 quotient, which would be software on the Cortex-M4F.)
 pub fn mps_from_mm_s(v: i16) -> f32 {
-    (f64::from(v) / MM_S_PER_M_S) as f32
+    f32::from(v) / MM_S_PER_M_S as f32
 }
 
 /// Wraps an angle to (−π, π].
@@ -145,6 +178,47 @@ mod tests {
         assert_eq!(Bearing::from_rad(-PI).0, 0x8000);
         assert_eq!(Bearing(0x8000).to_rad(), PI);
         assert_eq!(Bearing::from_rad(0.0).0, 0);
+    }
+
+    /// The integer forms give what the f64 forms they replace gave.
+    #[test]
+    fn command_conversions_equal_their_f64_forms() {
+        let by_f64 = |v: f32| (f64::from(v) * MM_S_PER_M_S) as i16;
+        // Every bit pattern with a stride (all signs, exponents, NaNs, subnormals) …
+        let mut bits = 0u32;
+        loop {
+            let v = f32::from_bits(bits);
+            assert_eq!(mm_s_from_mps(v), by_f64(v), "{v:e} ({bits:#x})");
+            match bits.checked_add(4_999) {
+                Some(b) => bits = b,
+                None => break,
+            }
+        }
+        // … and both sides of every mm/s boundary in range.
+        for k in -40_000..=40_000 {
+            let v = k as f32 / 1000.0;
+            for w in [v, v.next_up(), v.next_down()] {
+                assert_eq!(mm_s_from_mps(w), by_f64(w), "{w:e}");
+            }
+        }
+        for v in [
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE,
+            f32::MAX,
+            f32::MIN,
+            32.767,
+            -32.768,
+        ] {
+            assert_eq!(mm_s_from_mps(v), by_f64(v), "{v:e}");
+        }
+        for v in i16::MIN..=i16::MAX {
+            assert_eq!(
+                mps_from_mm_s(v),
+                (f64::from(v) / MM_S_PER_M_S) as f32,
+                "{v}"
+            );
+        }
     }
 
     #[test]

@@ -20,24 +20,19 @@ compile_error!("features `qemu` and `nucleo-f446re` are exclusive: pick one boar
 compile_error!("enable a board feature: `qemu` (default) or `nucleo-f446re`");
 
 pub mod board;
+pub mod log;
 pub mod stack;
 
-#[doc(hidden)]
-#[cfg(feature = "qemu")]
-pub use cortex_m_semihosting as __semihosting;
-#[doc(hidden)]
-#[cfg(feature = "nucleo-f446re")]
-pub use defmt as __defmt;
-
-/// Logs a line: semihosting (QEMU's stdout) under `qemu`, defmt over RTT on a board. The
-/// arguments must format under both (`{}` with integers and `&str` does).
+/// Logs a line made of the pieces given, in order and without separators: `&str`s, integers
+/// (`u8`, `u32`) and [`log::Hex`]: `info!("used ", n, " bytes")`. Semihosting (QEMU's stdout)
+/// under `qemu`, defmt over RTT on a board. The line is built with
+/// [`protocol::describe`], not `core::fmt`, which would cost the image about 3 KB of flash.
 #[macro_export]
 macro_rules! info {
-    ($($arg:tt)*) => {{
-        #[cfg(feature = "qemu")]
-        $crate::__semihosting::hprintln!($($arg)*);
-        #[cfg(feature = "nucleo-f446re")]
-        $crate::__defmt::info!($($arg)*);
+    ($($piece:expr),+ $(,)?) => {{
+        let mut line = $crate::log::Line::new();
+        $( $crate::log::put(&mut line, &$piece); )+
+        line.emit();
     }};
 }
 
@@ -99,8 +94,8 @@ impl<U: embedded_io::Write> embedded_io::Write for Watched<U> {
         self.inner.flush()?;
         let used = stack::high_water();
         info!(
-            "{} {} used {}",
-            STACK_REPORT_PREFIX, self.replies, used as u32
+            STACK_REPORT_PREFIX,
+            " ", self.replies, " used ", used as u32
         );
         self.replies = self.replies.wrapping_add(1);
         stack::paint();

@@ -91,7 +91,7 @@ impl<F: Real> TargetFilter<F> {
         h[(0, 1)] = hr.y;
         h[(1, 0)] = hb.x;
         h[(1, 1)] = hb.y;
-        let d = (p.norm_squared() + F::lit(GEOMETRY_EPS)).sqrt();
+        let d = (p.norm_squared() + F::lit(GEOMETRY_EPS)).root();
         let (a, b) = information(sensor, d);
         let r = Matrix2::new(F::one() / a, F::zero(), F::zero(), F::one() / b);
         let zhat = predict(robot, &target);

@@ -75,7 +75,7 @@ pub fn cholesky_in_place<F: Real>(a: &mut SymMatrix<F>, m: usize) -> Result<(), 
         if !(d > F::zero()) || !d.finite() {
             return Err(j);
         }
-        let l = d.sqrt();
+        let l = d.root();
         a.set(j, j, l);
         let inv = F::one() / l;
         for i in j + 1..m {

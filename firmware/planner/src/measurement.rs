@@ -64,14 +64,14 @@ pub fn information<F: Real>(model: &SensorModel<F>, d: F) -> (F, F) {
 #[inline]
 pub fn predict<F: Real>(robot: &Vector2<F>, target: &Vector2<F>) -> Vector2<F> {
     let r = target - robot;
-    Vector2::new(r.norm(), r.y.atan2(r.x))
+    Vector2::new(r.norm_squared().root(), r.y.atan2(r.x))
 }
 
 /// The Jacobian rows (range, bearing) with respect to the target position, for `p = y − t`.
 #[inline]
 pub fn jacobian<F: Real>(p: &Vector2<F>) -> (Vector2<F>, Vector2<F>) {
     let s = p.norm_squared() + F::lit(GEOMETRY_EPS);
-    let d = s.sqrt();
+    let d = s.root();
     (-p / d, Vector2::new(p.y, -p.x) / s)
 }
 
@@ -79,7 +79,7 @@ pub fn jacobian<F: Real>(p: &Vector2<F>) -> (Vector2<F>, Vector2<F>) {
 #[inline]
 pub fn information_matrix<F: Real>(model: &SensorModel<F>, p: &Vector2<F>) -> Matrix2<F> {
     let s = p.norm_squared() + F::lit(GEOMETRY_EPS);
-    let (a, b) = information(model, s.sqrt());
+    let (a, b) = information(model, s.root());
     let q = Vector2::new(p.y, -p.x);
     p * p.transpose() * (a / s) + q * q.transpose() * (b / (s * s))
 }
@@ -122,7 +122,7 @@ pub fn information_coefficients<F: Real>(
     let two = F::lit(2.0);
     let half = F::lit(0.5);
     let s = p.norm_squared() + F::lit(GEOMETRY_EPS);
-    let rho = s.sqrt();
+    let rho = s.root();
     let floor = F::lit(INFORMATION_FLOOR);
     let (sr, sb) = (model.range_shape, model.bearing_shape);
     let e_a = model.range_peak * (-sr * rho).exp();

@@ -7,6 +7,8 @@
 
 use core::fmt;
 
+use protocol::describe::{self, Describe, Sink};
+
 use heapless::Vec;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 
@@ -280,7 +282,7 @@ impl<F: Real> Config<F> {
             finite(z.mean.y, Fd::SensingMean(i))?;
             spd2(&z.cov, Fd::SensingCov(i))?;
             positive(z.radius, Fd::SensingRadius(i))?;
-            open_interval(z.eps, 0.0, 0.5, Fd::SensingEps(i))?;
+            open_interval(z.eps, F::zero(), F::lit(0.5), Fd::SensingEps(i))?;
         }
         for (i, z) in self.comm_zones.iter().enumerate() {
             let i = i as u8;
@@ -288,7 +290,7 @@ impl<F: Real> Config<F> {
             finite(z.mean.y, Fd::CommMean(i))?;
             spd2(&z.cov, Fd::CommCov(i))?;
             positive(z.delta, Fd::CommDelta(i))?;
-            open_interval(z.eps, 0.5, 1.0, Fd::CommEps(i))?;
+            open_interval(z.eps, F::lit(0.5), F::one(), Fd::CommEps(i))?;
         }
         non_negative(self.comm_range, Fd::CommRange)?;
         non_negative(self.min_separation, Fd::MinSeparation)?;
@@ -339,9 +341,9 @@ fn non_negative<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
     }
 }
 
-fn open_interval<F: Real>(v: F, lo: f64, hi: f64, field: Field) -> Result<(), ConfigError> {
+fn open_interval<F: Real>(v: F, lo: F, hi: F, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
-    if v > F::lit(lo) && v < F::lit(hi) {
+    if v > lo && v < hi {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::OutOfRange))
@@ -378,11 +380,36 @@ fn spd4<F: Real>(m: &Matrix4<F>, field: Field) -> Result<(), ConfigError> {
             }
         }
     }
-    if m.symmetric_part().cholesky().is_some() {
+    if positive_definite4(&m.symmetric_part()) {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotPositiveDefinite))
     }
+}
+
+/// Whether the Cholesky factorisation of the symmetric `a` succeeds with every pivot > 0.
+/// (Not nalgebra's `cholesky()`: it links libm's software square root into the f32 image.)
+fn positive_definite4<F: Real>(a: &Matrix4<F>) -> bool {
+    let mut l = [[F::zero(); 4]; 4];
+    for j in 0..4 {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > F::zero()) || !d.finite() {
+            return false;
+        }
+        let ljj = d.root();
+        l[j][j] = ljj;
+        for i in j + 1..4 {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / ljj;
+        }
+    }
+    true
 }
 
 /// A configuration field, with the index of the list entry it belongs to.
@@ -419,41 +446,54 @@ pub enum Field {
     SolverMaxIterations,
 }
 
-impl fmt::Display for Field {
+impl Describe for Field {
     /// The field's path as written in a problem or scenario file.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+    fn describe(&self, out: &mut dyn Sink) {
         use Field::*;
-        match self {
-            Dt => f.write_str("dt"),
-            UMax => f.write_str("u_max"),
-            Workspace => f.write_str("workspace"),
-            WTrace => f.write_str("w_trace"),
-            WControl => f.write_str("w_control"),
-            ControlEta => f.write_str("eta"),
-            SensorRangePeak => f.write_str("sensor.range_peak"),
-            SensorRangeShape => f.write_str("sensor.range_shape"),
-            SensorBearingPeak => f.write_str("sensor.bearing_peak"),
-            SensorBearingShape => f.write_str("sensor.bearing_shape"),
-            ProcessNoise => f.write_str("process_noise"),
-            Robots => f.write_str("robots"),
-            Targets => f.write_str("targets"),
-            TargetMean(i) => write!(f, "targets[{i}].mean"),
-            TargetCov(i) => write!(f, "targets[{i}].cov"),
-            SensingZones => f.write_str("sensing_zones"),
-            SensingMean(i) => write!(f, "sensing_zones[{i}].mean"),
-            SensingCov(i) => write!(f, "sensing_zones[{i}].cov"),
-            SensingRadius(i) => write!(f, "sensing_zones[{i}].radius"),
-            SensingEps(i) => write!(f, "sensing_zones[{i}].eps"),
-            CommZones => f.write_str("comm_zones"),
-            CommMean(i) => write!(f, "comm_zones[{i}].mean"),
-            CommCov(i) => write!(f, "comm_zones[{i}].cov"),
-            CommDelta(i) => write!(f, "comm_zones[{i}].delta"),
-            CommEps(i) => write!(f, "comm_zones[{i}].eps"),
-            CommRange => f.write_str("comm_range"),
-            MinSeparation => f.write_str("min_separation"),
-            SolverTolerance => f.write_str("solver.tolerance"),
-            SolverMaxIterations => f.write_str("solver.max_iterations"),
+        let (name, index, rest) = match *self {
+            Dt => ("dt", None, ""),
+            UMax => ("u_max", None, ""),
+            Workspace => ("workspace", None, ""),
+            WTrace => ("w_trace", None, ""),
+            WControl => ("w_control", None, ""),
+            ControlEta => ("eta", None, ""),
+            SensorRangePeak => ("sensor.range_peak", None, ""),
+            SensorRangeShape => ("sensor.range_shape", None, ""),
+            SensorBearingPeak => ("sensor.bearing_peak", None, ""),
+            SensorBearingShape => ("sensor.bearing_shape", None, ""),
+            ProcessNoise => ("process_noise", None, ""),
+            Robots => ("robots", None, ""),
+            Targets => ("targets", None, ""),
+            TargetMean(i) => ("targets", Some(i), ".mean"),
+            TargetCov(i) => ("targets", Some(i), ".cov"),
+            SensingZones => ("sensing_zones", None, ""),
+            SensingMean(i) => ("sensing_zones", Some(i), ".mean"),
+            SensingCov(i) => ("sensing_zones", Some(i), ".cov"),
+            SensingRadius(i) => ("sensing_zones", Some(i), ".radius"),
+            SensingEps(i) => ("sensing_zones", Some(i), ".eps"),
+            CommZones => ("comm_zones", None, ""),
+            CommMean(i) => ("comm_zones", Some(i), ".mean"),
+            CommCov(i) => ("comm_zones", Some(i), ".cov"),
+            CommDelta(i) => ("comm_zones", Some(i), ".delta"),
+            CommEps(i) => ("comm_zones", Some(i), ".eps"),
+            CommRange => ("comm_range", None, ""),
+            MinSeparation => ("min_separation", None, ""),
+            SolverTolerance => ("solver.tolerance", None, ""),
+            SolverMaxIterations => ("solver.max_iterations", None, ""),
+        };
+        out.text(name);
+        if let Some(i) = index {
+            out.text("[");
+            out.number(u32::from(i));
+            out.text("]");
         }
+        out.text(rest);
+    }
+}
+
+impl fmt::Display for Field {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        describe::display(self, f)
     }
 }
 
@@ -472,9 +512,9 @@ pub enum Reason {
     Empty,
 }
 
-impl fmt::Display for Reason {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
+impl Describe for Reason {
+    fn describe(&self, out: &mut dyn Sink) {
+        out.text(match self {
             Reason::NotFinite => "not finite",
             Reason::NotPositive => "must be > 0",
             Reason::Negative => "must be >= 0",
@@ -484,6 +524,12 @@ impl fmt::Display for Reason {
             Reason::OverCapacity => "over capacity",
             Reason::Empty => "empty (min >= max)",
         })
+    }
+}
+
+impl fmt::Display for Reason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        describe::display(self, f)
     }
 }
 
@@ -500,14 +546,22 @@ impl ConfigError {
     }
 }
 
+impl Describe for ConfigError {
+    fn describe(&self, out: &mut dyn Sink) {
+        self.field.describe(out);
+        out.text(": ");
+        self.reason.describe(out);
+        match (self.reason, self.field) {
+            (Reason::OutOfRange, Field::SensingEps(_)) => out.text(", need 0 < eps < 0.5"),
+            (Reason::OutOfRange, Field::CommEps(_)) => out.text(", need 0.5 < eps < 1"),
+            _ => {}
+        }
+    }
+}
+
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.field, self.reason)?;
-        match (self.reason, self.field) {
-            (Reason::OutOfRange, Field::SensingEps(_)) => f.write_str(", need 0 < eps < 0.5"),
-            (Reason::OutOfRange, Field::CommEps(_)) => f.write_str(", need 0.5 < eps < 1"),
-            _ => Ok(()),
-        }
+        describe::display(self, f)
     }
 }
 

@@ -172,8 +172,8 @@ impl<F: Real> Problem<F> {
                 let (mut lo, mut hi) = (-u_max, u_max);
                 if let Some(ws) = &config.workspace {
                     let x = positions[i][k];
-                    lo = ((ws.min[k] - x) / config.dt).max(-u_max).min(u_max);
-                    hi = ((ws.max[k] - x) / config.dt).max(-u_max).min(u_max);
+                    lo = ((ws.min[k] - x) / config.dt).fmax(-u_max).fmin(u_max);
+                    hi = ((ws.max[k] - x) / config.dt).fmax(-u_max).fmin(u_max);
                 }
                 p.lower[2 * i + k] = lo;
                 p.upper[2 * i + k] = hi;
@@ -241,7 +241,7 @@ impl<F: Real> Problem<F> {
     fn control_cost(&self, ux: F, uy: F) -> F {
         let n2 = ux * ux + uy * uy;
         match self.control {
-            ControlCost::Norm { eta } => (n2 + eta * eta).sqrt(),
+            ControlCost::Norm { eta } => (n2 + eta * eta).root(),
             ControlCost::Squared => n2,
         }
     }
@@ -330,7 +330,7 @@ impl<F: Real> Problem<F> {
             let (ux, uy) = (u[2 * i], u[2 * i + 1]);
             match self.control {
                 ControlCost::Norm { eta } => {
-                    let nrm = (ux * ux + uy * uy + eta * eta).sqrt();
+                    let nrm = (ux * ux + uy * uy + eta * eta).root();
                     effort += nrm;
                     grad[2 * i] += w2 * ux / nrm;
                     grad[2 * i + 1] += w2 * uy / nrm;
@@ -372,7 +372,7 @@ impl<F: Real> Problem<F> {
         match self.control {
             ControlCost::Norm { eta } => {
                 let v = Vector2::new(u[2 * i], u[2 * i + 1]);
-                let n = (v.norm_squared() + eta * eta).sqrt();
+                let n = (v.norm_squared() + eta * eta).root();
                 v * v.transpose() * (self.w_control / (n * n * n))
             }
             ControlCost::Squared => Matrix2::zeros(),
@@ -399,7 +399,7 @@ impl<F: Real> Problem<F> {
                     let m = z.term(&y);
                     for j in 0..n {
                         if self.neighbours[i] & (1 << j) != 0 {
-                            let c = ((y - self.next_position(u, j)).norm_squared() + guard).sqrt();
+                            let c = ((y - self.next_position(u, j)).norm_squared() + guard).root();
                             f(
                                 ConstraintId::Comm {
                                     robot: i as u8,
@@ -433,7 +433,7 @@ impl<F: Real> Problem<F> {
     pub fn min_constraint(&self, u: &[F]) -> F {
         let inf = F::lit(f64::INFINITY);
         let mut m = inf;
-        self.for_each_constraint(u, |_, v| m = if v.finite() { m.min(v) } else { -inf });
+        self.for_each_constraint(u, |_, v| m = if v.finite() { m.fmin(v) } else { -inf });
         m
     }
 
@@ -511,7 +511,7 @@ impl<F: Real> Problem<F> {
                     }
                     // −δ·‖w‖, w = y_i − y_j (guarded so coincident robots stay finite).
                     let w = y - self.next_position(u, j);
-                    let c = (w.norm_squared() + guard).sqrt();
+                    let c = (w.norm_squared() + guard).root();
                     let gw = w / c;
                     let d = z.delta;
                     let mut local = LocalConstraint {

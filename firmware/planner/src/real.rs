@@ -1,4 +1,11 @@
 //! The scalar type the planner is generic over: `f32` on the MCU, `f64` on the host.
+//!
+//! Besides nalgebra's `RealField`, [`Real`] has the few operations whose `RealField` versions
+//! are slow or large on the Cortex-M4F, where they matter most: the square root
+//! ([`Real::root`]: the FPU's `vsqrt.f32` instead of libm's software routine) and the IEEE
+//! `maxNum`/`minNum` ([`Real::fmax`], [`Real::fmin`]: two compares instead of a call to
+//! `fmaxf`/`fminf`, which the M4F has no instruction for), and conversions that do not go
+//! through `f64` (soft-float on the M4F).
 
 use nalgebra::RealField;
 
@@ -23,6 +30,22 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn min_tolerance() -> Self;
     /// `true` when the value is neither NaN nor infinite.
     fn finite(self) -> bool;
+    /// The square root, correctly rounded (as `RealField::sqrt`): NaN below 0.
+    fn root(self) -> Self;
+    /// The larger of the two; if one is NaN, the other (IEEE 754 `maxNum`, as
+    /// `RealField::max`).
+    fn fmax(self, other: Self) -> Self;
+    /// The smaller of the two; if one is NaN, the other (IEEE 754 `minNum`).
+    fn fmin(self, other: Self) -> Self;
+    /// An `f32` (exact for both types).
+    fn from_single(x: f32) -> Self;
+    /// Rounded to `f32` (to nearest).
+    fn to_single(self) -> f32;
+    /// A count, `n as Self` (exact below 2²⁴ in f32).
+    fn from_count(n: usize) -> Self;
+    /// `ms / 1000` (seconds from milliseconds), correctly rounded: in f32 without f64
+    /// arithmetic up to 2²⁴ ms (4.6 h); above that within one ulp.
+    fn from_millis(ms: u32) -> Self;
 }
 
 impl Real for f64 {
@@ -54,6 +77,34 @@ impl Real for f64 {
     fn finite(self) -> bool {
         self.is_finite()
     }
+    #[inline(always)]
+    fn root(self) -> Self {
+        libm::sqrt(self)
+    }
+    #[inline(always)]
+    fn fmax(self, other: Self) -> Self {
+        self.max(other)
+    }
+    #[inline(always)]
+    fn fmin(self, other: Self) -> Self {
+        self.min(other)
+    }
+    #[inline(always)]
+    fn from_single(x: f32) -> Self {
+        f64::from(x)
+    }
+    #[inline(always)]
+    fn to_single(self) -> f32 {
+        self as f32
+    }
+    #[inline(always)]
+    fn from_count(n: usize) -> Self {
+        n as f64
+    }
+    #[inline(always)]
+    fn from_millis(ms: u32) -> Self {
+        f64::from(ms) / 1000.0
+    }
 }
 
 impl Real for f32 {
@@ -84,5 +135,125 @@ impl Real for f32 {
     #[inline(always)]
     fn finite(self) -> bool {
         self.is_finite()
+    }
+    #[inline(always)]
+    fn root(self) -> Self {
+        sqrt_f32(self)
+    }
+    #[inline(always)]
+    fn fmax(self, other: Self) -> Self {
+        // maxNum as libm's fmaxf computes it (NaN only if both are).
+        if self.is_nan() || self < other {
+            other
+        } else {
+            self
+        }
+    }
+    #[inline(always)]
+    fn fmin(self, other: Self) -> Self {
+        if self.is_nan() || other < self {
+            other
+        } else {
+            self
+        }
+    }
+    #[inline(always)]
+    fn from_single(x: f32) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn to_single(self) -> f32 {
+        self
+    }
+    #[inline(always)]
+    fn from_count(n: usize) -> Self {
+        n as f32
+    }
+    #[inline(always)]
+    fn from_millis(ms: u32) -> Self {
+        if ms < 1 << 24 {
+            // Both operands exact and one correctly rounded division: the same value as
+            // rounding the f64 quotient (53 ≥ 2·24 + 2 bits, so that double rounding is exact).
+            ms as f32 / 1000.0
+        } else {
+            (ms / 1000) as f32 + (ms % 1000) as f32 / 1000.0
+        }
+    }
+}
+
+/// `vsqrt.f32` on an ARM core with an FPU (thumbv7em-none-eabihf): a few instructions, where
+/// libm's `sqrtf` (which `RealField::sqrt` calls without std) runs about a hundred and takes
+/// 480 bytes of flash. Both are correctly rounded, so the results are the same.
+///
+/// Rust exposes the FPU's register class to `asm!` only with the `vfp2` target feature, which
+/// would also enable f64 instructions the M4F lacks; so the operands travel in core registers
+/// and `s0` is saved and restored around the instruction.
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[inline(always)]
+#[allow(unsafe_code)]
+fn sqrt_f32(x: f32) -> f32 {
+    let r: u32;
+    // SAFETY: register-only FPU instructions; s0 is restored before the block ends, and no
+    // memory, stack or flags are touched (FPSCR's cumulative exception bits aside, which
+    // nothing here reads).
+    unsafe {
+        core::arch::asm!(
+            "vmov {save}, s0",
+            "vmov s0, {x}",
+            "vsqrt.f32 s0, s0",
+            "vmov {r}, s0",
+            "vmov s0, {save}",
+            x = in(reg) x.to_bits(),
+            r = lateout(reg) r,
+            save = out(reg) _,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    f32::from_bits(r)
+}
+
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[inline(always)]
+fn sqrt_f32(x: f32) -> f32 {
+    libm::sqrtf(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fmax_and_fmin_are_max_num_and_min_num() {
+        let nan = f32::NAN;
+        for (a, b) in [
+            (1.0f32, 2.0),
+            (2.0, 1.0),
+            (-0.5, 0.5),
+            (3.0, 3.0),
+            (1.0, nan),
+            (nan, 1.0),
+        ] {
+            assert_eq!(a.fmax(b), a.max(b), "max {a} {b}");
+            assert_eq!(a.fmin(b), a.min(b), "min {a} {b}");
+        }
+        assert!(nan.fmax(nan).is_nan() && nan.fmin(nan).is_nan());
+    }
+
+    #[test]
+    fn from_millis_matches_the_f64_quotient_rounded() {
+        let mut ms = 0u32;
+        while ms < 1 << 24 {
+            assert_eq!(
+                f32::from_millis(ms),
+                (f64::from(ms) / 1000.0) as f32,
+                "{ms}"
+            );
+            ms += 997;
+        }
+        for ms in [(1 << 24) - 1, 1 << 24, 123_456_789, u32::MAX] {
+            let want = f64::from(ms) / 1000.0;
+            let got = f64::from(f32::from_millis(ms));
+            assert!((got - want).abs() <= want * f64::from(f32::EPSILON), "{ms}");
+        }
     }
 }

@@ -118,7 +118,7 @@ impl<F: Real> RiskZone<F> {
     #[inline]
     pub fn distance_and_sigma(&self, y: &Vector2<F>) -> (F, F) {
         let (_, n, q) = self.guarded(y);
-        (n.sqrt(), (q / n).sqrt())
+        (n.root(), (q / n).root())
     }
 
     /// m(y) = D − c·σ.
@@ -133,9 +133,9 @@ impl<F: Real> RiskZone<F> {
     fn parts(&self, y: &Vector2<F>) -> TermParts<F> {
         let (v, n, q) = self.guarded(y);
         let two = F::lit(2.0);
-        let d = n.sqrt();
+        let d = n.root();
         let psi = q / n;
-        let sigma = psi.sqrt();
+        let sigma = psi.root();
         let grad_d = v / d;
         let grad_psi = (self.cov * v - v * psi) * (two / n);
         let grad_sigma = grad_psi / (two * sigma);

@@ -17,10 +17,10 @@
 //! transport's decoder and the loop goes on, so a corrupted frame can never become a command.
 
 use core::convert::Infallible;
-use core::fmt::Write as _;
 
-use heapless::{String, Vec};
+use heapless::Vec;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use protocol::describe::Describe;
 use protocol::units::{m_from_cm, m_from_range_cm, mm_s_from_mps};
 use protocol::{
     Capacities, Command, ConfigAck, ConfigAssembler, Header, HelloAck, Message, Nack, NackCode,
@@ -83,18 +83,20 @@ impl<F: Real> Default for Server<F> {
     }
 }
 
-fn nack(code: NackCode, detail: impl core::fmt::Display) -> Message {
-    let mut s: String<96> = String::new();
-    // Over-long details are cut by Nack::new; a formatting overflow only truncates.
-    let _ = write!(s, "{detail}");
-    Message::Nack(Nack::new(code, &s))
+/// A Nack with `detail`'s text, written without `core::fmt` (protocol::describe): on the MCU
+/// the formatting machinery would cost about 3 KB of flash.
+fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
+    Message::Nack(Nack::describing(code, detail))
 }
 
 impl<F: Real> Server<F> {
     pub fn new() -> Self {
         Self {
-            planner: Planner::new(Config::new(1, F::one(), F::one()))
-                .expect("the placeholder config is valid"),
+            // Not `expect`: its message would format the error with Debug (core::fmt on the MCU).
+            planner: match Planner::new(Config::new(1, F::one(), F::one())) {
+                Ok(p) => p,
+                Err(_) => panic!("the placeholder config is valid"),
+            },
             configured: false,
             assembler: ConfigAssembler::new(),
             pending_crc: 0,
@@ -121,7 +123,7 @@ impl<F: Real> Server<F> {
         self.stats.frames += 1;
         let reply = match msg {
             Message::Hello(h) if h.protocol_version != PROTOCOL_VERSION => {
-                Some(nack(NackCode::UnsupportedVersion, h.protocol_version))
+                Some(nack(NackCode::UnsupportedVersion, &h.protocol_version))
             }
             Message::Hello(_) => Some(Message::HelloAck(HelloAck {
                 protocol_version: PROTOCOL_VERSION,
@@ -153,7 +155,7 @@ impl<F: Real> Server<F> {
         match self.assembler.handle(msg) {
             Ok(None) => None,
             Err(protocol::ChunkError::Duplicate { .. }) => None,
-            Err(e) => Some(nack(NackCode::BadChunk, e)),
+            Err(e) => Some(nack(NackCode::BadChunk, &e)),
             Ok(Some(wire)) => {
                 let applied = self.apply(&wire);
                 match applied {
@@ -164,9 +166,9 @@ impl<F: Real> Server<F> {
                         }))
                     }
                     Err(e) if e.reason == Reason::OverCapacity => {
-                        Some(nack(NackCode::CapacityExceeded, e))
+                        Some(nack(NackCode::CapacityExceeded, &e))
                     }
-                    Err(e) => Some(nack(NackCode::InvalidConfig, e)),
+                    Err(e) => Some(nack(NackCode::InvalidConfig, &e)),
                 }
             }
         }
@@ -208,8 +210,8 @@ impl<F: Real> Server<F> {
                     .iter()
                     .map(|c| Command {
                         vel_mm_s: [
-                            mm_s_from_mps(c[0].to_f64() as f32),
-                            mm_s_from_mps(c[1].to_f64() as f32),
+                            mm_s_from_mps(c[0].to_single()),
+                            mm_s_from_mps(c[1].to_single()),
                         ],
                     })
                     .collect();
@@ -218,14 +220,14 @@ impl<F: Real> Server<F> {
                     telemetry: Telemetry {
                         status,
                         iterations: out.iterations,
-                        objective: out.objective.to_f64() as f32,
-                        trace: out.traces.iter().map(|v| v.to_f64() as f32).collect(),
+                        objective: out.objective.to_single(),
+                        trace: out.traces.iter().map(|v| v.to_single()).collect(),
                         cost,
                     },
                 })
             }
-            Err(e @ TickError::Stale { .. }) => nack(NackCode::StaleSequence, e),
-            Err(e) => nack(NackCode::InvalidInput, e),
+            Err(e @ TickError::Stale { .. }) => nack(NackCode::StaleSequence, &e),
+            Err(e) => nack(NackCode::InvalidInput, &e),
         }
     }
 }
@@ -272,10 +274,10 @@ where
 
 /// A wire TickInput as the planner's input.
 pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F> {
-    let c = |x: f32| F::lit(f64::from(x));
+    let c = F::from_single;
     TickInput {
         seq,
-        time: F::lit(f64::from(t.time_ms) / 1000.0),
+        time: F::from_millis(t.time_ms),
         robots: t
             .robots
             .iter()
@@ -307,7 +309,7 @@ pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, Conf
     let n = usize::from(c.n_robots);
     check_count(n, MAX_ROBOTS, Field::Robots)?;
     // Built directly in F (no f64 intermediate: on the MCU the Config path's stack is the peak).
-    let d = |x: f32| F::lit(f64::from(x));
+    let d = F::from_single;
     let mut cfg = Config::<F>::new(n, d(c.dt_s), d(c.u_max_mps));
     cfg.workspace = c.workspace.map(|w| Workspace {
         min: Vector2::new(d(w[0]), d(w[1])),

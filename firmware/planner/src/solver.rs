@@ -209,8 +209,8 @@ impl<F: Real> Residuals<F> {
     /// The μ-subproblem's residual.
     fn at(&self, mu: F) -> F {
         self.stationarity
-            .max((self.comp_max - mu).abs())
-            .max((mu - self.comp_min).abs())
+            .fmax((self.comp_max - mu).abs())
+            .fmax((mu - self.comp_min).abs())
     }
 }
 
@@ -262,7 +262,7 @@ impl<F: Real> Default for Solver<F> {
 }
 
 fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
-    x.max(lo).min(hi)
+    x.fmax(lo).fmin(hi)
 }
 
 impl<F: Real> Solver<F> {
@@ -456,8 +456,10 @@ impl<F: Real> Solver<F> {
         // feasible.
         let mut best_min = -inf;
         let mut start = [F::zero(); NP];
-        for theta in [1.0, 0.75, 0.5, 0.0] {
-            let th = F::lit(theta);
+        // The blends in F before the loop: converting f64 literals inside it would be run-time
+        // soft-float in f32 on the MCU.
+        let blends = [F::one(), F::lit(0.75), F::lit(0.5), F::zero()];
+        for (b, &th) in blends.iter().enumerate() {
             for k in 0..n {
                 let w = warm
                     .get(k)
@@ -471,7 +473,7 @@ impl<F: Real> Solver<F> {
             if !m.finite() && m != inf {
                 return Err(SolveError::NonFinite);
             }
-            if m > best_min || theta == 1.0 {
+            if m > best_min || b == 0 {
                 best_min = m;
                 start[..n].copy_from_slice(&self.trial[..n]);
             }
@@ -488,7 +490,7 @@ impl<F: Real> Solver<F> {
             // Phase 1: a strictly feasible point, or the least-violation command.
             self.z_ref[..n].copy_from_slice(&start[..n]);
             self.z[n] = F::one() - best_min;
-            let tol1 = tol.max(F::lit(PHASE1_TOL));
+            let tol1 = tol.fmax(F::lit(PHASE1_TOL));
             self.warm_duals = false;
             let end = self.run(p, true, settings.mu_init, tol1, &mut iterations, cap);
             let feasible = matches!(end, LoopEnd::Phase1Feasible)
@@ -627,9 +629,9 @@ impl<F: Real> Solver<F> {
         }
         let mut scale = F::zero();
         for k in 0..n {
-            scale = scale.max(self.hess.get(k, k).abs());
+            scale = scale.fmax(self.hess.get(k, k).abs());
         }
-        self.curvature_scale = scale.max(F::lit(1e-12));
+        self.curvature_scale = scale.fmax(F::lit(1e-12));
         // self.grad accumulates the Lagrangian gradient ∇f − Σλ∇g − ν_lo + ν_hi.
         for k in 0..nn {
             self.grad_b[k] = F::zero();
@@ -658,8 +660,8 @@ impl<F: Real> Solver<F> {
                 count += 1;
                 lam_sum += l;
                 let c = l * g;
-                comp_min = comp_min.min(c);
-                comp_max = comp_max.max(c);
+                comp_min = comp_min.fmin(c);
+                comp_max = comp_max.fmax(c);
                 let inv = F::one() / g;
                 let sigma = l * inv;
                 let m = 2 * lc.n_robots;
@@ -709,8 +711,8 @@ impl<F: Real> Solver<F> {
             lam_sum += nl + nh;
             count += 2;
             for c in [nl * a, nh * b] {
-                comp_min = comp_min.min(c);
-                comp_max = comp_max.max(c);
+                comp_min = comp_min.fmin(c);
+                comp_max = comp_max.fmax(c);
             }
             self.hess.add(i, i, nl / a + nh / b);
             self.grad_b[i] += F::one() / b - F::one() / a;
@@ -719,13 +721,13 @@ impl<F: Real> Solver<F> {
         let mut stat = F::zero();
         for k in 0..nn {
             if self.is_free(k) {
-                stat = stat.max(self.grad[k].abs());
+                stat = stat.fmax(self.grad[k].abs());
             }
         }
         // IPOPT's scaling: large multipliers relax the stationarity test.
         let s_max = F::lit(100.0);
         let s_d = if count > 0 {
-            (lam_sum / F::lit(count as f64)).max(s_max) / s_max
+            (lam_sum / F::from_count(count)).fmax(s_max) / s_max
         } else {
             F::one()
         };
@@ -758,7 +760,7 @@ impl<F: Real> Solver<F> {
             }
             let l = lam[k];
             let dl = mu / g - l - l / g * jd;
-            lam[k] = (l + alpha * dl).max(floor * l);
+            lam[k] = (l + alpha * dl).fmax(floor * l);
             k += 1;
         });
         for i in 0..n {
@@ -767,8 +769,8 @@ impl<F: Real> Solver<F> {
             }
             let (a, b) = (self.z[i] - self.lo[i], self.hi[i] - self.z[i]);
             let (nl, nh, d) = (self.nu_lo[i], self.nu_hi[i], self.dir[i]);
-            self.nu_lo[i] = (nl + alpha * (mu / a - nl - nl / a * d)).max(floor * nl);
-            self.nu_hi[i] = (nh + alpha * (mu / b - nh + nh / b * d)).max(floor * nh);
+            self.nu_lo[i] = (nl + alpha * (mu / a - nl - nl / a * d)).fmax(floor * nl);
+            self.nu_hi[i] = (nh + alpha * (mu / b - nh + nh / b * d)).fmax(floor * nh);
         }
     }
 
@@ -786,7 +788,7 @@ impl<F: Real> Solver<F> {
         let nn = n + phase1 as usize;
         let margin = F::lit(INTERIOR_MARGIN);
         let mu_end = tol * F::lit(0.1);
-        let mut mu = mu0.max(mu_end);
+        let mut mu = mu0.fmax(mu_end);
         if !self.warm_duals {
             self.init_duals(p, phase1, mu);
         }
@@ -807,7 +809,7 @@ impl<F: Real> Solver<F> {
                     return LoopEnd::Converged;
                 }
                 if mu > mu_end && res.at(mu) <= F::lit(KAPPA_EPS) * mu {
-                    mu = mu_end.max((F::lit(KAPPA_MU) * mu).min(mu * mu.sqrt()));
+                    mu = mu_end.fmax((F::lit(KAPPA_MU) * mu).fmin(mu * mu.root()));
                     continue;
                 }
                 break;
@@ -830,7 +832,7 @@ impl<F: Real> Solver<F> {
                 return LoopEnd::Cap;
             }
             *iterations += 1;
-            let tau = F::lit(TAU_MIN).max(F::one() - mu);
+            let tau = F::lit(TAU_MIN).fmax(F::one() - mu);
             self.newton_direction(nn);
             let (mut alpha, mut slope) = self.step_bounds(nn, tau);
             // An exact Newton step that carries a robot across the tip of its norm's cone and
@@ -870,7 +872,7 @@ impl<F: Real> Solver<F> {
             // norm's cone): damp the next Newton step, as a trust region would.
             if alpha < F::lit(0.25) {
                 let floor = F::lit(1e-4) * self.curvature_scale;
-                self.damping = (self.damping * F::lit(4.0)).max(floor);
+                self.damping = (self.damping * F::lit(4.0)).fmax(floor);
             } else if alpha == F::one() {
                 self.damping /= F::lit(10.0);
                 if self.damping < F::lit(1e-8) * self.curvature_scale {
@@ -900,9 +902,9 @@ impl<F: Real> Solver<F> {
             let d = self.dir[k];
             slope += self.grad[k] * d;
             if d < F::zero() && self.lo[k] > -inf {
-                alpha = alpha.min(tau * (self.z[k] - self.lo[k]) / -d);
+                alpha = alpha.fmin(tau * (self.z[k] - self.lo[k]) / -d);
             } else if d > F::zero() && self.hi[k] < inf {
-                alpha = alpha.min(tau * (self.hi[k] - self.z[k]) / d);
+                alpha = alpha.fmin(tau * (self.hi[k] - self.z[k]) / d);
             }
         }
         (alpha, slope)
@@ -933,9 +935,9 @@ impl<F: Real> Solver<F> {
         let mut max_diag = F::zero();
         for a in 0..m {
             let i = self.free[a] as usize;
-            max_diag = max_diag.max(self.hess.get(i, i).abs());
+            max_diag = max_diag.fmax(self.hess.get(i, i).abs());
         }
-        max_diag.max(F::lit(1e-8))
+        max_diag.fmax(F::lit(1e-8))
     }
 
     /// For every robot whose step reverses its command, replace its step by −u_i: the
@@ -1015,7 +1017,7 @@ impl<F: Real> Solver<F> {
             tau = if tau == F::zero() {
                 let base = F::lit(1e-4) * self.newton_diagonal_scale(m);
                 if self.reg > F::zero() {
-                    (self.reg / F::lit(3.0)).max(base * F::lit(1e-4))
+                    (self.reg / F::lit(3.0)).fmax(base * F::lit(1e-4))
                 } else {
                     base
                 }

@@ -17,6 +17,7 @@
 
 use heapless::Vec;
 use nalgebra::Vector2;
+use protocol::describe::{self, Describe, Sink};
 
 use crate::capacity::{
     MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
@@ -117,18 +118,34 @@ pub enum TickError {
     NoPosition { robot: u8 },
 }
 
-impl core::fmt::Display for TickError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            TickError::Stale { seq, last } => write!(f, "seq {seq} is not newer than {last}"),
-            TickError::RobotCount { got, expected } => {
-                write!(f, "robots: got {got}, config has {expected}")
+impl Describe for TickError {
+    fn describe(&self, out: &mut dyn Sink) {
+        match *self {
+            TickError::Stale { seq, last } => {
+                out.text("seq ");
+                out.number(seq);
+                out.text(" is not newer than ");
+                out.number(last);
             }
-            TickError::Time => f.write_str("time: not finite or not increasing"),
+            TickError::RobotCount { got, expected } => {
+                out.text("robots: got ");
+                out.number(u32::from(got));
+                out.text(", config has ");
+                out.number(u32::from(expected));
+            }
+            TickError::Time => out.text("time: not finite or not increasing"),
             TickError::NoPosition { robot } => {
-                write!(f, "robots[{robot}].position: no valid position")
+                out.text("robots[");
+                out.number(u32::from(robot));
+                out.text("].position: no valid position");
             }
         }
+    }
+}
+
+impl core::fmt::Display for TickError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        describe::display(self, f)
     }
 }
 
@@ -299,7 +316,7 @@ impl<F: Real> Planner<F> {
         }
         let problem = Problem::new(&self.config, &positions[..n], sensing_mask, &terms);
         let settings = Settings {
-            tolerance: self.config.solver.tolerance.max(F::min_tolerance()),
+            tolerance: self.config.solver.tolerance.fmax(F::min_tolerance()),
             max_iterations: self.config.solver.max_iterations,
             ..Settings::default()
         };
@@ -331,7 +348,7 @@ impl<F: Real> Planner<F> {
                 // Stop: zero clamped into the box (the box always contains a point).
                 let mut c = [F::zero(); MAX_VARS];
                 for k in 0..nv {
-                    c[k] = F::zero().max(problem.lower[k]).min(problem.upper[k]);
+                    c[k] = F::zero().fmax(problem.lower[k]).fmin(problem.upper[k]);
                 }
                 c
             }
@@ -367,7 +384,7 @@ pub fn zone_reports<F: Real>(
         let mut c_star = F::zero();
         for j in 0..p.n_robots {
             if p.neighbours[i] & (1 << j) != 0 {
-                c_star = c_star.max(((y - p.next_position(u, j)).norm_squared() + guard).sqrt());
+                c_star = c_star.fmax(((y - p.next_position(u, j)).norm_squared() + guard).root());
             }
         }
         for (k, z) in p.comm.iter().enumerate() {

@@ -33,7 +33,14 @@ fn main() -> ! {
             );
         }
         let counts = clock.elapsed();
-        info!("{} {} instructions -> {} counts", PREFIX, 2 * loops, counts);
+        info!(
+            PREFIX,
+            " ",
+            2 * loops,
+            " instructions -> ",
+            counts,
+            " counts"
+        );
     }
     firmware::board::done()
 }

@@ -22,10 +22,13 @@ fn main() -> ! {
     let link: &'static mut Link =
         cortex_m::singleton!(: Link = Transport::new(Watched::new(uart))).expect("main runs once");
     info!(
-        "vigil firmware {} on {}: serving; {} bytes of stack painted",
+        "vigil firmware ",
         env!("CARGO_PKG_VERSION"),
+        " on ",
         board::NAME,
-        stack::size() as u32
+        ": serving; ",
+        stack::size() as u32,
+        " bytes of stack painted"
     );
     serve(link, server, &mut clock)
 }

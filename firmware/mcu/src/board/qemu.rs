@@ -15,7 +15,8 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::{SCB, SYST};
 use cortex_m_rt::{exception, ExceptionFrame};
-use cortex_m_semihosting::{debug, hprintln};
+use cortex_m_semihosting::debug;
+use protocol::describe::Sink as _;
 
 /// The board's name in logs.
 pub const NAME: &str = "mps2-an386 (QEMU)";
@@ -189,6 +190,22 @@ impl Board {
     }
 }
 
+/// External interrupts of the AN386 image (QEMU's `mps2-an386` NVIC has 32 IRQ lines).
+pub const IRQS: usize = 32;
+
+extern "C" {
+    /// cortex-m-rt's default exception handler (link.x provides it).
+    fn DefaultHandler();
+}
+
+/// The interrupt part of the vector table (cortex-m-rt feature `device`): the firmware enables
+/// no interrupt, so all of the AN386's IRQs go to DefaultHandler. 32 entries instead of the 240
+/// that cortex-m-rt reserves when it does not know the device (832 bytes of flash).
+#[link_section = ".vector_table.interrupts"]
+#[no_mangle]
+#[used]
+pub static __INTERRUPTS: [unsafe extern "C" fn(); IRQS] = [DefaultHandler; IRQS];
+
 /// Ends the QEMU run with a successful exit status.
 pub fn done() -> ! {
     debug::exit(debug::EXIT_SUCCESS);
@@ -205,18 +222,29 @@ pub fn fail() -> ! {
     }
 }
 
+/// Prints `panic at FILE:LINE`, then exits failing. Not the message: reading it keeps the
+/// formatting of every panic's arguments (`core::fmt`, about 1.3 KB of flash) in the image.
 #[panic_handler]
 fn panic(info: &core::panic::PanicInfo) -> ! {
-    hprintln!("panic: {}", info);
+    let mut line = crate::log::Line::new();
+    line.text("panic");
+    if let Some(l) = info.location() {
+        line.text(" at ");
+        line.text(l.file());
+        line.text(":");
+        line.number(l.line());
+    }
+    line.emit();
     fail()
 }
 
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
-    hprintln!(
-        "hard fault: pc {:#010x}, lr {:#010x}",
-        frame.pc(),
-        frame.lr()
+    crate::info!(
+        "hard fault: pc ",
+        crate::log::Hex(frame.pc()),
+        ", lr ",
+        crate::log::Hex(frame.lr())
     );
     fail()
 }

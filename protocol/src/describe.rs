@@ -1,0 +1,182 @@
+//! Short texts (Nack details, log lines) built without `core::fmt`.
+//!
+//! `core::fmt` costs an MCU image about 3 KB of flash (the formatter, integer and padding
+//! support, every `Display`/`Debug` reached through it). The texts the firmware sends or logs
+//! are only words and unsigned integers, so they are written through [`Sink`] instead: a type
+//! that [`Describe`]s itself writes its text piece by piece. The `Display` impls of the crate's
+//! errors and of the planner's go through the same [`Describe`] (see [`display`]), so the host
+//! and the firmware print the same text, written once.
+//!
+//! ```
+//! use protocol::describe::{Describe, Sink, Text};
+//! struct Late { seq: u32 }
+//! impl Describe for Late {
+//!     fn describe(&self, out: &mut dyn Sink) {
+//!         out.text("seq ");
+//!         out.number(self.seq);
+//!         out.text(" is late");
+//!     }
+//! }
+//! let mut t = Text::<16>::new();
+//! Late { seq: 42 }.describe(&mut t);
+//! assert_eq!(t.as_str(), "seq 42 is late");
+//! ```
+
+use heapless::String;
+
+/// Where a text goes.
+pub trait Sink {
+    /// Appends `s`.
+    fn text(&mut self, s: &str);
+
+    /// Appends `n` in decimal.
+    fn number(&mut self, n: u32) {
+        let mut digits = [0u8; 10];
+        let mut i = digits.len();
+        let mut n = n;
+        loop {
+            i -= 1;
+            digits[i] = b'0' + (n % 10) as u8;
+            n /= 10;
+            if n == 0 {
+                break;
+            }
+        }
+        // ASCII digits are UTF-8.
+        if let Ok(s) = core::str::from_utf8(&digits[i..]) {
+            self.text(s);
+        }
+    }
+
+    /// Appends `n` as `0x` and 8 hexadecimal digits.
+    fn hex(&mut self, n: u32) {
+        let mut digits = *b"0x00000000";
+        for k in 0..8 {
+            let d = ((n >> (28 - 4 * k)) & 0xF) as u8;
+            digits[2 + k] = if d < 10 { b'0' + d } else { b'a' + d - 10 };
+        }
+        if let Ok(s) = core::str::from_utf8(&digits) {
+            self.text(s);
+        }
+    }
+}
+
+/// A value with a short text, written into a [`Sink`].
+pub trait Describe {
+    /// Writes the text.
+    fn describe(&self, out: &mut dyn Sink);
+}
+
+impl Describe for str {
+    fn describe(&self, out: &mut dyn Sink) {
+        out.text(self);
+    }
+}
+
+impl Describe for u8 {
+    fn describe(&self, out: &mut dyn Sink) {
+        out.number(u32::from(*self));
+    }
+}
+
+impl Describe for u32 {
+    fn describe(&self, out: &mut dyn Sink) {
+        out.number(*self);
+    }
+}
+
+impl<T: Describe + ?Sized> Describe for &T {
+    fn describe(&self, out: &mut dyn Sink) {
+        (**self).describe(out);
+    }
+}
+
+/// A text of at most `N` bytes. What does not fit is dropped, cut at a character boundary.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Text<const N: usize>(String<N>);
+
+impl<const N: usize> Text<N> {
+    /// Empty.
+    pub const fn new() -> Self {
+        Text(String::new())
+    }
+
+    /// What was written (and fitted).
+    pub fn as_str(&self) -> &str {
+        self.0.as_str()
+    }
+
+    /// The text as a heapless string.
+    pub fn into_string(self) -> String<N> {
+        self.0
+    }
+
+    /// Empties it.
+    pub fn clear(&mut self) {
+        self.0.clear();
+    }
+}
+
+impl<const N: usize> Sink for Text<N> {
+    fn text(&mut self, s: &str) {
+        if self.0.push_str(s).is_ok() {
+            return;
+        }
+        for c in s.chars() {
+            if self.0.push(c).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+/// Writes `d`'s text to a formatter: the body of a `Display` impl for a [`Describe`] type.
+pub fn display(
+    d: &(impl Describe + ?Sized),
+    f: &mut core::fmt::Formatter<'_>,
+) -> core::fmt::Result {
+    struct Fmt<'a, 'b> {
+        f: &'a mut core::fmt::Formatter<'b>,
+        result: core::fmt::Result,
+    }
+    impl Sink for Fmt<'_, '_> {
+        fn text(&mut self, s: &str) {
+            if self.result.is_ok() {
+                self.result = self.f.write_str(s);
+            }
+        }
+    }
+    let mut sink = Fmt { f, result: Ok(()) };
+    d.describe(&mut sink);
+    sink.result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_and_hex_as_core_fmt_writes_them() {
+        for n in [0u32, 7, 10, 99, 100, 65_535, 1_000_000, u32::MAX] {
+            let mut t = Text::<32>::new();
+            t.number(n);
+            t.text(" ");
+            t.hex(n);
+            let want: heapless::String<32> = {
+                use core::fmt::Write;
+                let mut s = heapless::String::new();
+                write!(s, "{n} {n:#010x}").unwrap();
+                s
+            };
+            assert_eq!(t.as_str(), want.as_str());
+        }
+    }
+
+    #[test]
+    fn an_overlong_text_is_cut_at_a_character_boundary() {
+        let mut t = Text::<5>::new();
+        t.text("ab");
+        t.text("cdéf");
+        assert_eq!(t.as_str(), "abcd");
+    }
+}
