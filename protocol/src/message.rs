@@ -146,24 +146,31 @@ impl Message {
     /// Parses a body of the given kind. The body must be consumed exactly: trailing bytes are an
     /// error, so that one frame has exactly one meaning.
     pub(crate) fn read_payload(kind: Kind, bytes: &[u8]) -> Result<Message, postcard::Error> {
-        fn exact<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, postcard::Error> {
+        // Never inlined, and the message built in the return value: each kind's parse then has
+        // a frame of its own, one at a time, and the result is written where the caller wants
+        // it. (On the MCU, with every kind's body inlined here, this frame was 3.9 KB.)
+        #[inline(never)]
+        fn exact<'a, T: Deserialize<'a>>(
+            bytes: &'a [u8],
+            wrap: fn(T) -> Message,
+        ) -> Result<Message, postcard::Error> {
             match postcard::take_from_bytes::<T>(bytes)? {
-                (value, []) => Ok(value),
+                (value, []) => Ok(wrap(value)),
                 _ => Err(postcard::Error::DeserializeBadEncoding),
             }
         }
-        Ok(match kind {
-            Kind::Hello => Message::Hello(exact(bytes)?),
-            Kind::HelloAck => Message::HelloAck(exact(bytes)?),
-            Kind::ConfigBegin => Message::ConfigBegin(exact(bytes)?),
-            Kind::ConfigChunk => Message::ConfigChunk(exact(bytes)?),
-            Kind::TickInput => Message::TickInput(exact(bytes)?),
-            Kind::TickOutput => Message::TickOutput(exact(bytes)?),
-            Kind::Nack => Message::Nack(exact(bytes)?),
-            Kind::Heartbeat if bytes.is_empty() => Message::Heartbeat,
-            Kind::Heartbeat => return Err(postcard::Error::DeserializeBadEncoding),
-            Kind::ConfigAck => Message::ConfigAck(exact(bytes)?),
-        })
+        match kind {
+            Kind::Hello => exact(bytes, Message::Hello),
+            Kind::HelloAck => exact(bytes, Message::HelloAck),
+            Kind::ConfigBegin => exact(bytes, Message::ConfigBegin),
+            Kind::ConfigChunk => exact(bytes, Message::ConfigChunk),
+            Kind::TickInput => exact(bytes, Message::TickInput),
+            Kind::TickOutput => exact(bytes, Message::TickOutput),
+            Kind::Nack => exact(bytes, Message::Nack),
+            Kind::Heartbeat if bytes.is_empty() => Ok(Message::Heartbeat),
+            Kind::Heartbeat => Err(postcard::Error::DeserializeBadEncoding),
+            Kind::ConfigAck => exact(bytes, Message::ConfigAck),
+        }
     }
 }
 

@@ -99,20 +99,22 @@ impl<T: Read + Write> Transport<T> {
         loop {
             if self.rx_start < self.rx_end {
                 let pending = self.rx.get(self.rx_start..self.rx_end).unwrap_or(&[]);
-                let (left, outcome) = match self.decoder.feed(pending) {
-                    FeedResult::Consumed => (0, None),
+                // Each arm returns what it got directly: no intermediate holding a Message
+                // (≈ 1 KB, which on the MCU would be one more copy on the stack).
+                match self.decoder.feed(pending) {
+                    FeedResult::Consumed => self.rx_start = self.rx_end,
                     FeedResult::Frame {
                         header,
                         message,
                         remaining,
-                    } => (remaining.len(), Some(Ok((header, message)))),
-                    FeedResult::Error { error, remaining } => {
-                        (remaining.len(), Some(Err(RecvError::Decode(error))))
+                    } => {
+                        self.rx_start = self.rx_end - remaining.len();
+                        return Ok((header, message));
                     }
-                };
-                self.rx_start = self.rx_end - left;
-                if let Some(outcome) = outcome {
-                    return outcome;
+                    FeedResult::Error { error, remaining } => {
+                        self.rx_start = self.rx_end - remaining.len();
+                        return Err(RecvError::Decode(error));
+                    }
                 }
             }
             let n = self.io.read(&mut self.rx).map_err(RecvError::Io)?;

@@ -192,9 +192,15 @@ impl<F: Real> Server<F> {
             return nack(NackCode::NotConfigured, "send a Config first");
         }
         let planner = &mut self.planner;
-        let input = tick_from_wire::<F>(seq, t);
         clock.start();
-        let result = planner.tick(&input);
+        // The wire input converted entry by entry as the planner reads it (the same values as
+        // `tick_from_wire`), not into a TickInput<F> first: that would be 1.75 KB of stack.
+        let result = planner.tick_from(
+            seq,
+            F::from_millis(t.time_ms),
+            t.robots.iter().take(MAX_ROBOTS).map(robot_from_wire),
+            t.measurements.iter().map(measurement_from_wire),
+        );
         let cost = clock.elapsed();
         match result {
             Ok(out) => {
@@ -260,13 +266,17 @@ where
     F: Real,
 {
     loop {
-        match t.recv() {
-            Ok((header, msg)) => {
-                if let Some(reply) = server.handle(&header, &msg, clock) {
-                    t.send(header.seq, &reply).map_err(ServeError::Send)?;
-                }
+        // The received message is looked at where `recv` put it, not moved out: on the MCU a
+        // move is a copy of ≈ 1 KB of stack.
+        let received = t.recv();
+        if let Ok((header, msg)) = &received {
+            if let Some(reply) = server.handle(header, msg, clock) {
+                t.send(header.seq, &reply).map_err(ServeError::Send)?;
             }
-            Err(RecvError::Decode(_)) => continue,
+            continue;
+        }
+        match received {
+            Err(RecvError::Decode(_)) | Ok(_) => continue,
             Err(e) => return Err(ServeError::Recv(e)),
         }
     }
@@ -274,7 +284,6 @@ where
 
 /// A wire TickInput as the planner's input.
 pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F> {
-    let c = F::from_single;
     TickInput {
         seq,
         time: F::from_millis(t.time_ms),
@@ -282,22 +291,30 @@ pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F
             .robots
             .iter()
             .take(MAX_ROBOTS)
-            .map(|r| RobotInput {
-                position: Vector2::new(c(m_from_cm(r.pos_cm[0])), c(m_from_cm(r.pos_cm[1]))),
-                sensor_ok: r.sensor_ok,
-                link_ok: r.link_ok,
-            })
+            .map(robot_from_wire)
             .collect(),
-        measurements: t
-            .measurements
-            .iter()
-            .map(|m| MeasurementInput {
-                robot: m.robot,
-                target: m.target,
-                range: c(m_from_range_cm(m.range_cm)),
-                bearing: c(m.bearing.to_rad()),
-            })
-            .collect(),
+        measurements: t.measurements.iter().map(measurement_from_wire).collect(),
+    }
+}
+
+/// One robot of a wire TickInput as the planner's.
+pub fn robot_from_wire<F: Real>(r: &protocol::RobotInput) -> RobotInput<F> {
+    let c = F::from_single;
+    RobotInput {
+        position: Vector2::new(c(m_from_cm(r.pos_cm[0])), c(m_from_cm(r.pos_cm[1]))),
+        sensor_ok: r.sensor_ok,
+        link_ok: r.link_ok,
+    }
+}
+
+/// One measurement of a wire TickInput as the planner's.
+pub fn measurement_from_wire<F: Real>(m: &protocol::Measurement) -> MeasurementInput<F> {
+    let c = F::from_single;
+    MeasurementInput {
+        robot: m.robot,
+        target: m.target,
+        range: c(m_from_range_cm(m.range_cm)),
+        bearing: c(m.bearing.to_rad()),
     }
 }
 

@@ -237,30 +237,46 @@ impl<F: Real> Planner<F> {
 
     /// Runs one tick.
     pub fn tick(&mut self, input: &TickInput<F>) -> Result<TickOutput<F>, TickError> {
+        self.tick_from(
+            input.seq,
+            input.time,
+            input.robots.iter().copied(),
+            input.measurements.iter().copied(),
+        )
+    }
+
+    /// [`Planner::tick`] on an input given by its parts, the robots and the measurements as
+    /// iterators (each is gone through once, in order). The firmware converts the wire
+    /// TickInput entry by entry this way, instead of building a [`TickInput`] (1.75 KB of
+    /// stack in f32 at full capacity) first.
+    pub fn tick_from(
+        &mut self,
+        seq: u32,
+        time: F,
+        robots: impl ExactSizeIterator<Item = RobotInput<F>>,
+        measurements: impl Iterator<Item = MeasurementInput<F>>,
+    ) -> Result<TickOutput<F>, TickError> {
         if let Some(last) = self.last_seq {
-            if input.seq <= last {
+            if seq <= last {
                 self.stats.stale_inputs += 1;
-                return Err(TickError::Stale {
-                    seq: input.seq,
-                    last,
-                });
+                return Err(TickError::Stale { seq, last });
             }
         }
         let n = self.config.n_robots;
-        if input.robots.len() != n {
+        if robots.len() != n {
             return Err(TickError::RobotCount {
-                got: input.robots.len() as u8,
+                got: robots.len() as u8,
                 expected: n as u8,
             });
         }
-        if !input.time.finite() || self.last_time.is_some_and(|t| input.time <= t) {
+        if !time.finite() || self.last_time.is_some_and(|t| time <= t) {
             return Err(TickError::Time);
         }
         // Entry checks: positions.
         let mut rejected = 0u16;
         let mut positions = [Vector2::zeros(); MAX_ROBOTS];
         let mut sensing_mask = 0u32;
-        for (i, r) in input.robots.iter().enumerate() {
+        for (i, r) in robots.enumerate() {
             let pos = if r.position.iter().all(|v| v.finite()) {
                 Some(r.position)
             } else {
@@ -273,7 +289,7 @@ impl<F: Real> Planner<F> {
             }
         }
         // The tick is accepted from here on.
-        self.last_seq = Some(input.seq);
+        self.last_seq = Some(seq);
         for i in 0..n {
             self.positions[i] = Some(positions[i]);
         }
@@ -283,13 +299,13 @@ impl<F: Real> Planner<F> {
             self.config.process_noise,
         );
         if let Some(last) = self.last_time {
-            let elapsed = input.time - last;
+            let elapsed = time - last;
             for f in self.filters.iter_mut() {
                 *f = f.predicted(elapsed, period, motion, q);
             }
         }
-        self.last_time = Some(input.time);
-        for m in input.measurements.iter() {
+        self.last_time = Some(time);
+        for m in measurements {
             let (ri, ti) = (m.robot as usize, m.target as usize);
             let ok = ri < n
                 && ti < self.filters.len()
@@ -322,7 +338,7 @@ impl<F: Real> Planner<F> {
         };
         let nv = problem.n_vars();
         let mut out = TickOutput {
-            seq: input.seq,
+            seq,
             commands: Vec::new(),
             status: TickStatus::SolverFault,
             iterations: 0,
