@@ -44,6 +44,12 @@ impl<F: Real> SymMatrix<F> {
         self.data[..n * (n + 1) / 2].fill(F::zero());
     }
 
+    /// Copies the leading `n × n` block of `other` (the packed entries, one copy).
+    pub fn copy_leading(&mut self, other: &Self, n: usize) {
+        let len = n * (n + 1) / 2;
+        self.data[..len].copy_from_slice(&other.data[..len]);
+    }
+
     /// Entry (r, c) = entry (c, r).
     #[inline(always)]
     pub fn get(&self, r: usize, c: usize) -> F {

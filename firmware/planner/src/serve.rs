@@ -193,14 +193,7 @@ impl<F: Real> Server<F> {
         }
         let planner = &mut self.planner;
         clock.start();
-        // The wire input converted entry by entry as the planner reads it (the same values as
-        // `tick_from_wire`), not into a TickInput<F> first: that would be 1.75 KB of stack.
-        let result = planner.tick_from(
-            seq,
-            F::from_millis(t.time_ms),
-            t.robots.iter().take(MAX_ROBOTS).map(robot_from_wire),
-            t.measurements.iter().map(measurement_from_wire),
-        );
+        let result = F::tick_wire(planner, seq, t);
         let cost = clock.elapsed();
         match result {
             Ok(out) => {
@@ -295,6 +288,22 @@ pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F
             .collect(),
         measurements: t.measurements.iter().map(measurement_from_wire).collect(),
     }
+}
+
+/// [`Planner::tick_from`] on a wire TickInput: the input converted entry by entry as the
+/// planner reads it (the same values as [`tick_from_wire`]), not into a [`TickInput`] first,
+/// which would be 1.75 KB of stack in f32.
+pub(crate) fn tick_wire<F: Real>(
+    planner: &mut Planner<F>,
+    seq: u32,
+    t: &protocol::TickInput,
+) -> Result<crate::tick::TickOutput<F>, TickError> {
+    planner.tick_from(
+        seq,
+        F::from_millis(t.time_ms),
+        t.robots.iter().take(MAX_ROBOTS).map(robot_from_wire),
+        t.measurements.iter().map(measurement_from_wire),
+    )
 }
 
 /// One robot of a wire TickInput as the planner's.

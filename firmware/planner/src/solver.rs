@@ -1002,14 +1002,23 @@ impl<F: Real> Solver<F> {
             return;
         }
         let mut tau = self.damping;
+        // Usually every variable is free and the free block is the leading block.
+        let all_free = m == nn;
         for _ in 0..40 {
-            for a in 0..m {
-                let i = self.free[a] as usize;
-                for b in 0..=a {
-                    self.factor
-                        .set(a, b, self.hess.get(i, self.free[b] as usize));
+            if all_free {
+                self.factor.copy_leading(&self.hess, m);
+                for a in 0..m {
+                    self.factor.add(a, a, tau);
                 }
-                self.factor.add(a, a, tau);
+            } else {
+                for a in 0..m {
+                    let i = self.free[a] as usize;
+                    for b in 0..=a {
+                        self.factor
+                            .set(a, b, self.hess.get(i, self.free[b] as usize));
+                    }
+                    self.factor.add(a, a, tau);
+                }
             }
             if cholesky_in_place(&mut self.factor, m).is_ok() {
                 break;

@@ -348,9 +348,7 @@ impl<F: Real> Planner<F> {
             planned_traces: Vec::new(),
             rejected_entries: rejected,
         };
-        let commands = match self
-            .solver
-            .solve_warm(&problem, &self.warm[..nv], &settings)
+        let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)
         {
             Ok(sol) => {
                 out.status = TickStatus::Planned(sol.status);
