@@ -1,7 +1,8 @@
 //! HIL under QEMU: the firmware image (f32) serves the default scenario (fig3) over its emulated
 //! UART, through the same run loop as `host sil`; the host's f64 planner, fed the very TickInputs
-//! the run sent, agrees with every status and every command; `host hil --qemu` writes the
-//! outputs with the instruction counts.
+//! the run sent, agrees with every status and every command to 1e-2 m/s (on a tick whose
+//! objective is flat, see [`FLAT_OBJECTIVE`], with the objective value instead); `host hil
+//! --qemu` writes the outputs with the instruction counts.
 //!
 //! Needs `qemu-system-arm`. Without it the tests print SKIPPED and pass, unless `CI` is set, in
 //! which case they fail.
@@ -24,14 +25,25 @@ use qemu_link::{QemuLink, INSTRUCTIONS_PER_COST_COUNT};
 /// Ticks of the QEMU runs.
 const TICKS: u32 = 60;
 /// Largest difference allowed between the firmware's (f32, quantised to mm/s) and the host's
-/// (f64) command components (m/s). The aim is 1e-2 ([`COMMAND_AIM`]); fig3 misses it at one
-/// component: tick 13, robot 2, x, firmware 0.958 vs host 0.9684 m/s (0.0104). There the
-/// objective is flat towards the bound u_max = 1 (an f64 solve to 1e-9 gives 0.99999): both
-/// solvers stop at the KKT tolerance 1e-6 short of the bound, at different points.
-const COMMAND_TOLERANCE: f64 = 1.5e-2;
-/// The agreement aimed at (m/s); components beyond it are counted and printed.
-const COMMAND_AIM: f64 = 1e-2;
-
+/// (f64) command components (m/s), the issue's 1e-2 — except on a tick where the objective is
+/// flat ([`FLAT_OBJECTIVE`]).
+const COMMAND_TOLERANCE: f64 = 1e-2;
+/// A tick whose objective values agree to this (relative) although a command component
+/// differs by more than [`COMMAND_TOLERANCE`] is a flat tick: the minimiser is not pinned
+/// down at the solvers' KKT tolerance, and both commands are equally good. fig3 has one,
+/// tick 13: robot 2's x command is 0.958 m/s on the firmware and 0.9684 m/s on the host
+/// (0.0104), with objectives 0.3918024 and 0.39180231 (2·10⁻⁷ apart). The objective is flat
+/// towards the bound u_max = 1 (an f64 solve to 1e-12 gives 1.00000 from either command, with
+/// an objective only 1.6·10⁻⁶ lower than the host's): with a gradient of ~10⁻⁵ along x, the
+/// log barrier at μ_end = 10⁻⁷ holds an iterate ~10⁻² inside the bound, and where exactly
+/// depends on the rounding of the iterates (f32 takes 6 Newton iterations there, f64 4). The
+/// f32 planner on the host (hil-sim's `InProcLink<f32>`) gives the firmware's command there
+/// too (over the 60 ticks its commands equal the firmware's but for 1 mm/s once), so this is
+/// f32 against f64, not the firmware build. 1e-6 is ten times the f32 rounding of the
+/// objective; tick 13's gap is 6·10⁻⁸.
+const FLAT_OBJECTIVE: f64 = 1e-6;
+/// Even on a flat tick, no component may differ by more than this (m/s).
+const FLAT_COMMAND_TOLERANCE: f64 = 5e-2;
 /// The image, built once per test binary (see `qemu_link::firmware_for_test`).
 fn firmware() -> Option<PathBuf> {
     qemu_link::firmware_for_test("HIL under QEMU")
@@ -85,7 +97,7 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
 
     let mut host = Planner::<f64>::new(config_from_wire::<f64>(&log.wire_config).unwrap()).unwrap();
     let mut worst = 0.0f64;
-    let mut over_aim = Vec::new();
+    let mut flat_ticks = Vec::new();
     let mut statuses = std::collections::BTreeMap::<String, u32>::new();
     for (k, (x, t)) in log.exchanges.iter().zip(&log.ticks).enumerate() {
         let fw = x
@@ -110,17 +122,24 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
         };
         assert_eq!(fw.telemetry.status, host_status(status), "tick {k}: status");
         *statuses.entry(t.answer.as_str().into()).or_default() += 1;
+        let objective_gap = (f64::from(fw.telemetry.objective) - out.objective).abs()
+            / out.objective.abs().max(1.0);
+        let flat = objective_gap <= FLAT_OBJECTIVE;
         for (i, (c, h)) in fw.commands.iter().zip(&out.commands).enumerate() {
             for (d, (&fw_mm_s, &host_mps)) in c.vel_mm_s.iter().zip(h).enumerate() {
                 let fw_mps = f64::from(mps_from_mm_s(fw_mm_s));
                 let diff = (fw_mps - host_mps).abs();
                 worst = worst.max(diff);
-                if diff > COMMAND_AIM {
-                    over_aim.push((k, i, d, diff));
+                if diff <= COMMAND_TOLERANCE {
+                    continue;
                 }
+                flat_ticks.push((k, i, d, diff, objective_gap));
                 assert!(
-                    diff <= COMMAND_TOLERANCE,
-                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host {host_mps} m/s"
+                    flat && diff <= FLAT_COMMAND_TOLERANCE,
+                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host {host_mps} m/s, \
+                     objectives {} vs {} (relative gap {objective_gap:.1e})",
+                    fw.telemetry.objective,
+                    out.objective
                 );
             }
         }
@@ -129,8 +148,8 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     costs.sort_unstable();
     println!(
         "fig3 under QEMU, {TICKS} ticks in {:.2} s: statuses {statuses:?}; worst |u_fw - u_host| \
-         {worst:.4} m/s; components over {COMMAND_AIM} m/s (tick, robot, axis, diff): \
-         {over_aim:?}; SysTick counts per tick p50 {} max {}",
+         {worst:.4} m/s; components over {COMMAND_TOLERANCE} m/s on flat ticks (tick, robot, \
+         axis, diff, objective gap): {flat_ticks:?}; SysTick counts per tick p50 {} max {}",
         wall.as_secs_f64(),
         costs[costs.len().div_ceil(2) - 1],
         costs[costs.len() - 1]

@@ -62,6 +62,13 @@ impl<F: Real> SymMatrix<F> {
         self.data[index(r, c)] = v;
     }
 
+    /// Adds `v` to entry (r, c), r ≥ c (the stored one): [`SymMatrix::add`] without the swap.
+    #[inline(always)]
+    pub fn add_lower(&mut self, r: usize, c: usize, v: F) {
+        debug_assert!(r >= c);
+        self.data[r * (r + 1) / 2 + c] += v;
+    }
+
     /// Adds `v` to entry (r, c), and so to (c, r): add each symmetric pair once.
     #[inline(always)]
     pub fn add(&mut self, r: usize, c: usize, v: F) {

@@ -261,6 +261,26 @@ impl<F: Real> Default for Solver<F> {
     }
 }
 
+/// Adds one constraint's `σ·∇g∇gᵀ − λ·dt²·∇²g` to the Newton matrix over its `M` variables
+/// `idx` (each pair once, at the entry whose row is the larger index).
+#[inline(always)]
+fn add_curvature<F: Real, const M: usize>(
+    hess: &mut SymMatrix<F>,
+    idx: &[usize; 4],
+    gu: &[F; 4],
+    sigma: F,
+    l_dt2: F,
+    lhess: &[[F; 4]; 4],
+) {
+    for r in 0..M {
+        for c in 0..M {
+            if idx[r] >= idx[c] {
+                hess.add_lower(idx[r], idx[c], sigma * gu[r] * gu[c] - l_dt2 * lhess[r][c]);
+            }
+        }
+    }
+}
+
 fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
     x.fmax(lo).fmin(hi)
 }
@@ -677,16 +697,11 @@ impl<F: Real> Solver<F> {
                     grad_b[idx[r]] -= gu[r] * inv;
                     grad[idx[r]] -= l * gu[r];
                 }
-                for r in 0..m {
-                    for c in 0..m {
-                        if idx[r] >= idx[c] {
-                            hess.add(
-                                idx[r],
-                                idx[c],
-                                sigma * gu[r] * gu[c] - l * dt2 * lc.hess[r][c],
-                            );
-                        }
-                    }
+                // A constant trip count (2 or 4 variables) lets the compiler unroll these loops.
+                if m == 2 {
+                    add_curvature::<F, 2>(hess, &idx, &gu, sigma, l * dt2, &lc.hess);
+                } else {
+                    add_curvature::<F, 4>(hess, &idx, &gu, sigma, l * dt2, &lc.hess);
                 }
                 if phase1 {
                     grad_b[n] -= inv;
