@@ -397,10 +397,10 @@ fn the_image_stays_under_its_flash_ceiling_without_a_heap() {
     );
 }
 
-/// The footprint targets of a small Cortex-M4F part. Not met yet (see the ceilings in
-/// firmware/mcu/src/lib.rs and docs/PERFORMANCE.md): run with `--ignored` to check.
+/// The footprint targets of a small Cortex-M4F part (issue #5): 64 KiB of flash and 32 KiB of
+/// RAM (static data and the painted stack peak over Hello, the Config transfer and the closed
+/// loop), at the default capacities, with no heap (checked by the ceiling test).
 #[test]
-#[ignore = "the image does not fit 64 KiB flash / 32 KiB RAM yet: docs/PERFORMANCE.md"]
 fn the_image_meets_the_64_kib_flash_and_32_kib_ram_targets() {
     let Some(elf) = firmware() else { return };
     let sizes = Sizes::of(&elf);
