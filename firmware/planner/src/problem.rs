@@ -466,6 +466,15 @@ impl<F: Real> Problem<F> {
         let zero = F::zero();
         let two = F::lit(2.0);
         let guard = F::lit(crate::risk::CENTRE_GUARD);
+        // Without Hessians, one constraint record reused (its Hessian stays zero), instead of a
+        // new one with a zeroed 4×4 Hessian per constraint.
+        let mut grad_only = LocalConstraint {
+            value: zero,
+            robots: [0, 0],
+            n_robots: 1,
+            grad: [zero; 4],
+            hess: [[zero; 4]; 4],
+        };
         for i in 0..n {
             let y = self.next_position(u, i);
             for (l, z) in self.sensing.iter().enumerate() {
@@ -475,25 +484,31 @@ impl<F: Real> Problem<F> {
                     let (m, g) = z.term_gradient(&y);
                     (m, g, Matrix2::zeros())
                 };
-                let local = LocalConstraint {
-                    value: m - z.radius,
-                    robots: [i, i],
-                    n_robots: 1,
-                    grad: [g.x, g.y, zero, zero],
-                    hess: [
-                        [h[(0, 0)], h[(0, 1)], zero, zero],
-                        [h[(1, 0)], h[(1, 1)], zero, zero],
-                        [zero; 4],
-                        [zero; 4],
-                    ],
+                let id = ConstraintId::Sensing {
+                    robot: i as u8,
+                    zone: l as u8,
                 };
-                f(
-                    ConstraintId::Sensing {
-                        robot: i as u8,
-                        zone: l as u8,
-                    },
-                    &local,
-                );
+                if HESS {
+                    let local = LocalConstraint {
+                        value: m - z.radius,
+                        robots: [i, i],
+                        n_robots: 1,
+                        grad: [g.x, g.y, zero, zero],
+                        hess: [
+                            [h[(0, 0)], h[(0, 1)], zero, zero],
+                            [h[(1, 0)], h[(1, 1)], zero, zero],
+                            [zero; 4],
+                            [zero; 4],
+                        ],
+                    };
+                    f(id, &local);
+                } else {
+                    grad_only.value = m - z.radius;
+                    grad_only.robots = [i, i];
+                    grad_only.n_robots = 1;
+                    grad_only.grad = [g.x, g.y, zero, zero];
+                    f(id, &grad_only);
+                }
             }
             if self.neighbours[i] == 0 {
                 continue;
@@ -514,33 +529,39 @@ impl<F: Real> Problem<F> {
                     let c = (w.norm_squared() + guard).root();
                     let gw = w / c;
                     let d = z.delta;
+                    let id = ConstraintId::Comm {
+                        robot: i as u8,
+                        zone: k as u8,
+                        neighbour: j as u8,
+                    };
+                    let value = m - d * c;
+                    let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
+                    if !HESS {
+                        grad_only.value = value;
+                        grad_only.robots = [i, j];
+                        grad_only.n_robots = 2;
+                        grad_only.grad = grad;
+                        f(id, &grad_only);
+                        continue;
+                    }
                     let mut local = LocalConstraint {
-                        value: m - d * c,
+                        value,
                         robots: [i, j],
                         n_robots: 2,
-                        grad: [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y],
+                        grad,
                         hess: [[zero; 4]; 4],
                     };
-                    if HESS {
-                        let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
-                        for r in 0..2 {
-                            for s in 0..2 {
-                                let q = d * hw[(r, s)];
-                                local.hess[r][s] = h[(r, s)] - q;
-                                local.hess[r][s + 2] = q;
-                                local.hess[r + 2][s] = q;
-                                local.hess[r + 2][s + 2] = -q;
-                            }
+                    let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
+                    for r in 0..2 {
+                        for s in 0..2 {
+                            let q = d * hw[(r, s)];
+                            local.hess[r][s] = h[(r, s)] - q;
+                            local.hess[r][s + 2] = q;
+                            local.hess[r + 2][s] = q;
+                            local.hess[r + 2][s + 2] = -q;
                         }
                     }
-                    f(
-                        ConstraintId::Comm {
-                            robot: i as u8,
-                            zone: k as u8,
-                            neighbour: j as u8,
-                        },
-                        &local,
-                    );
+                    f(id, &local);
                 }
             }
         }
@@ -549,28 +570,34 @@ impl<F: Real> Problem<F> {
             let ya = self.next_position(u, a);
             for b in a + 1..n {
                 let w = ya - self.next_position(u, b);
+                let id = ConstraintId::Separation {
+                    a: a as u8,
+                    b: b as u8,
+                };
+                let value = w.norm_squared() - d2;
+                let grad = [two * w.x, two * w.y, -two * w.x, -two * w.y];
+                if !HESS {
+                    grad_only.value = value;
+                    grad_only.robots = [a, b];
+                    grad_only.n_robots = 2;
+                    grad_only.grad = grad;
+                    f(id, &grad_only);
+                    continue;
+                }
                 let mut local = LocalConstraint {
-                    value: w.norm_squared() - d2,
+                    value,
                     robots: [a, b],
                     n_robots: 2,
-                    grad: [two * w.x, two * w.y, -two * w.x, -two * w.y],
+                    grad,
                     hess: [[zero; 4]; 4],
                 };
-                if HESS {
-                    for r in 0..2 {
-                        local.hess[r][r] = two;
-                        local.hess[r + 2][r + 2] = two;
-                        local.hess[r][r + 2] = -two;
-                        local.hess[r + 2][r] = -two;
-                    }
+                for r in 0..2 {
+                    local.hess[r][r] = two;
+                    local.hess[r + 2][r + 2] = two;
+                    local.hess[r][r + 2] = -two;
+                    local.hess[r + 2][r] = -two;
                 }
-                f(
-                    ConstraintId::Separation {
-                        a: a as u8,
-                        b: b as u8,
-                    },
-                    &local,
-                );
+                f(id, &local);
             }
         }
     }

@@ -570,8 +570,9 @@ impl<F: Real> Solver<F> {
         self.hi[k] > self.lo[k]
     }
 
-    /// φ_μ and f at `z` (phase 1: f = s + ρ/2‖u − u₀‖²); `None` unless strictly feasible.
-    fn barrier_value(&self, p: &Problem<F>, z: &[F], phase1: bool, mu: F) -> Option<(F, F)> {
+    /// φ_μ, f and the barrier sum B (φ_μ = f + μ·B) at `z` (phase 1: f = s + ρ/2‖u − u₀‖²);
+    /// `None` unless strictly feasible.
+    fn barrier_value(&self, p: &Problem<F>, z: &[F], phase1: bool, mu: F) -> Option<(F, F, F)> {
         let n = p.n_vars();
         let s = if phase1 { z[n] } else { F::zero() };
         let f = if phase1 {
@@ -605,7 +606,7 @@ impl<F: Real> Solver<F> {
             }
         }
         let phi = f + mu * barrier;
-        (ok && phi.finite()).then_some((phi, f))
+        (ok && phi.finite()).then_some((phi, f, barrier))
     }
 
     /// Central-path multipliers for the current point: λ_k = μ/g_k, ν = μ/distance.
@@ -807,9 +808,11 @@ impl<F: Real> Solver<F> {
         if !self.warm_duals {
             self.init_duals(p, phase1, mu);
         }
-        let Some((mut phi, f0)) = self.barrier_value(p, &self.z, phase1, mu) else {
+        let Some((mut phi, f0, b0)) = self.barrier_value(p, &self.z, phase1, mu) else {
             return LoopEnd::Stall;
         };
+        // f and B at self.z: when μ changes, φ_μ there is f + μ·B, without evaluating again.
+        let (mut f_z, mut b_z) = (f0, b0);
         let mut phi_mu = mu;
         let mut best_f = f0;
         self.best = self.z;
@@ -837,9 +840,10 @@ impl<F: Real> Solver<F> {
                 };
             }
             if phi_mu != mu {
-                match self.barrier_value(p, &self.z, phase1, mu) {
-                    Some((v, _)) => phi = v,
-                    None => return LoopEnd::Stall,
+                // What barrier_value(z) would give: the same f and B, the new μ.
+                phi = f_z + mu * b_z;
+                if !phi.finite() {
+                    return LoopEnd::Stall;
                 }
                 phi_mu = mu;
             }
@@ -880,9 +884,10 @@ impl<F: Real> Solver<F> {
                     alpha *= F::lit(0.5);
                 }
             }
-            let Some((v, f)) = accepted else {
+            let Some((v, f, b)) = accepted else {
                 return LoopEnd::Stall;
             };
+            (f_z, b_z) = (f, b);
             // Short steps mean the quadratic model is poor here (negative curvature, the
             // norm's cone): damp the next Newton step, as a trust region would.
             if alpha < F::lit(0.25) {
@@ -925,7 +930,7 @@ impl<F: Real> Solver<F> {
         (alpha, slope)
     }
 
-    /// Evaluates z + α·d into self.trial; returns (φ, f) there if it is strictly feasible and
+    /// Evaluates z + α·d into self.trial; returns (φ, f, B) there if it is strictly feasible and
     /// satisfies Armijo (with a rounding allowance of 10 ulp of φ).
     fn try_step(
         &mut self,
@@ -935,14 +940,14 @@ impl<F: Real> Solver<F> {
         phi: F,
         alpha: F,
         slope: F,
-    ) -> Option<(F, F)> {
+    ) -> Option<(F, F, F)> {
         let nn = p.n_vars() + phase1 as usize;
         for k in 0..nn {
             self.trial[k] = self.z[k] + alpha * self.dir[k];
         }
         let eps_f = F::lit(10.0) * F::default_epsilon() * phi.abs();
-        let (v, f) = self.barrier_value(p, &self.trial, phase1, mu)?;
-        (v <= phi + F::lit(ARMIJO) * alpha * slope + eps_f).then_some((v, f))
+        let (v, f, b) = self.barrier_value(p, &self.trial, phase1, mu)?;
+        (v <= phi + F::lit(ARMIJO) * alpha * slope + eps_f).then_some((v, f, b))
     }
 
     /// Largest diagonal entry of the Newton matrix over the free variables (≥ 1e-8).
