@@ -45,6 +45,10 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn from_single(x: f32) -> Self;
     /// Rounded to `f32` (to nearest).
     fn to_single(self) -> f32;
+    /// Whether the solver's barrier takes Σ ln g as ln Π g (see `solver::NegLnSum`): for f32.
+    const LN_OF_PRODUCT: bool;
+    /// `x = m·2^e` with `|m|` in [½, 1) (libm's `frexp`).
+    fn frexp(self) -> (Self, i32);
     /// A count, `n as Self` (exact below 2²⁴ in f32).
     fn from_count(n: usize) -> Self;
     /// `ms / 1000` (seconds from milliseconds), correctly rounded: in f32 without f64
@@ -72,6 +76,11 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
 }
 
 impl Real for f64 {
+    const LN_OF_PRODUCT: bool = false;
+    #[inline(always)]
+    fn frexp(self) -> (Self, i32) {
+        libm::frexp(self)
+    }
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x
@@ -148,6 +157,11 @@ impl Real for f64 {
 }
 
 impl Real for f32 {
+    const LN_OF_PRODUCT: bool = true;
+    #[inline(always)]
+    fn frexp(self) -> (Self, i32) {
+        libm::frexpf(self)
+    }
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x as f32

@@ -281,6 +281,68 @@ fn add_curvature<F: Real, const M: usize>(
     }
 }
 
+/// The barrier sum −Σ ln x over positive x. For f64, term by term. For f32
+/// ([`Real::LN_OF_PRODUCT`]) as −ln Π x: the product is kept as mantissa × 2^exponent and
+/// takes one logarithm at the end (libm's `logf` was 8 % of the instructions of an MCU tick;
+/// the product is at least as accurate as the f32 sum of the terms' logarithms). A factor
+/// outside [2⁻⁶⁰, 2⁶⁰] takes its own logarithm, so that the product cannot leave f32's range.
+struct NegLnSum<F> {
+    sum: F,
+    prod: F,
+    exp2: i32,
+}
+
+impl<F: Real> NegLnSum<F> {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            sum: F::zero(),
+            prod: F::one(),
+            exp2: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, x: F) {
+        if F::LN_OF_PRODUCT && x >= F::lit(TWO_M60) && x <= F::lit(TWO_P60) {
+            self.prod *= x;
+            if !(self.prod >= F::lit(TWO_M60) && self.prod <= F::lit(TWO_P60)) {
+                let (m, e) = self.prod.frexp();
+                self.prod = m;
+                self.exp2 += e;
+            }
+        } else {
+            self.sum -= x.ln();
+        }
+    }
+
+    /// −ln a − ln b (in f64 as −(ln a + ln b), as the barrier always added them).
+    #[inline(always)]
+    fn add_pair(&mut self, a: F, b: F) {
+        if F::LN_OF_PRODUCT {
+            self.add(a);
+            self.add(b);
+        } else {
+            self.sum -= a.ln() + b.ln();
+        }
+    }
+
+    #[inline(always)]
+    fn value(&self) -> F {
+        if F::LN_OF_PRODUCT {
+            let e = F::from_count(self.exp2.unsigned_abs() as usize);
+            let e = if self.exp2 < 0 { -e } else { e };
+            self.sum - (self.prod.ln() + e * F::lit(core::f64::consts::LN_2))
+        } else {
+            self.sum
+        }
+    }
+}
+
+/// 2⁻⁶⁰ and 2⁶⁰: the range of the product in [`NegLnSum`].
+const TWO_M60: f64 = 8.673_617_379_884_035e-19;
+const TWO_P60: f64 = 1.152_921_504_606_847e18;
+
 fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
     x.fmax(lo).fmin(hi)
 }
@@ -585,12 +647,12 @@ impl<F: Real> Solver<F> {
         } else {
             p.objective(&z[..n])
         };
-        let mut barrier = F::zero();
+        let mut barrier = NegLnSum::new();
         let mut ok = true;
         p.for_each_constraint(&z[..n], |_, g| {
             let g = g + s;
             if g > F::zero() {
-                barrier -= g.ln();
+                barrier.add(g);
             } else {
                 ok = false;
             }
@@ -599,12 +661,13 @@ impl<F: Real> Solver<F> {
             if self.is_free(k) {
                 let (a, b) = (z[k] - self.lo[k], self.hi[k] - z[k]);
                 if a > F::zero() && b > F::zero() {
-                    barrier -= a.ln() + b.ln();
+                    barrier.add_pair(a, b);
                 } else {
                     ok = false;
                 }
             }
         }
+        let barrier = barrier.value();
         let phi = f + mu * barrier;
         (ok && phi.finite()).then_some((phi, f, barrier))
     }
@@ -1067,3 +1130,41 @@ impl<F: Real> Solver<F> {
 }
 
 impl core::error::Error for SolveError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The f32 barrier sum as ln of a product agrees with the f64 sum of logarithms to f32
+    /// rounding, over factors from 10⁻³⁰ to 10³⁰ (beyond the product's renormalised range).
+    #[test]
+    fn f32_barrier_sum_as_log_of_product_matches_the_f64_sum() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for len in [1usize, 2, 10, 100, 2000] {
+            for _ in 0..200 {
+                let mut buf = [0f32; 2000];
+                for x in buf.iter_mut() {
+                    *x = libm::powf(10.0, rng.random_range(-30.0..30.0));
+                }
+                let xs = &buf[..len];
+                let mut acc32 = NegLnSum::<f32>::new();
+                let mut acc64 = NegLnSum::<f64>::new();
+                let mut want = 0.0f64;
+                for &x in xs {
+                    acc32.add(x);
+                    acc64.add(f64::from(x));
+                    want -= f64::from(x).ln();
+                }
+                assert_eq!(acc64.value(), want, "f64 sums term by term");
+                let got = f64::from(acc32.value());
+                let scale = xs.iter().map(|&x| f64::from(x).ln().abs()).sum::<f64>();
+                assert!(
+                    (got - want).abs() <= 1e-6 * scale.max(1.0),
+                    "len {len}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}
