@@ -78,25 +78,38 @@ impl<F: Real> SymMatrix<F> {
 
 /// Factors the leading `m × m` block, `A = L·Lᵀ`, in place (L in the packed lower triangle).
 /// Returns the index of the first pivot that is not positive (or not finite) on failure.
+///
+/// Row r of the packed triangle is the contiguous run `data[r(r+1)/2 ..][..=r]`, so every inner
+/// product below is over two contiguous slices (same order of operations as the textbook
+/// loops, without recomputing a packed index per entry).
 pub fn cholesky_in_place<F: Real>(a: &mut SymMatrix<F>, m: usize) -> Result<(), usize> {
+    let m = m.min(MAX_VARS_PHASE1);
+    let data = &mut a.data;
     for j in 0..m {
-        let mut d = a.get(j, j);
-        for k in 0..j {
-            let l = a.get(j, k);
+        let rj = j * (j + 1) / 2;
+        let (head, tail) = data.split_at_mut(rj + j);
+        let row_j = &head[rj..];
+        let mut d = tail[0];
+        for &l in row_j {
             d -= l * l;
         }
         if !(d > F::zero()) || !d.finite() {
             return Err(j);
         }
         let l = d.root();
-        a.set(j, j, l);
+        tail[0] = l;
         let inv = F::one() / l;
+        // Rows below j: row i starts at i(i+1)/2 (i > j, so past row j's end).
+        let mut ri = rj + j + 1;
         for i in j + 1..m {
-            let mut s = a.get(i, j);
-            for k in 0..j {
-                s -= a.get(i, k) * a.get(j, k);
+            let row_i = &mut tail[ri - rj - j..][..=j];
+            let (lead, rest) = row_i.split_at_mut(j);
+            let mut s = rest[0];
+            for (x, y) in lead.iter().zip(row_j) {
+                s -= *x * *y;
             }
-            a.set(i, j, s * inv);
+            rest[0] = s * inv;
+            ri += i + 1;
         }
     }
     Ok(())
@@ -104,19 +117,27 @@ pub fn cholesky_in_place<F: Real>(a: &mut SymMatrix<F>, m: usize) -> Result<(), 
 
 /// Solves `L·Lᵀ x = b` in place with the factor from [`cholesky_in_place`].
 pub fn cholesky_solve<F: Real>(l: &SymMatrix<F>, m: usize, b: &mut [F]) {
+    let m = m.min(MAX_VARS_PHASE1).min(b.len());
+    let data = &l.data;
+    let mut ri = 0;
     for i in 0..m {
+        let row = &data[ri..ri + i + 1];
         let mut s = b[i];
-        for k in 0..i {
-            s -= l.get(i, k) * b[k];
+        for (x, y) in row[..i].iter().zip(&b[..i]) {
+            s -= *x * *y;
         }
-        b[i] = s / l.get(i, i);
+        b[i] = s / row[i];
+        ri += i + 1;
     }
     for i in (0..m).rev() {
         let mut s = b[i];
+        // Column i below the diagonal: (k, i) for k > i, at k(k+1)/2 + i.
+        let mut rk = (i + 1) * (i + 2) / 2;
         for k in i + 1..m {
-            s -= l.get(k, i) * b[k];
+            s -= data[rk + i] * b[k];
+            rk += k + 1;
         }
-        b[i] = s / l.get(i, i);
+        b[i] = s / data[i * (i + 1) / 2 + i];
     }
 }
 
