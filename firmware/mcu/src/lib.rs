@@ -39,10 +39,10 @@ macro_rules! info {
 /// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU: one count is 40
 /// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
 /// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: its measured maximum
-/// (15 964 counts, the cold first tick; p50 8 740) plus about 30 %. The test fails if a tick
-/// goes over it. (The aim, 150 000 instructions = 3 750 counts per tick, is not met:
-/// docs/PERFORMANCE.md.)
-pub const TICK_BUDGET_CYCLES: u32 = 21_000;
+/// (14 211 counts, ≈ 568 000 instructions; p50 7 748) plus about 30 %. The test fails if a tick
+/// goes over it. The aim, 150 000 instructions (3 750 counts) per tick, is not met:
+/// docs/PERFORMANCE.md, "Firmware under QEMU", has the gap and where the instructions go.
+pub const TICK_BUDGET_CYCLES: u32 = 18_500;
 
 /// The footprint the planner must have on a small Cortex-M4F: flash (.vector_table + .text
 /// + .rodata + .data) …
@@ -51,8 +51,8 @@ pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
 pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 
 /// What the QEMU image may not grow past (the test enforces it), below the targets: today's
-/// flash is 60 816 bytes, RAM 31 600 bytes (19 904 static + 11 696 stack, the Config
-/// transfer's peak). The flash ceiling leaves 2.6 KB for growth and for the checkout path,
+/// flash is 61 476 bytes, RAM 31 600 bytes (19 904 static + 11 696 stack, the Config
+/// transfer's peak). The flash ceiling leaves 2 KB for growth and for the checkout path,
 /// which panic locations carry (about 10 bytes of flash per character of the repository's
 /// path); RAM is held to the target itself. docs/PERFORMANCE.md, "Firmware under QEMU", lists
 /// the contributors. Both fit the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM) with room.
