@@ -51,10 +51,10 @@ pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
 pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 
 /// What the QEMU image may not grow past (the test enforces it), below the targets: today's
-/// flash is 61 476 bytes, RAM 31 600 bytes (19 904 static + 11 696 stack, the Config
-/// transfer's peak). The flash ceiling leaves 2 KB for growth and for the checkout path,
+/// flash is 61 332 bytes, RAM 30 664 bytes (19 904 static + 10 760 stack, the ticks' peak).
+/// The flash ceiling leaves 2.1 KB for growth and for the checkout path,
 /// which panic locations carry (about 10 bytes of flash per character of the repository's
-/// path); RAM is held to the target itself. docs/PERFORMANCE.md, "Firmware under QEMU", lists
+/// path); RAM is held to the target itself (2.1 KB of margin). docs/PERFORMANCE.md, "Firmware under QEMU", lists
 /// the contributors. Both fit the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM) with room.
 pub const FLASH_CEILING_BYTES: u32 = 62 * 1024;
 /// See [`FLASH_CEILING_BYTES`].

@@ -180,8 +180,14 @@ impl<F: Real> Server<F> {
     /// the Config does not sit on the stack beside the assembler's.
     #[inline(never)]
     fn apply(&mut self, wire: &protocol::Config) -> Result<(), ConfigError> {
-        let c = config_from_wire::<F>(wire)?;
-        self.planner.reconfigure(&c)?;
+        // The Config is read where config_from_wire put it: moving it out of the Result would
+        // be one more copy (≈ 1.3 KB in f32) on the Config path's stack, the firmware's peak.
+        let converted = config_from_wire::<F>(wire);
+        let c = match &converted {
+            Ok(c) => c,
+            Err(e) => return Err(*e),
+        };
+        self.planner.reconfigure(c)?;
         self.configured = true;
         Ok(())
     }

@@ -196,7 +196,12 @@ impl<F: Real> Planner<F> {
     /// stack for a copy of the solver's workspace (≈ 19 KiB in f32).
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
-        self.filters = config.targets.iter().map(TargetFilter::new).collect();
+        // In place, not through a collected temporary (stack on the MCU's Config path).
+        self.filters.clear();
+        for t in config.targets.iter() {
+            // Both hold at most MAX_TARGETS.
+            let _ = self.filters.push(TargetFilter::new(t));
+        }
         self.config.clone_from(config);
         self.last_time = None;
         self.last_seq = None;
