@@ -202,6 +202,17 @@ impl<F: Real> Problem<F> {
         self.positions[i] + Vector2::new(u[2 * i], u[2 * i + 1]) * self.dt
     }
 
+    /// Every robot's y_i (the first `n_robots` entries), computed once for a pass over the
+    /// constraints instead of once per constraint and neighbour.
+    #[inline]
+    fn next_positions(&self, u: &[F]) -> [Vector2<F>; MAX_ROBOTS] {
+        let mut ys = [Vector2::zeros(); MAX_ROBOTS];
+        for (i, y) in ys.iter_mut().enumerate().take(self.n_robots) {
+            *y = self.next_position(u, i);
+        }
+        ys
+    }
+
     #[inline]
     fn senses(&self, i: usize) -> bool {
         self.sensing_mask & (1 << i) != 0
@@ -383,8 +394,9 @@ impl<F: Real> Problem<F> {
     pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
         let n = self.n_robots;
         let guard = F::lit(crate::risk::CENTRE_GUARD);
+        let ys = self.next_positions(u);
         for i in 0..n {
-            let y = self.next_position(u, i);
+            let y = ys[i];
             for (l, z) in self.sensing.iter().enumerate() {
                 f(
                     ConstraintId::Sensing {
@@ -399,7 +411,7 @@ impl<F: Real> Problem<F> {
                     let m = z.term(&y);
                     for j in 0..n {
                         if self.neighbours[i] & (1 << j) != 0 {
-                            let c = ((y - self.next_position(u, j)).norm_squared() + guard).root();
+                            let c = ((y - ys[j]).norm_squared() + guard).root();
                             f(
                                 ConstraintId::Comm {
                                     robot: i as u8,
@@ -415,9 +427,9 @@ impl<F: Real> Problem<F> {
         }
         let d2 = self.min_separation * self.min_separation;
         for a in 0..n {
-            let ya = self.next_position(u, a);
+            let ya = ys[a];
             for b in a + 1..n {
-                let w = ya - self.next_position(u, b);
+                let w = ya - ys[b];
                 f(
                     ConstraintId::Separation {
                         a: a as u8,
@@ -475,8 +487,9 @@ impl<F: Real> Problem<F> {
             grad: [zero; 4],
             hess: [[zero; 4]; 4],
         };
+        let ys = self.next_positions(u);
         for i in 0..n {
-            let y = self.next_position(u, i);
+            let y = ys[i];
             for (l, z) in self.sensing.iter().enumerate() {
                 let (m, g, h) = if HESS {
                     z.term_derivatives(&y)
@@ -525,7 +538,7 @@ impl<F: Real> Problem<F> {
                         continue;
                     }
                     // −δ·‖w‖, w = y_i − y_j (guarded so coincident robots stay finite).
-                    let w = y - self.next_position(u, j);
+                    let w = y - ys[j];
                     let c = (w.norm_squared() + guard).root();
                     let gw = w / c;
                     let d = z.delta;
@@ -567,9 +580,9 @@ impl<F: Real> Problem<F> {
         }
         let d2 = self.min_separation * self.min_separation;
         for a in 0..n {
-            let ya = self.next_position(u, a);
+            let ya = ys[a];
             for b in a + 1..n {
-                let w = ya - self.next_position(u, b);
+                let w = ya - ys[b];
                 let id = ConstraintId::Separation {
                     a: a as u8,
                     b: b as u8,
