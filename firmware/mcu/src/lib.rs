@@ -39,7 +39,7 @@ macro_rules! info {
 /// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU: one count is 40
 /// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
 /// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: its measured maximum
-/// (14 211 counts, ≈ 568 000 instructions; p50 7 748) plus about 30 %. The test fails if a tick
+/// (14 005 counts, ≈ 560 000 instructions; p50 7 634) plus about 30 %. The test fails if a tick
 /// goes over it. The aim, 150 000 instructions (3 750 counts) per tick, is not met:
 /// docs/PERFORMANCE.md, "Firmware under QEMU", has the gap and where the instructions go.
 pub const TICK_BUDGET_CYCLES: u32 = 18_500;
@@ -51,10 +51,10 @@ pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
 pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 
 /// What the QEMU image may not grow past (the test enforces it), below the targets: today's
-/// flash is 61 332 bytes, RAM 30 664 bytes (19 904 static + 10 760 stack, the ticks' peak).
-/// The flash ceiling leaves 2.1 KB for growth and for the checkout path,
+/// flash is 60 764 bytes, RAM 30 920 bytes (19 904 static + 11 016 stack, the ticks' peak).
+/// The flash ceiling leaves 2.7 KB for growth and for the checkout path,
 /// which panic locations carry (about 10 bytes of flash per character of the repository's
-/// path); RAM is held to the target itself (2.1 KB of margin). docs/PERFORMANCE.md, "Firmware under QEMU", lists
+/// path); RAM is held to the target itself (1.8 KB of margin). docs/PERFORMANCE.md, "Firmware under QEMU", lists
 /// the contributors. Both fit the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM) with room.
 pub const FLASH_CEILING_BYTES: u32 = 62 * 1024;
 /// See [`FLASH_CEILING_BYTES`].
