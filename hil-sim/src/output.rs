@@ -28,6 +28,8 @@ pub struct Summary {
     pub dt_s: f64,
     /// `pty`, `inproc`, `qemu` or `serial`.
     pub link: String,
+    /// `risk-aware`, `risk-neutral` or `worst-case` (`--planner`).
+    pub planner: String,
     /// Wall time of the tick loop (s).
     pub wall_s: f64,
     /// Ticks per second of wall time.
@@ -46,6 +48,8 @@ pub struct Summary {
     pub robots: Vec<RobotSummary>,
     /// The zones: what the planner knew (mean) and the truth.
     pub zones: ZonesSummary,
+    /// The exact risk of the planned moves (`ticks.csv`'s `p_sensing_*` and `p_jam_*`).
+    pub exact_risk: RiskSummary,
     /// Solver statistics over the ticks that got a TickOutput.
     pub solver: SolverSummary,
     /// The planner's tick cost from telemetry (µs on the host, cycles on an MCU).
@@ -110,6 +114,51 @@ pub struct ZoneSummary {
     pub true_centre: [f64; 2],
     /// Radius (m) for a sensing zone, δ2 for a comm zone.
     pub size: f64,
+}
+
+/// The exact risk per zone, over every tick and robot.
+#[derive(Debug, Clone, Serialize)]
+pub struct RiskSummary {
+    /// Per sensing zone: P(inside), bounded by ε₁.
+    pub sensing: Vec<ZoneRisk>,
+    /// Per comm zone: P(jammed), bounded by 1 − ε₂.
+    pub comm: Vec<ZoneRisk>,
+}
+
+/// One zone's exact risk.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ZoneRisk {
+    /// The bound the paper guarantees: ε₁, or 1 − ε₂.
+    pub bound: f64,
+    /// The largest exact risk over every tick and robot.
+    pub max: f64,
+    /// The largest over the ticks the solver reported Solved (the guarantee's scope).
+    pub max_solved: f64,
+    /// Robot-ticks whose exact risk exceeds the bound, whatever the status.
+    pub robot_ticks_over_bound: u32,
+}
+
+impl ZoneRisk {
+    fn of(log: &RunLog, bound: f64, risk: impl Fn(&crate::exact_risk::RobotRisk) -> f64) -> Self {
+        let (mut max, mut max_solved, mut over) = (0.0f64, 0.0f64, 0u32);
+        for t in &log.ticks {
+            let solved = t.answer == Answer::Planned(protocol::Status::Solved);
+            for r in &t.risk {
+                let p = risk(r);
+                max = max.max(p);
+                if solved {
+                    max_solved = max_solved.max(p);
+                }
+                over += u32::from(p > bound);
+            }
+        }
+        ZoneRisk {
+            bound,
+            max,
+            max_solved,
+            robot_ticks_over_bound: over,
+        }
+    }
 }
 
 /// Solver figures.
@@ -291,6 +340,7 @@ impl Summary {
             ticks: n_ticks as u32,
             dt_s: log.dt,
             link: log.link.to_string(),
+            planner: log.planner.to_string(),
             wall_s: log.wall_s,
             ticks_per_s: n_ticks as f64 / log.wall_s,
             speed_vs_real_time: sim_s / log.wall_s,
@@ -311,6 +361,20 @@ impl Summary {
                     .iter()
                     .zip(&log.world.comm_zones)
                     .map(|(f, t)| zone(f.mean, t.centre, t.delta))
+                    .collect(),
+            },
+            exact_risk: RiskSummary {
+                sensing: s
+                    .sensing_zones
+                    .iter()
+                    .enumerate()
+                    .map(|(l, z)| ZoneRisk::of(log, z.eps, |r| r.sensing[l]))
+                    .collect(),
+                comm: s
+                    .comm_zones
+                    .iter()
+                    .enumerate()
+                    .map(|(k, z)| ZoneRisk::of(log, 1.0 - z.eps, |r| r.comm[k]))
                     .collect(),
             },
             solver: SolverSummary {
@@ -374,7 +438,7 @@ pub fn write_all(dir: &Path, log: &RunLog, s: &Scenario) -> io::Result<Summary> 
     fs::create_dir_all(dir)?;
     let summary = Summary::of(log, s);
     fs::write(dir.join("summary.json"), summary.to_json() + "\n")?;
-    write_ticks(&dir.join("ticks.csv"), log)?;
+    write_ticks(&dir.join("ticks.csv"), log, s)?;
     write_targets(&dir.join("targets.csv"), log)?;
     write_events(&dir.join("events.csv"), log)?;
     plot::trajectories(&dir.join("trajectories.png"), log, s)
@@ -387,9 +451,10 @@ fn csv_err(e: csv::Error) -> io::Error {
     io::Error::other(e)
 }
 
-fn write_ticks(path: &Path, log: &RunLog) -> io::Result<()> {
+fn write_ticks(path: &Path, log: &RunLog, s: &Scenario) -> io::Result<()> {
+    let (n_sensing, n_comm) = (s.sensing_zones.len(), s.comm_zones.len());
     let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
-    w.write_record([
+    let header = [
         "tick",
         "t",
         "robot",
@@ -401,11 +466,20 @@ fn write_ticks(path: &Path, log: &RunLog) -> io::Result<()> {
         "link_ok",
         "status",
         "instructions",
-    ])
+    ];
+    w.write_record(
+        header
+            .into_iter()
+            .map(String::from)
+            .chain((0..n_sensing).map(|l| format!("p_sensing_{l}")))
+            .chain((0..n_comm).map(|k| format!("p_jam_{k}"))),
+    )
     .map_err(csv_err)?;
     for t in &log.ticks {
         for (i, r) in t.robots.iter().enumerate() {
-            w.write_record([
+            let risk = t.risk.get(i).cloned().unwrap_or_default();
+            let p = |v: Option<&f64>| v.map_or_else(String::new, |p| format!("{p:.4e}"));
+            let fixed = [
                 t.tick.to_string(),
                 format!("{:.1}", t.time),
                 i.to_string(),
@@ -417,7 +491,13 @@ fn write_ticks(path: &Path, log: &RunLog) -> io::Result<()> {
                 u8::from(!r.jammed).to_string(),
                 t.answer.as_str().to_string(),
                 instructions(log.link, t).map_or_else(String::new, |n| n.to_string()),
-            ])
+            ];
+            w.write_record(
+                fixed
+                    .into_iter()
+                    .chain((0..n_sensing).map(|l| p(risk.sensing.get(l))))
+                    .chain((0..n_comm).map(|k| p(risk.comm.get(k)))),
+            )
             .map_err(csv_err)?;
         }
     }
@@ -491,6 +571,7 @@ mod tests {
             iterations: 3,
             cost,
             round_trip_us: 0,
+            risk: Vec::new(),
         }
     }
 

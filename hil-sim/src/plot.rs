@@ -10,6 +10,8 @@ use nalgebra::{Cholesky, Matrix2, Vector2};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
+use planner::risk::RiskZone;
+
 use crate::run::RunLog;
 use crate::scenario::Scenario;
 
@@ -67,37 +69,45 @@ fn circle(c: Vector2<f64>, r: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// `trajectories.png`: zone means with 1σ/2σ ellipses and true discs, robot paths in shades of
-/// green (start ○, end ●), target paths in black.
-pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error> {
-    register_font();
-    let n_robots = s.robots.len();
-    // The jamming disc's radius δ2·c* changes with the neighbours: draw the run's mean.
-    let mean_c_star: f64 = {
-        let all: Vec<f64> = log
-            .ticks
-            .iter()
-            .flat_map(|t| t.robots.iter().map(|r| r.c_star))
-            .collect();
-        if all.is_empty() {
-            0.0
-        } else {
-            all.iter().sum::<f64>() / all.len() as f64
-        }
-    };
-    // Everything that must be in view.
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The radius drawn for a jammer's disc: δ2 × the run's mean c* (the real radius moves with
+/// the neighbours).
+fn mean_c_star(log: &RunLog) -> f64 {
+    let all: Vec<f64> = log
+        .ticks
+        .iter()
+        .flat_map(|t| t.robots.iter().map(|r| r.c_star))
+        .collect();
+    if all.is_empty() {
+        0.0
+    } else {
+        all.iter().sum::<f64>() / all.len() as f64
+    }
+}
+
+/// A square view `(x0, x1, y0, y1)` that holds every path, the zones' 2σ ellipses and true
+/// discs of all `runs`, with an 8 % margin.
+fn view(runs: &[(&RunLog, &Scenario)]) -> (f64, f64, f64, f64) {
     let mut pts: Vec<(f64, f64)> = Vec::new();
-    for t in &log.ticks {
-        pts.extend(t.robots.iter().map(|r| (r.position.x, r.position.y)));
-        pts.extend(t.targets.iter().map(|g| (g.truth.x, g.truth.y)));
-    }
-    for (z, truth) in s.sensing_zones.iter().zip(&log.world.sensing_zones) {
-        pts.extend(ellipse(z.mean, &z.cov, 2.0));
-        pts.extend(circle(truth.centre, truth.radius));
-    }
-    for (z, truth) in s.comm_zones.iter().zip(&log.world.comm_zones) {
-        pts.extend(ellipse(z.mean, &z.cov, 2.0));
-        pts.extend(circle(truth.centre, truth.delta * mean_c_star));
+    for (log, s) in runs {
+        let c_star = mean_c_star(log);
+        for t in &log.ticks {
+            pts.extend(t.robots.iter().map(|r| (r.position.x, r.position.y)));
+            pts.extend(t.targets.iter().map(|g| (g.truth.x, g.truth.y)));
+        }
+        for (z, truth) in s.sensing_zones.iter().zip(&log.world.sensing_zones) {
+            pts.extend(ellipse(z.mean, &z.cov, 2.0));
+            pts.extend(circle(truth.centre, truth.radius));
+        }
+        for (z, truth) in s.comm_zones.iter().zip(&log.world.comm_zones) {
+            pts.extend(ellipse(z.mean, &z.cov, 2.0));
+            pts.extend(circle(truth.centre, truth.delta * c_star));
+        }
     }
     let (mut x0, mut x1, mut y0, mut y1) = pts.iter().fold(
         (
@@ -111,22 +121,189 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
     if !x0.is_finite() {
         (x0, x1, y0, y1) = (-1.0, 1.0, -1.0, 1.0);
     }
-    // Equal aspect on a square plot area, 8 % margin.
     let span = (x1 - x0).max(y1 - y0).max(1.0) * 1.08;
     let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-    let (x0, x1, y0, y1) = (
+    (
         cx - span / 2.0,
         cx + span / 2.0,
         cy - span / 2.0,
         cy + span / 2.0,
-    );
+    )
+}
 
+/// The keep-out boundary the run's planner enforced around each zone's mean (eqs. 11 and 13):
+/// the points x = μ − ρ(a)·a, over unit directions a, where
+/// ρ(a) = b + c·√(aᵀΣa), b = r (sensing) or δ₂ × the run's mean c* (jammer), and c the
+/// planner's margin factor. The Σ and c are those of the run's variant (`--planner`): none
+/// for risk-neutral, k·σ_max for worst-case.
+fn keep_out(log: &RunLog, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
+    let mut zones: Vec<(RiskZone<f64>, f64, RGBColor)> = Vec::new();
+    let mut cfg = planner::model::Config::new(1, 1.0, 1.0);
+    cfg.sensing_zones
+        .extend(s.sensing_zones.iter().map(|z| z.zone()));
+    cfg.comm_zones.extend(s.comm_zones.iter().map(|z| z.zone()));
+    log.planner.planner_config(&mut cfg);
+    let c_star = mean_c_star(log);
+    for z in &cfg.sensing_zones {
+        zones.push((RiskZone::sensing(z), z.radius, SENSING));
+    }
+    for z in &cfg.comm_zones {
+        zones.push((RiskZone::comm(z), z.delta * c_star, COMM));
+    }
+    zones
+        .into_iter()
+        .map(|(z, b, colour)| {
+            let pts = (0..=96)
+                .map(|k| {
+                    let th = k as f64 / 96.0 * std::f64::consts::TAU;
+                    let a = Vector2::new(th.cos(), th.sin());
+                    let rho = b + z.c * a.dot(&(z.cov * a)).sqrt();
+                    let p = z.mean - a * rho;
+                    (p.x, p.y)
+                })
+                .collect();
+            (pts, colour)
+        })
+        .collect()
+}
+
+/// Draws the zones and the paths of ticks `0..upto` of a run: each zone's mean with its 1σ
+/// and 2σ ellipses and its true disc, target paths in black, robot paths in shades of green
+/// (start ○, position at `upto` ●, red × on ticks jammed or inside a sensing disc). With
+/// `legend`, the series get legend labels.
+fn draw_world<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    log: &RunLog,
+    s: &Scenario,
+    upto: usize,
+    legend: bool,
+) -> Result<(), Error>
+where
+    DB::ErrorType: 'static,
+{
+    let n_robots = s.robots.len();
+    let ticks = &log.ticks[..upto.min(log.ticks.len())];
+    let c_star = mean_c_star(log);
+    // Zones first, so the paths lie on top.
+    for (i, (z, truth)) in s
+        .sensing_zones
+        .iter()
+        .zip(&log.world.sensing_zones)
+        .enumerate()
+    {
+        let disc = chart.draw_series(std::iter::once(Polygon::new(
+            circle(truth.centre, truth.radius),
+            SENSING.mix(0.22).filled(),
+        )))?;
+        if legend && i == 0 {
+            disc.label("sensing zone: true disc").legend(|(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 18, y + 6)], SENSING.mix(0.3).filled())
+            });
+        }
+        draw_uncertainty(chart, z.mean, &z.cov, SENSING, legend && i == 0, "sensing")?;
+    }
+    for (i, (z, truth)) in s.comm_zones.iter().zip(&log.world.comm_zones).enumerate() {
+        let disc = chart.draw_series(std::iter::once(Polygon::new(
+            circle(truth.centre, truth.delta * c_star),
+            COMM.mix(0.10).filled(),
+        )))?;
+        if legend && i == 0 {
+            disc.label("jammer: true position, disc δ2·mean c*")
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 18, y + 6)], COMM.mix(0.3).filled())
+                });
+        }
+        chart.draw_series(std::iter::once(TriangleMarker::new(
+            (truth.centre.x, truth.centre.y),
+            7,
+            COMM.filled(),
+        )))?;
+        draw_uncertainty(chart, z.mean, &z.cov, COMM, legend && i == 0, "jammer")?;
+    }
+
+    for (i, (pts, colour)) in keep_out(log, s).into_iter().enumerate() {
+        // Dotted: every third segment.
+        let dots = pts
+            .windows(2)
+            .step_by(3)
+            .map(|w| PathElement::new(vec![w[0], w[1]], colour.stroke_width(2)));
+        let series = chart.draw_series(dots)?;
+        if legend && i == 0 {
+            series
+                .label("the planner's keep-out boundary (eqs. 11, 13)")
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 4, y)], colour.stroke_width(2))
+                });
+        }
+    }
+    for j in 0..s.targets.len() {
+        let path: Vec<(f64, f64)> = ticks
+            .iter()
+            .map(|t| (t.targets[j].truth.x, t.targets[j].truth.y))
+            .collect();
+        let series = chart.draw_series(LineSeries::new(path.clone(), BLACK.stroke_width(2)))?;
+        if legend && j == 0 {
+            series
+                .label("targets")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK.stroke_width(2)));
+        }
+        if let Some(&p) = path.first() {
+            chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.stroke_width(2))))?;
+        }
+        if let Some(&p) = path.last() {
+            chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.filled())))?;
+        }
+    }
+    for i in 0..n_robots {
+        let colour = robot_colour(i, n_robots);
+        let path: Vec<(f64, f64)> = ticks
+            .iter()
+            .map(|t| (t.robots[i].position.x, t.robots[i].position.y))
+            .collect();
+        // Segment by segment: plotters joins a thick polyline with spikes at sharp turns.
+        let series = chart.draw_series(
+            path.windows(2)
+                .map(|w| PathElement::new(vec![w[0], w[1]], colour.stroke_width(3))),
+        )?;
+        if legend {
+            series.label(format!("robot {i}")).legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3))
+            });
+        }
+        if let Some(&p) = path.first() {
+            chart.draw_series(std::iter::once(Circle::new(p, 6, colour.stroke_width(2))))?;
+        }
+        if let Some(&p) = path.last() {
+            chart.draw_series(std::iter::once(Circle::new(p, 6, colour.filled())))?;
+        }
+        // Attacked ticks: a red cross on the path.
+        chart.draw_series(
+            ticks
+                .iter()
+                .filter(|t| t.robots[i].jammed || t.robots[i].attacked)
+                .map(|t| {
+                    Cross::new(
+                        (t.robots[i].position.x, t.robots[i].position.y),
+                        4,
+                        RED.stroke_width(2),
+                    )
+                }),
+        )?;
+    }
+    Ok(())
+}
+
+/// `trajectories.png`: the whole run (see [`draw_world`]), drawn like the paper's Fig. 2 and 3.
+pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error> {
+    register_font();
+    let (x0, x1, y0, y1) = view(&[(log, s)]);
     let canvas = BitMapBackend::new(path, (1000, 1090)).into_drawing_area();
     canvas.fill(&WHITE)?;
     let (root, footer) = canvas.split_vertically(1055);
     let title = format!(
-        "{} · seed {} · {} ticks ({:.1} s) · {} link",
+        "{} · {} · seed {} · {} ticks ({:.1} s) · {} link",
         log.scenario,
+        log.planner,
         log.seed,
         log.ticks.len(),
         log.ticks.len() as f64 * log.dt,
@@ -145,98 +322,7 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .label_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-
-    // Zones first, so the paths lie on top.
-    for (i, (z, truth)) in s
-        .sensing_zones
-        .iter()
-        .zip(&log.world.sensing_zones)
-        .enumerate()
-    {
-        let disc = chart.draw_series(std::iter::once(Polygon::new(
-            circle(truth.centre, truth.radius),
-            SENSING.mix(0.22).filled(),
-        )))?;
-        if i == 0 {
-            disc.label("sensing zone: true disc").legend(|(x, y)| {
-                Rectangle::new([(x, y - 6), (x + 18, y + 6)], SENSING.mix(0.3).filled())
-            });
-        }
-        draw_uncertainty(&mut chart, z.mean, &z.cov, SENSING, i == 0, "sensing")?;
-    }
-    for (i, (z, truth)) in s.comm_zones.iter().zip(&log.world.comm_zones).enumerate() {
-        let disc = chart.draw_series(std::iter::once(Polygon::new(
-            circle(truth.centre, truth.delta * mean_c_star),
-            COMM.mix(0.10).filled(),
-        )))?;
-        if i == 0 {
-            disc.label("jammer: true position, disc δ2·mean c*")
-                .legend(|(x, y)| {
-                    Rectangle::new([(x, y - 6), (x + 18, y + 6)], COMM.mix(0.3).filled())
-                });
-        }
-        chart.draw_series(std::iter::once(TriangleMarker::new(
-            (truth.centre.x, truth.centre.y),
-            7,
-            COMM.filled(),
-        )))?;
-        draw_uncertainty(&mut chart, z.mean, &z.cov, COMM, i == 0, "jammer")?;
-    }
-
-    for j in 0..s.targets.len() {
-        let path: Vec<(f64, f64)> = log
-            .ticks
-            .iter()
-            .map(|t| (t.targets[j].truth.x, t.targets[j].truth.y))
-            .collect();
-        let series = chart.draw_series(LineSeries::new(path.clone(), BLACK.stroke_width(2)))?;
-        if j == 0 {
-            series
-                .label("targets")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK.stroke_width(2)));
-        }
-        if let Some(&p) = path.first() {
-            chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.stroke_width(2))))?;
-        }
-        if let Some(&p) = path.last() {
-            chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.filled())))?;
-        }
-    }
-    for i in 0..n_robots {
-        let colour = robot_colour(i, n_robots);
-        let path: Vec<(f64, f64)> = log
-            .ticks
-            .iter()
-            .map(|t| (t.robots[i].position.x, t.robots[i].position.y))
-            .collect();
-        // Segment by segment: plotters joins a thick polyline with spikes at sharp turns.
-        chart
-            .draw_series(
-                path.windows(2)
-                    .map(|w| PathElement::new(vec![w[0], w[1]], colour.stroke_width(3))),
-            )?
-            .label(format!("robot {i}"))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3)));
-        if let Some(&p) = path.first() {
-            chart.draw_series(std::iter::once(Circle::new(p, 6, colour.stroke_width(2))))?;
-        }
-        if let Some(&p) = path.last() {
-            chart.draw_series(std::iter::once(Circle::new(p, 6, colour.filled())))?;
-        }
-        // Jammed ticks: a red cross on the path.
-        chart.draw_series(
-            log.ticks
-                .iter()
-                .filter(|t| t.robots[i].jammed || t.robots[i].attacked)
-                .map(|t| {
-                    Cross::new(
-                        (t.robots[i].position.x, t.robots[i].position.y),
-                        4,
-                        RED.stroke_width(2),
-                    )
-                }),
-        )?;
-    }
+    draw_world(&mut chart, log, s, log.ticks.len(), true)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
@@ -244,21 +330,63 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()?;
-    footer.draw(&Text::new(
-        "○ start  ● end  × jammed or in a sensing disc; dashed: the zone's mean with its 1σ and 2σ ellipses",
-        (20, 8),
-        ("sans-serif", 16).into_font(),
+    footer.draw(&Text::new(FOOTER, (20, 8), ("sans-serif", 16).into_font()))?;
+    canvas.present()?;
+    Ok(())
+}
+
+const FOOTER: &str = "○ start  ● end  × jammed or in a sensing disc; dashed: the zone's mean with its 1σ and 2σ ellipses; dotted: the planner's keep-out boundary";
+
+/// A figure like the paper's Fig. 2 and 3: one row per run (`rows`: label, log, scenario), one
+/// column per snapshot time (s), each panel the run up to that time; one view for all panels.
+pub fn snapshot_grid(
+    path: &Path,
+    title: &str,
+    rows: &[(&str, &RunLog, &Scenario)],
+    snapshots: &[f64],
+) -> Result<(), Error> {
+    register_font();
+    let runs: Vec<(&RunLog, &Scenario)> = rows.iter().map(|(_, l, s)| (*l, *s)).collect();
+    let (x0, x1, y0, y1) = view(&runs);
+    let (panel, cols) = (440u32, snapshots.len().max(1) as u32);
+    let (width, height) = (panel * cols, panel * rows.len() as u32 + 80);
+    let canvas = BitMapBackend::new(path, (width, height)).into_drawing_area();
+    canvas.fill(&WHITE)?;
+    let (head, rest) = canvas.split_vertically(48);
+    let (grid, footer) = rest.split_vertically(height - 48 - 32);
+    head.draw(&Text::new(
+        title.to_string(),
+        (16, 12),
+        ("sans-serif", 24).into_font(),
     ))?;
+    let panels = grid.split_evenly((rows.len(), snapshots.len().max(1)));
+    for (r, (label, log, s)) in rows.iter().enumerate() {
+        for (c, &t) in snapshots.iter().enumerate() {
+            let upto = ((t / log.dt).round() as usize).clamp(1, log.ticks.len().max(1));
+            let mut chart = ChartBuilder::on(&panels[r * snapshots.len() + c])
+                .caption(
+                    format!("{label} · t = {:.0} s", upto as f64 * log.dt),
+                    ("sans-serif", 17),
+                )
+                .margin(6)
+                .x_label_area_size(24)
+                .y_label_area_size(30)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            chart
+                .configure_mesh()
+                .label_style(("sans-serif", 12))
+                .light_line_style(RGBColor(238, 238, 238))
+                .draw()?;
+            draw_world(&mut chart, log, s, upto, false)?;
+        }
+    }
+    footer.draw(&Text::new(FOOTER, (16, 6), ("sans-serif", 15).into_font()))?;
     canvas.present()?;
     Ok(())
 }
 
 fn draw_uncertainty<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut Chart<'_, DB>,
     mean: [f64; 2],
     cov: &[[f64; 2]; 2],
     colour: RGBColor,

@@ -40,6 +40,8 @@ use protocol::{
     PROTOCOL_VERSION,
 };
 
+use crate::baseline::PlannerKind;
+use crate::exact_risk::{DiscProbability, KnownZones, RobotRisk};
 use crate::link::{Link, LinkError, LinkKind, LinkStats};
 use crate::scenario::Scenario;
 use crate::world::{Observation, World};
@@ -61,11 +63,13 @@ pub struct RunOptions {
     pub default_tolerance: f64,
     /// How often a planner whose link closed may be restarted before the run ends with an error.
     pub max_planner_restarts: u32,
+    /// The planner variant: the paper's, or a baseline ([`PlannerKind`]).
+    pub planner: PlannerKind,
 }
 
 impl RunOptions {
     /// The scenario's ticks and seed, a 1 s timeout, 3 timeouts in a row, 5 Hello attempts, the
-    /// f64 planner's tolerance, no planner restarts.
+    /// f64 planner's tolerance, no planner restarts, the risk-aware planner.
     pub fn for_scenario(s: &Scenario) -> RunOptions {
         RunOptions {
             ticks: s.ticks,
@@ -75,6 +79,7 @@ impl RunOptions {
             hello_attempts: 5,
             default_tolerance: 1e-8,
             max_planner_restarts: 0,
+            planner: PlannerKind::RiskAware,
         }
     }
 }
@@ -199,6 +204,11 @@ pub struct TickRecord {
     pub cost: u32,
     /// Round trip from sending the TickInput to its answer (µs).
     pub round_trip_us: u64,
+    /// Per robot: the exact risk at the position the planner's command leads to (the x_{t+1} of
+    /// eqs. 7c and 7d), under the scenario's zone distributions. Without a command it is the
+    /// risk of staying put. A jammed robot loses its command and stays put; its risk is still
+    /// that of the planned move.
+    pub risk: Vec<RobotRisk>,
 }
 
 /// One tick's exchange exactly as it went over the link: what a replay needs.
@@ -221,6 +231,8 @@ pub struct RunLog {
     pub seed: u64,
     /// The link it ran over.
     pub link: LinkKind,
+    /// The planner variant.
+    pub planner: PlannerKind,
     /// The period (s).
     pub dt: f64,
     /// The world's truth at the end (zone centres, priors).
@@ -398,6 +410,9 @@ pub fn run(
     if s.tolerance.is_none() {
         config.solver.tolerance = opts.default_tolerance;
     }
+    opts.planner.planner_config(&mut config);
+    let zones = KnownZones::of(s);
+    let quadrature = DiscProbability::default();
     let wire_config = config_to_wire(&config);
     let planner_config = config_from_wire::<f64>(&wire_config)
         .map_err(|e| RunError::ConfigRefused(format!("as sent: {e}")))?;
@@ -534,6 +549,8 @@ pub fn run(
                 (Answer::NoReply, 0, 0, Vec::new())
             }
         };
+        // The planned moves, before the jammed robots lose theirs: the exact risk is of these.
+        let planned = commands.clone();
         for (i, r) in obs.robots.iter().enumerate() {
             if r.jammed {
                 if matches!(answer, Answer::Planned(_)) {
@@ -562,6 +579,13 @@ pub fn run(
         }
         let target_truth: Vec<_> = world.targets.iter().map(|t| t.position).collect();
         let applied = world.advance(&commands);
+        let current: Vec<Vector2<f64>> = obs.robots.iter().map(|r| r.position).collect();
+        let next: Vec<Vector2<f64>> = current
+            .iter()
+            .zip(&planned)
+            .map(|(x, u)| x + Vector2::from(u.unwrap_or([0.0; 2])) * s.dt)
+            .collect();
+        let risk = zones.risk(&quadrature, &current, &next);
         let robots = obs
             .robots
             .iter()
@@ -594,6 +618,7 @@ pub fn run(
             iterations,
             cost,
             round_trip_us,
+            risk,
         });
         progress(k + 1);
     }
@@ -602,6 +627,7 @@ pub fn run(
         scenario: s.name.clone(),
         seed: opts.seed,
         link: link.kind(),
+        planner: opts.planner,
         dt: s.dt,
         world,
         ticks,

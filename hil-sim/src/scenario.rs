@@ -289,10 +289,12 @@ impl Scenario {
 
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> Option<Result<Scenario, ScenarioError>> {
-        BUILTIN
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, text)| Scenario::from_toml(text))
+        Scenario::builtin_text(name).map(Scenario::from_toml)
+    }
+
+    /// A built-in scenario's TOML text by name.
+    pub fn builtin_text(name: &str) -> Option<&'static str> {
+        BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
     }
 
     /// Checks the world's fields, then the planner's config (whose errors name the field).
@@ -521,15 +523,9 @@ mod tests {
     }
 
     fn fig3_with(from: &str, to: &str) -> Result<Scenario, ScenarioError> {
-        let text = Scenario::builtin_text(DEFAULT_SCENARIO);
+        let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
         assert!(text.contains(from), "{from}");
         Scenario::from_toml(&text.replacen(from, to, 1))
-    }
-
-    impl Scenario {
-        fn builtin_text(name: &str) -> &'static str {
-            BUILTIN.iter().find(|(n, _)| *n == name).unwrap().1
-        }
     }
 
     #[test]

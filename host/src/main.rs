@@ -4,17 +4,21 @@
 //! - `host sil` runs a scenario in the loop with the planner (pty, in-process or a board);
 //! - `host hil` runs a scenario with the firmware: under QEMU (`--qemu`) or on a board (`--port`);
 //! - `host planner --port DEV` is the planner's tick loop on a serial device or pty;
-//! - `host scenarios` lists the built-in scenarios.
+//! - `host experiment fig2|fig3` runs the paper's experiments (three rows, a figure, a table);
+//! - `host sweep` runs a Monte Carlo over seeds for one or more planner variants;
+//! - `host scenarios` lists the built-in scenarios and experiments.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod experiment_cmd;
 mod hil;
 mod planner_cmd;
 mod sil;
 mod solve;
+mod sweep_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -50,7 +54,11 @@ enum Command {
         #[arg(long)]
         f32: bool,
     },
-    /// List the built-in scenarios.
+    /// Run one of the paper's experiments (three rows of a scenario): a figure and a table.
+    Experiment(experiment_cmd::ExperimentArgs),
+    /// Monte Carlo over seeds, per planner variant: mean ± 95 % CI of the figures.
+    Sweep(sweep_cmd::SweepArgs),
+    /// List the built-in scenarios and experiments.
     Scenarios,
 }
 
@@ -84,6 +92,14 @@ fn finish(result: Result<(hil_sim::output::Summary, PathBuf), sil::SilError>) ->
     }
 }
 
+/// The end of `host experiment` and `host sweep`: the table and where the files are.
+fn finish_table(result: Result<(String, PathBuf), sil::SilError>) -> ExitCode {
+    match result {
+        Ok((table, out)) => out_line(&format!("{table}\noutputs: {}", out.display())),
+        Err(e) => finish(Err(e)),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -99,6 +115,8 @@ fn main() -> ExitCode {
         },
         Command::Sil(args) => finish(sil::main(&args)),
         Command::Hil(args) => finish(hil::main(&args)),
+        Command::Experiment(args) => finish_table(experiment_cmd::main(&args)),
+        Command::Sweep(args) => finish_table(sweep_cmd::main(&args)),
         Command::Planner { port, baud, f32 } => match planner_cmd::main(&port, baud, f32) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -111,6 +129,14 @@ fn main() -> ExitCode {
             for (name, _) in hil_sim::scenario::BUILTIN {
                 match hil_sim::scenario::Scenario::builtin(name) {
                     Some(Ok(s)) => text += &format!("{name:<12} {}\n", s.description),
+                    Some(Err(e)) => text += &format!("{name:<12} (invalid: {e})\n"),
+                    None => {}
+                }
+            }
+            text += "\nexperiments (host experiment NAME):\n";
+            for (name, _) in hil_sim::experiment::BUILTIN_EXPERIMENTS {
+                match hil_sim::experiment::Experiment::builtin(name) {
+                    Some(Ok(e)) => text += &format!("{name:<12} {}\n", e.title),
                     Some(Err(e)) => text += &format!("{name:<12} (invalid: {e})\n"),
                     None => {}
                 }

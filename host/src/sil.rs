@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
+use hil_sim::baseline::PlannerKind;
 use hil_sim::fault::FaultConfig;
 use hil_sim::link::{InProcLink, Link, PtyLink};
 use hil_sim::output::{write_all, Summary};
@@ -46,6 +47,11 @@ pub struct ScenarioArgs {
     /// `--faults`).
     #[arg(long, value_name = "N")]
     pub max_missed: Option<u32>,
+    /// The planner: `risk-aware` (the paper's chance constraints), or a baseline:
+    /// `risk-neutral` (no zone constraints) or `worst-case` (a clearance of the zone's disc
+    /// plus 3·σ_max).
+    #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
+    pub planner: PlannerKind,
 }
 
 impl ScenarioArgs {
@@ -60,6 +66,7 @@ impl ScenarioArgs {
             opts.ticks = ticks;
         }
         opts.timeout = timeout;
+        opts.planner = self.planner;
         opts.max_consecutive_timeouts =
             self.max_missed
                 .unwrap_or(if self.faults.is_some() { 0 } else { 3 });

@@ -1,0 +1,148 @@
+//! The figures that compare runs, shared by `host experiment` (one row per run) and
+//! `host sweep` (their mean over seeds).
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector2;
+use serde::Serialize;
+
+use crate::link::InProcLink;
+use crate::output::Summary;
+use crate::run::{run, Answer, RunError, RunLog, RunOptions};
+use crate::scenario::Scenario;
+
+/// One run's comparison figures.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RunMetrics {
+    /// Ticks run.
+    pub ticks: u32,
+    /// Mean of the planner's trace over every tick and target (m²).
+    pub mean_trace: f64,
+    /// The least distance of any robot to any zone's mean μ over the run (m).
+    pub min_distance_to_zone_mean_m: f64,
+    /// The mean over ticks of the least robot-to-zone-mean distance that tick (m).
+    pub mean_distance_to_zone_mean_m: f64,
+    /// The least gap between a robot and a zone's disc drawn around its mean, over the run
+    /// (m): ‖x − μ‖ − r for a sensing zone, ‖x − μ‖ − δ₂·c* for a jammer (c* at the tick's
+    /// positions; the gap of eq. 13). The chance constraints keep it ≥ a multiple of σ.
+    pub min_gap_to_zone_disc_m: f64,
+    /// Ticks with at least one robot inside a true sensing disc.
+    pub ticks_in_sensing_disc: u32,
+    /// Ticks with at least one robot jammed.
+    pub ticks_jammed: u32,
+    /// Ticks with at least one robot attacked (inside a true sensing disc, or jammed).
+    pub ticks_attacked: u32,
+    /// The largest exact risk over its bound (ε₁, or 1 − ε₂) over every zone and the ticks the
+    /// solver reported Solved; ≤ 1 is the paper's guarantee. 0 without zones.
+    pub max_risk_over_bound_solved: f64,
+    /// Over the last half of the run: the share of ticks where the robots split evenly over
+    /// the targets, each robot counted for its nearest target (M/N robots per target, or
+    /// ⌊M/N⌋ and ⌈M/N⌉ when N does not divide M).
+    pub even_split_last_half: f64,
+    /// Ticks per solver answer (`solved`, `iteration_limit`, …).
+    pub status: BTreeMap<String, u32>,
+}
+
+impl RunMetrics {
+    /// The figures of a finished run.
+    pub fn of(log: &RunLog, s: &Scenario) -> RunMetrics {
+        let summary = Summary::of(log, s);
+        let means: Vec<Vector2<f64>> = s
+            .sensing_zones
+            .iter()
+            .map(|z| Vector2::from(z.mean))
+            .chain(s.comm_zones.iter().map(|z| Vector2::from(z.mean)))
+            .collect();
+        let per_tick_min: Vec<f64> = log
+            .ticks
+            .iter()
+            .map(|t| {
+                t.robots
+                    .iter()
+                    .flat_map(|r| means.iter().map(move |m| (r.position - m).norm()))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        let n = log.ticks.len();
+        let min_gap_to_zone_disc_m =
+            log.ticks
+                .iter()
+                .flat_map(|t| t.robots.iter())
+                .flat_map(|r| {
+                    let sensing = s
+                        .sensing_zones
+                        .iter()
+                        .map(move |z| (r.position - Vector2::from(z.mean)).norm() - z.radius);
+                    let comm = s.comm_zones.iter().map(move |z| {
+                        (r.position - Vector2::from(z.mean)).norm() - z.delta * r.c_star
+                    });
+                    sensing.chain(comm)
+                })
+                .fold(f64::INFINITY, f64::min);
+        let any = |f: &dyn Fn(&crate::run::RobotRecord) -> bool| {
+            log.ticks.iter().filter(|t| t.robots.iter().any(f)).count() as u32
+        };
+        let max_risk_over_bound_solved = summary
+            .exact_risk
+            .sensing
+            .iter()
+            .chain(&summary.exact_risk.comm)
+            .map(|z| z.max_solved / z.bound)
+            .fold(0.0, f64::max);
+        let (m, k) = (s.robots.len(), s.targets.len());
+        let last_half = &log.ticks[n / 2..];
+        let even = last_half
+            .iter()
+            .filter(|t| {
+                let mut count = vec![0usize; k];
+                for r in &t.robots {
+                    let nearest = (0..k).min_by(|&a, &b| {
+                        let da = (t.targets[a].truth - r.position).norm();
+                        let db = (t.targets[b].truth - r.position).norm();
+                        da.total_cmp(&db)
+                    });
+                    if let Some(j) = nearest {
+                        count[j] += 1;
+                    }
+                }
+                k > 0 && count.iter().all(|&c| c == m / k || c == m.div_ceil(k))
+            })
+            .count();
+        RunMetrics {
+            ticks: n as u32,
+            mean_trace: summary.mean_trace,
+            min_distance_to_zone_mean_m: per_tick_min.iter().copied().fold(f64::INFINITY, f64::min),
+            mean_distance_to_zone_mean_m: if n == 0 {
+                f64::NAN
+            } else {
+                per_tick_min.iter().sum::<f64>() / n as f64
+            },
+            min_gap_to_zone_disc_m,
+            ticks_in_sensing_disc: any(&|r| r.attacked),
+            ticks_jammed: any(&|r| r.jammed),
+            ticks_attacked: any(&|r| r.attacked || r.jammed),
+            max_risk_over_bound_solved,
+            even_split_last_half: if last_half.is_empty() {
+                f64::NAN
+            } else {
+                even as f64 / last_half.len() as f64
+            },
+            status: summary.solver.status,
+        }
+    }
+
+    /// Ticks the solver reported Solved.
+    pub fn solved(&self) -> u32 {
+        self.status
+            .get(Answer::Planned(protocol::Status::Solved).as_str())
+            .copied()
+            .unwrap_or(0)
+    }
+}
+
+/// Runs a scenario with an in-process f64 planner (every frame still through the protocol), as
+/// `host sil --link inproc` does.
+pub fn run_inproc(s: &Scenario, opts: &RunOptions) -> Result<RunLog, RunError> {
+    let mut link = InProcLink::<f64>::new();
+    run(s, &mut link, opts, &mut |_| {})
+}

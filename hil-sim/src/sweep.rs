@@ -1,0 +1,335 @@
+//! Monte Carlo over seeds (`host sweep`). Each seed draws the true zone centres, the priors,
+//! the sensor noise and the targets' noise. Every planner variant runs on the same seeds, so
+//! the comparisons between variants are paired.
+//!
+//! The runs use the in-process f64 planner and run in parallel with rayon. Each run is
+//! deterministic given its seed, so a sweep's numbers do not depend on the thread count.
+//!
+//! # Confidence intervals
+//! A figure is reported as mean ± h, with h = t₀.₉₇₅,ₙ₋₁ · s/√n, the 95 % Student-t interval of
+//! the mean over n runs. A paired difference (variant − risk-aware, seed by seed) gets the
+//! same interval on the per-seed differences.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::baseline::PlannerKind;
+use crate::metrics::{run_inproc, RunMetrics};
+use crate::run::RunOptions;
+use crate::scenario::Scenario;
+
+/// One run of a sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRun {
+    /// The planner variant.
+    pub planner: PlannerKind,
+    /// The seed.
+    pub seed: u64,
+    /// Its figures; `None` if the run failed (see `error`).
+    pub metrics: Option<RunMetrics>,
+    /// Why the run failed.
+    pub error: Option<String>,
+}
+
+/// Mean ± half-width of a 95 % confidence interval.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Interval {
+    /// The mean.
+    pub mean: f64,
+    /// The half-width h: the interval is mean ± h.
+    pub half_width: f64,
+    /// Samples.
+    pub n: usize,
+}
+
+impl Interval {
+    /// The 95 % Student-t interval of the mean of `v` (NaN half-width for n < 2).
+    pub fn of(v: &[f64]) -> Interval {
+        let n = v.len();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let half_width = if n < 2 {
+            f64::NAN
+        } else {
+            let var = v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64;
+            t_975(n - 1) * (var / n as f64).sqrt()
+        };
+        Interval {
+            mean,
+            half_width,
+            n,
+        }
+    }
+
+    /// The interval's lower end.
+    pub fn low(&self) -> f64 {
+        self.mean - self.half_width
+    }
+
+    /// The interval's upper end.
+    pub fn high(&self) -> f64 {
+        self.mean + self.half_width
+    }
+}
+
+/// The 0.975 quantile of Student's t with `df` degrees of freedom: a table to 30, then the
+/// Cornish–Fisher expansion z + (z³ + z)/4df + (5z⁵ + 16z³ + 3z)/96df², which is within 1e-4
+/// of the exact value from df = 30 on.
+pub fn t_975(df: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::NAN,
+        1..=30 => TABLE[df - 1],
+        _ => {
+            let z: f64 = 1.959_963_984_540_054;
+            let d = df as f64;
+            z + (z.powi(3) + z) / (4.0 * d)
+                + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * d * d)
+        }
+    }
+}
+
+/// One planner variant's figures over the sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct VariantSummary {
+    /// The variant.
+    pub planner: PlannerKind,
+    /// Runs that completed.
+    pub runs: usize,
+    /// Runs that failed.
+    pub failed: usize,
+    /// Mean trace (m²).
+    pub mean_trace: Interval,
+    /// The fraction of ticks with a robot inside a true sensing disc.
+    pub in_zone_fraction: Interval,
+    /// The fraction of ticks with a robot jammed.
+    pub jammed_fraction: Interval,
+    /// The least distance to a zone mean (m).
+    pub min_distance_to_zone_mean_m: Interval,
+    /// The largest exact risk over its bound at a Solved tick, over every run.
+    pub max_risk_over_bound_solved: f64,
+    /// Solver answers summed over every run and tick.
+    pub status: BTreeMap<String, u64>,
+    /// Paired with risk-aware, seed by seed: this variant's mean trace minus risk-aware's
+    /// (`None` for risk-aware itself, or when it did not run).
+    pub mean_trace_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's in-zone fraction minus risk-aware's.
+    pub in_zone_fraction_minus_risk_aware: Option<Interval>,
+}
+
+/// A whole sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepResult {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The seeds run: `first_seed .. first_seed + runs`.
+    pub first_seed: u64,
+    /// Runs per variant.
+    pub runs: usize,
+    /// Ticks per run.
+    pub ticks: u32,
+    /// Per variant, in the order asked.
+    pub variants: Vec<VariantSummary>,
+    /// Every run.
+    pub all: Vec<SweepRun>,
+}
+
+/// Runs `s` for `runs` seeds from `first_seed`, with each planner in `planners`, `ticks`
+/// ticks per run (`None`: the scenario's). `progress` is called once per finished run, from
+/// any thread.
+pub fn sweep(
+    s: &Scenario,
+    planners: &[PlannerKind],
+    first_seed: u64,
+    runs: usize,
+    ticks: Option<u32>,
+    progress: &(dyn Fn() + Sync),
+) -> SweepResult {
+    let jobs: Vec<(PlannerKind, u64)> = planners
+        .iter()
+        .flat_map(|&p| (0..runs as u64).map(move |i| (p, first_seed + i)))
+        .collect();
+    let done = AtomicU64::new(0);
+    let all: Vec<SweepRun> = jobs
+        .par_iter()
+        .map(|&(planner, seed)| {
+            let mut opts = RunOptions::for_scenario(s);
+            opts.seed = seed;
+            opts.planner = planner;
+            if let Some(t) = ticks {
+                opts.ticks = t;
+            }
+            let result = run_inproc(s, &opts);
+            done.fetch_add(1, Ordering::Relaxed);
+            progress();
+            match result {
+                Ok(log) => SweepRun {
+                    planner,
+                    seed,
+                    metrics: Some(RunMetrics::of(&log, s)),
+                    error: None,
+                },
+                Err(e) => SweepRun {
+                    planner,
+                    seed,
+                    metrics: None,
+                    error: Some(e.to_string()),
+                },
+            }
+        })
+        .collect();
+    let by_seed = |p: PlannerKind| -> BTreeMap<u64, &RunMetrics> {
+        all.iter()
+            .filter(|r| r.planner == p)
+            .filter_map(|r| r.metrics.as_ref().map(|m| (r.seed, m)))
+            .collect()
+    };
+    let aware = by_seed(PlannerKind::RiskAware);
+    let in_zone = |m: &RunMetrics| f64::from(m.ticks_in_sensing_disc) / f64::from(m.ticks.max(1));
+    let variants = planners
+        .iter()
+        .map(|&p| {
+            let mine = by_seed(p);
+            let ms: Vec<&RunMetrics> = mine.values().copied().collect();
+            let col =
+                |f: &dyn Fn(&RunMetrics) -> f64| -> Vec<f64> { ms.iter().map(|m| f(m)).collect() };
+            let paired = |f: &dyn Fn(&RunMetrics) -> f64| -> Option<Interval> {
+                if p == PlannerKind::RiskAware || aware.is_empty() {
+                    return None;
+                }
+                let d: Vec<f64> = mine
+                    .iter()
+                    .filter_map(|(seed, m)| aware.get(seed).map(|a| f(m) - f(a)))
+                    .collect();
+                Some(Interval::of(&d))
+            };
+            let mut status = BTreeMap::new();
+            for m in &ms {
+                for (k, v) in &m.status {
+                    *status.entry(k.clone()).or_insert(0u64) += u64::from(*v);
+                }
+            }
+            VariantSummary {
+                planner: p,
+                runs: ms.len(),
+                failed: all
+                    .iter()
+                    .filter(|r| r.planner == p && r.metrics.is_none())
+                    .count(),
+                mean_trace: Interval::of(&col(&|m| m.mean_trace)),
+                in_zone_fraction: Interval::of(&col(&in_zone)),
+                jammed_fraction: Interval::of(&col(&|m| {
+                    f64::from(m.ticks_jammed) / f64::from(m.ticks.max(1))
+                })),
+                min_distance_to_zone_mean_m: Interval::of(&col(&|m| m.min_distance_to_zone_mean_m)),
+                max_risk_over_bound_solved: ms
+                    .iter()
+                    .map(|m| m.max_risk_over_bound_solved)
+                    .fold(0.0, f64::max),
+                status,
+                mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
+                in_zone_fraction_minus_risk_aware: paired(&in_zone),
+            }
+        })
+        .collect();
+    SweepResult {
+        scenario: s.name.clone(),
+        first_seed,
+        runs,
+        ticks: ticks.unwrap_or(s.ticks),
+        variants,
+        all,
+    }
+}
+
+impl SweepResult {
+    /// The results as a Markdown table.
+    pub fn markdown(&self) -> String {
+        let ci = |i: &Interval, digits: usize| {
+            format!("{:.*} ± {:.*}", digits, i.mean, digits, i.half_width)
+        };
+        let mut t = format!(
+            "Sweep of {}: {} seeds ({}..{}) × {} ticks per planner; mean ± 95 % CI.\n\n\
+             | planner | mean trace (m²) | in-zone fraction | jammed fraction | min distance to zone mean (m) | max exact risk / bound (Solved) | solver status | failed runs |\n\
+             |---|---|---|---|---|---|---|---|\n",
+            self.scenario,
+            self.runs,
+            self.first_seed,
+            self.first_seed + self.runs as u64,
+            self.ticks
+        );
+        for v in &self.variants {
+            let status: Vec<String> = v.status.iter().map(|(k, n)| format!("{k} {n}")).collect();
+            t += &format!(
+                "| {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
+                v.planner,
+                ci(&v.mean_trace, 4),
+                ci(&v.in_zone_fraction, 4),
+                ci(&v.jammed_fraction, 4),
+                ci(&v.min_distance_to_zone_mean_m, 3),
+                v.max_risk_over_bound_solved,
+                status.join(", "),
+                v.failed
+            );
+        }
+        let paired: Vec<&VariantSummary> = self
+            .variants
+            .iter()
+            .filter(|v| v.mean_trace_minus_risk_aware.is_some())
+            .collect();
+        if !paired.is_empty() {
+            t += "\nPaired with risk-aware on the same seeds (variant − risk-aware, mean ± 95 % CI):\n\n\
+                  | planner | Δ mean trace (m²) | Δ in-zone fraction |\n|---|---|---|\n";
+            for v in paired {
+                let f =
+                    |i: &Option<Interval>, d: usize| i.as_ref().map_or("-".into(), |i| ci(i, d));
+                t += &format!(
+                    "| {} | {} | {} |\n",
+                    v.planner,
+                    f(&v.mean_trace_minus_risk_aware, 5),
+                    f(&v.in_zone_fraction_minus_risk_aware, 4)
+                );
+            }
+        }
+        t
+    }
+
+    /// Pretty JSON (NaN as null).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn t_quantiles_match_the_table_and_the_normal_limit() {
+        assert_eq!(t_975(1), 12.706);
+        assert_eq!(t_975(30), 2.042);
+        // Exact t₀.₉₇₅ for 40, 100 and 1000 degrees of freedom.
+        for (df, exact) in [(40, 2.021_075), (100, 1.983_972), (1000, 1.962_339)] {
+            assert!((t_975(df) - exact).abs() < 1e-4, "{df}: {}", t_975(df));
+        }
+        assert!(t_975(0).is_nan());
+    }
+
+    #[test]
+    fn an_interval_holds_the_mean_and_shrinks_with_n() {
+        let v: Vec<f64> = (0..10).map(f64::from).collect();
+        let i = Interval::of(&v);
+        assert_eq!(i.mean, 4.5);
+        // s = 3.0277, t₉ = 2.262: h = 2.262·3.0277/√10 = 2.1658.
+        assert!((i.half_width - 2.1658).abs() < 1e-3, "{}", i.half_width);
+        let w: Vec<f64> = (0..1000).map(|k| f64::from(k % 10)).collect();
+        assert!(Interval::of(&w).half_width < i.half_width / 5.0);
+        assert!(Interval::of(&[1.0]).half_width.is_nan());
+    }
+}

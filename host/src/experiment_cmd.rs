@@ -1,0 +1,60 @@
+//! `host experiment fig2|fig3`: the paper's experiments, three rows each, with a figure and a
+//! results table (`hil_sim::experiment`).
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use hil_sim::baseline::PlannerKind;
+use hil_sim::experiment::{markdown_table, write, Experiment, BUILTIN_EXPERIMENTS};
+
+use crate::sil::SilError;
+
+/// `host experiment` arguments.
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// A built-in experiment (`fig2`, `fig3`) or an experiment file (TOML).
+    pub experiment: String,
+    /// Output folder; default `runs/experiment-<name>/` (`-<planner>` appended for a
+    /// baseline).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seed for every row (default: the base scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// The planner: `risk-aware`, `risk-neutral` or `worst-case`.
+    #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
+    pub planner: PlannerKind,
+}
+
+fn load(arg: &str) -> Result<Experiment, String> {
+    let path = Path::new(arg);
+    if path.is_file() {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{arg}: {e}"))?;
+        return Experiment::from_toml(&text).map_err(|e| format!("{arg}: {e}"));
+    }
+    match Experiment::builtin(arg) {
+        Some(e) => e.map_err(|e| format!("built-in experiment {arg}: {e}")),
+        None => {
+            let names: Vec<&str> = BUILTIN_EXPERIMENTS.iter().map(|(n, _)| *n).collect();
+            Err(format!(
+                "{arg}: no such file, and not a built-in experiment ({})",
+                names.join(", ")
+            ))
+        }
+    }
+}
+
+/// Runs the experiment; returns the table and the output folder.
+pub fn main(args: &ExperimentArgs) -> Result<(String, PathBuf), SilError> {
+    let exp = load(&args.experiment).map_err(SilError::Scenario)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let suffix = match args.planner {
+            PlannerKind::RiskAware => String::new(),
+            p => format!("-{p}"),
+        };
+        PathBuf::from(format!("runs/experiment-{}{suffix}", exp.name))
+    });
+    let runs = exp.run(args.planner, args.seed).map_err(SilError::Run)?;
+    write(&out, &exp, &runs).map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
+    Ok((markdown_table(&exp, &runs), out))
+}
