@@ -259,6 +259,10 @@ fn invalid(path: impl Into<String>, reason: impl Into<String>) -> ScenarioError 
 pub const BUILTIN: &[(&str, &str)] = &[
     ("fig3", include_str!("../../scenarios/fig3.toml")),
     ("fig2", include_str!("../../scenarios/fig2.toml")),
+    (
+        "fig2-aniso",
+        include_str!("../../scenarios/fig2-aniso.toml"),
+    ),
     ("line", include_str!("../../scenarios/line.toml")),
     (
         "random-walk",

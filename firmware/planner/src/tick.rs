@@ -35,7 +35,8 @@ pub const MAX_ZONES: usize = MAX_SENSING_ZONES + MAX_COMM_ZONES;
 pub struct RobotInput<F> {
     /// Current position x_i (m).
     pub position: Vector2<F>,
-    /// The robot's sensor works (it is not damaged).
+    /// The robot's sensor works (it is not damaged). A damaged robot's measurements are
+    /// rejected, but it still plans as if it will measure next tick (see [`Planner::tick`]).
     pub sensor_ok: bool,
     /// The robot's link worked last tick (it was not jammed).
     pub link_ok: bool,
@@ -219,6 +220,13 @@ impl<F: Real> Planner<F> {
     }
 
     /// Runs one tick.
+    ///
+    /// 1. Entry checks: a stale sequence, a wrong robot count or a bad time refuse the tick;
+    ///    non-finite positions and measurements are rejected and counted.
+    /// 2. The EKF predicts every target to this tick's time and updates with the accepted
+    ///    measurements. A robot whose `sensor_ok` is false has its measurements rejected.
+    /// 3. The solver plans one period ahead (eq. 14), with every robot in the objective, a
+    ///    damaged one too: it plans to measure again once it has left the disc.
     pub fn tick(&mut self, input: &TickInput<F>) -> Result<TickOutput<F>, TickError> {
         if let Some(last) = self.last_seq {
             if input.seq <= last {
@@ -297,7 +305,13 @@ impl<F: Real> Planner<F> {
                 let _ = terms.push(t);
             }
         }
-        let problem = Problem::new(&self.config, &positions[..n], sensing_mask, &terms);
+        // Every robot plans as if it will measure next tick, a damaged one too. A sensor is
+        // damaged while its robot is inside a sensing disc. A damaged robot left out of the
+        // objective has no reason to move, so it stays parked inside, blind (seen in the
+        // fig2-aniso sweep: 3 of 200 seeds with a mean trace of 10 to 15 m²). Planning to
+        // measure moves it on with its target and out of the disc.
+        let all_sense = (1u32 << n) - 1;
+        let problem = Problem::new(&self.config, &positions[..n], all_sense, &terms);
         let settings = Settings {
             tolerance: self.config.solver.tolerance.max(F::min_tolerance()),
             max_iterations: self.config.solver.max_iterations,

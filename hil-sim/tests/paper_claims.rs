@@ -1,0 +1,211 @@
+//! The paper's claims, checked on the built-in experiments and scenarios (issue #6). Every run
+//! is in-process (f64 planner, every frame through the protocol) and deterministic per seed.
+//!
+//! - Fig. 2: a larger Σ and a smaller ε₁ each keep the robots farther from the sensing zone.
+//! - Fig. 3: a larger Σ and a larger ε₂ each keep a larger gap to the jammer's disc; the four
+//!   robots split into two pairs, one per target.
+//! - The guarantee: the exact risk (quadrature) is ≤ ε₁ and ≤ 1 − ε₂ at every Solved tick.
+//! - The baselines (sweep over 200 seeds): risk-aware is attacked less than risk-neutral, and
+//!   tracks better than worst-case.
+//!
+//! `VIGIL_SOAK=1` runs more seeds for the experiment claims (20 instead of 4).
+
+use hil_sim::baseline::PlannerKind;
+use hil_sim::experiment::{Experiment, RowRun};
+use hil_sim::metrics::run_inproc;
+use hil_sim::output::Summary;
+use hil_sim::run::RunOptions;
+use hil_sim::scenario::{Scenario, BUILTIN};
+use hil_sim::sweep::sweep;
+
+fn seeds() -> std::ops::Range<u64> {
+    if std::env::var_os("VIGIL_SOAK").is_some() {
+        0..20
+    } else {
+        0..4
+    }
+}
+
+fn rows(name: &str, seed: u64) -> Vec<RowRun> {
+    Experiment::builtin(name)
+        .expect("built-in")
+        .expect("valid")
+        .run(PlannerKind::RiskAware, Some(seed))
+        .expect("every row runs")
+}
+
+#[test]
+fn fig2_a_larger_sigma_and_a_smaller_eps_each_keep_a_larger_clearance() {
+    for seed in seeds() {
+        let r = rows("fig2", seed);
+        let (base, sigma, eps) = (&r[0].metrics, &r[1].metrics, &r[2].metrics);
+        for (row, m) in [("Σ = 0.2", sigma), ("ε₁ = 0.002", eps)] {
+            assert!(
+                m.min_distance_to_zone_mean_m > base.min_distance_to_zone_mean_m + 0.05,
+                "seed {seed}, {row}: min distance to μ {:.3} vs row 1 {:.3}",
+                m.min_distance_to_zone_mean_m,
+                base.min_distance_to_zone_mean_m
+            );
+            assert!(
+                m.min_gap_to_zone_disc_m > base.min_gap_to_zone_disc_m + 0.05,
+                "seed {seed}, {row}: gap {:.3} vs row 1 {:.3}",
+                m.min_gap_to_zone_disc_m,
+                base.min_gap_to_zone_disc_m
+            );
+        }
+    }
+}
+
+/// Fig. 3's "distance from the jammer" is the gap of eq. 13, ‖x − μ‖ − δ₂·c*: a robot is
+/// safe when its distance to the jammer is large relative to its link length. A larger Σ also
+/// raises the plain distance to μ. A larger ε₂ does not, on these seeds: the robots meet the
+/// stricter gap partly by shortening their links (c*), which shrinks the jamming disc. The
+/// table in docs/EXPERIMENTS.md shows both.
+#[test]
+fn fig3_a_larger_sigma_and_a_larger_eps_each_keep_a_larger_gap_to_the_jammer() {
+    for seed in seeds() {
+        let r = rows("fig3", seed);
+        let (base, sigma, eps) = (&r[0].metrics, &r[1].metrics, &r[2].metrics);
+        for (row, m) in [("Σ = 0.2", sigma), ("ε₂ = 0.999", eps)] {
+            assert!(
+                m.min_gap_to_zone_disc_m > base.min_gap_to_zone_disc_m + 0.05,
+                "seed {seed}, {row}: gap {:.3} vs row 1 {:.3}",
+                m.min_gap_to_zone_disc_m,
+                base.min_gap_to_zone_disc_m
+            );
+        }
+        assert!(
+            sigma.min_distance_to_zone_mean_m > base.min_distance_to_zone_mean_m,
+            "seed {seed}: Σ = 0.2 min distance to μ {:.3} vs row 1 {:.3}",
+            sigma.min_distance_to_zone_mean_m,
+            base.min_distance_to_zone_mean_m
+        );
+        assert!(
+            sigma.mean_distance_to_zone_mean_m > base.mean_distance_to_zone_mean_m,
+            "seed {seed}: Σ = 0.2 mean distance to μ"
+        );
+    }
+}
+
+#[test]
+fn fig3_the_robots_split_into_two_pairs_one_per_target() {
+    for seed in seeds() {
+        for row in rows("fig3", seed) {
+            let m = &row.metrics;
+            assert!(
+                m.even_split_last_half >= 0.95,
+                "seed {seed}, {}: an even split on only {:.2} of the last half's ticks",
+                row.label,
+                m.even_split_last_half
+            );
+            // And each pair stays with its target: the robots nearest each target at the end
+            // are the ones nearest it at the middle of the run.
+            let nearest = |t: &hil_sim::run::TickRecord| -> Vec<usize> {
+                t.robots
+                    .iter()
+                    .map(|r| {
+                        (0..t.targets.len())
+                            .min_by(|&a, &b| {
+                                let d = |j: usize| (t.targets[j].truth - r.position).norm();
+                                d(a).total_cmp(&d(b))
+                            })
+                            .unwrap()
+                    })
+                    .collect()
+            };
+            let ticks = &row.log.ticks;
+            let (mid, end) = (&ticks[ticks.len() / 2], &ticks[ticks.len() - 1]);
+            assert_eq!(
+                nearest(mid),
+                nearest(end),
+                "seed {seed}, {}: the pairs changed",
+                row.label
+            );
+        }
+    }
+}
+
+/// Every built-in scenario and every experiment row, with the risk-aware planner.
+#[test]
+fn the_exact_risk_is_within_the_bound_at_every_solved_tick_of_every_builtin_scenario() {
+    let mut scenarios: Vec<Scenario> = BUILTIN
+        .iter()
+        .map(|(name, text)| Scenario::from_toml(text).unwrap_or_else(|e| panic!("{name}: {e}")))
+        .collect();
+    for (name, _) in hil_sim::experiment::BUILTIN_EXPERIMENTS {
+        let e = Experiment::builtin(name).unwrap().unwrap();
+        scenarios.extend(e.rows.into_iter().map(|r| r.scenario));
+    }
+    let mut checked = 0;
+    let mut worst: f64 = 0.0;
+    for s in &scenarios {
+        for planner in [PlannerKind::RiskAware] {
+            let mut opts = RunOptions::for_scenario(s);
+            opts.planner = planner;
+            let log = run_inproc(s, &opts).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+            let summary = Summary::of(&log, s);
+            let zones = summary
+                .exact_risk
+                .sensing
+                .iter()
+                .chain(&summary.exact_risk.comm);
+            for (k, z) in zones.enumerate() {
+                assert!(
+                    z.max_solved <= z.bound,
+                    "{} ({planner}), zone {k}: exact risk {:.6} > bound {}",
+                    s.name,
+                    z.max_solved,
+                    z.bound
+                );
+                worst = worst.max(z.max_solved / z.bound);
+                checked += 1;
+            }
+            let solved = summary.solver.status.get("solved").copied().unwrap_or(0);
+            assert!(
+                solved as usize * 10 >= log.ticks.len() * 9,
+                "{} ({planner}): only {solved} ticks solved",
+                s.name
+            );
+        }
+    }
+    println!("{checked} zone runs, worst exact risk / bound {worst:.3}");
+    // The bound is approached, not met with room to spare everywhere: some zone is active.
+    assert!(worst > 0.5, "no active zone constraint anywhere: {worst}");
+}
+
+/// 200 seeds of `fig2-aniso` per planner, paired: the sweep's claims hold with their 95 %
+/// intervals clear of zero. On the isotropic fig2, worst-case with k = 3 is the same
+/// constraint as risk-aware with ε₁ = 0.00135, so the comparison is one of ε; fig2-aniso's
+/// zone is uncertain along one axis, where a worst case over every direction costs most.
+/// docs/EXPERIMENTS.md has both sweeps.
+#[test]
+fn sweep_risk_aware_is_attacked_less_than_risk_neutral_and_tracks_better_than_worst_case() {
+    let s = Scenario::builtin("fig2-aniso").unwrap().unwrap();
+    let r = sweep(&s, &PlannerKind::ALL, 0, 200, None, &|| {});
+    let v = |p: PlannerKind| r.variants.iter().find(|v| v.planner == p).unwrap();
+    let (aware, neutral, worst) = (
+        v(PlannerKind::RiskAware),
+        v(PlannerKind::RiskNeutral),
+        v(PlannerKind::WorstCase),
+    );
+    for x in [aware, neutral, worst] {
+        assert_eq!((x.runs, x.failed), (200, 0), "{}", x.planner);
+    }
+    println!("{}", r.markdown());
+    let d = neutral.in_zone_fraction_minus_risk_aware.unwrap();
+    assert!(
+        d.low() > 0.0,
+        "risk-neutral − risk-aware in-zone fraction: {:.4} ± {:.4}",
+        d.mean,
+        d.half_width
+    );
+    let d = worst.mean_trace_minus_risk_aware.unwrap();
+    assert!(
+        d.low() > 0.0,
+        "worst-case − risk-aware mean trace: {:.5} ± {:.5}",
+        d.mean,
+        d.half_width
+    );
+    assert!(aware.in_zone_fraction.mean < neutral.in_zone_fraction.mean);
+    assert!(aware.mean_trace.mean < worst.mean_trace.mean);
+}
