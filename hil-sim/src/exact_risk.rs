@@ -182,19 +182,23 @@ impl KnownZones {
         }
     }
 
-    /// The exact risk of every robot moving from `current` to `next`. Neighbours are taken at
-    /// the current positions and c* at the next ones, as in the planner's eq. 13.
+    /// The exact risk of every robot at its `next` position. Neighbours are the robots within
+    /// `comm_range` of each other at `seen`, the positions the planner saw (as sent, in cm),
+    /// and c* is the farthest neighbour at the next positions: the planner's own eq. 13. The
+    /// neighbour test must use what the planner saw: a robot 8.003 m away that the wire
+    /// rounds to 8.00 m is a neighbour to the planner, and c* jumps with it.
     pub fn risk(
         &self,
         q: &DiscProbability,
-        current: &[Vector2<f64>],
+        seen: &[Vector2<f64>],
         next: &[Vector2<f64>],
     ) -> Vec<RobotRisk> {
-        (0..current.len())
+        let range2 = self.comm_range * self.comm_range;
+        (0..seen.len())
             .map(|i| {
                 let y = next[i];
-                let c_star = (0..current.len())
-                    .filter(|&j| j != i && (current[i] - current[j]).norm() <= self.comm_range)
+                let c_star = (0..seen.len())
+                    .filter(|&j| j != i && (seen[i] - seen[j]).norm_squared() <= range2)
                     .map(|j| (y - next[j]).norm())
                     .fold(None, |m: Option<f64>, c| Some(m.map_or(c, |m| m.max(c))));
                 RobotRisk {

@@ -34,7 +34,7 @@ use nalgebra::Vector2;
 use planner::ekf::TargetFilter;
 use planner::model::Config;
 use planner::serve::{config_from_wire, config_to_wire, tick_from_wire};
-use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
+use protocol::units::{cm_from_m, m_from_cm, mps_from_mm_s, range_cm_from_m};
 use protocol::{
     Bearing, ConfigSplitter, Hello, Message, NackCode, RobotInput, Status, TickInput, TickOutput,
     PROTOCOL_VERSION,
@@ -585,7 +585,22 @@ pub fn run(
             .zip(&planned)
             .map(|(x, u)| x + Vector2::from(u.unwrap_or([0.0; 2])) * s.dt)
             .collect();
-        let risk = zones.risk(&quadrature, &current, &next);
+        let seen: Vec<Vector2<f64>> = exchanges
+            .last()
+            .map(|e: &Exchange| {
+                e.input
+                    .robots
+                    .iter()
+                    .map(|r| {
+                        Vector2::new(
+                            f64::from(m_from_cm(r.pos_cm[0])),
+                            f64::from(m_from_cm(r.pos_cm[1])),
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_else(|| current.clone());
+        let risk = zones.risk(&quadrature, &seen, &next);
         let robots = obs
             .robots
             .iter()

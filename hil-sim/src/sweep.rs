@@ -121,6 +121,8 @@ pub struct VariantSummary {
     pub mean_trace_minus_risk_aware: Option<Interval>,
     /// Paired: this variant's in-zone fraction minus risk-aware's.
     pub in_zone_fraction_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's jammed fraction minus risk-aware's.
+    pub jammed_fraction_minus_risk_aware: Option<Interval>,
 }
 
 /// A whole sweep.
@@ -192,6 +194,7 @@ pub fn sweep(
     };
     let aware = by_seed(PlannerKind::RiskAware);
     let in_zone = |m: &RunMetrics| f64::from(m.ticks_in_sensing_disc) / f64::from(m.ticks.max(1));
+    let jammed = |m: &RunMetrics| f64::from(m.ticks_jammed) / f64::from(m.ticks.max(1));
     let variants = planners
         .iter()
         .map(|&p| {
@@ -224,9 +227,7 @@ pub fn sweep(
                     .count(),
                 mean_trace: Interval::of(&col(&|m| m.mean_trace)),
                 in_zone_fraction: Interval::of(&col(&in_zone)),
-                jammed_fraction: Interval::of(&col(&|m| {
-                    f64::from(m.ticks_jammed) / f64::from(m.ticks.max(1))
-                })),
+                jammed_fraction: Interval::of(&col(&jammed)),
                 min_distance_to_zone_mean_m: Interval::of(&col(&|m| m.min_distance_to_zone_mean_m)),
                 max_risk_over_bound_solved: ms
                     .iter()
@@ -235,6 +236,7 @@ pub fn sweep(
                 status,
                 mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
                 in_zone_fraction_minus_risk_aware: paired(&in_zone),
+                jammed_fraction_minus_risk_aware: paired(&jammed),
             }
         })
         .collect();
@@ -285,15 +287,16 @@ impl SweepResult {
             .collect();
         if !paired.is_empty() {
             t += "\nPaired with risk-aware on the same seeds (variant − risk-aware, mean ± 95 % CI):\n\n\
-                  | planner | Δ mean trace (m²) | Δ in-zone fraction |\n|---|---|---|\n";
+                  | planner | Δ mean trace (m²) | Δ in-zone fraction | Δ jammed fraction |\n|---|---|---|---|\n";
             for v in paired {
                 let f =
                     |i: &Option<Interval>, d: usize| i.as_ref().map_or("-".into(), |i| ci(i, d));
                 t += &format!(
-                    "| {} | {} | {} |\n",
+                    "| {} | {} | {} | {} |\n",
                     v.planner,
                     f(&v.mean_trace_minus_risk_aware, 5),
-                    f(&v.in_zone_fraction_minus_risk_aware, 4)
+                    f(&v.in_zone_fraction_minus_risk_aware, 4),
+                    f(&v.jammed_fraction_minus_risk_aware, 4)
                 );
             }
         }

@@ -52,3 +52,93 @@ fn an_invalid_scenario_file_is_refused_naming_file_and_field_and_nothing_runs() 
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("fig3"));
 }
+
+#[test]
+fn experiment_fig2_writes_the_figure_the_table_and_each_rows_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["experiment", "fig2", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    // The table's three rows, as printed and as written.
+    for row in [
+        "| 1 | Σ = 0.05 I, ε₁ = 0.02 |",
+        "| 2 | Σ = 0.2 I",
+        "| 3 | Σ = 0.05 I, ε₁ = 0.002 |",
+    ] {
+        assert!(stdout.contains(row), "{row} missing from:\n{stdout}");
+    }
+    let md = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
+    assert!(stdout.contains(md.trim()), "stdout differs from table.md");
+    let csv = std::fs::read_to_string(dir.path().join("table.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert!(
+        csv.starts_with("row,label,planner,seed,min_distance_to_zone_mean_m"),
+        "{csv}"
+    );
+    let png = std::fs::read(dir.path().join("figure.png")).unwrap();
+    assert!(png.starts_with(&[0x89, b'P', b'N', b'G']));
+    for row in ["row1", "row2", "row3"] {
+        assert!(dir.path().join(row).join("summary.json").is_file(), "{row}");
+    }
+}
+
+#[test]
+fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args([
+            "sweep",
+            "--scenario",
+            "fig2",
+            "--runs",
+            "3",
+            "--ticks",
+            "40",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    for p in ["| risk-aware |", "| risk-neutral |", "| worst-case |"] {
+        assert!(stdout.contains(p), "{p} missing from:\n{stdout}");
+    }
+    assert!(stdout.contains(" ± "), "{stdout}");
+    let runs = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 1 + 3 * 3, "{runs}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["variants"].as_array().unwrap().len(), 3);
+    assert_eq!(json["variants"][0]["mean_trace"]["n"], 3);
+
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["sweep", "--runs", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("--runs"));
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["sweep", "--planner", "cautious"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("cautious"));
+}
