@@ -1,13 +1,13 @@
 //! `host experiment fig2|fig3`: the paper's experiments, three rows each, with a figure and a
 //! results table (`hil_sim::experiment`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 use hil_sim::baseline::PlannerKind;
 use hil_sim::experiment::{markdown_table, write, Experiment, BUILTIN_EXPERIMENTS};
 
-use crate::sil::SilError;
+use crate::sil::{load_named, SilError};
 
 /// `host experiment` arguments.
 #[derive(Args, Debug)]
@@ -27,21 +27,13 @@ pub struct ExperimentArgs {
 }
 
 fn load(arg: &str) -> Result<Experiment, String> {
-    let path = Path::new(arg);
-    if path.is_file() {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{arg}: {e}"))?;
-        return Experiment::from_toml(&text).map_err(|e| format!("{arg}: {e}"));
-    }
-    match Experiment::builtin(arg) {
-        Some(e) => e.map_err(|e| format!("built-in experiment {arg}: {e}")),
-        None => {
-            let names: Vec<&str> = BUILTIN_EXPERIMENTS.iter().map(|(n, _)| *n).collect();
-            Err(format!(
-                "{arg}: no such file, and not a built-in experiment ({})",
-                names.join(", ")
-            ))
-        }
-    }
+    load_named(
+        arg,
+        "experiment",
+        Experiment::from_toml,
+        Experiment::builtin,
+        BUILTIN_EXPERIMENTS,
+    )
 }
 
 /// Runs the experiment; returns the table and the output folder.

@@ -115,17 +115,35 @@ pub enum SilError {
 
 /// Loads a scenario by file name or built-in name; errors name the file, the field, the reason.
 pub fn load_scenario(arg: &str) -> Result<Scenario, String> {
+    load_named(
+        arg,
+        "scenario",
+        Scenario::from_toml,
+        Scenario::builtin,
+        BUILTIN,
+    )
+}
+
+/// Loads `arg` as a file if one exists, else as a built-in by name (`what`: "scenario",
+/// "experiment"); an unknown name lists the built-in ones.
+pub fn load_named<T, E: std::fmt::Display>(
+    arg: &str,
+    what: &str,
+    parse: impl Fn(&str) -> Result<T, E>,
+    builtin: impl Fn(&str) -> Option<Result<T, E>>,
+    builtins: &[(&str, &str)],
+) -> Result<T, String> {
     let path = Path::new(arg);
     if path.is_file() {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{arg}: {e}"))?;
-        return Scenario::from_toml(&text).map_err(|e| format!("{arg}: {e}"));
+        return parse(&text).map_err(|e| format!("{arg}: {e}"));
     }
-    match Scenario::builtin(arg) {
-        Some(s) => s.map_err(|e| format!("built-in scenario {arg}: {e}")),
+    match builtin(arg) {
+        Some(s) => s.map_err(|e| format!("built-in {what} {arg}: {e}")),
         None => {
-            let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+            let names: Vec<&str> = builtins.iter().map(|(n, _)| *n).collect();
             Err(format!(
-                "{arg}: no such file, and not a built-in scenario ({})",
+                "{arg}: no such file, and not a built-in {what} ({})",
                 names.join(", ")
             ))
         }

@@ -3,6 +3,16 @@
 
 use assert_cmd::Command;
 
+/// Runs `host ARGS…` to the end.
+fn host(args: &[&str], out: Option<&std::path::Path>) -> std::process::Output {
+    let mut cmd = Command::cargo_bin("host").unwrap();
+    cmd.args(args);
+    if let Some(dir) = out {
+        cmd.arg("--out").arg(dir);
+    }
+    cmd.output().unwrap()
+}
+
 #[test]
 fn scenarios_lists_every_builtin_with_a_description() {
     let out = Command::cargo_bin("host")
@@ -56,12 +66,7 @@ fn an_invalid_scenario_file_is_refused_naming_file_and_field_and_nothing_runs() 
 #[test]
 fn experiment_fig2_writes_the_figure_the_table_and_each_rows_run() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::cargo_bin("host")
-        .unwrap()
-        .args(["experiment", "fig2", "--out"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
+    let out = host(&["experiment", "fig2"], Some(dir.path()));
     assert!(
         out.status.success(),
         "{}",
@@ -94,9 +99,8 @@ fn experiment_fig2_writes_the_figure_the_table_and_each_rows_run() {
 #[test]
 fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::cargo_bin("host")
-        .unwrap()
-        .args([
+    let out = host(
+        &[
             "sweep",
             "--scenario",
             "fig2",
@@ -104,11 +108,9 @@ fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
             "3",
             "--ticks",
             "40",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
+        ],
+        Some(dir.path()),
+    );
     assert!(
         out.status.success(),
         "{}",
@@ -127,18 +129,10 @@ fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
     assert_eq!(json["variants"].as_array().unwrap().len(), 3);
     assert_eq!(json["variants"][0]["mean_trace"]["n"], 3);
 
-    let out = Command::cargo_bin("host")
-        .unwrap()
-        .args(["sweep", "--runs", "0"])
-        .output()
-        .unwrap();
+    let out = host(&["sweep", "--runs", "0"], None);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("--runs"));
-    let out = Command::cargo_bin("host")
-        .unwrap()
-        .args(["sweep", "--planner", "cautious"])
-        .output()
-        .unwrap();
+    let out = host(&["sweep", "--planner", "cautious"], None);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("cautious"));
 }
