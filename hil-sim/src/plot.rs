@@ -297,7 +297,7 @@ where
 pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error> {
     register_font();
     let (x0, x1, y0, y1) = view(&[(log, s)]);
-    let canvas = BitMapBackend::new(path, (1000, 1090)).into_drawing_area();
+    let canvas = BitMapBackend::new(path, (1000, 1110)).into_drawing_area();
     canvas.fill(&WHITE)?;
     let (root, footer) = canvas.split_vertically(1055);
     let title = format!(
@@ -330,12 +330,21 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()?;
-    footer.draw(&Text::new(FOOTER, (20, 8), ("sans-serif", 16).into_font()))?;
+    for (k, line) in FOOTER.iter().enumerate() {
+        footer.draw(&Text::new(
+            *line,
+            (20, 6 + 22 * k as i32),
+            ("sans-serif", 16).into_font(),
+        ))?;
+    }
     canvas.present()?;
     Ok(())
 }
 
-const FOOTER: &str = "○ start  ● end  × jammed or in a sensing disc; dashed: the zone's mean with its 1σ and 2σ ellipses; dotted: the planner's keep-out boundary";
+const FOOTER: [&str; 2] = [
+    "○ start  ● end  × jammed or in a sensing disc;  dashed: the zone's mean with its 1σ and 2σ ellipses;",
+    "dotted: the planner's keep-out boundary (a jammer's at the run's mean c*)",
+];
 
 /// A figure like the paper's Fig. 2 and 3: one row per run (`rows`: label, log, scenario), one
 /// column per snapshot time (s), each panel the run up to that time; one view for all panels.
@@ -349,11 +358,11 @@ pub fn snapshot_grid(
     let runs: Vec<(&RunLog, &Scenario)> = rows.iter().map(|(_, l, s)| (*l, *s)).collect();
     let (x0, x1, y0, y1) = view(&runs);
     let (panel, cols) = (440u32, snapshots.len().max(1) as u32);
-    let (width, height) = (panel * cols, panel * rows.len() as u32 + 80);
+    let (width, height) = (panel * cols, panel * rows.len() as u32 + 100);
     let canvas = BitMapBackend::new(path, (width, height)).into_drawing_area();
     canvas.fill(&WHITE)?;
     let (head, rest) = canvas.split_vertically(48);
-    let (grid, footer) = rest.split_vertically(height - 48 - 32);
+    let (grid, footer) = rest.split_vertically(height - 48 - 52);
     head.draw(&Text::new(
         title.to_string(),
         (16, 12),
@@ -380,7 +389,13 @@ pub fn snapshot_grid(
             draw_world(&mut chart, log, s, upto, false)?;
         }
     }
-    footer.draw(&Text::new(FOOTER, (16, 6), ("sans-serif", 15).into_font()))?;
+    for (k, line) in FOOTER.iter().enumerate() {
+        footer.draw(&Text::new(
+            *line,
+            (16, 4 + 21 * k as i32),
+            ("sans-serif", 15).into_font(),
+        ))?;
+    }
     canvas.present()?;
     Ok(())
 }
