@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
+use hil_sim::baseline::PlannerKind;
 use hil_sim::fault::FaultConfig;
 use hil_sim::link::{InProcLink, Link, PtyLink};
 use hil_sim::output::{write_all, Summary};
@@ -46,6 +47,11 @@ pub struct ScenarioArgs {
     /// `--faults`).
     #[arg(long, value_name = "N")]
     pub max_missed: Option<u32>,
+    /// The planner: `risk-aware` (the paper's chance constraints), or a baseline:
+    /// `risk-neutral` (no zone constraints) or `worst-case` (a clearance of the zone's disc
+    /// plus 3·σ_max).
+    #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
+    pub planner: PlannerKind,
 }
 
 impl ScenarioArgs {
@@ -60,6 +66,7 @@ impl ScenarioArgs {
             opts.ticks = ticks;
         }
         opts.timeout = timeout;
+        opts.planner = self.planner;
         opts.max_consecutive_timeouts =
             self.max_missed
                 .unwrap_or(if self.faults.is_some() { 0 } else { 3 });
@@ -108,17 +115,35 @@ pub enum SilError {
 
 /// Loads a scenario by file name or built-in name; errors name the file, the field, the reason.
 pub fn load_scenario(arg: &str) -> Result<Scenario, String> {
+    load_named(
+        arg,
+        "scenario",
+        Scenario::from_toml,
+        Scenario::builtin,
+        BUILTIN,
+    )
+}
+
+/// Loads `arg` as a file if one exists, else as a built-in by name (`what`: "scenario",
+/// "experiment"); an unknown name lists the built-in ones.
+pub fn load_named<T, E: std::fmt::Display>(
+    arg: &str,
+    what: &str,
+    parse: impl Fn(&str) -> Result<T, E>,
+    builtin: impl Fn(&str) -> Option<Result<T, E>>,
+    builtins: &[(&str, &str)],
+) -> Result<T, String> {
     let path = Path::new(arg);
     if path.is_file() {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{arg}: {e}"))?;
-        return Scenario::from_toml(&text).map_err(|e| format!("{arg}: {e}"));
+        return parse(&text).map_err(|e| format!("{arg}: {e}"));
     }
-    match Scenario::builtin(arg) {
-        Some(s) => s.map_err(|e| format!("built-in scenario {arg}: {e}")),
+    match builtin(arg) {
+        Some(s) => s.map_err(|e| format!("built-in {what} {arg}: {e}")),
         None => {
-            let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+            let names: Vec<&str> = builtins.iter().map(|(n, _)| *n).collect();
             Err(format!(
-                "{arg}: no such file, and not a built-in scenario ({})",
+                "{arg}: no such file, and not a built-in {what} ({})",
                 names.join(", ")
             ))
         }

@@ -3,6 +3,16 @@
 
 use assert_cmd::Command;
 
+/// Runs `host ARGS…` to the end.
+fn host(args: &[&str], out: Option<&std::path::Path>) -> std::process::Output {
+    let mut cmd = Command::cargo_bin("host").unwrap();
+    cmd.args(args);
+    if let Some(dir) = out {
+        cmd.arg("--out").arg(dir);
+    }
+    cmd.output().unwrap()
+}
+
 #[test]
 fn scenarios_lists_every_builtin_with_a_description() {
     let out = Command::cargo_bin("host")
@@ -51,4 +61,78 @@ fn an_invalid_scenario_file_is_refused_naming_file_and_field_and_nothing_runs() 
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("fig3"));
+}
+
+#[test]
+fn experiment_fig2_writes_the_figure_the_table_and_each_rows_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = host(&["experiment", "fig2"], Some(dir.path()));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    // The table's three rows, as printed and as written.
+    for row in [
+        "| 1 | Σ = 0.05 I, ε₁ = 0.02 |",
+        "| 2 | Σ = 0.2 I",
+        "| 3 | Σ = 0.05 I, ε₁ = 0.002 |",
+    ] {
+        assert!(stdout.contains(row), "{row} missing from:\n{stdout}");
+    }
+    let md = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
+    assert!(stdout.contains(md.trim()), "stdout differs from table.md");
+    let csv = std::fs::read_to_string(dir.path().join("table.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert!(
+        csv.starts_with("row,label,planner,seed,min_distance_to_zone_mean_m"),
+        "{csv}"
+    );
+    let png = std::fs::read(dir.path().join("figure.png")).unwrap();
+    assert!(png.starts_with(&[0x89, b'P', b'N', b'G']));
+    for row in ["row1", "row2", "row3"] {
+        assert!(dir.path().join(row).join("summary.json").is_file(), "{row}");
+    }
+}
+
+#[test]
+fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = host(
+        &[
+            "sweep",
+            "--scenario",
+            "fig2",
+            "--runs",
+            "3",
+            "--ticks",
+            "40",
+        ],
+        Some(dir.path()),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    for p in ["| risk-aware |", "| risk-neutral |", "| worst-case |"] {
+        assert!(stdout.contains(p), "{p} missing from:\n{stdout}");
+    }
+    assert!(stdout.contains(" ± "), "{stdout}");
+    let runs = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 1 + 3 * 3, "{runs}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["variants"].as_array().unwrap().len(), 3);
+    assert_eq!(json["variants"][0]["mean_trace"]["n"], 3);
+
+    let out = host(&["sweep", "--runs", "0"], None);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("--runs"));
+    let out = host(&["sweep", "--planner", "cautious"], None);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("cautious"));
 }

@@ -51,7 +51,7 @@ pub const FLASH_TARGET_BYTES: u32 = 64 * 1024;
 pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 
 /// What the QEMU image may not grow past (the test enforces it), below the targets: today's
-/// flash is 60 764 bytes, RAM 30 920 bytes (19 904 static + 11 016 stack, the ticks' peak).
+/// flash is 60 756 bytes, RAM 30 920 bytes (19 904 static + 11 016 stack, the ticks' peak).
 /// The flash ceiling leaves 2.7 KB for growth and for the checkout path,
 /// which panic locations carry (about 10 bytes of flash per character of the repository's
 /// path); RAM is held to the target itself (1.8 KB of margin). docs/PERFORMANCE.md, "Firmware under QEMU", lists
