@@ -211,11 +211,15 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
 
     let mut r = csv::Reader::from_path(out.join("ticks.csv")).unwrap();
     let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
-    assert_eq!(header.last().map(String::as_str), Some("instructions"));
+    // By name: the exact-risk columns (p_sensing_*, p_jam_*) come after it.
+    let column = header
+        .iter()
+        .position(|h| h == "instructions")
+        .unwrap_or_else(|| panic!("no instructions column in {header:?}"));
     let mut seen = Vec::new();
     for rec in r.records() {
         let rec = rec.unwrap();
-        let n: u64 = rec[header.len() - 1].parse().expect("an instruction count");
+        let n: u64 = rec[column].parse().expect("an instruction count");
         assert!(
             n > 0 && n.is_multiple_of(INSTRUCTIONS_PER_COST_COUNT),
             "{n}"
