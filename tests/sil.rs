@@ -107,7 +107,9 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
             "sensor_ok",
             "link_ok",
             "status",
-            "instructions"
+            "instructions",
+            // fig3's exact risk (hil-sim's output): no sensing zone, one communication zone.
+            "p_jam_0"
         ]
     );
     assert_eq!(rows.len(), 4 * ticks as usize);
