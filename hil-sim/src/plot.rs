@@ -293,7 +293,7 @@ where
     Ok(())
 }
 
-/// `trajectories.png`: the whole run (see [`draw_world`]), drawn like the paper's Fig. 2 and 3.
+/// `trajectories.png`: the whole run, drawn (by `draw_world`) like the paper's Fig. 2 and 3.
 pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error> {
     register_font();
     let (x0, x1, y0, y1) = view(&[(log, s)]);
