@@ -84,7 +84,7 @@ impl PlannerKind {
 
 /// (1 − erf(k/√2))/2 for k = [`WORST_CASE_K`]: the one-sided normal tail beyond k. For k = 3
 /// it is 1.3499e-3. Computed through the complementary error function's continued fraction,
-/// which is accurate to 1e-15 for k/√2 ≥ 2 (10 terms are ample).
+/// which is accurate to 1e-15 for k/√2 ≥ 2 with the 60 terms used.
 pub fn worst_case_tail() -> f64 {
     let x = WORST_CASE_K / std::f64::consts::SQRT_2;
     // erfc(x) = exp(−x²)/√π · 1/(x + (1/2)/(x + 1/(x + (3/2)/(x + …)))).

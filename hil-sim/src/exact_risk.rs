@@ -15,15 +15,46 @@
 //! The planner only enforces the linearised bounds (eqs. 10 and 12: a half-space that contains
 //! the disc). This module measures the exact probability independently.
 //!
-//! # Quadrature
-//! - Radius: Gauss–Legendre on [0, b].
-//! - Angle: the trapezoid rule, which converges geometrically for a smooth periodic integrand.
-//!   For a Gaussian bump of angular width s, the error is about exp(−2π²(s/h)²) at spacing h.
+//! # Quadrature: one dimension, in the Gaussian's own frame
+//! Whiten: c = μ + L·z with L·Lᵀ = Σ, z ~ N(0, I), d = y − μ. The disc becomes
+//! E = {z : ‖L·z − d‖ ≤ b}. Along a ray z = s·u (u = (cos θ, sin θ), s ≥ 0):
 //!
-//! With the default 48 × 192 nodes, `tests` agree with:
-//! - the closed form (centred isotropic: 1 − exp(−b²/2σ²)) to 1e-12;
-//! - a 4× finer grid to 1e-10, on zones as tight as the built-in scenarios';
-//! - 10⁶ Monte Carlo samples to within their standard error.
+//! ```text
+//! ‖s·L·u − d‖² ≤ b²  ⟺  A·s² − 2B·s + C ≤ 0,
+//! A = uᵀ(LᵀL)u,  B = u·(Lᵀd),  C = ‖d‖² − b²,
+//! s± = (B ± √D)/A,  D = B² − A·C.
+//! ```
+//!
+//! In polar coordinates the standard normal's radial mass is closed-form,
+//! ∫ₛ₁^ₛ₂ e^(−s²/2) s ds = e^(−s₁²/2) − e^(−s₂²/2). So
+//!
+//! ```text
+//! P = (1/2π) ∫ g(θ) dθ,   g = e^(−s₋²/2) − e^(−s₊²/2)  over the rays that meet E,
+//! ```
+//!
+//! with s₋ taken as 0 when the ray starts inside E. Only the angle is left to integrate.
+//!
+//! - **μ inside or on the disc** (C ≤ 0): every ray leaves E once, and g = 1 − e^(−s₊²/2).
+//!   As C → 0 it nearly vanishes where B < 0 and grows like B² where B > 0, a kink at B = 0.
+//!   So the circle is split into two half circles at the directions with B = 0, and each is
+//!   integrated like a sector (next item).
+//! - **μ outside the disc** (C > 0): the rays meeting E fill one sector. D = uᵀMu with
+//!   M = (Lᵀd)(Lᵀd)ᵀ − C·LᵀL, which is indefinite (det M = −det(LᵀL)·b²·C < 0). So D ≥ 0 on
+//!   |2θ − 2α| ≤ β, where uᵀMu = p + q·cos(2θ − 2α) and β = acos(−p/q). The sector is the one
+//!   with B > 0. At its ends g ∝ √D has square-root zeros. The substitution
+//!   θ = θ_m + h·sin φ multiplies the integrand by h·cos φ, which makes it smooth, and
+//!   Gauss–Legendre in φ then converges fast.
+//!
+//! Each evaluation costs one square root and one or two exponentials (`expm1` where the two
+//! terms are close). The default 160 Gauss–Legendre nodes per sector (320 for μ inside) are
+//! 30–60× fewer exponentials than the 48 × 192 2-D grid this replaced. 96 nodes already give
+//! 1e-10 except with μ within 1e-6 of the boundary of a disc 8 σ_min wide.
+//!
+//! `tests` check the result against:
+//! - the closed form (centred isotropic: 1 − exp(−b²/2σ²)), to 1e-12;
+//! - a fine 2-D quadrature (Gauss–Legendre in the radius × trapezoid in the angle, around y),
+//!   to 1e-10, including means within 1e-6 of the boundary;
+//! - 10⁶ Monte Carlo samples, within their standard error.
 //!
 //! # Negligible tails
 //! Let d = ‖μ − y‖ − b be the distance from the disc to μ. When d > 0, the tail bound
@@ -41,32 +72,28 @@ pub const NEGLIGIBLE: f64 = 1e-13;
 /// The disc-probability integrator: its nodes, computed once.
 #[derive(Debug, Clone)]
 pub struct DiscProbability {
-    /// Gauss–Legendre nodes and weights on [0, 1].
-    radial: Vec<(f64, f64)>,
-    /// (cos θ, sin θ) at the trapezoid nodes.
-    angular: Vec<Vector2<f64>>,
+    /// Gauss–Legendre (sin φ, weight · π · cos φ) for φ ∈ [−π/2, π/2].
+    sector: Vec<(f64, f64)>,
 }
 
 impl Default for DiscProbability {
-    /// 48 radial × 192 angular nodes.
+    /// 160 Gauss–Legendre nodes per sector.
     fn default() -> Self {
-        DiscProbability::new(48, 192)
+        DiscProbability::new(160)
     }
 }
 
 impl DiscProbability {
-    /// `n_radial` Gauss–Legendre nodes in the radius, `n_angular` trapezoid nodes in the angle.
-    pub fn new(n_radial: usize, n_angular: usize) -> DiscProbability {
-        let angular = (0..n_angular)
-            .map(|k| {
-                let th = std::f64::consts::TAU * k as f64 / n_angular as f64;
-                Vector2::new(th.cos(), th.sin())
+    /// `n` Gauss–Legendre nodes per sector of rays (module docs).
+    pub fn new(n: usize) -> DiscProbability {
+        let sector = gauss_legendre(n)
+            .into_iter()
+            .map(|(t, w)| {
+                let phi = std::f64::consts::PI * (t - 0.5);
+                (phi.sin(), w * std::f64::consts::PI * phi.cos())
             })
             .collect();
-        DiscProbability {
-            radial: gauss_legendre(n_radial),
-            angular,
-        }
+        DiscProbability { sector }
     }
 
     /// P(‖c − y‖ ≤ b) for c ~ N(μ, Σ); Σ symmetric positive definite. NaN when Σ is not
@@ -78,36 +105,70 @@ impl DiscProbability {
         y: &Vector2<f64>,
         b: f64,
     ) -> f64 {
-        let det = cov.determinant();
         let valid =
-            det > 0.0 && cov[(0, 0)] > 0.0 && b.is_finite() && (mean - y).norm().is_finite();
-        if !valid {
+            b.is_finite() && (mean - y).norm().is_finite() && cov.iter().all(|v| v.is_finite());
+        let Some(chol) = valid.then(|| cov.symmetric_part().cholesky()).flatten() else {
             return f64::NAN;
-        }
+        };
         if b <= 0.0 {
             return 0.0;
         }
-        let d = (mean - y).norm() - b;
-        if d > 0.0 && (-d * d / (2.0 * lambda_max(cov))).exp() < NEGLIGIBLE {
+        let gap = (mean - y).norm() - b;
+        if gap > 0.0 && (-gap * gap / (2.0 * lambda_max(cov))).exp() < NEGLIGIBLE {
             return 0.0;
         }
-        let inv = Matrix2::new(cov[(1, 1)], -cov[(0, 1)], -cov[(1, 0)], cov[(0, 0)]) / det;
-        let offset = y - mean;
-        let mut total = 0.0;
-        for &(t, w) in &self.radial {
-            let rho = b * t;
-            let ring: f64 = self
-                .angular
+        let l = chol.l();
+        let d = y - mean;
+        let (g, v, c) = (
+            l.transpose() * l,
+            l.transpose() * d,
+            d.norm_squared() - b * b,
+        );
+        // The radial mass of one ray, e^(−s₋²/2) − e^(−s₊²/2) (module docs).
+        let ray = |u: Vector2<f64>| -> f64 {
+            let (a, bb) = (u.dot(&(g * u)), u.dot(&v));
+            let disc = (bb * bb - a * c).max(0.0);
+            let root = disc.sqrt();
+            let hi = (bb + root) / a;
+            if c <= 0.0 {
+                -(-0.5 * hi * hi).exp_m1()
+            } else {
+                let lo = (bb - root) / a;
+                // s₊² − s₋² = 4·B·√D / A².
+                (-0.5 * lo * lo).exp() * -(-2.0 * bb * root / (a * a)).exp_m1()
+            }
+        };
+        // ∫ g over the sector centre ± half, by θ = centre + half·sin φ (module docs).
+        let sector = |centre: f64, half: f64| -> f64 {
+            let sum: f64 = self
+                .sector
                 .iter()
-                .map(|e| {
-                    let v = offset + e * rho;
-                    (-0.5 * v.dot(&(inv * v))).exp()
+                .map(|&(sin_phi, w)| {
+                    let th = centre + half * sin_phi;
+                    w * ray(Vector2::new(th.cos(), th.sin()))
                 })
                 .sum();
-            total += w * rho * ring;
-        }
-        let dtheta = std::f64::consts::TAU / self.angular.len() as f64;
-        let p = total * b * dtheta / (std::f64::consts::TAU * det.sqrt());
+            sum * half / std::f64::consts::TAU
+        };
+        let p = if c <= 0.0 {
+            // Two half circles split where B = u·v = 0: g has a kink there as C → 0.
+            let centre = v.y.atan2(v.x);
+            let half = std::f64::consts::FRAC_PI_2;
+            sector(centre, half) + sector(centre + std::f64::consts::PI, half)
+        } else {
+            let m = v * v.transpose() - g * c;
+            let (p0, p1, p2) = (
+                0.5 * (m[(0, 0)] + m[(1, 1)]),
+                0.5 * (m[(0, 0)] - m[(1, 1)]),
+                m[(0, 1)],
+            );
+            let q = p1.hypot(p2);
+            let mut centre = 0.5 * p2.atan2(p1);
+            if Vector2::new(centre.cos(), centre.sin()).dot(&v) < 0.0 {
+                centre += std::f64::consts::PI;
+            }
+            sector(centre, 0.5 * (-p0 / q).clamp(-1.0, 1.0).acos())
+        };
         p.clamp(0.0, 1.0)
     }
 }
@@ -245,25 +306,68 @@ mod tests {
         }
     }
 
-    /// The default grid against one 4× finer in each direction, on the built-in scenarios'
-    /// tightest zones (Σ = 0.01 I … 0.2 I, r = 1.5) with the mean on, inside and just outside
-    /// the boundary.
+    /// The reference: a 2-D quadrature around y, Gauss–Legendre in the radius (`n_r` nodes)
+    /// and the trapezoid rule in the angle (`n_t`), of the density itself.
+    fn reference(mu: &Vector2<f64>, cov: &Matrix2<f64>, y: &Vector2<f64>, b: f64) -> f64 {
+        let (n_r, n_t) = (256, 2048);
+        let inv = cov.try_inverse().unwrap();
+        let norm = 1.0 / (std::f64::consts::TAU * cov.determinant().sqrt());
+        let mut total = 0.0;
+        for (t, w) in gauss_legendre(n_r) {
+            let rho = b * t;
+            let ring: f64 = (0..n_t)
+                .map(|k| {
+                    let th = std::f64::consts::TAU * k as f64 / n_t as f64;
+                    let v = y + Vector2::new(th.cos(), th.sin()) * rho - mu;
+                    (-0.5 * v.dot(&(inv * v))).exp()
+                })
+                .sum();
+            total += w * rho * ring * std::f64::consts::TAU / n_t as f64;
+        }
+        norm * b * total
+    }
+
+    /// The 1-D method against the fine 2-D reference. The cases are the built-in scenarios'
+    /// zones (Σ = 0.01 I … 0.3 I, anisotropic up to 15:1, rotated, r = 1.5) with the mean
+    /// inside, on (to 1e-6) and outside the disc boundary, and jamming discs of other radii.
     #[test]
-    fn the_default_grid_has_converged() {
-        let (q, fine) = (DiscProbability::default(), DiscProbability::new(192, 768));
+    fn the_one_dimensional_quadrature_matches_a_fine_two_dimensional_one() {
+        let q = DiscProbability::default();
         let mut worst: f64 = 0.0;
-        for s2 in [0.01, 0.05, 0.2] {
-            for off in [0.0, 1.0, 1.4, 1.5, 1.6, 2.0, 2.5] {
-                let (mu, y) = (Vector2::new(off, 0.3 * off), Vector2::new(0.0, 0.0));
-                let cov = Matrix2::new(s2, 0.3 * s2, 0.3 * s2, 0.5 * s2);
-                let (a, b) = (
-                    q.probability(&mu, &cov, &y, 1.5),
-                    fine.probability(&mu, &cov, &y, 1.5),
-                );
-                worst = worst.max((a - b).abs());
+        let mut cases = 0;
+        for (sx, sy, rot) in [
+            (0.05, 0.05, 0.0),
+            (0.3, 0.02, 0.0),
+            (0.2, 0.2, 0.0),
+            (0.01, 0.15, 0.7),
+        ] {
+            let (c, s) = (f64::cos(rot), f64::sin(rot));
+            let r = Matrix2::new(c, -s, s, c);
+            let cov = r * Matrix2::new(sx, 0.0, 0.0, sy) * r.transpose();
+            for b in [1.5, 0.8, 3.2] {
+                for dist in [
+                    0.0,
+                    0.3,
+                    0.9 * b,
+                    b - 1e-6,
+                    b,
+                    b + 1e-6,
+                    b + 0.2,
+                    b + 0.6,
+                    b + 1.2,
+                ] {
+                    for dir in [0.0, 1.1, 2.5] {
+                        let y = Vector2::new(0.4, -0.2);
+                        let mu = y + Vector2::new(f64::cos(dir), f64::sin(dir)) * dist;
+                        let (a, want) =
+                            (q.probability(&mu, &cov, &y, b), reference(&mu, &cov, &y, b));
+                        worst = worst.max((a - want).abs());
+                        cases += 1;
+                    }
+                }
             }
         }
-        assert!(worst < 1e-10, "default vs fine grid: {worst:e}");
+        assert!(worst < 1e-10, "1-D vs 2-D over {cases} cases: {worst:e}");
     }
 
     #[test]

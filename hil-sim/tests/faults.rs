@@ -215,7 +215,15 @@ fn without_the_unlimited_option_an_outage_ends_the_run() {
 
 #[test]
 fn a_delay_within_the_timeout_is_waited_for_and_a_longer_one_is_not() {
-    let (_, log, _) = faulty_run("delay=5", 10, 0);
+    // A 1 s timeout for the 5 ms delays: the waiting is what is tested, and the shorter 50 ms
+    // of the other tests was once missed on a loaded machine (a tick's solve plus 10 ms).
+    let s = fig3();
+    let o = RunOptions {
+        timeout: Duration::from_secs(1),
+        ..opts(&s, 10, 0)
+    };
+    let mut link = InProcLink::<f64>::with_faults("delay=5".parse().unwrap(), o.seed);
+    let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
     assert!(log
         .ticks
         .iter()
