@@ -216,16 +216,16 @@ fn sweep_risk_aware_is_attacked_less_than_risk_neutral_and_tracks_better_than_wo
     );
 }
 
-/// The jammer's guarantee over 40 seeds of fig3, where robots sit near the edge of each
+/// The jammer's guarantee over 200 seeds of fig3, where robots sit near the edge of each
 /// other's comm range: c* (eq. 6) jumps when a neighbour enters the range, so the exact risk
 /// must be computed with the neighbours the planner saw. Seed 59 caught a version that
 /// decided neighbours on the true positions: 0.89 > 1 − ε₂ = 0.01 at a Solved tick.
 #[test]
-fn fig3_the_jamming_risk_is_within_the_bound_at_every_solved_tick_over_40_seeds() {
+fn fig3_the_jamming_risk_is_within_the_bound_at_every_solved_tick_over_200_seeds() {
     let s = Scenario::builtin("fig3").unwrap().unwrap();
-    let r = sweep(&s, &[PlannerKind::RiskAware], 40, 40, None, &|| {});
+    let r = sweep(&s, &[PlannerKind::RiskAware], 0, 200, None, &|| {});
     let v = &r.variants[0];
-    assert_eq!((v.runs, v.failed), (40, 0));
+    assert_eq!((v.runs, v.failed), (200, 0));
     assert!(
         v.max_risk_over_bound_solved <= 1.0,
         "exact risk / bound {}",
