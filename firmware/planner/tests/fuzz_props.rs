@@ -13,8 +13,8 @@
 #[allow(dead_code)]
 #[path = "../fuzz/src/lib.rs"]
 mod props;
-
-use std::path::PathBuf;
+#[path = "../../../protocol/tests/support/seeds.rs"]
+mod seeds;
 
 use proptest::prelude::*;
 use proptest::sample::select;
@@ -82,47 +82,16 @@ fn seeds() -> Vec<(&'static str, String, Vec<u8>)> {
     out
 }
 
-fn seed_dir(target: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("fuzz/seeds")
-        .join(target)
-}
-
 #[test]
 fn fuzz_seeds_are_current_and_every_seed_upholds_its_property() {
-    let write = std::env::var_os("VIGIL_WRITE_SEEDS").is_some();
-    for (target, name, bytes) in seeds() {
-        let path = seed_dir(target).join(name);
-        if write {
-            std::fs::create_dir_all(seed_dir(target)).unwrap();
-            std::fs::write(&path, &bytes).unwrap();
-        } else {
-            let committed = std::fs::read(&path).unwrap_or_default();
-            assert!(
-                committed == bytes,
-                "{} is not the generated seed: VIGIL_WRITE_SEEDS=1 cargo test -p planner \
-                 --test fuzz_props",
-                path.display()
-            );
-        }
-    }
-    type Check = (&'static str, fn(&[u8]));
-    let checks: [Check; 2] = [
-        ("config", props::check_config),
-        ("tick_input", props::check_tick_input),
-    ];
-    for (target, check) in checks {
-        let mut files: Vec<_> = std::fs::read_dir(seed_dir(target))
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .collect();
-        files.sort();
-        assert!(!files.is_empty());
-        for path in files {
-            println!("{target}: {}", path.display());
-            check(&std::fs::read(&path).unwrap());
-        }
-    }
+    seeds::check_seed_corpora(
+        seeds(),
+        &[
+            ("config", props::check_config),
+            ("tick_input", props::check_tick_input),
+        ],
+        "planner",
+    );
 }
 
 // ---- strategies -----------------------------------------------------------------------------
