@@ -25,8 +25,6 @@ use std::str::FromStr;
 use nalgebra::Matrix2;
 use planner::model::Config;
 
-use crate::exact_risk::lambda_max;
-
 /// k of the worst-case baseline: the clearance is the zone's disc plus k·σ_max.
 pub const WORST_CASE_K: f64 = 3.0;
 
@@ -70,11 +68,11 @@ impl PlannerKind {
             PlannerKind::WorstCase => {
                 let eps = worst_case_tail();
                 for z in config.sensing_zones.iter_mut() {
-                    z.cov = Matrix2::identity() * lambda_max(&z.cov);
+                    z.cov = Matrix2::identity() * z.cov.symmetric_eigenvalues().max();
                     z.eps = eps;
                 }
                 for z in config.comm_zones.iter_mut() {
-                    z.cov = Matrix2::identity() * lambda_max(&z.cov);
+                    z.cov = Matrix2::identity() * z.cov.symmetric_eigenvalues().max();
                     z.eps = 1.0 - eps;
                 }
             }
@@ -82,18 +80,10 @@ impl PlannerKind {
     }
 }
 
-/// (1 − erf(k/√2))/2 for k = [`WORST_CASE_K`]: the one-sided normal tail beyond k. For k = 3
-/// it is 1.3499e-3. Computed through the complementary error function's continued fraction,
-/// which is accurate to 1e-15 for k/√2 ≥ 2 with the 60 terms used.
+/// (1 − erf(k/√2))/2 = erfc(k/√2)/2 for k = [`WORST_CASE_K`]: the one-sided normal tail
+/// beyond k. For k = 3 it is 1.3499e-3.
 pub fn worst_case_tail() -> f64 {
-    let x = WORST_CASE_K / std::f64::consts::SQRT_2;
-    // erfc(x) = exp(−x²)/√π · 1/(x + (1/2)/(x + 1/(x + (3/2)/(x + …)))).
-    let mut f = x;
-    for n in (1..=60).rev() {
-        f = x + (n as f64 / 2.0) / f;
-    }
-    let erfc = (-x * x).exp() / (std::f64::consts::PI.sqrt() * f);
-    erfc / 2.0
+    0.5 * libm::erfc(WORST_CASE_K / std::f64::consts::SQRT_2)
 }
 
 impl serde::Serialize for PlannerKind {
@@ -179,7 +169,10 @@ mod tests {
         worst.validate().expect("the worst-case config is valid");
         let (z, z0) = (&worst.sensing_zones[0], &base.sensing_zones[0]);
         assert_eq!((z.mean, z.radius), (z0.mean, z0.radius));
-        assert_eq!(z.cov, Matrix2::identity() * lambda_max(&z0.cov));
+        assert_eq!(
+            z.cov,
+            Matrix2::identity() * z0.cov.symmetric_eigenvalues().max()
+        );
         let mut aware = base.clone();
         PlannerKind::RiskAware.planner_config(&mut aware);
         assert_eq!(aware, base);

@@ -114,7 +114,8 @@ impl DiscProbability {
             return 0.0;
         }
         let gap = (mean - y).norm() - b;
-        if gap > 0.0 && (-gap * gap / (2.0 * lambda_max(cov))).exp() < NEGLIGIBLE {
+        if gap > 0.0 && (-gap * gap / (2.0 * cov.symmetric_eigenvalues().max())).exp() < NEGLIGIBLE
+        {
             return 0.0;
         }
         let l = chol.l();
@@ -171,12 +172,6 @@ impl DiscProbability {
         };
         p.clamp(0.0, 1.0)
     }
-}
-
-/// The largest eigenvalue of a symmetric 2×2 matrix.
-pub fn lambda_max(m: &Matrix2<f64>) -> f64 {
-    let (a, b, c) = (m[(0, 0)], 0.5 * (m[(0, 1)] + m[(1, 0)]), m[(1, 1)]);
-    0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt()
 }
 
 /// Gauss–Legendre nodes and weights on [0, 1]: Newton's method on P_n from the Chebyshev guess.

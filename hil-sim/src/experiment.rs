@@ -116,22 +116,18 @@ fn err(path: impl Into<String>, reason: impl Into<String>) -> ExperimentError {
 
 /// Sets `value` at the dotted `path` of `table` (see the module docs).
 fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
-    let parts: Vec<&str> = path.split('.').collect();
-    let (last, inner) = parts.split_last().ok_or("empty path")?;
+    let mut parts = path.split('.');
+    let first = parts.next().unwrap_or_default();
     let mut at = table
-        .get_mut(inner.first().copied().unwrap_or(last))
-        .ok_or_else(|| format!("the scenario has no field {:?}", parts[0]))?;
-    if inner.is_empty() {
-        *at = value;
-        return Ok(());
-    }
-    for part in inner[1..].iter().chain(std::iter::once(last)) {
-        let next = match at {
-            toml::Value::Table(t) => t.get_mut(*part),
+        .get_mut(first)
+        .ok_or_else(|| format!("the scenario has no field {first:?}"))?;
+    for part in parts {
+        at = match at {
+            toml::Value::Table(t) => t.get_mut(part),
             toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
             _ => None,
-        };
-        at = next.ok_or_else(|| format!("the scenario has nothing at {part:?}"))?;
+        }
+        .ok_or_else(|| format!("the scenario has nothing at {part:?}"))?;
     }
     *at = value;
     Ok(())

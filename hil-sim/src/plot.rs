@@ -138,10 +138,10 @@ fn view(runs: &[(&RunLog, &Scenario)]) -> (f64, f64, f64, f64) {
 /// for risk-neutral, k·σ_max for worst-case.
 fn keep_out(log: &RunLog, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
     let mut zones: Vec<(RiskZone<f64>, f64, RGBColor)> = Vec::new();
-    let mut cfg = planner::model::Config::new(1, 1.0, 1.0);
-    cfg.sensing_zones
-        .extend(s.sensing_zones.iter().map(|z| z.zone()));
-    cfg.comm_zones.extend(s.comm_zones.iter().map(|z| z.zone()));
+    // A loaded scenario's config is valid; without one there is no boundary to draw.
+    let Ok(mut cfg) = s.config() else {
+        return Vec::new();
+    };
     log.planner.planner_config(&mut cfg);
     let c_star = mean_c_star(log);
     for z in &cfg.sensing_zones {

@@ -438,6 +438,17 @@ pub fn run(
         let obs = world.observe();
         let k = obs.tick;
         let wire = tick_input(&obs, dt_ms);
+        // The positions as the planner receives them (cm): its neighbours are decided on these.
+        let seen: Vec<Vector2<f64>> = wire
+            .robots
+            .iter()
+            .map(|r| {
+                Vector2::new(
+                    f64::from(m_from_cm(r.pos_cm[0])),
+                    f64::from(m_from_cm(r.pos_cm[1])),
+                )
+            })
+            .collect();
         let tick_seq = seq.next();
         mirror.update(tick_seq, &wire);
         link.begin_tick(k);
@@ -585,21 +596,6 @@ pub fn run(
             .zip(&planned)
             .map(|(x, u)| x + Vector2::from(u.unwrap_or([0.0; 2])) * s.dt)
             .collect();
-        let seen: Vec<Vector2<f64>> = exchanges
-            .last()
-            .map(|e: &Exchange| {
-                e.input
-                    .robots
-                    .iter()
-                    .map(|r| {
-                        Vector2::new(
-                            f64::from(m_from_cm(r.pos_cm[0])),
-                            f64::from(m_from_cm(r.pos_cm[1])),
-                        )
-                    })
-                    .collect()
-            })
-            .unwrap_or_else(|| current.clone());
         let risk = zones.risk(&quadrature, &seen, &next);
         let robots = obs
             .robots

@@ -11,7 +11,6 @@
 //! same interval on the per-seed differences.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -157,7 +156,6 @@ pub fn sweep(
         .iter()
         .flat_map(|&p| (0..runs as u64).map(move |i| (p, first_seed + i)))
         .collect();
-    let done = AtomicU64::new(0);
     let all: Vec<SweepRun> = jobs
         .par_iter()
         .map(|&(planner, seed)| {
@@ -168,7 +166,6 @@ pub fn sweep(
                 opts.ticks = t;
             }
             let result = run_inproc(s, &opts);
-            done.fetch_add(1, Ordering::Relaxed);
             progress();
             match result {
                 Ok(log) => SweepRun {

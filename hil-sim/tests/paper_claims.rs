@@ -139,34 +139,32 @@ fn the_exact_risk_is_within_the_bound_at_every_solved_tick_of_every_builtin_scen
     let mut checked = 0;
     let mut worst: f64 = 0.0;
     for s in &scenarios {
-        for planner in [PlannerKind::RiskAware] {
-            let mut opts = RunOptions::for_scenario(s);
-            opts.planner = planner;
-            let log = run_inproc(s, &opts).unwrap_or_else(|e| panic!("{}: {e}", s.name));
-            let summary = Summary::of(&log, s);
-            let zones = summary
-                .exact_risk
-                .sensing
-                .iter()
-                .chain(&summary.exact_risk.comm);
-            for (k, z) in zones.enumerate() {
-                assert!(
-                    z.max_solved <= z.bound,
-                    "{} ({planner}), zone {k}: exact risk {:.6} > bound {}",
-                    s.name,
-                    z.max_solved,
-                    z.bound
-                );
-                worst = worst.max(z.max_solved / z.bound);
-                checked += 1;
-            }
-            let solved = summary.solver.status.get("solved").copied().unwrap_or(0);
+        // The risk-aware planner, RunOptions' default.
+        let opts = RunOptions::for_scenario(s);
+        let log = run_inproc(s, &opts).unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        let summary = Summary::of(&log, s);
+        let zones = summary
+            .exact_risk
+            .sensing
+            .iter()
+            .chain(&summary.exact_risk.comm);
+        for (k, z) in zones.enumerate() {
             assert!(
-                solved as usize * 10 >= log.ticks.len() * 9,
-                "{} ({planner}): only {solved} ticks solved",
-                s.name
+                z.max_solved <= z.bound,
+                "{}, zone {k}: exact risk {:.6} > bound {}",
+                s.name,
+                z.max_solved,
+                z.bound
             );
+            worst = worst.max(z.max_solved / z.bound);
+            checked += 1;
         }
+        let solved = summary.solver.status.get("solved").copied().unwrap_or(0);
+        assert!(
+            solved as usize * 10 >= log.ticks.len() * 9,
+            "{}: only {solved} ticks solved",
+            s.name
+        );
     }
     println!("{checked} zone runs, worst exact risk / bound {worst:.3}");
     // The bound is approached, not met with room to spare everywhere: some zone is active.
