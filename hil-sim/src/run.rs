@@ -33,8 +33,8 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector2;
 use planner::ekf::TargetFilter;
 use planner::model::Config;
-use planner::serve::{config_from_wire, config_to_wire, tick_from_wire};
-use protocol::units::{cm_from_m, m_from_cm, mps_from_mm_s, range_cm_from_m};
+use planner::serve::{config_from_wire, config_to_wire, robot_from_wire, tick_from_wire};
+use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
 use protocol::{
     Bearing, ConfigSplitter, Hello, Message, NackCode, RobotInput, Status, TickInput, TickOutput,
     PROTOCOL_VERSION,
@@ -442,12 +442,7 @@ pub fn run(
         let seen: Vec<Vector2<f64>> = wire
             .robots
             .iter()
-            .map(|r| {
-                Vector2::new(
-                    f64::from(m_from_cm(r.pos_cm[0])),
-                    f64::from(m_from_cm(r.pos_cm[1])),
-                )
-            })
+            .map(|r| robot_from_wire::<f64>(r).position)
             .collect();
         let tick_seq = seq.next();
         mirror.update(tick_seq, &wire);

@@ -7,8 +7,8 @@
 //!    dropped and counted, and never reaches the EKF or the solver (a dropped position is
 //!    replaced by the last known one);
 //! 3. EKF: predict every target to the input's time, then apply the accepted measurements;
-//! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees the robots
-//!    whose sensor works;
+//! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
+//!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
 //! 5. solve, warm-started from the previous tick's commands;
 //! 6. report commands, status and traces; every zone's margin and probability bound at the
 //!    planned positions is available from [`Planner::zone_reports`] until the next tick.
