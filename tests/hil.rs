@@ -15,9 +15,9 @@ use std::time::{Duration, Instant};
 use hil_sim::link::SerialLink;
 use hil_sim::run::{run, Answer, RunOptions};
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
-use planner::serve::{config_from_wire, tick_from_wire};
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
+use planner::wire::{parse_config, parse_tick};
 use protocol::units::mps_from_mm_s;
 use protocol::Status;
 use qemu_link::{QemuLink, INSTRUCTIONS_PER_COST_COUNT};
@@ -76,7 +76,8 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     let opts = RunOptions {
         ticks: TICKS,
         timeout: Duration::from_secs(2),
-        default_tolerance: 1e-6,
+        // The firmware's own default (f32); the f64 replay below works to the same.
+        tolerance: Some(1e-6),
         ..RunOptions::for_scenario(&s)
     };
     let mut link = SerialLink::qemu(QemuLink::boot(&elf).expect("boot QEMU"));
@@ -95,7 +96,7 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     assert_eq!(log.link_stats.decoder.errors(), 0, "decode errors");
     assert_eq!(log.link_stats.frames_received, u64::from(TICKS) + 2);
 
-    let mut host = Planner::<f64>::new(config_from_wire::<f64>(&log.wire_config).unwrap()).unwrap();
+    let mut host = Planner::<f64>::new(parse_config::<f64>(&log.wire_config).unwrap()).unwrap();
     let mut worst = 0.0f64;
     let mut flat_ticks = Vec::new();
     let mut statuses = std::collections::BTreeMap::<String, u32>::new();
@@ -115,7 +116,7 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
             "tick {k}: the SysTick cost clock runs"
         );
         let out = host
-            .tick(&tick_from_wire::<f64>(x.seq, &x.input))
+            .tick(&parse_tick::<f64>(x.seq, &x.input))
             .unwrap_or_else(|e| panic!("tick {k}: the host refused the input: {e:?}"));
         let TickStatus::Planned(status) = out.status else {
             panic!("tick {k}: the host did not plan: {:?}", out.status)

@@ -64,7 +64,8 @@
 
 use nalgebra::{Matrix2, Vector2};
 
-use crate::scenario::{matrix2, Scenario};
+use crate::mission::matrix2;
+use crate::scenario::Scenario;
 
 /// Below this tail bound a probability is reported as 0 (see the module docs).
 pub const NEGLIGIBLE: f64 = 1e-13;
@@ -225,16 +226,18 @@ impl KnownZones {
     pub fn of(s: &Scenario) -> KnownZones {
         KnownZones {
             sensing: s
+                .mission
                 .sensing_zones
                 .iter()
                 .map(|z| (Vector2::from(z.mean), matrix2(&z.cov), z.radius))
                 .collect(),
             comm: s
+                .mission
                 .comm_zones
                 .iter()
                 .map(|z| (Vector2::from(z.mean), matrix2(&z.cov), z.delta))
                 .collect(),
-            comm_range: s.comm_range,
+            comm_range: s.mission.comm_range,
         }
     }
 

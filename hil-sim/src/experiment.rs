@@ -351,8 +351,14 @@ mod tests {
     fn a_row_changes_exactly_the_fields_it_sets() {
         let e = Experiment::builtin("fig2").unwrap().unwrap();
         let (a, b) = (&e.rows[0].scenario, &e.rows[1].scenario);
-        assert_ne!(a.sensing_zones[0].cov, b.sensing_zones[0].cov);
-        assert_eq!(a.sensing_zones[0].eps, b.sensing_zones[0].eps);
+        assert_ne!(
+            a.mission.sensing_zones[0].cov,
+            b.mission.sensing_zones[0].cov
+        );
+        assert_eq!(
+            a.mission.sensing_zones[0].eps,
+            b.mission.sensing_zones[0].eps
+        );
         assert_eq!(a.robots.len(), b.robots.len());
         assert_eq!(a.targets[0].position, b.targets[0].position);
     }

@@ -6,6 +6,7 @@
 //!                      └──── advance ◀── commands ◀── TickOutput ◀┘
 //! ```
 //!
+//! - [`mission`]: the mission's fields as written in scenario and problem files, one serde type;
 //! - [`scenario`]: scenario files, their validation, the built-in scenarios;
 //! - [`baseline`]: the planner variants (risk-aware, risk-neutral, worst-case);
 //! - [`exact_risk`]: the exact probability of each robot's move being attacked (quadrature);
@@ -25,6 +26,7 @@ pub mod experiment;
 pub mod fault;
 pub mod link;
 pub mod metrics;
+pub mod mission;
 pub mod output;
 pub mod plot;
 pub mod run;

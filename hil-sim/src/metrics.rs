@@ -48,10 +48,11 @@ impl RunMetrics {
     pub fn of(log: &RunLog, s: &Scenario) -> RunMetrics {
         let summary = Summary::of(log, s);
         let means: Vec<Vector2<f64>> = s
+            .mission
             .sensing_zones
             .iter()
             .map(|z| Vector2::from(z.mean))
-            .chain(s.comm_zones.iter().map(|z| Vector2::from(z.mean)))
+            .chain(s.mission.comm_zones.iter().map(|z| Vector2::from(z.mean)))
             .collect();
         let per_tick_min: Vec<f64> = log
             .ticks
@@ -70,10 +71,11 @@ impl RunMetrics {
                 .flat_map(|t| t.robots.iter())
                 .flat_map(|r| {
                     let sensing = s
+                        .mission
                         .sensing_zones
                         .iter()
                         .map(move |z| (r.position - Vector2::from(z.mean)).norm() - z.radius);
-                    let comm = s.comm_zones.iter().map(move |z| {
+                    let comm = s.mission.comm_zones.iter().map(move |z| {
                         (r.position - Vector2::from(z.mean)).norm() - z.delta * r.c_star
                     });
                     sensing.chain(comm)

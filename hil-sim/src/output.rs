@@ -280,6 +280,7 @@ impl Summary {
                         .map(|z| min_over(&|_, x| (x - z.centre).norm() - z.radius))
                         .collect(),
                     min_clearance_sensing_mean_m: s
+                        .mission
                         .sensing_zones
                         .iter()
                         .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
@@ -291,6 +292,7 @@ impl Summary {
                         })
                         .collect(),
                     min_clearance_comm_mean_m: s
+                        .mission
                         .comm_zones
                         .iter()
                         .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
@@ -351,12 +353,14 @@ impl Summary {
             robots,
             zones: ZonesSummary {
                 sensing: s
+                    .mission
                     .sensing_zones
                     .iter()
                     .zip(&log.world.sensing_zones)
                     .map(|(f, t)| zone(f.mean, t.centre, t.radius))
                     .collect(),
                 comm: s
+                    .mission
                     .comm_zones
                     .iter()
                     .zip(&log.world.comm_zones)
@@ -365,12 +369,14 @@ impl Summary {
             },
             exact_risk: RiskSummary {
                 sensing: s
+                    .mission
                     .sensing_zones
                     .iter()
                     .enumerate()
                     .map(|(l, z)| ZoneRisk::of(log, z.eps, |r| r.sensing[l]))
                     .collect(),
                 comm: s
+                    .mission
                     .comm_zones
                     .iter()
                     .enumerate()
@@ -452,7 +458,7 @@ fn csv_err(e: csv::Error) -> io::Error {
 }
 
 fn write_ticks(path: &Path, log: &RunLog, s: &Scenario) -> io::Result<()> {
-    let (n_sensing, n_comm) = (s.sensing_zones.len(), s.comm_zones.len());
+    let (n_sensing, n_comm) = (s.mission.sensing_zones.len(), s.mission.comm_zones.len());
     let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
     let header = [
         "tick",

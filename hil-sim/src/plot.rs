@@ -100,11 +100,11 @@ fn view(runs: &[(&RunLog, &Scenario)]) -> (f64, f64, f64, f64) {
             pts.extend(t.robots.iter().map(|r| (r.position.x, r.position.y)));
             pts.extend(t.targets.iter().map(|g| (g.truth.x, g.truth.y)));
         }
-        for (z, truth) in s.sensing_zones.iter().zip(&log.world.sensing_zones) {
+        for (z, truth) in s.mission.sensing_zones.iter().zip(&log.world.sensing_zones) {
             pts.extend(ellipse(z.mean, &z.cov, 2.0));
             pts.extend(circle(truth.centre, truth.radius));
         }
-        for (z, truth) in s.comm_zones.iter().zip(&log.world.comm_zones) {
+        for (z, truth) in s.mission.comm_zones.iter().zip(&log.world.comm_zones) {
             pts.extend(ellipse(z.mean, &z.cov, 2.0));
             pts.extend(circle(truth.centre, truth.delta * c_star));
         }
@@ -186,6 +186,7 @@ where
     let c_star = mean_c_star(log);
     // Zones first, so the paths lie on top.
     for (i, (z, truth)) in s
+        .mission
         .sensing_zones
         .iter()
         .zip(&log.world.sensing_zones)
@@ -202,7 +203,13 @@ where
         }
         draw_uncertainty(chart, z.mean, &z.cov, SENSING, legend && i == 0, "sensing")?;
     }
-    for (i, (z, truth)) in s.comm_zones.iter().zip(&log.world.comm_zones).enumerate() {
+    for (i, (z, truth)) in s
+        .mission
+        .comm_zones
+        .iter()
+        .zip(&log.world.comm_zones)
+        .enumerate()
+    {
         let disc = chart.draw_series(std::iter::once(Polygon::new(
             circle(truth.centre, truth.delta * c_star),
             COMM.mix(0.10).filled(),

@@ -22,7 +22,7 @@
 //!
 //! Estimates: the planner reports each target's trace in its telemetry, not its estimate. The
 //! host runs a mirror of the planner's EKF ([`planner::ekf::TargetFilter`], f64) on exactly what
-//! the planner received (the quantised TickInput, decoded by [`planner::serve::tick_from_wire`],
+//! the planner received (the quantised TickInput, decoded by [`planner::wire::parse_tick`],
 //! and the Config as decoded from the wire), so its estimate is the planner's own for an f64
 //! planner and agrees to f32 rounding with an f32 one. `targets.csv` takes the trace from the
 //! telemetry and the estimate from the mirror.
@@ -33,7 +33,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector2;
 use planner::ekf::TargetFilter;
 use planner::model::Config;
-use planner::serve::{config_from_wire, config_to_wire, robot_from_wire, tick_from_wire};
+use planner::wire;
 use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
 use protocol::{
     Bearing, ConfigSplitter, Hello, Message, NackCode, RobotInput, Status, TickInput, TickOutput,
@@ -59,8 +59,10 @@ pub struct RunOptions {
     pub max_consecutive_timeouts: u32,
     /// Hello attempts before giving up (each waits `timeout`).
     pub hello_attempts: u32,
-    /// The solver tolerance sent in the Config when the scenario sets none.
-    pub default_tolerance: f64,
+    /// The solver tolerance sent in the Config when the scenario sets none; `None` (the
+    /// default): none, so that the planner applies its own scalar type's default (1e-8 in f64,
+    /// 1e-6 in f32).
+    pub tolerance: Option<f64>,
     /// How often a planner whose link closed may be restarted before the run ends with an error.
     pub max_planner_restarts: u32,
     /// The planner variant: the paper's, or a baseline ([`PlannerKind`]).
@@ -69,7 +71,7 @@ pub struct RunOptions {
 
 impl RunOptions {
     /// The scenario's ticks and seed, a 1 s timeout, 3 timeouts in a row, 5 Hello attempts, the
-    /// f64 planner's tolerance, no planner restarts, the risk-aware planner.
+    /// planner's own tolerance, no planner restarts, the risk-aware planner.
     pub fn for_scenario(s: &Scenario) -> RunOptions {
         RunOptions {
             ticks: s.ticks,
@@ -77,7 +79,7 @@ impl RunOptions {
             timeout: Duration::from_secs(1),
             max_consecutive_timeouts: 3,
             hello_attempts: 5,
-            default_tolerance: 1e-8,
+            tolerance: None,
             max_planner_restarts: 0,
             planner: PlannerKind::RiskAware,
         }
@@ -372,7 +374,7 @@ impl Mirror {
 
     /// The planner's steps 3 (predict to the input's time, apply the accepted measurements).
     fn update(&mut self, seq: u32, wire: &TickInput) {
-        let input = tick_from_wire::<f64>(seq, wire);
+        let input = wire::parse_tick::<f64>(seq, wire);
         let (period, motion, q) = (
             self.config.dt,
             self.config.motion,
@@ -407,14 +409,15 @@ pub fn run(
     let mut config = s
         .config_with_prior_means(Some(&world.prior_means))
         .map_err(|e| RunError::ConfigRefused(format!("scenario: {e}")))?;
-    if s.tolerance.is_none() {
-        config.solver.tolerance = opts.default_tolerance;
+    if config.solver.tolerance.is_none() {
+        config.solver.tolerance = opts.tolerance;
     }
     opts.planner.planner_config(&mut config);
     let zones = KnownZones::of(s);
     let quadrature = DiscProbability::default();
-    let wire_config = config_to_wire(&config);
-    let planner_config = config_from_wire::<f64>(&wire_config)
+    let wire_config = wire::emit_config(&config)
+        .map_err(|e| RunError::ConfigRefused(format!("scenario: {e}")))?;
+    let planner_config = wire::parse_config::<f64>(&wire_config)
         .map_err(|e| RunError::ConfigRefused(format!("as sent: {e}")))?;
     let mut seq = Seq(0);
 
@@ -422,7 +425,7 @@ pub fn run(
     link.connected();
     send_config(link, &mut seq, &wire_config, opts)?;
 
-    let dt_ms = (s.dt * 1000.0).round() as u32;
+    let dt_ms = (s.mission.dt * 1000.0).round() as u32;
     let n_robots = s.robots.len();
     let mut mirror = Mirror::new(planner_config.clone());
     let mut planner_restarts = 0u32;
@@ -442,7 +445,7 @@ pub fn run(
         let seen: Vec<Vector2<f64>> = wire
             .robots
             .iter()
-            .map(|r| robot_from_wire::<f64>(r).position)
+            .map(|r| wire::parse_robot::<f64>(r).position)
             .collect();
         let tick_seq = seq.next();
         mirror.update(tick_seq, &wire);
@@ -589,7 +592,7 @@ pub fn run(
         let next: Vec<Vector2<f64>> = current
             .iter()
             .zip(&planned)
-            .map(|(x, u)| x + Vector2::from(u.unwrap_or([0.0; 2])) * s.dt)
+            .map(|(x, u)| x + Vector2::from(u.unwrap_or([0.0; 2])) * s.mission.dt)
             .collect();
         let risk = zones.risk(&quadrature, &seen, &next);
         let robots = obs
@@ -634,7 +637,7 @@ pub fn run(
         seed: opts.seed,
         link: link.kind(),
         planner: opts.planner,
-        dt: s.dt,
+        dt: s.mission.dt,
         world,
         ticks,
         exchanges,
@@ -799,10 +802,13 @@ mod tests {
             }
         }
         let mut mirror = Mirror::new(
-            config_from_wire(&config_to_wire(
-                &s.config_with_prior_means(Some(&World::new(&s, s.seed).prior_means))
-                    .unwrap(),
-            ))
+            wire::parse_config(
+                &wire::emit_config(
+                    &s.config_with_prior_means(Some(&World::new(&s, s.seed).prior_means))
+                        .unwrap(),
+                )
+                .unwrap(),
+            )
             .unwrap(),
         );
         // Replaying the first tick by hand gives the logged estimate.
@@ -912,7 +918,7 @@ mod tests {
     #[test]
     fn a_config_that_fails_validation_never_starts_the_run() {
         let mut s = fig3();
-        s.comm_range = f64::NAN;
+        s.mission.comm_range = f64::NAN;
         let e = run(&s, &mut InProcLink::<f64>::new(), &opts(&s, 5), &mut |_| {}).unwrap_err();
         assert!(e.to_string().contains("comm_range"), "{e}");
     }

@@ -11,139 +11,53 @@
 
 use std::fmt;
 
-use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
-use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
-use planner::model::{
-    CommZone, Config, ConfigError, ControlCost, Field, MotionModel, SensingZone, SensorModel,
-    SolverSettings, TargetPrior, Workspace,
-};
+use nalgebra::{Matrix4, Vector2, Vector4};
+use planner::capacity::{MAX_ROBOTS, MAX_TARGETS};
+use planner::model::{defaults, Config, ConfigError, Field, TargetPrior};
 use serde::Deserialize;
 
-/// A scenario as written in its TOML file.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+use crate::mission::{self, MissionFile};
+
+/// A scenario as written in its TOML file: the world's fields, and the mission's
+/// ([`MissionFile`], at the same top level of the file).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     /// Short name: the default output folder is `runs/<name>-<seed>/`.
     pub name: String,
     /// One line for `host scenarios`.
     pub description: String,
-    /// Tick period (s).
-    pub dt: f64,
     /// Ticks to run unless `--ticks` says otherwise.
-    #[serde(default = "default_ticks")]
     pub ticks: u32,
     /// Seed unless `--seed` says otherwise.
-    #[serde(default)]
     pub seed: u64,
-    /// Per-axis command bound (m/s), enforced by the planner and again by the robots.
-    pub u_max: f64,
-    /// w1, weight of the trace (eq. 14a).
-    pub w_trace: f64,
-    /// w2, weight of the control effort (eq. 14a).
-    pub w_control: f64,
-    /// `"norm"` (the paper's ‖u‖, smoothed by `eta`) or `"squared"`.
-    #[serde(default)]
-    pub control: ControlKind,
-    /// η of the smoothed norm (m/s).
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    /// q: the planner's EKF adds q·I to each target's covariance per tick.
-    #[serde(default = "default_process_noise")]
-    pub process_noise: f64,
-    /// The planner's motion model: `"constant_velocity"` or `"random_walk"`.
-    #[serde(default)]
-    pub motion_model: MotionKind,
-    /// Range–bearing sensor noise, for the world's sensors and the planner alike.
-    #[serde(default)]
-    pub sensor: SensorFile,
-    /// Robots closer than this are neighbours (m), for c* (eq. 6) in the planner and the world.
-    pub comm_range: f64,
-    /// d_min between two robots' next positions (m).
-    pub min_separation: f64,
-    /// Optional box `[x_min, y_min, x_max, y_max]` (m) for the robots' next positions.
-    #[serde(default)]
-    pub workspace: Option<[f64; 4]>,
-    /// Solver iteration cap per tick.
-    #[serde(default = "default_max_iterations")]
-    pub max_iterations: u16,
-    /// Solver KKT tolerance; default: the planner's for its scalar type.
-    #[serde(default)]
-    pub tolerance: Option<f64>,
     /// Robots.
     pub robots: Vec<RobotFile>,
     /// Targets.
     pub targets: Vec<TargetFile>,
-    /// Sensing danger zones.
+    /// The planner's fields: dt, u_max, weights, sensor, zones, solver settings.
+    pub mission: MissionFile,
+}
+
+/// The world's own fields of a scenario file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WorldFields {
+    name: String,
+    description: String,
+    #[serde(default = "default_ticks")]
+    ticks: u32,
     #[serde(default)]
-    pub sensing_zones: Vec<SensingZoneFile>,
-    /// Communication danger zones (jammers).
-    #[serde(default)]
-    pub comm_zones: Vec<CommZoneFile>,
+    seed: u64,
+    robots: Vec<RobotFile>,
+    targets: Vec<TargetFile>,
 }
 
 fn default_ticks() -> u32 {
     300
 }
-fn default_eta() -> f64 {
-    1e-4
-}
-fn default_process_noise() -> f64 {
-    0.01
-}
-fn default_max_iterations() -> u16 {
-    SolverSettings::<f64>::default().max_iterations
-}
-
-/// Control-effort term.
-#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum ControlKind {
-    /// w2·√(‖u‖² + η²).
-    #[default]
-    Norm,
-    /// w2·‖u‖².
-    Squared,
-}
-
-/// The planner's target motion model.
-#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum MotionKind {
-    /// State (x, y, vx, vy).
-    #[default]
-    ConstantVelocity,
-    /// Position random walk.
-    RandomWalk,
-}
-
-/// Sensor noise parameters (see [`planner::measurement::information`]).
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SensorFile {
-    /// Range information at d = 0 (1/m²).
-    pub range_peak: f64,
-    /// Its decay rate (1/m).
-    pub range_shape: f64,
-    /// Bearing information at d = 0 (1/rad²).
-    pub bearing_peak: f64,
-    /// Its decay rate (1/m).
-    pub bearing_shape: f64,
-}
-
-impl Default for SensorFile {
-    fn default() -> Self {
-        let d = SensorModel::<f64>::default();
-        SensorFile {
-            range_peak: d.range_peak,
-            range_shape: d.range_shape,
-            bearing_peak: d.bearing_peak,
-            bearing_shape: d.bearing_shape,
-        }
-    }
-}
 
 /// One robot.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RobotFile {
     /// Start position (m).
@@ -174,7 +88,7 @@ pub enum TargetMotion {
 }
 
 /// One target.
-#[derive(Debug, Clone, Copy, Deserialize)]
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TargetFile {
     /// True start position (m).
@@ -184,34 +98,6 @@ pub struct TargetFile {
     /// The planner's prior: standard deviations of the position (m) and of the velocity (m/s).
     /// The prior mean is the true start state plus a draw from this covariance (seeded).
     pub prior_std: [f64; 2],
-}
-
-/// A sensing danger zone.
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SensingZoneFile {
-    /// μ, the mean of the hostile sensor's position (m).
-    pub mean: [f64; 2],
-    /// Σ (m²); the true centre is drawn once per run from N(μ, Σ).
-    pub cov: [[f64; 2]; 2],
-    /// Disc radius (m).
-    pub radius: f64,
-    /// ε1, the allowed probability of entering, in (0, 0.5).
-    pub eps: f64,
-}
-
-/// A communication danger zone (jammer).
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CommZoneFile {
-    /// μ, the mean of the jammer's position (m).
-    pub mean: [f64; 2],
-    /// Σ (m²); the true position is drawn once per run from N(μ, Σ).
-    pub cov: [[f64; 2]; 2],
-    /// δ2, the least signal-to-jamming ratio a/c* (eq. 3).
-    pub delta: f64,
-    /// ε2, the required probability that a/c* ≥ δ2, in (0.5, 1).
-    pub eps: f64,
 }
 
 /// Why a scenario was refused. Its `Display` is `field: reason`; the caller prefixes the file.
@@ -276,17 +162,24 @@ pub const DEFAULT_SCENARIO: &str = "fig3";
 impl Scenario {
     /// Parses and validates a scenario.
     pub fn from_toml(text: &str) -> Result<Scenario, ScenarioError> {
-        let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError::Parse {
+        let table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: String::new(),
-            reason: one_line(&e.to_string()),
+            reason: mission::one_line(&e.to_string()),
         })?;
-        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
-            ScenarioError::Parse {
-                path,
-                reason: one_line(&e.into_inner().to_string()),
-            }
-        })?;
+        let (mission, w): (MissionFile, WorldFields) =
+            mission::split(table).map_err(|e| ScenarioError::Parse {
+                path: e.path,
+                reason: e.reason,
+            })?;
+        let s = Scenario {
+            name: w.name,
+            description: w.description,
+            ticks: w.ticks,
+            seed: w.seed,
+            robots: w.robots,
+            targets: w.targets,
+            mission,
+        };
         s.validate()?;
         Ok(s)
     }
@@ -315,18 +208,10 @@ impl Scenario {
         if self.targets.len() > MAX_TARGETS {
             return Err(invalid("targets", format!("more than {MAX_TARGETS}")));
         }
-        if self.sensing_zones.len() > MAX_SENSING_ZONES {
-            return Err(invalid(
-                "sensing_zones",
-                format!("more than {MAX_SENSING_ZONES}"),
-            ));
-        }
-        if self.comm_zones.len() > MAX_COMM_ZONES {
-            return Err(invalid("comm_zones", format!("more than {MAX_COMM_ZONES}")));
-        }
         // The wire carries time in whole ms: the period must be a whole number of them.
-        if self.dt.is_finite() && self.dt > 0.0 {
-            let ms = self.dt * 1000.0;
+        let dt = self.mission.dt;
+        if dt.is_finite() && dt > 0.0 {
+            let ms = dt * 1000.0;
             if (ms - ms.round()).abs() > 1e-9 || ms.round() < 1.0 {
                 return Err(invalid("dt", "must be a whole number of milliseconds"));
             }
@@ -394,48 +279,17 @@ impl Scenario {
         &self,
         prior_means: Option<&[Vector4<f64>]>,
     ) -> Result<Config<f64>, ScenarioError> {
-        let mut c = Config::new(self.robots.len(), self.dt, self.u_max);
-        c.workspace = self.workspace.map(|w| Workspace {
-            min: Vector2::new(w[0], w[1]),
-            max: Vector2::new(w[2], w[3]),
-        });
-        c.w_trace = self.w_trace;
-        c.w_control = self.w_control;
-        c.control = match self.control {
-            ControlKind::Norm => ControlCost::Norm { eta: self.eta },
-            ControlKind::Squared => ControlCost::Squared,
-        };
-        c.sensor = self.sensor.model();
-        c.motion = match self.motion_model {
-            MotionKind::ConstantVelocity => MotionModel::ConstantVelocity,
-            MotionKind::RandomWalk => MotionModel::RandomWalk,
-        };
-        c.process_noise = self.process_noise;
-        for (i, t) in self.targets.iter().enumerate() {
+        let priors = self.targets.iter().enumerate().map(|(i, t)| {
             let mean = prior_means
                 .and_then(|m| m.get(i).copied())
                 .unwrap_or_else(|| self.true_start_state(i));
             let (sp, sv) = (t.prior_std[0], t.prior_std[1]);
             let cov = Matrix4::from_diagonal(&Vector4::new(sp * sp, sp * sp, sv * sv, sv * sv));
-            // Capacity was checked in validate().
-            let _ = c.targets.push(TargetPrior { mean, cov });
-        }
-        for z in &self.sensing_zones {
-            let _ = c.sensing_zones.push(z.zone());
-        }
-        for z in &self.comm_zones {
-            let _ = c.comm_zones.push(z.zone());
-        }
-        c.comm_range = self.comm_range;
-        c.min_separation = self.min_separation;
-        c.solver = SolverSettings {
-            tolerance: self
-                .tolerance
-                .unwrap_or(SolverSettings::<f64>::default().tolerance),
-            max_iterations: self.max_iterations,
-        };
-        c.validate().map_err(|e| config_error(&e))?;
-        Ok(c)
+            TargetPrior { mean, cov }
+        });
+        self.mission
+            .config(self.robots.len(), priors, defaults::PROCESS_NOISE)
+            .map_err(|e| config_error(&e))
     }
 
     /// Target `i`'s true start state (x, y, vx, vy).
@@ -452,51 +306,6 @@ impl Scenario {
         };
         Vector4::new(t.position[0], t.position[1], v.x, v.y)
     }
-}
-
-/// A 2×2 matrix from rows, as written in scenario and problem files.
-pub fn matrix2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
-    Matrix2::new(m[0][0], m[0][1], m[1][0], m[1][1])
-}
-
-impl SensorFile {
-    /// The planner's sensor model.
-    pub fn model(&self) -> SensorModel<f64> {
-        SensorModel {
-            range_peak: self.range_peak,
-            range_shape: self.range_shape,
-            bearing_peak: self.bearing_peak,
-            bearing_shape: self.bearing_shape,
-        }
-    }
-}
-
-impl SensingZoneFile {
-    /// The zone as the planner knows it (its mean and covariance, not its true centre).
-    pub fn zone(&self) -> SensingZone<f64> {
-        SensingZone {
-            mean: Vector2::from(self.mean),
-            cov: matrix2(&self.cov),
-            radius: self.radius,
-            eps: self.eps,
-        }
-    }
-}
-
-impl CommZoneFile {
-    /// The zone as the planner knows it (its mean and covariance, not its true centre).
-    pub fn zone(&self) -> CommZone<f64> {
-        CommZone {
-            mean: Vector2::from(self.mean),
-            cov: matrix2(&self.cov),
-            delta: self.delta,
-            eps: self.eps,
-        }
-    }
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// A planner validation error, with the field renamed to the scenario file's where they differ.
@@ -542,7 +351,7 @@ mod tests {
     #[test]
     fn an_unknown_field_is_refused_with_its_path() {
         let e = fig3_with("u_max = ", "u_mux = 1.0\nu_max = ").unwrap_err();
-        assert!(e.to_string().contains("u_mux"), "{e}");
+        assert_eq!(e.to_string(), "u_mux: unknown field");
     }
 
     #[test]

@@ -168,6 +168,7 @@ impl World {
     pub fn new(s: &Scenario, seed: u64) -> World {
         let mut zones = stream(seed, STREAM_ZONES);
         let sensing_zones = s
+            .mission
             .sensing_zones
             .iter()
             .map(|z| TrueSensingZone {
@@ -176,6 +177,7 @@ impl World {
             })
             .collect();
         let comm_zones = s
+            .mission
             .comm_zones
             .iter()
             .map(|z| TrueCommZone {
@@ -192,14 +194,14 @@ impl World {
             })
             .collect();
         World {
-            dt: s.dt,
-            u_max: s.u_max,
-            comm_range: s.comm_range,
+            dt: s.mission.dt,
+            u_max: s.mission.u_max,
+            comm_range: s.mission.comm_range,
             sensor: SensorModel {
-                range_peak: s.sensor.range_peak,
-                range_shape: s.sensor.range_shape,
-                bearing_peak: s.sensor.bearing_peak,
-                bearing_shape: s.sensor.bearing_shape,
+                range_peak: s.mission.sensor.range_peak,
+                range_shape: s.mission.sensor.range_shape,
+                bearing_peak: s.mission.sensor.bearing_peak,
+                bearing_shape: s.mission.sensor.bearing_shape,
             },
             tick: 0,
             robots: s
@@ -441,7 +443,7 @@ mod tests {
     #[test]
     fn a_robot_without_neighbours_cannot_be_jammed() {
         let mut s = fig3();
-        s.comm_range = 0.1;
+        s.mission.comm_range = 0.1;
         let mut w = World::new(&s, 1);
         w.comm_zones[0].centre = w.robots[0].position;
         let o = w.observe();
@@ -459,8 +461,8 @@ mod tests {
         s.targets.truncate(1);
         s.targets[0].position = [3.0, 4.0];
         s.targets[0].motion = TargetMotion::RandomWalk { sigma: 0.0 };
-        s.comm_zones.clear();
-        s.sensor = crate::scenario::SensorFile::default();
+        s.mission.comm_zones.clear();
+        s.mission.sensor = crate::mission::SensorFile::default();
         let mut w = World::new(&s, 3);
         let n = 20_000;
         let (mut sr, mut sb) = (0.0, 0.0);

@@ -94,7 +94,7 @@ fn corrupted_frames_are_all_detected_and_never_applied() {
             );
             assert_eq!(
                 r.applied,
-                as_applied(out, i, s.u_max),
+                as_applied(out, i, s.mission.u_max),
                 "tick {} robot {i}",
                 t.tick
             );
@@ -117,7 +117,7 @@ fn corrupted_frames_are_all_detected_and_never_applied() {
         let (ux, uy) = (&rec[5], &rec[6]);
         let zero = ux.trim_start_matches('-') == "0.000" && uy.trim_start_matches('-') == "0.000";
         let matches_sent = sent.get(&log.exchanges[tick].seq).is_some_and(|out| {
-            let u = as_applied(out, robot, s.u_max);
+            let u = as_applied(out, robot, s.mission.u_max);
             log.exchanges[tick].output.is_some()
                 && format!("{:.3}", u[0]) == ux
                 && format!("{:.3}", u[1]) == uy

@@ -1,6 +1,6 @@
 //! `host hil`: the world here, the planner on the firmware: the image under QEMU (`--qemu`) or
 //! a board on a serial port (`--port DEV`). The same run loop and outputs as `host sil`, with
-//! the f32 solver tolerance and a longer default tick timeout. Formats: README.md, "host hil".
+//! a longer default tick timeout (the firmware applies its own f32 solver tolerance). Formats: README.md, "host hil".
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -10,7 +10,7 @@ use hil_sim::link::{Link, PtyLink, SerialLink};
 use hil_sim::output::Summary;
 use qemu_link::{build_firmware, QemuLink};
 
-use crate::sil::{execute, run_err, ScenarioArgs, SilError, F32_TOLERANCE};
+use crate::sil::{execute, run_err, ScenarioArgs, SilError};
 
 /// `host hil` arguments.
 #[derive(Args, Debug)]
@@ -51,9 +51,7 @@ fn firmware_elf(elf: Option<&Path>) -> Result<PathBuf, SilError> {
 
 /// Runs `host hil`; returns the summary and the output folder.
 pub fn main(args: &HilArgs) -> Result<(Summary, PathBuf), SilError> {
-    let (s, mut opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
-    // The firmware's planner is f32.
-    opts.default_tolerance = F32_TOLERANCE;
+    let (s, opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
     let faults = args.scenario.faults.clone().unwrap_or_default();
     let link: Box<dyn Link> = match &args.port {
         Some(dev) => Box::new(

@@ -153,10 +153,6 @@ pub fn load_named<T, E: std::fmt::Display>(
 /// Runs `host sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     let (s, mut opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
-    // A board runs the planner in f32.
-    if args.f32 || args.port.is_some() {
-        opts.default_tolerance = F32_TOLERANCE;
-    }
     opts.max_planner_restarts = args.planner_restarts;
 
     let faults = args.scenario.faults.clone().unwrap_or_default();
@@ -186,10 +182,6 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     };
     execute(&s, &opts, link, out)
 }
-
-/// The solver tolerance sent to an f32 planner (a board, QEMU, `--f32`) when the scenario sets
-/// none.
-pub const F32_TOLERANCE: f64 = 1e-6;
 
 /// Runs `s` over `link` with a progress bar, drops the link (a child planner or QEMU ends),
 /// writes every output into `out`; the one run loop of `host sil` and `host hil`.

@@ -7,68 +7,39 @@ use std::fmt;
 use std::path::Path;
 use std::time::Instant;
 
-use hil_sim::scenario::{matrix2, CommZoneFile, SensingZoneFile, SensorFile};
+use hil_sim::mission::{self, matrix2, MissionFile};
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
-use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
-use planner::model::{
-    check_count, Config, ConfigError, ControlCost, Field, SolverSettings, TargetPrior, Workspace,
-};
+use planner::model::{ConfigError, Field, TargetPrior};
 use planner::problem::{ConstraintId, Problem, TargetTerm};
 use planner::solver::{Settings, Solver};
 use planner::tick::zone_reports;
 use serde::{Deserialize, Serialize};
 
-/// The problem file.
+/// The problem file: the mission's fields ([`MissionFile`], shared with scenario files) and
+/// the tick's own, at the same top level.
+#[derive(Debug)]
+pub struct ProblemFile {
+    /// dt, u_max, weights, sensor, zones, solver settings.
+    pub mission: MissionFile,
+    /// Robots, targets and the solver's start.
+    pub tick: TickFields,
+}
+
+/// The fields of a problem file that are not the mission's.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ProblemFile {
-    pub dt: f64,
-    pub u_max: f64,
-    pub w_trace: f64,
-    pub w_control: f64,
-    #[serde(default)]
-    pub control: ControlKind,
-    #[serde(default = "default_eta")]
-    pub eta: f64,
-    #[serde(default)]
-    pub process_noise: f64,
-    #[serde(default)]
-    pub sensor: SensorFile,
+pub struct TickFields {
     pub robots: Vec<[f64; 2]>,
     /// Which robots' sensors work (default: all).
     #[serde(default)]
     pub sensor_ok: Option<Vec<bool>>,
     pub targets: Vec<TargetFile>,
-    #[serde(default)]
-    pub sensing_zones: Vec<SensingZoneFile>,
-    #[serde(default)]
-    pub comm_zones: Vec<CommZoneFile>,
-    pub comm_range: f64,
-    pub min_separation: f64,
-    #[serde(default)]
-    pub workspace: Option<WorkspaceFile>,
     /// Commands to start from (default: zero).
     #[serde(default)]
     pub warm_start: Option<Vec<[f64; 2]>>,
-    #[serde(default)]
-    pub tolerance: Option<f64>,
-    #[serde(default)]
-    pub max_iterations: Option<u16>,
     /// Try a second start when a robot ends at rest (default true).
     #[serde(default)]
     pub second_start: Option<bool>,
-}
-
-fn default_eta() -> f64 {
-    1e-4
-}
-
-#[derive(Debug, Default, Deserialize, Clone, Copy)]
-#[serde(rename_all = "lowercase")]
-pub enum ControlKind {
-    #[default]
-    Norm,
-    Sq,
 }
 
 #[derive(Debug, Deserialize)]
@@ -76,13 +47,6 @@ pub enum ControlKind {
 pub struct TargetFile {
     pub mean: [f64; 2],
     pub cov: [[f64; 2]; 2],
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WorkspaceFile {
-    pub min: [f64; 2],
-    pub max: [f64; 2],
 }
 
 /// Why a problem file was refused.
@@ -106,6 +70,10 @@ pub enum ProblemError {
     NotFinite {
         field: String,
     },
+    /// A mission field that a one-tick problem has no use for.
+    Unused {
+        field: &'static str,
+    },
 }
 
 impl fmt::Display for ProblemError {
@@ -125,6 +93,9 @@ impl fmt::Display for ProblemError {
                 )
             }
             ProblemError::NotFinite { field } => write!(f, "{field}: not finite"),
+            ProblemError::Unused { field } => {
+                write!(f, "{field}: not used by a one-tick problem (no prediction)")
+            }
         }
     }
 }
@@ -139,15 +110,20 @@ impl From<ConfigError> for ProblemError {
 
 /// Parses a problem from JSON text.
 pub fn parse(text: &str) -> Result<ProblemFile, ProblemError> {
-    let de = &mut serde_json::Deserializer::from_str(text);
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        ProblemError::Parse {
-            path: if path == "." { "(file)".into() } else { path },
-            message: inner.to_string(),
-        }
-    })
+    let table: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(text).map_err(|e| ProblemError::Parse {
+            path: "(file)".into(),
+            message: e.to_string(),
+        })?;
+    let (mission, tick) = mission::split(table).map_err(|e| ProblemError::Parse {
+        path: if e.path.is_empty() {
+            "(file)".into()
+        } else {
+            e.path
+        },
+        message: e.reason,
+    })?;
+    Ok(ProblemFile { mission, tick })
 }
 
 /// A validated problem: the tick's problem, the warm start and the solver settings.
@@ -160,57 +136,27 @@ pub struct Validated {
 impl ProblemFile {
     /// Checks every field and builds the planner's problem.
     pub fn validate(&self) -> Result<Validated, ProblemError> {
-        let n = self.robots.len();
-        check_count(n, MAX_ROBOTS, Field::Robots)?;
-        check_count(self.targets.len(), MAX_TARGETS, Field::Targets)?;
-        check_count(
-            self.sensing_zones.len(),
-            MAX_SENSING_ZONES,
-            Field::SensingZones,
-        )?;
-        check_count(self.comm_zones.len(), MAX_COMM_ZONES, Field::CommZones)?;
-        let mut cfg = Config::<f64>::new(n, self.dt, self.u_max);
-        cfg.w_trace = self.w_trace;
-        cfg.w_control = self.w_control;
-        cfg.control = match self.control {
-            ControlKind::Norm => ControlCost::Norm { eta: self.eta },
-            ControlKind::Sq => ControlCost::Squared,
-        };
-        cfg.process_noise = self.process_noise;
-        cfg.sensor = self.sensor.model();
-        cfg.comm_range = self.comm_range;
-        cfg.min_separation = self.min_separation;
-        cfg.workspace = self.workspace.as_ref().map(|w| Workspace {
-            min: Vector2::new(w.min[0], w.min[1]),
-            max: Vector2::new(w.max[0], w.max[1]),
-        });
-        let defaults = SolverSettings::<f64>::default();
-        cfg.solver = SolverSettings {
-            tolerance: self.tolerance.unwrap_or(defaults.tolerance),
-            max_iterations: self.max_iterations.unwrap_or(defaults.max_iterations),
-        };
-        for t in &self.targets {
-            let mut cov = Matrix4::identity();
-            cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&matrix2(&t.cov));
-            // Capacity checked above.
-            let _ = cfg.targets.push(TargetPrior {
-                mean: Vector4::new(t.mean[0], t.mean[1], 0.0, 0.0),
-                cov,
+        let m = &self.mission;
+        let t = &self.tick;
+        if m.motion_model.is_some() {
+            return Err(ProblemError::Unused {
+                field: "motion_model",
             });
         }
-        for z in &self.sensing_zones {
-            let _ = cfg.sensing_zones.push(z.zone());
-        }
-        for z in &self.comm_zones {
-            let _ = cfg.comm_zones.push(z.zone());
-        }
-        cfg.validate()?;
-        let positions: Vec<Vector2<f64>> = self
-            .robots
-            .iter()
-            .map(|r| Vector2::new(r[0], r[1]))
-            .collect();
-        for (i, r) in self.robots.iter().enumerate() {
+        let n = t.robots.len();
+        let priors = t.targets.iter().map(|t| {
+            let mut cov = Matrix4::identity();
+            cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&matrix2(&t.cov));
+            TargetPrior {
+                mean: Vector4::new(t.mean[0], t.mean[1], 0.0, 0.0),
+                cov,
+            }
+        });
+        // A one-tick problem adds q once (no prediction): no process noise unless set.
+        let cfg = m.config(n, priors, 0.0)?;
+        let positions: Vec<Vector2<f64>> =
+            t.robots.iter().map(|r| Vector2::new(r[0], r[1])).collect();
+        for (i, r) in t.robots.iter().enumerate() {
             if !(r[0].is_finite() && r[1].is_finite()) {
                 return Err(ProblemError::NotFinite {
                     field: format!("robots[{i}]"),
@@ -218,7 +164,7 @@ impl ProblemFile {
             }
         }
         let mut mask = u32::MAX;
-        if let Some(ok) = &self.sensor_ok {
+        if let Some(ok) = &t.sensor_ok {
             if ok.len() != n {
                 return Err(ProblemError::Length {
                     field: "sensor_ok",
@@ -232,8 +178,8 @@ impl ProblemFile {
                 .filter(|(_, &b)| b)
                 .fold(0, |m, (i, _)| m | (1 << i));
         }
-        let q = Matrix2::identity() * self.process_noise;
-        let terms: Vec<TargetTerm<f64>> = self
+        let q = Matrix2::identity() * cfg.process_noise;
+        let terms: Vec<TargetTerm<f64>> = t
             .targets
             .iter()
             .map(|t| TargetTerm::new(Vector2::new(t.mean[0], t.mean[1]), matrix2(&t.cov) + q))
@@ -243,7 +189,7 @@ impl ProblemFile {
                 planner::model::Reason::NotPositiveDefinite,
             ))?;
         let mut warm = vec![0.0; 2 * n];
-        if let Some(w) = &self.warm_start {
+        if let Some(w) = &t.warm_start {
             if w.len() != n {
                 return Err(ProblemError::Length {
                     field: "warm_start",
@@ -263,9 +209,9 @@ impl ProblemFile {
         }
         let problem = Problem::new(&cfg, &positions, mask, &terms);
         let settings = Settings {
-            tolerance: cfg.solver.tolerance,
+            tolerance: cfg.solver.effective_tolerance(),
             max_iterations: cfg.solver.max_iterations,
-            second_start: self.second_start.unwrap_or(true),
+            second_start: t.second_start.unwrap_or(true),
             ..Settings::default()
         };
         Ok(Validated {

@@ -258,10 +258,8 @@ pub struct Config {
     pub w_trace: f32,
     /// Weight of the control effort in the objective (w2, eq. 14a).
     pub w_control: f32,
-    /// How control effort is measured.
+    /// How control effort is measured (with the norm's smoothing η).
     pub control: ControlCost,
-    /// Smoothing of the norm, `sqrt(‖u‖² + eta)`; see [`Config::DEFAULT_ETA`].
-    pub eta: f32,
     /// Range/bearing sensor noise model.
     pub sensor: SensorModel,
     /// Target motion model.
@@ -284,16 +282,14 @@ pub struct Config {
     pub solver: SolverSettings,
 }
 
-impl Config {
-    /// Default smoothing of the control norm.
-    pub const DEFAULT_ETA: f32 = 1e-4;
-}
-
 /// How control effort enters the objective.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
 pub enum ControlCost {
-    /// Σ‖u‖ (smoothed by `eta`), as in eq. 14a.
-    Norm,
+    /// Σ‖u‖ as in eq. 14a, smoothed as Σ√(‖u‖² + η²) so that it is differentiable at rest.
+    Norm {
+        /// η, m/s.
+        eta: f32,
+    },
     /// Σ‖u‖².
     Squared,
 }
@@ -318,17 +314,6 @@ pub struct SensorModel {
     pub bearing_peak: f32,
     /// Bearing noise shape.
     pub bearing_shape: f32,
-}
-
-impl Default for SensorModel {
-    fn default() -> Self {
-        SensorModel {
-            range_peak: 15.0,
-            range_shape: 0.2,
-            bearing_peak: 15.0,
-            bearing_shape: 0.2,
-        }
-    }
 }
 
 /// One target's initial estimate.
@@ -372,8 +357,8 @@ pub struct CommZone {
 pub struct SolverSettings {
     /// Iteration limit per tick.
     pub max_iterations: u16,
-    /// Convergence tolerance.
-    pub tolerance: f32,
+    /// KKT-residual tolerance; `None`: the planner's default for its scalar type.
+    pub tolerance: Option<f32>,
 }
 
 /// Host → planner: announces a Config transfer of `chunk_count` chunks carrying `total_len`
@@ -384,7 +369,7 @@ pub struct ConfigBegin {
     pub total_len: u16,
     /// Number of chunks that follow, `ceil(total_len / CONFIG_CHUNK_LEN)`.
     pub chunk_count: u8,
-    /// CRC-32 (ISO-HDLC) of the serialised Config.
+    /// CRC-32C (Castagnoli, the frame CRC's parameters) of the serialised Config.
     pub crc32: u32,
 }
 

@@ -136,7 +136,7 @@ def generate(rng, wc_lo, wc_hi, extras):
         }
         if extras:
             if rng.uniform() < 0.25:
-                prob["control"] = "sq"
+                prob["control"] = "squared"
         pos = []
         failed = False
         for i in range(m):
@@ -446,7 +446,7 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--wc", type=float, nargs=2, default=[1e-5, 1e-2], metavar=("LO", "HI"))
     ap.add_argument("--extras", action="store_true",
-                    help="also randomise control=sq, workspace, sensor_ok (beyond the brief)")
+                    help="also randomise control=squared, workspace, sensor_ok (beyond the brief)")
     ap.add_argument("--out", default="tools/ipopt_check/runs/default")
     ap.add_argument("--binary", default="target/release/host")
     ap.add_argument("--cases", default="tools/ipopt_check/cases")

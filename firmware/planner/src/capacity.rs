@@ -1,18 +1,25 @@
 //! Compile-time capacities. Counts are runtime values checked against these by validation.
 //!
-//! They size every buffer in the crate, so the planner's memory is fixed at build time:
-//! the largest object is the solver's dense Newton matrix, `(2·MAX_ROBOTS + 1)²` scalars.
+//! They size every buffer in the crate, so the planner's memory is fixed at build time: the
+//! largest objects are the solver's packed symmetric Newton matrix and its factor,
+//! `(2·MAX_ROBOTS + 1)(2·MAX_ROBOTS + 2)/2` scalars each, and one multiplier per constraint.
+//!
+//! The mission's capacities are the wire protocol's, defined once in [`protocol`]: a Config or
+//! a TickInput that the wire can carry always fits the planner, and nothing is truncated.
 
 /// Robots in the team.
-pub const MAX_ROBOTS: usize = 16;
+pub const MAX_ROBOTS: usize = protocol::MAX_ROBOTS;
 /// Targets tracked.
-pub const MAX_TARGETS: usize = 8;
+pub const MAX_TARGETS: usize = protocol::MAX_TARGETS;
 /// Sensing danger zones.
-pub const MAX_SENSING_ZONES: usize = 8;
+pub const MAX_SENSING_ZONES: usize = protocol::MAX_SENSING_ZONES;
 /// Communication danger zones.
-pub const MAX_COMM_ZONES: usize = 8;
+pub const MAX_COMM_ZONES: usize = protocol::MAX_COMM_ZONES;
 /// Measurements in one tick: every robot may measure every target once.
-pub const MAX_MEASUREMENTS: usize = MAX_ROBOTS * MAX_TARGETS;
+pub const MAX_MEASUREMENTS: usize = protocol::MAX_MEASUREMENTS;
+
+// The planner's masks are u32 bit sets over robots (sensing, neighbours).
+const _: () = assert!(MAX_ROBOTS <= 32);
 /// Decision variables: a 2-D command per robot.
 pub const MAX_VARS: usize = 2 * MAX_ROBOTS;
 /// Decision variables plus the phase-1 slack.

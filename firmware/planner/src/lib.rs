@@ -24,6 +24,7 @@
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
 //!   the command box);
 //! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
+//! - [`wire`]: the Config and the tick input parsed from, and emitted to, the wire protocol;
 //! - [`serve`]: the firmware's tick loop over the wire protocol, shared by host, QEMU and boards.
 //!
 //! Generic over [`Real`]: `f32` on the MCU, `f64` on the host. Capacities are compile-time
@@ -48,5 +49,6 @@ pub mod risk;
 pub mod serve;
 pub mod solver;
 pub mod tick;
+pub mod wire;
 
 pub use real::Real;

@@ -15,6 +15,29 @@ use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
 use crate::Real;
 
+/// The mission's defaults, defined here once: [`Config::new`], [`SensorModel::default`] and
+/// [`SolverSettings::default`] use them, and so do the host's scenario and problem files.
+pub mod defaults {
+    /// w1, weight of the trace (eq. 14a).
+    pub const W_TRACE: f64 = 1.0;
+    /// w2, weight of the control effort (eq. 14a).
+    pub const W_CONTROL: f64 = 0.1;
+    /// η of the smoothed norm √(‖u‖² + η²) (m/s).
+    pub const ETA: f64 = 1e-4;
+    /// q, the EKF's process noise per second (m²/s).
+    pub const PROCESS_NOISE: f64 = 0.01;
+    /// Neighbour range (m).
+    pub const COMM_RANGE: f64 = 10.0;
+    /// d_min between robots' next positions (m).
+    pub const MIN_SEPARATION: f64 = 0.2;
+    /// The sensor's peak information, range and bearing alike (1/m², 1/rad²).
+    pub const SENSOR_PEAK: f64 = 15.0;
+    /// The sensor's information decay rate, range and bearing alike (1/m).
+    pub const SENSOR_SHAPE: f64 = 0.2;
+    /// Newton iterations per tick.
+    pub const MAX_ITERATIONS: u16 = 50;
+}
+
 /// How the measurement information decays with distance (the authors' model):
 /// `R⁻¹(d) = diag(range_peak·e^(−range_shape·d), bearing_peak·e^(−bearing_shape·d)) + 1e-4·I`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,10 +55,10 @@ pub struct SensorModel<F> {
 impl<F: Real> Default for SensorModel<F> {
     fn default() -> Self {
         Self {
-            range_peak: F::lit(15.0),
-            range_shape: F::lit(0.2),
-            bearing_peak: F::lit(15.0),
-            bearing_shape: F::lit(0.2),
+            range_peak: F::lit(defaults::SENSOR_PEAK),
+            range_shape: F::lit(defaults::SENSOR_SHAPE),
+            bearing_peak: F::lit(defaults::SENSOR_PEAK),
+            bearing_shape: F::lit(defaults::SENSOR_SHAPE),
         }
     }
 }
@@ -45,7 +68,7 @@ impl<F: Real> Default for SensorModel<F> {
 pub enum ControlCost<F> {
     /// The paper's `w2·‖u‖`, smoothed as `w2·√(‖u‖² + η²)` so it is differentiable at u = 0.
     Norm {
-        /// η (m/s), default 1e-4.
+        /// η (m/s), default [`defaults::ETA`].
         eta: F,
     },
     /// `w2·‖u‖²`.
@@ -106,17 +129,29 @@ pub struct CommZone<F> {
 /// Solver stopping rule (see [`crate::solver`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverSettings<F> {
-    /// KKT-residual tolerance.
-    pub tolerance: F,
+    /// KKT-residual tolerance; `None`: the default of the planner's scalar type
+    /// ([`Real::default_tolerance`]: 1e-8 in f64, 1e-6 in f32). Whatever is set, the planner
+    /// never works below [`Real::min_tolerance`].
+    pub tolerance: Option<F>,
     /// Newton-iteration cap per tick (bounds the work).
     pub max_iterations: u16,
+}
+
+impl<F: Real> SolverSettings<F> {
+    /// The tolerance the solver works to: the configured one or the type's default, never
+    /// below the type's floor.
+    pub fn effective_tolerance(&self) -> F {
+        self.tolerance
+            .unwrap_or_else(F::default_tolerance)
+            .fmax(F::min_tolerance())
+    }
 }
 
 impl<F: Real> Default for SolverSettings<F> {
     fn default() -> Self {
         Self {
-            tolerance: F::default_tolerance(),
-            max_iterations: 50,
+            tolerance: None,
+            max_iterations: defaults::MAX_ITERATIONS,
         }
     }
 }
@@ -158,18 +193,20 @@ impl<F: Real> Config<F> {
             dt,
             u_max,
             workspace: None,
-            w_trace: F::one(),
-            w_control: F::lit(0.1),
-            control: ControlCost::Norm { eta: F::lit(1e-4) },
+            w_trace: F::lit(defaults::W_TRACE),
+            w_control: F::lit(defaults::W_CONTROL),
+            control: ControlCost::Norm {
+                eta: F::lit(defaults::ETA),
+            },
             sensor: SensorModel::default(),
             motion: MotionModel::ConstantVelocity,
-            process_noise: F::lit(0.01),
+            process_noise: F::lit(defaults::PROCESS_NOISE),
             n_robots,
             targets: Vec::new(),
             sensing_zones: Vec::new(),
             comm_zones: Vec::new(),
-            comm_range: F::lit(10.0),
-            min_separation: F::lit(0.2),
+            comm_range: F::lit(defaults::COMM_RANGE),
+            min_separation: F::lit(defaults::MIN_SEPARATION),
             solver: SolverSettings::default(),
         }
     }
@@ -233,11 +270,7 @@ impl<F: Real> Config<F> {
             comm_range: c(self.comm_range),
             min_separation: c(self.min_separation),
             solver: SolverSettings {
-                tolerance: if self.solver.tolerance == F::default_tolerance() {
-                    G::default_tolerance()
-                } else {
-                    c(self.solver.tolerance)
-                },
+                tolerance: self.solver.tolerance.map(c),
                 max_iterations: self.solver.max_iterations,
             },
         }
@@ -294,7 +327,9 @@ impl<F: Real> Config<F> {
         }
         non_negative(self.comm_range, Fd::CommRange)?;
         non_negative(self.min_separation, Fd::MinSeparation)?;
-        positive(self.solver.tolerance, Fd::SolverTolerance)?;
+        if let Some(tol) = self.solver.tolerance {
+            positive(tol, Fd::SolverTolerance)?;
+        }
         if self.solver.max_iterations == 0 {
             return Err(ConfigError::new(
                 Fd::SolverMaxIterations,

@@ -19,21 +19,17 @@
 use core::convert::Infallible;
 
 use heapless::Vec;
-use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use protocol::describe::Describe;
-use protocol::units::{m_from_cm, m_from_range_cm, mm_s_from_mps};
+use protocol::units::mm_s_from_mps;
 use protocol::{
     Capacities, Command, ConfigAck, ConfigAssembler, Header, HelloAck, Message, Nack, NackCode,
     RecvError, SendError, Telemetry, TickOutput as WireTickOutput, Transport, PROTOCOL_VERSION,
 };
 
-use crate::capacity::MAX_ROBOTS;
-use crate::model::{
-    check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
-    SensingZone, SensorModel, SolverSettings, TargetPrior, Workspace,
-};
+use crate::model::{Config, ConfigError, Reason};
 use crate::solver::Status;
-use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickStatus};
+use crate::tick::{Planner, TickError, TickStatus};
+use crate::wire;
 use crate::Real;
 
 /// Measures a tick's cost: CPU cycles on the MCU (SysTick), microseconds on the host.
@@ -156,8 +152,8 @@ impl<F: Real> Server<F> {
             Ok(None) => None,
             Err(protocol::ChunkError::Duplicate { .. }) => None,
             Err(e) => Some(nack(NackCode::BadChunk, &e)),
-            Ok(Some(wire)) => {
-                let applied = self.apply(&wire);
+            Ok(Some(config)) => {
+                let applied = self.apply(&config);
                 match applied {
                     Ok(()) => {
                         self.stats.configs += 1;
@@ -179,10 +175,10 @@ impl<F: Real> Server<F> {
     /// `Server::new` into the real one. A frame of its own, so that the planner-side copy of
     /// the Config does not sit on the stack beside the assembler's.
     #[inline(never)]
-    fn apply(&mut self, wire: &protocol::Config) -> Result<(), ConfigError> {
-        // The Config is read where config_from_wire put it: moving it out of the Result would
+    fn apply(&mut self, config: &protocol::Config) -> Result<(), ConfigError> {
+        // The Config is read where parse_config put it: moving it out of the Result would
         // be one more copy (≈ 1.3 KB in f32) on the Config path's stack, the firmware's peak.
-        let converted = config_from_wire::<F>(wire);
+        let converted = wire::parse_config::<F>(config);
         let c = match &converted {
             Ok(c) => c,
             Err(e) => return Err(*e),
@@ -281,23 +277,9 @@ where
     }
 }
 
-/// A wire TickInput as the planner's input.
-pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F> {
-    TickInput {
-        seq,
-        time: F::from_millis(t.time_ms),
-        robots: t
-            .robots
-            .iter()
-            .take(MAX_ROBOTS)
-            .map(robot_from_wire)
-            .collect(),
-        measurements: t.measurements.iter().map(measurement_from_wire).collect(),
-    }
-}
-
 /// [`Planner::tick_from`] on a wire TickInput: the input converted entry by entry as the
-/// planner reads it (the same values as [`tick_from_wire`]), not into a [`TickInput`] first,
+/// planner reads it (the same values as [`wire::parse_tick`]), not into a
+/// [`crate::tick::TickInput`] first,
 /// which would be 1.75 KB of stack in f32.
 pub(crate) fn tick_wire<F: Real>(
     planner: &mut Planner<F>,
@@ -307,191 +289,7 @@ pub(crate) fn tick_wire<F: Real>(
     planner.tick_from(
         seq,
         F::from_millis(t.time_ms),
-        t.robots.iter().take(MAX_ROBOTS).map(robot_from_wire),
-        t.measurements.iter().map(measurement_from_wire),
+        t.robots.iter().map(wire::parse_robot),
+        t.measurements.iter().map(wire::parse_measurement),
     )
-}
-
-/// One robot of a wire TickInput as the planner's.
-pub fn robot_from_wire<F: Real>(r: &protocol::RobotInput) -> RobotInput<F> {
-    let c = F::from_single;
-    RobotInput {
-        position: Vector2::new(c(m_from_cm(r.pos_cm[0])), c(m_from_cm(r.pos_cm[1]))),
-        sensor_ok: r.sensor_ok,
-        link_ok: r.link_ok,
-    }
-}
-
-/// One measurement of a wire TickInput as the planner's.
-pub fn measurement_from_wire<F: Real>(m: &protocol::Measurement) -> MeasurementInput<F> {
-    let c = F::from_single;
-    MeasurementInput {
-        robot: m.robot,
-        target: m.target,
-        range: c(m_from_range_cm(m.range_cm)),
-        bearing: c(m.bearing.to_rad()),
-    }
-}
-
-/// The wire Config as the planner's, validated.
-///
-/// Never inlined: on the MCU its temporaries then do not widen the Config path's frame.
-#[inline(never)]
-pub fn config_from_wire<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigError> {
-    let n = usize::from(c.n_robots);
-    check_count(n, MAX_ROBOTS, Field::Robots)?;
-    // Built directly in F (no f64 intermediate: on the MCU the Config path's stack is the peak).
-    let d = F::from_single;
-    let mut cfg = Config::<F>::new(n, d(c.dt_s), d(c.u_max_mps));
-    cfg.workspace = c.workspace.map(|w| Workspace {
-        min: Vector2::new(d(w[0]), d(w[1])),
-        max: Vector2::new(d(w[2]), d(w[3])),
-    });
-    cfg.w_trace = d(c.w_trace);
-    cfg.w_control = d(c.w_control);
-    cfg.control = match c.control {
-        protocol::ControlCost::Norm => ControlCost::Norm { eta: d(c.eta) },
-        protocol::ControlCost::Squared => ControlCost::Squared,
-    };
-    cfg.sensor = SensorModel {
-        range_peak: d(c.sensor.range_peak),
-        range_shape: d(c.sensor.range_shape),
-        bearing_peak: d(c.sensor.bearing_peak),
-        bearing_shape: d(c.sensor.bearing_shape),
-    };
-    cfg.motion = match c.motion {
-        protocol::MotionModel::ConstantVelocity => MotionModel::ConstantVelocity,
-        protocol::MotionModel::RandomWalk => MotionModel::RandomWalk,
-    };
-    cfg.process_noise = d(c.process_noise);
-    for t in &c.targets {
-        let u = t.cov.map(d);
-        // Upper triangle row by row: 00 01 02 03 11 12 13 22 23 33.
-        let cov = Matrix4::new(
-            u[0], u[1], u[2], u[3], u[1], u[4], u[5], u[6], u[2], u[5], u[7], u[8], u[3], u[6],
-            u[8], u[9],
-        );
-        let m = t.mean.map(d);
-        // The wire lists hold at most the planner's capacities.
-        let _ = cfg.targets.push(TargetPrior {
-            mean: Vector4::new(m[0], m[1], m[2], m[3]),
-            cov,
-        });
-    }
-    let sym2 = |c: &[f32; 3]| Matrix2::new(d(c[0]), d(c[1]), d(c[1]), d(c[2]));
-    for z in &c.sensing_zones {
-        let _ = cfg.sensing_zones.push(SensingZone {
-            mean: Vector2::new(d(z.mean[0]), d(z.mean[1])),
-            cov: sym2(&z.cov),
-            radius: d(z.radius_m),
-            eps: d(z.eps),
-        });
-    }
-    for z in &c.comm_zones {
-        let _ = cfg.comm_zones.push(CommZone {
-            mean: Vector2::new(d(z.mean[0]), d(z.mean[1])),
-            cov: sym2(&z.cov),
-            delta: d(z.delta),
-            eps: d(z.eps),
-        });
-    }
-    cfg.comm_range = d(c.comm_range_m);
-    cfg.min_separation = d(c.min_separation_m);
-    // The wire carries f32: the f64 default tolerance (1e-8) arrives as 1e-8f32. Read that as
-    // "the default", which is this planner's own (1e-6 for an f32 planner, which cannot reach
-    // 1e-8; the planner also never goes below `Real::min_tolerance`).
-    let default_tolerance = <f64 as Real>::default_tolerance();
-    cfg.solver = SolverSettings {
-        tolerance: if c.solver.tolerance == default_tolerance as f32 {
-            F::default_tolerance()
-        } else {
-            d(c.solver.tolerance)
-        },
-        max_iterations: c.solver.max_iterations,
-    };
-    cfg.validate()?;
-    Ok(cfg)
-}
-
-/// The planner's Config on the wire (f32). The inverse of [`config_from_wire`] up to f32
-/// rounding.
-pub fn config_to_wire(c: &Config<f64>) -> protocol::Config {
-    let f = |x: f64| x as f32;
-    protocol::Config {
-        dt_s: f(c.dt),
-        u_max_mps: f(c.u_max),
-        workspace: c
-            .workspace
-            .map(|w| [f(w.min.x), f(w.min.y), f(w.max.x), f(w.max.y)]),
-        w_trace: f(c.w_trace),
-        w_control: f(c.w_control),
-        control: match c.control {
-            ControlCost::Norm { .. } => protocol::ControlCost::Norm,
-            ControlCost::Squared => protocol::ControlCost::Squared,
-        },
-        eta: match c.control {
-            ControlCost::Norm { eta } => f(eta),
-            ControlCost::Squared => protocol::Config::DEFAULT_ETA,
-        },
-        sensor: protocol::SensorModel {
-            range_peak: f(c.sensor.range_peak),
-            range_shape: f(c.sensor.range_shape),
-            bearing_peak: f(c.sensor.bearing_peak),
-            bearing_shape: f(c.sensor.bearing_shape),
-        },
-        motion: match c.motion {
-            MotionModel::ConstantVelocity => protocol::MotionModel::ConstantVelocity,
-            MotionModel::RandomWalk => protocol::MotionModel::RandomWalk,
-        },
-        process_noise: f(c.process_noise),
-        n_robots: c.n_robots.min(u8::MAX as usize) as u8,
-        targets: c
-            .targets
-            .iter()
-            .map(|t| {
-                let m = &t.cov;
-                protocol::TargetPrior {
-                    mean: [f(t.mean[0]), f(t.mean[1]), f(t.mean[2]), f(t.mean[3])],
-                    cov: [
-                        f(m[(0, 0)]),
-                        f(m[(0, 1)]),
-                        f(m[(0, 2)]),
-                        f(m[(0, 3)]),
-                        f(m[(1, 1)]),
-                        f(m[(1, 2)]),
-                        f(m[(1, 3)]),
-                        f(m[(2, 2)]),
-                        f(m[(2, 3)]),
-                        f(m[(3, 3)]),
-                    ],
-                }
-            })
-            .collect(),
-        sensing_zones: c
-            .sensing_zones
-            .iter()
-            .map(|z| protocol::SensingZone {
-                mean: [f(z.mean.x), f(z.mean.y)],
-                cov: [f(z.cov[(0, 0)]), f(z.cov[(0, 1)]), f(z.cov[(1, 1)])],
-                radius_m: f(z.radius),
-                eps: f(z.eps),
-            })
-            .collect(),
-        comm_zones: c
-            .comm_zones
-            .iter()
-            .map(|z| protocol::CommZone {
-                mean: [f(z.mean.x), f(z.mean.y)],
-                cov: [f(z.cov[(0, 0)]), f(z.cov[(0, 1)]), f(z.cov[(1, 1)])],
-                delta: f(z.delta),
-                eps: f(z.eps),
-            })
-            .collect(),
-        comm_range_m: f(c.comm_range),
-        min_separation_m: f(c.min_separation),
-        solver: protocol::SolverSettings {
-            max_iterations: c.solver.max_iterations,
-            tolerance: f(c.solver.tolerance),
-        },
-    }
 }

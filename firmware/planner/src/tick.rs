@@ -351,7 +351,7 @@ impl<F: Real> Planner<F> {
         let all_sense = (1u32 << n) - 1;
         let problem = Problem::new(&self.config, &positions[..n], all_sense, &terms);
         let settings = Settings {
-            tolerance: self.config.solver.tolerance.fmax(F::min_tolerance()),
+            tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
             ..Settings::default()
         };

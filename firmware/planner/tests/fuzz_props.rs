@@ -132,7 +132,7 @@ fn set_field(c: &mut protocol::Config, field: u8, entry: u8, v: f32) {
         2..=5 => c.workspace.get_or_insert([-20.0, -20.0, 20.0, 20.0])[usize::from(field - 2)] = v,
         6 => c.w_trace = v,
         7 => c.w_control = v,
-        8 => c.eta = v,
+        8 => c.control = protocol::ControlCost::Norm { eta: v },
         9 => c.sensor.range_peak = v,
         10 => c.sensor.range_shape = v,
         11 => c.sensor.bearing_peak = v,
@@ -140,7 +140,7 @@ fn set_field(c: &mut protocol::Config, field: u8, entry: u8, v: f32) {
         13 => c.process_noise = v,
         14 => c.comm_range_m = v,
         15 => c.min_separation_m = v,
-        16 => c.solver.tolerance = v,
+        16 => c.solver.tolerance = Some(v),
         17..=30 => {
             let n = c.targets.len();
             if let Some(t) = c.targets.get_mut(e % n.max(1)) {
@@ -225,8 +225,8 @@ fn arb_config_bytes() -> impl Strategy<Value = Vec<u8>> {
                 resize(&mut c.comm_zones, nc);
                 if flip_control {
                     c.control = match c.control {
-                        protocol::ControlCost::Norm => protocol::ControlCost::Squared,
-                        protocol::ControlCost::Squared => protocol::ControlCost::Norm,
+                        protocol::ControlCost::Norm { .. } => protocol::ControlCost::Squared,
+                        protocol::ControlCost::Squared => protocol::ControlCost::Norm { eta: 1e-4 },
                     };
                 }
                 if flip_ws {

@@ -7,7 +7,8 @@ use std::thread;
 use embedded_io_adapters::std::FromStd;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::model::{CommZone, Config, SensingZone, TargetPrior};
-use planner::serve::{config_from_wire, config_to_wire, run, NoClock, Server};
+use planner::serve::{run, NoClock, Server};
+use planner::wire::emit_config;
 use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
 use protocol::{
     Bearing, ConfigSplitter, Hello, Measurement, Message, NackCode, RecvError, RobotInput,
@@ -104,7 +105,7 @@ fn a_whole_session_over_a_socket_pair() {
     seq = seq.max(2);
 
     // A valid Config is acknowledged.
-    let good = config_to_wire(&mission());
+    let good = emit_config(&mission()).unwrap();
     assert!(matches!(
         send_config(&mut host, &good, &mut seq),
         Message::ConfigAck(_)
@@ -166,29 +167,4 @@ fn a_whole_session_over_a_socket_pair() {
     assert_eq!(stats.configs, 1);
     assert_eq!(stats.nacks, 3);
     assert_eq!(link.errors(), 1, "the noise frame is counted");
-}
-
-#[test]
-fn config_round_trips_through_the_wire_format() {
-    let c = mission();
-    let back: Config<f64> = config_from_wire(&config_to_wire(&c)).unwrap();
-    assert_eq!(back.n_robots, c.n_robots);
-    assert!((back.sensing_zones[0].radius - 0.5).abs() < 1e-7);
-    assert!((back.comm_zones[0].eps - 0.9).abs() < 1e-7);
-    assert!((back.targets[0].cov - c.targets[0].cov).amax() < 1e-7);
-    assert!((back.w_control - 1e-3).abs() < 1e-10);
-}
-
-#[test]
-fn the_default_tolerance_survives_the_wire_for_each_scalar_type() {
-    let wire = config_to_wire(&mission());
-    let f64_cfg: Config<f64> = config_from_wire(&wire).unwrap();
-    let f32_cfg: Config<f32> = config_from_wire(&wire).unwrap();
-    assert_eq!(f64_cfg.solver.tolerance, 1e-8);
-    assert_eq!(f32_cfg.solver.tolerance, 1e-6);
-    // A tolerance the user chose is kept as sent.
-    let mut tight = wire.clone();
-    tight.solver.tolerance = 1e-5;
-    let c: Config<f32> = config_from_wire(&tight).unwrap();
-    assert_eq!(c.solver.tolerance, 1e-5);
 }

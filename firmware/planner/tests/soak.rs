@@ -9,7 +9,8 @@
 mod scenario;
 
 use nalgebra::Vector2;
-use planner::serve::{config_to_wire, NoClock, Server};
+use planner::serve::{NoClock, Server};
+use planner::wire::emit_config;
 use protocol::units::mps_from_mm_s;
 use protocol::{decode_frame, encode_frame, ConfigSplitter, Header, Hello, Message, MAX_FRAME_LEN};
 use scenario::{mission, wire_input, SIZES};
@@ -51,7 +52,7 @@ fn a_long_closed_loop_stays_finite_bounded_and_flat_in_memory() {
     ));
     let mut seq = 1;
     let mut ack = None;
-    for m in ConfigSplitter::new(&config_to_wire(&cfg)).unwrap() {
+    for m in ConfigSplitter::new(&emit_config(&cfg).unwrap()).unwrap() {
         seq += 1;
         ack = exchange(&mut server, seq, &m);
     }

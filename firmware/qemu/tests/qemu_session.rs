@@ -12,9 +12,9 @@ use embedded_io_adapters::std::FromStd;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use object::{Object, ObjectSection, ObjectSymbol};
 use planner::model::{CommZone, Config, SensingZone, TargetPrior};
-use planner::serve::{config_from_wire, config_to_wire, tick_from_wire};
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
+use planner::wire::{emit_config, parse_config, parse_tick};
 use protocol::units::mps_from_mm_s;
 use protocol::{
     ConfigSplitter, Hello, Message, Status, TickInput, TickOutput, Transport, PROTOCOL_VERSION,
@@ -139,7 +139,7 @@ fn session(elf: &std::path::Path) -> Session {
         other => panic!("expected HelloAck, got {other:?}"),
     }
 
-    let wire = config_to_wire(&cfg);
+    let wire = emit_config(&cfg).unwrap();
     let mut seq = 1;
     for part in ConfigSplitter::new(&wire).unwrap() {
         seq += 1;
@@ -265,11 +265,11 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
     );
 
     // The host's f64 planner on the same wire inputs.
-    let wire = config_to_wire(&mission().0);
-    let mut host = Planner::<f64>::new(config_from_wire::<f64>(&wire).unwrap()).unwrap();
+    let wire = emit_config(&mission().0).unwrap();
+    let mut host = Planner::<f64>::new(parse_config::<f64>(&wire).unwrap()).unwrap();
     let mut worst = 0.0f32;
     for (k, ((seq, input), fw)) in a.inputs.iter().zip(&a.outputs).enumerate() {
-        let out = host.tick(&tick_from_wire::<f64>(*seq, input)).unwrap();
+        let out = host.tick(&parse_tick::<f64>(*seq, input)).unwrap();
         let status = match out.status {
             TickStatus::Planned(SolverStatus::Solved) => Status::Solved,
             TickStatus::Planned(SolverStatus::IterationLimit) => Status::IterationLimit,

@@ -19,9 +19,13 @@ pub fn sample_config() -> Config {
         workspace: Some([-20.0, -20.0, 20.0, 20.0]),
         w_trace: 1.0,
         w_control: 0.1,
-        control: ControlCost::Norm,
-        eta: Config::DEFAULT_ETA,
-        sensor: SensorModel::default(),
+        control: ControlCost::Norm { eta: 1e-4 },
+        sensor: SensorModel {
+            range_peak: 15.0,
+            range_shape: 0.2,
+            bearing_peak: 15.0,
+            bearing_shape: 0.2,
+        },
         motion: MotionModel::ConstantVelocity,
         process_noise: 0.05,
         n_robots: 4,
@@ -54,7 +58,7 @@ pub fn sample_config() -> Config {
         min_separation_m: 1.0,
         solver: SolverSettings {
             max_iterations: 200,
-            tolerance: 1e-4,
+            tolerance: Some(1e-4),
         },
     }
 }
@@ -308,11 +312,10 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 w_trace: finite(f[2]),
                 w_control: finite(f[3]),
                 control: if norm {
-                    ControlCost::Norm
+                    ControlCost::Norm { eta: finite(f[4]) }
                 } else {
                     ControlCost::Squared
                 },
-                eta: finite(f[4]),
                 sensor: SensorModel {
                     range_peak: finite(f[5]),
                     range_shape: finite(f[6]),
@@ -333,7 +336,7 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 min_separation_m: finite(f[11]),
                 solver: SolverSettings {
                     max_iterations,
-                    tolerance: finite(f[0] ^ f[11]),
+                    tolerance: (f[0] & 1 == 1).then(|| finite(f[0] ^ f[11])),
                 },
             },
         )

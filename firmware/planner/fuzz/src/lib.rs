@@ -12,8 +12,9 @@
 use nalgebra::{Matrix2, Matrix4};
 use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
 use planner::model::{Config, ConfigError, ControlCost, Field, Reason};
-use planner::serve::{config_from_wire, tick_from_wire, NoClock, Server};
+use planner::serve::{NoClock, Server};
 use planner::tick::{Planner, TickError, TickInput, TickOutput};
+use planner::wire::{parse_config, parse_tick};
 use planner::Real;
 use protocol::config::chunk_count;
 use protocol::frame::{cobs_encode, cobs_max_len, decode_frame, FRAME_CRC, MAX_RAW_LEN};
@@ -62,9 +63,13 @@ pub fn preset(i: u8) -> protocol::Config {
         workspace: None,
         w_trace: 1.0,
         w_control: 1e-3,
-        control: ControlCost::Norm,
-        eta: protocol::Config::DEFAULT_ETA,
-        sensor: SensorModel::default(),
+        control: ControlCost::Norm { eta: 1e-4 },
+        sensor: SensorModel {
+            range_peak: 15.0,
+            range_shape: 0.2,
+            bearing_peak: 15.0,
+            bearing_shape: 0.2,
+        },
         motion: MotionModel::ConstantVelocity,
         process_noise: 0.01,
         n_robots: 1,
@@ -75,7 +80,7 @@ pub fn preset(i: u8) -> protocol::Config {
         min_separation_m: 0.2,
         solver: SolverSettings {
             max_iterations: 50,
-            tolerance: 1e-6,
+            tolerance: Some(1e-6),
         },
     };
     let _ = c.targets.push(target(2.0, 0.0));
@@ -255,7 +260,7 @@ fn expect_served<F: Real>(server: &mut Server<F>, seq: u32, t: protocol::TickInp
 /// (the MCU's) and once with an f64 one (the host's).
 ///
 /// Properties: no panic. If the bytes are no Config (bad length, not postcard), a BadChunk
-/// Nack. If they are one, [`config_from_wire`] either
+/// Nack. If they are one, [`parse_config`] either
 /// - accepts it: every number is finite and within its documented range (checked here
 ///   independently of `Config::validate`: dt, u_max, η, peaks, radii, δ, tolerance > 0; weights,
 ///   shapes, q, ranges ≥ 0; sensing ε in (0, 0.5), communication ε in (0.5, 1); covariances
@@ -272,7 +277,7 @@ pub fn check_config(data: &[u8]) {
 
 fn check_config_with<F: Real>(bytes: &[u8]) {
     let base_wire = preset(1);
-    let base = config_from_wire::<F>(&base_wire).expect("the preset is valid");
+    let base = parse_config::<F>(&base_wire).expect("the preset is valid");
     let mut server = Server::<F>::new();
     let ack = send_config_bytes(&mut server, &config_bytes(&base_wire));
     assert!(matches!(ack, Some(Message::ConfigAck(_))), "{ack:?}");
@@ -302,7 +307,7 @@ fn check_config_with<F: Real>(bytes: &[u8]) {
         );
         return still_serving(&mut server);
     };
-    match config_from_wire::<F>(&wire) {
+    match parse_config::<F>(&wire) {
         Ok(cfg) => {
             assert_documented_ranges(&cfg, &wire);
             let crc = FRAME_CRC.checksum(bytes);
@@ -455,7 +460,9 @@ fn assert_documented_ranges<F: Real>(c: &Config<F>, w: &protocol::Config) {
     }
     nonneg(c.comm_range, "comm_range");
     nonneg(c.min_separation, "min_separation");
-    pos(c.solver.tolerance, "solver.tolerance");
+    if let Some(tol) = c.solver.tolerance {
+        pos(tol, "solver.tolerance");
+    }
     assert!(c.solver.max_iterations >= 1);
 }
 
@@ -478,7 +485,10 @@ fn field_values(w: &protocol::Config, field: Field) -> Values {
         Field::Workspace => s(&w.workspace.unwrap_or([0.0, 0.0, 1.0, 1.0])),
         Field::WTrace => s(&[w.w_trace]),
         Field::WControl => s(&[w.w_control]),
-        Field::ControlEta => s(&[w.eta]),
+        Field::ControlEta => match w.control {
+            protocol::ControlCost::Norm { eta } => s(&[eta]),
+            protocol::ControlCost::Squared => Scalars(Vec::new()),
+        },
         Field::SensorRangePeak => s(&[w.sensor.range_peak]),
         Field::SensorRangeShape => s(&[w.sensor.range_shape]),
         Field::SensorBearingPeak => s(&[w.sensor.bearing_peak]),
@@ -500,7 +510,7 @@ fn field_values(w: &protocol::Config, field: Field) -> Values {
         Field::CommEps(k) => s(&[w.comm_zones[i(k)].eps]),
         Field::CommRange => s(&[w.comm_range_m]),
         Field::MinSeparation => s(&[w.min_separation_m]),
-        Field::SolverTolerance => s(&[w.solver.tolerance]),
+        Field::SolverTolerance => s(w.solver.tolerance.as_slice()),
         Field::SolverMaxIterations => Count(usize::from(w.solver.max_iterations)),
     }
 }
@@ -749,7 +759,7 @@ fn wire_commands<F: Real>(out: &TickOutput<F>) -> Vec<[i16; 2]> {
 
 fn check_tick_input_with<F: Real>(preset_index: u8, mut rest: &[u8]) {
     let wire_cfg = preset(preset_index);
-    let cfg = config_from_wire::<F>(&wire_cfg).expect("the preset is valid");
+    let cfg = parse_config::<F>(&wire_cfg).expect("the preset is valid");
     let n = cfg.n_robots;
     let mut server = Server::<F>::new();
     let ack = send_config_bytes(&mut server, &config_bytes(&wire_cfg));
@@ -780,7 +790,7 @@ fn check_tick_input_with<F: Real>(preset_index: u8, mut rest: &[u8]) {
         };
 
         // The Server, through its wire entry point.
-        let clean = tick_from_wire::<F>(seq, &wire);
+        let clean = parse_tick::<F>(seq, &wire);
         let want = server_expect.predict(&clean, n, None);
         let stats = server.planner().expect("configured").stats();
         let msg = Message::TickInput(wire.clone());
