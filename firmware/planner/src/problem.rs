@@ -39,7 +39,7 @@ use nalgebra::{Matrix2, Vector2};
 use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS};
 use crate::measurement::{information_coefficients, information_matrix, InformationCoefficients};
 use crate::model::{Config, ControlCost, SensorModel};
-use crate::risk::RiskZone;
+use crate::risk::{RiskZone, ZoneSet};
 use crate::Real;
 
 pub use crate::linalg::SymMatrix;
@@ -143,6 +143,24 @@ impl<F: Real> Problem<F> {
         sensing_mask: u32,
         targets: &[TargetTerm<F>],
     ) -> Self {
+        Self::with_zones(
+            config,
+            &ZoneSet::of(config),
+            positions,
+            sensing_mask,
+            targets,
+        )
+    }
+
+    /// As [`Self::new`] with the Config's zones already built ([`ZoneSet::of`]), as the
+    /// planner keeps them from one tick to the next.
+    pub fn with_zones(
+        config: &Config<F>,
+        zones: &ZoneSet<F>,
+        positions: &[Vector2<F>],
+        sensing_mask: u32,
+        targets: &[TargetTerm<F>],
+    ) -> Self {
         let n = positions.len().min(MAX_ROBOTS);
         let mut p = Self {
             n_robots: n,
@@ -156,8 +174,8 @@ impl<F: Real> Problem<F> {
             w_trace: config.w_trace,
             w_control: config.w_control,
             control: config.control,
-            sensing: config.sensing_zones.iter().map(RiskZone::sensing).collect(),
-            comm: config.comm_zones.iter().map(RiskZone::comm).collect(),
+            sensing: zones.sensing.clone(),
+            comm: zones.comm.clone(),
             neighbours: [0; MAX_ROBOTS],
             min_separation: config.min_separation,
         };
@@ -216,16 +234,6 @@ impl<F: Real> Problem<F> {
     #[inline]
     fn senses(&self, i: usize) -> bool {
         self.sensing_mask & (1 << i) != 0
-    }
-
-    /// Number of constraints (the length of [`Self::for_each_constraint`]'s sequence).
-    pub fn n_constraints(&self) -> usize {
-        let n = self.n_robots;
-        let mut comm = 0;
-        for i in 0..n {
-            comm += self.neighbours[i].count_ones() as usize;
-        }
-        n * self.sensing.len() + comm * self.comm.len() + n * (n.saturating_sub(1)) / 2
     }
 
     /// J_j = A_j⁻¹ + Σ_i S(y_i − μ_j), the posterior position information of target j.
@@ -390,55 +398,97 @@ impl<F: Real> Problem<F> {
         }
     }
 
-    /// Calls `f(id, value)` for every constraint, in the documented order.
-    pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
+    /// Walks every constraint once, in the documented order, at the next positions `ys`
+    /// (the first `n_robots` entries): the one enumeration of eq. 11, eq. 13 and the
+    /// separations, which the values, the derivatives, the count and the zone reports all go
+    /// through (see [`ConstraintVisitor`]).
+    #[inline(always)]
+    pub fn visit_constraints<V: ConstraintVisitor<F>>(
+        &self,
+        ys: &[Vector2<F>; MAX_ROBOTS],
+        v: &mut V,
+    ) {
         let n = self.n_robots;
-        let guard = F::lit(crate::risk::CENTRE_GUARD);
-        let ys = self.next_positions(u);
         for i in 0..n {
             let y = ys[i];
             for (l, z) in self.sensing.iter().enumerate() {
-                f(
-                    ConstraintId::Sensing {
-                        robot: i as u8,
-                        zone: l as u8,
-                    },
-                    z.term(&y) - z.radius,
-                );
+                let term = v.term(z, &y);
+                let id = ConstraintId::Sensing {
+                    robot: i as u8,
+                    zone: l as u8,
+                };
+                v.sensing(id, i, z, &term);
             }
-            if self.neighbours[i] != 0 {
-                for (k, z) in self.comm.iter().enumerate() {
-                    let m = z.term(&y);
-                    for j in 0..n {
-                        if self.neighbours[i] & (1 << j) != 0 {
-                            let c = ((y - ys[j]).norm_squared() + guard).root();
-                            f(
-                                ConstraintId::Comm {
-                                    robot: i as u8,
-                                    zone: k as u8,
-                                    neighbour: j as u8,
-                                },
-                                m - z.delta * c,
-                            );
-                        }
+            if self.neighbours[i] == 0 {
+                continue;
+            }
+            for (k, z) in self.comm.iter().enumerate() {
+                // m_k(y_i) once, shared by the robot's constraint with each neighbour.
+                let term = v.term(z, &y);
+                for j in 0..n {
+                    if self.neighbours[i] & (1 << j) == 0 {
+                        continue;
                     }
+                    let id = ConstraintId::Comm {
+                        robot: i as u8,
+                        zone: k as u8,
+                        neighbour: j as u8,
+                    };
+                    v.comm(id, i, j, z, &term, y - ys[j]);
                 }
             }
         }
-        let d2 = self.min_separation * self.min_separation;
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
-                let w = ya - ys[b];
-                f(
-                    ConstraintId::Separation {
-                        a: a as u8,
-                        b: b as u8,
-                    },
-                    w.norm_squared() - d2,
-                );
+                let id = ConstraintId::Separation {
+                    a: a as u8,
+                    b: b as u8,
+                };
+                v.separation(id, a, b, ya - ys[b]);
             }
         }
+    }
+
+    /// Number of constraints (the length of [`Self::for_each_constraint`]'s sequence).
+    pub fn n_constraints(&self) -> usize {
+        struct Count(usize);
+        impl<F: Real> ConstraintVisitor<F> for Count {
+            type Term = ();
+            fn term(&mut self, _: &RiskZone<F>, _: &Vector2<F>) {}
+            fn sensing(&mut self, _: ConstraintId, _: usize, _: &RiskZone<F>, _: &()) {
+                self.0 += 1;
+            }
+            fn comm(
+                &mut self,
+                _: ConstraintId,
+                _: usize,
+                _: usize,
+                _: &RiskZone<F>,
+                _: &(),
+                _: Vector2<F>,
+            ) {
+                self.0 += 1;
+            }
+            fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {
+                self.0 += 1;
+            }
+        }
+        let mut count = Count(0);
+        self.visit_constraints(&self.positions, &mut count);
+        count.0
+    }
+
+    /// Calls `f(id, value)` for every constraint, in the documented order.
+    pub fn for_each_constraint(&self, u: &[F], f: impl FnMut(ConstraintId, F)) {
+        let ys = self.next_positions(u);
+        self.visit_constraints(
+            &ys,
+            &mut Values {
+                f,
+                min_separation: self.min_separation,
+            },
+        );
     }
 
     /// The smallest constraint value (+∞ when there are none, −∞ if one is not finite).
@@ -456,7 +506,11 @@ impl<F: Real> Problem<F> {
         u: &[F],
         f: impl FnMut(ConstraintId, &LocalConstraint<F>),
     ) {
-        self.for_each_constraint_local::<true>(u, f)
+        let ys = self.next_positions(u);
+        self.visit_constraints(
+            &ys,
+            &mut Derivatives::<F, _, true>::new(f, self.min_separation),
+        );
     }
 
     /// As [`Self::for_each_constraint_derivative`] without the Hessians (left zero): for the
@@ -466,152 +520,233 @@ impl<F: Real> Problem<F> {
         u: &[F],
         f: impl FnMut(ConstraintId, &LocalConstraint<F>),
     ) {
-        self.for_each_constraint_local::<false>(u, f)
+        let ys = self.next_positions(u);
+        self.visit_constraints(
+            &ys,
+            &mut Derivatives::<F, _, false>::new(f, self.min_separation),
+        );
+    }
+}
+
+/// A user of [`Problem::visit_constraints`]: what to do at each constraint.
+///
+/// The constraints, with `y_i = x_i + dt·u_i` and `m(y)` the zone term of [`crate::risk`]:
+/// - eq. 11, robot i, sensing zone l: `m_l(y_i) − r_l ≥ 0` ([`Self::sensing`]);
+/// - eq. 13, robot i, comm zone k, neighbour j: `m_k(y_i) − δ₂·‖y_i − y_j‖ ≥ 0`
+///   ([`Self::comm`], with `w = y_i − y_j`);
+/// - separation, robots a < b: `‖y_a − y_b‖² − d_min² ≥ 0` ([`Self::separation`], with
+///   `w = y_a − y_b`).
+pub trait ConstraintVisitor<F: Real> {
+    /// A zone's term at a robot's next position, as this visitor needs it (the value, or the
+    /// value with its derivatives), evaluated once per robot and zone.
+    type Term;
+    /// Evaluates `zone`'s term at `y`.
+    fn term(&mut self, zone: &RiskZone<F>, y: &Vector2<F>) -> Self::Term;
+    /// Eq. 11 for `robot` and `zone`, whose term at the robot's next position is `term`.
+    fn sensing(&mut self, id: ConstraintId, robot: usize, zone: &RiskZone<F>, term: &Self::Term);
+    /// Eq. 13 for `robot`, `zone` and `neighbour`; `w = y_robot − y_neighbour`.
+    fn comm(
+        &mut self,
+        id: ConstraintId,
+        robot: usize,
+        neighbour: usize,
+        zone: &RiskZone<F>,
+        term: &Self::Term,
+        w: Vector2<F>,
+    );
+    /// The separation of robots `a < b`; `w = y_a − y_b`.
+    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>);
+}
+
+/// ‖w‖ guarded so that coincident robots stay finite: √(‖w‖² + γ).
+#[inline(always)]
+pub fn guarded_distance<F: Real>(w: &Vector2<F>) -> F {
+    (w.norm_squared() + F::lit(crate::risk::CENTRE_GUARD)).root()
+}
+
+/// The constraint values.
+struct Values<F, G> {
+    f: G,
+    min_separation: F,
+}
+
+impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
+    type Term = F;
+    #[inline(always)]
+    fn term(&mut self, zone: &RiskZone<F>, y: &Vector2<F>) -> F {
+        zone.term(y)
+    }
+    #[inline(always)]
+    fn sensing(&mut self, id: ConstraintId, _: usize, zone: &RiskZone<F>, m: &F) {
+        (self.f)(id, *m - zone.radius);
+    }
+    #[inline(always)]
+    fn comm(
+        &mut self,
+        id: ConstraintId,
+        _: usize,
+        _: usize,
+        z: &RiskZone<F>,
+        m: &F,
+        w: Vector2<F>,
+    ) {
+        (self.f)(id, *m - z.delta * guarded_distance(&w));
+    }
+    #[inline(always)]
+    fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>) {
+        let d2 = self.min_separation * self.min_separation;
+        (self.f)(id, w.norm_squared() - d2);
+    }
+}
+
+/// Each constraint's value and derivatives with respect to the involved robots' next
+/// positions (with the Hessians when `HESS`).
+struct Derivatives<F: Real, G, const HESS: bool> {
+    f: G,
+    min_separation: F,
+    /// Without Hessians, one constraint record reused (its Hessian stays zero), instead of a
+    /// new one with a zeroed 4×4 Hessian per constraint.
+    grad_only: LocalConstraint<F>,
+}
+
+impl<F: Real, G, const HESS: bool> Derivatives<F, G, HESS> {
+    fn new(f: G, min_separation: F) -> Self {
+        let zero = F::zero();
+        Self {
+            f,
+            min_separation,
+            grad_only: LocalConstraint {
+                value: zero,
+                robots: [0, 0],
+                n_robots: 1,
+                grad: [zero; 4],
+                hess: [[zero; 4]; 4],
+            },
+        }
+    }
+}
+
+impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> ConstraintVisitor<F>
+    for Derivatives<F, G, HESS>
+{
+    /// m, ∇m and ∇²m (zero without HESS) with respect to y.
+    type Term = (F, Vector2<F>, Matrix2<F>);
+
+    #[inline(always)]
+    fn term(&mut self, z: &RiskZone<F>, y: &Vector2<F>) -> Self::Term {
+        if HESS {
+            z.term_derivatives(y)
+        } else {
+            let (m, g) = z.term_gradient(y);
+            (m, g, Matrix2::zeros())
+        }
     }
 
-    fn for_each_constraint_local<const HESS: bool>(
-        &self,
-        u: &[F],
-        mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
-    ) {
-        let n = self.n_robots;
+    #[inline(always)]
+    fn sensing(&mut self, id: ConstraintId, i: usize, z: &RiskZone<F>, t: &Self::Term) {
         let zero = F::zero();
-        let two = F::lit(2.0);
-        let guard = F::lit(crate::risk::CENTRE_GUARD);
-        // Without Hessians, one constraint record reused (its Hessian stays zero), instead of a
-        // new one with a zeroed 4×4 Hessian per constraint.
-        let mut grad_only = LocalConstraint {
-            value: zero,
-            robots: [0, 0],
-            n_robots: 1,
-            grad: [zero; 4],
+        let (m, g, h) = *t;
+        if HESS {
+            let local = LocalConstraint {
+                value: m - z.radius,
+                robots: [i, i],
+                n_robots: 1,
+                grad: [g.x, g.y, zero, zero],
+                hess: [
+                    [h[(0, 0)], h[(0, 1)], zero, zero],
+                    [h[(1, 0)], h[(1, 1)], zero, zero],
+                    [zero; 4],
+                    [zero; 4],
+                ],
+            };
+            (self.f)(id, &local);
+        } else {
+            let g_only = &mut self.grad_only;
+            g_only.value = m - z.radius;
+            g_only.robots = [i, i];
+            g_only.n_robots = 1;
+            g_only.grad = [g.x, g.y, zero, zero];
+            (self.f)(id, g_only);
+        }
+    }
+
+    #[inline(always)]
+    fn comm(
+        &mut self,
+        id: ConstraintId,
+        i: usize,
+        j: usize,
+        z: &RiskZone<F>,
+        t: &Self::Term,
+        w: Vector2<F>,
+    ) {
+        let zero = F::zero();
+        let (m, g, h) = *t;
+        // −δ·‖w‖, w = y_i − y_j (guarded so coincident robots stay finite).
+        let c = guarded_distance(&w);
+        let gw = w / c;
+        let d = z.delta;
+        let value = m - d * c;
+        let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
+        if !HESS {
+            let g_only = &mut self.grad_only;
+            g_only.value = value;
+            g_only.robots = [i, j];
+            g_only.n_robots = 2;
+            g_only.grad = grad;
+            (self.f)(id, g_only);
+            return;
+        }
+        let mut local = LocalConstraint {
+            value,
+            robots: [i, j],
+            n_robots: 2,
+            grad,
             hess: [[zero; 4]; 4],
         };
-        let ys = self.next_positions(u);
-        for i in 0..n {
-            let y = ys[i];
-            for (l, z) in self.sensing.iter().enumerate() {
-                let (m, g, h) = if HESS {
-                    z.term_derivatives(&y)
-                } else {
-                    let (m, g) = z.term_gradient(&y);
-                    (m, g, Matrix2::zeros())
-                };
-                let id = ConstraintId::Sensing {
-                    robot: i as u8,
-                    zone: l as u8,
-                };
-                if HESS {
-                    let local = LocalConstraint {
-                        value: m - z.radius,
-                        robots: [i, i],
-                        n_robots: 1,
-                        grad: [g.x, g.y, zero, zero],
-                        hess: [
-                            [h[(0, 0)], h[(0, 1)], zero, zero],
-                            [h[(1, 0)], h[(1, 1)], zero, zero],
-                            [zero; 4],
-                            [zero; 4],
-                        ],
-                    };
-                    f(id, &local);
-                } else {
-                    grad_only.value = m - z.radius;
-                    grad_only.robots = [i, i];
-                    grad_only.n_robots = 1;
-                    grad_only.grad = [g.x, g.y, zero, zero];
-                    f(id, &grad_only);
-                }
-            }
-            if self.neighbours[i] == 0 {
-                continue;
-            }
-            for (k, z) in self.comm.iter().enumerate() {
-                let (m, g, h) = if HESS {
-                    z.term_derivatives(&y)
-                } else {
-                    let (m, g) = z.term_gradient(&y);
-                    (m, g, Matrix2::zeros())
-                };
-                for j in 0..n {
-                    if self.neighbours[i] & (1 << j) == 0 {
-                        continue;
-                    }
-                    // −δ·‖w‖, w = y_i − y_j (guarded so coincident robots stay finite).
-                    let w = y - ys[j];
-                    let c = (w.norm_squared() + guard).root();
-                    let gw = w / c;
-                    let d = z.delta;
-                    let id = ConstraintId::Comm {
-                        robot: i as u8,
-                        zone: k as u8,
-                        neighbour: j as u8,
-                    };
-                    let value = m - d * c;
-                    let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
-                    if !HESS {
-                        grad_only.value = value;
-                        grad_only.robots = [i, j];
-                        grad_only.n_robots = 2;
-                        grad_only.grad = grad;
-                        f(id, &grad_only);
-                        continue;
-                    }
-                    let mut local = LocalConstraint {
-                        value,
-                        robots: [i, j],
-                        n_robots: 2,
-                        grad,
-                        hess: [[zero; 4]; 4],
-                    };
-                    let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
-                    for r in 0..2 {
-                        for s in 0..2 {
-                            let q = d * hw[(r, s)];
-                            local.hess[r][s] = h[(r, s)] - q;
-                            local.hess[r][s + 2] = q;
-                            local.hess[r + 2][s] = q;
-                            local.hess[r + 2][s + 2] = -q;
-                        }
-                    }
-                    f(id, &local);
-                }
+        // ∇²‖w‖ = (I − wwᵀ/‖w‖²)/‖w‖, entering with −δ for y_i, y_i and y_j, y_j, +δ across.
+        let hw = (Matrix2::identity() - w * w.transpose() / (c * c)) / c;
+        for r in 0..2 {
+            for s in 0..2 {
+                let q = d * hw[(r, s)];
+                local.hess[r][s] = h[(r, s)] - q;
+                local.hess[r][s + 2] = q;
+                local.hess[r + 2][s] = q;
+                local.hess[r + 2][s + 2] = -q;
             }
         }
+        (self.f)(id, &local);
+    }
+
+    #[inline(always)]
+    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>) {
+        let zero = F::zero();
+        let two = F::lit(2.0);
         let d2 = self.min_separation * self.min_separation;
-        for a in 0..n {
-            let ya = ys[a];
-            for b in a + 1..n {
-                let w = ya - ys[b];
-                let id = ConstraintId::Separation {
-                    a: a as u8,
-                    b: b as u8,
-                };
-                let value = w.norm_squared() - d2;
-                let grad = [two * w.x, two * w.y, -two * w.x, -two * w.y];
-                if !HESS {
-                    grad_only.value = value;
-                    grad_only.robots = [a, b];
-                    grad_only.n_robots = 2;
-                    grad_only.grad = grad;
-                    f(id, &grad_only);
-                    continue;
-                }
-                let mut local = LocalConstraint {
-                    value,
-                    robots: [a, b],
-                    n_robots: 2,
-                    grad,
-                    hess: [[zero; 4]; 4],
-                };
-                for r in 0..2 {
-                    local.hess[r][r] = two;
-                    local.hess[r + 2][r + 2] = two;
-                    local.hess[r][r + 2] = -two;
-                    local.hess[r + 2][r] = -two;
-                }
-                f(id, &local);
-            }
+        let value = w.norm_squared() - d2;
+        let grad = [two * w.x, two * w.y, -two * w.x, -two * w.y];
+        if !HESS {
+            let g_only = &mut self.grad_only;
+            g_only.value = value;
+            g_only.robots = [a, b];
+            g_only.n_robots = 2;
+            g_only.grad = grad;
+            (self.f)(id, g_only);
+            return;
         }
+        let mut local = LocalConstraint {
+            value,
+            robots: [a, b],
+            n_robots: 2,
+            grad,
+            hess: [[zero; 4]; 4],
+        };
+        for r in 0..2 {
+            local.hess[r][r] = two;
+            local.hess[r + 2][r + 2] = two;
+            local.hess[r][r + 2] = -two;
+            local.hess[r + 2][r] = -two;
+        }
+        (self.f)(id, &local);
     }
 }

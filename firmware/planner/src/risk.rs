@@ -45,10 +45,12 @@
 //! with `b = r` for a sensing zone and `b = δ₂·c*` for a communication zone;
 //! `m − b ≥ 0` is exactly this bound being ≤ ε₁ (resp. ≤ 1 − ε₂).
 
+use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
 
+use crate::capacity::{MAX_COMM_ZONES, MAX_SENSING_ZONES};
 use crate::erfinv::erfinv_tail;
-use crate::model::{CommZone, SensingZone};
+use crate::model::{CommZone, Config, SensingZone};
 use crate::Real;
 
 /// γ (m²), the guard that keeps the zone term finite at its centre.
@@ -64,6 +66,41 @@ struct TermParts<F> {
     grad_d: Vector2<F>,
     grad_psi: Vector2<F>,
     grad_sigma: Vector2<F>,
+}
+
+/// A Config's zones as the constraints see them. Building it is the per-Config work of the
+/// constraints (each zone's margin factor c, an erf⁻¹, eq. 9): the planner does it when a
+/// Config is applied, not every tick.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ZoneSet<F> {
+    /// Eq. 11's zones, in the Config's order.
+    pub sensing: Vec<RiskZone<F>, MAX_SENSING_ZONES>,
+    /// Eq. 13's zones, in the Config's order.
+    pub comm: Vec<RiskZone<F>, MAX_COMM_ZONES>,
+}
+
+impl<F: Real> ZoneSet<F> {
+    /// The zones of `config`.
+    pub fn of(config: &Config<F>) -> Self {
+        let mut z = Self {
+            sensing: Vec::new(),
+            comm: Vec::new(),
+        };
+        z.set(config);
+        z
+    }
+
+    /// Replaces the zones by `config`'s, in place (the capacities are the Config's).
+    pub fn set(&mut self, config: &Config<F>) {
+        self.sensing.clear();
+        self.comm.clear();
+        for z in config.sensing_zones.iter() {
+            let _ = self.sensing.push(RiskZone::sensing(z));
+        }
+        for z in config.comm_zones.iter() {
+            let _ = self.comm.push(RiskZone::comm(z));
+        }
+    }
 }
 
 /// A danger zone as the constraints see it.

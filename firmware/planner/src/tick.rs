@@ -24,7 +24,8 @@ use crate::capacity::{
 };
 use crate::ekf::TargetFilter;
 use crate::model::{Config, ConfigError};
-use crate::problem::{Problem, TargetTerm};
+use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
+use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status};
 use crate::Real;
 
@@ -100,8 +101,6 @@ pub struct TickOutput<F> {
     pub kkt_residual: F,
     /// Trace of each target's position covariance after this tick's update (m²).
     pub traces: Vec<F, MAX_TARGETS>,
-    /// Planned posterior trace per target, after the measurement from the planned positions.
-    pub planned_traces: Vec<F, MAX_TARGETS>,
     /// Input entries dropped in this tick (non-finite, unknown index, broken sensor).
     pub rejected_entries: u16,
 }
@@ -164,6 +163,8 @@ pub struct PlannerStats {
 /// The planner: config, target filters, warm start, solver workspace.
 pub struct Planner<F: Real> {
     config: Config<F>,
+    /// The Config's zones as the constraints see them, built when the Config is applied.
+    zones: ZoneSet<F>,
     filters: Vec<TargetFilter<F>, MAX_TARGETS>,
     last_time: Option<F>,
     last_seq: Option<u32>,
@@ -179,6 +180,7 @@ impl<F: Real> Planner<F> {
         config.validate()?;
         let filters = config.targets.iter().map(TargetFilter::new).collect();
         Ok(Self {
+            zones: ZoneSet::of(&config),
             config,
             filters,
             last_time: None,
@@ -204,6 +206,7 @@ impl<F: Real> Planner<F> {
             let _ = self.filters.push(TargetFilter::new(t));
         }
         self.config.clone_from(config);
+        self.zones.set(config);
         self.last_time = None;
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
@@ -225,7 +228,7 @@ impl<F: Real> Planner<F> {
             }
         }
         // The zones, neighbours and box depend only on the config and the positions.
-        let problem = Problem::new(&self.config, &positions[..n], 0, &[]);
+        let problem = Problem::with_zones(&self.config, &self.zones, &positions[..n], 0, &[]);
         zone_reports(&problem, &self.warm[..problem.n_vars()])
     }
 
@@ -349,7 +352,13 @@ impl<F: Real> Planner<F> {
         // fig2-aniso sweep: 3 of 200 seeds with a mean trace of 10 to 15 m²). Planning to
         // measure moves it on with its target and out of the disc.
         let all_sense = (1u32 << n) - 1;
-        let problem = Problem::new(&self.config, &positions[..n], all_sense, &terms);
+        let problem = Problem::with_zones(
+            &self.config,
+            &self.zones,
+            &positions[..n],
+            all_sense,
+            &terms,
+        );
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
@@ -364,7 +373,6 @@ impl<F: Real> Planner<F> {
             objective: F::zero(),
             kkt_residual: F::zero(),
             traces: self.filters.iter().map(|f| f.position_trace()).collect(),
-            planned_traces: Vec::new(),
             rejected_entries: rejected,
         };
         let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)
@@ -390,38 +398,67 @@ impl<F: Real> Planner<F> {
         for i in 0..n {
             let _ = out.commands.push([commands[2 * i], commands[2 * i + 1]]);
         }
-        let mut planned = [F::zero(); MAX_TARGETS];
-        problem.target_traces(&commands[..nv], &mut planned);
-        out.planned_traces = planned[..problem.targets.len()].iter().copied().collect();
         Ok(out)
     }
 }
 
 /// Every robot's margin and probability bound for every zone, at the commands `u`.
+///
+/// The sensing zones' rows come from the constraint enumeration ([`Problem::visit_constraints`]);
+/// a communication zone's row needs c*, the farthest neighbour at the planned positions, which
+/// the same enumeration gives as the largest guarded distance over the robot's eq. 13
+/// constraints. A robot without neighbours has no eq. 13 constraint: its comm rows use c* = 0.
 pub fn zone_reports<F: Real>(
     p: &Problem<F>,
     u: &[F],
 ) -> Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS> {
-    let mut out = Vec::new();
-    let guard = F::lit(crate::risk::CENTRE_GUARD);
-    for i in 0..p.n_robots {
-        let y = p.next_position(u, i);
-        let mut row = [ZoneReport::default(); MAX_ZONES];
-        for (l, z) in p.sensing.iter().enumerate() {
-            row[l] = ZoneReport {
-                margin: z.term(&y) - z.radius,
-                probability_bound: z.probability_bound(&y, z.radius),
-            };
-        }
-        // c* = the farthest neighbour at the planned positions.
-        let mut c_star = F::zero();
-        for j in 0..p.n_robots {
-            if p.neighbours[i] & (1 << j) != 0 {
-                c_star = c_star.fmax(((y - p.next_position(u, j)).norm_squared() + guard).root());
+    /// Sensing rows and c* per robot.
+    struct Reports<F> {
+        rows: [[ZoneReport<F>; MAX_ZONES]; MAX_ROBOTS],
+        c_star: [F; MAX_ROBOTS],
+        ys: [Vector2<F>; MAX_ROBOTS],
+    }
+    impl<F: Real> ConstraintVisitor<F> for Reports<F> {
+        type Term = ();
+        fn term(&mut self, _: &RiskZone<F>, _: &Vector2<F>) {}
+        fn sensing(&mut self, id: ConstraintId, i: usize, z: &RiskZone<F>, _: &()) {
+            if let ConstraintId::Sensing { zone, .. } = id {
+                let y = self.ys[i];
+                self.rows[i][usize::from(zone)] = ZoneReport {
+                    margin: z.term(&y) - z.radius,
+                    probability_bound: z.probability_bound(&y, z.radius),
+                };
             }
         }
+        fn comm(
+            &mut self,
+            _: ConstraintId,
+            i: usize,
+            _: usize,
+            _: &RiskZone<F>,
+            _: &(),
+            w: Vector2<F>,
+        ) {
+            self.c_star[i] = self.c_star[i].fmax(guarded_distance(&w));
+        }
+        fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {}
+    }
+    let mut ys = [Vector2::zeros(); MAX_ROBOTS];
+    for (i, y) in ys.iter_mut().enumerate().take(p.n_robots) {
+        *y = p.next_position(u, i);
+    }
+    let mut r = Reports {
+        rows: [[ZoneReport::default(); MAX_ZONES]; MAX_ROBOTS],
+        c_star: [F::zero(); MAX_ROBOTS],
+        ys,
+    };
+    p.visit_constraints(&ys, &mut r);
+    let mut out = Vec::new();
+    for i in 0..p.n_robots {
+        let y = ys[i];
+        let mut row = r.rows[i];
         for (k, z) in p.comm.iter().enumerate() {
-            let b = z.delta * c_star;
+            let b = z.delta * r.c_star[i];
             row[p.sensing.len() + k] = ZoneReport {
                 margin: z.term(&y) - b,
                 probability_bound: z.probability_bound(&y, b),
