@@ -66,6 +66,8 @@ fn host_status(s: SolverStatus) -> Status {
         SolverStatus::Solved => Status::Solved,
         SolverStatus::IterationLimit => Status::IterationLimit,
         SolverStatus::Infeasible => Status::Infeasible,
+        SolverStatus::Stalled => Status::Stalled,
+        SolverStatus::NumericalFault => Status::NumericalFault,
     }
 }
 
@@ -189,10 +191,16 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     assert_eq!(summary["scenario"], "fig3");
     assert_eq!(summary["ticks"], 50);
     let status = summary["solver"]["status"].as_object().unwrap();
-    let planned: u64 = ["solved", "iteration_limit", "infeasible"]
-        .iter()
-        .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
-        .sum();
+    let planned: u64 = [
+        "solved",
+        "iteration_limit",
+        "infeasible",
+        "stalled",
+        "numerical_fault",
+    ]
+    .iter()
+    .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
+    .sum();
     assert_eq!(planned, 50, "every tick got its command: {status:?}");
     let link = &summary["link_counters"];
     assert_eq!(link["crc_errors"], 0);

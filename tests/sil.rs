@@ -68,10 +68,16 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
     assert_eq!(summary["ticks"], ticks);
     // Every tick got its command: a TickOutput each, no timeout, no refusal.
     let status = summary["solver"]["status"].as_object().unwrap();
-    let planned: u64 = ["solved", "iteration_limit", "infeasible"]
-        .iter()
-        .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
-        .sum();
+    let planned: u64 = [
+        "solved",
+        "iteration_limit",
+        "infeasible",
+        "stalled",
+        "numerical_fault",
+    ]
+    .iter()
+    .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
+    .sum();
     assert_eq!(planned, ticks, "status counts {status:?}");
     let link = &summary["link_counters"];
     assert_eq!(link["timeouts"], 0);
@@ -380,7 +386,9 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
             ("0.000", "0.000")
         );
     }
-    assert!(at(k + 1).all(|r| r[status] == "solved" || r[status] == "iteration_limit"));
+    assert!(
+        at(k + 1).all(|r| matches!(r[status].as_str(), "solved" | "iteration_limit" | "stalled"))
+    );
     assert!((k + 1..ticks).any(|t| at(t).any(|r| r[ux] != "0.000" || r[uy] != "0.000")));
     assert_eq!(s["link_counters"]["timeouts"], 0);
 }

@@ -30,7 +30,7 @@ use std::time::{Duration, Instant};
 
 use embedded_io_adapters::std::FromStd;
 use planner::serve::{CostClock, Server};
-use planner::Real;
+use planner::{Kernel, Real};
 use protocol::{DecoderStats, Header, Message, RecvError, SendError, TickOutput, Transport};
 use qemu_link::QemuLink;
 use serde::Serialize;
@@ -212,13 +212,13 @@ pub struct InProcLink<F: Real> {
     replies: Vec<(u32, TickOutput)>,
 }
 
-impl<F: Real> Default for InProcLink<F> {
+impl<F: Kernel> Default for InProcLink<F> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<F: Real> InProcLink<F> {
+impl<F: Kernel> InProcLink<F> {
     /// A fresh, unconfigured planner.
     pub fn new() -> Self {
         Self::with_faults(FaultConfig::default(), 0)
@@ -274,7 +274,7 @@ impl<F: Real> InProcLink<F> {
     }
 }
 
-impl<F: Real> Link for InProcLink<F> {
+impl<F: Kernel> Link for InProcLink<F> {
     fn kind(&self) -> LinkKind {
         LinkKind::Inproc
     }

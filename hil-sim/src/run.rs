@@ -179,6 +179,8 @@ impl Answer {
             Answer::Planned(Status::Infeasible) => "infeasible",
             Answer::Planned(Status::NotConfigured) => "not_configured",
             Answer::Planned(Status::InputRejected) => "input_rejected",
+            Answer::Planned(Status::Stalled) => "stalled",
+            Answer::Planned(Status::NumericalFault) => "numerical_fault",
             Answer::Refused(_) => "nack",
             Answer::NoReply => "no_reply",
         }

@@ -10,7 +10,7 @@ use std::time::Duration;
 use embedded_io_adapters::std::FromStd;
 use hil_sim::link::MicrosClock;
 use planner::serve::{run, ServeError, Server};
-use planner::Real;
+use planner::Kernel;
 use protocol::{RecvError, Transport};
 use serialport::{SerialPort, TTYPort};
 
@@ -42,7 +42,7 @@ impl io::Write for BlockingPort {
     }
 }
 
-fn serve<F: Real>(port: TTYPort) -> Result<(), String> {
+fn serve<F: Kernel>(port: TTYPort) -> Result<(), String> {
     let mut transport = Transport::new(FromStd::new(BlockingPort(port)));
     let mut server = Server::<F>::new();
     let mut clock = MicrosClock::default();

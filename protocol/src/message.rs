@@ -636,6 +636,14 @@ pub enum Status {
     NotConfigured = 3,
     /// The TickInput was refused (see the accompanying Nack); the commands are zero.
     InputRejected = 4,
+    /// The solver's line search could make no progress at this precision (or its barrier
+    /// value was not finite); the commands are the best feasible iterate, as for
+    /// `IterationLimit`.
+    Stalled = 5,
+    /// A non-finite value in the computation: the commands are the best feasible iterate
+    /// found before it, or, when the problem itself is not finite, every robot stopped (zero
+    /// clamped into the box). Always finite and within bounds.
+    NumericalFault = 6,
 }
 
 /// Per-tick telemetry.

@@ -4,7 +4,7 @@
 mod scenario;
 
 use planner::tick::Planner;
-use planner::Real;
+use planner::Kernel;
 use scenario::{cast_inputs, record, SIZES};
 
 fn main() {
@@ -13,7 +13,7 @@ fn main() {
 
 const TICKS: usize = 200;
 
-fn replay<F: Real>(bencher: divan::Bencher, size_index: usize) {
+fn replay<F: Kernel>(bencher: divan::Bencher, size_index: usize) {
     let (cfg, inputs) = record(SIZES[size_index], 1, TICKS);
     let inputs = cast_inputs::<F>(&inputs);
     let cfg = cfg.cast::<F>();

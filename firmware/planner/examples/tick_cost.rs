@@ -10,11 +10,11 @@
 mod scenario;
 
 use planner::tick::{Planner, TickInput};
-use planner::Real;
+use planner::Kernel;
 use scenario::{cast_inputs, record, SIZES};
 
 #[inline(never)]
-fn replay<F: Real>(cfg: &planner::model::Config<F>, inputs: &[TickInput<F>]) -> Vec<u16> {
+fn replay<F: Kernel>(cfg: &planner::model::Config<F>, inputs: &[TickInput<F>]) -> Vec<u16> {
     let mut planner = Planner::new(cfg.clone()).expect("valid mission");
     inputs
         .iter()

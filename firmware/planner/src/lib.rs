@@ -24,11 +24,12 @@
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
 //!   the command box);
 //! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
-//! - [`serve`]: the firmware's tick loop over the wire protocol, shared by host, QEMU and boards.
+//! - [`serve`]: the firmware's tick loop over the wire protocol, shared by host, QEMU and boards;
+//! - [`kernel`]: the f32 entry points of the solve and the tick (see there why).
 //!
-//! Generic over [`Real`]: `f32` on the MCU, `f64` on the host. Capacities are compile-time
-//! ([`capacity`]); no function allocates, and no function panics on any input (bad input is a
-//! typed error or a status).
+//! Generic over [`Real`]: `f32` on the MCU, `f64` on the host ([`Kernel`] where it solves).
+//! Capacities are compile-time ([`capacity`]); no function allocates, and no function panics on
+//! any input (bad input is a typed error or a status).
 #![no_std]
 #![deny(unsafe_code)]
 // Dense linear algebra reads best with explicit indices.
@@ -39,6 +40,7 @@
 pub mod capacity;
 pub mod ekf;
 pub mod erfinv;
+pub mod kernel;
 pub mod linalg;
 pub mod measurement;
 pub mod model;
@@ -49,4 +51,5 @@ pub mod serve;
 pub mod solver;
 pub mod tick;
 
+pub use kernel::Kernel;
 pub use real::Real;

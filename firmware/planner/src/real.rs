@@ -6,12 +6,11 @@
 //! `maxNum`/`minNum` ([`Real::fmax`], [`Real::fmin`]: two compares instead of a call to
 //! `fmaxf`/`fminf`, which the M4F has no instruction for), and conversions that do not go
 //! through `f64` (soft-float on the M4F).
+//!
+//! The ground floor: it depends on nothing in the crate. The f32 entry points of the solve and
+//! the tick are the top-floor [`crate::kernel::Kernel`].
 
 use nalgebra::RealField;
-
-use crate::problem::Problem;
-use crate::solver::{Settings, Solution, SolveError, Solver};
-use crate::tick::{Planner, TickError, TickOutput};
 
 /// A floating-point scalar the planner can run on.
 ///
@@ -45,7 +44,7 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn from_single(x: f32) -> Self;
     /// Rounded to `f32` (to nearest).
     fn to_single(self) -> f32;
-    /// Whether the solver's barrier takes Σ ln g as ln Π g (see `solver::NegLnSum`): for f32.
+    /// Whether the solver's barrier takes Σ ln g as ln Π g (see `solver::barrier::NegLnSum`): for f32.
     const LN_OF_PRODUCT: bool;
     /// `x = m·2^e` with `|m|` in [½, 1) (libm's `frexp`).
     fn frexp(self) -> (Self, i32);
@@ -54,25 +53,6 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     /// `ms / 1000` (seconds from milliseconds), correctly rounded: in f32 without f64
     /// arithmetic up to 2²⁴ ms (4.6 h); above that within one ulp.
     fn from_millis(ms: u32) -> Self;
-    /// [`Solver::solve_warm`] for this type (what [`Planner::tick_from`] calls). The f32 version is a non-generic function of
-    /// this crate, so it is compiled with this crate's optimisation settings (the firmware
-    /// builds the numeric core for speed and the rest of the image for size, see
-    /// firmware/mcu/Cargo.toml) instead of the instantiating crate's.
-    #[doc(hidden)]
-    fn solve_warm(
-        solver: &mut Solver<Self>,
-        p: &Problem<Self>,
-        warm: &[Self],
-        settings: &Settings<Self>,
-    ) -> Result<Solution<Self>, SolveError>;
-    /// [`Planner::tick_from`] on a wire TickInput, converted entry by entry (see
-    /// `serve::Server`). Non-generic for f32 for the same reason as [`Real::solve_warm`].
-    #[doc(hidden)]
-    fn tick_wire(
-        planner: &mut Planner<Self>,
-        seq: u32,
-        t: &protocol::TickInput,
-    ) -> Result<TickOutput<Self>, TickError>;
 }
 
 impl Real for f64 {
@@ -136,23 +116,6 @@ impl Real for f64 {
     #[inline(always)]
     fn from_millis(ms: u32) -> Self {
         f64::from(ms) / 1000.0
-    }
-    #[inline(always)]
-    fn solve_warm(
-        solver: &mut Solver<Self>,
-        p: &Problem<Self>,
-        warm: &[Self],
-        settings: &Settings<Self>,
-    ) -> Result<Solution<Self>, SolveError> {
-        solver.solve_warm(p, warm, settings)
-    }
-    #[inline(always)]
-    fn tick_wire(
-        planner: &mut Planner<Self>,
-        seq: u32,
-        t: &protocol::TickInput,
-    ) -> Result<TickOutput<Self>, TickError> {
-        crate::serve::tick_wire(planner, seq, t)
     }
 }
 
@@ -232,23 +195,6 @@ impl Real for f32 {
         } else {
             (ms / 1000) as f32 + (ms % 1000) as f32 / 1000.0
         }
-    }
-    #[inline(never)]
-    fn solve_warm(
-        solver: &mut Solver<Self>,
-        p: &Problem<Self>,
-        warm: &[Self],
-        settings: &Settings<Self>,
-    ) -> Result<Solution<Self>, SolveError> {
-        solver.solve_warm(p, warm, settings)
-    }
-    #[inline(never)]
-    fn tick_wire(
-        planner: &mut Planner<Self>,
-        seq: u32,
-        t: &protocol::TickInput,
-    ) -> Result<TickOutput<Self>, TickError> {
-        crate::serve::tick_wire(planner, seq, t)
     }
 }
 

@@ -34,7 +34,7 @@ use crate::model::{
 };
 use crate::solver::Status;
 use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickStatus};
-use crate::Real;
+use crate::{Kernel, Real};
 
 /// Measures a tick's cost: CPU cycles on the MCU (SysTick), microseconds on the host.
 pub trait CostClock {
@@ -77,7 +77,7 @@ pub struct Server<F: Real> {
     stats: ServerStats,
 }
 
-impl<F: Real> Default for Server<F> {
+impl<F: Kernel> Default for Server<F> {
     fn default() -> Self {
         Self::new()
     }
@@ -89,7 +89,7 @@ fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
     Message::Nack(Nack::describing(code, detail))
 }
 
-impl<F: Real> Server<F> {
+impl<F: Kernel> Server<F> {
     pub fn new() -> Self {
         Self {
             // Not `expect`: its message would format the error with Debug (core::fmt on the MCU).
@@ -206,8 +206,11 @@ impl<F: Real> Server<F> {
                 let status = match out.status {
                     TickStatus::Planned(Status::Solved) => protocol::Status::Solved,
                     TickStatus::Planned(Status::IterationLimit) => protocol::Status::IterationLimit,
-                    TickStatus::Planned(Status::Infeasible) | TickStatus::SolverFault => {
-                        protocol::Status::Infeasible
+                    TickStatus::Planned(Status::Infeasible) => protocol::Status::Infeasible,
+                    TickStatus::Planned(Status::Stalled) => protocol::Status::Stalled,
+                    // A non-finite residual (best iterate) or a non-finite problem (stop).
+                    TickStatus::Planned(Status::NumericalFault) | TickStatus::SolverFault => {
+                        protocol::Status::NumericalFault
                     }
                 };
                 let commands: Vec<Command, { protocol::MAX_ROBOTS }> = out
@@ -262,7 +265,7 @@ pub fn run<T, F>(
 ) -> Result<Infallible, ServeError<T::Error>>
 where
     T: embedded_io::Read + embedded_io::Write,
-    F: Real,
+    F: Kernel,
 {
     loop {
         // The received message is looked at where `recv` put it, not moved out: on the MCU a
@@ -299,7 +302,7 @@ pub fn tick_from_wire<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F
 /// [`Planner::tick_from`] on a wire TickInput: the input converted entry by entry as the
 /// planner reads it (the same values as [`tick_from_wire`]), not into a [`TickInput`] first,
 /// which would be 1.75 KB of stack in f32.
-pub(crate) fn tick_wire<F: Real>(
+pub(crate) fn tick_wire<F: Kernel>(
     planner: &mut Planner<F>,
     seq: u32,
     t: &protocol::TickInput,

@@ -26,7 +26,7 @@ use crate::ekf::TargetFilter;
 use crate::model::{Config, ConfigError};
 use crate::problem::{Problem, TargetTerm};
 use crate::solver::{Settings, Solver, Status};
-use crate::Real;
+use crate::{Kernel, Real};
 
 /// Zones reported per robot: sensing zones first, then communication zones.
 pub const MAX_ZONES: usize = MAX_SENSING_ZONES + MAX_COMM_ZONES;
@@ -173,7 +173,7 @@ pub struct Planner<F: Real> {
     stats: PlannerStats,
 }
 
-impl<F: Real> Planner<F> {
+impl<F: Kernel> Planner<F> {
     /// A planner for a validated config.
     pub fn new(config: Config<F>) -> Result<Self, ConfigError> {
         config.validate()?;

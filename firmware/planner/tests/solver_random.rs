@@ -158,11 +158,13 @@ fn check_instances(seed: u64, count: usize, samples: usize) -> Outcome {
         }
         match sol.status {
             Status::Solved => out.solved += 1,
-            Status::IterationLimit => {
+            // Stopped short: the best feasible iterate.
+            Status::IterationLimit | Status::Stalled | Status::NumericalFault => {
                 out.limit += 1;
                 assert!(
                     sol.min_constraint > 0.0,
-                    "case {case}: IterationLimit iterate infeasible"
+                    "case {case}: {} iterate infeasible",
+                    sol.status.as_str()
                 );
                 continue;
             }
@@ -405,7 +407,10 @@ fn iteration_cap_is_respected_and_the_iterate_is_feasible() {
         let p = &inst.problem;
         let sol = solver.solve(p, &vec![0.0; p.n_vars()], &settings).unwrap();
         assert!(sol.iterations <= 2);
-        if sol.status == Status::IterationLimit {
+        if matches!(
+            sol.status,
+            Status::IterationLimit | Status::Stalled | Status::NumericalFault
+        ) {
             limited += 1;
             assert!(sol.min_constraint > 0.0);
             let f0 = p.objective(&vec![0.0; p.n_vars()]);

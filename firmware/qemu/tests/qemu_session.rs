@@ -273,7 +273,11 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
         let status = match out.status {
             TickStatus::Planned(SolverStatus::Solved) => Status::Solved,
             TickStatus::Planned(SolverStatus::IterationLimit) => Status::IterationLimit,
-            _ => Status::Infeasible,
+            TickStatus::Planned(SolverStatus::Infeasible) => Status::Infeasible,
+            TickStatus::Planned(SolverStatus::Stalled) => Status::Stalled,
+            TickStatus::Planned(SolverStatus::NumericalFault) | TickStatus::SolverFault => {
+                Status::NumericalFault
+            }
         };
         assert_eq!(fw.telemetry.status, status, "tick {k}: status");
         for (i, (c, h)) in fw.commands.iter().zip(&out.commands).enumerate() {

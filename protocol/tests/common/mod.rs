@@ -227,6 +227,8 @@ pub fn arb_status() -> impl Strategy<Value = Status> {
         Just(Status::Infeasible),
         Just(Status::NotConfigured),
         Just(Status::InputRejected),
+        Just(Status::Stalled),
+        Just(Status::NumericalFault),
     ]
 }
 

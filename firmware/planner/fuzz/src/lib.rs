@@ -14,7 +14,7 @@ use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGE
 use planner::model::{Config, ConfigError, ControlCost, Field, Reason};
 use planner::serve::{config_from_wire, tick_from_wire, NoClock, Server};
 use planner::tick::{Planner, TickError, TickInput, TickOutput};
-use planner::Real;
+use planner::{Kernel, Real};
 use protocol::config::chunk_count;
 use protocol::frame::{cobs_encode, cobs_max_len, decode_frame, FRAME_CRC, MAX_RAW_LEN};
 use protocol::units::mm_s_from_mps;
@@ -130,7 +130,7 @@ fn header(msg: &Message, seq: u32) -> Header {
 
 /// Sends the transfer of `bytes` (a ConfigBegin with their length, chunk count and CRC, then
 /// the chunks in order) and returns the Server's answer to the last message sent.
-fn send_config_bytes<F: Real>(server: &mut Server<F>, bytes: &[u8]) -> Option<Message> {
+fn send_config_bytes<F: Kernel>(server: &mut Server<F>, bytes: &[u8]) -> Option<Message> {
     let begin = Message::ConfigBegin(ConfigBegin {
         total_len: u16::try_from(bytes.len()).unwrap_or(u16::MAX),
         chunk_count: u8::try_from(chunk_count(bytes.len())).unwrap_or(u8::MAX),
@@ -239,7 +239,7 @@ fn assert_commands_in_box<F: Real>(out: &TickOutput<F>, n: usize, u_max: F) {
 }
 
 /// One TickInput through the Server; it must be served, inside the box.
-fn expect_served<F: Real>(server: &mut Server<F>, seq: u32, t: protocol::TickInput, u_max: f32) {
+fn expect_served<F: Kernel>(server: &mut Server<F>, seq: u32, t: protocol::TickInput, u_max: f32) {
     let n = t.robots.len();
     let msg = Message::TickInput(t);
     match server.handle(&header(&msg, seq), &msg, &mut NoClock) {
@@ -270,7 +270,7 @@ pub fn check_config(data: &[u8]) {
     check_config_with::<f64>(data);
 }
 
-fn check_config_with<F: Real>(bytes: &[u8]) {
+fn check_config_with<F: Kernel>(bytes: &[u8]) {
     let base_wire = preset(1);
     let base = config_from_wire::<F>(&base_wire).expect("the preset is valid");
     let mut server = Server::<F>::new();
@@ -747,7 +747,7 @@ fn wire_commands<F: Real>(out: &TickOutput<F>) -> Vec<[i16; 2]> {
         .collect()
 }
 
-fn check_tick_input_with<F: Real>(preset_index: u8, mut rest: &[u8]) {
+fn check_tick_input_with<F: Kernel>(preset_index: u8, mut rest: &[u8]) {
     let wire_cfg = preset(preset_index);
     let cfg = config_from_wire::<F>(&wire_cfg).expect("the preset is valid");
     let n = cfg.n_robots;

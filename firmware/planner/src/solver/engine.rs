@@ -1,0 +1,144 @@
+//! The interior-point loop shared by both phases: one iteration is the handful of named steps
+//! of the module doc ("One iteration").
+
+use crate::problem::Problem;
+use crate::Real;
+
+use super::barrier::{merit, Barrier, Merit};
+use super::kkt::Residuals;
+use super::line_search::fraction_to_boundary;
+use super::phase::{Phase, INTERIOR_MARGIN};
+use super::status::Status;
+use super::Solver;
+
+/// How the loop ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum LoopEnd {
+    /// KKT residual ≤ tolerance (phase 1: the least violation, which may still be > 0).
+    Converged,
+    /// Phase 1 reached a strictly feasible point (s ≤ −10⁻⁴).
+    Feasible,
+    /// Stopped short: `IterationLimit`, `Stalled` or `NumericalFault`.
+    Stopped(Status),
+}
+
+impl<F: Real> Solver<F> {
+    /// The interior-point loop of `phase` on the iterate, from μ₀ = `mu0`, counting into
+    /// `iterations` up to `cap`. `reuse_duals`: the iterate's multipliers are the start
+    /// (otherwise central ones). In phase 2 the workspace's `best` is the best iterate seen.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn run(
+        &mut self,
+        p: &Problem<F>,
+        phase: Phase,
+        mu0: F,
+        tol: F,
+        reuse_duals: bool,
+        iterations: &mut u16,
+        cap: u16,
+    ) -> LoopEnd {
+        let nn = phase.n_total(p.n_vars());
+        let mut barrier = Barrier::new(mu0, tol);
+        if !reuse_duals {
+            let bounds = &self.work.bounds;
+            self.it.init_duals(p, phase, barrier.mu(), bounds);
+        }
+        let Some(mut at) = self.merit_at_iterate(p, phase, barrier.mu()) else {
+            return LoopEnd::Stopped(Status::Stalled);
+        };
+        let mut best_f = at.f;
+        self.work.best = self.it.z;
+        loop {
+            let res = self.assemble(p, phase, barrier.mu());
+            if let Some(end) = self.check_termination(&res, tol) {
+                return end;
+            }
+            barrier.update(&res);
+            let mu = barrier.mu();
+            self.work.kkt.barrier_gradient(nn, mu, &self.work.bounds);
+            if !at.rebase(mu) {
+                return LoopEnd::Stopped(Status::Stalled);
+            }
+            if *iterations >= cap {
+                return LoopEnd::Stopped(Status::IterationLimit);
+            }
+            *iterations += 1;
+            let tau = fraction_to_boundary(mu);
+            self.newton_direction(nn);
+            let Some(step) = self.line_search(p, phase, &at, tau) else {
+                return LoopEnd::Stopped(Status::Stalled);
+            };
+            self.damping
+                .after_step(step.alpha, self.work.kkt.curvature_scale);
+            self.step_to_trial(p, phase, mu, step.alpha, tau);
+            at = step.merit;
+            if let Some(end) = self.track_progress(p, phase, at.f, &mut best_f) {
+                return end;
+            }
+        }
+    }
+
+    /// φ_μ at the iterate; `None` if it is not strictly feasible or φ_μ is not finite.
+    fn merit_at_iterate(&self, p: &Problem<F>, phase: Phase, mu: F) -> Option<Merit<F>> {
+        let w = &self.work;
+        merit(p, phase, &self.it.z, &w.z_ref, &w.bounds, mu)
+    }
+
+    /// The KKT system and the residuals at the iterate (the multipliers pulled toward the
+    /// central path).
+    fn assemble(&mut self, p: &Problem<F>, phase: Phase, mu: F) -> Residuals<F> {
+        let w = &mut self.work;
+        w.kkt
+            .assemble(p, phase, mu, &mut self.it, &w.bounds, &w.z_ref)
+    }
+
+    /// Records the KKT residual; a non-finite one is a numerical fault, one ≤ `tol` is
+    /// convergence.
+    fn check_termination(&mut self, res: &Residuals<F>, tol: F) -> Option<LoopEnd> {
+        self.kkt_of_last = res.at(F::zero());
+        if !self.kkt_of_last.finite() {
+            return Some(LoopEnd::Stopped(Status::NumericalFault));
+        }
+        (self.kkt_of_last <= tol).then_some(LoopEnd::Converged)
+    }
+
+    /// The Newton direction of the assembled system, from the damping's τ.
+    pub(super) fn newton_direction(&mut self, nn: usize) {
+        let w = &mut self.work;
+        w.kkt
+            .newton_direction(nn, &w.bounds, self.damping.tau(), &mut self.warm.reg);
+    }
+
+    /// The multipliers by α along their Newton directions (from the old point), then the
+    /// primal point to the accepted trial point.
+    fn step_to_trial(&mut self, p: &Problem<F>, phase: Phase, mu: F, alpha: F, tau: F) {
+        let w = &self.work;
+        self.it
+            .step_duals(p, phase, mu, alpha, tau, &w.kkt.dir, &w.bounds);
+        self.it.accept(&w.trial, phase.n_total(p.n_vars()));
+    }
+
+    /// After a step to an iterate of objective `f`: phase 1 ends at a strictly feasible
+    /// point (s ≤ −10⁻⁴); phase 2 keeps the lowest-f iterate in the workspace's `best`.
+    fn track_progress(
+        &mut self,
+        p: &Problem<F>,
+        phase: Phase,
+        f: F,
+        best_f: &mut F,
+    ) -> Option<LoopEnd> {
+        match phase {
+            Phase::Feasibility => {
+                let s = self.it.z[p.n_vars()];
+                (s <= -F::lit(INTERIOR_MARGIN)).then_some(LoopEnd::Feasible)
+            }
+            Phase::Optimality => {
+                if f < *best_f {
+                    *best_f = f;
+                    self.work.best = self.it.z;
+                }
+                None
+            }
+        }
+    }
+}

@@ -1,0 +1,158 @@
+//! The primal-dual iterate (commands, slack and multipliers) and the box it lives in.
+
+use crate::capacity::{MAX_CONSTRAINTS, MAX_VARS_PHASE1 as NP};
+use crate::problem::Problem;
+use crate::Real;
+
+use super::phase::Phase;
+
+/// The command box of one solve, with the phase-1 slack's (unbounded) entry after the
+/// commands.
+#[derive(Clone)]
+pub(super) struct Bounds<F> {
+    pub lo: [F; NP],
+    pub hi: [F; NP],
+}
+
+impl<F: Real> Bounds<F> {
+    pub fn new() -> Self {
+        Self {
+            lo: [F::zero(); NP],
+            hi: [F::zero(); NP],
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.lo.fill(F::zero());
+        self.hi.fill(F::zero());
+    }
+
+    /// The problem's box for the commands; the slack (entry n) is unbounded.
+    pub fn set(&mut self, p: &Problem<F>) {
+        let n = p.n_vars();
+        let inf = F::lit(f64::INFINITY);
+        for k in 0..n {
+            self.lo[k] = p.lower[k];
+            self.hi[k] = p.upper[k];
+        }
+        self.lo[n] = -inf;
+        self.hi[n] = inf;
+    }
+
+    /// Whether variable k can move (a robot with u_max = 0 cannot: its box is a point).
+    #[inline]
+    pub fn is_free(&self, k: usize) -> bool {
+        self.hi[k] > self.lo[k]
+    }
+}
+
+/// The primal-dual point: z = (u, s) (s only in phase 1), λ for the constraints, ν_lo and ν_hi
+/// for the box. Always strictly feasible: g_k(u) + s > 0 and lo < u < hi.
+#[derive(Clone)]
+pub(super) struct Iterate<F> {
+    /// Commands `[u_0x, u_0y, …]` then, in phase 1, the slack s.
+    pub z: [F; NP],
+    /// One multiplier per constraint, in the problem's constraint order.
+    pub lam: [F; MAX_CONSTRAINTS],
+    pub nu_lo: [F; NP],
+    pub nu_hi: [F; NP],
+}
+
+impl<F: Real> Iterate<F> {
+    pub fn new() -> Self {
+        Self {
+            z: [F::zero(); NP],
+            lam: [F::zero(); MAX_CONSTRAINTS],
+            nu_lo: [F::zero(); NP],
+            nu_hi: [F::zero(); NP],
+        }
+    }
+
+    pub fn reset(&mut self) {
+        let zero = F::zero();
+        self.z.fill(zero);
+        self.lam.fill(zero);
+        self.nu_lo.fill(zero);
+        self.nu_hi.fill(zero);
+    }
+
+    /// Central-path multipliers for the current point: λ_k = μ/g_k, ν = μ/distance.
+    pub fn init_duals(&mut self, p: &Problem<F>, phase: Phase, mu: F, bounds: &Bounds<F>) {
+        let n = p.n_vars();
+        let s = phase.slack(&self.z, n);
+        let lam = &mut self.lam;
+        let mut k = 0;
+        p.for_each_constraint(&self.z[..n], |_, g| {
+            lam[k] = mu / (g + s);
+            k += 1;
+        });
+        for i in 0..n {
+            if bounds.is_free(i) {
+                self.nu_lo[i] = mu / (self.z[i] - bounds.lo[i]);
+                self.nu_hi[i] = mu / (bounds.hi[i] - self.z[i]);
+            } else {
+                self.nu_lo[i] = F::zero();
+                self.nu_hi[i] = F::zero();
+            }
+        }
+        self.nu_lo[n] = F::zero();
+        self.nu_hi[n] = F::zero();
+    }
+
+    /// Steps every multiplier by α along its Newton direction, computed at z (the old point)
+    /// with the primal direction `dir`, keeping each ≥ (1 − τ) of its old value:
+    /// `dλ_k = μ/g_k − λ_k − (λ_k/g_k)·∇g_kᵀ d`, `dν_lo = μ/(u − lo) − ν_lo − ν_lo/(u − lo)·d`,
+    /// `dν_hi = μ/(hi − u) − ν_hi + ν_hi/(hi − u)·d`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_duals(
+        &mut self,
+        p: &Problem<F>,
+        phase: Phase,
+        mu: F,
+        alpha: F,
+        tau: F,
+        dir: &[F; NP],
+        bounds: &Bounds<F>,
+    ) {
+        let n = p.n_vars();
+        let s = phase.slack(&self.z, n);
+        let ds = phase.slack(dir, n);
+        let dt = p.dt;
+        let floor = F::one() - tau;
+        let lam = &mut self.lam;
+        let mut k = 0;
+        p.for_each_constraint_gradient(&self.z[..n], |_, lc| {
+            let g = lc.value + s;
+            let mut jd = ds;
+            for r in 0..lc.n_robots {
+                let i = lc.robots[r];
+                jd += dt * (lc.grad[2 * r] * dir[2 * i] + lc.grad[2 * r + 1] * dir[2 * i + 1]);
+            }
+            let l = lam[k];
+            let dl = mu / g - l - l / g * jd;
+            lam[k] = (l + alpha * dl).fmax(floor * l);
+            k += 1;
+        });
+        for i in 0..n {
+            if !bounds.is_free(i) {
+                continue;
+            }
+            let (a, b) = (self.z[i] - bounds.lo[i], bounds.hi[i] - self.z[i]);
+            let (nl, nh, d) = (self.nu_lo[i], self.nu_hi[i], dir[i]);
+            self.nu_lo[i] = (nl + alpha * (mu / a - nl - nl / a * d)).fmax(floor * nl);
+            self.nu_hi[i] = (nh + alpha * (mu / b - nh + nh / b * d)).fmax(floor * nh);
+        }
+    }
+
+    /// Moves the primal point to the accepted trial point (its first `nn` entries).
+    #[inline]
+    pub fn accept(&mut self, trial: &[F; NP], nn: usize) {
+        self.z[..nn].copy_from_slice(&trial[..nn]);
+    }
+}
+
+/// x clamped into [lo, hi] (maxNum then minNum: NaN goes to lo).
+#[inline]
+pub(super) fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
+    x.fmax(lo).fmin(hi)
+}

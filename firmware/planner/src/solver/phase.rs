@@ -1,0 +1,198 @@
+//! The start and the two phases around the loop: a strictly feasible start by blending toward
+//! zero, or phase 1 (feasibility) first; then phase 2 (optimality); then the returned command.
+
+use crate::capacity::MAX_VARS;
+use crate::problem::Problem;
+use crate::Real;
+
+use super::engine::LoopEnd;
+use super::iterate::clamp;
+use super::safeguards::Damping;
+use super::settings::Settings;
+use super::status::{Solution, SolveError, Status};
+use super::warm::Start;
+use super::Solver;
+
+/// A start is taken as it is once every constraint is ≥ this; phase 1 stops at s ≤ −this.
+pub(super) const INTERIOR_MARGIN: f64 = 1e-4;
+/// ρ of phase 1's proximal term ρ/2·‖u − u₀‖².
+pub(super) const PHASE1_PROX: f64 = 1e-3;
+/// Phase 1's tolerance is never below this.
+const PHASE1_TOL: f64 = 1e-6;
+
+/// Which problem the loop solves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Phase {
+    /// Phase 1: `min s + ρ/2·‖u − u₀‖²  s.t. g_k(u) + s ≥ 0, u ∈ box`, over (u, s): a
+    /// strictly feasible point, or the least-violation command.
+    Feasibility,
+    /// Phase 2: `min f(u)  s.t. g_k(u) ≥ 0, u ∈ box` (eq. 14).
+    Optimality,
+}
+
+impl Phase {
+    /// The phase's variables: the `n` commands, and in phase 1 the slack s after them.
+    #[inline(always)]
+    pub fn n_total(self, n: usize) -> usize {
+        n + (self == Phase::Feasibility) as usize
+    }
+
+    /// The slack s of `z` (phase 1) or 0: each constraint of the phase is g_k + s ≥ 0.
+    #[inline(always)]
+    pub fn slack<F: Real>(self, z: &[F], n: usize) -> F {
+        match self {
+            Phase::Feasibility => z[n],
+            Phase::Optimality => F::zero(),
+        }
+    }
+}
+
+impl<F: Real> Solver<F> {
+    /// The start, phase 1 if it is not strictly feasible, phase 2, the command.
+    pub(super) fn solve_phases(
+        &mut self,
+        p: &Problem<F>,
+        warm: &[F],
+        settings: &Settings<F>,
+        start: Start<F>,
+    ) -> Result<Solution<F>, SolveError> {
+        debug_assert!(settings.validate().is_ok(), "{settings:?}");
+        let n = p.n_vars();
+        self.work.bounds.set(p);
+        let best_min = self.choose_start(p, warm, start.push)?;
+        self.damping = Damping::new();
+        let mut iterations = 0u16;
+        let (mut mu0, mut reuse_duals) = (start.mu0, start.reuse_duals);
+
+        if !(best_min > F::zero()) {
+            if let Some(status) = self.feasibility_phase(p, settings, best_min, &mut iterations) {
+                let kkt = self.kkt_of_last;
+                return self.finish(p, status, iterations, kkt);
+            }
+            // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀.
+            (mu0, reuse_duals) = (settings.mu_init, false);
+        }
+
+        let (tol, cap) = (settings.tolerance, settings.max_iterations);
+        let end = self.run(
+            p,
+            Phase::Optimality,
+            mu0,
+            tol,
+            reuse_duals,
+            &mut iterations,
+            cap,
+        );
+        let kkt = self.kkt_of_last;
+        let status = match end {
+            LoopEnd::Converged => return self.finish(p, Status::Solved, iterations, kkt),
+            LoopEnd::Stopped(status) => status,
+            // Phase 2 has no slack to end on.
+            LoopEnd::Feasible => Status::IterationLimit,
+        };
+        let best = self.work.best;
+        self.it.z[..n].copy_from_slice(&best[..n]);
+        self.finish(p, status, iterations, kkt)
+    }
+
+    /// The start into the iterate: `warm` (non-finite entries as 0) pushed `push` of the box
+    /// width inside the box, blended toward zero (θ = 1, ¾, ½, 0) until every constraint is
+    /// ≥ 10⁻⁴; the blend with the largest smallest constraint. Returns that constraint value.
+    fn choose_start(&mut self, p: &Problem<F>, warm: &[F], push: F) -> Result<F, SolveError> {
+        let n = p.n_vars();
+        let inf = F::lit(f64::INFINITY);
+        let margin = F::lit(INTERIOR_MARGIN);
+        let (bounds, trial) = (&self.work.bounds, &mut self.work.trial);
+        let mut best_min = -inf;
+        // The blends in F before the loop: converting f64 literals inside it would be run-time
+        // soft-float in f32 on the MCU.
+        let blends = [F::one(), F::lit(0.75), F::lit(0.5), F::zero()];
+        for (b, &th) in blends.iter().enumerate() {
+            for k in 0..n {
+                let w = warm
+                    .get(k)
+                    .copied()
+                    .filter(|v| v.finite())
+                    .unwrap_or(F::zero());
+                let inset = push * (bounds.hi[k] - bounds.lo[k]);
+                trial[k] = clamp(th * w, bounds.lo[k] + inset, bounds.hi[k] - inset);
+            }
+            let m = p.min_constraint(&trial[..n]);
+            if !m.finite() && m != inf {
+                return Err(SolveError::NonFinite);
+            }
+            if m > best_min || b == 0 {
+                best_min = m;
+                self.it.z[..n].copy_from_slice(&trial[..n]);
+            }
+            if m >= margin {
+                break;
+            }
+        }
+        Ok(best_min)
+    }
+
+    /// Phase 1 from the start (whose smallest constraint is `best_min` ≤ 0), with
+    /// s = 1 − `best_min`. `None`: a strictly feasible point, on to phase 2. Otherwise the
+    /// status to return with phase 1's last iterate: `Infeasible` if phase 1 converged.
+    fn feasibility_phase(
+        &mut self,
+        p: &Problem<F>,
+        settings: &Settings<F>,
+        best_min: F,
+        iterations: &mut u16,
+    ) -> Option<Status> {
+        let n = p.n_vars();
+        self.work.z_ref[..n].copy_from_slice(&self.it.z[..n]);
+        self.it.z[n] = F::one() - best_min;
+        let tol1 = settings.tolerance.fmax(F::lit(PHASE1_TOL));
+        let cap = settings.max_iterations;
+        let end = self.run(
+            p,
+            Phase::Feasibility,
+            settings.mu_init,
+            tol1,
+            false,
+            iterations,
+            cap,
+        );
+        let feasible = end == LoopEnd::Feasible
+            || (self.it.z[n] < F::zero() && p.min_constraint(&self.it.z[..n]) > F::zero());
+        if feasible {
+            return None;
+        }
+        match end {
+            LoopEnd::Converged => Some(Status::Infeasible),
+            LoopEnd::Stopped(status) => Some(status),
+            LoopEnd::Feasible => None,
+        }
+    }
+
+    /// The solution at the iterate: its commands projected onto the box (a last safeguard),
+    /// f and the smallest constraint there. A non-finite command is the error `NonFinite`.
+    fn finish(
+        &self,
+        p: &Problem<F>,
+        status: Status,
+        iterations: u16,
+        kkt: F,
+    ) -> Result<Solution<F>, SolveError> {
+        let n = p.n_vars();
+        let mut commands = [F::zero(); MAX_VARS];
+        for k in 0..n {
+            let v = self.it.z[k];
+            if !v.finite() {
+                return Err(SolveError::NonFinite);
+            }
+            commands[k] = clamp(v, p.lower[k], p.upper[k]);
+        }
+        Ok(Solution {
+            commands,
+            status,
+            iterations,
+            objective: p.objective(&commands[..n]),
+            kkt_residual: kkt,
+            min_constraint: p.min_constraint(&commands[..n]),
+        })
+    }
+}

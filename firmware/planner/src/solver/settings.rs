@@ -1,0 +1,94 @@
+//! The solver's settings, and the one check of them.
+
+use crate::Real;
+
+/// Solver settings.
+///
+/// The solver assumes them valid ([`Settings::validate`]); the planner's are checked once, by
+/// `Config::validate` (tolerance and iteration cap) when the Config is applied, and the μ₀ are
+/// the defaults. Debug builds assert the check on every solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings<F> {
+    /// KKT-residual tolerance.
+    pub tolerance: F,
+    /// Newton-iteration cap per solve.
+    pub max_iterations: u16,
+    /// Initial barrier parameter μ₀ of a cold start.
+    pub mu_init: F,
+    /// μ₀ of a warm start ([`Solver::solve_warm`](super::Solver::solve_warm)), where the
+    /// previous solution and its multipliers are close to the new optimum.
+    pub mu_warm: F,
+    /// [`Solver::solve`](super::Solver::solve) tries a second start when a robot ends at rest
+    /// (see there). Off by default; `host solve` turns it on. At most triples the work of a
+    /// cold solve.
+    pub second_start: bool,
+}
+
+impl<F: Real> Default for Settings<F> {
+    fn default() -> Self {
+        Self {
+            tolerance: F::default_tolerance(),
+            max_iterations: 50,
+            mu_init: F::lit(1e-1),
+            mu_warm: F::lit(1e-3),
+            second_start: false,
+        }
+    }
+}
+
+/// A setting the solver cannot work with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SettingsError {
+    /// `tolerance` is not finite and positive.
+    Tolerance,
+    /// `mu_init` or `mu_warm` is not finite and positive.
+    Mu,
+}
+
+impl core::fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            SettingsError::Tolerance => "solver tolerance: not finite and positive",
+            SettingsError::Mu => "solver mu_init or mu_warm: not finite and positive",
+        })
+    }
+}
+
+impl core::error::Error for SettingsError {}
+
+impl<F: Real> Settings<F> {
+    /// Checks what the solver assumes: a finite positive tolerance (μ ends at a tenth of it)
+    /// and finite positive μ₀. Any iteration cap is valid (0 returns the start as
+    /// `IterationLimit`).
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let positive = |x: F| x.finite() && x > F::zero();
+        if !positive(self.tolerance) {
+            return Err(SettingsError::Tolerance);
+        }
+        if !positive(self.mu_init) || !positive(self.mu_warm) {
+            return Err(SettingsError::Mu);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid_and_bad_values_are_named() {
+        assert_eq!(Settings::<f64>::default().validate(), Ok(()));
+        assert_eq!(Settings::<f32>::default().validate(), Ok(()));
+        let bad_tol = Settings {
+            tolerance: f64::NAN,
+            ..Settings::default()
+        };
+        assert_eq!(bad_tol.validate(), Err(SettingsError::Tolerance));
+        let bad_mu = Settings {
+            mu_warm: 0.0f32,
+            ..Settings::default()
+        };
+        assert_eq!(bad_mu.validate(), Err(SettingsError::Mu));
+    }
+}

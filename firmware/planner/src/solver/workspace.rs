@@ -1,0 +1,49 @@
+//! The solver's scratch buffers: allocated once (inside the [`Solver`](super::Solver)),
+//! rewritten by every solve, and never read across solves.
+
+use crate::capacity::MAX_VARS_PHASE1 as NP;
+use crate::Real;
+
+use super::iterate::Bounds;
+use super::kkt::KktSystem;
+
+/// Every scratch buffer of a solve.
+///
+/// The Newton system (two packed 33 × 33 matrices, five vectors and the free-variable list),
+/// the box (two vectors) and three points: 2·561 + 10·33 scalars and 33 bytes at full
+/// capacity.
+#[derive(Clone)]
+pub(super) struct Workspace<F: Real> {
+    /// The condensed Newton system and its factor.
+    pub kkt: KktSystem<F>,
+    /// This solve's box.
+    pub bounds: Bounds<F>,
+    /// The line search's trial point z + α·d.
+    pub trial: [F; NP],
+    /// The best feasible iterate of phase 2 (lowest f).
+    pub best: [F; NP],
+    /// Phase 1's proximal centre u₀ (the start).
+    pub z_ref: [F; NP],
+}
+
+impl<F: Real> Workspace<F> {
+    pub fn new() -> Self {
+        let z = [F::zero(); NP];
+        Self {
+            kkt: KktSystem::new(),
+            bounds: Bounds::new(),
+            trial: z,
+            best: z,
+            z_ref: z,
+        }
+    }
+
+    /// Back to [`Workspace::new`], in place.
+    pub fn reset(&mut self) {
+        self.kkt.reset();
+        self.bounds.reset();
+        self.trial.fill(F::zero());
+        self.best.fill(F::zero());
+        self.z_ref.fill(F::zero());
+    }
+}
