@@ -67,3 +67,23 @@ fn heartbeat_frame_matches_the_worked_example_in_spec() {
     let w = wire(&Message::Heartbeat);
     assert_eq!(w, [0x08, 0x17, 0xb3, 0x02, 0x8d, 0x8a, 0x67, 0x0a, 0x00]);
 }
+
+#[test]
+fn every_status_has_its_pinned_code() {
+    // SPEC.md 5.5: a status is its code, one byte; Stalled and NumericalFault were appended,
+    // so the codes of the others did not change.
+    let codes = [
+        (Status::Solved, 0u8),
+        (Status::IterationLimit, 1),
+        (Status::Infeasible, 2),
+        (Status::NotConfigured, 3),
+        (Status::InputRejected, 4),
+        (Status::Stalled, 5),
+        (Status::NumericalFault, 6),
+    ];
+    for (status, code) in codes {
+        let mut buf = [0u8; 4];
+        let bytes = postcard::to_slice(&status, &mut buf).unwrap();
+        assert_eq!(bytes, [code], "{status:?}");
+    }
+}

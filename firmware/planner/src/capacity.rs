@@ -1,7 +1,9 @@
 //! Compile-time capacities. Counts are runtime values checked against these by validation.
 //!
 //! They size every buffer in the crate, so the planner's memory is fixed at build time:
-//! the largest object is the solver's dense Newton matrix, `(2·MAX_ROBOTS + 1)²` scalars.
+//! the largest objects are the solver's multipliers, one per constraint ([`MAX_CONSTRAINTS`]),
+//! and its two Newton matrices, symmetric and packed: `(2M + 1)(2M + 2)/2` scalars each for
+//! M = [`MAX_ROBOTS`] (see [`crate::linalg`]).
 
 /// Robots in the team.
 pub const MAX_ROBOTS: usize = 16;

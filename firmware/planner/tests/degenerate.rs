@@ -182,3 +182,28 @@ fn non_finite_data_is_a_typed_error_not_a_panic() {
         "{r:?}"
     );
 }
+
+/// An objective that is not finite at a strictly feasible start (a target whose information is
+/// NaN, the constraints finite): φ_μ is not finite there, so no step can be tested. The solve
+/// is `Stalled`, not `IterationLimit`, and still returns finite commands inside the box.
+#[test]
+fn a_non_finite_objective_is_a_stall_with_commands_in_the_box() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let size = random_size(&mut rng);
+    let mut inst = random_instance(&mut rng, size);
+    assert!(!inst.terms.is_empty());
+    inst.terms[0].prior_info = nalgebra::Matrix2::repeat(f64::NAN);
+    let p = Problem::new(&inst.cfg, &inst.positions, inst.mask, &inst.terms);
+    let n = p.n_vars();
+    let sol = Solver::<f64>::new()
+        .solve(&p, &vec![0.0; n], &Settings::default())
+        .expect("the start is finite");
+    assert_eq!(sol.status, Status::Stalled, "{sol:?}");
+    for k in 0..n {
+        let u = sol.commands[k];
+        assert!(
+            u.is_finite() && u >= p.lower[k] && u <= p.upper[k],
+            "u[{k}] = {u}"
+        );
+    }
+}
