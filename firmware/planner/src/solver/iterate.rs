@@ -9,6 +9,7 @@ use super::phase::Phase;
 /// The command box of one solve, with the phase-1 slack's (unbounded) entry after the
 /// commands.
 #[derive(Clone)]
+#[repr(C)]
 pub(super) struct Bounds<F> {
     pub lo: [F; NP],
     pub hi: [F; NP],
@@ -48,14 +49,19 @@ impl<F: Real> Bounds<F> {
 
 /// The primal-dual point: z = (u, s) (s only in phase 1), λ for the constraints, ν_lo and ν_hi
 /// for the box. Always strictly feasible: g_k(u) + s > 0 and lo < u < hi.
+///
+/// `repr(C)`, the layout as declared, with [`Solver`](super::Solver)'s and the workspace's: the
+/// vectors of a per-variable loop stay close together (the M4F's `vldr` reaches ±1 KiB from a
+/// base register), which the f32 MCU tick's instruction count depends on.
 #[derive(Clone)]
+#[repr(C)]
 pub(super) struct Iterate<F> {
-    /// Commands `[u_0x, u_0y, …]` then, in phase 1, the slack s.
-    pub z: [F; NP],
     /// One multiplier per constraint, in the problem's constraint order.
     pub lam: [F; MAX_CONSTRAINTS],
     pub nu_lo: [F; NP],
     pub nu_hi: [F; NP],
+    /// Commands `[u_0x, u_0y, …]` then, in phase 1, the slack s.
+    pub z: [F; NP],
 }
 
 impl<F: Real> Iterate<F> {

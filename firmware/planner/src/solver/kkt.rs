@@ -53,12 +53,11 @@ struct Complementarity<F> {
 }
 
 /// The condensed Newton system at the iterate, and its solution.
+///
+/// `repr(C)` (see [`Iterate`](super::iterate::Iterate)): the vectors first, the matrices after.
 #[derive(Clone)]
+#[repr(C)]
 pub(super) struct KktSystem<F: Real> {
-    /// The Newton matrix (lower triangle over all variables).
-    pub hess: SymMatrix<F>,
-    /// Its regularised Cholesky factor over the free variables.
-    factor: SymMatrix<F>,
     /// ∇f (phase 1: ∇ of s + ρ/2‖u − u₀‖²).
     grad_f: [F; NP],
     /// ∇B = −Σ ∇g_k/g_k − 1/(u − lo) + 1/(hi − u): ∇φ_μ = grad_f + μ·grad_b.
@@ -67,6 +66,10 @@ pub(super) struct KktSystem<F: Real> {
     pub grad: [F; NP],
     /// The Newton direction d.
     pub dir: [F; NP],
+    /// The Newton matrix (lower triangle over all variables).
+    pub hess: SymMatrix<F>,
+    /// Its regularised Cholesky factor over the free variables.
+    factor: SymMatrix<F>,
     /// The free variables, in order.
     free: [u8; NP],
     /// Largest diagonal entry of the objective's Hessian at the iterate: the scale of the
@@ -348,6 +351,9 @@ impl<F: Real> KktSystem<F> {
 
     /// Cholesky of the free block + τI, from τ = `damping`, ×8 per failure (from 0: 10⁻⁴ × the
     /// largest diagonal entry, or a third of the last τ `reg`); returns the last τ tried.
+    /// Not inlined: the factorisation's loops get the registers to themselves (fewer
+    /// instructions per MCU tick).
+    #[inline(never)]
     fn factorise(&mut self, m: usize, nn: usize, damping: F, reg: F) -> F {
         let mut tau = damping;
         // Usually every variable is free and the free block is the leading block.

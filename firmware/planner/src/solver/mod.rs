@@ -138,11 +138,12 @@ use workspace::Workspace;
 /// twelve vectors of 2M + 1 = 33 scalars and one multiplier per constraint: 2·561 + 12·33 +
 /// 2 168 = 3 686 scalars (14.4 KiB in f32).
 #[derive(Clone)]
+#[repr(C)]
 pub struct Solver<F: Real> {
-    /// Scratch: the Newton system, the box, the trial and best points (rebuilt every solve).
-    work: Workspace<F>,
     /// The primal-dual point; its multipliers are the next solve's warm start.
     it: Iterate<F>,
+    /// Scratch: the Newton system, the box, the trial and best points (rebuilt every solve).
+    work: Workspace<F>,
     /// What else survives between solves: the last layout and status, the last τ.
     warm: WarmStart<F>,
     /// Levenberg–Marquardt damping: per solve, carried from phase 1 into phase 2.

@@ -21,20 +21,23 @@ pub(super) const PHASE1_PROX: f64 = 1e-3;
 const PHASE1_TOL: f64 = 1e-6;
 
 /// Which problem the loop solves.
+///
+/// The discriminant is the number of slack variables (`n_total` adds it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
 pub(super) enum Phase {
     /// Phase 1: `min s + ρ/2·‖u − u₀‖²  s.t. g_k(u) + s ≥ 0, u ∈ box`, over (u, s): a
     /// strictly feasible point, or the least-violation command.
-    Feasibility,
+    Feasibility = 1,
     /// Phase 2: `min f(u)  s.t. g_k(u) ≥ 0, u ∈ box` (eq. 14).
-    Optimality,
+    Optimality = 0,
 }
 
 impl Phase {
     /// The phase's variables: the `n` commands, and in phase 1 the slack s after them.
     #[inline(always)]
     pub fn n_total(self, n: usize) -> usize {
-        n + (self == Phase::Feasibility) as usize
+        n + self as usize
     }
 
     /// The slack s of `z` (phase 1) or 0: each constraint of the phase is g_k + s ≥ 0.

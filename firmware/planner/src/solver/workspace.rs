@@ -12,14 +12,18 @@ use super::kkt::KktSystem;
 /// The Newton system (two packed 33 × 33 matrices, five vectors and the free-variable list),
 /// the box (two vectors) and three points: 2·561 + 10·33 scalars and 33 bytes at full
 /// capacity.
+///
+/// `repr(C)` (see [`Iterate`](super::iterate::Iterate)): the box, the trial point and the
+/// Newton system's vectors follow the iterate.
 #[derive(Clone)]
+#[repr(C)]
 pub(super) struct Workspace<F: Real> {
-    /// The condensed Newton system and its factor.
-    pub kkt: KktSystem<F>,
     /// This solve's box.
     pub bounds: Bounds<F>,
     /// The line search's trial point z + α·d.
     pub trial: [F; NP],
+    /// The condensed Newton system and its factor.
+    pub kkt: KktSystem<F>,
     /// The best feasible iterate of phase 2 (lowest f).
     pub best: [F; NP],
     /// Phase 1's proximal centre u₀ (the start).
