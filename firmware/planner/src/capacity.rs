@@ -1,8 +1,9 @@
 //! Compile-time capacities. Counts are runtime values checked against these by validation.
 //!
-//! They size every buffer in the crate, so the planner's memory is fixed at build time: the
-//! largest objects are the solver's packed symmetric Newton matrix and its factor,
-//! `(2·MAX_ROBOTS + 1)(2·MAX_ROBOTS + 2)/2` scalars each, and one multiplier per constraint.
+//! They size every buffer in the crate, so the planner's memory is fixed at build time:
+//! the largest objects are the solver's multipliers, one per constraint ([`MAX_CONSTRAINTS`]),
+//! and its two Newton matrices, symmetric and packed: `(2M + 1)(2M + 2)/2` scalars each for
+//! M = [`MAX_ROBOTS`] (see [`crate::linalg`]).
 //!
 //! The mission's capacities are the wire protocol's, defined once in [`protocol`]: a Config or
 //! a TickInput that the wire can carry always fits the planner, and nothing is truncated.

@@ -30,7 +30,7 @@ use crate::model::{Config, ConfigError, Reason};
 use crate::solver::Status;
 use crate::tick::{Planner, TickError, TickStatus};
 use crate::wire;
-use crate::Real;
+use crate::{Kernel, Real};
 
 /// Measures a tick's cost: CPU cycles on the MCU (SysTick), microseconds on the host.
 pub trait CostClock {
@@ -73,7 +73,7 @@ pub struct Server<F: Real> {
     stats: ServerStats,
 }
 
-impl<F: Real> Default for Server<F> {
+impl<F: Kernel> Default for Server<F> {
     fn default() -> Self {
         Self::new()
     }
@@ -85,7 +85,7 @@ fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
     Message::Nack(Nack::describing(code, detail))
 }
 
-impl<F: Real> Server<F> {
+impl<F: Kernel> Server<F> {
     pub fn new() -> Self {
         Self {
             // Not `expect`: its message would format the error with Debug (core::fmt on the MCU).
@@ -202,8 +202,11 @@ impl<F: Real> Server<F> {
                 let status = match out.status {
                     TickStatus::Planned(Status::Solved) => protocol::Status::Solved,
                     TickStatus::Planned(Status::IterationLimit) => protocol::Status::IterationLimit,
-                    TickStatus::Planned(Status::Infeasible) | TickStatus::SolverFault => {
-                        protocol::Status::Infeasible
+                    TickStatus::Planned(Status::Infeasible) => protocol::Status::Infeasible,
+                    TickStatus::Planned(Status::Stalled) => protocol::Status::Stalled,
+                    // A non-finite residual (best iterate) or a non-finite problem (stop).
+                    TickStatus::Planned(Status::NumericalFault) | TickStatus::SolverFault => {
+                        protocol::Status::NumericalFault
                     }
                 };
                 let commands: Vec<Command, { protocol::MAX_ROBOTS }> = out
@@ -258,7 +261,7 @@ pub fn run<T, F>(
 ) -> Result<Infallible, ServeError<T::Error>>
 where
     T: embedded_io::Read + embedded_io::Write,
-    F: Real,
+    F: Kernel,
 {
     loop {
         // The received message is looked at where `recv` put it, not moved out: on the MCU a
@@ -281,7 +284,7 @@ where
 /// planner reads it (the same values as [`wire::parse_tick`]), not into a
 /// [`crate::tick::TickInput`] first,
 /// which would be 1.75 KB of stack in f32.
-pub(crate) fn tick_wire<F: Real>(
+pub(crate) fn tick_wire<F: Kernel>(
     planner: &mut Planner<F>,
     seq: u32,
     t: &protocol::TickInput,

@@ -27,7 +27,7 @@ use crate::model::{Config, ConfigError};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status};
-use crate::Real;
+use crate::{Kernel, Real};
 
 /// Zones reported per robot: sensing zones first, then communication zones.
 pub const MAX_ZONES: usize = MAX_SENSING_ZONES + MAX_COMM_ZONES;
@@ -174,7 +174,7 @@ pub struct Planner<F: Real> {
     stats: PlannerStats,
 }
 
-impl<F: Real> Planner<F> {
+impl<F: Kernel> Planner<F> {
     /// A planner for a validated config.
     pub fn new(config: Config<F>) -> Result<Self, ConfigError> {
         config.validate()?;
