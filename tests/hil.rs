@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use hil_sim::link::SerialLink;
-use hil_sim::run::{run, Answer, RunOptions};
+use hil_sim::link::serial::SerialLink;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use hil_sim::session::{run, Answer, RunOptions};
 use planner::serve::{config_from_wire, tick_from_wire};
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
@@ -179,7 +179,7 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
         stdout.contains("emulated instructions per tick"),
         "{stdout}"
     );
-    for f in hil_sim::output::FILES {
+    for f in hil_sim::report::output::FILES {
         assert!(out.join(f).is_file(), "{f} missing");
     }
 

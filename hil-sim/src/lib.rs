@@ -6,28 +6,27 @@
 //!                      └──── advance ◀── commands ◀── TickOutput ◀┘
 //! ```
 //!
+//! Modules by role, bottom up; each uses only those above it in this list:
 //! - [`scenario`]: scenario files, their validation, the built-in scenarios;
-//! - [`baseline`]: the planner variants (risk-aware, risk-neutral, worst-case);
-//! - [`exact_risk`]: the exact probability of each robot's move being attacked (quadrature);
-//! - [`world`]: targets, robots, sensors, the zones' attacks (the truth the planner never sees).
-//! - [`fault`]: fault injection (drop, corrupt, duplicate, delay, outage) on a link's bytes;
-//! - [`link`]: links to the planner (in-process, pty, serial device), all through `protocol`;
-//! - [`run`]: the session and the tick loop, faults and failsafes, the host-side EKF mirror;
-//! - [`metrics`]: the figures that compare runs; [`experiment`]: the paper's Fig. 2 and 3 as
-//!   rows of runs; [`sweep`]: Monte Carlo over seeds;
-//! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv; [`plot`]: the PNGs.
+//! - [`world`]: targets, robots, sensors, the zones' attacks (the truth the planner never sees);
+//! - [`risk`]: the planner variants judged ([`risk::baseline`]: risk-aware, risk-neutral,
+//!   worst-case) and the exact probability of each robot's move being attacked
+//!   ([`risk::exact`], quadrature);
+//! - [`link`]: links to the planner (in-process, pty, serial device, QEMU), all through
+//!   `protocol`, their byte ports and the fault injector on them;
+//! - [`session`]: the session with the planner (Hello, Config), the tick loop, its failsafe, the
+//!   host-side EKF mirror, and the run's log;
+//! - [`report`]: summary.json, ticks.csv, targets.csv, events.csv ([`report::output`]), the
+//!   figures that compare runs ([`report::metrics`]), the PNGs ([`report::plot`]);
+//! - [`study`]: the paper's Fig. 2 and 3 as rows of runs ([`study::experiment`]), Monte Carlo
+//!   over seeds ([`study::sweep`]).
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
-pub mod baseline;
-pub mod exact_risk;
-pub mod experiment;
-pub mod fault;
 pub mod link;
-pub mod metrics;
-pub mod output;
-pub mod plot;
-pub mod run;
+pub mod report;
+pub mod risk;
 pub mod scenario;
-pub mod sweep;
+pub mod session;
+pub mod study;
 pub mod world;

@@ -4,10 +4,10 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
-use hil_sim::link::InProcLink;
-use hil_sim::output::write_all;
-use hil_sim::run::{run, Answer, EventKind, RunLog, RunOptions};
+use hil_sim::link::inproc::InProcLink;
+use hil_sim::report::output::write_all;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use hil_sim::session::{run, Answer, EventKind, RunLog, RunOptions};
 use protocol::units::mps_from_mm_s;
 use protocol::TickOutput;
 

@@ -10,13 +10,13 @@
 //!
 //! `VIGIL_SOAK=1` runs more seeds for the experiment claims (20 instead of 4).
 
-use hil_sim::baseline::PlannerKind;
-use hil_sim::experiment::{Experiment, RowRun};
-use hil_sim::metrics::run_inproc;
-use hil_sim::output::Summary;
-use hil_sim::run::RunOptions;
+use hil_sim::report::metrics::run_inproc;
+use hil_sim::report::output::Summary;
+use hil_sim::risk::baseline::PlannerKind;
 use hil_sim::scenario::{Scenario, BUILTIN};
-use hil_sim::sweep::sweep;
+use hil_sim::session::RunOptions;
+use hil_sim::study::experiment::{Experiment, RowRun};
+use hil_sim::study::sweep::sweep;
 
 fn seeds() -> std::ops::Range<u64> {
     if std::env::var_os("VIGIL_SOAK").is_some() {
@@ -100,7 +100,7 @@ fn fig3_the_robots_split_into_two_pairs_one_per_target() {
             );
             // And each pair stays with its target: the robots nearest each target at the end
             // are the ones nearest it at the middle of the run.
-            let nearest = |t: &hil_sim::run::TickRecord| -> Vec<usize> {
+            let nearest = |t: &hil_sim::session::TickRecord| -> Vec<usize> {
                 t.robots
                     .iter()
                     .map(|r| {
@@ -132,7 +132,7 @@ fn the_exact_risk_is_within_the_bound_at_every_solved_tick_of_every_builtin_scen
         .iter()
         .map(|(name, text)| Scenario::from_toml(text).unwrap_or_else(|e| panic!("{name}: {e}")))
         .collect();
-    for (name, _) in hil_sim::experiment::BUILTIN_EXPERIMENTS {
+    for (name, _) in hil_sim::study::experiment::BUILTIN_EXPERIMENTS {
         let e = Experiment::builtin(name).unwrap().unwrap();
         scenarios.extend(e.rows.into_iter().map(|r| r.scenario));
     }

@@ -1,7 +1,7 @@
 //! The risk guarantee on random solver instances, checked by an independent method: for the
 //! commands the solver returns, the exact probability that a sensing zone's centre lies within
 //! r of the robot's next position is ≤ ε₁, and that a jammer lies within δ₂·c* is ≤ 1 − ε₂.
-//! The probability is [`hil_sim::exact_risk`]'s quadrature, the same that fills `ticks.csv`
+//! The probability is [`hil_sim::risk::exact`]'s quadrature, the same that fills `ticks.csv`
 //! (its accuracy is tested in that module). The instances are the planner's random test
 //! instances (`firmware/planner/tests/common`).
 #![allow(clippy::needless_range_loop)]
@@ -10,7 +10,7 @@
 mod common;
 
 use common::{random_instance, Instance, Size};
-use hil_sim::exact_risk::DiscProbability;
+use hil_sim::risk::exact::DiscProbability;
 use nalgebra::{Matrix2, Vector2};
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};

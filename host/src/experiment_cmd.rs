@@ -1,11 +1,11 @@
 //! `host experiment fig2|fig3`: the paper's experiments, three rows each, with a figure and a
-//! results table (`hil_sim::experiment`).
+//! results table (`hil_sim::study::experiment`).
 
 use std::path::PathBuf;
 
 use clap::Args;
-use hil_sim::baseline::PlannerKind;
-use hil_sim::experiment::{markdown_table, write, Experiment, BUILTIN_EXPERIMENTS};
+use hil_sim::risk::baseline::PlannerKind;
+use hil_sim::study::experiment::{markdown_table, write, Experiment, BUILTIN_EXPERIMENTS};
 
 use crate::sil::{load_named, SilError};
 

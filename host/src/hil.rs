@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::{ArgGroup, Args};
-use hil_sim::link::{Link, PtyLink, SerialLink};
-use hil_sim::output::Summary;
+use hil_sim::link::serial::{PtyLink, SerialLink};
+use hil_sim::link::Link;
+use hil_sim::report::output::Summary;
 use qemu_link::{build_firmware, QemuLink};
 
 use crate::sil::{execute, run_err, ScenarioArgs, SilError, F32_TOLERANCE};

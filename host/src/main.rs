@@ -78,7 +78,7 @@ fn out_line(text: &str) -> ExitCode {
 }
 
 /// The end of `host sil` and `host hil`: the summary table, or the error and its exit code.
-fn finish(result: Result<(hil_sim::output::Summary, PathBuf), sil::SilError>) -> ExitCode {
+fn finish(result: Result<(hil_sim::report::output::Summary, PathBuf), sil::SilError>) -> ExitCode {
     match result {
         Ok((summary, out)) => out_line(&sil::table(&summary, &out)),
         Err(sil::SilError::Scenario(e)) => {
@@ -134,8 +134,8 @@ fn main() -> ExitCode {
                 }
             }
             text += "\nexperiments (host experiment NAME):\n";
-            for (name, _) in hil_sim::experiment::BUILTIN_EXPERIMENTS {
-                match hil_sim::experiment::Experiment::builtin(name) {
+            for (name, _) in hil_sim::study::experiment::BUILTIN_EXPERIMENTS {
+                match hil_sim::study::experiment::Experiment::builtin(name) {
                     Some(Ok(e)) => text += &format!("{name:<12} {}\n", e.title),
                     Some(Err(e)) => text += &format!("{name:<12} (invalid: {e})\n"),
                     None => {}

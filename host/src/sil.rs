@@ -7,12 +7,14 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
-use hil_sim::baseline::PlannerKind;
-use hil_sim::fault::FaultConfig;
-use hil_sim::link::{InProcLink, Link, PtyLink};
-use hil_sim::output::{write_all, Summary};
-use hil_sim::run::{run, RunOptions};
+use hil_sim::link::fault::FaultConfig;
+use hil_sim::link::inproc::InProcLink;
+use hil_sim::link::serial::PtyLink;
+use hil_sim::link::Link;
+use hil_sim::report::output::{write_all, Summary};
+use hil_sim::risk::baseline::PlannerKind;
 use hil_sim::scenario::{Scenario, BUILTIN, DEFAULT_SCENARIO};
+use hil_sim::session::{run, RunOptions};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// Which link to the planner.

@@ -1,11 +1,11 @@
 //! `host sweep`: Monte Carlo over seeds for one scenario and one or more planner variants
-//! (`hil_sim::sweep`), in parallel, with a progress bar.
+//! (`hil_sim::study::sweep`), in parallel, with a progress bar.
 
 use std::path::PathBuf;
 
 use clap::Args;
-use hil_sim::baseline::PlannerKind;
-use hil_sim::sweep::sweep;
+use hil_sim::risk::baseline::PlannerKind;
+use hil_sim::study::sweep::sweep;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::sil::{load_scenario, SilError};
@@ -90,7 +90,9 @@ pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
     .map_err(csv_err)?;
     for r in &result.all {
         let m = r.metrics.as_ref();
-        let num = |f: &dyn Fn(&hil_sim::metrics::RunMetrics) -> String| m.map_or(String::new(), f);
+        let num = |f: &dyn Fn(&hil_sim::report::metrics::RunMetrics) -> String| {
+            m.map_or(String::new(), f)
+        };
         w.write_record([
             r.planner.to_string(),
             r.seed.to_string(),

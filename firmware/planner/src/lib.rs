@@ -18,6 +18,8 @@
 //! - [`model`]: the configuration (robots, sensor, targets, zones, weights) and its validation;
 //! - [`measurement`]: the range–bearing sensor, its information and derivatives;
 //! - [`ekf`]: one extended Kalman filter per target;
+//! - [`estimate`]: the filter bank of a tick (predict to the input's time, apply the
+//!   measurements that pass the entry checks), shared by the planner and the host's mirror;
 //! - [`risk`]: the chance constraints (eqs. 8–13) and [`erfinv`];
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
 //! - [`linalg`]: packed symmetric matrices and their Cholesky factorisation;
@@ -39,6 +41,7 @@
 pub mod capacity;
 pub mod ekf;
 pub mod erfinv;
+pub mod estimate;
 pub mod linalg;
 pub mod measurement;
 pub mod model;

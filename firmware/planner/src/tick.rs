@@ -6,7 +6,8 @@
 //!    unknown robot or target, or comes from a robot whose sensor is reported broken, is
 //!    dropped and counted, and never reaches the EKF or the solver (a dropped position is
 //!    replaced by the last known one);
-//! 3. EKF: predict every target to the input's time, then apply the accepted measurements;
+//! 3. EKF ([`Estimator::step`]): predict every target to the input's time, then apply the
+//!    accepted measurements;
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
 //! 5. solve, warm-started from the previous tick's commands;
@@ -23,6 +24,8 @@ use crate::capacity::{
     MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
 };
 use crate::ekf::TargetFilter;
+use crate::estimate::Estimator;
+pub use crate::estimate::MeasurementInput;
 use crate::model::{Config, ConfigError};
 use crate::problem::{Problem, TargetTerm};
 use crate::solver::{Settings, Solver, Status};
@@ -41,17 +44,6 @@ pub struct RobotInput<F> {
     pub sensor_ok: bool,
     /// The robot's link worked last tick (it was not jammed).
     pub link_ok: bool,
-}
-
-/// One range–bearing measurement.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MeasurementInput<F> {
-    pub robot: u8,
-    pub target: u8,
-    /// Range (m).
-    pub range: F,
-    /// Bearing (rad), world frame.
-    pub bearing: F,
 }
 
 /// What arrives each tick.
@@ -164,8 +156,7 @@ pub struct PlannerStats {
 /// The planner: config, target filters, warm start, solver workspace.
 pub struct Planner<F: Real> {
     config: Config<F>,
-    filters: Vec<TargetFilter<F>, MAX_TARGETS>,
-    last_time: Option<F>,
+    estimator: Estimator<F>,
     last_seq: Option<u32>,
     positions: [Option<Vector2<F>>; MAX_ROBOTS],
     warm: [F; MAX_VARS],
@@ -177,11 +168,9 @@ impl<F: Real> Planner<F> {
     /// A planner for a validated config.
     pub fn new(config: Config<F>) -> Result<Self, ConfigError> {
         config.validate()?;
-        let filters = config.targets.iter().map(TargetFilter::new).collect();
         Ok(Self {
+            estimator: Estimator::new(&config),
             config,
-            filters,
-            last_time: None,
             last_seq: None,
             positions: [None; MAX_ROBOTS],
             warm: [F::zero(); MAX_VARS],
@@ -198,13 +187,8 @@ impl<F: Real> Planner<F> {
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
         // In place, not through a collected temporary (stack on the MCU's Config path).
-        self.filters.clear();
-        for t in config.targets.iter() {
-            // Both hold at most MAX_TARGETS.
-            let _ = self.filters.push(TargetFilter::new(t));
-        }
+        self.estimator.reset(config);
         self.config.clone_from(config);
-        self.last_time = None;
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
@@ -234,7 +218,7 @@ impl<F: Real> Planner<F> {
     }
 
     pub fn filters(&self) -> &[TargetFilter<F>] {
-        &self.filters
+        self.estimator.filters()
     }
 
     pub fn stats(&self) -> PlannerStats {
@@ -282,7 +266,7 @@ impl<F: Real> Planner<F> {
                 expected: n as u8,
             });
         }
-        if !time.finite() || self.last_time.is_some_and(|t| time <= t) {
+        if !self.estimator.accepts(time) {
             return Err(TickError::Time);
         }
         // Entry checks: positions.
@@ -306,38 +290,26 @@ impl<F: Real> Planner<F> {
         for i in 0..n {
             self.positions[i] = Some(positions[i]);
         }
+        // The EKF: predict to the input's time, apply the accepted measurements.
+        rejected += self.estimator.step(
+            &self.config,
+            time,
+            &positions[..n],
+            sensing_mask,
+            measurements,
+        );
         let (period, motion, q) = (
             self.config.dt,
             self.config.motion,
             self.config.process_noise,
         );
-        if let Some(last) = self.last_time {
-            let elapsed = time - last;
-            for f in self.filters.iter_mut() {
-                *f = f.predicted(elapsed, period, motion, q);
-            }
-        }
-        self.last_time = Some(time);
-        for m in measurements {
-            let (ri, ti) = (m.robot as usize, m.target as usize);
-            let ok = ri < n
-                && ti < self.filters.len()
-                && sensing_mask & (1 << ri) != 0
-                && m.range.finite()
-                && m.range >= F::zero()
-                && m.bearing.finite();
-            if !(ok
-                && self.filters[ti].update(&self.config.sensor, &positions[ri], m.range, m.bearing))
-            {
-                rejected += 1;
-            }
-        }
+        let filters = self.estimator.filters();
         self.stats.rejected_entries += rejected as u32;
         self.stats.ticks += 1;
 
         // Plan one period ahead.
         let mut terms: Vec<TargetTerm<F>, MAX_TARGETS> = Vec::new();
-        for f in self.filters.iter() {
+        for f in filters.iter() {
             let ahead = f.predicted(period, period, motion, q);
             if let Some(t) = TargetTerm::new(ahead.position(), ahead.position_cov()) {
                 let _ = terms.push(t);
@@ -363,7 +335,7 @@ impl<F: Real> Planner<F> {
             iterations: 0,
             objective: F::zero(),
             kkt_residual: F::zero(),
-            traces: self.filters.iter().map(|f| f.position_trace()).collect(),
+            traces: filters.iter().map(|f| f.position_trace()).collect(),
             planned_traces: Vec::new(),
             rejected_entries: rejected,
         };

@@ -9,11 +9,11 @@ use std::path::Path;
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use crate::fault::FaultCounts;
+use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
-use crate::plot;
-use crate::run::{Answer, RunLog, TickRecord};
+use crate::report::plot;
 use crate::scenario::Scenario;
+use crate::session::{Answer, RunLog, TickRecord};
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -139,7 +139,7 @@ pub struct ZoneRisk {
 }
 
 impl ZoneRisk {
-    fn of(log: &RunLog, bound: f64, risk: impl Fn(&crate::exact_risk::RobotRisk) -> f64) -> Self {
+    fn of(log: &RunLog, bound: f64, risk: impl Fn(&crate::risk::exact::RobotRisk) -> f64) -> Self {
         let (mut max, mut max_solved, mut over) = (0.0f64, 0.0f64, 0u32);
         for t in &log.ticks {
             let solved = t.answer == Answer::Planned(protocol::Status::Solved);
@@ -266,7 +266,7 @@ impl Summary {
         let robots = (0..s.robots.len())
             .map(|i| {
                 let path = || log.ticks.iter().map(move |t| (t, t.robots[i]));
-                let min_over = |f: &dyn Fn(&crate::run::TickRecord, Vector2<f64>) -> f64| {
+                let min_over = |f: &dyn Fn(&crate::session::TickRecord, Vector2<f64>) -> f64| {
                     path()
                         .map(|(t, r)| f(t, r.position))
                         .fold(f64::INFINITY, f64::min)

@@ -40,9 +40,9 @@ use protocol::{
     PROTOCOL_VERSION,
 };
 
-use crate::baseline::PlannerKind;
-use crate::exact_risk::{DiscProbability, KnownZones, RobotRisk};
 use crate::link::{Link, LinkError, LinkKind, LinkStats};
+use crate::risk::baseline::PlannerKind;
+use crate::risk::exact::{DiscProbability, KnownZones, RobotRisk};
 use crate::scenario::Scenario;
 use crate::world::{Observation, World};
 
@@ -763,7 +763,7 @@ fn send_config(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::InProcLink;
+    use crate::link::inproc::InProcLink;
     use crate::scenario::DEFAULT_SCENARIO;
     use protocol::Header;
 

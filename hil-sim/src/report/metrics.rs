@@ -6,10 +6,10 @@ use std::collections::BTreeMap;
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use crate::link::InProcLink;
-use crate::output::Summary;
-use crate::run::{run, Answer, RunError, RunLog, RunOptions};
+use crate::link::inproc::InProcLink;
+use crate::report::output::Summary;
 use crate::scenario::Scenario;
+use crate::session::{run, Answer, RunError, RunLog, RunOptions};
 
 /// One run's comparison figures.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -79,7 +79,7 @@ impl RunMetrics {
                     sensing.chain(comm)
                 })
                 .fold(f64::INFINITY, f64::min);
-        let any = |f: &dyn Fn(&crate::run::RobotRecord) -> bool| {
+        let any = |f: &dyn Fn(&crate::session::RobotRecord) -> bool| {
             log.ticks.iter().filter(|t| t.robots.iter().any(f)).count() as u32
         };
         let max_risk_over_bound_solved = summary

@@ -15,10 +15,10 @@ use std::collections::BTreeMap;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::baseline::PlannerKind;
-use crate::metrics::{run_inproc, RunMetrics};
-use crate::run::RunOptions;
+use crate::report::metrics::{run_inproc, RunMetrics};
+use crate::risk::baseline::PlannerKind;
 use crate::scenario::Scenario;
+use crate::session::RunOptions;
 
 /// One run of a sweep.
 #[derive(Debug, Clone, Serialize)]

@@ -27,22 +27,22 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::baseline::PlannerKind;
-use crate::metrics::{run_inproc, RunMetrics};
-use crate::output::write_all;
-use crate::plot;
-use crate::run::{RunLog, RunOptions};
+use crate::report::metrics::{run_inproc, RunMetrics};
+use crate::report::output::write_all;
+use crate::report::plot;
+use crate::risk::baseline::PlannerKind;
 use crate::scenario::{Scenario, ScenarioError};
+use crate::session::{RunLog, RunOptions};
 
 /// The built-in experiments: (name, TOML text). Also in `scenarios/experiments/`.
 pub const BUILTIN_EXPERIMENTS: &[(&str, &str)] = &[
     (
         "fig2",
-        include_str!("../../scenarios/experiments/fig2.toml"),
+        include_str!("../../../scenarios/experiments/fig2.toml"),
     ),
     (
         "fig3",
-        include_str!("../../scenarios/experiments/fig3.toml"),
+        include_str!("../../../scenarios/experiments/fig3.toml"),
     ),
 ];
 

@@ -23,7 +23,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::link::Port;
+use super::port::Port;
 
 /// What to inject (`--faults drop=P,corrupt=P,dup=P,delay=MS,delay_p=P,outage=A..B`).
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -12,10 +12,10 @@ use plotters::style::FontStyle;
 
 use planner::risk::RiskZone;
 
-use crate::run::RunLog;
 use crate::scenario::Scenario;
+use crate::session::RunLog;
 
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 fn register_font() {
