@@ -24,68 +24,26 @@
 //! true centres (once, from N(μ, Σ)), the planner's prior means, the sensor noise and the
 //! targets' random walks, so that changing, say, a target's motion does not move the zones.
 //! The sensor noise is drawn for every robot–target pair every tick, measured or not.
+//!
+//! Parts: [`zones`](TrueSensingZone) (where the zones really are and whom they attack),
+//! [`target`](Target) (a target's motion), `random` (the seed's streams and Gaussian draws);
+//! this module holds the robots, the sensors and the tick.
 
-use nalgebra::{Cholesky, Matrix2, Vector2, Vector4};
+mod random;
+mod target;
+mod zones;
+
+use nalgebra::{Vector2, Vector4};
 use planner::measurement::{information, predict, wrap_angle, GEOMETRY_EPS};
 use planner::model::SensorModel;
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 
-use crate::scenario::{Scenario, TargetMotion};
-
-/// ChaCha streams of the run's seed.
-const STREAM_ZONES: u64 = 1;
-const STREAM_PRIORS: u64 = 2;
-const STREAM_SENSOR: u64 = 3;
-const STREAM_TARGETS: u64 = 4;
-
-fn stream(seed: u64, k: u64) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(k);
-    r
-}
-
-fn normal2(rng: &mut ChaCha8Rng) -> Vector2<f64> {
-    Vector2::new(StandardNormal.sample(rng), StandardNormal.sample(rng))
-}
-
-/// A draw from N(mean, cov); `cov` is positive definite (validated with the scenario).
-fn gaussian2(rng: &mut ChaCha8Rng, mean: [f64; 2], cov: &[[f64; 2]; 2]) -> Vector2<f64> {
-    let m = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
-    let l = Cholesky::new(m)
-        .map(|c| c.l())
-        .unwrap_or_else(Matrix2::zeros);
-    Vector2::from(mean) + l * normal2(rng)
-}
-
-/// A sensing zone's truth.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrueSensingZone {
-    /// The hostile sensor's true position (m).
-    pub centre: Vector2<f64>,
-    /// Disc radius (m).
-    pub radius: f64,
-}
-
-/// A jammer's truth.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrueCommZone {
-    /// The jammer's true position (m).
-    pub centre: Vector2<f64>,
-    /// δ2.
-    pub delta: f64,
-}
-
-/// A target's true state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Target {
-    /// Position (m).
-    pub position: Vector2<f64>,
-    /// Velocity (m/s) over the last step (the start velocity before the first).
-    pub velocity: Vector2<f64>,
-    motion: TargetMotion,
-}
+use crate::scenario::Scenario;
+use random::{
+    gaussian2, normal2, stream, STREAM_PRIORS, STREAM_SENSOR, STREAM_TARGETS, STREAM_ZONES,
+};
+pub use target::Target;
+pub use zones::{TrueCommZone, TrueSensingZone};
 
 /// A robot's true state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -214,11 +172,7 @@ impl World {
             targets: (0..s.targets.len())
                 .map(|i| {
                     let x = s.true_start_state(i);
-                    Target {
-                        position: Vector2::new(x[0], x[1]),
-                        velocity: Vector2::new(x[2], x[3]),
-                        motion: s.targets[i].motion,
-                    }
+                    Target::new(x, s.targets[i].motion)
                 })
                 .collect(),
             sensing_zones,
@@ -256,15 +210,9 @@ impl World {
         let mut robots = Vec::with_capacity(self.robots.len());
         for i in 0..self.robots.len() {
             let x = self.robots[i].position;
-            let inside = self
-                .sensing_zones
-                .iter()
-                .any(|z| (x - z.centre).norm() <= z.radius);
+            let inside = self.sensing_zones.iter().any(|z| z.damages(&x));
             let c_star = self.c_star(i);
-            let jammed = self
-                .comm_zones
-                .iter()
-                .any(|z| (x - z.centre).norm() < z.delta * c_star);
+            let jammed = self.comm_zones.iter().any(|z| z.jams(&x, c_star));
             let r = &self.robots[i];
             robots.push(RobotObservation {
                 position: x,
@@ -321,21 +269,7 @@ impl World {
             applied.push(u);
         }
         for t in self.targets.iter_mut() {
-            let before = t.position;
-            match t.motion {
-                TargetMotion::Line { velocity } => t.position += Vector2::from(velocity) * self.dt,
-                TargetMotion::Circle { centre, speed } => {
-                    let c = Vector2::from(centre);
-                    let r = t.position - c;
-                    let radius = r.norm();
-                    let angle = r.y.atan2(r.x) + speed * self.dt / radius;
-                    t.position = c + Vector2::new(angle.cos(), angle.sin()) * radius;
-                }
-                TargetMotion::RandomWalk { sigma } => {
-                    t.position += normal2(&mut self.target_rng) * (sigma * self.dt);
-                }
-            }
-            t.velocity = (t.position - before) / self.dt;
+            t.advance(self.dt, &mut self.target_rng);
         }
         self.tick += 1;
         applied
@@ -345,7 +279,7 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::DEFAULT_SCENARIO;
+    use crate::scenario::{TargetMotion, DEFAULT_SCENARIO};
 
     fn fig3() -> Scenario {
         Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()

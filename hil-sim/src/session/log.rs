@@ -1,0 +1,183 @@
+//! The run's log: every tick's records, the exchanges as they went over the link, the events,
+//! and the counters. [`crate::report`] turns it into files and figures.
+
+use nalgebra::Vector2;
+use protocol::{NackCode, Status, TickInput, TickOutput};
+
+use crate::link::{LinkKind, LinkStats};
+use crate::risk::baseline::PlannerKind;
+use crate::risk::exact::RobotRisk;
+use crate::world::World;
+
+/// What happened to a robot (`events.csv`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// Jammed: command lost, the robot stopped.
+    JammedFailsafe,
+    /// No answer from the planner this tick: the robot stopped.
+    NoReplyFailsafe,
+    /// The planner refused the tick (Nack): the robot stopped.
+    NackFailsafe,
+    /// Entered a true sensing disc: sensor damaged.
+    SensorDamaged,
+    /// Sensor works again (one tick after leaving the disc).
+    SensorRecovered,
+    /// A valid command again after ticks stopped by the no-reply or Nack failsafe.
+    FailsafeResumed,
+    /// The planner's link closed; the planner was restarted and the robot stopped for the tick.
+    PlannerRestartFailsafe,
+}
+
+impl EventKind {
+    /// The name in `events.csv`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EventKind::JammedFailsafe => "jammed_failsafe",
+            EventKind::NoReplyFailsafe => "no_reply_failsafe",
+            EventKind::NackFailsafe => "nack_failsafe",
+            EventKind::SensorDamaged => "sensor_damaged",
+            EventKind::SensorRecovered => "sensor_recovered",
+            EventKind::FailsafeResumed => "failsafe_resumed",
+            EventKind::PlannerRestartFailsafe => "planner_restart_failsafe",
+        }
+    }
+}
+
+/// One logged event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// Tick index.
+    pub tick: u32,
+    /// Robot index.
+    pub robot: usize,
+    /// What.
+    pub kind: EventKind,
+    /// Details (e.g. the Nack's text), may be empty.
+    pub detail: String,
+}
+
+/// One robot at one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotRecord {
+    /// Position at the start of the tick (m), true.
+    pub position: Vector2<f64>,
+    /// The velocity it applied this tick (m/s), after the failsafe.
+    pub applied: [f64; 2],
+    /// Its sensor worked.
+    pub sensor_ok: bool,
+    /// Inside a true sensing disc (attacked).
+    pub attacked: bool,
+    /// Jammed this tick (its command and measurements lost).
+    pub jammed: bool,
+    /// c*, the farthest neighbour within comm range (m), 0 without.
+    pub c_star: f64,
+}
+
+/// One target at one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetRecord {
+    /// True position (m).
+    pub truth: Vector2<f64>,
+    /// The host mirror's estimate after this tick's update (m).
+    pub estimate: Vector2<f64>,
+    /// The planner's trace from telemetry (m²); NaN on a tick without answer.
+    pub trace: f64,
+}
+
+/// How the planner answered a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Answer {
+    /// A TickOutput with this status.
+    Planned(Status),
+    /// A Nack.
+    Refused(NackCode),
+    /// Nothing within the timeout.
+    NoReply,
+}
+
+impl Answer {
+    /// The name in `ticks.csv` and `summary.json`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Answer::Planned(Status::Solved) => "solved",
+            Answer::Planned(Status::IterationLimit) => "iteration_limit",
+            Answer::Planned(Status::Infeasible) => "infeasible",
+            Answer::Planned(Status::NotConfigured) => "not_configured",
+            Answer::Planned(Status::InputRejected) => "input_rejected",
+            Answer::Refused(_) => "nack",
+            Answer::NoReply => "no_reply",
+        }
+    }
+}
+
+/// One tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Tick index k.
+    pub tick: u32,
+    /// Time k·dt (s).
+    pub time: f64,
+    /// Per robot.
+    pub robots: Vec<RobotRecord>,
+    /// Per target.
+    pub targets: Vec<TargetRecord>,
+    /// The planner's answer.
+    pub answer: Answer,
+    /// Solver iterations (0 without a TickOutput).
+    pub iterations: u16,
+    /// The tick's cost from telemetry (µs on the host, cycles on the MCU).
+    pub cost: u32,
+    /// Round trip from sending the TickInput to its answer (µs).
+    pub round_trip_us: u64,
+    /// Per robot: the exact risk at the position the planner's command leads to (the x_{t+1} of
+    /// eqs. 7c and 7d), under the scenario's zone distributions. Without a command it is the
+    /// risk of staying put. A jammed robot loses its command and stays put; its risk is still
+    /// that of the planned move.
+    pub risk: Vec<RobotRisk>,
+}
+
+/// One tick's exchange exactly as it went over the link: what a replay needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exchange {
+    /// The TickInput's sequence number (its header's seq).
+    pub seq: u32,
+    /// The TickInput sent.
+    pub input: TickInput,
+    /// The TickOutput received for it; `None` after a Nack or a timeout.
+    pub output: Option<TickOutput>,
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct RunLog {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The seed.
+    pub seed: u64,
+    /// The link it ran over.
+    pub link: LinkKind,
+    /// The planner variant.
+    pub planner: PlannerKind,
+    /// The period (s).
+    pub dt: f64,
+    /// The world's truth at the end (zone centres, priors).
+    pub world: World,
+    /// Every tick.
+    pub ticks: Vec<TickRecord>,
+    /// Every tick's TickInput and TickOutput as sent and received, in tick order.
+    pub exchanges: Vec<Exchange>,
+    /// The Config as sent (wire form).
+    pub wire_config: protocol::Config,
+    /// Events.
+    pub events: Vec<Event>,
+    /// The link's counters.
+    pub link_stats: LinkStats,
+    /// Ticks without an answer in time.
+    pub timeouts: u32,
+    /// Replies dropped because they answered an older frame.
+    pub stale_replies: u32,
+    /// Times the planner was restarted after its link closed.
+    pub planner_restarts: u32,
+    /// Wall time of the tick loop (s), session set-up excluded.
+    pub wall_s: f64,
+}

@@ -1,0 +1,60 @@
+//! The host's mirror of the planner's estimate.
+//!
+//! The planner reports each target's trace in its telemetry, not its estimate. The host runs
+//! the planner's own estimator ([`planner::estimate::Estimator`], in f64) on exactly what the
+//! planner received: the quantised TickInput, decoded by [`planner::serve::tick_from_wire`],
+//! and the Config as decoded from the wire. So its estimate is the planner's own for an f64
+//! planner and agrees to f32 rounding with an f32 one. `targets.csv` takes the trace from the
+//! telemetry and the estimate from the mirror.
+
+use nalgebra::Vector2;
+use planner::ekf::TargetFilter;
+use planner::estimate::Estimator;
+use planner::model::Config;
+use planner::serve::tick_from_wire;
+use protocol::TickInput;
+
+/// The planner's estimator, fed the TickInputs the host sends.
+pub(super) struct Mirror {
+    config: Config<f64>,
+    estimator: Estimator<f64>,
+}
+
+impl Mirror {
+    /// At the Config's priors, as a freshly configured planner.
+    pub(super) fn new(config: Config<f64>) -> Mirror {
+        Mirror {
+            estimator: Estimator::new(&config),
+            config,
+        }
+    }
+
+    /// The planner's EKF steps on the TickInput `wire` sent with `seq`: predict to its time,
+    /// apply the measurements that pass the planner's entry checks. The wire's positions are
+    /// whole centimetres, always finite: every robot's is accepted, as by the planner.
+    pub(super) fn update(&mut self, seq: u32, wire: &TickInput) {
+        let input = tick_from_wire::<f64>(seq, wire);
+        if !self.estimator.accepts(input.time) {
+            return;
+        }
+        let positions: Vec<Vector2<f64>> = input.robots.iter().map(|r| r.position).collect();
+        let sensing = input
+            .robots
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.sensor_ok)
+            .fold(0u32, |mask, (i, _)| mask | 1 << i);
+        self.estimator.step(
+            &self.config,
+            input.time,
+            &positions,
+            sensing,
+            input.measurements.iter().copied(),
+        );
+    }
+
+    /// One filter per target.
+    pub(super) fn filters(&self) -> &[TargetFilter<f64>] {
+        self.estimator.filters()
+    }
+}
