@@ -4,8 +4,8 @@
 //! objective is flat, see [`FLAT_OBJECTIVE`], with the objective value instead); `host hil
 //! --qemu` writes the outputs with the instruction counts.
 //!
-//! Needs `qemu-system-arm`. Without it the tests print SKIPPED and pass, unless `CI` is set, in
-//! which case they fail.
+//! Needs `qemu-system-arm`. Without it the tests are ignored (`cfg(qemu_missing)`, set by
+//! build.rs), unless `CI` is set, in which case they run and fail.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -70,6 +70,10 @@ fn host_status(s: SolverStatus) -> Status {
 }
 
 #[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
 fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     let Some(elf) = firmware() else { return };
     let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
@@ -157,6 +161,10 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
 }
 
 #[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
 fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     let Some(elf) = firmware() else { return };
     let dir = tempfile::tempdir().unwrap();

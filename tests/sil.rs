@@ -1,11 +1,18 @@
 //! SIL end to end: `host sil` runs the world and spawns `host planner` in its own process on a
-//! real pseudo-terminal pair.
+//! real pseudo-terminal pair. The planner-kill tests run the same loop in this process
+//! (`hil_sim::session::run`, the planner still `host planner` on a pty) and kill the planner
+//! at a chosen tick from the loop's progress callback.
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::thread::sleep;
 use std::time::{Duration, Instant};
+
+use hil_sim::link::serial::PtyLink;
+use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use hil_sim::session::{run, Answer, Event, EventKind, RunError, RunLog, RunOptions};
+use protocol::Status;
 
 /// The `host` binary, beside this test's executable (target/<profile>/deps/sil-… → ../host).
 fn host() -> PathBuf {
@@ -166,51 +173,80 @@ fn inproc_and_pty_links_give_identical_ticks() {
     }
 }
 
-/// The planner process `host sil` started (its only child), from /proc.
-fn child_of(pid: u32) -> Option<u32> {
-    let children = fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).ok()?;
-    children.split_whitespace().next()?.parse().ok()
+/// Starts `host planner` on a pseudo-terminal pair as `host sil` does, runs fig3 for `ticks`
+/// ticks over it, and from the progress callback, once `kill_at` ticks are done, kills the
+/// planner process with SIGKILL and waits until it is dead: tick `kill_at` is the first to find
+/// the link closed, whatever the machine's speed.
+fn run_killing_the_planner_at(
+    kill_at: u32,
+    ticks: u32,
+    max_planner_restarts: u32,
+) -> Result<RunLog, RunError> {
+    let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    let mut link = PtyLink::spawn(&host(), &["planner".to_string()]).unwrap();
+    let planner = link.child_id().expect("a spawned planner");
+    let opts = RunOptions {
+        ticks,
+        timeout: Duration::from_millis(500),
+        max_planner_restarts,
+        ..RunOptions::for_scenario(&s)
+    };
+    run(&s, &mut link, &opts, &mut |done| {
+        if done == kill_at {
+            kill_and_wait(planner);
+        }
+    })
+}
+
+/// SIGKILLs `pid`, a child of this process, and waits until it is a zombie (dead, its files
+/// closed, not yet reaped: the link reaps it).
+fn kill_and_wait(pid: u32) {
+    let killed = Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let start = Instant::now();
+    loop {
+        let stat = fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        // pid (comm) state …; comm may hold spaces, the state follows the last ')'.
+        let state = stat.rsplit_once(')').map(|(_, rest)| rest.trim_start());
+        if stat.is_empty() || state.is_some_and(|r| r.starts_with('Z')) {
+            return;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "planner {pid} still alive"
+        );
+        sleep(Duration::from_millis(1));
+    }
 }
 
 #[test]
 fn killing_the_planner_mid_run_ends_the_run_with_a_clear_error() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut run = Command::new(host())
-        .args([
-            "sil",
-            "--ticks",
-            "1000000",
-            "--timeout-ms",
-            "500",
-            "--planner-restarts",
-            "0",
-            "--out",
-        ])
-        .arg(dir.path().join("run"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Let the session start and some ticks run.
-    let (_planner, killed_at) = kill_planner_after(&mut run, Duration::from_millis(500));
-    let status = loop {
-        if let Some(s) = run.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            killed_at.elapsed() < Duration::from_secs(10),
-            "host sil hangs after the planner died"
-        );
-        sleep(Duration::from_millis(10));
-    };
-    // Bounded by the link failing or by the timeouts (3 × 500 ms).
-    assert!(killed_at.elapsed() < Duration::from_secs(3));
-    let mut stderr = String::new();
-    std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-    assert_eq!(status.code(), Some(1), "stderr: {stderr}");
-    assert!(stderr.contains("error: tick "), "stderr: {stderr}");
+    let e = run_killing_the_planner_at(40, 200, 0).unwrap_err();
+    assert!(matches!(e, RunError::Link { tick: 40, .. }), "{e}");
+    let e = e.to_string();
+    assert!(e.starts_with("tick 40: link to the planner closed"), "{e}");
+    assert!(e.contains("the planner process exited (signal: 9"), "{e}");
+}
+
+#[test]
+fn a_run_that_fails_exits_1_with_the_error_on_stderr() {
+    let o = sil(&[
+        "--link",
+        "inproc",
+        "--ticks",
+        "50",
+        "--faults",
+        "outage=5..50",
+        "--max-missed",
+        "3",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("planner process exited") || stderr.contains("closed"),
+        stderr.contains("error: tick 7: no answer from the planner for 3 ticks in a row"),
         "stderr: {stderr}"
     );
 }
@@ -317,94 +353,33 @@ fn a_bad_faults_flag_names_the_key_and_exits_2() {
 
 #[test]
 fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("restart");
-    // Long enough (seconds) that the kill lands mid-run on a fast machine.
-    let ticks = 60_000;
-    let mut run = Command::new(host())
-        .args([
-            "sil",
-            "--ticks",
-            &ticks.to_string(),
-            "--timeout-ms",
-            "500",
-            "--out",
-        ])
-        .arg(&out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (first, killed_at) = kill_planner_after(&mut run, Duration::from_millis(300));
-    // A new planner process takes over.
-    loop {
-        match child_of(run.id()) {
-            Some(p) if p != first => break,
-            _ => {}
-        }
-        assert!(
-            killed_at.elapsed() < Duration::from_secs(5),
-            "no new planner process"
-        );
-        sleep(Duration::from_millis(5));
-    }
-    let o = run.wait_with_output().unwrap();
-    ok(&o);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("planner restarts: 1"));
-
-    let s = summary_of(&out);
-    assert_eq!(s["ticks"], ticks);
-    assert_eq!(s["planner_restarts"], 1);
-    assert_eq!(s["events"]["planner_restart_failsafe"], 4);
-    let (_, events) = read_csv(&out.join("events.csv"));
-    let restart: Vec<&Vec<String>> = events
+    let (k, ticks) = (40, 120);
+    let log = run_killing_the_planner_at(k, ticks, 3).unwrap();
+    assert_eq!(log.ticks.len(), ticks as usize);
+    assert_eq!((log.planner_restarts, log.timeouts), (1, 0));
+    let restart: Vec<&Event> = log
+        .events
         .iter()
-        .filter(|e| e[2] == "planner_restart_failsafe")
+        .filter(|e| e.kind == EventKind::PlannerRestartFailsafe)
         .collect();
-    let k: u32 = restart[0][0].parse().unwrap();
-    assert!(restart.iter().all(|e| e[0] == restart[0][0]));
+    assert_eq!(restart.len(), 4, "one per robot");
+    assert!(restart.iter().all(|e| e.tick == k));
     assert!(
-        restart[0][3].contains("closed") && restart[0][3].contains("exited (signal: 9"),
+        restart[0].detail.contains("closed") && restart[0].detail.contains("exited (signal: 9"),
         "{:?}",
         restart[0]
     );
     // That tick every robot stood still; the next ones are planned again and the robots move.
-    let (h, rows) = read_csv(&out.join("ticks.csv"));
-    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
-    let (tick, ux, uy, status) = (col("tick"), col("ux"), col("uy"), col("status"));
-    let at = |t: u32| rows.iter().filter(move |r| r[tick] == t.to_string());
-    for r in at(k) {
-        assert_eq!(r[status], "no_reply");
-        assert_eq!(
-            (r[ux].trim_start_matches('-'), r[uy].trim_start_matches('-')),
-            ("0.000", "0.000")
-        );
-    }
-    assert!(at(k + 1).all(|r| r[status] == "solved" || r[status] == "iteration_limit"));
-    assert!((k + 1..ticks).any(|t| at(t).any(|r| r[ux] != "0.000" || r[uy] != "0.000")));
-    assert_eq!(s["link_counters"]["timeouts"], 0);
-}
-
-/// Waits for `run`'s planner child process, lets it serve for `after`, checks the run is still
-/// going and kills the planner with SIGKILL. Returns its pid and when it was killed.
-fn kill_planner_after(run: &mut std::process::Child, after: Duration) -> (u32, Instant) {
-    let start = Instant::now();
-    let planner = loop {
-        if let Some(p) = child_of(run.id()) {
-            break p;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "no planner process"
-        );
-        sleep(Duration::from_millis(10));
-    };
-    sleep(after);
-    assert!(run.try_wait().unwrap().is_none(), "the run ended by itself");
-    let killed = Command::new("kill")
-        .args(["-KILL", &planner.to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    (planner, Instant::now())
+    let at = |t: u32| &log.ticks[t as usize];
+    assert_eq!(at(k).answer, Answer::NoReply);
+    assert!(at(k).robots.iter().all(|r| r.applied == [0.0, 0.0]));
+    assert!(matches!(
+        at(k + 1).answer,
+        Answer::Planned(Status::Solved | Status::IterationLimit)
+    ));
+    assert!((k + 1..ticks).any(|t| at(t).robots.iter().any(|r| r.applied != [0.0, 0.0])));
+    // Every tick before and after was answered.
+    assert!((0..ticks)
+        .filter(|&t| t != k)
+        .all(|t| matches!(at(t).answer, Answer::Planned(_))));
 }

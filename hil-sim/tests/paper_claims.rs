@@ -8,7 +8,9 @@
 //! - The baselines (sweep over 200 seeds): risk-aware is attacked less than risk-neutral, and
 //!   tracks better than worst-case.
 //!
-//! `VIGIL_SOAK=1` runs more seeds for the experiment claims (20 instead of 4).
+//! By default every claim runs on a short set of seeds (4 per experiment, 20 per sweep);
+//! `VIGIL_SOAK=1` runs the long version: 20 seeds per experiment and the 200-seed sweeps that
+//! docs/EXPERIMENTS.md reports.
 
 use hil_sim::report::metrics::run_inproc;
 use hil_sim::report::output::Summary;
@@ -18,11 +20,25 @@ use hil_sim::session::RunOptions;
 use hil_sim::study::experiment::{Experiment, RowRun};
 use hil_sim::study::sweep::sweep;
 
+fn soak() -> bool {
+    std::env::var_os("VIGIL_SOAK").is_some()
+}
+
+/// The seeds of the experiment claims.
 fn seeds() -> std::ops::Range<u64> {
-    if std::env::var_os("VIGIL_SOAK").is_some() {
+    if soak() {
         0..20
     } else {
         0..4
+    }
+}
+
+/// The seeds of a sweep claim: 200 from 0 under `VIGIL_SOAK`, else 20 from `short_from`.
+fn sweep_seeds(short_from: u64) -> (u64, usize) {
+    if soak() {
+        (0, 200)
+    } else {
+        (short_from, 20)
     }
 }
 
@@ -171,15 +187,16 @@ fn the_exact_risk_is_within_the_bound_at_every_solved_tick_of_every_builtin_scen
     assert!(worst > 0.5, "no active zone constraint anywhere: {worst}");
 }
 
-/// 200 seeds of `fig2-aniso` per planner, paired: the sweep's claims hold with their 95 %
-/// intervals clear of zero. On the isotropic fig2, worst-case with k = 3 is the same
+/// 200 seeds of `fig2-aniso` per planner (20 without `VIGIL_SOAK`), paired: the sweep's claims
+/// hold with their 95 % intervals clear of zero. On the isotropic fig2, worst-case with k = 3 is the same
 /// constraint as risk-aware with ε₁ = 0.00135, so the comparison is one of ε; fig2-aniso's
 /// zone is uncertain along one axis, where a worst case over every direction costs most.
 /// docs/EXPERIMENTS.md has both sweeps.
 #[test]
 fn sweep_risk_aware_is_attacked_less_than_risk_neutral_and_tracks_better_than_worst_case() {
     let s = Scenario::builtin("fig2-aniso").unwrap().unwrap();
-    let r = sweep(&s, &PlannerKind::ALL, 0, 200, None, &|| {});
+    let (first, runs) = sweep_seeds(0);
+    let r = sweep(&s, &PlannerKind::ALL, first, runs, None, &|| {});
     let v = |p: PlannerKind| r.variants.iter().find(|v| v.planner == p).unwrap();
     let (aware, neutral, worst) = (
         v(PlannerKind::RiskAware),
@@ -187,7 +204,7 @@ fn sweep_risk_aware_is_attacked_less_than_risk_neutral_and_tracks_better_than_wo
         v(PlannerKind::WorstCase),
     );
     for x in [aware, neutral, worst] {
-        assert_eq!((x.runs, x.failed), (200, 0), "{}", x.planner);
+        assert_eq!((x.runs, x.failed), (runs, 0), "{}", x.planner);
     }
     println!("{}", r.markdown());
     let d = neutral.in_zone_fraction_minus_risk_aware.unwrap();
@@ -214,16 +231,18 @@ fn sweep_risk_aware_is_attacked_less_than_risk_neutral_and_tracks_better_than_wo
     );
 }
 
-/// The jammer's guarantee over 200 seeds of fig3, where robots sit near the edge of each
-/// other's comm range: c* (eq. 6) jumps when a neighbour enters the range, so the exact risk
-/// must be computed with the neighbours the planner saw. Seed 59 caught a version that
-/// decided neighbours on the true positions: 0.89 > 1 − ε₂ = 0.01 at a Solved tick.
+/// The jammer's guarantee over 200 seeds of fig3 (without `VIGIL_SOAK`, the 20 seeds from 50),
+/// where robots sit near the edge of each other's comm range: c* (eq. 6) jumps when a
+/// neighbour enters the range, so the exact risk must be computed with the neighbours the
+/// planner saw. Seed 59 caught a version that decided neighbours on the true positions:
+/// 0.89 > 1 − ε₂ = 0.01 at a Solved tick; the short run includes it.
 #[test]
-fn fig3_the_jamming_risk_is_within_the_bound_at_every_solved_tick_over_200_seeds() {
+fn fig3_the_jamming_risk_is_within_the_bound_at_every_solved_tick_over_many_seeds() {
     let s = Scenario::builtin("fig3").unwrap().unwrap();
-    let r = sweep(&s, &[PlannerKind::RiskAware], 0, 200, None, &|| {});
+    let (first, runs) = sweep_seeds(50);
+    let r = sweep(&s, &[PlannerKind::RiskAware], first, runs, None, &|| {});
     let v = &r.variants[0];
-    assert_eq!((v.runs, v.failed), (200, 0));
+    assert_eq!((v.runs, v.failed), (runs, 0));
     assert!(
         v.max_risk_over_bound_solved <= 1.0,
         "exact risk / bound {}",

@@ -76,9 +76,11 @@ pub fn qemu_available() -> bool {
 }
 
 /// The firmware image for a test, built once per test process. Where `qemu-system-arm` is
-/// missing it prints `SKIPPED: …` (`what` names the test) straight to the process's stderr,
-/// past the harness's capture, and returns `None` so the test can pass; under `CI` it panics
-/// instead, since CI installs QEMU and a skip there would hide a regression.
+/// missing the tests are normally ignored already (build.rs sets `cfg(qemu_missing)` for
+/// `#[cfg_attr(qemu_missing, ignore = …)]`); run anyway (`--include-ignored`) it prints
+/// `SKIPPED: …` (`what` names the test) straight to the process's stderr, past the harness's
+/// capture, and returns `None`. Under `CI` it panics instead, since CI installs QEMU and a skip
+/// there would hide a regression.
 pub fn firmware_for_test(what: &str) -> Option<PathBuf> {
     static ELF: std::sync::OnceLock<Option<PathBuf>> = std::sync::OnceLock::new();
     ELF.get_or_init(|| {

@@ -2,8 +2,8 @@
 //! emulated UART; cost determinism across boots; agreement with the host's f64 planner; the
 //! image's flash, RAM, stack and tick-cost budgets.
 //!
-//! Needs `qemu-system-arm`. Without it the tests print why they skip, unless `CI` is set, in
-//! which case they fail.
+//! Needs `qemu-system-arm`. Without it the tests are ignored (`cfg(qemu_missing)`, set by
+//! build.rs), unless `CI` is set, in which case they run and fail.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -236,6 +236,10 @@ fn percentile(sorted: &[u32], p: f64) -> u32 {
 }
 
 #[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
 fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
     let Some(elf) = firmware() else { return };
     let started = Instant::now();
@@ -350,6 +354,10 @@ impl Sizes {
 }
 
 #[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
 fn the_image_stays_under_its_flash_ceiling_without_a_heap() {
     let Some(elf) = firmware() else { return };
     let sizes = Sizes::of(&elf);
@@ -401,6 +409,10 @@ fn the_image_stays_under_its_flash_ceiling_without_a_heap() {
 /// RAM (static data and the painted stack peak over Hello, the Config transfer and the closed
 /// loop), at the default capacities, with no heap (checked by the ceiling test).
 #[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
 fn the_image_meets_the_64_kib_flash_and_32_kib_ram_targets() {
     let Some(elf) = firmware() else { return };
     let sizes = Sizes::of(&elf);
@@ -419,6 +431,10 @@ fn the_image_meets_the_64_kib_flash_and_32_kib_ram_targets() {
 /// count is 40 instructions (1 ns per instruction, SysTick at the 25 MHz core clock), which is
 /// what `Telemetry.cost` means under QEMU.
 #[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
 fn a_systick_count_is_forty_instructions_under_qemu() {
     let Some(elf) = firmware() else { return };
     let mut link = QemuLink::boot(&program_path(&elf, "calibrate")).expect("boot QEMU");

@@ -6,7 +6,7 @@
 //! `tick::Session`):
 //! 1. `observe`: [`World::observe`], the attacks and measurements at the robots' positions;
 //! 2. `tick_input`: the wire TickInput (header seq = the tick's sequence number); the host's
-//!    EKF mirror ([`mirror`]) estimates on it as the planner will;
+//!    EKF mirror (`mirror`) estimates on it as the planner will;
 //! 3. `exchange`: the TickInput out, its TickOutput back within the timeout ([`exchange`]);
 //! 4. `apply`: the commands, or the [`failsafe`]; a jammed robot loses its command;
 //! 5. `advance`: [`World::advance`], the robots apply what they received, the targets move;
@@ -28,7 +28,11 @@
 //!   afresh with it.
 //!
 //! Estimates: `targets.csv` takes the trace from the planner's telemetry and the estimate from
-//! the host's [`mirror`], which runs the planner's own estimator on what the planner received.
+//! the host's mirror (`mirror`), which runs the planner's own estimator
+//! ([`planner::estimate::Estimator`]) on what the planner received.
+//!
+//! [`World::observe`]: crate::world::World::observe
+//! [`World::advance`]: crate::world::World::advance
 
 pub mod exchange;
 pub mod failsafe;
