@@ -617,18 +617,14 @@ pub enum Status {
     IterationLimit = 1,
     /// No feasible point found; the commands are a safe fallback.
     Infeasible = 2,
-    /// No valid Config yet; the commands are zero.
-    NotConfigured = 3,
-    /// The TickInput was refused (see the accompanying Nack); the commands are zero.
-    InputRejected = 4,
     /// The solver's line search could make no progress at this precision (or its barrier
     /// value was not finite); the commands are the best feasible iterate, as for
     /// `IterationLimit`.
-    Stalled = 5,
+    Stalled = 3,
     /// A non-finite value in the computation: the commands are the best feasible iterate
     /// found before it, or, when the problem itself is not finite, every robot stopped (zero
     /// clamped into the box). Always finite and within bounds.
-    NumericalFault = 6,
+    NumericalFault = 4,
 }
 
 /// Per-tick telemetry.

@@ -6,7 +6,8 @@
 //!    unknown robot or target, or comes from a robot whose sensor is reported broken, is
 //!    dropped and counted, and never reaches the EKF or the solver (a dropped position is
 //!    replaced by the last known one);
-//! 3. EKF: predict every target to the input's time, then apply the accepted measurements;
+//! 3. EKF ([`Estimator::step`]): predict every target to the input's time, then apply the
+//!    accepted measurements;
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
 //! 5. solve, warm-started from the previous tick's commands;
@@ -23,6 +24,8 @@ use crate::capacity::{
     MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
 };
 use crate::ekf::TargetFilter;
+use crate::estimate::Estimator;
+pub use crate::estimate::MeasurementInput;
 use crate::model::{Config, ConfigError};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
@@ -42,17 +45,6 @@ pub struct RobotInput<F> {
     pub sensor_ok: bool,
     /// The robot's link worked last tick (it was not jammed).
     pub link_ok: bool,
-}
-
-/// One range–bearing measurement.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MeasurementInput<F> {
-    pub robot: u8,
-    pub target: u8,
-    /// Range (m).
-    pub range: F,
-    /// Bearing (rad), world frame.
-    pub bearing: F,
 }
 
 /// What arrives each tick.
@@ -165,8 +157,7 @@ pub struct Planner<F: Real> {
     config: Config<F>,
     /// The Config's zones as the constraints see them, built when the Config is applied.
     zones: ZoneSet<F>,
-    filters: Vec<TargetFilter<F>, MAX_TARGETS>,
-    last_time: Option<F>,
+    estimator: Estimator<F>,
     last_seq: Option<u32>,
     positions: [Option<Vector2<F>>; MAX_ROBOTS],
     warm: [F; MAX_VARS],
@@ -178,12 +169,10 @@ impl<F: Kernel> Planner<F> {
     /// A planner for a validated config.
     pub fn new(config: Config<F>) -> Result<Self, ConfigError> {
         config.validate()?;
-        let filters = config.targets.iter().map(TargetFilter::new).collect();
         Ok(Self {
             zones: ZoneSet::of(&config),
+            estimator: Estimator::new(&config),
             config,
-            filters,
-            last_time: None,
             last_seq: None,
             positions: [None; MAX_ROBOTS],
             warm: [F::zero(); MAX_VARS],
@@ -200,14 +189,9 @@ impl<F: Kernel> Planner<F> {
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
         // In place, not through a collected temporary (stack on the MCU's Config path).
-        self.filters.clear();
-        for t in config.targets.iter() {
-            // Both hold at most MAX_TARGETS.
-            let _ = self.filters.push(TargetFilter::new(t));
-        }
+        self.estimator.reset(config);
         self.config.clone_from(config);
         self.zones.set(config);
-        self.last_time = None;
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
@@ -237,7 +221,7 @@ impl<F: Kernel> Planner<F> {
     }
 
     pub fn filters(&self) -> &[TargetFilter<F>] {
-        &self.filters
+        self.estimator.filters()
     }
 
     pub fn stats(&self) -> PlannerStats {
@@ -285,7 +269,7 @@ impl<F: Kernel> Planner<F> {
                 expected: n as u8,
             });
         }
-        if !time.finite() || self.last_time.is_some_and(|t| time <= t) {
+        if !self.estimator.accepts(time) {
             return Err(TickError::Time);
         }
         // Entry checks: positions.
@@ -309,38 +293,26 @@ impl<F: Kernel> Planner<F> {
         for i in 0..n {
             self.positions[i] = Some(positions[i]);
         }
+        // The EKF: predict to the input's time, apply the accepted measurements.
+        rejected += self.estimator.step(
+            &self.config,
+            time,
+            &positions[..n],
+            sensing_mask,
+            measurements,
+        );
         let (period, motion, q) = (
             self.config.dt,
             self.config.motion,
             self.config.process_noise,
         );
-        if let Some(last) = self.last_time {
-            let elapsed = time - last;
-            for f in self.filters.iter_mut() {
-                *f = f.predicted(elapsed, period, motion, q);
-            }
-        }
-        self.last_time = Some(time);
-        for m in measurements {
-            let (ri, ti) = (m.robot as usize, m.target as usize);
-            let ok = ri < n
-                && ti < self.filters.len()
-                && sensing_mask & (1 << ri) != 0
-                && m.range.finite()
-                && m.range >= F::zero()
-                && m.bearing.finite();
-            if !(ok
-                && self.filters[ti].update(&self.config.sensor, &positions[ri], m.range, m.bearing))
-            {
-                rejected += 1;
-            }
-        }
+        let filters = self.estimator.filters();
         self.stats.rejected_entries += rejected as u32;
         self.stats.ticks += 1;
 
         // Plan one period ahead.
         let mut terms: Vec<TargetTerm<F>, MAX_TARGETS> = Vec::new();
-        for f in self.filters.iter() {
+        for f in filters.iter() {
             let ahead = f.predicted(period, period, motion, q);
             if let Some(t) = TargetTerm::new(ahead.position(), ahead.position_cov()) {
                 let _ = terms.push(t);
@@ -372,7 +344,7 @@ impl<F: Kernel> Planner<F> {
             iterations: 0,
             objective: F::zero(),
             kkt_residual: F::zero(),
-            traces: self.filters.iter().map(|f| f.position_trace()).collect(),
+            traces: filters.iter().map(|f| f.position_trace()).collect(),
             rejected_entries: rejected,
         };
         let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)

@@ -229,8 +229,6 @@ pub fn arb_status() -> impl Strategy<Value = Status> {
         Just(Status::Solved),
         Just(Status::IterationLimit),
         Just(Status::Infeasible),
-        Just(Status::NotConfigured),
-        Just(Status::InputRejected),
         Just(Status::Stalled),
         Just(Status::NumericalFault),
     ]

@@ -1,0 +1,339 @@
+//! The session with the planner and the run loop: set-up, then one exchange per tick.
+//!
+//! Session (protocol/SPEC.md §5, [`setup`]): Hello → HelloAck (retried, so a planner that is
+//! still starting is waited for); ConfigBegin + ConfigChunks → ConfigAck (a Nack{InvalidConfig}
+//! ends the run). Then [`run`] is a loop of six steps per tick (the methods of
+//! `tick::Session`):
+//! 1. `observe`: [`World::observe`], the attacks and measurements at the robots' positions;
+//! 2. `tick_input`: the wire TickInput (header seq = the tick's sequence number); the host's
+//!    EKF mirror (`mirror`) estimates on it as the planner will;
+//! 3. `exchange`: the TickInput out, its TickOutput back within the timeout ([`exchange`]);
+//! 4. `apply`: the commands, or the [`failsafe`]; a jammed robot loses its command;
+//! 5. `advance`: [`World::advance`], the robots apply what they received, the targets move;
+//! 6. `record`: the tick's records and exchange into the [`RunLog`].
+//!
+//! Faults, as a robot would see them:
+//! - a jammed robot loses its command: it stops (failsafe), logged as [`EventKind::JammedFailsafe`];
+//! - no TickOutput within the timeout (or a Nack): every robot stops for the tick, logged and
+//!   counted; after `max_consecutive_timeouts` such ticks in a row (0: never) the run ends
+//!   with an error. A command is valid only for the tick whose TickInput it answers, so a robot
+//!   never applies an old command: it stops on the first tick without one and resumes on the
+//!   next valid one ([`EventKind::FailsafeResumed`]);
+//! - a reply that answers an older tick (its seq is not the tick's) is dropped and counted;
+//! - the link closing (the planner process died, the device vanished) ends the run at once,
+//!   unless the link can restart the planner ([`Link::restart`], a spawned planner process) and
+//!   `max_planner_restarts` allows it: then the planner is started afresh, Hello and the Config
+//!   are sent again, the tick is a failsafe tick for every robot
+//!   ([`EventKind::PlannerRestartFailsafe`]) and the run goes on; the host's EKF mirror starts
+//!   afresh with it.
+//!
+//! Estimates: `targets.csv` takes the trace from the planner's telemetry and the estimate from
+//! the host's mirror (`mirror`), which runs the planner's own estimator
+//! ([`planner::estimate::Estimator`]) on what the planner received.
+//!
+//! [`World::observe`]: crate::world::World::observe
+//! [`World::advance`]: crate::world::World::advance
+
+pub mod exchange;
+pub mod failsafe;
+mod log;
+mod mirror;
+pub mod setup;
+mod tick;
+
+use std::fmt;
+use std::time::{Duration, Instant};
+
+pub use exchange::tick_input;
+pub use log::{Answer, Event, EventKind, Exchange, RobotRecord, RunLog, TargetRecord, TickRecord};
+
+use crate::link::{Link, LinkError};
+use crate::risk::baseline::PlannerKind;
+use crate::scenario::Scenario;
+use tick::Session;
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Ticks to run.
+    pub ticks: u32,
+    /// The seed (world truth, noise, priors).
+    pub seed: u64,
+    /// How long to wait for each answer.
+    pub timeout: Duration,
+    /// Ticks in a row without an answer after which the run ends with an error; 0: never.
+    pub max_consecutive_timeouts: u32,
+    /// Hello attempts before giving up (each waits `timeout`).
+    pub hello_attempts: u32,
+    /// The solver tolerance sent in the Config when the scenario sets none; `None` (the
+    /// default): none, so that the planner applies its own scalar type's default (1e-8 in f64,
+    /// 1e-6 in f32).
+    pub tolerance: Option<f64>,
+    /// How often a planner whose link closed may be restarted before the run ends with an error.
+    pub max_planner_restarts: u32,
+    /// The planner variant: the paper's, or a baseline ([`PlannerKind`]).
+    pub planner: PlannerKind,
+}
+
+impl RunOptions {
+    /// The scenario's ticks and seed, a 1 s timeout, 3 timeouts in a row, 5 Hello attempts, the
+    /// planner's own tolerance, no planner restarts, the risk-aware planner.
+    pub fn for_scenario(s: &Scenario) -> RunOptions {
+        RunOptions {
+            ticks: s.ticks,
+            seed: s.seed,
+            timeout: Duration::from_secs(1),
+            max_consecutive_timeouts: 3,
+            hello_attempts: 5,
+            tolerance: None,
+            max_planner_restarts: 0,
+            planner: PlannerKind::RiskAware,
+        }
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug)]
+pub enum RunError {
+    /// Hello went unanswered or was refused.
+    Handshake(String),
+    /// The planner refused the Config.
+    ConfigRefused(String),
+    /// The link failed at a tick.
+    Link {
+        /// The tick.
+        tick: u32,
+        /// What failed.
+        error: LinkError,
+        /// What is known about the peer.
+        peer: Option<String>,
+    },
+    /// Too many ticks in a row without an answer.
+    NoAnswer {
+        /// The tick of the last timeout.
+        tick: u32,
+        /// How many in a row.
+        count: u32,
+        /// The timeout per tick.
+        timeout: Duration,
+        /// What is known about the peer.
+        peer: Option<String>,
+    },
+}
+
+impl fmt::Display for RunError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RunError::Handshake(why) => write!(f, "session: {why}"),
+            RunError::ConfigRefused(why) => write!(f, "the planner refused the config: {why}"),
+            RunError::Link { tick, error, peer } => {
+                write!(f, "tick {tick}: {error}")?;
+                peer.iter().try_for_each(|p| write!(f, "; {p}"))
+            }
+            RunError::NoAnswer {
+                tick,
+                count,
+                timeout,
+                peer,
+            } => {
+                write!(
+                    f,
+                    "tick {tick}: no answer from the planner for {count} ticks in a row \
+                     (timeout {} ms each)",
+                    timeout.as_millis()
+                )?;
+                peer.iter().try_for_each(|p| write!(f, "; {p}"))
+            }
+        }
+    }
+}
+
+impl std::error::Error for RunError {}
+
+/// Runs a scenario over a link (module docs: the six steps of a tick). `progress` is called
+/// after each tick with the ticks done.
+pub fn run(
+    s: &Scenario,
+    link: &mut dyn Link,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(u32),
+) -> Result<RunLog, RunError> {
+    let mut session = Session::open(s, link, opts)?;
+    let started = Instant::now();
+    for _ in 0..opts.ticks {
+        let seen = session.observe();
+        let sent = session.tick_input(&seen);
+        let exchanged = session.exchange(link, &seen, &sent)?;
+        let commands = session.apply(link, &seen, &exchanged)?;
+        let applied = session.advance(&commands);
+        let done = seen.obs.tick + 1;
+        session.record(seen, sent, exchanged, commands, applied);
+        progress(done);
+    }
+    Ok(session.finish(link, started.elapsed().as_secs_f64()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::mirror::Mirror;
+    use super::*;
+    use crate::link::inproc::InProcLink;
+    use crate::link::{LinkKind, LinkStats};
+    use crate::scenario::DEFAULT_SCENARIO;
+    use crate::world::World;
+    use planner::wire;
+    use protocol::{Header, Message, Status};
+
+    fn fig3() -> Scenario {
+        Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+    }
+
+    fn opts(s: &Scenario, ticks: u32) -> RunOptions {
+        RunOptions {
+            ticks,
+            timeout: Duration::from_millis(20),
+            ..RunOptions::for_scenario(s)
+        }
+    }
+
+    #[test]
+    fn the_host_mirror_has_the_f64_planners_traces() {
+        let s = fig3();
+        let log = run(
+            &s,
+            &mut InProcLink::<f64>::new(),
+            &opts(&s, 60),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(log.ticks.len(), 60);
+        for t in &log.ticks {
+            assert_eq!(t.answer, Answer::Planned(Status::Solved), "tick {}", t.tick);
+            for g in &t.targets {
+                // The telemetry trace is the f64 planner's, rounded to f32.
+                assert!(g.estimate.iter().all(|v| v.is_finite()));
+                assert!(g.trace > 0.0);
+            }
+        }
+        let mut mirror = Mirror::new(
+            wire::parse_config(
+                &wire::emit_config(
+                    &s.config_with_prior_means(Some(&World::new(&s, s.seed).prior_means))
+                        .unwrap(),
+                )
+                .unwrap(),
+            )
+            .unwrap(),
+        );
+        // Replaying the first tick by hand gives the logged estimate.
+        let mut w = World::new(&s, s.seed);
+        let obs = w.observe();
+        mirror.update(3 + 1, &tick_input(&obs, 100));
+        let f = &mirror.filters()[0];
+        assert_eq!(f.position(), log.ticks[0].targets[0].estimate);
+        let trace = f.position_trace() as f32;
+        assert_eq!(trace, log.ticks[0].targets[0].trace as f32);
+    }
+
+    /// Answers the session, then goes silent.
+    struct SilentAfterConfig {
+        inner: InProcLink<f64>,
+        configured: bool,
+    }
+
+    impl Link for SilentAfterConfig {
+        fn kind(&self) -> LinkKind {
+            LinkKind::Inproc
+        }
+        fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+            if matches!(msg, Message::TickInput(_)) {
+                self.configured = true;
+                return Ok(());
+            }
+            self.inner.send(seq, msg)
+        }
+        fn recv(&mut self, t: Duration) -> Result<(Header, Message), LinkError> {
+            if self.configured {
+                std::thread::sleep(t);
+                return Err(LinkError::Timeout);
+            }
+            self.inner.recv(t)
+        }
+        fn stats(&self) -> LinkStats {
+            self.inner.stats()
+        }
+    }
+
+    #[test]
+    fn a_silent_planner_ends_the_run_after_the_allowed_timeouts() {
+        let s = fig3();
+        let mut link = SilentAfterConfig {
+            inner: InProcLink::new(),
+            configured: false,
+        };
+        let o = opts(&s, 50);
+        let started = Instant::now();
+        let e = run(&s, &mut link, &o, &mut |_| {}).unwrap_err();
+        assert!(started.elapsed() < Duration::from_secs(2));
+        match &e {
+            RunError::NoAnswer { tick, count, .. } => {
+                assert_eq!((*tick, *count), (2, 3));
+            }
+            other => panic!("{other}"),
+        }
+        assert!(e
+            .to_string()
+            .contains("no answer from the planner for 3 ticks"));
+    }
+
+    /// Closes at the 10th TickInput; cannot restart its planner.
+    struct ClosesAtTick10 {
+        inner: InProcLink<f64>,
+        ticks: u32,
+    }
+
+    impl Link for ClosesAtTick10 {
+        fn kind(&self) -> LinkKind {
+            LinkKind::Inproc
+        }
+        fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+            if matches!(msg, Message::TickInput(_)) {
+                self.ticks += 1;
+                if self.ticks == 10 {
+                    return Err(LinkError::Closed("gone".into()));
+                }
+            }
+            self.inner.send(seq, msg)
+        }
+        fn recv(&mut self, t: Duration) -> Result<(Header, Message), LinkError> {
+            self.inner.recv(t)
+        }
+        fn stats(&self) -> LinkStats {
+            self.inner.stats()
+        }
+    }
+
+    #[test]
+    fn a_closed_link_that_cannot_restart_its_planner_ends_the_run() {
+        let s = fig3();
+        let o = RunOptions {
+            max_planner_restarts: 3,
+            ..opts(&s, 50)
+        };
+        let mut link = ClosesAtTick10 {
+            inner: InProcLink::new(),
+            ticks: 0,
+        };
+        let e = run(&s, &mut link, &o, &mut |_| {}).unwrap_err();
+        assert!(matches!(e, RunError::Link { tick: 9, .. }), "{e}");
+        assert!(e.to_string().contains("closed: gone"), "{e}");
+    }
+
+    #[test]
+    fn a_config_that_fails_validation_never_starts_the_run() {
+        let mut s = fig3();
+        s.mission.comm_range = f64::NAN;
+        let e = run(&s, &mut InProcLink::<f64>::new(), &opts(&s, 5), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("comm_range"), "{e}");
+    }
+}
