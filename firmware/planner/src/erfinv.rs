@@ -1,8 +1,9 @@
 //! The inverse error function, for no_std.
 //!
-//! Used once per zone at configuration time to turn ε into the margin factor of Lemma 2
-//! (eq. 9): `erf⁻¹(1 − 2ε₁)` for sensing zones (eq. 11), `erf⁻¹(2ε₂ − 1)` for communication
-//! zones (eq. 13). It is always evaluated in `f64`.
+//! Used once per zone when a Config is applied (`risk::ZoneSet`) to turn ε into the margin
+//! factor of Lemma 2 (eq. 9): `erf⁻¹(1 − 2ε₁)` for sensing zones (eq. 11), `erf⁻¹(2ε₂ − 1)`
+//! for communication zones (eq. 13), both through the tail form [`erfinv_tail`] in the
+//! planner's scalar type; [`erfinv`] is the f64 reference it is tested against.
 //!
 //! Method: M. Giles, "Approximating the erfinv function" (GPU Gems / 2010), single-precision
 //! polynomial as the starting point (relative error ≈ 3e-7), then two Newton steps on
@@ -187,10 +188,18 @@ mod tests {
             let want32 = erfinv_tail(2.0 * eps32 as f64);
             let got32 = erfinv_tail(2.0 * eps32) as f64;
             worst32 = worst32.max(((got32 - want32) / want32).abs());
-            // Communication side: erf⁻¹(2ε₂ − 1) with ε₂ = 1 − ε.
+            // Communication side: erf⁻¹(2ε₂ − 1) with ε₂ = 1 − ε, through the tail form of
+            // 1 − ε₂ (exact in f64, Sterbenz): erfc of the result gives it back, to 1e-10
+            // relative at every ε (3e-12 seen at ε = 1e-9), which is ≤ 1e-10/(2x²) relative
+            // in x, the margin factor.
             let e2 = 1.0 - eps;
-            let got = erfinv_tail(2.0 * (1.0 - e2));
-            assert!(((got - erfinv(2.0 * e2 - 1.0)) / want).abs() < 1e-6 || eps < 1e-6);
+            let t = 2.0 * (1.0 - e2);
+            let got = erfinv_tail(t);
+            assert!(
+                ((libm::erfc(got) - t) / t).abs() < 1e-10,
+                "eps {eps}: erfc({got}) vs {t}: {:e}",
+                ((libm::erfc(got) - t) / t).abs()
+            );
         }
         assert!(worst32 <= 3e-7, "f32 worst relative error {worst32:e}");
     }

@@ -4,7 +4,8 @@
 //! `u = [u_0x, u_0y, u_1x, …]` (m/s); robot i's next position is `y_i = x_i + dt·u_i`
 //! (single integrator). Box: `|u_ik| ≤ u_max`, intersected with the workspace box
 //! `(ws_min − x_i)/dt ≤ u_i ≤ (ws_max − x_i)/dt`, both clamped to [−u_max, u_max] so the box is
-//! never empty. The solver keeps `u` in this box by projection.
+//! never empty. The solver keeps `u` strictly inside this box (fraction-to-the-boundary steps)
+//! and clamps the returned command into it as a last safeguard.
 //!
 //! # Objective (eq. 14a)
 //! ```text

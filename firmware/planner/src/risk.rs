@@ -287,7 +287,7 @@ mod tests {
         assert!((z.c - 1.0).abs() < 1e-12);
         // On the constraint boundary the bound of eq. 8 equals ε.
         let y = Vector2::new(2.0, 0.0); // D = 2 = r + c·σ
-        assert!(z.term(&y) - z.radius < 1e-12);
+        assert!((z.term(&y) - z.radius).abs() < 1e-12);
         assert!((z.probability_bound(&y, z.radius) - eps).abs() < 1e-12);
     }
 
