@@ -327,38 +327,45 @@ impl fmt::Display for FieldError {
 impl std::error::Error for FieldError {}
 
 /// A document's top-level table, TOML or JSON.
-pub trait Table: Sized {
+pub trait Table: Sized + Default {
     /// The table's value type, itself a serde deserializer.
     type Value: for<'de> Deserializer<'de, Error = Self::Error>;
     /// The value deserializer's error.
     type Error: de::Error;
-    /// Moves every entry whose key is in `keys` into a new table.
-    fn take(&mut self, keys: &BTreeSet<&str>) -> Self;
     /// The keys.
     fn keys(&self) -> Vec<String>;
+    /// Removes the entry `key`.
+    fn remove_entry(&mut self, key: &str) -> Option<(String, Self::Value)>;
+    /// Adds an entry.
+    fn insert_entry(&mut self, key: String, value: Self::Value);
     /// The table as a value.
     fn into_value(self) -> Self::Value;
     /// An error's reason, without the location the path already gives.
     fn reason(e: &Self::Error) -> String;
+
+    /// Moves every entry whose key is in `keys` into a new table.
+    fn take(&mut self, keys: &BTreeSet<&str>) -> Self {
+        let mut out = Self::default();
+        for k in self.keys().iter().filter(|k| keys.contains(k.as_str())) {
+            if let Some((k, v)) = self.remove_entry(k) {
+                out.insert_entry(k, v);
+            }
+        }
+        out
+    }
 }
 
 impl Table for toml::Table {
     type Value = toml::Value;
     type Error = toml::de::Error;
-    fn take(&mut self, keys: &BTreeSet<&str>) -> Self {
-        let mut out = toml::Table::new();
-        for k in Table::keys(self)
-            .into_iter()
-            .filter(|k| keys.contains(k.as_str()))
-        {
-            if let Some(v) = self.remove(&k) {
-                out.insert(k, v);
-            }
-        }
-        out
-    }
     fn keys(&self) -> Vec<String> {
         toml::Table::keys(self).cloned().collect()
+    }
+    fn remove_entry(&mut self, key: &str) -> Option<(String, toml::Value)> {
+        toml::Table::remove_entry(self, key)
+    }
+    fn insert_entry(&mut self, key: String, value: toml::Value) {
+        self.insert(key, value);
     }
     fn into_value(self) -> toml::Value {
         toml::Value::Table(self)
@@ -371,20 +378,14 @@ impl Table for toml::Table {
 impl Table for serde_json::Map<String, serde_json::Value> {
     type Value = serde_json::Value;
     type Error = serde_json::Error;
-    fn take(&mut self, keys: &BTreeSet<&str>) -> Self {
-        let mut out = serde_json::Map::new();
-        for k in Table::keys(self)
-            .into_iter()
-            .filter(|k| keys.contains(k.as_str()))
-        {
-            if let Some(v) = self.remove(&k) {
-                out.insert(k, v);
-            }
-        }
-        out
-    }
     fn keys(&self) -> Vec<String> {
         serde_json::Map::keys(self).cloned().collect()
+    }
+    fn remove_entry(&mut self, key: &str) -> Option<(String, serde_json::Value)> {
+        serde_json::Map::remove_entry(self, key)
+    }
+    fn insert_entry(&mut self, key: String, value: serde_json::Value) {
+        self.insert(key, value);
     }
     fn into_value(self) -> serde_json::Value {
         serde_json::Value::Object(self)

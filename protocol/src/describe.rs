@@ -1,6 +1,6 @@
 //! Short texts (Nack details, log lines) built without `core::fmt`.
 //!
-//! `core::fmt` costs an MCU image about 3 KB of flash (the formatter, integer and padding
+//! `core::fmt` costs an MCU image flash (measured: docs/PERFORMANCE.md, “Firmware under QEMU”) (the formatter, integer and padding
 //! support, every `Display`/`Debug` reached through it). The texts the firmware sends or logs
 //! are only words and unsigned integers, so they are written through [`Sink`] instead: a type
 //! that [`Describe`]s itself writes its text piece by piece. The `Display` impls of the crate's

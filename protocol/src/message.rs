@@ -148,7 +148,8 @@ impl Message {
     pub(crate) fn read_payload(kind: Kind, bytes: &[u8]) -> Result<Message, postcard::Error> {
         // Never inlined, and the message built in the return value: each kind's parse then has
         // a frame of its own, one at a time, and the result is written where the caller wants
-        // it. (On the MCU, with every kind's body inlined here, this frame was 3.9 KB.)
+        // it. (On the MCU, with every kind's body inlined here, this frame was the receive path's
+        // largest: docs/PERFORMANCE.md, “Firmware under QEMU”.)
         #[inline(never)]
         fn exact<'a, T: Deserialize<'a>>(
             bytes: &'a [u8],

@@ -84,7 +84,8 @@ impl<T: Read + Write> Transport<T> {
     ///
     /// Never inlined (like [`Transport::recv`]): the encoder's temporaries then live in a frame
     /// of their own, popped before the caller's next step, instead of widening the caller's
-    /// frame (on the MCU the tick loop's frame was 10.7 KB with both inlined).
+    /// frame (on the MCU the tick loop's frame was the stack's peak with both inlined:
+    /// docs/PERFORMANCE.md, “Firmware under QEMU — the first measurement”).
     #[inline(never)]
     pub fn send(&mut self, seq: u32, msg: &Message) -> Result<(), SendError<T::Error>> {
         let n = encode_frame(msg, seq, &mut self.tx).map_err(SendError::Encode)?;

@@ -627,6 +627,28 @@ impl<F: Real, G, const HESS: bool> Derivatives<F, G, HESS> {
     }
 }
 
+impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool>
+    Derivatives<F, G, HESS>
+{
+    /// Hands on a constraint without its Hessian, in the one reused record.
+    #[inline(always)]
+    fn gradient_only(
+        &mut self,
+        id: ConstraintId,
+        value: F,
+        robots: [usize; 2],
+        n_robots: usize,
+        grad: [F; 4],
+    ) {
+        let g = &mut self.grad_only;
+        g.value = value;
+        g.robots = robots;
+        g.n_robots = n_robots;
+        g.grad = grad;
+        (self.f)(id, g);
+    }
+}
+
 impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> ConstraintVisitor<F>
     for Derivatives<F, G, HESS>
 {
@@ -662,12 +684,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
             };
             (self.f)(id, &local);
         } else {
-            let g_only = &mut self.grad_only;
-            g_only.value = m - z.radius;
-            g_only.robots = [i, i];
-            g_only.n_robots = 1;
-            g_only.grad = [g.x, g.y, zero, zero];
-            (self.f)(id, g_only);
+            self.gradient_only(id, m - z.radius, [i, i], 1, [g.x, g.y, zero, zero]);
         }
     }
 
@@ -690,12 +707,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         let value = m - d * c;
         let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
         if !HESS {
-            let g_only = &mut self.grad_only;
-            g_only.value = value;
-            g_only.robots = [i, j];
-            g_only.n_robots = 2;
-            g_only.grad = grad;
-            (self.f)(id, g_only);
+            self.gradient_only(id, value, [i, j], 2, grad);
             return;
         }
         let mut local = LocalConstraint {
@@ -727,12 +739,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         let value = w.norm_squared() - d2;
         let grad = [two * w.x, two * w.y, -two * w.x, -two * w.y];
         if !HESS {
-            let g_only = &mut self.grad_only;
-            g_only.value = value;
-            g_only.robots = [a, b];
-            g_only.n_robots = 2;
-            g_only.grad = grad;
-            (self.f)(id, g_only);
+            self.gradient_only(id, value, [a, b], 2, grad);
             return;
         }
         let mut local = LocalConstraint {

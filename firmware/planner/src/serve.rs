@@ -80,7 +80,7 @@ impl<F: Kernel> Default for Server<F> {
 }
 
 /// A Nack with `detail`'s text, written without `core::fmt` (protocol::describe): on the MCU
-/// the formatting machinery would cost about 3 KB of flash.
+/// the formatting machinery costs flash (measured in docs/PERFORMANCE.md, “Firmware under QEMU”).
 fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
     Message::Nack(Nack::describing(code, detail))
 }
@@ -177,7 +177,7 @@ impl<F: Kernel> Server<F> {
     #[inline(never)]
     fn apply(&mut self, config: &protocol::Config) -> Result<(), ConfigError> {
         // The Config is read where parse_config put it: moving it out of the Result would
-        // be one more copy (≈ 1.3 KB in f32) on the Config path's stack, the firmware's peak.
+        // be one more copy on the Config path's stack, the firmware's peak (docs/PERFORMANCE.md, “Firmware under QEMU”).
         let converted = wire::parse_config::<F>(config);
         let c = match &converted {
             Ok(c) => c,
@@ -265,7 +265,7 @@ where
 {
     loop {
         // The received message is looked at where `recv` put it, not moved out: on the MCU a
-        // move is a copy of ≈ 1 KB of stack.
+        // move is a copy of a whole Message on the stack (docs/PERFORMANCE.md, “Firmware under QEMU”).
         let received = t.recv();
         if let Ok((header, msg)) = &received {
             if let Some(reply) = server.handle(header, msg, clock) {
@@ -283,7 +283,7 @@ where
 /// [`Planner::tick_from`] on a wire TickInput: the input converted entry by entry as the
 /// planner reads it (the same values as [`wire::parse_tick`]), not into a
 /// [`crate::tick::TickInput`] first,
-/// which would be 1.75 KB of stack in f32.
+/// which would cost its size in stack (docs/PERFORMANCE.md, “Firmware under QEMU”).
 pub(crate) fn tick_wire<F: Kernel>(
     planner: &mut Planner<F>,
     seq: u32,

@@ -185,7 +185,7 @@ impl<F: Kernel> Planner<F> {
     /// valid; otherwise keeps the previous one and returns the error. The counters are kept.
     ///
     /// Works in place: no second `Planner` is built, so on the MCU the Config path needs no
-    /// stack for a copy of the solver's workspace (≈ 19 KiB in f32).
+    /// stack for a copy of the solver's workspace (the Config path's stack: docs/PERFORMANCE.md, “Firmware under QEMU”).
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
         // In place, not through a collected temporary (stack on the MCU's Config path).
@@ -247,8 +247,8 @@ impl<F: Kernel> Planner<F> {
 
     /// [`Planner::tick`] on an input given by its parts, the robots and the measurements as
     /// iterators (each is gone through once, in order). The firmware converts the wire
-    /// TickInput entry by entry this way, instead of building a [`TickInput`] (1.75 KB of
-    /// stack in f32 at full capacity) first.
+    /// TickInput entry by entry this way, instead of building a [`TickInput`] on the stack first
+    /// (its stack cost: docs/PERFORMANCE.md, “Firmware under QEMU”).
     pub fn tick_from(
         &mut self,
         seq: u32,

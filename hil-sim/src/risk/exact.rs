@@ -47,7 +47,8 @@
 //!
 //! Each evaluation costs one square root and one or two exponentials (`expm1` where the two
 //! terms are close). The default 160 Gauss–Legendre nodes per sector (320 for μ inside) are
-//! 30–60× fewer exponentials than the 48 × 192 2-D grid this replaced. 96 nodes already give
+//! far fewer exponentials than the 48 × 192 2-D grid this replaced (docs/PERFORMANCE.md
+//! has the measured cost). 96 nodes already give
 //! 1e-10 except with μ within 1e-6 of the boundary of a disc 8 σ_min wide.
 //!
 //! `tests` check the result against:

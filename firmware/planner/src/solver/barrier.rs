@@ -131,7 +131,8 @@ pub(super) fn merit<F: Real>(
 
 /// The barrier sum −Σ ln x over positive x. For f64, term by term. For f32
 /// ([`Real::LN_OF_PRODUCT`]) as −ln Π x: the product is kept as mantissa × 2^exponent and
-/// takes one logarithm at the end (libm's `logf` was 8 % of the instructions of an MCU tick;
+/// takes one logarithm at the end (libm's `logf` was a large share of an MCU tick's
+/// instructions, see docs/PERFORMANCE.md;
 /// the product is at least as accurate as the f32 sum of the terms' logarithms). A factor
 /// outside [2⁻⁶⁰, 2⁶⁰] takes its own logarithm, so that the product cannot leave f32's range.
 pub(super) struct NegLnSum<F> {
