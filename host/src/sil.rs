@@ -242,6 +242,14 @@ pub fn table(s: &Summary, out: &Path) -> String {
     );
     let _ = writeln!(
         t,
+        "tracking (from tick {}): RMSE {} m · MSE / trace {} · beyond the 99 % bound {}",
+        s.tracking.from_tick,
+        f(s.tracking.rmse_m),
+        f(s.tracking.mse_over_trace),
+        f(s.tracking.share_beyond_99)
+    );
+    let _ = writeln!(
+        t,
         "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
         "robot",
         "sensing disc",

@@ -18,6 +18,11 @@ pub struct RunMetrics {
     pub ticks: u32,
     /// Mean of the planner's trace over every tick and target (m²).
     pub mean_trace: f64,
+    /// The estimate's root mean squared error against the truth (m), from tick 20
+    /// ([`crate::report::output::TrackingSummary`]).
+    pub rmse_m: f64,
+    /// The share of target-ticks whose squared error is beyond 9.21 × the trace (99 % bound).
+    pub share_beyond_99: f64,
     /// The least distance of any robot to any zone's mean μ over the run (m).
     pub min_distance_to_zone_mean_m: f64,
     /// The mean over ticks of the least robot-to-zone-mean distance that tick (m).
@@ -113,6 +118,8 @@ impl RunMetrics {
         RunMetrics {
             ticks: n as u32,
             mean_trace: summary.mean_trace,
+            rmse_m: summary.tracking.rmse_m,
+            share_beyond_99: summary.tracking.share_beyond_99,
             min_distance_to_zone_mean_m: per_tick_min.iter().copied().fold(f64::INFINITY, f64::min),
             mean_distance_to_zone_mean_m: if n == 0 {
                 f64::NAN

@@ -44,6 +44,8 @@ pub struct Summary {
     pub mean_trace_first_10: f64,
     /// Mean trace over the last half of the run (m²).
     pub mean_trace_last_half: f64,
+    /// The estimate against the truth: is the trace the tracking error?
+    pub tracking: TrackingSummary,
     /// Per robot.
     pub robots: Vec<RobotSummary>,
     /// The zones: what the planner knew (mean) and the truth.
@@ -245,6 +247,62 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
+/// The planner's estimate (the host mirror's, see `targets.csv`) against the true target
+/// positions, over the target-ticks with a trace from tick [`TRACKING_FROM_TICK`] on (from 0 in
+/// a shorter run): the prior's transient is left out.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct TrackingSummary {
+    /// The first tick counted.
+    pub from_tick: u32,
+    /// Target-ticks counted.
+    pub target_ticks: u32,
+    /// Root mean squared position error ‖x̂ − x‖ (m).
+    pub rmse_m: f64,
+    /// Mean squared error over mean trace: about 1 for a consistent filter, > 1 when the
+    /// filter believes itself better than it is.
+    pub mse_over_trace: f64,
+    /// The share of target-ticks with e² > 9.21·trace (χ²₂'s 99 % point, the trace standing
+    /// for the covariance): about 1 % or less for a consistent filter.
+    pub share_beyond_99: f64,
+}
+
+/// The tick from which [`TrackingSummary`] counts, in runs longer than it.
+pub const TRACKING_FROM_TICK: usize = 20;
+
+impl TrackingSummary {
+    /// The figures of a run's target records.
+    pub fn of(log: &RunLog) -> TrackingSummary {
+        let from = if log.ticks.len() > TRACKING_FROM_TICK {
+            TRACKING_FROM_TICK
+        } else {
+            0
+        };
+        let (mut n, mut e2_sum, mut trace_sum, mut beyond) = (0u32, 0.0, 0.0, 0u32);
+        for t in &log.ticks[from..] {
+            for g in t.targets.iter().filter(|g| g.trace.is_finite()) {
+                let e2 = (g.estimate - g.truth).norm_squared();
+                n += 1;
+                e2_sum += e2;
+                trace_sum += g.trace;
+                if e2 > CHI2_2_99 * g.trace {
+                    beyond += 1;
+                }
+            }
+        }
+        let nf = f64::from(n);
+        TrackingSummary {
+            from_tick: from as u32,
+            target_ticks: n,
+            rmse_m: (e2_sum / nf).sqrt(),
+            mse_over_trace: e2_sum / trace_sum,
+            share_beyond_99: f64::from(beyond) / nf,
+        }
+    }
+}
+
+/// χ² with 2 degrees of freedom, 99 % point.
+const CHI2_2_99: f64 = 9.21;
+
 impl Summary {
     /// The summary of a run.
     pub fn of(log: &RunLog, s: &Scenario) -> Summary {
@@ -350,6 +408,7 @@ impl Summary {
             max_trace,
             mean_trace_first_10: traces(0..n_ticks.min(10)),
             mean_trace_last_half: traces(n_ticks / 2..n_ticks),
+            tracking: TrackingSummary::of(log),
             robots,
             zones: ZonesSummary {
                 sensing: s

@@ -248,6 +248,8 @@ struct TableRow<'a> {
     mean_distance_to_zone_mean_m: f64,
     min_gap_to_zone_disc_m: f64,
     mean_trace: f64,
+    rmse_m: f64,
+    share_beyond_99: f64,
     ticks_attacked: u32,
     ticks: u32,
     solved: u32,
@@ -258,19 +260,21 @@ struct TableRow<'a> {
 /// The results table in Markdown.
 pub fn markdown_table(exp: &Experiment, runs: &[RowRun]) -> String {
     let mut t = format!(
-        "{}\n\n| row | label | min distance to zone mean (m) | mean distance (m) | min gap to zone disc (m) | mean trace (m²) | ticks attacked | solved | max exact risk / bound | even split (last half) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "{}\n\n| row | label | min distance to zone mean (m) | mean distance (m) | min gap to zone disc (m) | mean trace (m²) | RMSE (m) | beyond 99 % | ticks attacked | solved | max exact risk / bound | even split (last half) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         exp.title
     );
     for (i, r) in runs.iter().enumerate() {
         let m = &r.metrics;
         t += &format!(
-            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {} | {}/{} | {:.3} | {:.2} |\n",
+            "| {} | {} | {:.3} | {:.3} | {:.3} | {:.4} | {:.3} | {:.3} | {} | {}/{} | {:.3} | {:.2} |\n",
             i + 1,
             r.label,
             m.min_distance_to_zone_mean_m,
             m.mean_distance_to_zone_mean_m,
             m.min_gap_to_zone_disc_m,
             m.mean_trace,
+            m.rmse_m,
+            m.share_beyond_99,
             m.ticks_attacked,
             m.solved(),
             m.ticks,
@@ -317,6 +321,8 @@ pub fn write(dir: &Path, exp: &Experiment, runs: &[RowRun]) -> io::Result<()> {
             mean_distance_to_zone_mean_m: m.mean_distance_to_zone_mean_m,
             min_gap_to_zone_disc_m: m.min_gap_to_zone_disc_m,
             mean_trace: m.mean_trace,
+            rmse_m: m.rmse_m,
+            share_beyond_99: m.share_beyond_99,
             ticks_attacked: m.ticks_attacked,
             ticks: m.ticks,
             solved: m.solved(),

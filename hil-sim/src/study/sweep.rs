@@ -105,6 +105,10 @@ pub struct VariantSummary {
     pub failed: usize,
     /// Mean trace (m²).
     pub mean_trace: Interval,
+    /// The estimate's RMSE against the truth (m).
+    pub rmse_m: Interval,
+    /// The share of target-ticks beyond the 99 % bound (e² > 9.21·trace).
+    pub share_beyond_99: Interval,
     /// The fraction of ticks with a robot inside a true sensing disc.
     pub in_zone_fraction: Interval,
     /// The fraction of ticks with a robot jammed.
@@ -118,6 +122,8 @@ pub struct VariantSummary {
     /// Paired with risk-aware, seed by seed: this variant's mean trace minus risk-aware's
     /// (`None` for risk-aware itself, or when it did not run).
     pub mean_trace_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's RMSE minus risk-aware's (m).
+    pub rmse_m_minus_risk_aware: Option<Interval>,
     /// Paired: this variant's in-zone fraction minus risk-aware's.
     pub in_zone_fraction_minus_risk_aware: Option<Interval>,
     /// Paired: this variant's jammed fraction minus risk-aware's.
@@ -223,6 +229,8 @@ pub fn sweep(
                     .filter(|r| r.planner == p && r.metrics.is_none())
                     .count(),
                 mean_trace: Interval::of(&col(&|m| m.mean_trace)),
+                rmse_m: Interval::of(&col(&|m| m.rmse_m)),
+                share_beyond_99: Interval::of(&col(&|m| m.share_beyond_99)),
                 in_zone_fraction: Interval::of(&col(&in_zone)),
                 jammed_fraction: Interval::of(&col(&jammed)),
                 min_distance_to_zone_mean_m: Interval::of(&col(&|m| m.min_distance_to_zone_mean_m)),
@@ -232,6 +240,7 @@ pub fn sweep(
                     .fold(0.0, f64::max),
                 status,
                 mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
+                rmse_m_minus_risk_aware: paired(&|m| m.rmse_m),
                 in_zone_fraction_minus_risk_aware: paired(&in_zone),
                 jammed_fraction_minus_risk_aware: paired(&jammed),
             }
@@ -255,8 +264,8 @@ impl SweepResult {
         };
         let mut t = format!(
             "Sweep of {}: {} seeds ({}..{}) × {} ticks per planner; mean ± 95 % CI.\n\n\
-             | planner | mean trace (m²) | in-zone fraction | jammed fraction | min distance to zone mean (m) | max exact risk / bound (Solved) | solver status | failed runs |\n\
-             |---|---|---|---|---|---|---|---|\n",
+             | planner | mean trace (m²) | RMSE (m) | beyond 99 % | in-zone fraction | jammed fraction | min distance to zone mean (m) | max exact risk / bound (Solved) | solver status | failed runs |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n",
             self.scenario,
             self.runs,
             self.first_seed,
@@ -266,9 +275,11 @@ impl SweepResult {
         for v in &self.variants {
             let status: Vec<String> = v.status.iter().map(|(k, n)| format!("{k} {n}")).collect();
             t += &format!(
-                "| {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
                 v.planner,
                 ci(&v.mean_trace, 4),
+                ci(&v.rmse_m, 3),
+                ci(&v.share_beyond_99, 4),
                 ci(&v.in_zone_fraction, 4),
                 ci(&v.jammed_fraction, 4),
                 ci(&v.min_distance_to_zone_mean_m, 3),
@@ -284,14 +295,15 @@ impl SweepResult {
             .collect();
         if !paired.is_empty() {
             t += "\nPaired with risk-aware on the same seeds (variant − risk-aware, mean ± 95 % CI):\n\n\
-                  | planner | Δ mean trace (m²) | Δ in-zone fraction | Δ jammed fraction |\n|---|---|---|---|\n";
+                  | planner | Δ mean trace (m²) | Δ RMSE (m) | Δ in-zone fraction | Δ jammed fraction |\n|---|---|---|---|---|\n";
             for v in paired {
                 let f =
                     |i: &Option<Interval>, d: usize| i.as_ref().map_or("-".into(), |i| ci(i, d));
                 t += &format!(
-                    "| {} | {} | {} | {} |\n",
+                    "| {} | {} | {} | {} | {} |\n",
                     v.planner,
                     f(&v.mean_trace_minus_risk_aware, 5),
+                    f(&v.rmse_m_minus_risk_aware, 4),
                     f(&v.in_zone_fraction_minus_risk_aware, 4),
                     f(&v.jammed_fraction_minus_risk_aware, 4)
                 );
