@@ -6,6 +6,10 @@
 //!
 //! Needs `qemu-system-arm`. Without it the tests are ignored (`cfg(qemu_missing)`, set by
 //! build.rs), unless `CI` is set, in which case they run and fail.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "a cycle count read from JSON, far below u64::MAX"
+)]
 
 use std::fs;
 use std::path::{Path, PathBuf};

@@ -2,6 +2,10 @@
 //! real pseudo-terminal pair. The planner-kill tests run the same loop in this process
 //! (`hil_sim::session::run`, the planner still `host planner` on a pty) and kill the planner
 //! at a chosen tick from the loop's progress callback.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "tick counts of a test run, far below usize::MAX"
+)]
 
 use std::fs;
 use std::path::{Path, PathBuf};

@@ -22,7 +22,6 @@
 //! - [`study`]: the paper's Fig. 2 and 3 as rows of runs ([`study::experiment`]), Monte Carlo
 //!   over seeds ([`study::sweep`]).
 #![deny(unsafe_code)]
-#![warn(missing_docs)]
 
 pub mod link;
 pub mod mission;

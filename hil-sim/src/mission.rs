@@ -460,6 +460,7 @@ fn struct_fields<T: DeserializeOwned>() -> &'static [&'static str] {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "the defaults pass through unchanged")]
 mod tests {
     use super::*;
 

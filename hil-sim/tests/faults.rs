@@ -1,5 +1,10 @@
 //! Fault injection and the robots' failsafe over the in-process link, where both ends can be
 //! observed: the planner's own decoder and every TickOutput the planner wrote.
+#![allow(
+    clippy::float_cmp,
+    clippy::cast_possible_truncation,
+    reason = "a stopped robot applies exactly [0, 0]; tick indices are small"
+)]
 
 use std::collections::HashMap;
 use std::time::Duration;

@@ -52,6 +52,10 @@ impl ConfigSplitter {
     }
 
     /// The announcing message.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "len ≤ CONFIG_MAX_LEN ≤ u16::MAX (const-asserted above)"
+    )]
     pub fn begin(&self) -> ConfigBegin {
         ConfigBegin {
             total_len: self.len as u16,
@@ -61,6 +65,10 @@ impl ConfigSplitter {
     }
 
     /// How many chunks follow the begin message.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "len ≤ CONFIG_MAX_LEN, so chunk_count ≤ CONFIG_MAX_CHUNKS ≤ u8::MAX (const-asserted above)"
+    )]
     pub fn chunk_count(&self) -> u8 {
         chunk_count(self.len) as u8
     }
@@ -133,7 +141,7 @@ impl crate::describe::Describe for ChunkError {
                 out.text("config_begin.total_len: ");
                 out.number(u32::from(total_len));
                 out.text(" not in 1..=");
-                out.number(CONFIG_MAX_LEN as u32);
+                out.number(u32::try_from(CONFIG_MAX_LEN).unwrap_or(u32::MAX));
             }
             ChunkError::BadChunkCount { chunk_count } => {
                 out.text("config_begin.chunk_count: ");

@@ -245,6 +245,10 @@ pub fn cobs_decode_in_place(buf: &mut [u8]) -> Option<usize> {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: indices below the capacities"
+)]
 mod tests {
     use super::*;
 

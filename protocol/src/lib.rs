@@ -51,7 +51,11 @@
 //! ```
 #![no_std]
 #![deny(unsafe_code)]
-#![warn(missing_docs)]
+// The firmware path: no unwrap, expect or panic in library code (tests may).
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod config;
 pub mod decoder;
@@ -92,8 +96,18 @@ pub const CONFIG_CHUNK_LEN: usize = 512;
 pub const NACK_DETAIL_LEN: usize = 64;
 
 const _: () = assert!(MAX_ROBOTS <= 255 && MAX_TARGETS <= 8 && PROTOCOL_VERSION < 16);
+// Counts and indices travel as u8 (Capacities, measurement indices in errors), the chunk
+// length as u16: the `as` casts of these constants are exact.
+const _: () = assert!(MAX_SENSING_ZONES <= u8::MAX as usize);
+const _: () = assert!(MAX_COMM_ZONES <= u8::MAX as usize);
+const _: () = assert!(MAX_MEASUREMENTS <= u8::MAX as usize);
+const _: () = assert!(CONFIG_CHUNK_LEN <= u16::MAX as usize);
 
 #[cfg(test)]
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: indices below the capacities"
+)]
 mod budget {
     //! The per-tick line budget of `SPEC.md`, "Budget".
     use super::*;

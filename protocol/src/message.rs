@@ -220,6 +220,10 @@ pub struct Capacities {
 
 impl Capacities {
     /// The capacities this build of the crate was compiled with.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "each capacity is const-asserted to fit (lib.rs; MAX_FRAME_LEN ≤ 1024 in frame.rs)"
+    )]
     pub const THIS: Capacities = Capacities {
         max_robots: MAX_ROBOTS as u8,
         max_targets: MAX_TARGETS as u8,
@@ -462,6 +466,10 @@ impl core::fmt::Display for TickInputError {
 impl core::error::Error for TickInputError {}
 
 /// Bits of the per-robot word: two flags and the target mask; the bits above must be zero.
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "MAX_TARGETS ≤ 8 (const-asserted in lib.rs)"
+)]
 const ROBOT_WORD_BITS: u32 = 2 + MAX_TARGETS as u32;
 /// The per-robot word is below 2^14, so its varint takes at most 2 bytes.
 const ROBOT_WORD_MAX_LEN: usize = 2;
@@ -469,6 +477,10 @@ const _: () = assert!(ROBOT_WORD_BITS <= 14);
 
 impl TickInput {
     /// For each robot, the bit mask of the targets it measured; checks the structure.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "i < measurements.len() ≤ MAX_MEASUREMENTS ≤ u8::MAX (const-asserted in lib.rs)"
+    )]
     pub fn target_masks(&self) -> Result<[u8; MAX_ROBOTS], TickInputError> {
         let mut masks = [0u8; MAX_ROBOTS];
         for (i, m) in self.measurements.iter().enumerate() {
@@ -499,6 +511,10 @@ impl TickInput {
 }
 
 impl Serialize for TickInput {
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "robots.len() ≤ MAX_ROBOTS ≤ 255 and MAX_TARGETS ≤ 8 (const-asserted in lib.rs)"
+    )]
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let masks = self.target_masks().map_err(ser::Error::custom)?;
         // A flat tuple: postcard writes no length for it; the reader knows the shape from the
@@ -539,6 +555,11 @@ impl<'de> Deserialize<'de> for TickInput {
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 f.write_str("a TickInput")
             }
+            #[allow(
+                clippy::cast_possible_truncation,
+                reason = "word < 2^ROBOT_WORD_BITS ≤ 2^10 (checked), so word >> 2 < 2^8; \
+                          MAX_TARGETS ≤ 8 (const-asserted in lib.rs)"
+            )]
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<TickInput, A::Error> {
                 fn next<'de, T: Deserialize<'de>, A: SeqAccess<'de>>(
                     seq: &mut A,
@@ -726,6 +747,10 @@ impl core::fmt::Display for NackCode {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: indices below the capacities"
+)]
 mod tests {
     use super::*;
 

@@ -16,6 +16,10 @@ pub const MM_S_PER_M_S: f64 = 1000.0;
 pub const BEARING_QUANTUM_RAD: f32 = 2.0 * PI / 65536.0;
 
 /// Metres to centimetres, rounded to nearest (half away from zero), saturating at the i32 range.
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "the saturating float-to-int cast is the documented rounding"
+)]
 pub fn cm_from_m(m: f32) -> i32 {
     libm::roundf(m * CM_PER_M) as i32
 }
@@ -27,6 +31,10 @@ pub fn m_from_cm(cm: i32) -> f32 {
 
 /// A non-negative range in metres to centimetres, rounded to nearest, saturating to
 /// `0..=u16::MAX` (655.35 m).
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "the saturating float-to-int cast is the documented rounding"
+)]
 pub fn range_cm_from_m(m: f32) -> u16 {
     libm::roundf(m * CM_PER_M) as u16
 }
@@ -44,6 +52,10 @@ pub fn m_from_range_cm(cm: u16) -> f32 {
 /// exactly, in integers (v = ±m·2^e with m < 2²⁴, so m·1000 < 2³⁴), so no rounding of it can
 /// push it up; this is the value `(f64::from(v) * 1000.0) as i16` gives (an f32 times 1000 is
 /// exact in f64), without f64 arithmetic, which is software on the Cortex-M4F.
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "1000.0 as u64 is exact; both magnitudes are clamped to the i16 range first"
+)]
 pub fn mm_s_from_mps(v: f32) -> i16 {
     let bits = v.to_bits();
     let negative = bits >> 31 != 0;
@@ -80,6 +92,7 @@ pub fn mm_s_from_mps(v: f32) -> i16 {
 /// A velocity component in mm/s to m/s, correctly rounded, hence monotone: see
 /// [`mm_s_from_mps`]. (One f32 division of two exact operands: the same value as rounding the
 /// f64 quotient, which would be software on the Cortex-M4F.)
+#[allow(clippy::cast_possible_truncation, reason = "1000.0 is exact in f32")]
 pub fn mps_from_mm_s(v: i16) -> f32 {
     f32::from(v) / MM_S_PER_M_S as f32
 }
@@ -109,6 +122,11 @@ pub struct Bearing(pub u16);
 
 impl Bearing {
     /// Quantises an angle in radians (any value; it is wrapped first), to nearest.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "k ∈ [−32768, 32768]; as u16 wraps it to the two's-complement raw value on purpose \
+                  (32768 and −32768 both to 0x8000)"
+    )]
     pub fn from_rad(rad: f32) -> Self {
         let turns = wrap_angle(rad) / (2.0 * PI); // in (−0.5, 0.5]
         let k = libm::roundf(turns * 65536.0) as i32; // in [−32768, 32768]
@@ -145,6 +163,11 @@ impl postcard::experimental::max_size::MaxSize for Bearing {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    clippy::cast_possible_truncation,
+    reason = "the conversions are exact by design and are checked against their f64 forms bit for bit"
+)]
 mod tests {
     use super::*;
 

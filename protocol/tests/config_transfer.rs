@@ -1,5 +1,9 @@
 //! The Config transfer's failure modes: each gives its typed error, and nothing but a complete,
 //! consistent transfer yields a Config.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "a serialised Config is at most CONFIG_MAX_LEN ≤ u16::MAX bytes"
+)]
 
 mod common;
 

@@ -4,6 +4,10 @@
 //! Asserted, for every frame the decoder yields: it is exactly a message that was sent (same
 //! header, same content), never anything else; after each corrupted frame, a good frame that
 //! follows a delimiter decodes; the decoder never panics. Deterministic: a fixed seed.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "the PRNG's output is reduced on purpose"
+)]
 
 mod common;
 

@@ -9,6 +9,10 @@
 //! payload altered and the CRC made valid again (payload). It also checks that the seed corpus
 //! in `fuzz/seeds/` is the one [`seeds`] generates (`VIGIL_WRITE_SEEDS=1` rewrites it) and
 //! runs every file there, seeds and regression inputs alike, through its target's check.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: small sequence numbers"
+)]
 
 #[allow(dead_code)]
 #[path = "../fuzz/src/lib.rs"]

@@ -1,5 +1,9 @@
 //! Round-trip property tests: every message, through the frame encoder and the incremental
 //! decoder, fed in arbitrary chunks, comes back equal.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: small sequence numbers and seeds reduced on purpose"
+)]
 
 mod common;
 

@@ -1,5 +1,9 @@
 //! The Transport over a real OS byte stream (a Unix socket pair standing in for a pty), via
 //! embedded-io-adapters, as the host uses it.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: small sequence numbers"
+)]
 
 mod common;
 

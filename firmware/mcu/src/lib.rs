@@ -73,6 +73,7 @@ pub struct Watched<U> {
 }
 
 impl<U> Watched<U> {
+    /// Watches `inner`, with no reply sent yet.
     pub fn new(inner: U) -> Self {
         Self { inner, replies: 0 }
     }
@@ -98,7 +99,10 @@ impl<U: embedded_io::Write> embedded_io::Write for Watched<U> {
         let used = stack::high_water();
         info!(
             STACK_REPORT_PREFIX,
-            " ", self.replies, " used ", used as u32
+            " ",
+            self.replies,
+            " used ",
+            u32::try_from(used).unwrap_or(u32::MAX)
         );
         self.replies = self.replies.wrapping_add(1);
         stack::paint();

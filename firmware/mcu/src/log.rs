@@ -17,10 +17,12 @@ impl Default for Line {
 }
 
 impl Line {
+    /// An empty line.
     pub const fn new() -> Self {
         Line(Text::new())
     }
 
+    /// The text so far.
     pub fn as_str(&self) -> &str {
         self.0.as_str()
     }

@@ -2,6 +2,10 @@
 //! counter-clockwise, robots apply the planner's commands exactly, sensors measure with the
 //! planner's noise model. Shared by `benches/tick.rs` and `tests/work_bounds.rs`.
 #![allow(dead_code)]
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: indices below the capacities; the wire form rounds f64 to f32 on purpose"
+)]
 
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::measurement::{information, predict, GEOMETRY_EPS};
@@ -16,6 +20,7 @@ use rand_distr::{Distribution, Normal};
 #[derive(Clone, Copy, Debug)]
 pub struct Size(pub usize, pub usize, pub usize, pub usize);
 
+/// The benchmarked sizes, from the smallest to full capacity (16 robots, 8 targets).
 pub const SIZES: [Size; 4] = [
     Size(2, 2, 1, 0),
     Size(4, 2, 1, 1),

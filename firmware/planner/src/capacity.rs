@@ -21,6 +21,27 @@ pub const MAX_MEASUREMENTS: usize = protocol::MAX_MEASUREMENTS;
 
 // The planner's masks are u32 bit sets over robots (sensing, neighbours).
 const _: () = assert!(MAX_ROBOTS <= 32);
+// Robot, target, zone and variable indices travel as `u8` (constraint ids, error fields, the
+// solver's free-variable list): see [`index_u8`].
+const _: () = assert!(MAX_ROBOTS <= u8::MAX as usize);
+const _: () = assert!(MAX_TARGETS <= u8::MAX as usize);
+const _: () = assert!(MAX_SENSING_ZONES <= u8::MAX as usize);
+const _: () = assert!(MAX_COMM_ZONES <= u8::MAX as usize);
+const _: () = assert!(MAX_VARS_PHASE1 <= u8::MAX as usize);
+
+/// A robot, target, zone or decision-variable index as the `u8` that constraint ids, error
+/// fields and the solver carry. The caller's index is below one of this module's capacities (it
+/// counts the entries of a buffer sized by one, or of a validated Config), and every capacity
+/// is at most `u8::MAX` (asserted at compile time above), so the cast is exact.
+#[inline(always)]
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "i < a capacity of this module ≤ u8::MAX (const-asserted above)"
+)]
+pub(crate) fn index_u8(i: usize) -> u8 {
+    debug_assert!(i <= u8::MAX as usize);
+    i as u8
+}
 /// Decision variables: a 2-D command per robot.
 pub const MAX_VARS: usize = 2 * MAX_ROBOTS;
 /// Decision variables plus the phase-1 slack.

@@ -31,11 +31,14 @@ use crate::Real;
 /// A target's estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TargetFilter<F> {
+    /// State mean [x, y, vx, vy] (m, m/s).
     pub mean: Vector4<F>,
+    /// State covariance (4×4, symmetric).
     pub cov: Matrix4<F>,
 }
 
 impl<F: Real> TargetFilter<F> {
+    /// The filter at its prior (the covariance symmetrised).
     pub fn new(prior: &TargetPrior<F>) -> Self {
         Self {
             mean: prior.mean,

@@ -13,6 +13,10 @@
 use crate::Real;
 
 /// `erf⁻¹(y)` for `y ∈ (−1, 1)`. Returns ±∞ at ±1 and NaN outside [−1, 1] or for NaN.
+#[allow(
+    clippy::float_cmp,
+    reason = "y = ±1 exactly are the poles, where erf⁻¹ is ±∞; any other y is finite"
+)]
 pub fn erfinv(y: f64) -> f64 {
     if y.is_nan() || !(-1.0..=1.0).contains(&y) {
         return f64::NAN;
@@ -135,6 +139,11 @@ fn giles(y: f64) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    clippy::cast_possible_truncation,
+    reason = "erf⁻¹(0) = 0 and the poles are exact; the f32 side rounds ε to f32 on purpose"
+)]
 mod tests {
     use super::*;
 

@@ -20,7 +20,9 @@ use crate::Real;
 /// One range–bearing measurement.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeasurementInput<F> {
+    /// Index of the measuring robot in the Config.
     pub robot: u8,
+    /// Index of the measured target in the Config.
     pub target: u8,
     /// Range (m).
     pub range: F,

@@ -35,6 +35,11 @@
 //! any input (bad input is a typed error or a status).
 #![no_std]
 #![deny(unsafe_code)]
+// The firmware path: no unwrap, expect or panic in library code (tests may).
+#![cfg_attr(
+    not(test),
+    warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 // Dense linear algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
 // `!(x > 0)` is deliberate throughout: it is also true for NaN.

@@ -33,6 +33,7 @@ impl<F: Real> Default for SymMatrix<F> {
 }
 
 impl<F: Real> SymMatrix<F> {
+    /// The zero matrix.
     pub fn zeros() -> Self {
         Self {
             data: [F::zero(); PACKED_LEN],
@@ -142,6 +143,7 @@ pub fn cholesky_solve<F: Real>(l: &SymMatrix<F>, m: usize, b: &mut [F]) {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "stored entries read back exactly")]
 mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};

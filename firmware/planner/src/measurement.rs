@@ -87,6 +87,7 @@ pub fn information_matrix<F: Real>(model: &SensorModel<F>, p: &Vector2<F>) -> Ma
 /// S(p) with its first and second derivatives with respect to p (see the module docs).
 #[derive(Clone, Copy, Debug)]
 pub struct InformationDerivatives<F: Real> {
+    /// S(p) itself.
     pub s: Matrix2<F>,
     /// ∂S/∂p_x, ∂S/∂p_y.
     pub d: [Matrix2<F>; 2],
@@ -104,13 +105,21 @@ fn sym_outer<F: Real>(a: &Vector2<F>, b: &Vector2<F>) -> Matrix2<F> {
 /// (see the module docs). Everything else about S is built from these.
 #[derive(Clone, Copy, Debug)]
 pub struct InformationCoefficients<F: Real> {
+    /// p = y − t, the robot relative to the target (m).
     pub p: Vector2<F>,
+    /// q = Rp = (p_y, −p_x).
     pub q: Vector2<F>,
+    /// α(s) = a(√s)/s.
     pub alpha: F,
+    /// α'(s) = dα/ds.
     pub alpha1: F,
+    /// α''(s) = d²α/ds².
     pub alpha2: F,
+    /// β(s) = b(√s)/s².
     pub beta: F,
+    /// β'(s) = dβ/ds.
     pub beta1: F,
+    /// β''(s) = d²β/ds².
     pub beta2: F,
 }
 
@@ -262,6 +271,7 @@ pub fn wrap_angle<F: Real>(a: F) -> F {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "wrap_angle maps ±π to π exactly")]
 mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};

@@ -12,7 +12,7 @@ use protocol::describe::{self, Describe, Sink};
 use heapless::Vec;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 
-use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
+use crate::capacity::{index_u8, MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
 use crate::Real;
 
 /// The mission's defaults, defined here once: [`Config::new`], [`SensorModel::default`] and
@@ -87,7 +87,9 @@ pub enum MotionModel {
 /// An axis-aligned workspace box the robots' next positions must stay in (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Workspace<F> {
+    /// Lower-left corner (m).
     pub min: Vector2<F>,
+    /// Upper-right corner (m).
     pub max: Vector2<F>,
 }
 
@@ -169,20 +171,27 @@ pub struct Config<F> {
     pub w_trace: F,
     /// w2, weight of the control effort.
     pub w_control: F,
+    /// The control-effort term of the objective (smoothed norm or squared norm).
     pub control: ControlCost<F>,
+    /// The range–bearing sensor's information model.
     pub sensor: SensorModel<F>,
+    /// How the targets move between ticks (the EKF prediction).
     pub motion: MotionModel,
     /// q: each EKF prediction adds q·dt·I to the target covariance (q·I for a one-off problem).
     pub process_noise: F,
     /// Robots in the team, 1..=MAX_ROBOTS.
     pub n_robots: usize,
+    /// The targets' initial estimates, in target order.
     pub targets: Vec<TargetPrior<F>, MAX_TARGETS>,
+    /// The sensing danger zones (eq. 11), in zone order.
     pub sensing_zones: Vec<SensingZone<F>, MAX_SENSING_ZONES>,
+    /// The communication danger zones (eq. 13), in zone order.
     pub comm_zones: Vec<CommZone<F>, MAX_COMM_ZONES>,
     /// Robots closer than this at the current positions are neighbours (m).
     pub comm_range: F,
     /// d_min, least distance between two robots' next positions (m).
     pub min_separation: F,
+    /// The solver's tolerance and iteration cap.
     pub solver: SolverSettings<F>,
 }
 
@@ -305,12 +314,12 @@ impl<F: Real> Config<F> {
         check_count(self.n_robots, MAX_ROBOTS, Fd::Robots)?;
         for (i, t) in self.targets.iter().enumerate() {
             for v in t.mean.iter() {
-                finite(*v, Fd::TargetMean(i as u8))?;
+                finite(*v, Fd::TargetMean(index_u8(i)))?;
             }
-            spd4(&t.cov, Fd::TargetCov(i as u8))?;
+            spd4(&t.cov, Fd::TargetCov(index_u8(i)))?;
         }
         for (i, z) in self.sensing_zones.iter().enumerate() {
-            let i = i as u8;
+            let i = index_u8(i);
             finite(z.mean.x, Fd::SensingMean(i))?;
             finite(z.mean.y, Fd::SensingMean(i))?;
             spd2(&z.cov, Fd::SensingCov(i))?;
@@ -318,7 +327,7 @@ impl<F: Real> Config<F> {
             open_interval(z.eps, F::zero(), F::lit(0.5), Fd::SensingEps(i))?;
         }
         for (i, z) in self.comm_zones.iter().enumerate() {
-            let i = i as u8;
+            let i = index_u8(i);
             finite(z.mean.x, Fd::CommMean(i))?;
             finite(z.mean.y, Fd::CommMean(i))?;
             spd2(&z.cov, Fd::CommCov(i))?;
@@ -450,34 +459,63 @@ fn positive_definite4<F: Real>(a: &Matrix4<F>) -> bool {
 /// A configuration field, with the index of the list entry it belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Field {
+    /// `dt`, the tick period.
     Dt,
+    /// `u_max`, the per-axis command bound.
     UMax,
+    /// `workspace`, the box for the next positions.
     Workspace,
+    /// `w_trace`, the trace weight w1.
     WTrace,
+    /// `w_control`, the control weight w2.
     WControl,
+    /// `eta`, the smoothing of the norm control cost.
     ControlEta,
+    /// `sensor.range_peak`.
     SensorRangePeak,
+    /// `sensor.range_shape`.
     SensorRangeShape,
+    /// `sensor.bearing_peak`.
     SensorBearingPeak,
+    /// `sensor.bearing_shape`.
     SensorBearingShape,
+    /// `process_noise`, q.
     ProcessNoise,
+    /// `robots`, the team size.
     Robots,
+    /// `targets`, the list as a whole (its length).
     Targets,
+    /// `targets[i].mean`.
     TargetMean(u8),
+    /// `targets[i].cov`.
     TargetCov(u8),
+    /// `sensing_zones`, the list as a whole (its length).
     SensingZones,
+    /// `sensing_zones[i].mean`.
     SensingMean(u8),
+    /// `sensing_zones[i].cov`.
     SensingCov(u8),
+    /// `sensing_zones[i].radius`.
     SensingRadius(u8),
+    /// `sensing_zones[i].eps`.
     SensingEps(u8),
+    /// `comm_zones`, the list as a whole (its length).
     CommZones,
+    /// `comm_zones[i].mean`.
     CommMean(u8),
+    /// `comm_zones[i].cov`.
     CommCov(u8),
+    /// `comm_zones[i].delta`.
     CommDelta(u8),
+    /// `comm_zones[i].eps`.
     CommEps(u8),
+    /// `comm_range`, the neighbour distance.
     CommRange,
+    /// `min_separation`, d_min.
     MinSeparation,
+    /// `solver.tolerance`, the KKT-residual tolerance.
     SolverTolerance,
+    /// `solver.max_iterations`, the Newton-iteration cap.
     SolverMaxIterations,
 }
 
@@ -535,13 +573,19 @@ impl fmt::Display for Field {
 /// Why a field was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reason {
+    /// A NaN or infinity.
     NotFinite,
+    /// Zero or negative where the value must be > 0.
     NotPositive,
+    /// Negative where the value must be ≥ 0.
     Negative,
     /// ε outside (0, 0.5) for sensing zones or (0.5, 1) for communication zones.
     OutOfRange,
+    /// A covariance whose mirrored off-diagonal entries differ by more than 1e-6 of its largest entry.
     NotSymmetric,
+    /// A covariance that is not positive definite.
     NotPositiveDefinite,
+    /// More entries than the capacity (see [`crate::capacity`]).
     OverCapacity,
     /// A box with min ≥ max.
     Empty,
@@ -571,11 +615,14 @@ impl fmt::Display for Reason {
 /// A rejected configuration: which field, and why.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ConfigError {
+    /// The rejected field.
     pub field: Field,
+    /// Why it was rejected.
     pub reason: Reason,
 }
 
 impl ConfigError {
+    /// The error for `field` with `reason`.
     pub const fn new(field: Field, reason: Reason) -> Self {
         Self { field, reason }
     }

@@ -37,7 +37,9 @@
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
 
-use crate::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS};
+use crate::capacity::{
+    index_u8, MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
+};
 use crate::measurement::{information_coefficients, information_matrix, InformationCoefficients};
 use crate::model::{Config, ControlCost, SensorModel};
 use crate::risk::{RiskZone, ZoneSet};
@@ -66,44 +68,74 @@ impl<F: Real> TargetTerm<F> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ConstraintId {
     /// Eq. 11: robot × sensing zone.
-    Sensing { robot: u8, zone: u8 },
+    Sensing {
+        /// The robot whose next position is constrained.
+        robot: u8,
+        /// The sensing zone's index in the Config.
+        zone: u8,
+    },
     /// Eq. 13: robot × communication zone × neighbour.
-    Comm { robot: u8, zone: u8, neighbour: u8 },
+    Comm {
+        /// The robot whose next position is constrained.
+        robot: u8,
+        /// The communication zone's index in the Config.
+        zone: u8,
+        /// The neighbour whose link the constraint protects.
+        neighbour: u8,
+    },
     /// `‖y_a − y_b‖² ≥ d_min²`, a < b.
-    Separation { a: u8, b: u8 },
+    Separation {
+        /// The first robot (the lower index).
+        a: u8,
+        /// The second robot.
+        b: u8,
+    },
 }
 
 /// A constraint's value and its derivatives with respect to the next positions of the one or
 /// two robots it involves (`y_a` then `y_b`).
 #[derive(Clone, Copy, Debug)]
 pub struct LocalConstraint<F> {
+    /// The constraint's value; ≥ 0 is satisfied.
     pub value: F,
+    /// The robots involved, `a` then `b` (only the first `n_robots` are meaningful).
     pub robots: [usize; 2],
     /// 1 or 2.
     pub n_robots: usize,
+    /// Gradient with respect to `[y_a, y_b]` (the first `2·n_robots` entries).
     pub grad: [F; 4],
+    /// Hessian with respect to `[y_a, y_b]` (the leading `2·n_robots` block).
     pub hess: [[F; 4]; 4],
 }
 
 /// One tick's problem: everything the solver needs, owned, with fixed capacity.
 #[derive(Clone, Debug)]
 pub struct Problem<F: Real> {
+    /// Robots in the team (the first `n_robots` entries of each per-robot array).
     pub n_robots: usize,
     /// dt (s).
     pub dt: F,
     /// x_i, current positions (m).
     pub positions: [Vector2<F>; MAX_ROBOTS],
-    /// Command box (m/s), per variable.
+    /// Lower end of the command box (m/s), per variable.
     pub lower: [F; MAX_VARS],
+    /// Upper end of the command box (m/s), per variable.
     pub upper: [F; MAX_VARS],
     /// Bit i set: robot i's sensor works, so its measurement enters the objective.
     pub sensing_mask: u32,
+    /// Each target's predicted position and prior information, in target order.
     pub targets: Vec<TargetTerm<F>, MAX_TARGETS>,
+    /// The sensor's information model.
     pub sensor: SensorModel<F>,
+    /// w1, weight of the trace.
     pub w_trace: F,
+    /// w2, weight of the control effort.
     pub w_control: F,
+    /// The control-effort term.
     pub control: ControlCost<F>,
+    /// The sensing zones as the constraints see them (eq. 11).
     pub sensing: Vec<RiskZone<F>, MAX_SENSING_ZONES>,
+    /// The communication zones as the constraints see them (eq. 13).
     pub comm: Vec<RiskZone<F>, MAX_COMM_ZONES>,
     /// Bit j of `neighbours[i]`: j is a neighbour of i.
     pub neighbours: [u32; MAX_ROBOTS],
@@ -415,8 +447,8 @@ impl<F: Real> Problem<F> {
             for (l, z) in self.sensing.iter().enumerate() {
                 let term = v.term(z, &y);
                 let id = ConstraintId::Sensing {
-                    robot: i as u8,
-                    zone: l as u8,
+                    robot: index_u8(i),
+                    zone: index_u8(l),
                 };
                 v.sensing(id, i, z, &term);
             }
@@ -431,9 +463,9 @@ impl<F: Real> Problem<F> {
                         continue;
                     }
                     let id = ConstraintId::Comm {
-                        robot: i as u8,
-                        zone: k as u8,
-                        neighbour: j as u8,
+                        robot: index_u8(i),
+                        zone: index_u8(k),
+                        neighbour: index_u8(j),
                     };
                     v.comm(id, i, j, z, &term, y - ys[j]);
                 }
@@ -443,8 +475,8 @@ impl<F: Real> Problem<F> {
             let ya = ys[a];
             for b in a + 1..n {
                 let id = ConstraintId::Separation {
-                    a: a as u8,
-                    b: b as u8,
+                    a: index_u8(a),
+                    b: index_u8(b),
                 };
                 v.separation(id, a, b, ya - ys[b]);
             }

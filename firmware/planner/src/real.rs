@@ -106,6 +106,10 @@ impl Real for f64 {
         f64::from(x)
     }
     #[inline(always)]
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "the rounding to nearest f32 is this function's contract"
+    )]
     fn to_single(self) -> f32 {
         self as f32
     }
@@ -126,6 +130,10 @@ impl Real for f32 {
         libm::frexpf(self)
     }
     #[inline(always)]
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "the rounding to nearest f32 is this function's contract"
+    )]
     fn lit(x: f64) -> Self {
         x as f32
     }
@@ -236,6 +244,11 @@ fn sqrt_f32(x: f32) -> f32 {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    clippy::cast_possible_truncation,
+    reason = "the f32 operations must equal their definitions (max_num, the rounded f64 quotient) exactly"
+)]
 mod tests {
     use super::*;
 

@@ -106,7 +106,9 @@ impl<F: Real> ZoneSet<F> {
 /// A danger zone as the constraints see it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RiskZone<F> {
+    /// Mean position of the zone's centre (m).
     pub mean: Vector2<F>,
+    /// Covariance of the zone's centre (m²), symmetrised.
     pub cov: Matrix2<F>,
     /// c = √2·erf⁻¹(·), the margin factor of Lemma 2 (eq. 9).
     pub c: F,

@@ -34,7 +34,9 @@ use crate::{Kernel, Real};
 
 /// Measures a tick's cost: CPU cycles on the MCU (SysTick), microseconds on the host.
 pub trait CostClock {
+    /// Starts a measurement (at the tick's start).
     fn start(&mut self);
+    /// Cost since the last [`CostClock::start`], in the clock's unit (cycles or µs).
     fn elapsed(&mut self) -> u32;
 }
 
@@ -86,6 +88,12 @@ fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
 }
 
 impl<F: Kernel> Server<F> {
+    /// A server that has no Config yet: it answers Hello and Config transfers, and Nacks ticks.
+    #[allow(
+        clippy::panic,
+        reason = "unreachable: Config::new(1, 1, 1) is valid (one robot, positive dt and u_max, \
+                  the paper's defaults), so Planner::new cannot fail; every Server test builds one"
+    )]
     pub fn new() -> Self {
         Self {
             // Not `expect`: its message would format the error with Debug (core::fmt on the MCU).
@@ -100,6 +108,7 @@ impl<F: Kernel> Server<F> {
         }
     }
 
+    /// The counters so far.
     pub fn stats(&self) -> ServerStats {
         self.stats
     }
@@ -239,7 +248,9 @@ impl<F: Kernel> Server<F> {
 /// Why [`run`] stopped.
 #[derive(Debug)]
 pub enum ServeError<E> {
+    /// The transport's reader ended or failed (a rejected frame is skipped, not an error).
     Recv(RecvError<E>),
+    /// The transport failed to send an answer.
     Send(SendError<E>),
 }
 

@@ -21,7 +21,8 @@ use nalgebra::Vector2;
 use protocol::describe::{self, Describe, Sink};
 
 use crate::capacity::{
-    MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
+    index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
+    MAX_VARS,
 };
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
@@ -54,7 +55,9 @@ pub struct TickInput<F> {
     pub seq: u32,
     /// Time of the measurements (s).
     pub time: F,
+    /// One entry per robot, in the Config's robot order.
     pub robots: Vec<RobotInput<F>, MAX_ROBOTS>,
+    /// The measurements taken since the last tick.
     pub measurements: Vec<MeasurementInput<F>, MAX_MEASUREMENTS>,
 }
 
@@ -86,10 +89,13 @@ pub struct TickOutput<F> {
     pub seq: u32,
     /// [ux, uy] per robot (m/s): always finite and within bounds.
     pub commands: Vec<[F; 2], MAX_ROBOTS>,
+    /// How the commands were obtained.
     pub status: TickStatus,
+    /// Newton iterations of the solve (phase 1 + phase 2).
     pub iterations: u16,
     /// f(u), eq. 14a.
     pub objective: F,
+    /// KKT residual at the solver's last iterate.
     pub kkt_residual: F,
     /// Trace of each target's position covariance after this tick's update (m²).
     pub traces: Vec<F, MAX_TARGETS>,
@@ -101,13 +107,26 @@ pub struct TickOutput<F> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TickError {
     /// The sequence number is not newer than the last one served.
-    Stale { seq: u32, last: u32 },
+    Stale {
+        /// The input's sequence number.
+        seq: u32,
+        /// The last sequence number served.
+        last: u32,
+    },
     /// The input lists a different number of robots than the config.
-    RobotCount { got: u8, expected: u8 },
+    RobotCount {
+        /// Robots in the input (saturated at 255).
+        got: u8,
+        /// Robots in the Config.
+        expected: u8,
+    },
     /// The time is not finite or does not advance.
     Time,
     /// Robot `robot` has no valid position, now or before.
-    NoPosition { robot: u8 },
+    NoPosition {
+        /// The robot's index.
+        robot: u8,
+    },
 }
 
 impl Describe for TickError {
@@ -146,9 +165,13 @@ impl core::error::Error for TickError {}
 /// Counters over the planner's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PlannerStats {
+    /// Ticks run (past the entry checks).
     pub ticks: u32,
+    /// Inputs refused as stale (sequence number not newer).
     pub stale_inputs: u32,
+    /// Input entries dropped, summed over the ticks (see [`TickOutput::rejected_entries`]).
     pub rejected_entries: u32,
+    /// Ticks whose solve hit a non-finite computation ([`TickStatus::SolverFault`]).
     pub solver_faults: u32,
 }
 
@@ -216,14 +239,17 @@ impl<F: Kernel> Planner<F> {
         zone_reports(&problem, &self.warm[..problem.n_vars()])
     }
 
+    /// The Config in force.
     pub fn config(&self) -> &Config<F> {
         &self.config
     }
 
+    /// The targets' current estimates, in target order.
     pub fn filters(&self) -> &[TargetFilter<F>] {
         self.estimator.filters()
     }
 
+    /// The counters so far.
     pub fn stats(&self) -> PlannerStats {
         self.stats
     }
@@ -265,8 +291,9 @@ impl<F: Kernel> Planner<F> {
         let n = self.config.n_robots;
         if robots.len() != n {
             return Err(TickError::RobotCount {
-                got: robots.len() as u8,
-                expected: n as u8,
+                // An iterator longer than 255 robots is reported as 255 (saturated).
+                got: u8::try_from(robots.len()).unwrap_or(u8::MAX),
+                expected: index_u8(n),
             });
         }
         if !self.estimator.accepts(time) {
@@ -283,7 +310,7 @@ impl<F: Kernel> Planner<F> {
                 rejected += 1;
                 self.positions[i]
             };
-            positions[i] = pos.ok_or(TickError::NoPosition { robot: i as u8 })?;
+            positions[i] = pos.ok_or(TickError::NoPosition { robot: index_u8(i) })?;
             if r.sensor_ok {
                 sensing_mask |= 1 << i;
             }

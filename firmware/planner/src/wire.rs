@@ -226,6 +226,10 @@ pub fn parse_measurement<F: Real>(m: &protocol::Measurement) -> MeasurementInput
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    reason = "the wire round trip and the default tolerances are exact"
+)]
 mod tests {
     use super::*;
     use crate::model::Reason;
@@ -306,7 +310,7 @@ mod tests {
         wire.sensing_zones[0].eps = 0.7;
         assert_eq!(parse_config::<f32>(&wire), Err(e));
         wire.sensing_zones[0].eps = 0.02;
-        wire.n_robots = (MAX_ROBOTS + 1) as u8;
+        wire.n_robots = u8::try_from(MAX_ROBOTS + 1).unwrap();
         assert_eq!(
             parse_config::<f32>(&wire),
             Err(ConfigError::new(Field::Robots, Reason::OverCapacity))

@@ -5,6 +5,10 @@
 //!
 //! The default run solves 5 000 instances; `VIGIL_SOAK=1` runs the 10⁵ of the full check
 //! (`VIGIL_SOAK=1 cargo test -p planner --release --test degenerate`).
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "the f32 instances are the f64 ones rounded, on purpose"
+)]
 
 mod common;
 

@@ -1,5 +1,9 @@
 //! The planner's wire session: Hello, Config transfer, ticks, refusals — over a real OS byte
 //! stream with the firmware's tick loop (`serve::run`) on the other end.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: robot indices below MAX_ROBOTS"
+)]
 
 use std::os::unix::net::UnixStream;
 use std::thread;

@@ -4,6 +4,10 @@
 //!
 //! Needs `qemu-system-arm`. Without it the tests are ignored (`cfg(qemu_missing)`, set by
 //! build.rs), unless `CI` is set, in which case they run and fail.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "the firmware is f32: host values are rounded to compare; percentile ranks and cycle budgets are small"
+)]
 
 use std::path::PathBuf;
 use std::time::Instant;

@@ -7,6 +7,7 @@ use nalgebra::Vector2;
 use serde::Serialize;
 
 use crate::link::inproc::InProcLink;
+use crate::report::count_u32;
 use crate::report::output::Summary;
 use crate::scenario::Scenario;
 use crate::session::{run, Answer, RunError, RunLog, RunOptions};
@@ -82,7 +83,7 @@ impl RunMetrics {
                 })
                 .fold(f64::INFINITY, f64::min);
         let any = |f: &dyn Fn(&crate::session::RobotRecord) -> bool| {
-            log.ticks.iter().filter(|t| t.robots.iter().any(f)).count() as u32
+            count_u32(log.ticks.iter().filter(|t| t.robots.iter().any(f)).count())
         };
         let max_risk_over_bound_solved = summary
             .exact_risk
@@ -111,7 +112,7 @@ impl RunMetrics {
             })
             .count();
         RunMetrics {
-            ticks: n as u32,
+            ticks: count_u32(n),
             mean_trace: summary.mean_trace,
             min_distance_to_zone_mean_m: per_tick_min.iter().copied().fold(f64::INFINITY, f64::min),
             mean_distance_to_zone_mean_m: if n == 0 {

@@ -7,3 +7,9 @@
 pub mod metrics;
 pub mod output;
 pub mod plot;
+
+/// A count (ticks, robots, panels) as the `u32` the reports carry, saturating at `u32::MAX`
+/// (about 13.6 years of 0.1 s ticks: never reached).
+pub(crate) fn count_u32(n: usize) -> u32 {
+    u32::try_from(n).unwrap_or(u32::MAX)
+}

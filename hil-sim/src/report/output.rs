@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
-use crate::report::plot;
+use crate::report::{count_u32, plot};
 use crate::scenario::Scenario;
 use crate::session::{Answer, RunLog, TickRecord};
 
@@ -225,6 +225,10 @@ pub fn instructions(link: LinkKind, t: &TickRecord) -> Option<u64> {
 }
 
 /// Nearest-rank percentile of `v` (sorted in place); NaN for an empty slice.
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "the rank saturates (NaN to 0) and is clamped to 1..=len right after"
+)]
 pub fn percentile(v: &mut [f64], p: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -297,12 +301,14 @@ impl Summary {
                         .iter()
                         .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
                         .collect(),
-                    ticks_attacked: path().filter(|(_, r)| r.attacked).count() as u32,
-                    ticks_sensor_down: path().filter(|(_, r)| !r.sensor_ok).count() as u32,
-                    ticks_jammed: path().filter(|(_, r)| r.jammed).count() as u32,
-                    ticks_failsafe: path()
-                        .filter(|(t, r)| r.jammed || !matches!(t.answer, Answer::Planned(_)))
-                        .count() as u32,
+                    ticks_attacked: count_u32(path().filter(|(_, r)| r.attacked).count()),
+                    ticks_sensor_down: count_u32(path().filter(|(_, r)| !r.sensor_ok).count()),
+                    ticks_jammed: count_u32(path().filter(|(_, r)| r.jammed).count()),
+                    ticks_failsafe: count_u32(
+                        path()
+                            .filter(|(t, r)| r.jammed || !matches!(t.answer, Answer::Planned(_)))
+                            .count(),
+                    ),
                 }
             })
             .collect();
@@ -339,7 +345,7 @@ impl Summary {
         Summary {
             scenario: log.scenario.clone(),
             seed: log.seed,
-            ticks: n_ticks as u32,
+            ticks: count_u32(n_ticks),
             dt_s: log.dt,
             link: log.link.to_string(),
             planner: log.planner.to_string(),
@@ -554,6 +560,10 @@ fn write_events(path: &Path, log: &RunLog) -> io::Result<()> {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    reason = "a percentile is one of the samples, exactly"
+)]
 mod tests {
     use super::*;
 

@@ -12,6 +12,7 @@ use plotters::style::FontStyle;
 
 use planner::risk::RiskZone;
 
+use crate::report::count_u32;
 use crate::scenario::Scenario;
 use crate::session::RunLog;
 
@@ -41,6 +42,11 @@ fn robot_colour(i: usize, n: usize) -> RGBColor {
     } else {
         i as f64 / (n - 1) as f64
     };
+    // f ∈ [0, 1], so the value lies between two channel values in 0..=255.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "a value between two u8 channel values"
+    )]
     let lerp = |a: f64, b: f64| (a + (b - a) * f) as u8;
     RGBColor(lerp(120.0, 0.0), lerp(210.0, 90.0), lerp(110.0, 30.0))
 }
@@ -337,10 +343,10 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()?;
-    for (k, line) in FOOTER.iter().enumerate() {
+    for (k, line) in (0i32..).zip(FOOTER) {
         footer.draw(&Text::new(
-            *line,
-            (20, 6 + 22 * k as i32),
+            line,
+            (20, 6 + 22 * k),
             ("sans-serif", 16).into_font(),
         ))?;
     }
@@ -364,8 +370,8 @@ pub fn snapshot_grid(
     register_font();
     let runs: Vec<(&RunLog, &Scenario)> = rows.iter().map(|(_, l, s)| (*l, *s)).collect();
     let (x0, x1, y0, y1) = view(&runs);
-    let (panel, cols) = (440u32, snapshots.len().max(1) as u32);
-    let (width, height) = (panel * cols, panel * rows.len() as u32 + 100);
+    let (panel, cols) = (440u32, count_u32(snapshots.len().max(1)));
+    let (width, height) = (panel * cols, panel * count_u32(rows.len()) + 100);
     let canvas = BitMapBackend::new(path, (width, height)).into_drawing_area();
     canvas.fill(&WHITE)?;
     let (head, rest) = canvas.split_vertically(48);
@@ -378,6 +384,10 @@ pub fn snapshot_grid(
     let panels = grid.split_evenly((rows.len(), snapshots.len().max(1)));
     for (r, (label, log, s)) in rows.iter().enumerate() {
         for (c, &t) in snapshots.iter().enumerate() {
+            #[allow(
+                clippy::cast_possible_truncation,
+                reason = "saturating (NaN to 0), then clamped to the log"
+            )]
             let upto = ((t / log.dt).round() as usize).clamp(1, log.ticks.len().max(1));
             let mut chart = ChartBuilder::on(&panels[r * snapshots.len() + c])
                 .caption(
@@ -396,10 +406,10 @@ pub fn snapshot_grid(
             draw_world(&mut chart, log, s, upto, false)?;
         }
     }
-    for (k, line) in FOOTER.iter().enumerate() {
+    for (k, line) in (0i32..).zip(FOOTER) {
         footer.draw(&Text::new(
-            *line,
-            (16, 4 + 21 * k as i32),
+            line,
+            (16, 4 + 21 * k),
             ("sans-serif", 15).into_font(),
         ))?;
     }
@@ -418,7 +428,7 @@ fn draw_uncertainty<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    for (k, width) in [(1.0, 2), (2.0, 1)] {
+    for (i, (k, width)) in [(1.0, 2), (2.0, 1)].into_iter().enumerate() {
         let pts = ellipse(mean, cov, k);
         // Dashed: every other segment.
         let dashes = pts
@@ -426,7 +436,7 @@ where
             .step_by(2)
             .map(|w| PathElement::new(vec![w[0], w[1]], colour.stroke_width(width)));
         let s = chart.draw_series(dashes)?;
-        if label && k == 1.0 {
+        if label && i == 0 {
             s.label(format!("{what}: mean μ, 1σ and 2σ"))
                 .legend(move |(x, y)| {
                     PathElement::new([(x, y), (x + 6, y)], colour.stroke_width(2))

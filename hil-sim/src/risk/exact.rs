@@ -281,6 +281,7 @@ impl KnownZones {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "far zones give exactly 0")]
 mod tests {
     use super::*;
     use rand::SeedableRng;

@@ -9,6 +9,10 @@ use crate::link::{Link, LinkError};
 use crate::world::Observation;
 
 /// The wire TickInput of an observation (positions in cm, ranges in cm, quantised bearings).
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "the wire's quantisers take f32, as on the firmware: rounding to f32 first is deliberate"
+)]
 pub fn tick_input(obs: &Observation, dt_ms: u32) -> TickInput {
     let mut t = TickInput {
         time_ms: obs.tick.saturating_mul(dt_ms),

@@ -174,6 +174,11 @@ pub fn run(
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    clippy::cast_possible_truncation,
+    reason = "the mirror replays the planner bit for bit; the f32 rounding is the wire's"
+)]
 mod tests {
     use super::mirror::Mirror;
     use super::*;

@@ -128,6 +128,11 @@ impl<'a> Session<'a> {
             wire_config,
             planner_config,
             seq,
+            // A whole number ≥ 1 of ms (Scenario::validate); the cast saturates beyond 49 days.
+            #[allow(
+                clippy::cast_possible_truncation,
+                reason = "dt·1000 is a validated whole number of ms"
+            )]
             dt_ms: (s.mission.dt * 1000.0).round() as u32,
             failsafe: Failsafe::new(opts.max_consecutive_timeouts),
             sensor_was_ok: vec![true; s.robots.len()],
@@ -193,7 +198,7 @@ impl<'a> Session<'a> {
         };
         Ok(Exchanged {
             reply,
-            round_trip_us: start.elapsed().as_micros() as u64,
+            round_trip_us: u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX),
         })
     }
 

@@ -333,6 +333,7 @@ pub fn write(dir: &Path, exp: &Experiment, runs: &[RowRun]) -> io::Result<()> {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "a row copies the fields it does not set")]
 mod tests {
     use super::*;
 

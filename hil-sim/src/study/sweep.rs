@@ -307,6 +307,7 @@ impl SweepResult {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "table values and exact means")]
 mod tests {
     use super::*;
 

@@ -208,6 +208,10 @@ impl World {
     }
 
     /// The attacks at the current positions and this tick's measurements (module docs, step 1).
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "robot and target indices < MAX_ROBOTS, MAX_TARGETS ≤ 255 (Scenario::validate)"
+    )]
     pub fn observe(&mut self) -> Observation {
         let mut robots = Vec::with_capacity(self.robots.len());
         for i in 0..self.robots.len() {
@@ -279,6 +283,7 @@ impl World {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "clamped and zeroed commands are exact")]
 mod tests {
     use super::*;
     use crate::scenario::{TargetMotion, DEFAULT_SCENARIO};

@@ -1,5 +1,9 @@
 //! Shared test data: one fixed instance of every message, and proptest strategies.
 #![allow(dead_code)]
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: counts and indices below the capacities"
+)]
 
 use heapless::{String, Vec};
 use proptest::collection::vec;

@@ -27,7 +27,7 @@ fn main() -> ! {
         " on ",
         board::NAME,
         ": serving; ",
-        stack::size() as u32,
+        u32::try_from(stack::size()).unwrap_or(u32::MAX),
         " bytes of stack painted"
     );
     serve(link, server, &mut clock)

@@ -120,7 +120,9 @@ impl planner::serve::CostClock for CostClock {
 
 /// The board's peripherals, initialised.
 pub struct Board {
+    /// The serial port the planner's wire protocol runs on.
     pub uart: Uart,
+    /// The clock that measures each tick's cost.
     pub clock: CostClock,
 }
 

@@ -54,6 +54,10 @@ impl Uart {
         self.state() & STATE_RX_FULL != 0
     }
 
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "DATA holds the received byte in bits 7:0"
+    )]
     fn read_byte(&self) -> u8 {
         // SAFETY: as in `state`; reading DATA pops the received byte.
         unsafe { read_volatile(self.reg(DATA)) as u8 }
@@ -169,7 +173,9 @@ impl planner::serve::CostClock for CostClock {
 
 /// The board's peripherals, initialised.
 pub struct Board {
+    /// The serial port the planner's wire protocol runs on.
     pub uart: Uart,
+    /// The clock that measures each tick's cost.
     pub clock: CostClock,
 }
 

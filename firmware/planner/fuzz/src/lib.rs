@@ -8,6 +8,10 @@
 //! Both targets go in through the planner's real entry path, [`Server::handle`]: a Config as
 //! the bytes its ConfigBegin/ConfigChunk transfer carries, a TickInput as the payload of a
 //! frame (CRC and COBS made valid here, so that the fuzzer spends its time past them).
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "indices below the capacities (the inputs are built within them); the wire form rounds f64 to f32 on purpose"
+)]
 
 use nalgebra::{Matrix2, Matrix4};
 use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};

@@ -192,6 +192,10 @@ impl<F: Real> NegLnSum<F> {
 }
 
 #[cfg(test)]
+#[allow(
+    clippy::float_cmp,
+    reason = "the f64 accumulator must equal the term-by-term sum bit for bit"
+)]
 mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};

@@ -12,7 +12,7 @@
 //! The constraints of the problem are functions of the next positions y = x + dt·u (eq. 14b),
 //! so ∇_u g = dt·∇_y g and ∇²_u g = dt²·∇²_y g.
 
-use crate::capacity::{MAX_CONSTRAINTS, MAX_VARS_PHASE1 as NP};
+use crate::capacity::{index_u8, MAX_CONSTRAINTS, MAX_VARS_PHASE1 as NP};
 use crate::linalg::{cholesky_in_place, cholesky_solve, SymMatrix};
 use crate::problem::Problem;
 use crate::Real;
@@ -342,7 +342,7 @@ impl<F: Real> KktSystem<F> {
         for k in 0..nn {
             self.dir[k] = F::zero();
             if bounds.is_free(k) {
-                self.free[m] = k as u8;
+                self.free[m] = index_u8(k);
                 m += 1;
             }
         }

@@ -160,6 +160,7 @@ impl<F: Real> Default for Solver<F> {
 }
 
 impl<F: Real> Solver<F> {
+    /// A solver with empty buffers and no warm start.
     pub fn new() -> Self {
         Self {
             work: Workspace::new(),

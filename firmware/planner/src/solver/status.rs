@@ -25,6 +25,7 @@ pub enum Status {
 }
 
 impl Status {
+    /// The status's name as it appears in JSON and logs (`"Solved"`, …).
     pub fn as_str(&self) -> &'static str {
         match self {
             Status::Solved => "Solved",
@@ -60,6 +61,7 @@ pub struct Solution<F> {
     /// Commands `[u_0x, u_0y, u_1x, …]` (m/s); the first `2·n_robots` are meaningful. Always
     /// finite and inside the box.
     pub commands: [F; MAX_VARS],
+    /// How the solve ended.
     pub status: Status,
     /// Newton iterations used (phase 1 + phase 2).
     pub iterations: u16,

@@ -1,5 +1,9 @@
 //! Random problem instances shared by the planner's integration tests.
 #![allow(dead_code)]
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "rounding to f32 is the point: instances the f32 planner holds exactly"
+)]
 
 use nalgebra::{Matrix2, Vector2, Vector4};
 use planner::model::{CommZone, Config, ControlCost, SensingZone, TargetPrior};
