@@ -115,7 +115,7 @@ pub enum TickError {
     },
     /// The input lists a different number of robots than the config.
     RobotCount {
-        /// Robots in the input (saturated at 255).
+        /// Robots in the input (a TickInput holds at most [`MAX_ROBOTS`]).
         got: u8,
         /// Robots in the Config.
         expected: u8,
@@ -290,9 +290,16 @@ impl<F: Kernel> Planner<F> {
         }
         let n = self.config.n_robots;
         if robots.len() != n {
+            // Not saturated: `u8::try_from(..).unwrap_or(u8::MAX)` grows the firmware's tick
+            // path for a case the wire cannot produce.
+            #[allow(
+                clippy::cast_possible_truncation,
+                reason = "a TickInput holds at most MAX_ROBOTS ≤ 255 robots (its Vec's capacity), \
+                          and so does every caller's iterator"
+            )]
+            let got = robots.len() as u8;
             return Err(TickError::RobotCount {
-                // An iterator longer than 255 robots is reported as 255 (saturated).
-                got: u8::try_from(robots.len()).unwrap_or(u8::MAX),
+                got,
                 expected: index_u8(n),
             });
         }
