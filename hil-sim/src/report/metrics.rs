@@ -7,6 +7,7 @@ use nalgebra::Vector2;
 use serde::Serialize;
 
 use crate::link::inproc::InProcLink;
+use crate::report::count_u32;
 use crate::report::output::Summary;
 use crate::scenario::Scenario;
 use crate::session::{run, Answer, RunError, RunLog, RunOptions};
@@ -87,7 +88,7 @@ impl RunMetrics {
                 })
                 .fold(f64::INFINITY, f64::min);
         let any = |f: &dyn Fn(&crate::session::RobotRecord) -> bool| {
-            log.ticks.iter().filter(|t| t.robots.iter().any(f)).count() as u32
+            count_u32(log.ticks.iter().filter(|t| t.robots.iter().any(f)).count())
         };
         let max_risk_over_bound_solved = summary
             .exact_risk
@@ -116,7 +117,7 @@ impl RunMetrics {
             })
             .count();
         RunMetrics {
-            ticks: n as u32,
+            ticks: count_u32(n),
             mean_trace: summary.mean_trace,
             rmse_m: summary.tracking.rmse_m,
             share_beyond_99: summary.tracking.share_beyond_99,

@@ -319,6 +319,7 @@ impl SweepResult {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp, reason = "table values and exact means")]
 mod tests {
     use super::*;
 
