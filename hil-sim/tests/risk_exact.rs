@@ -3,18 +3,15 @@
 //! r of the robot's next position is ≤ ε₁, and that a jammer lies within δ₂·c* is ≤ 1 − ε₂.
 //! The probability is [`hil_sim::risk::exact`]'s quadrature, the same that fills `ticks.csv`
 //! (its accuracy is tested in that module). The instances are the planner's random test
-//! instances (`firmware/planner/tests/common`).
+//! instances (`vigil_test_support::instances`).
 #![allow(clippy::needless_range_loop)]
 
-#[path = "../../firmware/planner/tests/common/mod.rs"]
-mod common;
-
-use common::{random_instance, Instance, Size};
 use hil_sim::risk::exact::DiscProbability;
 use nalgebra::{Matrix2, Vector2};
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vigil_test_support::instances::{random_instance, Instance, Size};
 
 /// Moves robots to just outside a zone's margin with a target on the far side, so that the
 /// risk constraints are active at the solution. Keeps the instance only if zero is still

@@ -1,20 +1,14 @@
 //! Proptest equivalents of the protocol's fuzz targets `decoder` and `payload`
 //! (protocol/fuzz, docs/FUZZING.md), in the default test suite.
 //!
-//! The properties are not restated here: this file includes the fuzz crate's own
-//! `src/lib.rs` and calls its `check_decoder` / `check_payload` on bytes that proptest builds.
+//! The properties are not restated here: this file calls the fuzz targets' own functions,
+//! `vigil_test_support::protocol_fuzz::{check_decoder, check_payload}`, on proptest's bytes.
 //! `roundtrip.rs` already checks that valid frames come back equal; here the input is what the
 //! fuzzer feeds: streams of frames of every kind with bytes flipped, garbage in between and
 //! arbitrary cuts (decoder), and raw frames of every kind with their tag, sequence number or
 //! payload altered and the CRC made valid again (payload). It also checks that the seed corpus
 //! in `fuzz/seeds/` is the one [`seeds`] generates (`VIGIL_WRITE_SEEDS=1` rewrites it) and
 //! runs every file there, seeds and regression inputs alike, through its target's check.
-
-#[allow(dead_code)]
-#[path = "../fuzz/src/lib.rs"]
-mod props;
-#[path = "support/seeds.rs"]
-mod seeds;
 
 mod common;
 
@@ -23,6 +17,8 @@ use proptest::collection::vec;
 use proptest::prelude::*;
 use protocol::frame::cobs_decode_in_place;
 use protocol::*;
+use vigil_test_support::protocol_fuzz as props;
+use vigil_test_support::seeds::check_seed_corpora;
 
 /// A message's raw frame without its CRC (tag ‖ seq ‖ payload): a `payload` input.
 fn raw_body(msg: &Message, seq: u32) -> Vec<u8> {
@@ -69,7 +65,8 @@ fn seeds() -> Vec<(&'static str, String, Vec<u8>)> {
 
 #[test]
 fn fuzz_seeds_are_current_and_every_seed_upholds_its_property() {
-    seeds::check_seed_corpora(
+    check_seed_corpora(
+        env!("CARGO_MANIFEST_DIR"),
         seeds(),
         &[
             ("decoder", props::check_decoder),

@@ -1,11 +1,10 @@
 //! One planner tick (EKF update + solve, warm-started from the previous tick) in f64 and f32,
-//! replaying a recorded closed-loop run (see `scenario.rs`). Run: `cargo bench -p planner`.
-
-mod scenario;
+//! replaying a recorded closed-loop run (see `vigil_test_support::scenario`). Run:
+//! `cargo bench -p planner`.
 
 use planner::tick::Planner;
 use planner::Kernel;
-use scenario::{cast_inputs, record, SIZES};
+use vigil_test_support::scenario::{cast_inputs, record, SIZES};
 
 fn main() {
     divan::main();

@@ -6,12 +6,9 @@
 //! cargo build --release -p planner --example tick_cost
 //! valgrind --tool=callgrind --toggle-collect='*replay*' target/release/examples/tick_cost 1 f64
 //! ```
-#[path = "../benches/scenario.rs"]
-mod scenario;
-
 use planner::tick::{Planner, TickInput};
 use planner::Kernel;
-use scenario::{cast_inputs, record, SIZES};
+use vigil_test_support::scenario::{cast_inputs, record, SIZES};
 
 #[inline(never)]
 fn replay<F: Kernel>(cfg: &planner::model::Config<F>, inputs: &[TickInput<F>]) -> Vec<u16> {

@@ -6,14 +6,12 @@
 //! The default run solves 5 000 instances; `VIGIL_SOAK=1` runs the 10⁵ of the full check
 //! (`VIGIL_SOAK=1 cargo test -p planner --release --test degenerate`).
 
-mod common;
-
-use common::{random_instance, random_size};
 use nalgebra::Vector2;
 use planner::problem::Problem;
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vigil_test_support::instances::{random_instance, random_size, Instance};
 
 fn instances() -> usize {
     if std::env::var_os("VIGIL_SOAK").is_some() {
@@ -24,7 +22,7 @@ fn instances() -> usize {
 }
 
 /// Rebuilds the instance with some robots moved onto a target, a zone centre or another robot.
-fn degenerate(rng: &mut ChaCha8Rng, inst: &common::Instance) -> Problem<f64> {
+fn degenerate(rng: &mut ChaCha8Rng, inst: &Instance) -> Problem<f64> {
     let mut positions = inst.positions.clone();
     let n = positions.len();
     for i in 0..n {

@@ -1,8 +1,8 @@
 //! Proptest equivalents of the planner's fuzz targets `config` and `tick_input`
 //! (firmware/planner/fuzz, docs/FUZZING.md), in the default test suite.
 //!
-//! The properties are not restated here: this file includes the fuzz crate's own
-//! `src/lib.rs` and calls its `check_config` / `check_tick_input` on bytes that proptest
+//! The properties are not restated here: this file calls the fuzz targets' own
+//! `vigil_test_support::planner_fuzz::{check_config, check_tick_input}` on bytes that proptest
 //! builds: wire Configs with fields set to edge values (NaN, ±∞, 0, ε at its bounds, 10²⁰, …)
 //! and sometimes a corrupted byte; TickInput sequences with duplicate, stale and wrapped
 //! sequence numbers, wrong robot counts, unknown targets, times that stand still, and
@@ -10,15 +10,11 @@
 //! [`seeds`] generates (`VIGIL_WRITE_SEEDS=1` rewrites it) and runs every file there, seeds
 //! and regression inputs alike, through its target's check.
 
-#[allow(dead_code)]
-#[path = "../fuzz/src/lib.rs"]
-mod props;
-#[path = "../../../protocol/tests/support/seeds.rs"]
-mod seeds;
-
 use proptest::prelude::*;
 use proptest::sample::select;
 use protocol::{Bearing, Measurement, RobotInput, TickInput, MAX_TARGETS};
+use vigil_test_support::planner_fuzz as props;
+use vigil_test_support::seeds::check_seed_corpora;
 
 use props::{config_bytes, preset, preset_tick, tick_record, PRESETS};
 
@@ -84,7 +80,8 @@ fn seeds() -> Vec<(&'static str, String, Vec<u8>)> {
 
 #[test]
 fn fuzz_seeds_are_current_and_every_seed_upholds_its_property() {
-    seeds::check_seed_corpora(
+    check_seed_corpora(
+        env!("CARGO_MANIFEST_DIR"),
         seeds(),
         &[
             ("config", props::check_config),

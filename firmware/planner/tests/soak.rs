@@ -5,15 +5,12 @@
 //! The default run is 3 000 ticks; `VIGIL_SOAK=1` runs the full 10⁵
 //! (`VIGIL_SOAK=1 cargo test -p planner --release --test soak`).
 
-#[path = "../benches/scenario.rs"]
-mod scenario;
-
 use nalgebra::Vector2;
 use planner::serve::{NoClock, Server};
 use planner::wire::emit_config;
 use protocol::units::mps_from_mm_s;
 use protocol::{decode_frame, encode_frame, ConfigSplitter, Header, Hello, Message, MAX_FRAME_LEN};
-use scenario::{mission, wire_input, SIZES};
+use vigil_test_support::scenario::{mission, wire_input, SIZES};
 
 fn ticks() -> u32 {
     if std::env::var_os("VIGIL_SOAK").is_some() {

@@ -2,14 +2,12 @@
 //! bounded commands on every path.
 #![allow(clippy::needless_range_loop)]
 
-mod common;
-
-use common::{random_instance, random_size, Instance};
 use nalgebra::Vector2;
 use planner::problem::{Problem, SymMatrix};
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vigil_test_support::instances::{random_instance, random_size, Instance};
 
 fn random_point_in_box(rng: &mut ChaCha8Rng, p: &Problem<f64>) -> Vec<f64> {
     (0..p.n_vars())

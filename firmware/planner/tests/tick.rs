@@ -1,10 +1,8 @@
 //! The planner's tick: input checks, sequencing, bounded commands, and tracking over a run.
-#[path = "../benches/scenario.rs"]
-mod scenario;
 
 use nalgebra::Vector2;
 use planner::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickStatus};
-use scenario::{mission, record, Size};
+use vigil_test_support::scenario::{mission, record, Size};
 
 fn input(seq: u32, time: f64, positions: &[Vector2<f64>]) -> TickInput<f64> {
     TickInput {

@@ -3,16 +3,12 @@
 //! (cold starts). The solver's work is bounded by its iteration cap; these tests pin how far
 //! the worst case sits from the median.
 
-mod common;
-#[path = "../benches/scenario.rs"]
-mod scenario;
-
-use common::{random_instance, Size as InstanceSize};
 use planner::solver::{Settings, Solver};
 use planner::tick::Planner;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use scenario::{record, SIZES};
+use vigil_test_support::instances::{random_instance, Size as InstanceSize};
+use vigil_test_support::scenario::{record, SIZES};
 
 fn median_and_max(mut v: Vec<u16>) -> (u16, u16) {
     v.sort_unstable();

@@ -20,6 +20,7 @@ use protocol::{
     ConfigSplitter, Hello, Message, Status, TickInput, TickOutput, Transport, PROTOCOL_VERSION,
 };
 use qemu_link::{program_path, QemuLink};
+use vigil_test_support::scenario::{wire_input, Circle};
 
 /// Ticks in the closed loop.
 const TICKS: u32 = 60;
@@ -50,13 +51,8 @@ fn firmware() -> Option<PathBuf> {
     qemu_link::firmware_for_test("the firmware under QEMU")
 }
 
-#[path = "../../planner/benches/scenario.rs"]
-mod scenario;
-
-use scenario::Circle;
-
 /// The 4-robot, 2-target, 1-sensing-zone, 1-comm-zone mission of the planner's benchmarks
-/// (firmware/planner/benches/scenario.rs, size 4r-2t-1s-1c), with fixed zone covariances.
+/// (`vigil_test_support::scenario`, size 4r-2t-1s-1c), with fixed zone covariances.
 fn mission() -> (Config<f64>, Vec<Vector2<f64>>, Vec<Circle>) {
     use std::f64::consts::TAU;
     let m = 4;
@@ -155,7 +151,7 @@ fn session(elf: &std::path::Path) -> Session {
     let mut inputs = Vec::new();
     let mut outputs = Vec::new();
     for k in 0..TICKS {
-        let input = scenario::wire_input(k, cfg.dt, &robots, &circles);
+        let input = wire_input(k, cfg.dt, &robots, &circles);
         let s = seq_of(k);
         t.send(s, &Message::TickInput(input.clone())).unwrap();
         let (h, m) = t

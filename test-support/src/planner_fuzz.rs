@@ -1,8 +1,8 @@
 //! The properties the planner's fuzz targets check, one function per target.
 //!
-//! One source of truth: the cargo-fuzz targets in `fuzz_targets/` call these on the fuzzer's
-//! bytes, and `firmware/planner/tests/fuzz_props.rs` includes this file (`#[path]`) and calls
-//! them on proptest's bytes in the default test suite. Each function panics exactly when its
+//! One source of truth: the cargo-fuzz targets in `firmware/planner/fuzz/fuzz_targets/` call
+//! these on the fuzzer's bytes, and `firmware/planner/tests/fuzz_props.rs` calls them on
+//! proptest's bytes in the default test suite. Each function panics exactly when its
 //! property fails and returns normally on any input that upholds it. See `docs/FUZZING.md`.
 //!
 //! Both targets go in through the planner's real entry path, [`Server::handle`]: a Config as

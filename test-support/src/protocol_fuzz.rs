@@ -1,8 +1,8 @@
 //! The properties the protocol's fuzz targets check, one function per target.
 //!
-//! One source of truth: the cargo-fuzz targets in `fuzz_targets/` call these on the fuzzer's
-//! bytes, and `protocol/tests/fuzz_props.rs` includes this file (`#[path]`) and calls them on
-//! proptest's bytes in the default test suite. Each function panics exactly when its property
+//! One source of truth: the cargo-fuzz targets in `protocol/fuzz/fuzz_targets/` call these on
+//! the fuzzer's bytes, and `protocol/tests/fuzz_props.rs` calls them on proptest's bytes in the
+//! default test suite. Each function panics exactly when its property
 //! fails; it returns normally on any input that upholds it. See `docs/FUZZING.md`.
 
 use protocol::frame::{cobs_encode, cobs_max_len, decode_frame, FRAME_CRC, MAX_RAW_LEN};

@@ -9,12 +9,17 @@ use rand::{Rng, RngExt};
 /// The size of a random instance.
 #[derive(Clone, Copy, Debug)]
 pub struct Size {
+    /// Robots.
     pub robots: usize,
+    /// Targets.
     pub targets: usize,
+    /// Sensing zones.
     pub sensing: usize,
+    /// Communication zones.
     pub comm: usize,
 }
 
+/// A random size: 2–16 robots, 1–8 targets, up to 4 sensing and 4 communication zones.
 pub fn random_size(rng: &mut impl Rng) -> Size {
     Size {
         robots: rng.random_range(2..=16),
@@ -33,14 +38,20 @@ fn random_cov(rng: &mut impl Rng, lo: f64, hi: f64) -> Matrix2<f64> {
 
 /// A problem instance with the ingredients it was built from.
 pub struct Instance {
+    /// The mission.
     pub cfg: Config<f64>,
+    /// The robots' current positions (m).
     pub positions: Vec<Vector2<f64>>,
+    /// The sensing mask: bit i set when robot i's sensor works.
     pub mask: u32,
+    /// The targets' objective terms.
     pub terms: Vec<TargetTerm<f64>>,
+    /// The problem built from the above.
     pub problem: Problem<f64>,
 }
 
 impl Instance {
+    /// Builds the problem from its ingredients.
     pub fn new(
         cfg: Config<f64>,
         positions: Vec<Vector2<f64>>,
