@@ -10,14 +10,12 @@
     reason = "the f32 instances are the f64 ones rounded, on purpose"
 )]
 
-mod common;
-
-use common::{random_instance, random_size};
 use nalgebra::Vector2;
 use planner::problem::Problem;
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vigil_test_support::instances::{random_instance, random_size, Instance};
 
 fn instances() -> usize {
     if std::env::var_os("VIGIL_SOAK").is_some() {
@@ -28,7 +26,7 @@ fn instances() -> usize {
 }
 
 /// Rebuilds the instance with some robots moved onto a target, a zone centre or another robot.
-fn degenerate(rng: &mut ChaCha8Rng, inst: &common::Instance) -> Problem<f64> {
+fn degenerate(rng: &mut ChaCha8Rng, inst: &Instance) -> Problem<f64> {
     let mut positions = inst.positions.clone();
     let n = positions.len();
     for i in 0..n {

@@ -295,7 +295,7 @@ impl TrackingSummary {
         }
         let nf = f64::from(n);
         TrackingSummary {
-            from_tick: from as u32,
+            from_tick: crate::report::count_u32(from),
             target_ticks: n,
             rmse_m: (e2_sum / nf).sqrt(),
             mse_over_trace: e2_sum / trace_sum,
