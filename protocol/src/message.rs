@@ -397,7 +397,8 @@ pub struct RobotInput {
     pub pos_cm: [i32; 2],
     /// The robot's sensor works this tick.
     pub sensor_ok: bool,
-    /// The robot can communicate with the team this tick.
+    /// The robot's link worked last tick (it was not jammed). Carried for the planner's
+    /// attack-informed zone belief (issue #13); today's planner does not read it.
     pub link_ok: bool,
 }
 

@@ -114,7 +114,6 @@ pub fn record(size: Size, seed: u64, ticks: usize) -> (Config<f64>, Vec<TickInpu
                 .push(RobotInput {
                     position: *r,
                     sensor_ok: true,
-                    link_ok: true,
                 })
                 .unwrap();
             for (j, tr) in truth.iter().enumerate() {
@@ -156,7 +155,6 @@ pub fn cast_inputs<G: Real>(inputs: &[TickInput<f64>]) -> Vec<TickInput<G>> {
                 .map(|r| RobotInput {
                     position: r.position.map(G::lit),
                     sensor_ok: r.sensor_ok,
-                    link_ok: r.link_ok,
                 })
                 .collect(),
             measurements: i

@@ -44,8 +44,6 @@ pub struct RobotInput<F> {
     /// The robot's sensor works (it is not damaged). A damaged robot's measurements are
     /// rejected, but it still plans as if it will measure next tick (see [`Planner::tick`]).
     pub sensor_ok: bool,
-    /// The robot's link worked last tick (it was not jammed).
-    pub link_ok: bool,
 }
 
 /// What arrives each tick.

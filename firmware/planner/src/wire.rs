@@ -210,7 +210,6 @@ pub fn parse_robot<F: Real>(r: &protocol::RobotInput) -> RobotInput<F> {
     RobotInput {
         position: Vector2::new(c(m_from_cm(r.pos_cm[0])), c(m_from_cm(r.pos_cm[1]))),
         sensor_ok: r.sensor_ok,
-        link_ok: r.link_ok,
     }
 }
 

@@ -13,7 +13,6 @@ fn input(seq: u32, time: f64, positions: &[Vector2<f64>]) -> TickInput<f64> {
             .map(|p| RobotInput {
                 position: *p,
                 sensor_ok: true,
-                link_ok: true,
             })
             .collect(),
         measurements: Default::default(),
