@@ -55,7 +55,7 @@ impl Kernel for f64 {
         seq: u32,
         t: &protocol::TickInput,
     ) -> Result<TickOutput<Self>, TickError> {
-        crate::serve::tick_wire(planner, seq, t)
+        crate::wire::tick_on_wire_input(planner, seq, t)
     }
 }
 
@@ -76,6 +76,6 @@ impl Kernel for f32 {
         seq: u32,
         t: &protocol::TickInput,
     ) -> Result<TickOutput<Self>, TickError> {
-        crate::serve::tick_wire(planner, seq, t)
+        crate::wire::tick_on_wire_input(planner, seq, t)
     }
 }

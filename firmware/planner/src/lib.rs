@@ -14,21 +14,23 @@
 //!        ‖y_i − y_j‖ ≥ d_min,  y in the workspace
 //! ```
 //!
-//! Modules, bottom up:
+//! Modules, bottom up (each uses only those above it, but for [`kernel`], see there):
+//! - [`capacity`] and the scalar trait [`Real`]: the ground floor, depending on nothing;
+//! - [`linalg`]: packed symmetric matrices and their Cholesky factorisation;
 //! - [`model`]: the configuration (robots, sensor, targets, zones, weights) and its validation;
 //! - [`measurement`]: the range–bearing sensor, its information and derivatives;
 //! - [`ekf`]: one extended Kalman filter per target;
 //! - [`estimate`]: the filter bank of a tick (predict to the input's time, apply the
 //!   measurements that pass the entry checks), shared by the planner and the host's mirror;
-//! - [`risk`]: the chance constraints (eqs. 8–13) and [`erfinv`];
+//! - [`erfinv`] and [`risk`]: the chance constraints (eqs. 8–13);
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
-//! - [`linalg`]: packed symmetric matrices and their Cholesky factorisation;
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
 //!   the command box);
 //! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
 //! - [`wire`]: the Config and the tick input parsed from, and emitted to, the wire protocol;
-//! - [`serve`]: the firmware's tick loop over the wire protocol, shared by host, QEMU and boards;
-//! - [`kernel`]: the f32 entry points of the solve and the tick (see there why).
+//! - [`kernel`]: the f32 entry points of the solve and the tick (compiled in this crate; the
+//!   tick calls the solve through it, the server the tick);
+//! - [`serve`]: the firmware's tick loop over the wire protocol, shared by host, QEMU and boards.
 //!
 //! Generic over [`Real`]: `f32` on the MCU, `f64` on the host ([`Kernel`] where it solves).
 //! Capacities are compile-time ([`capacity`]); no function allocates, and no function panics on

@@ -290,20 +290,3 @@ where
         }
     }
 }
-
-/// [`Planner::tick_from`] on a wire TickInput: the input converted entry by entry as the
-/// planner reads it (the same values as [`wire::parse_tick`]), not into a
-/// [`crate::tick::TickInput`] first,
-/// which would cost its size in stack (docs/PERFORMANCE.md, “Firmware under QEMU”).
-pub(crate) fn tick_wire<F: Kernel>(
-    planner: &mut Planner<F>,
-    seq: u32,
-    t: &protocol::TickInput,
-) -> Result<crate::tick::TickOutput<F>, TickError> {
-    planner.tick_from(
-        seq,
-        F::from_millis(t.time_ms),
-        t.robots.iter().map(wire::parse_robot),
-        t.measurements.iter().map(wire::parse_measurement),
-    )
-}

@@ -26,8 +26,8 @@ use crate::model::{
     check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
     SensingZone, SensorModel, SolverSettings, TargetPrior, Workspace,
 };
-use crate::tick::{MeasurementInput, RobotInput, TickInput};
-use crate::Real;
+use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickOutput};
+use crate::{Kernel, Real};
 
 /// The wire Config as the planner's, validated.
 ///
@@ -202,6 +202,23 @@ pub fn parse_tick<F: Real>(seq: u32, t: &protocol::TickInput) -> TickInput<F> {
         robots: t.robots.iter().map(parse_robot).collect(),
         measurements: t.measurements.iter().map(parse_measurement).collect(),
     }
+}
+
+/// [`Planner::tick_from`] on a wire TickInput: the input converted entry by entry as the
+/// planner reads it (the same values as [`parse_tick`]), not into a [`TickInput`] first, which
+/// would cost its size in stack (docs/PERFORMANCE.md, “Firmware under QEMU”). What
+/// [`Kernel::tick_wire`] runs.
+pub fn tick_on_wire_input<F: Kernel>(
+    planner: &mut Planner<F>,
+    seq: u32,
+    t: &protocol::TickInput,
+) -> Result<TickOutput<F>, TickError> {
+    planner.tick_from(
+        seq,
+        F::from_millis(t.time_ms),
+        t.robots.iter().map(parse_robot),
+        t.measurements.iter().map(parse_measurement),
+    )
 }
 
 /// One robot of a wire TickInput as the planner's.
