@@ -204,16 +204,10 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     assert_eq!(summary["scenario"], "fig3");
     assert_eq!(summary["ticks"], 50);
     let status = summary["solver"]["status"].as_object().unwrap();
-    let planned: u64 = [
-        "solved",
-        "iteration_limit",
-        "infeasible",
-        "stalled",
-        "numerical_fault",
-    ]
-    .iter()
-    .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
-    .sum();
+    let planned: u64 = Answer::PLANNED
+        .iter()
+        .filter_map(|a| status.get(a.as_str()).and_then(|v| v.as_u64()))
+        .sum();
     assert_eq!(planned, 50, "every tick got its command: {status:?}");
     let link = &summary["link_counters"];
     assert_eq!(link["crc_errors"], 0);

@@ -79,16 +79,10 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
     assert_eq!(summary["ticks"], ticks);
     // Every tick got its command: a TickOutput each, no timeout, no refusal.
     let status = summary["solver"]["status"].as_object().unwrap();
-    let planned: u64 = [
-        "solved",
-        "iteration_limit",
-        "infeasible",
-        "stalled",
-        "numerical_fault",
-    ]
-    .iter()
-    .filter_map(|k| status.get(*k).and_then(|v| v.as_u64()))
-    .sum();
+    let planned: u64 = Answer::PLANNED
+        .iter()
+        .filter_map(|a| status.get(a.as_str()).and_then(|v| v.as_u64()))
+        .sum();
     assert_eq!(planned, ticks, "status counts {status:?}");
     let link = &summary["link_counters"];
     assert_eq!(link["timeouts"], 0);

@@ -38,44 +38,31 @@ pub trait Kernel: Real {
     ) -> Result<TickOutput<Self>, TickError>;
 }
 
-impl Kernel for f64 {
-    #[inline(always)]
-    fn solve_warm(
-        solver: &mut Solver<Self>,
-        p: &Problem<Self>,
-        warm: &[Self],
-        settings: &Settings<Self>,
-    ) -> Result<Solution<Self>, SolveError> {
-        solver.solve_warm(p, warm, settings)
-    }
+/// The two implementations differ only in their inline attribute (module docs).
+macro_rules! kernel {
+    ($t:ty, $inline:meta) => {
+        impl Kernel for $t {
+            #[$inline]
+            fn solve_warm(
+                solver: &mut Solver<Self>,
+                p: &Problem<Self>,
+                warm: &[Self],
+                settings: &Settings<Self>,
+            ) -> Result<Solution<Self>, SolveError> {
+                solver.solve_warm(p, warm, settings)
+            }
 
-    #[inline(always)]
-    fn tick_wire(
-        planner: &mut Planner<Self>,
-        seq: u32,
-        t: &protocol::TickInput,
-    ) -> Result<TickOutput<Self>, TickError> {
-        crate::wire::tick_on_wire_input(planner, seq, t)
-    }
+            #[$inline]
+            fn tick_wire(
+                planner: &mut Planner<Self>,
+                seq: u32,
+                t: &protocol::TickInput,
+            ) -> Result<TickOutput<Self>, TickError> {
+                crate::wire::tick_on_wire_input(planner, seq, t)
+            }
+        }
+    };
 }
 
-impl Kernel for f32 {
-    #[inline(never)]
-    fn solve_warm(
-        solver: &mut Solver<Self>,
-        p: &Problem<Self>,
-        warm: &[Self],
-        settings: &Settings<Self>,
-    ) -> Result<Solution<Self>, SolveError> {
-        solver.solve_warm(p, warm, settings)
-    }
-
-    #[inline(never)]
-    fn tick_wire(
-        planner: &mut Planner<Self>,
-        seq: u32,
-        t: &protocol::TickInput,
-    ) -> Result<TickOutput<Self>, TickError> {
-        crate::wire::tick_on_wire_input(planner, seq, t)
-    }
-}
+kernel!(f64, inline(always));
+kernel!(f32, inline(never));

@@ -96,6 +96,15 @@ pub enum Answer {
 }
 
 impl Answer {
+    /// Every answer that carried a command (a TickOutput), in wire-status order.
+    pub const PLANNED: [Answer; 5] = [
+        Answer::Planned(Status::Solved),
+        Answer::Planned(Status::IterationLimit),
+        Answer::Planned(Status::Infeasible),
+        Answer::Planned(Status::Stalled),
+        Answer::Planned(Status::NumericalFault),
+    ];
+
     /// The name in `ticks.csv` and `summary.json`.
     pub fn as_str(&self) -> &'static str {
         match self {
