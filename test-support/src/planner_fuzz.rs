@@ -628,7 +628,10 @@ enum Outcome {
 
 impl<F: Real> Expect<F> {
     fn predict(&self, input: &TickInput<F>, n: usize, poisoned_robot: Option<usize>) -> Outcome {
-        if self.last_seq.is_some_and(|l| input.seq <= l) {
+        if self
+            .last_seq
+            .is_some_and(|l| !planner::tick::seq_is_newer(input.seq, l))
+        {
             Outcome::Stale
         } else if input.robots.len() != n {
             Outcome::RobotCount

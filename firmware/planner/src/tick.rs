@@ -101,10 +101,18 @@ pub struct TickOutput<F> {
     pub rejected_entries: u16,
 }
 
+/// Whether sequence number `seq` is newer than `last` in serial-number arithmetic (RFC 1982,
+/// SERIAL_BITS = 32): it is ahead by 1 to 2³¹ − 1, counting across the wrap from 0xFFFFFFFF to
+/// 0. So the counter wraps (protocol/SPEC.md §3): after 0xFFFFFFFF comes 0, which is newer.
+pub const fn seq_is_newer(seq: u32, last: u32) -> bool {
+    let ahead = seq.wrapping_sub(last);
+    ahead != 0 && ahead < 1 << 31
+}
+
 /// A tick the planner refused to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TickError {
-    /// The sequence number is not newer than the last one served.
+    /// The sequence number is not newer than the last one served ([`seq_is_newer`]).
     Stale {
         /// The input's sequence number.
         seq: u32,
@@ -281,7 +289,7 @@ impl<F: Kernel> Planner<F> {
         measurements: impl Iterator<Item = MeasurementInput<F>>,
     ) -> Result<TickOutput<F>, TickError> {
         if let Some(last) = self.last_seq {
-            if seq <= last {
+            if !seq_is_newer(seq, last) {
                 self.stats.stale_inputs += 1;
                 return Err(TickError::Stale { seq, last });
             }

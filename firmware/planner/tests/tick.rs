@@ -36,6 +36,44 @@ fn stale_and_duplicate_sequence_numbers_are_refused() {
     assert_eq!(p.stats().stale_inputs, 2);
 }
 
+/// SPEC §3: the sequence number wraps. After 0xFFFFFFFF the ticks 0, 1, 2 are served; a number
+/// half the counter behind is stale, and so is the last one again.
+#[test]
+fn the_sequence_number_wraps_around() {
+    let (cfg, robots, _) = mission(Size(2, 1, 0, 0), 1);
+    let mut p = Planner::new(cfg).unwrap();
+    p.tick(&input(u32::MAX - 1, 0.0, &robots)).unwrap();
+    p.tick(&input(u32::MAX, 0.1, &robots)).unwrap();
+    for (k, seq) in [0u32, 1, 2].into_iter().enumerate() {
+        let t = 0.2 + 0.1 * k as f64;
+        assert!(p.tick(&input(seq, t, &robots)).is_ok(), "seq {seq}");
+    }
+    assert_eq!(
+        p.tick(&input(2, 0.6, &robots)),
+        Err(TickError::Stale { seq: 2, last: 2 })
+    );
+    let behind = 2u32.wrapping_sub(1 << 31);
+    assert_eq!(
+        p.tick(&input(behind, 0.7, &robots)),
+        Err(TickError::Stale {
+            seq: behind,
+            last: 2
+        })
+    );
+    assert!(p.tick(&input(3, 0.8, &robots)).is_ok());
+}
+
+#[test]
+fn serial_number_comparison_follows_rfc_1982() {
+    use planner::tick::seq_is_newer;
+    assert!(seq_is_newer(1, 0));
+    assert!(seq_is_newer(0, u32::MAX));
+    assert!(seq_is_newer((1 << 31) - 1, 0));
+    assert!(!seq_is_newer(1 << 31, 0), "exactly half way is not newer");
+    assert!(!seq_is_newer(0, 0));
+    assert!(!seq_is_newer(u32::MAX, 0));
+}
+
 #[test]
 fn non_finite_entries_are_rejected_counted_and_never_reach_the_solver() {
     let (cfg, robots, _) = mission(Size(2, 1, 0, 0), 1);
