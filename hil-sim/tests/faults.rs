@@ -10,11 +10,12 @@ use std::collections::HashMap;
 use std::time::Duration;
 
 use hil_sim::link::inproc::InProcLink;
+use hil_sim::link::{Link, LinkError, LinkKind, LinkStats};
 use hil_sim::report::output::write_all;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, EventKind, RunLog, RunOptions};
 use protocol::units::mps_from_mm_s;
-use protocol::TickOutput;
+use protocol::{Header, Message, TickOutput};
 
 fn fig3() -> Scenario {
     Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
@@ -261,4 +262,84 @@ fn duplicated_frames_are_answered_once_and_the_copies_dropped() {
     assert!(log.stale_replies > 0);
     // The planner planned each tick once, whatever the copies.
     assert_eq!(link.planner_replies().len(), 20);
+}
+
+/// An in-process link through which an attacker slips one TickInput into the line, at tick
+/// `at`, with a sequence number `ahead` of the host's and a time far in the future; its answer
+/// is swallowed. Every later real tick is then stale (or its time not increasing) for the
+/// planner.
+struct Forger {
+    inner: InProcLink<f64>,
+    at: u32,
+    ahead: u32,
+    last: Option<(u32, protocol::TickInput)>,
+}
+
+impl Link for Forger {
+    fn kind(&self) -> LinkKind {
+        self.inner.kind()
+    }
+    fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+        if let Message::TickInput(t) = msg {
+            self.last = Some((seq, t.clone()));
+        }
+        self.inner.send(seq, msg)
+    }
+    fn recv(&mut self, timeout: Duration) -> Result<(Header, Message), LinkError> {
+        self.inner.recv(timeout)
+    }
+    fn stats(&self) -> LinkStats {
+        self.inner.stats()
+    }
+    fn begin_tick(&mut self, tick: u32) {
+        if tick == self.at {
+            let (seq, mut forged) = self.last.clone().expect("a tick was sent");
+            forged.time_ms = u32::MAX;
+            self.inner
+                .send(seq.wrapping_add(self.ahead), &Message::TickInput(forged))
+                .unwrap();
+            let answer = self.inner.recv(Duration::from_secs(1)).unwrap();
+            assert!(
+                matches!(answer.1, Message::TickOutput(_)),
+                "the forgery was served"
+            );
+        }
+        self.inner.begin_tick(tick);
+    }
+}
+
+/// SPEC §3 and issue #14: one forged frame with a far-future seq and time used to lock the host
+/// out until the end of the run (every later tick Nacked). The host now sets the session up
+/// again after `RESYNC_AFTER` refused ticks, and the planner serves it again.
+#[test]
+fn a_planner_locked_out_by_one_frame_is_recovered_by_a_new_session() {
+    use hil_sim::session::RESYNC_AFTER;
+    let s = fig3();
+    let o = opts(&s, 60, 0);
+    let mut link = Forger {
+        inner: InProcLink::<f64>::default(),
+        at: 20,
+        ahead: 1 << 30,
+        last: None,
+    };
+    let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+    let refused: Vec<u32> = (0..60u32)
+        .filter(|&k| matches!(log.ticks[k as usize].answer, Answer::Refused(_)))
+        .collect();
+    let last_refused = 20 + RESYNC_AFTER - 1;
+    assert_eq!(refused, (20..=last_refused).collect::<Vec<_>>());
+    assert_eq!(log.session_resyncs, 1);
+    let resyncs: Vec<u32> = log
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::SessionResync)
+        .map(|e| e.tick)
+        .collect();
+    assert_eq!(resyncs, vec![last_refused; s.robots.len()]);
+    assert!(
+        log.ticks[last_refused as usize + 1..]
+            .iter()
+            .all(|t| matches!(t.answer, Answer::Planned(_))),
+        "served again after the new session"
+    );
 }

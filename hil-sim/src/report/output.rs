@@ -67,6 +67,9 @@ pub struct Summary {
     pub link_counters: LinkCounters,
     /// Times the planner was restarted after its link closed.
     pub planner_restarts: u32,
+    /// Times the session was set up again (Hello and the Config) after the planner refused
+    /// `RESYNC_AFTER` ticks in a row.
+    pub session_resyncs: u32,
     /// Faults injected on the link (`--faults`), both directions together and per direction.
     pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
@@ -472,6 +475,7 @@ impl Summary {
                 stale_replies: log.stale_replies,
             },
             planner_restarts: log.planner_restarts,
+            session_resyncs: log.session_resyncs,
             faults: {
                 let f = log.link_stats.faults;
                 let t = f.total();

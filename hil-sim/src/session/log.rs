@@ -26,6 +26,9 @@ pub enum EventKind {
     FailsafeResumed,
     /// The planner's link closed; the planner was restarted and the robot stopped for the tick.
     PlannerRestartFailsafe,
+    /// The planner refused [`crate::session::RESYNC_AFTER`] ticks in a row: Hello and the
+    /// Config were sent again, which restarts its sequence and time checks.
+    SessionResync,
 }
 
 impl EventKind {
@@ -39,6 +42,7 @@ impl EventKind {
             EventKind::SensorRecovered => "sensor_recovered",
             EventKind::FailsafeResumed => "failsafe_resumed",
             EventKind::PlannerRestartFailsafe => "planner_restart_failsafe",
+            EventKind::SessionResync => "session_resync",
         }
     }
 }
@@ -187,6 +191,8 @@ pub struct RunLog {
     pub stale_replies: u32,
     /// Times the planner was restarted after its link closed.
     pub planner_restarts: u32,
+    /// Times the session was set up again after the planner refused ticks in a row.
+    pub session_resyncs: u32,
     /// Wall time of the tick loop (s), session set-up excluded.
     pub wall_s: f64,
 }

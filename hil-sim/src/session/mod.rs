@@ -20,6 +20,9 @@
 //!   never applies an old command: it stops on the first tick without one and resumes on the
 //!   next valid one ([`EventKind::FailsafeResumed`]);
 //! - a reply that answers an older tick (its seq is not the tick's) is dropped and counted;
+//! - [`RESYNC_AFTER`] ticks in a row refused by the planner (Nacks) set the session up again,
+//!   Hello and the Config ([`EventKind::SessionResync`], summary.json `session_resyncs`): a
+//!   planner that one frame locked out (a far-future seq or time) serves again;
 //! - the link closing (the planner process died, the device vanished) ends the run at once,
 //!   unless the link can restart the planner ([`Link::restart`], a spawned planner process) and
 //!   `max_planner_restarts` allows it: then the planner is started afresh, Hello and the Config
@@ -33,6 +36,9 @@
 //!
 //! [`World::observe`]: crate::world::World::observe
 //! [`World::advance`]: crate::world::World::advance
+
+/// Ticks in a row refused by the planner after which the host sets the session up again.
+pub const RESYNC_AFTER: u32 = 3;
 
 pub mod exchange;
 pub mod failsafe;
@@ -165,6 +171,7 @@ pub fn run(
         let sent = session.tick_input(&seen);
         let exchanged = session.exchange(link, &seen, &sent)?;
         let commands = session.apply(link, &seen, &exchanged)?;
+        session.resync(link, &seen, &exchanged)?;
         let applied = session.advance(&commands);
         let done = seen.obs.tick + 1;
         session.record(seen, sent, exchanged, commands, applied);

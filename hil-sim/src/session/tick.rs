@@ -17,7 +17,7 @@ use super::log::{
 };
 use super::mirror::Mirror;
 use super::setup::{handshake, send_config, Seq};
-use super::{RunError, RunOptions};
+use super::{RunError, RunOptions, RESYNC_AFTER};
 use crate::link::{Link, LinkError};
 use crate::risk::exact::{DiscProbability, KnownZones};
 use crate::scenario::Scenario;
@@ -71,6 +71,9 @@ pub(super) struct Session<'a> {
     failsafe: Failsafe,
     sensor_was_ok: Vec<bool>,
     planner_restarts: u32,
+    /// Ticks in a row the planner refused (Nack).
+    refused_in_a_row: u32,
+    session_resyncs: u32,
     stale_replies: u32,
     ticks: Vec<TickRecord>,
     exchanges: Vec<Exchange>,
@@ -137,6 +140,8 @@ impl<'a> Session<'a> {
             failsafe: Failsafe::new(opts.max_consecutive_timeouts),
             sensor_was_ok: vec![true; s.robots.len()],
             planner_restarts: 0,
+            refused_in_a_row: 0,
+            session_resyncs: 0,
             stale_replies: 0,
             ticks: Vec::with_capacity(opts.ticks as usize),
             exchanges: Vec::with_capacity(opts.ticks as usize),
@@ -281,6 +286,38 @@ impl<'a> Session<'a> {
         })
     }
 
+    /// Step 4b: after [`RESYNC_AFTER`] ticks in a row that the planner refused (a Nack: a
+    /// stale sequence, no Config, a refused input), the session is set up again, Hello and the
+    /// Config, which restarts the planner's sequence and time checks: one frame with a far
+    /// future seq or time can no longer lock the host out for the rest of the run. The mirror
+    /// restarts with the planner's filters.
+    pub(super) fn resync(
+        &mut self,
+        link: &mut dyn Link,
+        seen: &Observed,
+        exchanged: &Exchanged,
+    ) -> Result<(), RunError> {
+        let Reply::Refused(nack) = &exchanged.reply else {
+            self.refused_in_a_row = 0;
+            return Ok(());
+        };
+        self.refused_in_a_row += 1;
+        if self.refused_in_a_row < RESYNC_AFTER {
+            return Ok(());
+        }
+        let detail = format!(
+            "after {} refused ticks ({}: {})",
+            self.refused_in_a_row, nack.code, nack.detail
+        );
+        handshake(link, &mut self.seq, self.opts)?;
+        send_config(link, &mut self.seq, &self.wire_config, self.opts)?;
+        self.mirror = Mirror::new(self.planner_config.clone());
+        self.refused_in_a_row = 0;
+        self.session_resyncs += 1;
+        self.every_robot(seen.obs.tick, EventKind::SessionResync, detail);
+        Ok(())
+    }
+
     /// The same event for every robot.
     fn every_robot(&mut self, tick: u32, kind: EventKind, detail: String) {
         for robot in 0..self.s.robots.len() {
@@ -413,6 +450,7 @@ impl<'a> Session<'a> {
             timeouts: self.failsafe.missed_total(),
             stale_replies: self.stale_replies,
             planner_restarts: self.planner_restarts,
+            session_resyncs: self.session_resyncs,
             wall_s,
         }
     }
