@@ -405,15 +405,27 @@ pub fn split<T: Table, W: DeserializeOwned>(mut table: T) -> Result<(MissionFile
         .into_iter()
         .find(|k| !mission_keys.contains(k.as_str()) && !own_keys.contains(k.as_str()))
     {
-        return Err(FieldError {
-            path: k,
-            reason: "unknown field".into(),
-        });
+        let reason = match closest(&k, mission_keys.iter().chain(own_keys.iter())) {
+            Some(known) => format!("unknown field, did you mean `{known}`?"),
+            None => "unknown field".into(),
+        };
+        return Err(FieldError { path: k, reason });
     }
     let mission = table.take(&mission_keys);
     let mission: MissionFile = deserialize::<T, _>(mission.into_value())?;
     let own: W = deserialize::<T, _>(table.into_value())?;
     Ok((mission, own))
+}
+
+/// The known name nearest to `typed` (Levenshtein distance, at most a third of its length and at
+/// most 3 edits), for "did you mean".
+fn closest<'k>(typed: &str, known: impl Iterator<Item = &'k &'k str>) -> Option<&'k str> {
+    let limit = (typed.chars().count() / 3).clamp(1, 3);
+    known
+        .map(|k| (strsim::levenshtein(typed, k), *k))
+        .filter(|(d, _)| *d <= limit)
+        .min()
+        .map(|(_, k)| k)
 }
 
 fn deserialize<T: Table, V: DeserializeOwned>(value: T::Value) -> Result<V, FieldError> {
@@ -502,7 +514,14 @@ mod tests {
     #[test]
     fn an_unknown_field_is_refused_by_name() {
         let e = toml_doc("u_mux = 3.0\n").unwrap_err();
-        assert_eq!(e.to_string(), "u_mux: unknown field");
+        assert_eq!(e.to_string(), "u_mux: unknown field, did you mean `u_max`?");
+        let e = toml_doc("w_controll = 3.0\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "w_controll: unknown field, did you mean `w_control`?"
+        );
+        let e = toml_doc("colour = 3\n").unwrap_err();
+        assert_eq!(e.to_string(), "colour: unknown field");
         let e = toml_doc("[sensor]\nrange_peek = 3.0\n").unwrap_err();
         assert!(
             e.to_string()

@@ -351,7 +351,7 @@ mod tests {
     #[test]
     fn an_unknown_field_is_refused_with_its_path() {
         let e = fig3_with("u_max = ", "u_mux = 1.0\nu_max = ").unwrap_err();
-        assert_eq!(e.to_string(), "u_mux: unknown field");
+        assert_eq!(e.to_string(), "u_mux: unknown field, did you mean `u_max`?");
     }
 
     #[test]

@@ -58,8 +58,11 @@ enum Command {
     Experiment(experiment_cmd::ExperimentArgs),
     /// Monte Carlo over seeds, per planner variant: mean ± 95 % CI of the figures.
     Sweep(sweep_cmd::SweepArgs),
-    /// List the built-in scenarios and experiments.
-    Scenarios,
+    /// List the built-in scenarios and experiments, or print one's TOML (`scenarios show NAME`).
+    Scenarios {
+        #[command(subcommand)]
+        action: Option<ScenariosAction>,
+    },
 }
 
 /// Writes `text` and a newline to stdout. A closed stdout (`host solve … | head`) ends the
@@ -100,6 +103,32 @@ fn finish_table(result: Result<(String, PathBuf), sil::SilError>) -> ExitCode {
     }
 }
 
+/// `host scenarios` actions.
+#[derive(Subcommand)]
+enum ScenariosAction {
+    /// Print a built-in scenario's TOML (or an experiment's, with `--experiment`), to copy
+    /// and edit.
+    Show {
+        /// Its name (`host scenarios` lists them).
+        name: String,
+        /// The experiment of that name (fig2 and fig3 are both a scenario and an experiment).
+        #[arg(long)]
+        experiment: bool,
+    },
+}
+
+/// The TOML text of the built-in scenario (or experiment) `name`.
+fn builtin_text(name: &str, experiment: bool) -> Option<&'static str> {
+    if experiment {
+        hil_sim::study::experiment::BUILTIN_EXPERIMENTS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, t)| *t)
+    } else {
+        hil_sim::scenario::Scenario::builtin_text(name)
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -124,7 +153,20 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
-        Command::Scenarios => {
+        Command::Scenarios {
+            action: Some(ScenariosAction::Show { name, experiment }),
+        } => match builtin_text(&name, experiment) {
+            Some(text) => out_line(text.trim_end()),
+            None => {
+                eprintln!(
+                    "error: scenarios show: {name:?} is not a built-in {} (host scenarios \
+                     lists them)",
+                    if experiment { "experiment" } else { "scenario" }
+                );
+                ExitCode::from(2)
+            }
+        },
+        Command::Scenarios { action: None } => {
             let mut text = String::new();
             for (name, _) in hil_sim::scenario::BUILTIN {
                 match hil_sim::scenario::Scenario::builtin(name) {

@@ -38,8 +38,8 @@ pub struct ScenarioArgs {
     /// Seed (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Ticks to run (default: the scenario's).
-    #[arg(long)]
+    /// Ticks to run (default: the scenario's), at least 1.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub ticks: Option<u32>,
     /// Faults to inject on the link per frame, both ways, seeded by the run's seed:
     /// `drop=P,corrupt=P,dup=P,delay=MS,delay_p=P,outage=A..B` (any subset).

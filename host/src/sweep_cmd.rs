@@ -22,8 +22,8 @@ pub struct SweepArgs {
     /// The first seed; the sweep runs seeds FIRST .. FIRST + runs.
     #[arg(long, value_name = "FIRST", default_value_t = 0)]
     pub seed: u64,
-    /// Ticks per run (default: the scenario's).
-    #[arg(long)]
+    /// Ticks per run (default: the scenario's), at least 1.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub ticks: Option<u32>,
     /// Planner variants, comma-separated (every variant runs on the same seeds).
     #[arg(

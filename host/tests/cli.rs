@@ -136,3 +136,39 @@ fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("cautious"));
 }
+
+/// `host scenarios show NAME` prints the built-in TOML as compiled in, which loads as the
+/// scenario; `--experiment` picks the experiment of the same name; an unknown name exits 2.
+#[test]
+fn scenarios_show_prints_a_builtin_scenario_or_experiment() {
+    let out = host(&["scenarios", "show", "fig2-aniso"], None);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let s = hil_sim::scenario::Scenario::from_toml(&text).unwrap();
+    assert_eq!(s.name, "fig2-aniso");
+    let out = host(&["scenarios", "show", "fig3", "--experiment"], None);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("[[rows]]"), "{text}");
+    let out = host(&["scenarios", "show", "fig9"], None);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("\"fig9\""));
+}
+
+/// `--ticks 0` is refused before anything runs (it used to run nothing and overwrite the
+/// previous outputs with empty ones), as `ticks = 0` in a scenario file is.
+#[test]
+fn zero_ticks_are_refused_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    for cmd in [
+        &["sil", "--link", "inproc", "--ticks", "0"][..],
+        &["sweep", "--runs", "2", "--ticks", "0"],
+    ] {
+        let out_dir = dir.path().join(cmd[0]);
+        let out = host(cmd, Some(&out_dir));
+        assert_eq!(out.status.code(), Some(2), "{cmd:?}");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains("--ticks"), "{err}");
+        assert!(!out_dir.exists(), "{cmd:?} wrote {}", out_dir.display());
+    }
+}

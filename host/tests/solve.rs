@@ -72,7 +72,10 @@ fn bad_files_are_refused_naming_the_field_with_exit_code_2() {
             EXAMPLE.replace("\"u_max\": 1.0,", ""),
             "missing field `u_max`",
         ),
-        (EXAMPLE.replace("\"dt\"", "\"dtt\""), "dtt: unknown field"),
+        (
+            EXAMPLE.replace("\"dt\"", "\"dtt\""),
+            "dtt: unknown field, did you mean `dt`?",
+        ),
         (
             EXAMPLE.replace("\"control\": \"norm\"", "\"control\": \"sq\""),
             "control: \"sq\" is now spelled \"squared\"",
