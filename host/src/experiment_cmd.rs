@@ -1,7 +1,7 @@
 //! `host experiment fig2|fig3`: the paper's experiments, three rows each, with a figure and a
 //! results table (`hil_sim::study::experiment`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use hil_sim::risk::baseline::PlannerKind;
@@ -26,11 +26,14 @@ pub struct ExperimentArgs {
     pub planner: PlannerKind,
 }
 
+/// A built-in experiment by name, or an experiment file, whose base scenario may be a file
+/// relative to it.
 fn load(arg: &str) -> Result<Experiment, String> {
+    let dir = Path::new(arg).parent().map(Path::to_path_buf);
     load_named(
         arg,
         "experiment",
-        Experiment::from_toml,
+        |text| Experiment::from_toml_in(text, dir.as_deref()),
         Experiment::builtin,
         BUILTIN_EXPERIMENTS,
     )

@@ -172,3 +172,43 @@ fn zero_ticks_are_refused_and_nothing_is_written() {
         assert!(!out_dir.exists(), "{cmd:?} wrote {}", out_dir.display());
     }
 }
+
+/// An experiment's base scenario can be a user's file, relative to the experiment file.
+#[test]
+fn an_experiment_runs_rows_over_a_user_scenario_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = include_str!("../../scenarios/line.toml")
+        .replace("name = \"line\"", "name = \"mine\"")
+        .replace("ticks = 200", "ticks = 40");
+    assert!(scenario.contains("name = \"mine\""));
+    std::fs::create_dir(dir.path().join("exp")).unwrap();
+    std::fs::write(dir.path().join("exp/mine.toml"), scenario).unwrap();
+    let experiment = "name = \"mine-w2\"\ntitle = \"two control weights\"\n\
+                      scenario = \"mine.toml\"\nsnapshots = [1.0, 3.0]\n\n\
+                      [[rows]]\nlabel = \"w2 = 1e-3\"\nset = { w_control = 1e-3 }\n\n\
+                      [[rows]]\nlabel = \"w2 = 1e-2\"\nset = { w_control = 1e-2 }\n";
+    let file = dir.path().join("exp/w2.toml");
+    std::fs::write(&file, experiment).unwrap();
+    let out_dir = dir.path().join("out");
+    let out = host(&["experiment", file.to_str().unwrap()], Some(&out_dir));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = std::fs::read_to_string(out_dir.join("table.md")).unwrap();
+    assert!(
+        table.contains("w2 = 1e-3") && table.contains("w2 = 1e-2"),
+        "{table}"
+    );
+    assert!(out_dir.join("row2/ticks.csv").is_file());
+    // A base that is neither built in nor a file is refused, naming the field.
+    std::fs::write(&file, experiment.replace("mine.toml", "gone.toml")).unwrap();
+    let out = host(
+        &["experiment", file.to_str().unwrap()],
+        Some(&dir.path().join("o2")),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("scenario: \"gone.toml\" is neither"), "{err}");
+}

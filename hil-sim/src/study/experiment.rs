@@ -4,7 +4,8 @@
 //! ```toml
 //! name = "fig2"
 //! title = "Fig. 2: …"
-//! scenario = "fig2"            # a built-in scenario (`host scenarios`)
+//! scenario = "fig2"            # a built-in scenario (`host scenarios`), or a scenario file
+//!                              # relative to this one (`my-scenario.toml`)
 //! snapshots = [10.0, 20.0, 30.0] # the figure's columns (s)
 //!
 //! [[rows]]
@@ -133,22 +134,47 @@ fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(
     Ok(())
 }
 
+/// The base scenario's text: a built-in one by name, else the file `name` relative to `dir`.
+fn base_scenario_text(name: &str, dir: Option<&Path>) -> Result<String, ExperimentError> {
+    if let Some(text) = Scenario::builtin_text(name) {
+        return Ok(text.to_string());
+    }
+    let Some(dir) = dir else {
+        return Err(err(
+            "scenario",
+            format!("{name:?} is not a built-in scenario"),
+        ));
+    };
+    let path = dir.join(name);
+    std::fs::read_to_string(&path).map_err(|e| {
+        err(
+            "scenario",
+            format!(
+                "{name:?} is neither a built-in scenario nor a readable file ({}: {e})",
+                path.display()
+            ),
+        )
+    })
+}
+
 impl Experiment {
-    /// Parses an experiment file and builds every row's scenario.
+    /// Parses an experiment whose base scenario is a built-in one, and builds every row's
+    /// scenario.
     pub fn from_toml(text: &str) -> Result<Experiment, ExperimentError> {
+        Self::from_toml_in(text, None)
+    }
+
+    /// Parses an experiment file read from folder `dir`: its base `scenario` is a built-in
+    /// name, or else a scenario file, relative to `dir` (or absolute).
+    pub fn from_toml_in(text: &str, dir: Option<&Path>) -> Result<Experiment, ExperimentError> {
         let de = toml::Deserializer::parse(text).map_err(|e| err("", e.to_string()))?;
         let file: ExperimentFile = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             err(path, e.into_inner().to_string())
         })?;
-        let base_text = Scenario::builtin_text(&file.scenario).ok_or_else(|| {
-            err(
-                "scenario",
-                format!("{:?} is not a built-in scenario", file.scenario),
-            )
-        })?;
-        let base: toml::Table = toml::from_str(base_text)
-            .map_err(|e| err("scenario", format!("built-in {}: {e}", file.scenario)))?;
+        let base_text = base_scenario_text(&file.scenario, dir)?;
+        let base: toml::Table = toml::from_str(&base_text)
+            .map_err(|e| err("scenario", format!("{}: {e}", file.scenario)))?;
         if file.rows.is_empty() {
             return Err(err("rows", "at least one row is needed"));
         }
