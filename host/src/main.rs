@@ -35,7 +35,7 @@ struct Cli {
 enum Command {
     /// Solve one tick's problem from a JSON file and print the result as JSON.
     Solve {
-        /// The problem file (format: README.md, "host solve").
+        /// The problem file (format: README.md, "host solve"); `-` reads standard input.
         problem: PathBuf,
     },
     /// Run a scenario in the loop with the planner; write summary, logs and plots.
@@ -135,7 +135,14 @@ fn main() -> ExitCode {
         Command::Solve { problem } => match solve::run(&problem) {
             Ok(out) => {
                 let text = serde_json::to_string_pretty(&out).expect("output serialises");
-                out_line(&text)
+                match out_line(&text) {
+                    // The answer is printed either way; the exit code says no command
+                    // satisfies every constraint.
+                    code if code == ExitCode::SUCCESS && out.status == "Infeasible" => {
+                        ExitCode::from(solve::EXIT_INFEASIBLE)
+                    }
+                    code => code,
+                }
             }
             Err(e) => {
                 eprintln!("error: {}: {e}", problem.display());

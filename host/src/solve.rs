@@ -331,9 +331,16 @@ pub fn solve(v: &Validated) -> Result<SolveOutput, planner::solver::SolveError> 
     })
 }
 
-/// Reads, validates and solves a problem file.
+/// The exit code of `host solve` when the problem is infeasible (the output is printed).
+pub const EXIT_INFEASIBLE: u8 = 3;
+
+/// Reads (`-`: from standard input), validates and solves a problem file.
 pub fn run(path: &Path) -> Result<SolveOutput, Box<dyn std::error::Error>> {
-    let text = std::fs::read_to_string(path).map_err(ProblemError::Io)?;
+    let text = if path == Path::new("-") {
+        std::io::read_to_string(std::io::stdin()).map_err(ProblemError::Io)?
+    } else {
+        std::fs::read_to_string(path).map_err(ProblemError::Io)?
+    };
     let v = parse(&text)?.validate()?;
     Ok(solve(&v)?)
 }

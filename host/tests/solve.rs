@@ -90,3 +90,37 @@ fn bad_files_are_refused_naming_the_field_with_exit_code_2() {
         assert!(out.stdout.is_empty());
     }
 }
+
+/// `host solve -` reads the problem from standard input.
+#[test]
+fn a_problem_on_standard_input_is_solved() {
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["solve", "-"])
+        .write_stdin(EXAMPLE)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "Solved");
+}
+
+/// Two robots 5 cm apart, one tick of at most 1 cm each, and a separation of 1 m: no command
+/// satisfies it. The answer (the least-violation command) is printed, and the exit code is 3.
+#[test]
+fn an_infeasible_problem_prints_its_answer_and_exits_3() {
+    let problem = r#"{"dt": 0.1, "u_max": 0.1, "w_trace": 1.0, "w_control": 0.001,
+        "robots": [[0.0, 0.0], [0.05, 0.0]],
+        "targets": [{"mean": [3.0, 0.5], "cov": [[0.5, 0.0], [0.0, 0.5]]}],
+        "comm_range": 4.0, "min_separation": 1.0}"#;
+    let out = solve(problem);
+    assert_eq!(out.status.code(), Some(3));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "Infeasible");
+    let commands = v["commands"].as_array().unwrap();
+    assert_eq!(commands.len(), 2);
+}

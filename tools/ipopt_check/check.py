@@ -331,7 +331,8 @@ class Model:
 # ----------------------------------------------------------------------------- checking
 def run_host(binary, path):
     p = subprocess.run([binary, "solve", path], capture_output=True, text=True)
-    if p.returncode != 0:
+    # 3: solved to a verdict of Infeasible (the JSON is printed), README "host solve".
+    if p.returncode not in (0, 3):
         return {"error": p.stderr.strip(), "rc": p.returncode}
     return json.loads(p.stdout)
 
