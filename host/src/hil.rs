@@ -1,6 +1,7 @@
 //! `host hil`: the world here, the planner on the firmware: the image under QEMU (`--qemu`) or
 //! a board on a serial port (`--port DEV`). The same run loop and outputs as `host sil`, with
-//! a longer default tick timeout (the firmware applies its own f32 solver tolerance). Formats: README.md, "host hil".
+//! a longer default tick timeout (the firmware applies its own f32 solver tolerance). Formats:
+//! README.md, "host hil".
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

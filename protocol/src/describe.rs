@@ -1,8 +1,8 @@
 //! Short texts (Nack details, log lines) built without `core::fmt`.
 //!
-//! `core::fmt` costs an MCU image flash (measured: docs/PERFORMANCE.md, “Firmware under QEMU”) (the formatter, integer and padding
-//! support, every `Display`/`Debug` reached through it). The texts the firmware sends or logs
-//! are only words and unsigned integers, so they are written through [`Sink`] instead: a type
+//! `core::fmt` costs an MCU image flash (measured: docs/PERFORMANCE.md, “Firmware under QEMU”):
+//! the formatter, integer and padding support, every `Display`/`Debug` reached through it. The
+//! texts the firmware sends or logs are only words and unsigned integers, so they are written through [`Sink`] instead: a type
 //! that [`Describe`]s itself writes its text piece by piece. The `Display` impls of the crate's
 //! errors and of the planner's go through the same [`Describe`] (see [`display`]), so the host
 //! and the firmware print the same text, written once.

@@ -54,8 +54,8 @@ pub const RAM_TARGET_BYTES: u32 = 32 * 1024;
 /// flash is 60 756 bytes, RAM 30 920 bytes (19 904 static + 11 016 stack, the ticks' peak).
 /// The flash ceiling leaves 2.7 KB for growth and for the checkout path,
 /// which panic locations carry (about 10 bytes of flash per character of the repository's
-/// path); RAM is held to the target itself (1.8 KB of margin). docs/PERFORMANCE.md, "Firmware under QEMU", lists
-/// the contributors. Both fit the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM) with room.
+/// path); RAM is held to the target itself (1.2 KB of margin, measured 2026-12-15). docs/PERFORMANCE.md, "Firmware
+/// under QEMU", lists the contributors. Both fit the NUCLEO-F446RE (512 KiB flash, 128 KiB RAM) with room.
 pub const FLASH_CEILING_BYTES: u32 = 62 * 1024;
 /// See [`FLASH_CEILING_BYTES`].
 pub const RAM_CEILING_BYTES: u32 = 32 * 1024;

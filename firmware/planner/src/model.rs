@@ -581,7 +581,8 @@ pub enum Reason {
     Negative,
     /// ε outside (0, 0.5) for sensing zones or (0.5, 1) for communication zones.
     OutOfRange,
-    /// A covariance whose mirrored off-diagonal entries differ by more than 1e-6 of its largest entry.
+    /// A covariance whose mirrored off-diagonal entries differ by more than 1e-6 of its
+    /// largest entry.
     NotSymmetric,
     /// A covariance that is not positive definite.
     NotPositiveDefinite,

@@ -256,7 +256,7 @@ impl<F: Real> Problem<F> {
     /// Every robot's y_i (the first `n_robots` entries), computed once for a pass over the
     /// constraints instead of once per constraint and neighbour.
     #[inline]
-    fn next_positions(&self, u: &[F]) -> [Vector2<F>; MAX_ROBOTS] {
+    pub(crate) fn next_positions(&self, u: &[F]) -> [Vector2<F>; MAX_ROBOTS] {
         let mut ys = [Vector2::zeros(); MAX_ROBOTS];
         for (i, y) in ys.iter_mut().enumerate().take(self.n_robots) {
             *y = self.next_position(u, i);

@@ -44,7 +44,8 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn from_single(x: f32) -> Self;
     /// Rounded to `f32` (to nearest).
     fn to_single(self) -> f32;
-    /// Whether the solver's barrier takes Σ ln g as ln Π g (see `solver::barrier::NegLnSum`): for f32.
+    /// Whether the solver's barrier takes Σ ln g as ln Π g (see `solver::barrier::NegLnSum`):
+    /// for f32.
     const LN_OF_PRODUCT: bool;
     /// `x = m·2^e` with `|m|` in [½, 1) (libm's `frexp`).
     fn frexp(self) -> (Self, i32);

@@ -186,7 +186,8 @@ impl<F: Kernel> Server<F> {
     #[inline(never)]
     fn apply(&mut self, config: &protocol::Config) -> Result<(), ConfigError> {
         // The Config is read where parse_config put it: moving it out of the Result would
-        // be one more copy on the Config path's stack, the firmware's peak (docs/PERFORMANCE.md, “Firmware under QEMU”).
+        // be one more copy on the Config path's stack, the firmware's peak
+        // (docs/PERFORMANCE.md, “Firmware under QEMU”).
         let converted = wire::parse_config::<F>(config);
         let c = match &converted {
             Ok(c) => c,
@@ -276,7 +277,8 @@ where
 {
     loop {
         // The received message is looked at where `recv` put it, not moved out: on the MCU a
-        // move is a copy of a whole Message on the stack (docs/PERFORMANCE.md, “Firmware under QEMU”).
+        // move is a copy of a whole Message on the stack (docs/PERFORMANCE.md, “Firmware
+        // under QEMU”).
         let received = t.recv();
         if let Ok((header, msg)) = &received {
             if let Some(reply) = server.handle(header, msg, clock) {

@@ -214,7 +214,8 @@ impl<F: Kernel> Planner<F> {
     /// valid; otherwise keeps the previous one and returns the error. The counters are kept.
     ///
     /// Works in place: no second `Planner` is built, so on the MCU the Config path needs no
-    /// stack for a copy of the solver's workspace (the Config path's stack: docs/PERFORMANCE.md, “Firmware under QEMU”).
+    /// stack for a copy of the solver's workspace (the Config path's stack:
+    /// docs/PERFORMANCE.md, “Firmware under QEMU”).
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
         // In place, not through a collected temporary (stack on the MCU's Config path).
@@ -455,10 +456,7 @@ pub fn zone_reports<F: Real>(
         }
         fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {}
     }
-    let mut ys = [Vector2::zeros(); MAX_ROBOTS];
-    for (i, y) in ys.iter_mut().enumerate().take(p.n_robots) {
-        *y = p.next_position(u, i);
-    }
+    let ys = p.next_positions(u);
     let mut r = Reports {
         rows: [[ZoneReport::default(); MAX_ZONES]; MAX_ROBOTS],
         c_star: [F::zero(); MAX_ROBOTS],

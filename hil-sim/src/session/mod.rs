@@ -13,7 +13,8 @@
 //! 6. `record`: the tick's records and exchange into the [`RunLog`].
 //!
 //! Faults, as a robot would see them:
-//! - a jammed robot loses its command: it stops (failsafe), logged as [`EventKind::JammedFailsafe`];
+//! - a jammed robot loses its command: it stops (failsafe), logged as
+//!   [`EventKind::JammedFailsafe`];
 //! - no TickOutput within the timeout (or a Nack): every robot stops for the tick, logged and
 //!   counted; after `max_consecutive_timeouts` such ticks in a row (0: never) the run ends
 //!   with an error. A command is valid only for the tick whose TickInput it answers, so a robot
