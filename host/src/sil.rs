@@ -11,6 +11,7 @@ use hil_sim::link::fault::FaultConfig;
 use hil_sim::link::inproc::InProcLink;
 use hil_sim::link::serial::PtyLink;
 use hil_sim::link::Link;
+use hil_sim::report::motion::{MotionSummary, SpeedBound};
 use hil_sim::report::output::{write_all, Summary};
 use hil_sim::risk::baseline::PlannerKind;
 use hil_sim::scenario::{Scenario, BUILTIN, DEFAULT_SCENARIO};
@@ -217,6 +218,71 @@ pub fn run_err(e: impl std::fmt::Display) -> SilError {
     SilError::Run(e.to_string())
 }
 
+/// The motion lines of the end-of-run table (summary.json `motion`).
+fn motion_lines(t: &mut String, m: &MotionSummary) {
+    let f = |v: f64, digits: usize| {
+        if v.is_finite() {
+            format!("{v:.digits$}")
+        } else {
+            "-".into()
+        }
+    };
+    let pct = |v: f64| {
+        if v.is_finite() {
+            format!("{:.1} %", 100.0 * v)
+        } else {
+            "-".into()
+        }
+    };
+    let speed = match m.limits.speed {
+        SpeedBound::Box(u) => format!("|ux|, |uy| ≤ {u} m/s"),
+        SpeedBound::Norm(v) => format!("‖u‖ ≤ {v} m/s"),
+    };
+    let accel = m.limits.accel.map_or_else(
+        || "no accel bound".into(),
+        |a| format!("‖Δu‖/dt ≤ {a} m/s²"),
+    );
+    let standoff = m
+        .limits
+        .standoff
+        .map_or_else(|| "no standoff".into(), |d| format!("standoff {d} m"));
+    let _ = writeln!(t, "motion (limits: {speed}, {accel}, {standoff}):");
+    let _ = writeln!(
+        t,
+        "  turns > 90°: {} of {} moving pairs (mean turn {}°) · at rest {} · at the speed limit {}{}",
+        pct(m.turns_over_90_share),
+        m.moving_pairs,
+        f(m.mean_turn_deg, 0),
+        pct(m.share_at_rest),
+        pct(m.share_at_speed_limit),
+        m.share_at_accel_limit
+            .map_or_else(String::new, |v| format!(" · at the accel limit {}", pct(v)))
+    );
+    let _ = writeln!(
+        t,
+        "  accel (m/s²): p99 {} peak {} · planner's commands p99 {} peak {}{}",
+        f(m.accel_p99_mps2, 2),
+        f(m.accel_peak_mps2, 2),
+        f(m.accel_planned_p99_mps2, 2),
+        f(m.accel_planned_peak_mps2, 2),
+        m.accel_within_limit_share
+            .map_or_else(String::new, |v| format!(", within a_max {}", pct(v)))
+    );
+    let per_robot: Vec<String> = m.path_length_m.iter().map(|l| f(*l, 1)).collect();
+    let _ = writeln!(
+        t,
+        "  path length (m): mean {} ({}) · least distance to a target {} m{}",
+        f(m.path_length_mean_m, 1),
+        per_robot.join(", "),
+        f(m.min_target_distance_m, 3),
+        match (m.share_beyond_standoff, m.share_below_half_standoff) {
+            (Some(b), Some(h)) =>
+                format!(" · beyond the standoff {} · below half {}", pct(b), pct(h)),
+            _ => String::new(),
+        }
+    );
+}
+
 /// The summary table printed at the end of a run.
 pub fn table(s: &Summary, out: &Path) -> String {
     let mut t = String::new();
@@ -248,6 +314,7 @@ pub fn table(s: &Summary, out: &Path) -> String {
         f(s.tracking.mse_over_trace),
         f(s.tracking.share_beyond_99)
     );
+    motion_lines(&mut t, &s.motion);
     let _ = writeln!(
         t,
         "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",

@@ -2,9 +2,11 @@
 //!
 //! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv;
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
+//! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the PNGs.
 
 pub mod metrics;
+pub mod motion;
 pub mod output;
 pub mod plot;
 

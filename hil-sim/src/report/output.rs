@@ -11,6 +11,7 @@ use serde::Serialize;
 
 use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
+use crate::report::motion::{MotionLimits, MotionSummary};
 use crate::report::{count_u32, plot};
 use crate::scenario::Scenario;
 use crate::session::{Answer, RunLog, TickRecord};
@@ -46,6 +47,9 @@ pub struct Summary {
     pub mean_trace_last_half: f64,
     /// The estimate against the truth: is the trace the tracking error?
     pub tracking: TrackingSummary,
+    /// How the robots moved: turns, accelerations, distances to the targets, path lengths,
+    /// time at the limits ([`MotionSummary`]).
+    pub motion: MotionSummary,
     /// Per robot.
     pub robots: Vec<RobotSummary>,
     /// The zones: what the planner knew (mean) and the truth.
@@ -418,6 +422,7 @@ impl Summary {
             mean_trace_first_10: traces(0..n_ticks.min(10)),
             mean_trace_last_half: traces(n_ticks / 2..n_ticks),
             tracking: TrackingSummary::of(log),
+            motion: MotionSummary::of(log, &MotionLimits::of(s)),
             robots,
             zones: ZonesSummary {
                 sensing: s
