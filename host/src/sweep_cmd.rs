@@ -85,9 +85,21 @@ pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
         "min_distance_to_zone_mean_m",
         "max_risk_over_bound_solved",
         "solved",
+        "turns_over_90_share",
+        "accel_p99_mps2",
+        "accel_peak_mps2",
+        "accel_within_limit_share",
+        "min_target_distance_m",
+        "path_length_mean_m",
+        "share_at_speed_limit",
+        "share_at_accel_limit",
+        "share_beyond_standoff",
+        "share_below_half_standoff",
         "error",
     ])
     .map_err(csv_err)?;
+    // A figure about a limit the scenario does not set is empty.
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
     for r in &result.all {
         let m = r.metrics.as_ref();
         let num = |f: &dyn Fn(&hil_sim::report::metrics::RunMetrics) -> String| {
@@ -103,6 +115,16 @@ pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
             num(&|m| format!("{:.4}", m.min_distance_to_zone_mean_m)),
             num(&|m| format!("{:.4}", m.max_risk_over_bound_solved)),
             num(&|m| m.solved().to_string()),
+            num(&|m| format!("{:.6}", m.turns_over_90_share)),
+            num(&|m| format!("{:.4}", m.accel_p99_mps2)),
+            num(&|m| format!("{:.4}", m.accel_peak_mps2)),
+            num(&|m| opt(m.accel_within_limit_share)),
+            num(&|m| format!("{:.4}", m.min_target_distance_m)),
+            num(&|m| format!("{:.4}", m.path_length_mean_m)),
+            num(&|m| format!("{:.6}", m.share_at_speed_limit)),
+            num(&|m| opt(m.share_at_accel_limit)),
+            num(&|m| opt(m.share_beyond_standoff)),
+            num(&|m| opt(m.share_below_half_standoff)),
             r.error.clone().unwrap_or_default(),
         ])
         .map_err(csv_err)?;

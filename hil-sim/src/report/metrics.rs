@@ -1,5 +1,6 @@
 //! The figures that compare runs, shared by `host experiment` (one row per run) and
-//! `host sweep` (their mean over seeds).
+//! `host sweep` (their mean over seeds): tracking, the zones, and the motion's quality
+//! ([`crate::report::motion`]).
 
 use std::collections::BTreeMap;
 
@@ -45,6 +46,31 @@ pub struct RunMetrics {
     /// the targets, each robot counted for its nearest target (M/N robots per target, or
     /// ⌊M/N⌋ and ⌈M/N⌉ when N does not divide M).
     pub even_split_last_half: f64,
+    /// Motion: among moving pairs of ticks, the share turning by more than 90°
+    /// ([`crate::report::motion::MotionSummary`], the source of every motion figure here).
+    pub turns_over_90_share: f64,
+    /// Motion: the 99th percentile of ‖Δu‖/dt over every robot-tick (m/s²).
+    pub accel_p99_mps2: f64,
+    /// Motion: the largest ‖Δu‖/dt over every robot-tick (m/s²).
+    pub accel_peak_mps2: f64,
+    /// Motion: the share of the planner's applied commands within a_max (`None` without an
+    /// acceleration bound).
+    pub accel_within_limit_share: Option<f64>,
+    /// Motion: the least distance of any robot to any true target over the run (m).
+    pub min_target_distance_m: f64,
+    /// Motion: the mean over robots of the path length (m).
+    pub path_length_mean_m: f64,
+    /// Motion: the share of robot-ticks at the speed bound (within 1 %).
+    pub share_at_speed_limit: f64,
+    /// Motion: the share of robot-ticks at the acceleration bound (within 1 %; `None` without
+    /// one).
+    pub share_at_accel_limit: Option<f64>,
+    /// Motion: the share of robot-ticks at least d_s from every true target (`None` without a
+    /// standoff).
+    pub share_beyond_standoff: Option<f64>,
+    /// Motion: the share of robot-ticks closer than d_s/2 to a true target (`None` without a
+    /// standoff).
+    pub share_below_half_standoff: Option<f64>,
     /// Ticks per solver answer (`solved`, `iteration_limit`, …).
     pub status: BTreeMap<String, u32>,
 }
@@ -97,6 +123,7 @@ impl RunMetrics {
             .chain(&summary.exact_risk.comm)
             .map(|z| z.max_solved / z.bound)
             .fold(0.0, f64::max);
+        let motion = &summary.motion;
         let (m, k) = (s.robots.len(), s.targets.len());
         let last_half = &log.ticks[n / 2..];
         let even = last_half
@@ -137,6 +164,16 @@ impl RunMetrics {
             } else {
                 even as f64 / last_half.len() as f64
             },
+            turns_over_90_share: motion.turns_over_90_share,
+            accel_p99_mps2: motion.accel_p99_mps2,
+            accel_peak_mps2: motion.accel_peak_mps2,
+            accel_within_limit_share: motion.accel_within_limit_share,
+            min_target_distance_m: motion.min_target_distance_m,
+            path_length_mean_m: motion.path_length_mean_m,
+            share_at_speed_limit: motion.share_at_speed_limit,
+            share_at_accel_limit: motion.share_at_accel_limit,
+            share_beyond_standoff: motion.share_beyond_standoff,
+            share_below_half_standoff: motion.share_below_half_standoff,
             status: summary.solver.status,
         }
     }

@@ -281,6 +281,16 @@ struct TableRow<'a> {
     solved: u32,
     max_risk_over_bound: f64,
     even_split_last_half: f64,
+    turns_over_90_share: f64,
+    accel_p99_mps2: f64,
+    accel_peak_mps2: f64,
+    accel_within_limit_share: Option<f64>,
+    min_target_distance_m: f64,
+    path_length_mean_m: f64,
+    share_at_speed_limit: f64,
+    share_at_accel_limit: Option<f64>,
+    share_beyond_standoff: Option<f64>,
+    share_below_half_standoff: Option<f64>,
 }
 
 /// The results table in Markdown.
@@ -306,6 +316,27 @@ pub fn markdown_table(exp: &Experiment, runs: &[RowRun]) -> String {
             m.ticks,
             m.max_risk_over_bound_solved,
             m.even_split_last_half,
+        );
+    }
+    t += "\nMotion (shares are fractions of the robot-ticks; turns, of the moving pairs of ticks; `-`: the scenario sets no such limit):\n\n\
+          | row | turns > 90° | accel p99 (m/s²) | accel peak (m/s²) | min distance to a target (m) | path length per robot (m) | at speed limit | at accel limit | within a_max | beyond standoff | below d_s/2 |\n\
+          |---|---|---|---|---|---|---|---|---|---|---|\n";
+    let opt = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+    for (i, r) in runs.iter().enumerate() {
+        let m = &r.metrics;
+        t += &format!(
+            "| {} | {:.3} | {:.2} | {:.2} | {:.3} | {:.2} | {:.3} | {} | {} | {} | {} |\n",
+            i + 1,
+            m.turns_over_90_share,
+            m.accel_p99_mps2,
+            m.accel_peak_mps2,
+            m.min_target_distance_m,
+            m.path_length_mean_m,
+            m.share_at_speed_limit,
+            opt(m.share_at_accel_limit),
+            opt(m.accel_within_limit_share),
+            opt(m.share_beyond_standoff),
+            opt(m.share_below_half_standoff),
         );
     }
     if let Some(r) = runs.first() {
@@ -354,6 +385,16 @@ pub fn write(dir: &Path, exp: &Experiment, runs: &[RowRun]) -> io::Result<()> {
             solved: m.solved(),
             max_risk_over_bound: m.max_risk_over_bound_solved,
             even_split_last_half: m.even_split_last_half,
+            turns_over_90_share: m.turns_over_90_share,
+            accel_p99_mps2: m.accel_p99_mps2,
+            accel_peak_mps2: m.accel_peak_mps2,
+            accel_within_limit_share: m.accel_within_limit_share,
+            min_target_distance_m: m.min_target_distance_m,
+            path_length_mean_m: m.path_length_mean_m,
+            share_at_speed_limit: m.share_at_speed_limit,
+            share_at_accel_limit: m.share_at_accel_limit,
+            share_beyond_standoff: m.share_beyond_standoff,
+            share_below_half_standoff: m.share_below_half_standoff,
         })
         .map_err(io::Error::other)?;
     }

@@ -117,6 +117,33 @@ pub struct VariantSummary {
     pub min_distance_to_zone_mean_m: Interval,
     /// The largest exact risk over its bound at a Solved tick, over every run.
     pub max_risk_over_bound_solved: f64,
+    /// Motion: the share of moving pairs of ticks that turn by more than 90°.
+    pub turns_over_90_share: Interval,
+    /// Motion: the p99 of ‖Δu‖/dt over a run's robot-ticks (m/s²).
+    pub accel_p99_mps2: Interval,
+    /// Motion: a run's largest ‖Δu‖/dt (m/s²).
+    pub accel_peak_mps2: Interval,
+    /// Motion: the largest ‖Δu‖/dt over every run (m/s²).
+    pub accel_peak_max_mps2: f64,
+    /// Motion: the least share, over the runs, of the planner's applied commands within a_max
+    /// (`None` without an acceleration bound).
+    pub accel_within_limit_least: Option<f64>,
+    /// Motion: a run's least distance of a robot to a true target (m).
+    pub min_target_distance_m: Interval,
+    /// Motion: the least distance of a robot to a true target over every run (m).
+    pub min_target_distance_least_m: f64,
+    /// Motion: a run's mean path length per robot (m).
+    pub path_length_mean_m: Interval,
+    /// Motion: the share of robot-ticks at the speed bound.
+    pub share_at_speed_limit: Interval,
+    /// Motion: the share of robot-ticks at the acceleration bound (`None` without one).
+    pub share_at_accel_limit: Option<Interval>,
+    /// Motion: the share of robot-ticks at least d_s from every true target (`None` without a
+    /// standoff).
+    pub share_beyond_standoff: Option<Interval>,
+    /// Motion: the largest share, over the runs, of robot-ticks closer than d_s/2 to a true
+    /// target (`None` without a standoff).
+    pub share_below_half_standoff_most: Option<f64>,
     /// Solver answers summed over every run and tick.
     pub status: BTreeMap<String, u64>,
     /// Paired with risk-aware, seed by seed: this variant's mean trace minus risk-aware's
@@ -128,6 +155,14 @@ pub struct VariantSummary {
     pub in_zone_fraction_minus_risk_aware: Option<Interval>,
     /// Paired: this variant's jammed fraction minus risk-aware's.
     pub jammed_fraction_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's share of turns over 90° minus risk-aware's.
+    pub turns_over_90_share_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's p99 acceleration minus risk-aware's (m/s²).
+    pub accel_p99_mps2_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's mean path length minus risk-aware's (m).
+    pub path_length_mean_m_minus_risk_aware: Option<Interval>,
+    /// Paired: this variant's least distance to a target minus risk-aware's (m).
+    pub min_target_distance_m_minus_risk_aware: Option<Interval>,
 }
 
 /// A whole sweep.
@@ -215,6 +250,13 @@ pub fn sweep(
                     .collect();
                 Some(Interval::of(&d))
             };
+            // A figure about a limit the scenario sets (`None` for every run otherwise).
+            let col_some = |f: &dyn Fn(&RunMetrics) -> Option<f64>| -> Option<Vec<f64>> {
+                let v: Vec<f64> = ms.iter().filter_map(|m| f(m)).collect();
+                (!v.is_empty()).then_some(v)
+            };
+            let fold =
+                |v: Vec<f64>, start: f64, f: fn(f64, f64) -> f64| v.into_iter().fold(start, f);
             let mut status = BTreeMap::new();
             for m in &ms {
                 for (k, v) in &m.status {
@@ -238,11 +280,35 @@ pub fn sweep(
                     .iter()
                     .map(|m| m.max_risk_over_bound_solved)
                     .fold(0.0, f64::max),
+                turns_over_90_share: Interval::of(&col(&|m| m.turns_over_90_share)),
+                accel_p99_mps2: Interval::of(&col(&|m| m.accel_p99_mps2)),
+                accel_peak_mps2: Interval::of(&col(&|m| m.accel_peak_mps2)),
+                accel_peak_max_mps2: fold(col(&|m| m.accel_peak_mps2), f64::NAN, f64::max),
+                accel_within_limit_least: col_some(&|m| m.accel_within_limit_share)
+                    .map(|v| fold(v, f64::NAN, f64::min)),
+                min_target_distance_m: Interval::of(&col(&|m| m.min_target_distance_m)),
+                min_target_distance_least_m: fold(
+                    col(&|m| m.min_target_distance_m),
+                    f64::NAN,
+                    f64::min,
+                ),
+                path_length_mean_m: Interval::of(&col(&|m| m.path_length_mean_m)),
+                share_at_speed_limit: Interval::of(&col(&|m| m.share_at_speed_limit)),
+                share_at_accel_limit: col_some(&|m| m.share_at_accel_limit)
+                    .map(|v| Interval::of(&v)),
+                share_beyond_standoff: col_some(&|m| m.share_beyond_standoff)
+                    .map(|v| Interval::of(&v)),
+                share_below_half_standoff_most: col_some(&|m| m.share_below_half_standoff)
+                    .map(|v| fold(v, f64::NAN, f64::max)),
                 status,
                 mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
                 rmse_m_minus_risk_aware: paired(&|m| m.rmse_m),
                 in_zone_fraction_minus_risk_aware: paired(&in_zone),
                 jammed_fraction_minus_risk_aware: paired(&jammed),
+                turns_over_90_share_minus_risk_aware: paired(&|m| m.turns_over_90_share),
+                accel_p99_mps2_minus_risk_aware: paired(&|m| m.accel_p99_mps2),
+                path_length_mean_m_minus_risk_aware: paired(&|m| m.path_length_mean_m),
+                min_target_distance_m_minus_risk_aware: paired(&|m| m.min_target_distance_m),
             }
         })
         .collect();
@@ -288,6 +354,29 @@ impl SweepResult {
                 v.failed
             );
         }
+        t += "\nMotion, per run and then mean ± 95 % CI over the runs (shares are fractions of the robot-ticks; turns, of the moving pairs of ticks; `-`: the scenario sets no such limit):\n\n\
+              | planner | turns > 90° | accel p99 (m/s²) | accel peak (m/s²), max | min distance to a target (m), least | path length per robot (m) | at speed limit | at accel limit | within a_max, least run | beyond standoff | below d_s/2, worst run |\n\
+              |---|---|---|---|---|---|---|---|---|---|---|\n";
+        for v in &self.variants {
+            let opt = |i: &Option<Interval>, d: usize| i.as_ref().map_or("-".into(), |i| ci(i, d));
+            let worst = |x: Option<f64>| x.map_or("-".into(), |x| format!("{x:.4}"));
+            t += &format!(
+                "| {} | {} | {} | {} (max {:.2}) | {} (least {:.3}) | {} | {} | {} | {} | {} | {} |\n",
+                v.planner,
+                ci(&v.turns_over_90_share, 4),
+                ci(&v.accel_p99_mps2, 2),
+                ci(&v.accel_peak_mps2, 2),
+                v.accel_peak_max_mps2,
+                ci(&v.min_target_distance_m, 3),
+                v.min_target_distance_least_m,
+                ci(&v.path_length_mean_m, 2),
+                ci(&v.share_at_speed_limit, 4),
+                opt(&v.share_at_accel_limit, 4),
+                worst(v.accel_within_limit_least),
+                opt(&v.share_beyond_standoff, 4),
+                worst(v.share_below_half_standoff_most),
+            );
+        }
         let paired: Vec<&VariantSummary> = self
             .variants
             .iter()
@@ -295,17 +384,21 @@ impl SweepResult {
             .collect();
         if !paired.is_empty() {
             t += "\nPaired with risk-aware on the same seeds (variant − risk-aware, mean ± 95 % CI):\n\n\
-                  | planner | Δ mean trace (m²) | Δ RMSE (m) | Δ in-zone fraction | Δ jammed fraction |\n|---|---|---|---|---|\n";
+                  | planner | Δ mean trace (m²) | Δ RMSE (m) | Δ in-zone fraction | Δ jammed fraction | Δ turns > 90° | Δ accel p99 (m/s²) | Δ path length (m) | Δ min distance to a target (m) |\n|---|---|---|---|---|---|---|---|---|\n";
             for v in paired {
                 let f =
                     |i: &Option<Interval>, d: usize| i.as_ref().map_or("-".into(), |i| ci(i, d));
                 t += &format!(
-                    "| {} | {} | {} | {} | {} |\n",
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                     v.planner,
                     f(&v.mean_trace_minus_risk_aware, 5),
                     f(&v.rmse_m_minus_risk_aware, 4),
                     f(&v.in_zone_fraction_minus_risk_aware, 4),
-                    f(&v.jammed_fraction_minus_risk_aware, 4)
+                    f(&v.jammed_fraction_minus_risk_aware, 4),
+                    f(&v.turns_over_90_share_minus_risk_aware, 4),
+                    f(&v.accel_p99_mps2_minus_risk_aware, 2),
+                    f(&v.path_length_mean_m_minus_risk_aware, 2),
+                    f(&v.min_target_distance_m_minus_risk_aware, 3)
                 );
             }
         }
