@@ -13,6 +13,7 @@ use plotters::style::FontStyle;
 use planner::risk::RiskZone;
 
 use crate::report::count_u32;
+use crate::report::motion::MotionLimits;
 use crate::scenario::Scenario;
 use crate::session::RunLog;
 
@@ -34,6 +35,8 @@ type Error = Box<dyn std::error::Error>;
 const SENSING: RGBColor = RGBColor(214, 51, 132);
 /// Communication zones: blue, as in Fig. 3.
 const COMM: RGBColor = RGBColor(31, 96, 196);
+/// The standoff around each target: grey.
+const STANDOFF: RGBColor = RGBColor(110, 110, 110);
 
 /// Robot `i` of `n`: light to dark green.
 fn robot_colour(i: usize, n: usize) -> RGBColor {
@@ -175,7 +178,8 @@ fn keep_out(log: &RunLog, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
 
 /// Draws the zones and the paths of ticks `0..upto` of a run: each zone's mean with its 1σ
 /// and 2σ ellipses and its true disc, target paths in black, robot paths in shades of green
-/// (start ○, position at `upto` ●, red × on ticks jammed or inside a sensing disc). With
+/// (start ○, position at `upto` ●, red × on ticks jammed or inside a sensing disc). With a
+/// `standoff` d, a thin grey circle of radius d around each target where it is at `upto`. With
 /// `legend`, the series get legend labels.
 fn draw_world<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
@@ -183,6 +187,7 @@ fn draw_world<DB: DrawingBackend>(
     s: &Scenario,
     upto: usize,
     legend: bool,
+    standoff: Option<f64>,
 ) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
@@ -266,6 +271,17 @@ where
         if let Some(&p) = path.last() {
             chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.filled())))?;
         }
+        if let (Some(d), Some(&(x, y))) = (standoff, path.last()) {
+            let ring = chart.draw_series(std::iter::once(PathElement::new(
+                circle(Vector2::new(x, y), d),
+                STANDOFF.stroke_width(1),
+            )))?;
+            if legend && j == 0 {
+                ring.label(format!("standoff {d} m")).legend(|(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], STANDOFF.stroke_width(1))
+                });
+            }
+        }
     }
     for i in 0..n_robots {
         let colour = robot_colour(i, n_robots);
@@ -306,8 +322,18 @@ where
     Ok(())
 }
 
-/// `trajectories.png`: the whole run, drawn (by `draw_world`) like the paper's Fig. 2 and 3.
+/// `trajectories.png`: the whole run, drawn (by `draw_world`) like the paper's Fig. 2 and 3,
+/// with the scenario's standoff ([`MotionLimits::of`]) around each target's final position.
 pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error> {
+    trajectories_with(path, log, s, MotionLimits::of(s).standoff)
+}
+
+fn trajectories_with(
+    path: &Path,
+    log: &RunLog,
+    s: &Scenario,
+    standoff: Option<f64>,
+) -> Result<(), Error> {
     register_font();
     let (x0, x1, y0, y1) = view(&[(log, s)]);
     let canvas = BitMapBackend::new(path, (1000, 1110)).into_drawing_area();
@@ -335,7 +361,7 @@ pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error
         .label_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    draw_world(&mut chart, log, s, log.ticks.len(), true)?;
+    draw_world(&mut chart, log, s, log.ticks.len(), true, standoff)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
@@ -403,7 +429,14 @@ pub fn snapshot_grid(
                 .label_style(("sans-serif", 12))
                 .light_line_style(RGBColor(238, 238, 238))
                 .draw()?;
-            draw_world(&mut chart, log, s, upto, false)?;
+            draw_world(
+                &mut chart,
+                log,
+                s,
+                upto,
+                false,
+                MotionLimits::of(s).standoff,
+            )?;
         }
     }
     for (k, line) in (0i32..).zip(FOOTER) {
@@ -506,4 +539,31 @@ pub fn traces(path: &Path, log: &RunLog) -> Result<(), Error> {
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::DEFAULT_SCENARIO;
+    use crate::session::RunOptions;
+
+    #[test]
+    fn the_trajectories_draw_the_standoff_when_there_is_one() {
+        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        let mut opts = RunOptions::for_scenario(&s);
+        opts.ticks = 10;
+        let log = crate::report::metrics::run_inproc(&s, &opts).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let (without, with) = (dir.path().join("a.png"), dir.path().join("b.png"));
+        trajectories(&without, &log, &s).unwrap();
+        trajectories_with(&with, &log, &s, Some(0.5)).unwrap();
+        let (a, b) = (
+            std::fs::read(&without).unwrap(),
+            std::fs::read(&with).unwrap(),
+        );
+        assert!(b.starts_with(&[0x89, b'P', b'N', b'G']));
+        // Today's scenarios have no standoff: the plain figure has no ring.
+        assert_eq!(MotionLimits::of(&s).standoff, None);
+        assert_ne!(a, b, "the standoff rings and their legend entry are drawn");
+    }
 }
