@@ -354,7 +354,7 @@ impl SweepResult {
                 v.failed
             );
         }
-        t += "\nMotion, per run and then mean ± 95 % CI over the runs (shares are fractions of the robot-ticks; turns, of the moving pairs of ticks; `-`: the scenario sets no such limit):\n\n\
+        t += "\nMotion: each run's figure, mean ± 95 % CI over the runs (shares are fractions of the robot-ticks; turns, of the moving pairs of ticks; `-`: the scenario sets no such limit):\n\n\
               | planner | turns > 90° | accel p99 (m/s²) | accel peak (m/s²), max | min distance to a target (m), least | path length per robot (m) | at speed limit | at accel limit | within a_max, least run | beyond standoff | below d_s/2, worst run |\n\
               |---|---|---|---|---|---|---|---|---|---|---|\n";
         for v in &self.variants {
