@@ -388,3 +388,42 @@ pub fn table(s: &Summary, out: &Path) -> String {
     let _ = write!(t, "outputs: {}", out.display());
     t
 }
+
+#[cfg(test)]
+mod tests {
+    use hil_sim::report::motion::MotionLimits;
+
+    use super::*;
+
+    #[test]
+    fn the_motion_lines_name_the_limits_and_show_their_figures_only_when_set() {
+        let paper = MotionLimits {
+            speed: SpeedBound::Box(1.0),
+            accel: None,
+            standoff: None,
+        };
+        let m = MotionSummary::of_ticks(&[], 0.1, &paper);
+        let mut t = String::new();
+        motion_lines(&mut t, &m);
+        assert!(t.starts_with("motion (limits: |ux|, |uy| ≤ 1 m/s, no accel bound, no standoff):"));
+        assert!(
+            !t.contains("within a_max") && !t.contains("standoff 0"),
+            "{t}"
+        );
+        let flyable = MotionLimits {
+            speed: SpeedBound::Norm(1.0),
+            accel: Some(2.0),
+            standoff: Some(0.5),
+        };
+        let mut t = String::new();
+        motion_lines(&mut t, &MotionSummary::of_ticks(&[], 0.1, &flyable));
+        for part in [
+            "‖u‖ ≤ 1 m/s, ‖Δu‖/dt ≤ 2 m/s², standoff 0.5 m",
+            "at the accel limit -",
+            "within a_max -",
+            "beyond the standoff - · below half -",
+        ] {
+            assert!(t.contains(part), "{part} missing from:\n{t}");
+        }
+    }
+}
