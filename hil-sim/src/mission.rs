@@ -14,16 +14,29 @@
 //! [`planner::model::Config`]; the defaults are the planner's ([`planner::model::defaults`]).
 //!
 //! Renamed spellings are refused with an error that names the new one: `control = "sq"`
-//! (now `"squared"`), and a workspace written as `[x_min, y_min, x_max, y_max]` (now
-//! `{ min = [x, y], max = [x, y] }`).
+//! (now `"squared"`), a workspace written as `[x_min, y_min, x_max, y_max]` (now
+//! `{ min = [x, y], max = [x, y] }`), and `u_max` (now `[limits] speed`, with
+//! `speed_bound = "box"` for the paper's per-axis box).
+//!
+//! # Formulations
+//! `formulation` picks the defaults of the robot's limits ([`LimitsFile`]) and of the sensor's
+//! minimum range; a field written in the file overrides it:
+//!
+//! | | `"flyable"` (default) | `"paper"` |
+//! |---|---|---|
+//! | `limits.speed` | 1 m/s | 1 m/s |
+//! | `limits.speed_bound` | `"norm"`: ‖u‖ ≤ speed | `"box"`: \|u_x\|, \|u_y\| ≤ speed |
+//! | `limits.accel` | 2 m/s² | `"none"` |
+//! | `limits.standoff`, `standoff_eps` | `"none"`, 0.05 | `"none"` |
+//! | `sensor.min_range` | 0.2 m | 0 |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, MotionModel, SensingZone, SensorModel,
-    SolverSettings, TargetPrior, Workspace,
+    defaults, CommZone, Config, ConfigError, ControlCost, MotionModel, RobotLimits, SensingZone,
+    SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -34,8 +47,15 @@ use serde::Deserialize;
 pub struct MissionFile {
     /// Tick period (s).
     pub dt: f64,
-    /// Per-axis command bound (m/s): |u_x|, |u_y| ≤ u_max.
-    pub u_max: f64,
+    /// Which defaults the robot's limits and the sensor's minimum range take (module docs).
+    #[serde(default)]
+    pub formulation: Formulation,
+    /// The robots' limits; absent fields take the formulation's defaults.
+    #[serde(default)]
+    pub limits: LimitsFile,
+    /// Refused: the speed bound is now `[limits] speed` (see [`Moved`]).
+    #[serde(default)]
+    pub u_max: Option<Moved>,
     /// w1, weight of the trace (eq. 14a).
     pub w_trace: f64,
     /// w2, weight of the control effort (eq. 14a).
@@ -75,6 +95,105 @@ pub struct MissionFile {
     /// Communication danger zones (jammers).
     #[serde(default)]
     pub comm_zones: Vec<CommZoneFile>,
+}
+
+/// Which defaults a mission's robot limits take (module docs).
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Formulation {
+    /// Limits a small quadrotor or ground robot can fly: a norm speed bound, an acceleration
+    /// bound, a standoff from targets, a sensor minimum range.
+    #[default]
+    Flyable,
+    /// The paper's: a per-axis box and nothing else.
+    Paper,
+}
+
+/// A field that moved: any value is refused with where it went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Moved;
+
+impl<'de> Deserialize<'de> for Moved {
+    fn deserialize<D: Deserializer<'de>>(_: D) -> Result<Self, D::Error> {
+        Err(de::Error::custom(
+            "moved: write the bound as `[limits] speed = …` (m/s), with `speed_bound = \"box\"` \
+             for the paper's per-axis box, or `formulation = \"paper\"`",
+        ))
+    }
+}
+
+/// The speed bound's shape.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedBound {
+    /// ‖u‖ ≤ speed.
+    Norm,
+    /// |u_x|, |u_y| ≤ speed (the paper's).
+    Box,
+}
+
+/// A bound that can be switched off: a number, or `"none"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bound {
+    /// The bound's value.
+    Value(f64),
+    /// No bound.
+    None,
+}
+
+impl<'de> Deserialize<'de> for Bound {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Bound;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number, or \"none\"")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Bound, E> {
+                Ok(Bound::Value(v))
+            }
+            #[allow(
+                clippy::cast_precision_loss,
+                reason = "a bound written as an integer is small"
+            )]
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Bound, E> {
+                Ok(Bound::Value(v as f64))
+            }
+            #[allow(
+                clippy::cast_precision_loss,
+                reason = "a bound written as an integer is small"
+            )]
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Bound, E> {
+                Ok(Bound::Value(v as f64))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Bound, E> {
+                match v {
+                    "none" => Ok(Bound::None),
+                    other => Err(E::custom(format!(
+                        "unknown bound {other:?}, expected a number or \"none\""
+                    ))),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The robots' limits as written in `[limits]` (all optional: the formulation's defaults).
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsFile {
+    /// The speed bound (m/s), > 0; default [`defaults::SPEED`].
+    pub speed: Option<f64>,
+    /// `"norm"` or `"box"`.
+    pub speed_bound: Option<SpeedBound>,
+    /// a_max (m/s²), or `"none"`: ‖u − u_prev‖ ≤ a_max·dt.
+    pub accel: Option<Bound>,
+    /// d_s (m), or `"none"`: the standoff from every target's estimate.
+    pub standoff: Option<Bound>,
+    /// ε_s ∈ (0, 0.5), the allowed probability of coming within d_s; default
+    /// [`defaults::STANDOFF_EPS`].
+    pub standoff_eps: Option<f64>,
 }
 
 /// Control-effort term of eq. 14a.
@@ -125,6 +244,9 @@ pub struct SensorFile {
     pub bearing_peak: f64,
     /// Its decay rate (1/m).
     pub bearing_shape: f64,
+    /// The world's sensor takes no measurement of a target nearer than this (m), ≥ 0; the
+    /// formulation's default ([`defaults::MIN_RANGE`], or 0 for the paper's).
+    pub min_range: Option<f64>,
 }
 
 impl Default for SensorFile {
@@ -135,6 +257,7 @@ impl Default for SensorFile {
             range_shape: d.range_shape,
             bearing_peak: d.bearing_peak,
             bearing_shape: d.bearing_shape,
+            min_range: None,
         }
     }
 }
@@ -249,6 +372,42 @@ pub fn matrix2(m: &[[f64; 2]; 2]) -> Matrix2<f64> {
 }
 
 impl MissionFile {
+    /// The robots' limits: the file's, the formulation's defaults where it sets none.
+    pub fn limits(&self) -> RobotLimits<f64> {
+        let l = &self.limits;
+        let paper = self.formulation == Formulation::Paper;
+        let speed = l.speed.unwrap_or(defaults::SPEED);
+        let bound = l.speed_bound.unwrap_or(if paper {
+            SpeedBound::Box
+        } else {
+            SpeedBound::Norm
+        });
+        let or_default = |b: Option<Bound>, flyable: Option<f64>| match b {
+            Some(Bound::Value(v)) => Some(v),
+            Some(Bound::None) => None,
+            None => flyable.filter(|_| !paper),
+        };
+        RobotLimits {
+            speed: match bound {
+                SpeedBound::Norm => SpeedLimit::Norm(speed),
+                SpeedBound::Box => SpeedLimit::Box(speed),
+            },
+            accel: or_default(l.accel, Some(defaults::ACCEL)),
+            standoff: or_default(l.standoff, None).map(|distance| Standoff {
+                distance,
+                eps: l.standoff_eps.unwrap_or(defaults::STANDOFF_EPS),
+            }),
+        }
+    }
+
+    /// The world's sensor minimum range (m): the file's, or the formulation's default.
+    pub fn min_range(&self) -> f64 {
+        self.sensor.min_range.unwrap_or(match self.formulation {
+            Formulation::Flyable => defaults::MIN_RANGE,
+            Formulation::Paper => 0.0,
+        })
+    }
+
     /// The planner's Config for `n_robots` robots with the given target priors, validated.
     /// `process_noise` is the file kind's default q when the file sets none.
     pub fn config(
@@ -260,7 +419,8 @@ impl MissionFile {
         use planner::model::{Field, Reason};
         let over = |field| ConfigError::new(field, Reason::OverCapacity);
         planner::model::check_count(n_robots, planner::capacity::MAX_ROBOTS, Field::Robots)?;
-        let mut c = Config::new(n_robots, self.dt, self.u_max);
+        let mut c = Config::new(n_robots, self.dt, defaults::SPEED);
+        c.limits = self.limits();
         c.workspace = self.workspace.map(|w| Workspace {
             min: Vector2::from(w.min),
             max: Vector2::from(w.max),
@@ -483,7 +643,7 @@ mod tests {
         robots: u32,
     }
 
-    const BASE: &str = "dt = 0.1\nu_max = 1.0\nw_trace = 1.0\nw_control = 0.1\n\
+    const BASE: &str = "dt = 0.1\nw_trace = 1.0\nw_control = 0.1\n\
                         comm_range = 5.0\nmin_separation = 0.2\nrobots = 2\n";
 
     fn toml_doc(extra: &str) -> Result<(MissionFile, Own), FieldError> {
@@ -513,8 +673,11 @@ mod tests {
 
     #[test]
     fn an_unknown_field_is_refused_by_name() {
-        let e = toml_doc("u_mux = 3.0\n").unwrap_err();
-        assert_eq!(e.to_string(), "u_mux: unknown field, did you mean `u_max`?");
+        let e = toml_doc("w_trase = 3.0\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "w_trase: unknown field, did you mean `w_trace`?"
+        );
         let e = toml_doc("w_controll = 3.0\n").unwrap_err();
         assert_eq!(
             e.to_string(),
@@ -537,12 +700,12 @@ mod tests {
         let e = toml_doc(zone).unwrap_err();
         assert!(e.to_string().starts_with("comm_zones[0].delta: "), "{e}");
         let json: serde_json::Map<String, serde_json::Value> = serde_json::from_str(
-            r#"{"dt": 0.1, "u_max": "fast", "w_trace": 1, "w_control": 0.1,
+            r#"{"dt": 0.1, "limits": {"speed": "fast"}, "w_trace": 1, "w_control": 0.1,
                 "comm_range": 5, "min_separation": 0.2, "robots": 2}"#,
         )
         .unwrap();
         let e = split::<_, Own>(json).unwrap_err();
-        assert!(e.to_string().starts_with("u_max: "), "{e}");
+        assert!(e.to_string().starts_with("limits.speed: "), "{e}");
     }
 
     #[test]
@@ -551,6 +714,12 @@ mod tests {
         assert_eq!(e.to_string(), "control: \"sq\" is now spelled \"squared\"");
         let e = toml_doc("workspace = [-1.0, -1.0, 1.0, 1.0]\n").unwrap_err();
         assert!(e.to_string().contains("{ min = [x_min, y_min]"), "{e}");
+        let e = toml_doc("u_max = 1.0\n").unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("u_max: moved: write the bound as `[limits] speed"),
+            "{e}"
+        );
         let (m, _) = toml_doc(
             "control = \"squared\"\nworkspace = { min = [-1.0, -2.0], max = [1.0, 2.0] }\n",
         )
@@ -562,6 +731,52 @@ mod tests {
                 min: [-1.0, -2.0],
                 max: [1.0, 2.0]
             })
+        );
+    }
+
+    #[test]
+    fn the_formulation_sets_the_limits_defaults_and_a_field_overrides_them() {
+        let (m, _) = toml_doc("").unwrap();
+        assert_eq!(m.limits(), RobotLimits::flyable());
+        assert_eq!(m.min_range(), defaults::MIN_RANGE);
+        let (m, _) = toml_doc("formulation = \"paper\"\n").unwrap();
+        assert_eq!(m.limits(), RobotLimits::paper(defaults::SPEED));
+        assert_eq!(m.min_range(), 0.0);
+        let c = m.config(2, [], 0.0).unwrap();
+        assert_eq!(c.limits, RobotLimits::paper(1.0));
+        let (m, _) =
+            toml_doc("formulation = \"paper\"\n[limits]\nspeed = 1.5\naccel = 3\n").unwrap();
+        let l = m.limits();
+        assert_eq!(
+            (l.speed, l.accel, l.standoff),
+            (SpeedLimit::Box(1.5), Some(3.0), None)
+        );
+        let (m, _) = toml_doc(
+            "[limits]\nspeed_bound = \"box\"\naccel = \"none\"\nstandoff = 0.8\n\
+             standoff_eps = 0.1\n[sensor]\nmin_range = 0.0\n",
+        )
+        .unwrap();
+        let l = m.limits();
+        assert_eq!(l.speed, SpeedLimit::Box(1.0));
+        assert_eq!(l.accel, None);
+        assert_eq!(
+            l.standoff,
+            Some(Standoff {
+                distance: 0.8,
+                eps: 0.1
+            })
+        );
+        assert_eq!(m.min_range(), 0.0);
+        let e = toml_doc("[limits]\naccel = \"off\"\n").unwrap_err();
+        assert!(
+            e.to_string().starts_with("limits.accel: unknown bound"),
+            "{e}"
+        );
+        let (m, _) = toml_doc("[limits]\nstandoff = 0.5\nstandoff_eps = 0.7\n").unwrap();
+        let e = m.config(2, [], 0.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "limits.standoff_eps: out of range, need 0 < eps < 0.5"
         );
     }
 

@@ -216,6 +216,10 @@ impl Scenario {
                 return Err(invalid("dt", "must be a whole number of milliseconds"));
             }
         }
+        let min_range = self.mission.min_range();
+        if !(min_range.is_finite() && min_range >= 0.0) {
+            return Err(invalid("sensor.min_range", "must be finite and >= 0"));
+        }
         for (i, r) in self.robots.iter().enumerate() {
             if !r.position.iter().all(|v| v.is_finite()) {
                 return Err(invalid(format!("robots[{i}].position"), "not finite"));
@@ -350,8 +354,19 @@ mod tests {
 
     #[test]
     fn an_unknown_field_is_refused_with_its_path() {
-        let e = fig3_with("u_max = ", "u_mux = 1.0\nu_max = ").unwrap_err();
-        assert_eq!(e.to_string(), "u_mux: unknown field, did you mean `u_max`?");
+        let e = fig3_with("w_control = ", "w_controll = 1.0\nw_control = ").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "w_controll: unknown field, did you mean `w_control`?"
+        );
+        let e = fig3_with("w_control = ", "u_max = 1.0\nw_control = ").unwrap_err();
+        assert!(e.to_string().starts_with("u_max: moved"), "{e}");
+        let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
+        let e = Scenario::from_toml(&format!("{text}\n[limits]\nsped = 1.0\n")).unwrap_err();
+        assert!(
+            e.to_string().starts_with("limits.sped: unknown field"),
+            "{e}"
+        );
     }
 
     #[test]

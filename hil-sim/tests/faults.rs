@@ -14,6 +14,7 @@ use hil_sim::link::{Link, LinkError, LinkKind, LinkStats};
 use hil_sim::report::output::write_all;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, EventKind, RunLog, RunOptions};
+use nalgebra::Vector2;
 use protocol::units::mps_from_mm_s;
 use protocol::{Header, Message, TickOutput};
 
@@ -39,10 +40,25 @@ fn faulty_run(spec: &str, ticks: u32, max_missed: u32) -> (Scenario, RunLog, InP
 }
 
 /// A planner's command for one robot as the world applies it (m/s, clamped).
-fn as_applied(out: &TickOutput, robot: usize, u_max: f64) -> [f64; 2] {
-    out.commands[robot]
+/// The velocity `robot` applied the tick before tick `k` (at rest before the first).
+fn prev_applied(log: &RunLog, k: usize, robot: usize) -> [f64; 2] {
+    k.checked_sub(1)
+        .map_or([0.0, 0.0], |j| log.ticks[j].robots[robot].applied)
+}
+
+/// The planner's command to `robot` as the robot applies it, moving at `prev` (its velocity
+/// applied the tick before), within the scenario's limits.
+fn as_applied(out: &TickOutput, robot: usize, prev: [f64; 2], s: &Scenario) -> [f64; 2] {
+    let u = out.commands[robot]
         .vel_mm_s
-        .map(|v| f64::from(mps_from_mm_s(v)).clamp(-u_max, u_max))
+        .map(|v| f64::from(mps_from_mm_s(v)));
+    let a = hil_sim::world::within_limits(
+        Vector2::from(u),
+        Vector2::from(prev),
+        &s.mission.limits(),
+        s.mission.dt,
+    );
+    [a.x, a.y]
 }
 
 #[test]
@@ -80,7 +96,7 @@ fn corrupted_frames_are_all_detected_and_never_applied() {
         .collect();
     let mut applied_planned = 0;
     let mut failsafe_ticks = 0;
-    for (t, x) in log.ticks.iter().zip(&log.exchanges) {
+    for (k, (t, x)) in log.ticks.iter().zip(&log.exchanges).enumerate() {
         let planned = sent.get(&x.seq);
         match &x.output {
             // What the host accepted is exactly what the planner sent for this tick.
@@ -100,7 +116,7 @@ fn corrupted_frames_are_all_detected_and_never_applied() {
             );
             assert_eq!(
                 r.applied,
-                as_applied(out, i, s.mission.u_max),
+                as_applied(out, i, prev_applied(&log, k, i), &s),
                 "tick {} robot {i}",
                 t.tick
             );
@@ -123,7 +139,7 @@ fn corrupted_frames_are_all_detected_and_never_applied() {
         let (ux, uy) = (&rec[5], &rec[6]);
         let zero = ux.trim_start_matches('-') == "0.000" && uy.trim_start_matches('-') == "0.000";
         let matches_sent = sent.get(&log.exchanges[tick].seq).is_some_and(|out| {
-            let u = as_applied(out, robot, s.mission.u_max);
+            let u = as_applied(out, robot, prev_applied(&log, tick, robot), &s);
             log.exchanges[tick].output.is_some()
                 && format!("{:.3}", u[0]) == ux
                 && format!("{:.3}", u[1]) == uy

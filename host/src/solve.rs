@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 /// the tick's own, at the same top level.
 #[derive(Debug)]
 pub struct ProblemFile {
-    /// dt, u_max, weights, sensor, zones, solver settings.
+    /// dt, limits, weights, sensor, zones, solver settings.
     pub mission: MissionFile,
     /// Robots, targets and the solver's start.
     pub tick: TickFields,
@@ -37,6 +37,10 @@ pub struct TickFields {
     /// Commands to start from (default: zero).
     #[serde(default)]
     pub warm_start: Option<Vec<[f64; 2]>>,
+    /// The velocity each robot has now (m/s), the u_prev of the acceleration bound (default:
+    /// at rest).
+    #[serde(default)]
+    pub velocities: Option<Vec<[f64; 2]>>,
     /// Try a second start when a robot ends at rest (default true).
     #[serde(default)]
     pub second_start: Option<bool>,
@@ -207,7 +211,26 @@ impl ProblemFile {
                 warm[2 * i + 1] = c[1];
             }
         }
-        let problem = Problem::new(&cfg, &positions, mask, &terms);
+        let mut velocities = vec![Vector2::zeros(); n];
+        if let Some(v) = &t.velocities {
+            if v.len() != n {
+                return Err(ProblemError::Length {
+                    field: "velocities",
+                    got: v.len(),
+                    expected: n,
+                });
+            }
+            for (i, c) in v.iter().enumerate() {
+                if !(c[0].is_finite() && c[1].is_finite()) {
+                    return Err(ProblemError::NotFinite {
+                        field: format!("velocities[{i}]"),
+                    });
+                }
+                velocities[i] = Vector2::from(*c);
+            }
+        }
+        let mut problem = Problem::new(&cfg, &positions, mask, &terms);
+        problem.set_velocities(&velocities);
         let settings = Settings {
             tolerance: cfg.solver.effective_tolerance(),
             max_iterations: cfg.solver.max_iterations,
@@ -225,15 +248,16 @@ impl ProblemFile {
 /// One constraint in the output.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct ConstraintOut {
-    /// `sensing`, `comm` or `separation`.
+    /// `sensing`, `standoff`, `speed`, `accel`, `comm` or `separation`.
     pub kind: String,
-    /// The robots involved: `[robot]` for sensing, `[robot, neighbour]` for comm, `[a, b]` for
-    /// separation.
+    /// The robots involved: `[robot]` for sensing, standoff, speed and accel,
+    /// `[robot, neighbour]` for comm, `[a, b]` for separation.
     pub robots: Vec<u8>,
-    /// The zone index, for sensing and comm.
+    /// The zone index, for sensing and comm; the target's, for standoff.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub zone: Option<u8>,
-    /// ≥ 0 means satisfied (m, or m² for separation).
+    /// ≥ 0 means satisfied (m; m² for separation; a fraction of the disc's squared radius for
+    /// speed and accel: 1 − ‖u − c‖²/R²).
     pub value: f64,
 }
 
@@ -281,6 +305,9 @@ pub fn solve(v: &Validated) -> Result<SolveOutput, planner::solver::SolveError> 
                 zone,
                 neighbour,
             } => ("comm", vec![robot, neighbour], Some(zone)),
+            ConstraintId::Standoff { robot, target } => ("standoff", vec![robot], Some(target)),
+            ConstraintId::Speed { robot } => ("speed", vec![robot], None),
+            ConstraintId::Accel { robot } => ("accel", vec![robot], None),
             ConstraintId::Separation { a, b } => ("separation", vec![a, b], None),
         };
         constraints.push(ConstraintOut {

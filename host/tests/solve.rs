@@ -69,8 +69,8 @@ fn bad_files_are_refused_naming_the_field_with_exit_code_2() {
             "sensing_zones[0].radius",
         ),
         (
-            EXAMPLE.replace("\"u_max\": 1.0,", ""),
-            "missing field `u_max`",
+            EXAMPLE.replace("\"limits\": {", "\"u_max\": 1.0, \"limits\": {"),
+            "u_max: moved: write the bound as `[limits] speed",
         ),
         (
             EXAMPLE.replace("\"dt\"", "\"dtt\""),
@@ -113,7 +113,8 @@ fn a_problem_on_standard_input_is_solved() {
 /// satisfies it. The answer (the least-violation command) is printed, and the exit code is 3.
 #[test]
 fn an_infeasible_problem_prints_its_answer_and_exits_3() {
-    let problem = r#"{"dt": 0.1, "u_max": 0.1, "w_trace": 1.0, "w_control": 0.001,
+    let problem = r#"{"dt": 0.1, "formulation": "paper", "limits": {"speed": 0.1},
+        "w_trace": 1.0, "w_control": 0.001,
         "robots": [[0.0, 0.0], [0.05, 0.0]],
         "targets": [{"mean": [3.0, 0.5], "cov": [[0.5, 0.0], [0.0, 0.5]]}],
         "comm_range": 4.0, "min_separation": 1.0}"#;

@@ -317,6 +317,7 @@ mod tests {
         for r in 0..crate::MAX_ROBOTS as u8 {
             let robot = RobotInput {
                 pos_cm: [i32::MIN, i32::MIN],
+                vel_mm_s: [i16::MIN, i16::MIN],
                 sensor_ok: true,
                 link_ok: true,
             };

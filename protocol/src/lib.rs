@@ -70,15 +70,15 @@ pub use decoder::{Decoder, DecoderStats, FeedResult};
 pub use frame::{decode_frame, encode_frame, DecodeError, EncodeError, Header, MAX_FRAME_LEN};
 pub use message::{
     Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost, Hello,
-    HelloAck, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, SensingZone,
-    SensorModel, SolverSettings, Status, TargetPrior, Telemetry, TickInput, TickInputError,
-    TickOutput,
+    HelloAck, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, RobotLimits,
+    SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, Status, TargetPrior, Telemetry,
+    TickInput, TickInputError, TickOutput,
 };
 pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;
 
 /// The protocol version in every frame header (4 bits, 1..=15) and in Hello / HelloAck.
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 3;
 
 /// Most robots in a Config or a TickInput (≤ 255: counts and indices are u8 on the wire).
 pub const MAX_ROBOTS: usize = 16;
@@ -128,6 +128,7 @@ mod budget {
                 .robots
                 .push(RobotInput {
                     pos_cm: [cm_from_m(x), cm_from_m(y)],
+                    vel_mm_s: [-1000, 1000],
                     sensor_ok: r != 2,
                     link_ok: true,
                 })

@@ -255,8 +255,8 @@ pub struct ConfigAck {
 pub struct Config {
     /// Tick period, s.
     pub dt_s: f32,
-    /// Per-axis bound on a robot's velocity command, m/s.
-    pub u_max_mps: f32,
+    /// What a robot can do: its speed and acceleration bounds and its standoff from targets.
+    pub limits: RobotLimits,
     /// Workspace box (x_min, y_min, x_max, y_max), m; `None` for unbounded.
     pub workspace: Option<[f32; 4]>,
     /// Weight of the covariance trace in the objective (w1, eq. 14a).
@@ -285,6 +285,43 @@ pub struct Config {
     pub min_separation_m: f32,
     /// Solver limits.
     pub solver: SolverSettings,
+}
+
+/// A robot's limits, the same for every robot of the team.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct RobotLimits {
+    /// The bound on a robot's velocity command.
+    pub speed: SpeedLimit,
+    /// a_max, m/s²: ‖u − u_prev‖ ≤ a_max·dt, with u_prev the velocity the robot reports in its
+    /// [`RobotInput`]; `None` for no bound (the paper's).
+    pub accel_mps2: Option<f32>,
+    /// The chance-constrained standoff from every target; `None` for none (the paper's).
+    pub standoff: Option<Standoff>,
+}
+
+/// The bound on a robot's velocity command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub enum SpeedLimit {
+    /// The paper's per-axis box: |u_x|, |u_y| ≤ u_max, m/s.
+    Box {
+        /// u_max, m/s.
+        u_max_mps: f32,
+    },
+    /// A norm bound: ‖u‖ ≤ v_max, m/s.
+    Norm {
+        /// v_max, m/s.
+        v_max_mps: f32,
+    },
+}
+
+/// Each robot's next position keeps a distance d_s from every target's estimate:
+/// P(‖y_i − x_target‖ ≤ d_s) ≤ ε_s, built like eq. 11 on the target's predicted estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct Standoff {
+    /// d_s, m.
+    pub distance_m: f32,
+    /// ε_s ∈ (0, 0.5): the allowed probability of being within d_s.
+    pub eps: f32,
 }
 
 /// How control effort enters the objective.
@@ -395,6 +432,9 @@ pub struct ConfigChunk {
 pub struct RobotInput {
     /// Position (x, y), cm (see [`crate::units::cm_from_m`]).
     pub pos_cm: [i32; 2],
+    /// The velocity the robot has now (x, y), mm/s (see [`crate::units::mm_s_from_mps`]): the
+    /// u_prev of the acceleration bound. Zero after a stop, whatever it was last commanded.
+    pub vel_mm_s: [i16; 2],
     /// The robot's sensor works this tick.
     pub sensor_ok: bool,
     /// The robot's link worked last tick (it was not jammed). Carried for the planner's
@@ -521,7 +561,7 @@ impl Serialize for TickInput {
         let masks = self.target_masks().map_err(ser::Error::custom)?;
         // A flat tuple: postcard writes no length for it; the reader knows the shape from the
         // robot count and the per-robot masks.
-        let elements = 2 + 3 * self.robots.len() + 2 * self.measurements.len();
+        let elements = 2 + 5 * self.robots.len() + 2 * self.measurements.len();
         let mut t = s.serialize_tuple(elements)?;
         t.serialize_element(&self.time_ms)?;
         t.serialize_element(&(self.robots.len() as u8))?;
@@ -531,6 +571,8 @@ impl Serialize for TickInput {
                 | (u16::from(mask) << 2);
             t.serialize_element(&robot.pos_cm[0])?;
             t.serialize_element(&robot.pos_cm[1])?;
+            t.serialize_element(&robot.vel_mm_s[0])?;
+            t.serialize_element(&robot.vel_mm_s[1])?;
             t.serialize_element(&word)?;
             for target in 0..MAX_TARGETS as u8 {
                 if mask & (1 << target) == 0 {
@@ -580,12 +622,15 @@ impl<'de> Deserialize<'de> for TickInput {
                 for r in 0..n {
                     let x: i32 = next(&mut seq)?;
                     let y: i32 = next(&mut seq)?;
+                    let vx: i16 = next(&mut seq)?;
+                    let vy: i16 = next(&mut seq)?;
                     let word: u16 = next(&mut seq)?;
                     if u32::from(word) >> ROBOT_WORD_BITS != 0 {
                         return Err(de::Error::custom("TickInput: reserved robot bits set"));
                     }
                     let robot = RobotInput {
                         pos_cm: [x, y],
+                        vel_mm_s: [vx, vy],
                         sensor_ok: word & 1 != 0,
                         link_ok: word & 2 != 0,
                     };
@@ -619,7 +664,8 @@ impl<'de> Deserialize<'de> for TickInput {
 impl MaxSize for TickInput {
     const POSTCARD_MAX_SIZE: usize = u32::POSTCARD_MAX_SIZE
         + u8::POSTCARD_MAX_SIZE
-        + MAX_ROBOTS * (2 * i32::POSTCARD_MAX_SIZE + ROBOT_WORD_MAX_LEN)
+        + MAX_ROBOTS
+            * (2 * i32::POSTCARD_MAX_SIZE + 2 * i16::POSTCARD_MAX_SIZE + ROBOT_WORD_MAX_LEN)
         + MAX_MEASUREMENTS * (u16::POSTCARD_MAX_SIZE + Bearing::POSTCARD_MAX_SIZE);
 }
 
@@ -765,6 +811,7 @@ mod tests {
             t.robots
                 .push(RobotInput {
                     pos_cm: [i * 100, -i * 50],
+                    vel_mm_s: [i as i16 * 300, -250],
                     sensor_ok: i != 1,
                     link_ok: true,
                 })
@@ -824,17 +871,18 @@ mod tests {
 
     #[test]
     fn tick_input_decoder_rejects_reserved_bits_and_robot_overflow() {
-        // time 0, one robot at (0,0), word with bit 10 set.
-        let bad_word = [0x00, 0x01, 0x00, 0x00, 0x80, 0x08];
+        // time 0, one robot at (0,0) at rest, word with bit 10 set.
+        let bad_word = [0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x80, 0x08];
         assert!(postcard::from_bytes::<TickInput>(&bad_word).is_err());
         let too_many = [0x00, (MAX_ROBOTS + 1) as u8];
         assert!(postcard::from_bytes::<TickInput>(&too_many).is_err());
-        let ok = [0x00, 0x01, 0x00, 0x00, 0x03];
+        let ok = [0x00, 0x01, 0x00, 0x00, 0x01, 0x02, 0x03];
         let t = postcard::from_bytes::<TickInput>(&ok).unwrap();
         assert_eq!(
             t.robots[0],
             RobotInput {
                 pos_cm: [0, 0],
+                vel_mm_s: [-1, 1],
                 sensor_ok: true,
                 link_ok: true
             }

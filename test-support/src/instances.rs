@@ -83,6 +83,7 @@ impl Instance {
             .iter()
             .map(|t| TargetTerm {
                 mean: t.mean.map(r),
+                position_cov: t.position_cov.map(r),
                 prior_info: t.prior_info.map(r),
             })
             .collect();
@@ -97,6 +98,7 @@ impl Instance {
             .iter()
             .map(|t| TargetTerm {
                 mean: t.mean.cast(),
+                position_cov: t.position_cov.cast(),
                 prior_info: t.prior_info.cast(),
             })
             .collect();

@@ -15,7 +15,7 @@
 
 use nalgebra::{Matrix2, Matrix4};
 use planner::capacity::{MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS};
-use planner::model::{Config, ConfigError, ControlCost, Field, Reason};
+use planner::model::{Config, ConfigError, ControlCost, Field, Reason, RobotLimits, SpeedLimit};
 use planner::serve::{NoClock, Server};
 use planner::tick::{Planner, TickError, TickInput, TickOutput};
 use planner::wire::{parse_config, parse_tick};
@@ -63,7 +63,11 @@ pub fn preset(i: u8) -> protocol::Config {
     };
     let mut c = protocol::Config {
         dt_s: 0.1,
-        u_max_mps: 1.0,
+        limits: protocol::RobotLimits {
+            speed: protocol::SpeedLimit::Box { u_max_mps: 1.0 },
+            accel_mps2: None,
+            standoff: None,
+        },
         workspace: None,
         w_trace: 1.0,
         w_control: 1e-3,
@@ -104,12 +108,20 @@ pub fn preset(i: u8) -> protocol::Config {
         0 => {}
         1 => {
             c.n_robots = 3;
+            c.limits = protocol::RobotLimits {
+                speed: protocol::SpeedLimit::Norm { v_max_mps: 1.0 },
+                accel_mps2: Some(2.0),
+                standoff: Some(protocol::Standoff {
+                    distance_m: 0.5,
+                    eps: 0.05,
+                }),
+            };
             let _ = c.sensing_zones.push(sensing);
             let _ = c.comm_zones.push(comm);
         }
         _ => {
             c.n_robots = 4;
-            c.u_max_mps = 1.5;
+            c.limits.speed = protocol::SpeedLimit::Box { u_max_mps: 1.5 };
             c.workspace = Some([-20.0, -20.0, 20.0, 20.0]);
             c.control = ControlCost::Squared;
             c.motion = MotionModel::RandomWalk;
@@ -201,6 +213,7 @@ fn line_tick(n: usize, targets: usize, time_ms: u32) -> protocol::TickInput {
     for i in 0..n.min(MAX_ROBOTS) {
         let _ = t.robots.push(protocol::RobotInput {
             pos_cm: [300 * i as i32 - 600, -50],
+            vel_mm_s: [0, 0],
             sensor_ok: true,
             link_ok: true,
         });
@@ -216,10 +229,26 @@ fn line_tick(n: usize, targets: usize, time_ms: u32) -> protocol::TickInput {
     t
 }
 
-/// Every wire command lies in the u_max box (mm/s; the quantisation rounds toward zero).
-fn assert_wire_commands_in_box(out: &protocol::TickOutput, n: usize, u_max: f32) {
+/// The wire speed limit as (per-axis bound, norm bound) in m/s.
+fn wire_speed(l: &protocol::RobotLimits) -> (f64, Option<f64>) {
+    match l.speed {
+        protocol::SpeedLimit::Box { u_max_mps } => (f64::from(u_max_mps), None),
+        protocol::SpeedLimit::Norm { v_max_mps } => {
+            (f64::from(v_max_mps), Some(f64::from(v_max_mps)))
+        }
+    }
+}
+
+/// Every wire command lies in the speed limit: the per-axis box, and the disc of a norm bound
+/// (mm/s; the quantisation rounds toward zero, so it cannot leave either).
+fn assert_wire_commands_in_box(
+    out: &protocol::TickOutput,
+    n: usize,
+    limits: &protocol::RobotLimits,
+) {
     assert_eq!(out.commands.len(), n, "one command per robot");
-    let bound = f64::from(u_max) * 1000.0;
+    let (per_axis, norm) = wire_speed(limits);
+    let bound = per_axis * 1000.0;
     for c in &out.commands {
         for v in c.vel_mm_s {
             assert!(
@@ -227,16 +256,28 @@ fn assert_wire_commands_in_box(out: &protocol::TickOutput, n: usize, u_max: f32)
                 "command {v} mm/s outside ±{bound}"
             );
         }
+        if let Some(v_max) = norm {
+            let [x, y] = c.vel_mm_s.map(f64::from);
+            assert!(
+                x.hypot(y) <= v_max * 1000.0,
+                "command {c:?} faster than {v_max} m/s"
+            );
+        }
     }
 }
 
-/// Every planner command is finite and in the u_max box; every target's trace is finite.
-fn assert_commands_in_box<F: Real>(out: &TickOutput<F>, n: usize, u_max: F) {
+/// Every planner command is finite and in the speed limit; every target's trace is finite.
+fn assert_commands_in_box<F: Real>(out: &TickOutput<F>, n: usize, limits: &RobotLimits<F>) {
     assert_eq!(out.commands.len(), n, "one command per robot");
+    let u_max = limits.speed.per_axis();
     for c in &out.commands {
         for v in c {
             assert!(v.finite(), "command {v:?} not finite");
             assert!(v.abs() <= u_max, "command {v:?} outside ±{u_max:?}");
+        }
+        if let SpeedLimit::Norm(v_max) = limits.speed {
+            let norm = (c[0] * c[0] + c[1] * c[1]).root();
+            assert!(norm <= v_max, "command {c:?} faster than {v_max:?}");
         }
     }
     // The estimates' traces; not the objective nor the planned traces: after a time gap of
@@ -248,11 +289,16 @@ fn assert_commands_in_box<F: Real>(out: &TickOutput<F>, n: usize, u_max: F) {
 }
 
 /// One TickInput through the Server; it must be served, inside the box.
-fn expect_served<F: Kernel>(server: &mut Server<F>, seq: u32, t: protocol::TickInput, u_max: f32) {
+fn expect_served<F: Kernel>(
+    server: &mut Server<F>,
+    seq: u32,
+    t: protocol::TickInput,
+    limits: &protocol::RobotLimits,
+) {
     let n = t.robots.len();
     let msg = Message::TickInput(t);
     match server.handle(&header(&msg, seq), &msg, &mut NoClock) {
-        Some(Message::TickOutput(out)) => assert_wire_commands_in_box(&out, n, u_max),
+        Some(Message::TickOutput(out)) => assert_wire_commands_in_box(&out, n, limits),
         other => panic!("tick {seq} not served: {other:?}"),
     }
 }
@@ -290,7 +336,7 @@ fn check_config_with<F: Kernel>(bytes: &[u8]) {
         &mut server,
         10,
         line_tick(n_base, 1, 100),
-        base_wire.u_max_mps,
+        &base_wire.limits,
     );
 
     let reply = send_config_bytes(&mut server, bytes);
@@ -302,7 +348,7 @@ fn check_config_with<F: Kernel>(bytes: &[u8]) {
         );
         let cfg = server.planner().expect("configured").config();
         assert!(cfg == &base, "a refused Config replaced the previous one");
-        expect_served(server, 11, line_tick(n_base, 1, 200), base_wire.u_max_mps);
+        expect_served(server, 11, line_tick(n_base, 1, 200), &base_wire.limits);
     };
     let Some(wire) = assemble(bytes) else {
         assert!(
@@ -327,9 +373,9 @@ fn check_config_with<F: Kernel>(bytes: &[u8]) {
                     &mut server,
                     1,
                     line_tick(n, cfg.targets.len(), 0),
-                    wire.u_max_mps,
+                    &wire.limits,
                 );
-                expect_served(&mut server, 2, line_tick(n, 0, 100), wire.u_max_mps);
+                expect_served(&mut server, 2, line_tick(n, 0, 100), &wire.limits);
             }
         }
         Err(e) => {
@@ -412,7 +458,15 @@ fn assert_documented_ranges<F: Real>(c: &Config<F>, w: &protocol::Config) {
     let nonneg = |v: F, name: &str| assert!(f(v).is_finite() && f(v) >= 0.0, "{name} = {v:?}");
     let finite = |v: F, name: &str| assert!(f(v).is_finite(), "{name} = {v:?}");
     pos(c.dt, "dt");
-    pos(c.u_max, "u_max");
+    pos(c.limits.speed.per_axis(), "limits.speed");
+    if let Some(a) = c.limits.accel {
+        pos(a, "limits.accel");
+    }
+    if let Some(s) = c.limits.standoff {
+        pos(s.distance, "limits.standoff");
+        let e = f(s.eps);
+        assert!(e > 0.0 && e < 0.5, "limits.standoff_eps = {e}");
+    }
     if let Some(ws) = &c.workspace {
         for v in [ws.min.x, ws.min.y, ws.max.x, ws.max.y] {
             finite(v, "workspace");
@@ -485,7 +539,20 @@ fn field_values(w: &protocol::Config, field: Field) -> Values {
     let i = |k: u8| usize::from(k);
     match field {
         Field::Dt => s(&[w.dt_s]),
-        Field::UMax => s(&[w.u_max_mps]),
+        Field::Speed => Scalars(vec![wire_speed(&w.limits).0]),
+        Field::Accel => s(w.limits.accel_mps2.as_slice()),
+        Field::Standoff => s(&w
+            .limits
+            .standoff
+            .map(|x| x.distance_m)
+            .into_iter()
+            .collect::<Vec<_>>()),
+        Field::StandoffEps => s(&w
+            .limits
+            .standoff
+            .map(|x| x.eps)
+            .into_iter()
+            .collect::<Vec<_>>()),
         Field::Workspace => s(&w.workspace.unwrap_or([0.0, 0.0, 1.0, 1.0])),
         Field::WTrace => s(&[w.w_trace]),
         Field::WControl => s(&[w.w_control]),
@@ -533,7 +600,7 @@ fn assert_names_a_bad_field<F: Real>(e: &ConfigError, w: &protocol::Config) {
         (Reason::Negative, Values::Scalars(v)) => all_finite(v) && v[0] < 0.0,
         (Reason::OutOfRange, Values::Scalars(v)) => {
             let (lo, hi) = match e.field {
-                Field::SensingEps(_) => (0.0, 0.5),
+                Field::SensingEps(_) | Field::StandoffEps => (0.0, 0.5),
                 Field::CommEps(_) => (0.5, 1.0),
                 _ => panic!("OutOfRange for {}", e.field),
             };
@@ -805,7 +872,7 @@ fn check_tick_input_with<F: Kernel>(preset_index: u8, mut rest: &[u8]) {
         let after = server.planner().expect("configured").stats();
         match (&want, &reply) {
             (Outcome::Served, Some(Message::TickOutput(out))) => {
-                assert_wire_commands_in_box(out, n, wire_cfg.u_max_mps);
+                assert_wire_commands_in_box(out, n, &wire_cfg.limits);
                 assert_eq!(after.ticks, stats.ticks + 1);
                 server_expect.accept(&clean);
                 let mirror = shadow
@@ -845,7 +912,7 @@ fn check_tick_input_with<F: Kernel>(preset_index: u8, mut rest: &[u8]) {
             Ok(out) => {
                 twin_expect.accept(&input);
                 assert_eq!(out.seq, seq);
-                assert_commands_in_box(&out, n, cfg.u_max);
+                assert_commands_in_box(&out, n, &cfg.limits);
                 assert!(
                     out.rejected_entries >= poisoned,
                     "a non-finite entry was not rejected: {} rejected",

@@ -113,6 +113,7 @@ pub fn record(size: Size, seed: u64, ticks: usize) -> (Config<f64>, Vec<TickInpu
                 .robots
                 .push(RobotInput {
                     position: *r,
+                    velocity: Vector2::zeros(),
                     sensor_ok: true,
                 })
                 .unwrap();
@@ -154,6 +155,7 @@ pub fn cast_inputs<G: Real>(inputs: &[TickInput<f64>]) -> Vec<TickInput<G>> {
                 .iter()
                 .map(|r| RobotInput {
                     position: r.position.map(G::lit),
+                    velocity: r.velocity.map(G::lit),
                     sensor_ok: r.sensor_ok,
                 })
                 .collect(),
@@ -192,6 +194,7 @@ pub fn wire_input(
             .robots
             .push(protocol::RobotInput {
                 pos_cm: [cm_from_m(r.x as f32), cm_from_m(r.y as f32)],
+                vel_mm_s: [0, 0],
                 sensor_ok: true,
                 link_ok: true,
             })

@@ -46,8 +46,11 @@ pub(crate) fn index_u8(i: usize) -> u8 {
 pub const MAX_VARS: usize = 2 * MAX_ROBOTS;
 /// Decision variables plus the phase-1 slack.
 pub const MAX_VARS_PHASE1: usize = MAX_VARS + 1;
-/// Constraints at full capacity: robot × sensing zone (eq. 11), robot × neighbour ×
-/// communication zone (eq. 13), robot pairs (separation). The solver keeps one multiplier each.
+/// Constraints at full capacity: robot × sensing zone (eq. 11), robot × target (the standoff),
+/// two per robot (the norm speed and acceleration bounds), robot × neighbour × communication
+/// zone (eq. 13), robot pairs (separation). The solver keeps one multiplier each.
 pub const MAX_CONSTRAINTS: usize = MAX_ROBOTS * MAX_SENSING_ZONES
+    + MAX_ROBOTS * MAX_TARGETS
+    + 2 * MAX_ROBOTS
     + MAX_ROBOTS * (MAX_ROBOTS - 1) * MAX_COMM_ZONES
     + MAX_ROBOTS * (MAX_ROBOTS - 1) / 2;

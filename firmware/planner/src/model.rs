@@ -36,6 +36,82 @@ pub mod defaults {
     pub const SENSOR_SHAPE: f64 = 0.2;
     /// Newton iterations per tick.
     pub const MAX_ITERATIONS: u16 = 50;
+
+    // The flyable robot's limits (docs/EXPERIMENTS.md, "Robot limits", says why these).
+    /// v_max of the norm speed bound (m/s): a small quadrotor or ground robot indoors.
+    pub const SPEED: f64 = 1.0;
+    /// a_max (m/s²): about 0.2 g, which such a robot sustains in any direction.
+    pub const ACCEL: f64 = 2.0;
+    /// ε_s, the allowed probability of coming within a standoff's d_s of a target (the
+    /// standoff itself is off unless set: docs/EXPERIMENTS.md, "Robot limits").
+    pub const STANDOFF_EPS: f64 = 0.05;
+    /// The sensor's minimum range (m): no measurement is taken nearer (the world's sensor).
+    pub const MIN_RANGE: f64 = 0.2;
+}
+
+/// The bound on a robot's velocity command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SpeedLimit<F> {
+    /// The paper's per-axis box `|u_x|, |u_y| ≤ u_max` (m/s): its corners are √2 faster.
+    Box(F),
+    /// `‖u‖ ≤ v_max` (m/s), a smooth convex constraint of the problem.
+    Norm(F),
+}
+
+impl<F: Real> SpeedLimit<F> {
+    /// The per-axis half-width of the command box: u_max, or v_max for the norm bound (the
+    /// box around its disc).
+    #[inline]
+    pub fn per_axis(&self) -> F {
+        match *self {
+            SpeedLimit::Box(u) | SpeedLimit::Norm(u) => u,
+        }
+    }
+}
+
+/// Each robot keeps its next position at a distance d_s from every target's estimate:
+/// `P(‖y_i − x_j‖ ≤ d_s) ≤ ε_s` with `x_j` the target's predicted position, built like eq. 11
+/// on the target's predicted mean and position covariance ([`crate::risk`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Standoff<F> {
+    /// d_s (m), > 0.
+    pub distance: F,
+    /// ε_s ∈ (0, 0.5).
+    pub eps: F,
+}
+
+/// What a robot can do, the same for every robot of the team.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotLimits<F> {
+    /// The speed bound.
+    pub speed: SpeedLimit<F>,
+    /// a_max (m/s²): `‖u − u_prev‖ ≤ a_max·dt` with u_prev the velocity the robot reports;
+    /// `None`: no bound (the paper's).
+    pub accel: Option<F>,
+    /// The standoff from targets; `None`: none (the paper's).
+    pub standoff: Option<Standoff<F>>,
+}
+
+impl<F: Real> RobotLimits<F> {
+    /// The paper's: a per-axis box, no acceleration bound, no standoff.
+    pub fn paper(u_max: F) -> Self {
+        Self {
+            speed: SpeedLimit::Box(u_max),
+            accel: None,
+            standoff: None,
+        }
+    }
+
+    /// The flyable robot's defaults: the norm bound [`defaults::SPEED`] and the acceleration
+    /// bound [`defaults::ACCEL`]. No standoff: it is the user's to set (docs/EXPERIMENTS.md,
+    /// "Robot limits", says what it costs today).
+    pub fn flyable() -> Self {
+        Self {
+            speed: SpeedLimit::Norm(F::lit(defaults::SPEED)),
+            accel: Some(F::lit(defaults::ACCEL)),
+            standoff: None,
+        }
+    }
 }
 
 /// How the measurement information decays with distance (the authors' model):
@@ -163,8 +239,8 @@ impl<F: Real> Default for SolverSettings<F> {
 pub struct Config<F> {
     /// Tick period (s).
     pub dt: F,
-    /// Per-axis command bound (m/s): |u_x|, |u_y| ≤ u_max.
-    pub u_max: F,
+    /// The robots' speed and acceleration bounds and their standoff from targets.
+    pub limits: RobotLimits<F>,
     /// Optional box for the robots' next positions.
     pub workspace: Option<Workspace<F>>,
     /// w1, weight of the trace.
@@ -196,11 +272,12 @@ pub struct Config<F> {
 }
 
 impl<F: Real> Config<F> {
-    /// A configuration with the paper's defaults and no targets or zones.
+    /// A configuration with the paper's defaults and no targets or zones: the per-axis box
+    /// `|u_x|, |u_y| ≤ u_max` and no other robot limit ([`RobotLimits::paper`]).
     pub fn new(n_robots: usize, dt: F, u_max: F) -> Self {
         Self {
             dt,
-            u_max,
+            limits: RobotLimits::paper(u_max),
             workspace: None,
             w_trace: F::lit(defaults::W_TRACE),
             w_control: F::lit(defaults::W_CONTROL),
@@ -228,7 +305,17 @@ impl<F: Real> Config<F> {
         let m2 = |m: &Matrix2<F>| m.map(c);
         Config {
             dt: c(self.dt),
-            u_max: c(self.u_max),
+            limits: RobotLimits {
+                speed: match self.limits.speed {
+                    SpeedLimit::Box(u) => SpeedLimit::Box(c(u)),
+                    SpeedLimit::Norm(v) => SpeedLimit::Norm(c(v)),
+                },
+                accel: self.limits.accel.map(c),
+                standoff: self.limits.standoff.map(|s| Standoff {
+                    distance: c(s.distance),
+                    eps: c(s.eps),
+                }),
+            },
             workspace: self.workspace.map(|w| Workspace {
                 min: v2(&w.min),
                 max: v2(&w.max),
@@ -289,7 +376,14 @@ impl<F: Real> Config<F> {
     pub fn validate(&self) -> Result<(), ConfigError> {
         use Field as Fd;
         positive(self.dt, Fd::Dt)?;
-        positive(self.u_max, Fd::UMax)?;
+        positive(self.limits.speed.per_axis(), Fd::Speed)?;
+        if let Some(a) = self.limits.accel {
+            positive(a, Fd::Accel)?;
+        }
+        if let Some(s) = self.limits.standoff {
+            positive(s.distance, Fd::Standoff)?;
+            open_interval(s.eps, F::zero(), F::lit(0.5), Fd::StandoffEps)?;
+        }
         if let Some(ws) = &self.workspace {
             for v in [ws.min.x, ws.min.y, ws.max.x, ws.max.y] {
                 finite(v, Fd::Workspace)?;
@@ -461,8 +555,14 @@ fn positive_definite4<F: Real>(a: &Matrix4<F>) -> bool {
 pub enum Field {
     /// `dt`, the tick period.
     Dt,
-    /// `u_max`, the per-axis command bound.
-    UMax,
+    /// `limits.speed`, the speed bound (per axis or of the norm).
+    Speed,
+    /// `limits.accel`, a_max.
+    Accel,
+    /// `limits.standoff`, d_s.
+    Standoff,
+    /// `limits.standoff_eps`, ε_s.
+    StandoffEps,
     /// `workspace`, the box for the next positions.
     Workspace,
     /// `w_trace`, the trace weight w1.
@@ -525,7 +625,10 @@ impl Describe for Field {
         use Field::*;
         let (name, index, rest) = match *self {
             Dt => ("dt", None, ""),
-            UMax => ("u_max", None, ""),
+            Speed => ("limits.speed", None, ""),
+            Accel => ("limits.accel", None, ""),
+            Standoff => ("limits.standoff", None, ""),
+            StandoffEps => ("limits.standoff_eps", None, ""),
             Workspace => ("workspace", None, ""),
             WTrace => ("w_trace", None, ""),
             WControl => ("w_control", None, ""),
@@ -635,7 +738,9 @@ impl Describe for ConfigError {
         out.text(": ");
         self.reason.describe(out);
         match (self.reason, self.field) {
-            (Reason::OutOfRange, Field::SensingEps(_)) => out.text(", need 0 < eps < 0.5"),
+            (Reason::OutOfRange, Field::SensingEps(_) | Field::StandoffEps) => {
+                out.text(", need 0 < eps < 0.5")
+            }
             (Reason::OutOfRange, Field::CommEps(_)) => out.text(", need 0.5 < eps < 1"),
             _ => {}
         }
@@ -689,9 +794,43 @@ mod tests {
     #[test]
     fn each_bad_field_is_named() {
         type Case = (fn(&mut Config<f64>), Field, Reason);
-        let cases: [Case; 10] = [
+        let cases: [Case; 14] = [
             (|c| c.dt = f64::NAN, Field::Dt, Reason::NotFinite),
-            (|c| c.u_max = 0.0, Field::UMax, Reason::NotPositive),
+            (
+                |c| c.limits.speed = SpeedLimit::Box(0.0),
+                Field::Speed,
+                Reason::NotPositive,
+            ),
+            (
+                |c| c.limits.speed = SpeedLimit::Norm(f64::INFINITY),
+                Field::Speed,
+                Reason::NotFinite,
+            ),
+            (
+                |c| c.limits.accel = Some(-2.0),
+                Field::Accel,
+                Reason::NotPositive,
+            ),
+            (
+                |c| {
+                    c.limits.standoff = Some(Standoff {
+                        distance: 0.5,
+                        eps: 0.5,
+                    })
+                },
+                Field::StandoffEps,
+                Reason::OutOfRange,
+            ),
+            (
+                |c| {
+                    c.limits.standoff = Some(Standoff {
+                        distance: 0.0,
+                        eps: 0.05,
+                    })
+                },
+                Field::Standoff,
+                Reason::NotPositive,
+            ),
             (
                 |c| c.sensing_zones[0].cov = Matrix2::new(0.1, 0.2, 0.2, 0.1),
                 Field::SensingCov(0),

@@ -2,10 +2,12 @@
 //!
 //! # Decision variables and dynamics (eq. 14b)
 //! `u = [u_0x, u_0y, u_1x, …]` (m/s); robot i's next position is `y_i = x_i + dt·u_i`
-//! (single integrator). Box: `|u_ik| ≤ u_max`, intersected with the workspace box
+//! (single integrator). Box: `|u_ik| ≤ u_max` (the speed limit's per-axis half-width: u_max of
+//! the paper's box, or v_max of the norm bound), intersected with the workspace box
 //! `(ws_min − x_i)/dt ≤ u_i ≤ (ws_max − x_i)/dt`, both clamped to [−u_max, u_max] so the box is
 //! never empty. The solver keeps `u` strictly inside this box (fraction-to-the-boundary steps)
-//! and clamps the returned command into it as a last safeguard.
+//! and clamps the returned command into it as a last safeguard (and, for the norm bound, into
+//! the disc ‖u‖ ≤ v_max: [`Problem::project_command`]).
 //!
 //! # Objective (eq. 14a)
 //! ```text
@@ -27,12 +29,39 @@
 //! (from `dP = −P dJ P`), and `∂/∂u = dt·∂/∂y`, `∂²/∂u² = dt²·∂²/∂y²`. The first term couples
 //! every pair of robots that see the same target, so the Hessian is dense.
 //!
-//! # Constraints (eqs. 14c, 14d and the team's own)
-//! Enumerated in this order, which is the order of [`ConstraintId`] everywhere:
-//! for each robot i: its sensing zones l (eq. 11), then for each communication zone k its
-//! neighbours j in increasing order (eq. 13, one per neighbour, see [`crate::risk`]); then the
-//! separations `‖y_i − y_j‖² − d_min² ≥ 0` for i < j. Neighbours are fixed from the current
-//! positions (`‖x_i − x_j‖ ≤ comm_range`).
+//! # Constraints (eqs. 14c, 14d, the team's own and the robots' limits)
+//! Enumerated in this order, which is the order of [`ConstraintId`] everywhere: for each robot
+//! i:
+//! 1. its sensing zones l (eq. 11);
+//! 2. with a standoff, each target j: eq. 11's form with the target's predicted position
+//!    N(μ_j, A_j) as the centre and d_s as the radius, so `P(‖y_i − x_j‖ ≤ d_s) ≤ ε_s`
+//!    (Lemma 1 with the same tangent half-plane). Under an acceleration bound it is written as
+//!    a discrete-time control barrier function (Agrawal & Sreenath, RSS 2017): with
+//!    `h(y) = m_j(y) − d_s` the chance constraint's margin,
+//!
+//!    ```text
+//!    h(y_i) ≥ (1 − γ)·max(h(x_i), 0),    γ = min(1, a_max·dt / v_max)
+//!    ```
+//!
+//!    i.e. the zone's radius is `d_s + (1 − γ)·max(h(x_i), 0)`. The margin may shrink by at
+//!    most the fraction γ per tick, so a robot approaching a target slows down geometrically
+//!    instead of arriving at full speed where it cannot brake in time: from the speed v_max
+//!    the approach starts to slow where `γ·h/dt = v_max`, and each tick then asks for
+//!    `Δv ≤ γ·v_max = a_max·dt`, which the acceleration bound allows. Since the bound is
+//!    never below `h(y) ≥ 0`, a Solved tick still keeps the chance constraint. Without an
+//!    acceleration bound γ = 1: the plain chance constraint;
+//! 3. with the norm speed bound, `1 − ‖y_i − x_i‖²/(v_max·dt)² ≥ 0`, i.e. ‖u_i‖ ≤ v_max;
+//! 4. with an acceleration bound, `1 − ‖y_i − x_i − dt·u⁻_i‖²/(a_max·dt²)² ≥ 0`, i.e.
+//!    ‖u_i − u⁻_i‖ ≤ a_max·dt, with u⁻_i the velocity the robot reported;
+//! 5. for each communication zone k, its neighbours j in increasing order (eq. 13, one per
+//!    neighbour, see [`crate::risk`]);
+//!
+//! then the separations `‖y_i − y_j‖² − d_min² ≥ 0` for i < j. Neighbours are fixed from the
+//! current positions (`‖x_i − x_j‖ ≤ comm_range`).
+//!
+//! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
+//! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
+//! the other constraints whatever dt is, and their feasible sets are convex.
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
@@ -41,7 +70,7 @@ use crate::capacity::{
     index_u8, MAX_COMM_ZONES, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS, MAX_VARS,
 };
 use crate::measurement::{information_coefficients, information_matrix, InformationCoefficients};
-use crate::model::{Config, ControlCost, SensorModel};
+use crate::model::{Config, ControlCost, SensorModel, SpeedLimit};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::Real;
 
@@ -52,6 +81,8 @@ pub use crate::linalg::SymMatrix;
 pub struct TargetTerm<F> {
     /// μ_j, predicted position (m).
     pub mean: Vector2<F>,
+    /// A_j, the predicted position covariance (m²), symmetrised: the standoff's Σ.
+    pub position_cov: Matrix2<F>,
     /// A_j⁻¹, inverse of the predicted position covariance (1/m²).
     pub prior_info: Matrix2<F>,
 }
@@ -59,8 +90,13 @@ pub struct TargetTerm<F> {
 impl<F: Real> TargetTerm<F> {
     /// From a predicted position covariance; `None` if it is not invertible.
     pub fn new(mean: Vector2<F>, position_cov: Matrix2<F>) -> Option<Self> {
-        let prior_info = inverse2(&position_cov.symmetric_part())?;
-        Some(Self { mean, prior_info })
+        let position_cov = position_cov.symmetric_part();
+        let prior_info = inverse2(&position_cov)?;
+        Some(Self {
+            mean,
+            position_cov,
+            prior_info,
+        })
     }
 }
 
@@ -82,6 +118,23 @@ pub enum ConstraintId {
         zone: u8,
         /// The neighbour whose link the constraint protects.
         neighbour: u8,
+    },
+    /// The standoff: robot × target (eq. 11's form on the target's estimate).
+    Standoff {
+        /// The robot whose next position is constrained.
+        robot: u8,
+        /// The target's index in the Config.
+        target: u8,
+    },
+    /// The norm speed bound ‖u_i‖ ≤ v_max.
+    Speed {
+        /// The robot whose command is constrained.
+        robot: u8,
+    },
+    /// The acceleration bound ‖u_i − u⁻_i‖ ≤ a_max·dt.
+    Accel {
+        /// The robot whose command is constrained.
+        robot: u8,
     },
     /// `‖y_a − y_b‖² ≥ d_min²`, a < b.
     Separation {
@@ -141,6 +194,22 @@ pub struct Problem<F: Real> {
     pub neighbours: [u32; MAX_ROBOTS],
     /// d_min (m).
     pub min_separation: F,
+    /// u⁻_i, the velocity each robot reported (m/s): the acceleration bound's centre, and the
+    /// solver's rest point when there is one ([`Self::rest_command`]). Zero unless set
+    /// ([`Self::set_velocities`]).
+    pub velocities: [Vector2<F>; MAX_ROBOTS],
+    /// 1/(v_max·dt)² of the norm speed bound in y (1/m²); `None` for the paper's box.
+    pub speed_inv_r2: Option<F>,
+    /// v_max of the norm speed bound (m/s), for [`Self::project_command`].
+    pub speed_norm: Option<F>,
+    /// 1/(a_max·dt²)² of the acceleration bound in y (1/m²); `None` without one.
+    pub accel_inv_r2: Option<F>,
+    /// The standoff on each target's predicted estimate, in target order (empty without a
+    /// standoff).
+    pub standoff: Vec<RiskZone<F>, MAX_TARGETS>,
+    /// 1 − γ of the barrier form of the chance, standoff and separation constraints under an
+    /// acceleration bound (module docs, "The barrier form"); 0 without one.
+    pub barrier_keep: F,
 }
 
 /// Inverse of a 2×2 matrix, `None` when singular or not finite.
@@ -211,13 +280,34 @@ impl<F: Real> Problem<F> {
             comm: zones.comm.clone(),
             neighbours: [0; MAX_ROBOTS],
             min_separation: config.min_separation,
+            velocities: [Vector2::zeros(); MAX_ROBOTS],
+            speed_inv_r2: None,
+            speed_norm: None,
+            accel_inv_r2: None,
+            standoff: Vec::new(),
+            barrier_keep: F::zero(),
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
-            // Capacity is MAX_TARGETS, so this push cannot fail.
+            // Capacity is MAX_TARGETS, so these pushes cannot fail.
             let _ = p.targets.push(*t);
+            if let Some(z) = &zones.standoff {
+                let _ = p.standoff.push(z.centred(t.mean, t.position_cov));
+            }
         }
-        let u_max = config.u_max;
+        let dt = config.dt;
+        if let SpeedLimit::Norm(v) = config.limits.speed {
+            let r = v * dt;
+            p.speed_inv_r2 = Some(F::one() / (r * r));
+            p.speed_norm = Some(v);
+        }
+        if let Some(a) = config.limits.accel {
+            let r = a * dt * dt;
+            p.accel_inv_r2 = Some(F::one() / (r * r));
+            let gamma = (a * dt / config.limits.speed.per_axis()).fmin(F::one());
+            p.barrier_keep = F::one() - gamma;
+        }
+        let u_max = config.limits.speed.per_axis();
         for i in 0..n {
             for k in 0..2 {
                 let (mut lo, mut hi) = (-u_max, u_max);
@@ -239,6 +329,57 @@ impl<F: Real> Problem<F> {
             }
         }
         p
+    }
+
+    /// Sets u⁻_i, the velocity each robot reported (the first `n_robots` entries of `v`).
+    pub fn set_velocities(&mut self, v: &[Vector2<F>]) {
+        let n = self.n_robots.min(v.len());
+        self.velocities[..n].copy_from_slice(&v[..n]);
+    }
+
+    /// The command the solver's start blends toward, entry k: with an acceleration bound,
+    /// the reported velocity (where that bound's disc is centred, so the blend stays inside
+    /// it); without one, 0 (stay put).
+    #[inline]
+    pub fn rest_command(&self, k: usize) -> F {
+        if self.accel_inv_r2.is_some() {
+            self.velocities[k / 2][k % 2]
+        } else {
+            F::zero()
+        }
+    }
+
+    /// The last safeguard on a returned command: into the box, then, for the norm speed
+    /// bound, scaled into the disc ‖u_i‖ ≤ v_max (a feasible iterate is already inside both).
+    pub fn project_command(&self, u: &mut [F]) {
+        for k in 0..self.n_vars() {
+            u[k] = u[k].fmax(self.lower[k]).fmin(self.upper[k]);
+        }
+        if let Some(v) = self.speed_norm {
+            for i in 0..self.n_robots {
+                let n2 = u[2 * i] * u[2 * i] + u[2 * i + 1] * u[2 * i + 1];
+                if n2 > v * v {
+                    // Scaling toward 0 keeps the box (it contains 0 or shrinks toward it). A
+                    // few roundings short of the disc's edge, so the scaled norm is ≤ v_max
+                    // whatever the rounding of the product.
+                    let s = v / n2.root() * (F::one() - F::lit(4.0) * F::default_epsilon());
+                    u[2 * i] *= s;
+                    u[2 * i + 1] *= s;
+                }
+            }
+        }
+    }
+
+    /// Zone `z` (sensing or standoff) for a robot now at `x`, in the barrier form: its radius
+    /// grown by `(1 − γ)·max(h(x), 0)` (module docs, "The barrier form").
+    #[inline(always)]
+    pub fn barrier_zone(&self, z: &RiskZone<F>, x: &Vector2<F>, recover: bool) -> RiskZone<F> {
+        let h = z.term(x) - z.radius;
+        let h = if recover { h } else { h.fmax(F::zero()) };
+        RiskZone {
+            radius: z.radius + self.barrier_keep * h,
+            ..*z
+        }
     }
 
     /// Number of decision variables, 2·n_robots.
@@ -442,9 +583,19 @@ impl<F: Real> Problem<F> {
         v: &mut V,
     ) {
         let n = self.n_robots;
+        let keep = self.barrier_keep;
+        let barrier = keep > F::zero();
+        // The barrier's floor (1 − γ)·max(h(x), 0) of a constraint whose margin now is h(x).
+        let floor = |h: F| keep * h.fmax(F::zero());
         for i in 0..n {
             let y = ys[i];
+            let x = self.positions[i];
             for (l, z) in self.sensing.iter().enumerate() {
+                let z = &if barrier {
+                    self.barrier_zone(z, &x, false)
+                } else {
+                    *z
+                };
                 let term = v.term(z, &y);
                 let id = ConstraintId::Sensing {
                     robot: index_u8(i),
@@ -452,12 +603,34 @@ impl<F: Real> Problem<F> {
                 };
                 v.sensing(id, i, z, &term);
             }
+            for (j, z) in self.standoff.iter().enumerate() {
+                let z = &if barrier {
+                    self.barrier_zone(z, &x, true)
+                } else {
+                    *z
+                };
+                let term = v.term(z, &y);
+                let id = ConstraintId::Standoff {
+                    robot: index_u8(i),
+                    target: index_u8(j),
+                };
+                v.sensing(id, i, z, &term);
+            }
+            if let Some(rho) = self.speed_inv_r2 {
+                let id = ConstraintId::Speed { robot: index_u8(i) };
+                v.disc(id, i, y - x, rho);
+            }
+            if let Some(rho) = self.accel_inv_r2 {
+                let id = ConstraintId::Accel { robot: index_u8(i) };
+                v.disc(id, i, y - x - self.velocities[i] * self.dt, rho);
+            }
             if self.neighbours[i] == 0 {
                 continue;
             }
             for (k, z) in self.comm.iter().enumerate() {
                 // m_k(y_i) once, shared by the robot's constraint with each neighbour.
                 let term = v.term(z, &y);
+                let now = if barrier { z.term(&x) } else { F::zero() };
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;
@@ -467,10 +640,17 @@ impl<F: Real> Problem<F> {
                         zone: index_u8(k),
                         neighbour: index_u8(j),
                     };
-                    v.comm(id, i, j, z, &term, y - ys[j]);
+                    let f = if barrier {
+                        let xj = self.positions[j];
+                        floor(now - z.delta * guarded_distance(&(x - xj)))
+                    } else {
+                        F::zero()
+                    };
+                    v.comm(id, i, j, z, &term, y - ys[j], f);
                 }
             }
         }
+        let d2 = self.min_separation * self.min_separation;
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
@@ -478,7 +658,12 @@ impl<F: Real> Problem<F> {
                     a: index_u8(a),
                     b: index_u8(b),
                 };
-                v.separation(id, a, b, ya - ys[b]);
+                let f = if barrier {
+                    floor((self.positions[a] - self.positions[b]).norm_squared() - d2)
+                } else {
+                    F::zero()
+                };
+                v.separation(id, a, b, ya - ys[b], f);
             }
         }
     }
@@ -500,10 +685,14 @@ impl<F: Real> Problem<F> {
                 _: &RiskZone<F>,
                 _: &(),
                 _: Vector2<F>,
+                _: F,
             ) {
                 self.0 += 1;
             }
-            fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {
+            fn disc(&mut self, _: ConstraintId, _: usize, _: Vector2<F>, _: F) {
+                self.0 += 1;
+            }
+            fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>, _: F) {
                 self.0 += 1;
             }
         }
@@ -567,6 +756,10 @@ impl<F: Real> Problem<F> {
 /// - eq. 11, robot i, sensing zone l: `m_l(y_i) − r_l ≥ 0` ([`Self::sensing`]);
 /// - eq. 13, robot i, comm zone k, neighbour j: `m_k(y_i) − δ₂·‖y_i − y_j‖ ≥ 0`
 ///   ([`Self::comm`], with `w = y_i − y_j`);
+/// - the standoff, robot i, target j: eq. 11's form on the target's estimate, through
+///   [`Self::sensing`] with a [`ConstraintId::Standoff`] id;
+/// - the norm speed and the acceleration bounds, robot i: `1 − ρ·‖w‖² ≥ 0` with `w = y_i − c`
+///   ([`Self::disc`]);
 /// - separation, robots a < b: `‖y_a − y_b‖² − d_min² ≥ 0` ([`Self::separation`], with
 ///   `w = y_a − y_b`).
 pub trait ConstraintVisitor<F: Real> {
@@ -578,6 +771,12 @@ pub trait ConstraintVisitor<F: Real> {
     /// Eq. 11 for `robot` and `zone`, whose term at the robot's next position is `term`.
     fn sensing(&mut self, id: ConstraintId, robot: usize, zone: &RiskZone<F>, term: &Self::Term);
     /// Eq. 13 for `robot`, `zone` and `neighbour`; `w = y_robot − y_neighbour`.
+    /// `floor` is the barrier form's right-hand side (0 without it): the constraint is
+    /// `m_k(y_i) − δ₂·‖w‖ − floor ≥ 0`.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the constraint's parts, all used"
+    )]
     fn comm(
         &mut self,
         id: ConstraintId,
@@ -586,9 +785,12 @@ pub trait ConstraintVisitor<F: Real> {
         zone: &RiskZone<F>,
         term: &Self::Term,
         w: Vector2<F>,
+        floor: F,
     );
-    /// The separation of robots `a < b`; `w = y_a − y_b`.
-    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>);
+    /// A disc bound on `robot`'s next position, `1 − ρ·‖w‖² ≥ 0`, `w = y_robot − c`.
+    fn disc(&mut self, id: ConstraintId, robot: usize, w: Vector2<F>, rho: F);
+    /// The separation of robots `a < b`, `‖w‖² − d_min² − floor ≥ 0`; `w = y_a − y_b`.
+    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>, floor: F);
 }
 
 /// ‖w‖ guarded so that coincident robots stay finite: √(‖w‖² + γ).
@@ -622,13 +824,18 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
         z: &RiskZone<F>,
         m: &F,
         w: Vector2<F>,
+        floor: F,
     ) {
-        (self.f)(id, *m - z.delta * guarded_distance(&w));
+        (self.f)(id, *m - z.delta * guarded_distance(&w) - floor);
     }
     #[inline(always)]
-    fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>) {
+    fn disc(&mut self, id: ConstraintId, _: usize, w: Vector2<F>, rho: F) {
+        (self.f)(id, F::one() - rho * w.norm_squared());
+    }
+    #[inline(always)]
+    fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>, floor: F) {
         let d2 = self.min_separation * self.min_separation;
-        (self.f)(id, w.norm_squared() - d2);
+        (self.f)(id, w.norm_squared() - d2 - floor);
     }
 }
 
@@ -729,6 +936,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         z: &RiskZone<F>,
         t: &Self::Term,
         w: Vector2<F>,
+        floor: F,
     ) {
         let zero = F::zero();
         let (m, g, h) = *t;
@@ -736,7 +944,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         let c = guarded_distance(&w);
         let gw = w / c;
         let d = z.delta;
-        let value = m - d * c;
+        let value = m - d * c - floor;
         let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
         if !HESS {
             self.gradient_only(id, value, [i, j], 2, grad);
@@ -764,11 +972,36 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
     }
 
     #[inline(always)]
-    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>) {
+    fn disc(&mut self, id: ConstraintId, i: usize, w: Vector2<F>, rho: F) {
+        let zero = F::zero();
+        let k = F::lit(-2.0) * rho;
+        let value = F::one() - rho * w.norm_squared();
+        let grad = [k * w.x, k * w.y, zero, zero];
+        if !HESS {
+            self.gradient_only(id, value, [i, i], 1, grad);
+            return;
+        }
+        let local = LocalConstraint {
+            value,
+            robots: [i, i],
+            n_robots: 1,
+            grad,
+            hess: [
+                [k, zero, zero, zero],
+                [zero, k, zero, zero],
+                [zero; 4],
+                [zero; 4],
+            ],
+        };
+        (self.f)(id, &local);
+    }
+
+    #[inline(always)]
+    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>, floor: F) {
         let zero = F::zero();
         let two = F::lit(2.0);
         let d2 = self.min_separation * self.min_separation;
-        let value = w.norm_squared() - d2;
+        let value = w.norm_squared() - d2 - floor;
         let grad = [two * w.x, two * w.y, -two * w.x, -two * w.y];
         if !HESS {
             self.gradient_only(id, value, [a, b], 2, grad);

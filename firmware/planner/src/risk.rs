@@ -50,7 +50,7 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::capacity::{MAX_COMM_ZONES, MAX_SENSING_ZONES};
 use crate::erfinv::erfinv_tail;
-use crate::model::{CommZone, Config, SensingZone};
+use crate::model::{CommZone, Config, SensingZone, Standoff};
 use crate::Real;
 
 /// γ (m²), the guard that keeps the zone term finite at its centre.
@@ -77,6 +77,9 @@ pub struct ZoneSet<F> {
     pub sensing: Vec<RiskZone<F>, MAX_SENSING_ZONES>,
     /// Eq. 13's zones, in the Config's order.
     pub comm: Vec<RiskZone<F>, MAX_COMM_ZONES>,
+    /// The standoff's zone without its centre ([`RiskZone::standoff`]): each tick places a
+    /// copy on every target's predicted estimate ([`RiskZone::centred`]).
+    pub standoff: Option<RiskZone<F>>,
 }
 
 impl<F: Real> ZoneSet<F> {
@@ -85,6 +88,7 @@ impl<F: Real> ZoneSet<F> {
         let mut z = Self {
             sensing: Vec::new(),
             comm: Vec::new(),
+            standoff: None,
         };
         z.set(config);
         z
@@ -100,6 +104,7 @@ impl<F: Real> ZoneSet<F> {
         for z in config.comm_zones.iter() {
             let _ = self.comm.push(RiskZone::comm(z));
         }
+        self.standoff = config.limits.standoff.as_ref().map(RiskZone::standoff);
     }
 }
 
@@ -140,6 +145,30 @@ impl<F: Real> RiskZone<F> {
             c: F::lit(core::f64::consts::SQRT_2) * k,
             radius: F::zero(),
             delta: z.delta,
+        }
+    }
+
+    /// The standoff as a zone (eq. 11's form, with the target as the hostile centre):
+    /// `c = √2·erf⁻¹(1 − 2ε_s)`, `r = d_s`; its centre is set per tick by [`Self::centred`].
+    pub fn standoff(s: &Standoff<F>) -> Self {
+        let k = erfinv_tail(F::lit(2.0) * s.eps);
+        Self {
+            mean: Vector2::zeros(),
+            cov: Matrix2::zeros(),
+            c: F::lit(core::f64::consts::SQRT_2) * k,
+            radius: s.distance,
+            delta: F::zero(),
+        }
+    }
+
+    /// This zone centred on N(`mean`, `cov`): the standoff on a target's predicted position
+    /// estimate.
+    #[inline]
+    pub fn centred(&self, mean: Vector2<F>, cov: Matrix2<F>) -> Self {
+        Self {
+            mean,
+            cov: cov.symmetric_part(),
+            ..*self
         }
     }
 

@@ -41,6 +41,8 @@ pub const MAX_ZONES: usize = MAX_SENSING_ZONES + MAX_COMM_ZONES;
 pub struct RobotInput<F> {
     /// Current position x_i (m).
     pub position: Vector2<F>,
+    /// The velocity the robot has now (m/s): u⁻ of the acceleration bound. Zero after a stop.
+    pub velocity: Vector2<F>,
     /// The robot's sensor works (it is not damaged). A damaged robot's measurements are
     /// rejected, but it still plans as if it will measure next tick (see [`Planner::tick`]).
     pub sensor_ok: bool,
@@ -316,6 +318,7 @@ impl<F: Kernel> Planner<F> {
         // Entry checks: positions.
         let mut rejected = 0u16;
         let mut positions = [Vector2::zeros(); MAX_ROBOTS];
+        let mut velocities = [Vector2::zeros(); MAX_ROBOTS];
         let mut sensing_mask = 0u32;
         for (i, r) in robots.enumerate() {
             let pos = if r.position.iter().all(|v| v.finite()) {
@@ -324,6 +327,13 @@ impl<F: Kernel> Planner<F> {
                 rejected += 1;
                 self.positions[i]
             };
+            // A velocity that is not finite is dropped and counted; the robot is planned as
+            // if at rest (the acceleration bound's centre then is 0).
+            if r.velocity.iter().all(|v| v.finite()) {
+                velocities[i] = r.velocity;
+            } else {
+                rejected += 1;
+            }
             positions[i] = pos.ok_or(TickError::NoPosition { robot: index_u8(i) })?;
             if r.sensor_ok {
                 sensing_mask |= 1 << i;
@@ -365,13 +375,14 @@ impl<F: Kernel> Planner<F> {
         // fig2-aniso sweep: 3 of 200 seeds with a mean trace of 10 to 15 m²). Planning to
         // measure moves it on with its target and out of the disc.
         let all_sense = (1u32 << n) - 1;
-        let problem = Problem::with_zones(
+        let mut problem = Problem::with_zones(
             &self.config,
             &self.zones,
             &positions[..n],
             all_sense,
             &terms,
         );
+        problem.set_velocities(&velocities[..n]);
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
@@ -399,11 +410,9 @@ impl<F: Kernel> Planner<F> {
             }
             Err(_) => {
                 self.stats.solver_faults += 1;
-                // Stop: zero clamped into the box (the box always contains a point).
+                // Stop: zero projected into the box (the box always contains a point).
                 let mut c = [F::zero(); MAX_VARS];
-                for k in 0..nv {
-                    c[k] = F::zero().fmax(problem.lower[k]).fmin(problem.upper[k]);
-                }
+                problem.project_command(&mut c[..nv]);
                 c
             }
         };
@@ -426,16 +435,19 @@ pub fn zone_reports<F: Real>(
     u: &[F],
 ) -> Vec<[ZoneReport<F>; MAX_ZONES], MAX_ROBOTS> {
     /// Sensing rows and c* per robot.
-    struct Reports<F> {
+    struct Reports<'p, F> {
         rows: [[ZoneReport<F>; MAX_ZONES]; MAX_ROBOTS],
         c_star: [F; MAX_ROBOTS],
         ys: [Vector2<F>; MAX_ROBOTS],
+        /// The zones themselves: the visited ones carry the barrier form's grown radius.
+        sensing: &'p [RiskZone<F>],
     }
-    impl<F: Real> ConstraintVisitor<F> for Reports<F> {
+    impl<F: Real> ConstraintVisitor<F> for Reports<'_, F> {
         type Term = ();
         fn term(&mut self, _: &RiskZone<F>, _: &Vector2<F>) {}
-        fn sensing(&mut self, id: ConstraintId, i: usize, z: &RiskZone<F>, _: &()) {
+        fn sensing(&mut self, id: ConstraintId, i: usize, _: &RiskZone<F>, _: &()) {
             if let ConstraintId::Sensing { zone, .. } = id {
+                let z = &self.sensing[usize::from(zone)];
                 let y = self.ys[i];
                 self.rows[i][usize::from(zone)] = ZoneReport {
                     margin: z.term(&y) - z.radius,
@@ -451,16 +463,19 @@ pub fn zone_reports<F: Real>(
             _: &RiskZone<F>,
             _: &(),
             w: Vector2<F>,
+            _: F,
         ) {
             self.c_star[i] = self.c_star[i].fmax(guarded_distance(&w));
         }
-        fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {}
+        fn disc(&mut self, _: ConstraintId, _: usize, _: Vector2<F>, _: F) {}
+        fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>, _: F) {}
     }
     let ys = p.next_positions(u);
     let mut r = Reports {
         rows: [[ZoneReport::default(); MAX_ZONES]; MAX_ROBOTS],
         c_star: [F::zero(); MAX_ROBOTS],
         ys,
+        sensing: &p.sensing,
     };
     p.visit_constraints(&ys, &mut r);
     let mut out = Vec::new();

@@ -19,12 +19,13 @@
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
-use protocol::units::{m_from_cm, m_from_range_cm};
+use protocol::units::{m_from_cm, m_from_range_cm, mps_from_mm_s};
 
 use crate::capacity::MAX_ROBOTS;
 use crate::model::{
     check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
-    SensingZone, SensorModel, SolverSettings, TargetPrior, Workspace,
+    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
+    Workspace,
 };
 use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickOutput};
 use crate::{Kernel, Real};
@@ -38,7 +39,18 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
     check_count(n, MAX_ROBOTS, Field::Robots)?;
     // Built directly in F (no f64 intermediate: on the MCU the Config path's stack is the peak).
     let d = F::from_single;
-    let mut cfg = Config::<F>::new(n, d(c.dt_s), d(c.u_max_mps));
+    let mut cfg = Config::<F>::new(n, d(c.dt_s), F::zero());
+    cfg.limits = RobotLimits {
+        speed: match c.limits.speed {
+            protocol::SpeedLimit::Box { u_max_mps } => SpeedLimit::Box(d(u_max_mps)),
+            protocol::SpeedLimit::Norm { v_max_mps } => SpeedLimit::Norm(d(v_max_mps)),
+        },
+        accel: c.limits.accel_mps2.map(d),
+        standoff: c.limits.standoff.map(|s| Standoff {
+            distance: d(s.distance_m),
+            eps: d(s.eps),
+        }),
+    };
     cfg.workspace = c.workspace.map(|w| Workspace {
         min: Vector2::new(d(w[0]), d(w[1])),
         max: Vector2::new(d(w[2]), d(w[3])),
@@ -158,7 +170,17 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
     }
     Ok(protocol::Config {
         dt_s: f(c.dt),
-        u_max_mps: f(c.u_max),
+        limits: protocol::RobotLimits {
+            speed: match c.limits.speed {
+                SpeedLimit::Box(u) => protocol::SpeedLimit::Box { u_max_mps: f(u) },
+                SpeedLimit::Norm(v) => protocol::SpeedLimit::Norm { v_max_mps: f(v) },
+            },
+            accel_mps2: c.limits.accel.map(f),
+            standoff: c.limits.standoff.map(|s| protocol::Standoff {
+                distance_m: f(s.distance),
+                eps: f(s.eps),
+            }),
+        },
         workspace: c
             .workspace
             .map(|w| [f(w.min.x), f(w.min.y), f(w.max.x), f(w.max.y)]),
@@ -226,6 +248,10 @@ pub fn parse_robot<F: Real>(r: &protocol::RobotInput) -> RobotInput<F> {
     let c = F::from_single;
     RobotInput {
         position: Vector2::new(c(m_from_cm(r.pos_cm[0])), c(m_from_cm(r.pos_cm[1]))),
+        velocity: Vector2::new(
+            c(mps_from_mm_s(r.vel_mm_s[0])),
+            c(mps_from_mm_s(r.vel_mm_s[1])),
+        ),
         sensor_ok: r.sensor_ok,
     }
 }
@@ -293,7 +319,9 @@ mod tests {
         squared.control = ControlCost::Squared;
         squared.workspace = None;
         squared.solver.tolerance = None;
-        for c in [mission(), squared] {
+        let mut flyable = mission();
+        flyable.limits = RobotLimits::flyable();
+        for c in [mission(), squared, flyable] {
             let wire = emit_config(&c).unwrap();
             assert_eq!(parse_config::<f32>(&wire), Ok(c));
         }

@@ -134,6 +134,7 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
             .iter()
             .map(|t| planner::problem::TargetTerm {
                 mean: t.mean.map(c),
+                position_cov: t.position_cov.map(c),
                 prior_info: t.prior_info.map(c),
             })
             .collect(),
@@ -155,6 +156,12 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
         comm: p.comm.iter().map(zone32).collect(),
         neighbours: p.neighbours,
         min_separation: c(p.min_separation),
+        velocities: p.velocities.map(|v| v.map(c)),
+        speed_inv_r2: p.speed_inv_r2.map(c),
+        speed_norm: p.speed_norm.map(c),
+        accel_inv_r2: p.accel_inv_r2.map(c),
+        standoff: p.standoff.iter().map(zone32).collect(),
+        barrier_keep: c(p.barrier_keep),
     }
 }
 

@@ -129,7 +129,10 @@ fn set_field(c: &mut protocol::Config, field: u8, entry: u8, v: f32) {
     let e = usize::from(entry);
     match field {
         0 => c.dt_s = v,
-        1 => c.u_max_mps = v,
+        1 => match &mut c.limits.speed {
+            protocol::SpeedLimit::Box { u_max_mps: m }
+            | protocol::SpeedLimit::Norm { v_max_mps: m } => *m = v,
+        },
         2..=5 => c.workspace.get_or_insert([-20.0, -20.0, 20.0, 20.0])[usize::from(field - 2)] = v,
         6 => c.w_trace = v,
         7 => c.w_control = v,
@@ -164,7 +167,7 @@ fn set_field(c: &mut protocol::Config, field: u8, entry: u8, v: f32) {
                 }
             }
         }
-        _ => {
+        38..=44 => {
             let n = c.comm_zones.len();
             if let Some(z) = c.comm_zones.get_mut(e % n.max(1)) {
                 match field - 38 {
@@ -175,6 +178,25 @@ fn set_field(c: &mut protocol::Config, field: u8, entry: u8, v: f32) {
                 }
             }
         }
+        45 => c.limits.accel_mps2 = Some(v),
+        46 => {
+            c.limits
+                .standoff
+                .get_or_insert(protocol::Standoff {
+                    distance_m: 0.5,
+                    eps: 0.05,
+                })
+                .distance_m = v
+        }
+        _ => {
+            c.limits
+                .standoff
+                .get_or_insert(protocol::Standoff {
+                    distance_m: 0.5,
+                    eps: 0.05,
+                })
+                .eps = v
+        }
     }
 }
 
@@ -183,7 +205,7 @@ fn set_field(c: &mut protocol::Config, field: u8, entry: u8, v: f32) {
 fn arb_config_bytes() -> impl Strategy<Value = Vec<u8>> {
     (
         0..=PRESETS,
-        proptest::collection::vec((0u8..45, any::<u8>(), edge_f32()), 0..4),
+        proptest::collection::vec((0u8..48, any::<u8>(), edge_f32()), 0..4),
         prop_oneof![
             4 => Just(None),
             1 => Just(Some(0u8)),
@@ -281,6 +303,7 @@ fn arb_tick(n: usize) -> impl Strategy<Value = TickInput> {
             for (i, (pos_cm, sensor_ok, link_ok, mask, ms)) in rs.into_iter().enumerate() {
                 let _ = t.robots.push(RobotInput {
                     pos_cm,
+                    vel_mm_s: [pos_cm[0] as i16, pos_cm[1] as i16],
                     sensor_ok,
                     link_ok,
                 });

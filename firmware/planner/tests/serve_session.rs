@@ -57,6 +57,7 @@ fn tick(k: u32) -> TickInput {
         t.robots
             .push(RobotInput {
                 pos_cm: [cm_from_m(*x), cm_from_m(-0.5)],
+                vel_mm_s: [0, 0],
                 sensor_ok: true,
                 link_ok: true,
             })

@@ -41,7 +41,7 @@ fn exchange(server: &mut Server<f64>, seq: u32, msg: &Message) -> Option<Message
 #[test]
 fn a_long_closed_loop_stays_finite_bounded_and_flat_in_memory() {
     let (cfg, mut robots, circles) = mission(SIZES[1], 7);
-    let u_max = cfg.u_max;
+    let u_max = cfg.limits.speed.per_axis();
     let mut server = Server::<f64>::new();
     assert!(matches!(
         exchange(&mut server, 1, &Message::Hello(Hello::default())),

@@ -12,6 +12,7 @@ fn input(seq: u32, time: f64, positions: &[Vector2<f64>]) -> TickInput<f64> {
             .iter()
             .map(|p| RobotInput {
                 position: *p,
+                velocity: Vector2::zeros(),
                 sensor_ok: true,
             })
             .collect(),
@@ -150,7 +151,7 @@ fn time_must_advance_and_robot_count_must_match() {
 #[test]
 fn a_closed_loop_run_tracks_the_targets_with_bounded_commands() {
     let (cfg, inputs) = record(Size(4, 2, 1, 1), 3, 150);
-    let u_max = cfg.u_max;
+    let u_max = cfg.limits.speed.per_axis();
     let prior: f64 = cfg
         .targets
         .iter()

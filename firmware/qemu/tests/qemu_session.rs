@@ -175,7 +175,8 @@ fn session(elf: &std::path::Path) -> Session {
             assert!(v.iter().all(|x| x.is_finite()), "tick {k}: {v:?}");
             // Per-axis bound |u_x|, |u_y| ≤ u_max; mm/s rounding is toward zero.
             assert!(
-                v.iter().all(|x| x.abs() <= cfg.u_max as f32),
+                v.iter()
+                    .all(|x| x.abs() <= cfg.limits.speed.per_axis() as f32),
                 "tick {k}: {v:?} m/s over u_max"
             );
             *r += Vector2::new(f64::from(v[0]), f64::from(v[1])) * cfg.dt;

@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use protocol::units::{cm_from_m, range_cm_from_m};
+use protocol::units::{cm_from_m, mm_s_from_mps, range_cm_from_m};
 use protocol::{Bearing, Message, Nack, RobotInput, TickInput, TickOutput};
 
 use crate::link::{Link, LinkError};
@@ -24,6 +24,10 @@ pub fn tick_input(obs: &Observation, dt_ms: u32) -> TickInput {
             pos_cm: [
                 cm_from_m(r.position.x as f32),
                 cm_from_m(r.position.y as f32),
+            ],
+            vel_mm_s: [
+                mm_s_from_mps(r.velocity.x as f32),
+                mm_s_from_mps(r.velocity.y as f32),
             ],
             sensor_ok: r.sensor_ok,
             link_ok: r.link_ok_reported,

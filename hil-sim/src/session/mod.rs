@@ -197,8 +197,11 @@ mod tests {
     use planner::wire;
     use protocol::{Header, Message, Status};
 
+    /// fig3 in the paper's formulation, whose ticks are all Solved.
     fn fig3() -> Scenario {
-        Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+        let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        s.mission.formulation = crate::mission::Formulation::Paper;
+        s
     }
 
     fn opts(s: &Scenario, ticks: u32) -> RunOptions {

@@ -7,6 +7,7 @@
 //! scenario = "fig2"            # a built-in scenario (`host scenarios`), or a scenario file
 //!                              # relative to this one (`my-scenario.toml`)
 //! snapshots = [10.0, 20.0, 30.0] # the figure's columns (s)
+//! set = { formulation = "paper" } # optional: changes for every row, before the row's own
 //!
 //! [[rows]]
 //! label = "Σ = 0.05 I, ε₁ = 0.02"
@@ -17,7 +18,8 @@
 //! ```
 //!
 //! A key of `set` is a dotted path into the scenario: a table's field by name, an array's
-//! element by index. The value replaces what is there. The row's scenario is then parsed and
+//! element by index. The value replaces what is there, or adds the field if the table has
+//! none (a field the scenario left at its default). The row's scenario is then parsed and
 //! validated like any scenario file. An error names the row, the key, and the scenario field.
 
 use std::fmt;
@@ -54,6 +56,8 @@ struct ExperimentFile {
     title: String,
     scenario: String,
     snapshots: Vec<f64>,
+    #[serde(default)]
+    set: toml::Table,
     rows: Vec<RowFile>,
 }
 
@@ -117,20 +121,37 @@ fn err(path: impl Into<String>, reason: impl Into<String>) -> ExperimentError {
 
 /// Sets `value` at the dotted `path` of `table` (see the module docs).
 fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
-    let mut parts = path.split('.');
-    let first = parts.next().unwrap_or_default();
+    let parts: Vec<&str> = path.split('.').collect();
+    let (last, inner) = parts.split_last().ok_or("an empty key")?;
+    if inner.is_empty() {
+        table.insert((*last).to_string(), value);
+        return Ok(());
+    }
     let mut at = table
-        .get_mut(first)
-        .ok_or_else(|| format!("the scenario has no field {first:?}"))?;
-    for part in parts {
+        .get_mut(inner[0])
+        .ok_or_else(|| format!("the scenario has no field {:?}", inner[0]))?;
+    for part in &inner[1..] {
         at = match at {
-            toml::Value::Table(t) => t.get_mut(part),
+            toml::Value::Table(t) => t.get_mut(*part),
             toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
             _ => None,
         }
         .ok_or_else(|| format!("the scenario has nothing at {part:?}"))?;
     }
-    *at = value;
+    match at {
+        toml::Value::Table(t) => {
+            t.insert((*last).to_string(), value);
+        }
+        toml::Value::Array(a) => {
+            let slot = last
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| a.get_mut(i))
+                .ok_or_else(|| format!("the scenario has nothing at {last:?}"))?;
+            *slot = value;
+        }
+        _ => return Err(format!("the scenario has nothing at {last:?}")),
+    }
     Ok(())
 }
 
@@ -187,6 +208,10 @@ impl Experiment {
             .enumerate()
             .map(|(i, row)| {
                 let mut table = base.clone();
+                for (key, value) in file.set.clone() {
+                    set_path(&mut table, &key, value)
+                        .map_err(|e| err(format!("set.{key:?}"), e))?;
+                }
                 for (key, value) in row.set {
                     set_path(&mut table, &key, value)
                         .map_err(|e| err(format!("rows[{i}].set.{key:?}"), e))?;
@@ -452,6 +477,8 @@ mod tests {
         let e = with_row("\"sensing_zones.3.eps\" = 0.01").unwrap_err();
         assert_eq!(e.path, "rows[0].set.\"sensing_zones.3.eps\"", "{e}");
         let e = with_row("\"nonsense\" = 1").unwrap_err();
+        assert!(e.to_string().contains("nonsense: unknown field"), "{e}");
+        let e = with_row("\"nonsense.deeper\" = 1").unwrap_err();
         assert!(e.reason.contains("no field"), "{e}");
         let e = with_row("\"dt\" = \"fast\"").unwrap_err();
         assert!(e.to_string().contains("dt"), "{e}");

@@ -16,9 +16,16 @@
 //!      [`planner::measurement::information`] at `d = √(‖x − t‖² + 1e-4)`, the planner's
 //!      geometry; the noiseless value is [`planner::measurement::predict`].
 //! 2. The host exchanges the tick with the planner.
-//! 3. [`World::advance`]: each robot applies the command it received this tick, clamped to
-//!    `±u_max` per axis (single integrator, `x ← x + dt·u`); a robot that received none (jammed,
-//!    or the planner did not answer) applies the failsafe: it stops. Then the targets move.
+//! 3. [`World::advance`]: each robot applies the command it received this tick within its
+//!    limits (single integrator, `x ← x + dt·u`): clamped to the speed bound (per axis for the
+//!    paper's box, scaled onto the disc for a norm bound), then, with an acceleration bound,
+//!    moved toward its current velocity v until ‖u − v‖ ≤ a_max·dt (on the segment from v, so
+//!    it stays within the speed bound when v is). A robot that received none (jammed, or the
+//!    planner did not answer) applies the failsafe: it stops at once, and its velocity is 0.
+//!    Then the targets move. The velocity a robot applied is what it reports next tick.
+//!
+//! The sensor takes no measurement of a target nearer than its minimum range
+//! (`sensor.min_range`), as real range–bearing sensors do not.
 //!
 //! Randomness: one seed fixes the run. Separate ChaCha8 streams of that seed draw the zones'
 //! true centres (once, from N(μ, Σ)), the planner's prior means, the sensor noise and the
@@ -35,7 +42,7 @@ mod zones;
 
 use nalgebra::{Vector2, Vector4};
 use planner::measurement::{information, predict, wrap_angle, GEOMETRY_EPS};
-use planner::model::SensorModel;
+use planner::model::{RobotLimits, SensorModel, SpeedLimit};
 use rand_chacha::ChaCha8Rng;
 
 use crate::scenario::Scenario;
@@ -50,6 +57,8 @@ pub use zones::{TrueCommZone, TrueSensingZone};
 pub struct Robot {
     /// Position (m).
     pub position: Vector2<f64>,
+    /// The velocity it applied last tick (m/s): what it has now.
+    pub velocity: Vector2<f64>,
     /// Inside a true sensing disc at the last observation.
     inside_last: bool,
     /// Jammed at the last observation.
@@ -61,6 +70,8 @@ pub struct Robot {
 pub struct RobotObservation {
     /// Position (m).
     pub position: Vector2<f64>,
+    /// Velocity (m/s), what the robot reports as its u_prev.
+    pub velocity: Vector2<f64>,
     /// Inside a true sensing disc now.
     pub inside_sensing: bool,
     /// The sensor works (see the recovery rule in the module docs).
@@ -103,9 +114,10 @@ pub struct Observation {
 #[derive(Debug, Clone)]
 pub struct World {
     dt: f64,
-    u_max: f64,
+    limits: RobotLimits<f64>,
     comm_range: f64,
     sensor: SensorModel<f64>,
+    min_range: f64,
     tick: u32,
     /// Robots' truth.
     pub robots: Vec<Robot>,
@@ -153,8 +165,9 @@ impl World {
             .collect();
         World {
             dt: s.mission.dt,
-            u_max: s.mission.u_max,
+            limits: s.mission.limits(),
             comm_range: s.mission.comm_range,
+            min_range: s.mission.min_range(),
             sensor: SensorModel {
                 range_peak: s.mission.sensor.range_peak,
                 range_shape: s.mission.sensor.range_shape,
@@ -167,6 +180,7 @@ impl World {
                 .iter()
                 .map(|r| Robot {
                     position: Vector2::from(r.position),
+                    velocity: Vector2::zeros(),
                     inside_last: false,
                     jammed_last: false,
                 })
@@ -222,6 +236,7 @@ impl World {
             let r = &self.robots[i];
             robots.push(RobotObservation {
                 position: x,
+                velocity: r.velocity,
                 inside_sensing: inside,
                 sensor_ok: !inside && !r.inside_last,
                 jammed,
@@ -234,6 +249,9 @@ impl World {
             for (j, t) in self.targets.iter().enumerate() {
                 let noise = normal2(&mut self.sensor_rng);
                 if !obs.sensor_ok || obs.jammed {
+                    continue;
+                }
+                if (t.position - obs.position).norm() < self.min_range {
                     continue;
                 }
                 let d = ((t.position - obs.position).norm_squared() + GEOMETRY_EPS).sqrt();
@@ -263,16 +281,18 @@ impl World {
     /// robot means it received no command: it stops. Returns the velocities applied.
     pub fn advance(&mut self, commands: &[Option<[f64; 2]>]) -> Vec<[f64; 2]> {
         let mut applied = Vec::with_capacity(self.robots.len());
+        let (limits, dt) = (self.limits, self.dt);
         for (i, r) in self.robots.iter_mut().enumerate() {
             let u = commands
                 .get(i)
                 .copied()
                 .flatten()
                 .filter(|u| u.iter().all(|v| v.is_finite()))
-                .map(|u| u.map(|v| v.clamp(-self.u_max, self.u_max)))
-                .unwrap_or([0.0, 0.0]);
-            r.position += Vector2::from(u) * self.dt;
-            applied.push(u);
+                .map(|u| within_limits(Vector2::from(u), r.velocity, &limits, dt))
+                .unwrap_or_else(Vector2::zeros);
+            r.position += u * dt;
+            r.velocity = u;
+            applied.push([u.x, u.y]);
         }
         for t in self.targets.iter_mut() {
             t.advance(self.dt, &mut self.target_rng);
@@ -282,14 +302,81 @@ impl World {
     }
 }
 
+/// A command as a robot with `limits` applies it, moving at `v` now (module docs, step 3).
+pub fn within_limits(
+    u: Vector2<f64>,
+    v: Vector2<f64>,
+    limits: &RobotLimits<f64>,
+    dt: f64,
+) -> Vector2<f64> {
+    let mut u = match limits.speed {
+        SpeedLimit::Box(m) => u.map(|c| c.clamp(-m, m)),
+        SpeedLimit::Norm(m) if u.norm() > m => u * (m / u.norm()),
+        SpeedLimit::Norm(_) => u,
+    };
+    if let Some(a) = limits.accel {
+        let step = u - v;
+        let max = a * dt;
+        if step.norm() > max {
+            u = v + step * (max / step.norm());
+        }
+    }
+    u
+}
+
 #[cfg(test)]
 #[allow(clippy::float_cmp, reason = "clamped and zeroed commands are exact")]
 mod tests {
     use super::*;
     use crate::scenario::{TargetMotion, DEFAULT_SCENARIO};
 
+    /// fig3 in the paper's formulation (a per-axis box, no acceleration bound).
     fn fig3() -> Scenario {
-        Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+        let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        s.mission.formulation = crate::mission::Formulation::Paper;
+        s
+    }
+
+    #[test]
+    fn flyable_robots_keep_their_speed_and_acceleration_bounds() {
+        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        let limits = s.mission.limits();
+        assert_eq!(limits.speed, SpeedLimit::Norm(1.0));
+        assert_eq!(limits.accel, Some(2.0));
+        let mut w = World::new(&s, 1);
+        // From rest, a command of 5 m/s along x gets a_max·dt = 0.2 m/s of it.
+        let a = w.advance(&[Some([5.0, 0.0]), Some([0.1, 0.1]), None, None]);
+        assert!(
+            (a[0][0] - 0.2).abs() < 1e-12 && a[0][1] == 0.0,
+            "{:?}",
+            a[0]
+        );
+        assert_eq!(a[1], [0.1, 0.1]);
+        assert_eq!(w.robots[0].velocity, Vector2::new(a[0][0], 0.0));
+        // Ten ticks of full command: the speed saturates on the disc, not a box corner.
+        let mut last = a[0];
+        for _ in 0..10 {
+            last = w.advance(&[Some([5.0, 5.0]), None, None, None])[0];
+        }
+        let speed = Vector2::from(last).norm();
+        assert!((speed - 1.0).abs() < 1e-12, "{last:?}");
+        // A stop is at once: the velocity reported next is zero.
+        w.advance(&[None, None, None, None]);
+        assert_eq!(w.robots[0].velocity, Vector2::zeros());
+        assert_eq!(w.observe().robots[0].velocity, Vector2::zeros());
+    }
+
+    #[test]
+    fn no_measurement_is_taken_inside_the_minimum_range() {
+        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        assert_eq!(s.mission.min_range(), 0.2);
+        let mut w = World::new(&s, 1);
+        w.robots[0].position = w.targets[0].position + Vector2::new(0.15, 0.0);
+        w.robots[1].position = w.targets[0].position + Vector2::new(0.25, 0.0);
+        let o = w.observe();
+        let seen = |r: u8| o.measurements.iter().any(|m| m.robot == r && m.target == 0);
+        assert!(!seen(0), "measured inside the minimum range");
+        assert!(seen(1), "not measured outside it");
     }
 
     #[test]

@@ -19,7 +19,14 @@ pub fn f32_any() -> impl Strategy<Value = f32> {
 pub fn sample_config() -> Config {
     Config {
         dt_s: 0.1,
-        u_max_mps: 1.5,
+        limits: RobotLimits {
+            speed: SpeedLimit::Norm { v_max_mps: 1.5 },
+            accel_mps2: Some(2.0),
+            standoff: Some(Standoff {
+                distance_m: 0.5,
+                eps: 0.05,
+            }),
+        },
         workspace: Some([-20.0, -20.0, 20.0, 20.0]),
         w_trace: 1.0,
         w_control: 0.1,
@@ -108,13 +115,14 @@ pub fn sample_tick_input() -> TickInput {
         ..TickInput::default()
     };
     let robots = [
-        ([320, -450], true, true),
-        ([1270, 810], true, false),
-        ([-1530, 220], false, true),
+        ([320, -450], [700, -700], true, true),
+        ([1270, 810], [0, 0], true, false),
+        ([-1530, 220], [-1000, 35], false, true),
     ];
-    for (pos_cm, sensor_ok, link_ok) in robots {
+    for (pos_cm, vel_mm_s, sensor_ok, link_ok) in robots {
         let r = RobotInput {
             pos_cm,
+            vel_mm_s,
             sensor_ok,
             link_ok,
         };
@@ -188,7 +196,12 @@ pub fn arb_tick_input() -> impl Strategy<Value = TickInput> {
     (
         any::<u32>(),
         vec(
-            (any::<[i32; 2]>(), any::<bool>(), any::<bool>()),
+            (
+                any::<[i32; 2]>(),
+                any::<[i16; 2]>(),
+                any::<bool>(),
+                any::<bool>(),
+            ),
             0..=MAX_ROBOTS,
         ),
     )
@@ -201,10 +214,11 @@ pub fn arb_tick_input() -> impl Strategy<Value = TickInput> {
                         time_ms,
                         ..TickInput::default()
                     };
-                    for &(pos_cm, sensor_ok, link_ok) in &robots {
+                    for &(pos_cm, vel_mm_s, sensor_ok, link_ok) in &robots {
                         t.robots
                             .push(RobotInput {
                                 pos_cm,
+                                vel_mm_s,
                                 sensor_ok,
                                 link_ok,
                             })
@@ -303,15 +317,43 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
     (
         any::<[u32; 12]>(),
         proptest::option::of(any::<[u32; 4]>()),
+        (
+            any::<(bool, u32)>(),
+            proptest::option::of(any::<u32>()),
+            proptest::option::of(any::<[u32; 2]>()),
+        ),
         any::<(bool, bool, u8, u16)>(),
         vec(target, 0..=MAX_TARGETS),
         vec(szone, 0..=MAX_SENSING_ZONES),
         vec(czone, 0..=MAX_COMM_ZONES),
     )
         .prop_map(
-            |(f, ws, (norm, cv, n_robots, max_iterations), t, s, c)| Config {
+            |(
+                f,
+                ws,
+                ((speed_norm, speed), accel, standoff),
+                (norm, cv, n_robots, max_iterations),
+                t,
+                s,
+                c,
+            )| Config {
                 dt_s: finite(f[0]),
-                u_max_mps: finite(f[1]),
+                limits: RobotLimits {
+                    speed: if speed_norm {
+                        SpeedLimit::Norm {
+                            v_max_mps: finite(speed),
+                        }
+                    } else {
+                        SpeedLimit::Box {
+                            u_max_mps: finite(speed),
+                        }
+                    },
+                    accel_mps2: accel.map(finite),
+                    standoff: standoff.map(|[d, e]| Standoff {
+                        distance_m: finite(d),
+                        eps: finite(e),
+                    }),
+                },
                 workspace: ws.map(|w| w.map(finite)),
                 w_trace: finite(f[2]),
                 w_control: finite(f[3]),

@@ -99,8 +99,10 @@ impl<F: Real> Solver<F> {
     }
 
     /// The start into the iterate: `warm` (non-finite entries as 0) pushed `push` of the box
-    /// width inside the box, blended toward zero (θ = 1, ¾, ½, 0) until every constraint is
-    /// ≥ 10⁻⁴; the blend with the largest smallest constraint. Returns that constraint value.
+    /// width inside the box, blended toward the rest command (θ = 1, ¾, ½, 0;
+    /// [`Problem::rest_command`]: 0, or the reported velocity under an acceleration bound)
+    /// until every constraint is ≥ 10⁻⁴; the blend with the largest smallest constraint.
+    /// Returns that constraint value.
     fn choose_start(&mut self, p: &Problem<F>, warm: &[F], push: F) -> Result<F, SolveError> {
         let n = p.n_vars();
         let inf = F::lit(f64::INFINITY);
@@ -118,7 +120,12 @@ impl<F: Real> Solver<F> {
                     .filter(|v| v.finite())
                     .unwrap_or(F::zero());
                 let inset = push * (bounds.hi[k] - bounds.lo[k]);
-                trial[k] = clamp(th * w, bounds.lo[k] + inset, bounds.hi[k] - inset);
+                let rest = p.rest_command(k);
+                trial[k] = clamp(
+                    rest + th * (w - rest),
+                    bounds.lo[k] + inset,
+                    bounds.hi[k] - inset,
+                );
             }
             let m = p.min_constraint(&trial[..n]);
             if !m.finite() && m != inf {
@@ -171,8 +178,9 @@ impl<F: Real> Solver<F> {
         }
     }
 
-    /// The solution at the iterate: its commands projected onto the box (a last safeguard),
-    /// f and the smallest constraint there. A non-finite command is the error `NonFinite`.
+    /// The solution at the iterate: its commands projected onto the box and the speed disc (a
+    /// last safeguard, [`Problem::project_command`]), f and the smallest constraint there. A
+    /// non-finite command is the error `NonFinite`.
     fn finish(
         &self,
         p: &Problem<F>,
@@ -187,8 +195,9 @@ impl<F: Real> Solver<F> {
             if !v.finite() {
                 return Err(SolveError::NonFinite);
             }
-            commands[k] = clamp(v, p.lower[k], p.upper[k]);
+            commands[k] = v;
         }
+        p.project_command(&mut commands[..n]);
         Ok(Solution {
             commands,
             status,
