@@ -79,10 +79,14 @@ impl MotionLimits {
     /// Today the mission has only the paper's formulation: the per-axis box of `u_max`, no
     /// acceleration bound, no standoff.
     pub fn of(s: &Scenario) -> MotionLimits {
+        let l = s.mission.limits();
         MotionLimits {
-            speed: SpeedBound::Box(s.mission.u_max),
-            accel: None,
-            standoff: None,
+            speed: match l.speed {
+                planner::model::SpeedLimit::Box(u) => SpeedBound::Box(u),
+                planner::model::SpeedLimit::Norm(v) => SpeedBound::Norm(v),
+            },
+            accel: l.accel,
+            standoff: l.standoff.map(|s| s.distance),
         }
     }
 }
@@ -511,7 +515,7 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_run_has_no_figures_and_the_paper_limits_come_from_u_max() {
+    fn an_empty_run_has_no_figures_and_the_limits_come_from_the_mission() {
         let m = MotionSummary::of_ticks(&[], DT, &paper(1.0));
         assert_eq!(m.robot_ticks, 0);
         assert!(m.turns_over_90_share.is_nan() && m.accel_p99_mps2.is_nan());
@@ -522,11 +526,14 @@ mod tests {
         assert_eq!(
             MotionLimits::of(&s),
             MotionLimits {
-                speed: SpeedBound::Box(s.mission.u_max),
-                accel: None,
+                speed: SpeedBound::Norm(1.0),
+                accel: Some(2.0),
                 standoff: None
             }
         );
+        let mut paper_s = s.clone();
+        paper_s.mission.formulation = crate::mission::Formulation::Paper;
+        assert_eq!(MotionLimits::of(&paper_s), paper(1.0));
         let json = serde_json::to_value(&m).unwrap();
         assert_eq!(json["limits"]["speed"]["kind"], "box");
         assert!(json["accel_within_limit_share"].is_null());
