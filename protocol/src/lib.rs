@@ -85,9 +85,9 @@ pub const MAX_ROBOTS: usize = 16;
 /// Most targets in a Config. At most 8: a TickInput carries one 8-bit target mask per robot.
 pub const MAX_TARGETS: usize = 8;
 /// Most sensing danger zones in a Config.
-pub const MAX_SENSING_ZONES: usize = 8;
+pub const MAX_SENSING_ZONES: usize = 4;
 /// Most communication danger zones in a Config.
-pub const MAX_COMM_ZONES: usize = 8;
+pub const MAX_COMM_ZONES: usize = 4;
 /// Most measurements in a TickInput: every robot measures every target.
 pub const MAX_MEASUREMENTS: usize = MAX_ROBOTS * MAX_TARGETS;
 /// Data bytes per Config chunk (the last chunk may be shorter).

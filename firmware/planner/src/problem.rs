@@ -35,21 +35,7 @@
 //! 1. its sensing zones l (eq. 11);
 //! 2. with a standoff, each target j: eq. 11's form with the target's predicted position
 //!    N(μ_j, A_j) as the centre and d_s as the radius, so `P(‖y_i − x_j‖ ≤ d_s) ≤ ε_s`
-//!    (Lemma 1 with the same tangent half-plane). Under an acceleration bound it is written as
-//!    a discrete-time control barrier function (Agrawal & Sreenath, RSS 2017): with
-//!    `h(y) = m_j(y) − d_s` the chance constraint's margin,
-//!
-//!    ```text
-//!    h(y_i) ≥ (1 − γ)·max(h(x_i), 0),    γ = min(1, a_max·dt / v_max)
-//!    ```
-//!
-//!    i.e. the zone's radius is `d_s + (1 − γ)·max(h(x_i), 0)`. The margin may shrink by at
-//!    most the fraction γ per tick, so a robot approaching a target slows down geometrically
-//!    instead of arriving at full speed where it cannot brake in time: from the speed v_max
-//!    the approach starts to slow where `γ·h/dt = v_max`, and each tick then asks for
-//!    `Δv ≤ γ·v_max = a_max·dt`, which the acceleration bound allows. Since the bound is
-//!    never below `h(y) ≥ 0`, a Solved tick still keeps the chance constraint. Without an
-//!    acceleration bound γ = 1: the plain chance constraint;
+//!    (Lemma 1 with the same tangent half-plane);
 //! 3. with the norm speed bound, `1 − ‖y_i − x_i‖²/(v_max·dt)² ≥ 0`, i.e. ‖u_i‖ ≤ v_max;
 //! 4. with an acceleration bound, `1 − ‖y_i − x_i − dt·u⁻_i‖²/(a_max·dt²)² ≥ 0`, i.e.
 //!    ‖u_i − u⁻_i‖ ≤ a_max·dt, with u⁻_i the velocity the robot reported;
@@ -58,6 +44,32 @@
 //!
 //! then the separations `‖y_i − y_j‖² − d_min² ≥ 0` for i < j. Neighbours are fixed from the
 //! current positions (`‖x_i − x_j‖ ≤ comm_range`).
+//!
+//! ## The barrier form (items 1 and 2, under an acceleration bound)
+//! A robot that may change its velocity by only a_max·dt per tick cannot stop at a zone's edge
+//! from full speed, so a one-step constraint alone lets it arrive where no command is feasible.
+//! Under an acceleration bound, the zone constraints are written as a discrete-time control
+//! barrier function (Agrawal & Sreenath, RSS 2017): with `h(y) = m(y) − r` the chance
+//! constraint's margin (r = the zone's radius, or d_s),
+//!
+//! ```text
+//! sensing zone:  h(y_i) ≥ (1 − γ)·max(h(x_i), 0)
+//! standoff:      h(y_i) ≥ (1 − γ)·h(x_i)
+//! γ = min(1, a_max·dt / v_max)
+//! ```
+//!
+//! i.e. the zone's radius grows by `(1 − γ)·max(h(x_i), 0)` (`(1 − γ)·h(x_i)`) for the tick
+//! ([`Problem::shaped_zone`]). The margin may shrink by at most the fraction γ per tick, so a
+//! robot approaching a zone slows down geometrically: from v_max the approach starts to slow
+//! where `γ·h/dt = v_max`, and each tick then asks for `Δv ≤ γ·v_max = a_max·dt`, which the
+//! acceleration bound allows. A sensing zone's bound is never below `h(y) ≥ 0`, so a Solved
+//! tick keeps eq. 11. The standoff's centre is an estimate that moves with every measurement,
+//! so its margin can be negative at the start of a tick; its bound then asks only that the
+//! violation shrink by the fraction γ, a recovery path the robot can fly, instead of a jump
+//! back across the edge that the acceleration bound forbids. The communication and separation
+//! constraints keep their one-step form (both robots of each brake; the fig3 runs measured no
+//! Infeasible tick from them). Without an acceleration bound γ = 1: the plain constraints.
+//!
 //!
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
 //! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
@@ -204,11 +216,12 @@ pub struct Problem<F: Real> {
     pub speed_norm: Option<F>,
     /// 1/(a_max·dt²)² of the acceleration bound in y (1/m²); `None` without one.
     pub accel_inv_r2: Option<F>,
-    /// The standoff on each target's predicted estimate, in target order (empty without a
-    /// standoff).
-    pub standoff: Vec<RiskZone<F>, MAX_TARGETS>,
-    /// 1 − γ of the barrier form of the chance, standoff and separation constraints under an
-    /// acceleration bound (module docs, "The barrier form"); 0 without one.
+    /// The standoff as a zone without its centre ([`RiskZone::standoff`]): each target's
+    /// constraint centres it on the target's predicted estimate ([`RiskZone::centred`]).
+    /// `None` without a standoff.
+    pub standoff: Option<RiskZone<F>>,
+    /// 1 − γ of the barrier form of the sensing-zone and standoff constraints under an
+    /// acceleration bound (module docs, "Constraints", item 2); 0 without one.
     pub barrier_keep: F,
 }
 
@@ -284,16 +297,13 @@ impl<F: Real> Problem<F> {
             speed_inv_r2: None,
             speed_norm: None,
             accel_inv_r2: None,
-            standoff: Vec::new(),
+            standoff: zones.standoff,
             barrier_keep: F::zero(),
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
-            // Capacity is MAX_TARGETS, so these pushes cannot fail.
+            // Capacity is MAX_TARGETS, so this push cannot fail.
             let _ = p.targets.push(*t);
-            if let Some(z) = &zones.standoff {
-                let _ = p.standoff.push(z.centred(t.mean, t.position_cov));
-            }
         }
         let dt = config.dt;
         if let SpeedLimit::Norm(v) = config.limits.speed {
@@ -370,16 +380,67 @@ impl<F: Real> Problem<F> {
         }
     }
 
-    /// Zone `z` (sensing or standoff) for a robot now at `x`, in the barrier form: its radius
-    /// grown by `(1 − γ)·max(h(x), 0)` (module docs, "The barrier form").
+    /// The disc bounds on a robot's next position: the norm speed bound, then the
+    /// acceleration bound, those that are set.
     #[inline(always)]
-    pub fn barrier_zone(&self, z: &RiskZone<F>, x: &Vector2<F>, recover: bool) -> RiskZone<F> {
+    fn n_discs(&self) -> usize {
+        usize::from(self.speed_inv_r2.is_some()) + usize::from(self.accel_inv_r2.is_some())
+    }
+
+    /// Disc `k` of robot `i` (see [`Self::n_discs`]): its id, centre and ρ = 1/R², so the
+    /// constraint is `1 − ρ·‖y_i − centre‖² ≥ 0`. Out of line (one copy for every visitor).
+    #[inline(never)]
+    fn disc(&self, i: usize, k: usize) -> (ConstraintId, Vector2<F>, F) {
+        let robot = index_u8(i);
+        let x = self.positions[i];
+        match (k, self.speed_inv_r2, self.accel_inv_r2) {
+            (0, Some(rho), _) => (ConstraintId::Speed { robot }, x, rho),
+            (_, _, Some(rho)) => (
+                ConstraintId::Accel { robot },
+                x + self.velocities[i] * self.dt,
+                rho,
+            ),
+            // Unreachable for k < n_discs(); a disc that always holds.
+            _ => (ConstraintId::Speed { robot }, x, F::zero()),
+        }
+    }
+
+    /// Zone `l` of robot `i`, now at `x`, as its constraint sees it, with the constraint's id:
+    /// a sensing zone (`l` < the number of sensing zones) or the standoff on target
+    /// `l − n_sensing`, centred on its predicted estimate; under an acceleration bound, in the
+    /// barrier form, its radius grown by `(1 − γ)·max(h(x), 0)`, or for the standoff by
+    /// `(1 − γ)·h(x)` (module docs, "Constraints", item 2). Out of line: the paper's
+    /// formulation never calls it, and its callers are every constraint visitor.
+    #[inline(never)]
+    fn shaped_zone(&self, i: usize, l: usize, x: &Vector2<F>) -> (RiskZone<F>, ConstraintId) {
+        let n_sensing = self.sensing.len();
+        let (z, id, recover) = match (l.checked_sub(n_sensing), &self.standoff) {
+            (Some(j), Some(s)) => {
+                let t = &self.targets[j];
+                let id = ConstraintId::Standoff {
+                    robot: index_u8(i),
+                    target: index_u8(j),
+                };
+                (s.centred(t.mean, t.position_cov), id, true)
+            }
+            _ => {
+                let id = ConstraintId::Sensing {
+                    robot: index_u8(i),
+                    zone: index_u8(l),
+                };
+                (self.sensing[l.min(n_sensing.saturating_sub(1))], id, false)
+            }
+        };
+        if !(self.barrier_keep > F::zero()) {
+            return (z, id);
+        }
         let h = z.term(x) - z.radius;
         let h = if recover { h } else { h.fmax(F::zero()) };
-        RiskZone {
+        let shaped = RiskZone {
             radius: z.radius + self.barrier_keep * h,
-            ..*z
-        }
+            ..z
+        };
+        (shaped, id)
     }
 
     /// Number of decision variables, 2·n_robots.
@@ -585,44 +646,37 @@ impl<F: Real> Problem<F> {
         let n = self.n_robots;
         let keep = self.barrier_keep;
         let barrier = keep > F::zero();
-        // The barrier's floor (1 − γ)·max(h(x), 0) of a constraint whose margin now is h(x).
-        let floor = |h: F| keep * h.fmax(F::zero());
+        let n_sensing = self.sensing.len();
+        let n_zones = n_sensing
+            + if self.standoff.is_some() {
+                self.targets.len()
+            } else {
+                0
+            };
         for i in 0..n {
             let y = ys[i];
             let x = self.positions[i];
-            for (l, z) in self.sensing.iter().enumerate() {
-                let z = &if barrier {
-                    self.barrier_zone(z, &x, false)
+            // The sensing zones then the standoffs, through one call of the visitor's
+            // `sensing` (one inlined copy of it per visitor, not two).
+            for l in 0..n_zones {
+                let shaped;
+                let (z, id) = if l < n_sensing && !barrier {
+                    let id = ConstraintId::Sensing {
+                        robot: index_u8(i),
+                        zone: index_u8(l),
+                    };
+                    (&self.sensing[l], id)
                 } else {
-                    *z
+                    shaped = self.shaped_zone(i, l, &x);
+                    (&shaped.0, shaped.1)
                 };
                 let term = v.term(z, &y);
-                let id = ConstraintId::Sensing {
-                    robot: index_u8(i),
-                    zone: index_u8(l),
-                };
                 v.sensing(id, i, z, &term);
             }
-            for (j, z) in self.standoff.iter().enumerate() {
-                let z = &if barrier {
-                    self.barrier_zone(z, &x, true)
-                } else {
-                    *z
-                };
-                let term = v.term(z, &y);
-                let id = ConstraintId::Standoff {
-                    robot: index_u8(i),
-                    target: index_u8(j),
-                };
-                v.sensing(id, i, z, &term);
-            }
-            if let Some(rho) = self.speed_inv_r2 {
-                let id = ConstraintId::Speed { robot: index_u8(i) };
-                v.disc(id, i, y - x, rho);
-            }
-            if let Some(rho) = self.accel_inv_r2 {
-                let id = ConstraintId::Accel { robot: index_u8(i) };
-                v.disc(id, i, y - x - self.velocities[i] * self.dt, rho);
+            // The speed and acceleration discs through one call of the visitor's `disc`.
+            for k in 0..self.n_discs() {
+                let (id, centre, rho) = self.disc(i, k);
+                v.disc(id, i, y - centre, rho);
             }
             if self.neighbours[i] == 0 {
                 continue;
@@ -630,7 +684,6 @@ impl<F: Real> Problem<F> {
             for (k, z) in self.comm.iter().enumerate() {
                 // m_k(y_i) once, shared by the robot's constraint with each neighbour.
                 let term = v.term(z, &y);
-                let now = if barrier { z.term(&x) } else { F::zero() };
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;
@@ -640,17 +693,10 @@ impl<F: Real> Problem<F> {
                         zone: index_u8(k),
                         neighbour: index_u8(j),
                     };
-                    let f = if barrier {
-                        let xj = self.positions[j];
-                        floor(now - z.delta * guarded_distance(&(x - xj)))
-                    } else {
-                        F::zero()
-                    };
-                    v.comm(id, i, j, z, &term, y - ys[j], f);
+                    v.comm(id, i, j, z, &term, y - ys[j]);
                 }
             }
         }
-        let d2 = self.min_separation * self.min_separation;
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
@@ -658,12 +704,7 @@ impl<F: Real> Problem<F> {
                     a: index_u8(a),
                     b: index_u8(b),
                 };
-                let f = if barrier {
-                    floor((self.positions[a] - self.positions[b]).norm_squared() - d2)
-                } else {
-                    F::zero()
-                };
-                v.separation(id, a, b, ya - ys[b], f);
+                v.separation(id, a, b, ya - ys[b]);
             }
         }
     }
@@ -685,14 +726,13 @@ impl<F: Real> Problem<F> {
                 _: &RiskZone<F>,
                 _: &(),
                 _: Vector2<F>,
-                _: F,
             ) {
                 self.0 += 1;
             }
             fn disc(&mut self, _: ConstraintId, _: usize, _: Vector2<F>, _: F) {
                 self.0 += 1;
             }
-            fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>, _: F) {
+            fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {
                 self.0 += 1;
             }
         }
@@ -702,7 +742,17 @@ impl<F: Real> Problem<F> {
     }
 
     /// Calls `f(id, value)` for every constraint, in the documented order.
-    pub fn for_each_constraint(&self, u: &[F], f: impl FnMut(ConstraintId, F)) {
+    #[inline(always)]
+    pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
+        self.for_each_constraint_value(u, &mut f);
+    }
+
+    /// [`Self::for_each_constraint`] through one out-of-line pass: the value passes (the
+    /// merit, the central multipliers, the smallest constraint) share one copy of the
+    /// enumeration instead of one inlined copy each (flash on the MCU: docs/PERFORMANCE.md),
+    /// for an indirect call per constraint.
+    #[inline(never)]
+    fn for_each_constraint_value(&self, u: &[F], f: &mut dyn FnMut(ConstraintId, F)) {
         let ys = self.next_positions(u);
         self.visit_constraints(
             &ys,
@@ -771,12 +821,6 @@ pub trait ConstraintVisitor<F: Real> {
     /// Eq. 11 for `robot` and `zone`, whose term at the robot's next position is `term`.
     fn sensing(&mut self, id: ConstraintId, robot: usize, zone: &RiskZone<F>, term: &Self::Term);
     /// Eq. 13 for `robot`, `zone` and `neighbour`; `w = y_robot − y_neighbour`.
-    /// `floor` is the barrier form's right-hand side (0 without it): the constraint is
-    /// `m_k(y_i) − δ₂·‖w‖ − floor ≥ 0`.
-    #[allow(
-        clippy::too_many_arguments,
-        reason = "the constraint's parts, all used"
-    )]
     fn comm(
         &mut self,
         id: ConstraintId,
@@ -785,12 +829,11 @@ pub trait ConstraintVisitor<F: Real> {
         zone: &RiskZone<F>,
         term: &Self::Term,
         w: Vector2<F>,
-        floor: F,
     );
     /// A disc bound on `robot`'s next position, `1 − ρ·‖w‖² ≥ 0`, `w = y_robot − c`.
     fn disc(&mut self, id: ConstraintId, robot: usize, w: Vector2<F>, rho: F);
-    /// The separation of robots `a < b`, `‖w‖² − d_min² − floor ≥ 0`; `w = y_a − y_b`.
-    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>, floor: F);
+    /// The separation of robots `a < b`; `w = y_a − y_b`.
+    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>);
 }
 
 /// ‖w‖ guarded so that coincident robots stay finite: √(‖w‖² + γ).
@@ -824,18 +867,17 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
         z: &RiskZone<F>,
         m: &F,
         w: Vector2<F>,
-        floor: F,
     ) {
-        (self.f)(id, *m - z.delta * guarded_distance(&w) - floor);
+        (self.f)(id, *m - z.delta * guarded_distance(&w));
     }
     #[inline(always)]
     fn disc(&mut self, id: ConstraintId, _: usize, w: Vector2<F>, rho: F) {
         (self.f)(id, F::one() - rho * w.norm_squared());
     }
     #[inline(always)]
-    fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>, floor: F) {
+    fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>) {
         let d2 = self.min_separation * self.min_separation;
-        (self.f)(id, w.norm_squared() - d2 - floor);
+        (self.f)(id, w.norm_squared() - d2);
     }
 }
 
@@ -936,7 +978,6 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         z: &RiskZone<F>,
         t: &Self::Term,
         w: Vector2<F>,
-        floor: F,
     ) {
         let zero = F::zero();
         let (m, g, h) = *t;
@@ -944,7 +985,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         let c = guarded_distance(&w);
         let gw = w / c;
         let d = z.delta;
-        let value = m - d * c - floor;
+        let value = m - d * c;
         let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
         if !HESS {
             self.gradient_only(id, value, [i, j], 2, grad);
@@ -997,11 +1038,11 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
     }
 
     #[inline(always)]
-    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>, floor: F) {
+    fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>) {
         let zero = F::zero();
         let two = F::lit(2.0);
         let d2 = self.min_separation * self.min_separation;
-        let value = w.norm_squared() - d2 - floor;
+        let value = w.norm_squared() - d2;
         let grad = [two * w.x, two * w.y, -two * w.x, -two * w.y];
         if !HESS {
             self.gradient_only(id, value, [a, b], 2, grad);

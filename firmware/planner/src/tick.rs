@@ -463,12 +463,11 @@ pub fn zone_reports<F: Real>(
             _: &RiskZone<F>,
             _: &(),
             w: Vector2<F>,
-            _: F,
         ) {
             self.c_star[i] = self.c_star[i].fmax(guarded_distance(&w));
         }
         fn disc(&mut self, _: ConstraintId, _: usize, _: Vector2<F>, _: F) {}
-        fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>, _: F) {}
+        fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {}
     }
     let ys = p.next_positions(u);
     let mut r = Reports {

@@ -160,7 +160,7 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
         speed_inv_r2: p.speed_inv_r2.map(c),
         speed_norm: p.speed_norm.map(c),
         accel_inv_r2: p.accel_inv_r2.map(c),
-        standoff: p.standoff.iter().map(zone32).collect(),
+        standoff: p.standoff.as_ref().map(zone32),
         barrier_keep: c(p.barrier_keep),
     }
 }
