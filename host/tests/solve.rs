@@ -29,14 +29,30 @@ fn the_example_is_solved_and_every_output_field_is_there() {
     assert_eq!(v["status"], "Solved");
     let commands = v["commands"].as_array().unwrap();
     assert_eq!(commands.len(), 4);
-    for c in commands {
-        for x in c.as_array().unwrap() {
-            assert!(x.as_f64().unwrap().abs() <= 1.0);
-        }
+    // The example's limits: ‖u‖ ≤ 1 m/s, ‖u − velocity‖ ≤ 2 m/s² · 0.1 s.
+    let velocities = [[0.5, 0.0], [0.0, 0.0], [0.0, -0.3], [0.2, 0.2]];
+    for (c, v0) in commands.iter().zip(velocities) {
+        let u: Vec<f64> = c
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert!(u[0].hypot(u[1]) <= 1.0, "{u:?}");
+        assert!(
+            (u[0] - v0[0]).hypot(u[1] - v0[1]) <= 0.2 + 1e-9,
+            "{u:?} from {v0:?}"
+        );
     }
-    // 4 robots × 1 sensing zone, 4 × 3 neighbours × 1 comm zone, 6 pairs.
+    // 4 robots × (1 sensing zone + speed + accel), 4 × 3 neighbours × 1 comm zone, 6 pairs.
     let constraints = v["constraints"].as_array().unwrap();
-    assert_eq!(constraints.len(), 4 + 12 + 6);
+    assert_eq!(constraints.len(), 4 * 3 + 12 + 6);
+    for kind in ["sensing", "speed", "accel", "comm", "separation"] {
+        assert!(
+            constraints.iter().any(|c| c["kind"] == kind),
+            "no {kind} constraint"
+        );
+    }
     assert!(constraints
         .iter()
         .all(|c| c["value"].as_f64().unwrap() >= -1e-9));

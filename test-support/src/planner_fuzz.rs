@@ -39,7 +39,14 @@ pub const MAX_TICKED_WORK: u64 = 20_000;
 /// robot × neighbour × communication zone, robot pairs).
 pub fn tick_work(w: &protocol::Config) -> u64 {
     let n = u64::from(w.n_robots);
-    let constraints = n * w.sensing_zones.len() as u64
+    let standoff = if w.limits.standoff.is_some() {
+        w.targets.len() as u64
+    } else {
+        0
+    };
+    let discs = u64::from(matches!(w.limits.speed, protocol::SpeedLimit::Norm { .. }))
+        + u64::from(w.limits.accel_mps2.is_some());
+    let constraints = n * (w.sensing_zones.len() as u64 + standoff + discs)
         + n * n.saturating_sub(1) * w.comm_zones.len() as u64
         + n * n.saturating_sub(1) / 2;
     u64::from(w.solver.max_iterations) * constraints.max(1)

@@ -66,9 +66,10 @@
 //! tick keeps eq. 11. The standoff's centre is an estimate that moves with every measurement,
 //! so its margin can be negative at the start of a tick; its bound then asks only that the
 //! violation shrink by the fraction γ, a recovery path the robot can fly, instead of a jump
-//! back across the edge that the acceleration bound forbids. The communication and separation
-//! constraints keep their one-step form (both robots of each brake; the fig3 runs measured no
-//! Infeasible tick from them). Without an acceleration bound γ = 1: the plain constraints.
+//! back across the edge that the acceleration bound forbids. Eq. 13 takes the sensing zones'
+//! form, `h(y_i, y_j) ≥ (1 − γ)·max(h(x_i, x_j), 0)` ([`Problem::comm_barrier`]: without it,
+//! 28 of the 300 fig3 ticks are Infeasible, with it none); the separations keep their one-step
+//! form. Without an acceleration bound γ = 1: the plain constraints.
 //!
 //!
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
@@ -405,6 +406,20 @@ impl<F: Real> Problem<F> {
         }
     }
 
+    /// Communication zone `z` for robot i's eq. 13 constraint with neighbour j in the barrier
+    /// form: its `radius` (0 otherwise) carries the floor `(1 − γ)·max(h(x), 0)`, with
+    /// `h(x) = m(x_i) − δ₂·‖x_i − x_j‖` at the current positions, which the constraint's value
+    /// subtracts. Out of line: only the barrier form calls it.
+    #[inline(never)]
+    fn comm_barrier(&self, z: &RiskZone<F>, i: usize, j: usize) -> RiskZone<F> {
+        let x = self.positions[i];
+        let h = z.term(&x) - z.delta * guarded_distance(&(x - self.positions[j]));
+        RiskZone {
+            radius: self.barrier_keep * h.fmax(F::zero()),
+            ..*z
+        }
+    }
+
     /// Zone `l` of robot `i`, now at `x`, as its constraint sees it, with the constraint's id:
     /// a sensing zone (`l` < the number of sensing zones) or the standoff on target
     /// `l − n_sensing`, centred on its predicted estimate; under an acceleration bound, in the
@@ -693,7 +708,12 @@ impl<F: Real> Problem<F> {
                         zone: index_u8(k),
                         neighbour: index_u8(j),
                     };
-                    v.comm(id, i, j, z, &term, y - ys[j]);
+                    if barrier {
+                        let z = &self.comm_barrier(z, i, j);
+                        v.comm(id, i, j, z, &term, y - ys[j]);
+                    } else {
+                        v.comm(id, i, j, z, &term, y - ys[j]);
+                    }
                 }
             }
         }
@@ -868,7 +888,7 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
         m: &F,
         w: Vector2<F>,
     ) {
-        (self.f)(id, *m - z.delta * guarded_distance(&w));
+        (self.f)(id, *m - z.delta * guarded_distance(&w) - z.radius);
     }
     #[inline(always)]
     fn disc(&mut self, id: ConstraintId, _: usize, w: Vector2<F>, rho: F) {
@@ -985,7 +1005,8 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
         let c = guarded_distance(&w);
         let gw = w / c;
         let d = z.delta;
-        let value = m - d * c;
+        // z.radius is 0, or the barrier form's floor (Problem::comm_barrier).
+        let value = m - d * c - z.radius;
         let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
         if !HESS {
             self.gradient_only(id, value, [i, j], 2, grad);

@@ -238,7 +238,8 @@ fn arb_config_bytes() -> impl Strategy<Value = Vec<u8>> {
                 fn resize<T: Copy, const N: usize>(v: &mut heapless::Vec<T, N>, n: usize) {
                     if let Some(&first) = v.first() {
                         v.truncate(n);
-                        while v.len() < n {
+                        // Up to the capacity: a list cannot be longer on the wire.
+                        while v.len() < n.min(N) {
                             let _ = v.push(first);
                         }
                     }
