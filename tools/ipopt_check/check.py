@@ -104,7 +104,9 @@ def generate(rng, wc_lo, wc_hi, extras):
         nc = int(rng.integers(0, 5))
         prob = {
             "dt": 0.1,
-            "u_max": float(rng.uniform(0.5, 2.0)),
+            # The paper's formulation: a per-axis box of half-width `speed`, nothing else.
+            "formulation": "paper",
+            "limits": {"speed": float(rng.uniform(0.5, 2.0))},
             "w_trace": 1.0,
             "w_control": float(10 ** rng.uniform(math.log10(wc_lo), math.log10(wc_hi))),
             "control": "norm",
@@ -177,7 +179,7 @@ class Model:
         m = len(prob["robots"])
         self.m = m
         dt = prob["dt"]
-        umax = prob["u_max"]
+        umax = prob["limits"]["speed"]
         x = np.asarray(prob["robots"], dtype=float)
         sen = dict(DEFAULT_SENSOR)
         sen.update(prob.get("sensor", {}))
