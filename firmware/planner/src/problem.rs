@@ -59,7 +59,7 @@
 //! ```
 //!
 //! i.e. the zone's radius grows by `(1 − γ)·max(h(x_i), 0)` (`(1 − γ)·h(x_i)`) for the tick
-//! ([`Problem::shaped_zone`]). The margin may shrink by at most the fraction γ per tick, so a
+//! (`Problem::shaped_zone`). The margin may shrink by at most the fraction γ per tick, so a
 //! robot approaching a zone slows down geometrically: from v_max the approach starts to slow
 //! where `γ·h/dt = v_max`, and each tick then asks for `Δv ≤ γ·v_max = a_max·dt`, which the
 //! acceleration bound allows. A sensing zone's bound is never below `h(y) ≥ 0`, so a Solved
@@ -67,7 +67,7 @@
 //! so its margin can be negative at the start of a tick; its bound then asks only that the
 //! violation shrink by the fraction γ, a recovery path the robot can fly, instead of a jump
 //! back across the edge that the acceleration bound forbids. Eq. 13 takes the sensing zones'
-//! form, `h(y_i, y_j) ≥ (1 − γ)·max(h(x_i, x_j), 0)` ([`Problem::comm_barrier`]: without it,
+//! form, `h(y_i, y_j) ≥ (1 − γ)·max(h(x_i, x_j), 0)` (`Problem::comm_barrier`: without it,
 //! 28 of the 300 fig3 ticks are Infeasible, with it none); the separations keep their one-step
 //! form. Without an acceleration bound γ = 1: the plain constraints.
 //!
