@@ -45,7 +45,7 @@
 //! then the separations `‖y_i − y_j‖² − d_min² ≥ 0` for i < j. Neighbours are fixed from the
 //! current positions (`‖x_i − x_j‖ ≤ comm_range`).
 //!
-//! ## The barrier form (items 1 and 2, under an acceleration bound)
+//! ## The barrier form (items 1, 2 and 5, under an acceleration bound)
 //! A robot that may change its velocity by only a_max·dt per tick cannot stop at a zone's edge
 //! from full speed, so a one-step constraint alone lets it arrive where no command is feasible.
 //! Under an acceleration bound, the zone constraints are written as a discrete-time control
@@ -222,7 +222,7 @@ pub struct Problem<F: Real> {
     /// `None` without a standoff.
     pub standoff: Option<RiskZone<F>>,
     /// 1 − γ of the barrier form of the sensing-zone and standoff constraints under an
-    /// acceleration bound (module docs, "Constraints", item 2); 0 without one.
+    /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
 }
 
@@ -424,7 +424,7 @@ impl<F: Real> Problem<F> {
     /// a sensing zone (`l` < the number of sensing zones) or the standoff on target
     /// `l − n_sensing`, centred on its predicted estimate; under an acceleration bound, in the
     /// barrier form, its radius grown by `(1 − γ)·max(h(x), 0)`, or for the standoff by
-    /// `(1 − γ)·h(x)` (module docs, "Constraints", item 2). Out of line: the paper's
+    /// `(1 − γ)·h(x)` (module docs, "The barrier form"). Out of line: the paper's
     /// formulation never calls it, and its callers are every constraint visitor.
     #[inline(never)]
     fn shaped_zone(&self, i: usize, l: usize, x: &Vector2<F>) -> (RiskZone<F>, ConstraintId) {

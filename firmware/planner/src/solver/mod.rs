@@ -80,7 +80,7 @@
 //! box, with μ₀ = `mu_init` = 10⁻¹ and central multipliers. [`Solver::solve_warm`] (each tick
 //! after the first) also reuses the previous tick's multipliers when the constraint layout is
 //! unchanged and the previous solve ended `Solved`, with μ₀ = `mu_warm` = 10⁻³ and a push of
-//! 10⁻⁵. The start is blended toward zero (θ = 1, ¾, ½, 0) until every constraint is ≥ 10⁻⁴.
+//! 10⁻⁵. The start is blended toward the rest command (0, or the reported velocity under an acceleration bound; θ = 1, ¾, ½, 0) until every constraint is ≥ 10⁻⁴.
 //! If no blend is strictly feasible, `Phase::Feasibility` solves
 //! `min s + ρ/2·‖u − u₀‖²  s.t. g_k(u) + s ≥ 0, u ∈ box` (ρ = 10⁻³) with the same machinery
 //! from `s = 1 − min_k g_k`, and stops as soon as `s ≤ −10⁻⁴` (a strictly feasible point: on
