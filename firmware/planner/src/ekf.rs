@@ -10,16 +10,61 @@
 //! so `q` is the process noise added per tick of the configured period `dt`.
 //!
 //! Update with one range–bearing measurement `z = [ρ, β]` from a robot at `r`: the
-//! measurement function, Jacobian and information come from [`crate::measurement`], so the
-//! filter and the planning objective use the same sensor model. The bearing innovation is
-//! wrapped to (−π, π]. The covariance update is Joseph's form,
+//! measurement function h, its Jacobian H and the noise R(d) come from [`crate::measurement`],
+//! so the filter and the planning objective use the same sensor model. The bearing innovation
+//! is wrapped to (−π, π].
+//!
+//! # The iterated update (Gauss–Newton on the posterior)
+//! The paper says "EKF"; its one-shot update linearises h once, at the prior mean x̂. That
+//! fails where the planner takes its robots: a robot a few centimetres from the true target
+//! but tens of centimetres from x̂ sees a bearing up to π away from the predicted one, and the
+//! linear step (a straight tangential move standing in for a rotation about the robot) lands
+//! farther from the robot each update while P shrinks as if the model held. Over fig3 seeds
+//! 0–19 (paper formulation) the error was then 5.3× the trace and 22 % of target-ticks were
+//! beyond the 99 % NEES bound (docs/EXPERIMENTS.md, "A consistent estimate").
+//!
+//! The update here is the iterated EKF: Gauss–Newton steps on the MAP cost
 //!
 //! ```text
-//! K = P Hᵀ (H P Hᵀ + R)⁻¹,    P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ,
+//! J(x) = (x − x̂)ᵀ P⁻¹ (x − x̂) + (z − h(x))ᵀ R⁻¹ (z − h(x)),
+//! ```
+//!
+//! each linearised at the last iterate xᵢ (x₀ = x̂), with Hᵢ = H(xᵢ) and Rᵢ = R(d(xᵢ)):
+//!
+//! ```text
+//! Kᵢ   = P Hᵢᵀ (Hᵢ P Hᵢᵀ + Rᵢ)⁻¹
+//! xᵢ₊₁ = x̂ + Kᵢ (z − h(xᵢ) − Hᵢ (x̂ − xᵢ))
+//! ```
+//!
+//! (the residual z − h(xᵢ) wrapped in its bearing). One step is the EKF; the fixed point is a
+//! stationary point of J (with R frozen at it).
+//!
+//! The bearing's noise is widened by the target's radial uncertainty about the robot. The
+//! bearing fixes the target's offset across the line of sight to d_true·δβ, where d_true is
+//! the true distance, not the linearisation's d. With the radial variance σ_a² of the target
+//! about the robot, E[d_true²] = d² + σ_a², so the bearing variance that covers the offset is
+//!
+//! ```text
+//! R_β = (1 + σ_a²/d²) / b(d),    σ_a² = (1/(nᵀ P n) + a(d))⁻¹,   n = (x − r)/d,
+//! ```
+//!
+//! σ_a² being the prior's radial variance combined with the range's information a(d). Far
+//! from the target (σ_a ≪ d) this is the paper's R; within a few σ it keeps the bearing from
+//! claiming a precision that only holds at the linearisation's distance. The steps stop once the position moves less
+//! than [`UPDATE_STEP_TOL`], after at most [`UPDATE_ITERATIONS`]. The covariance is then
+//! Joseph's form at the last linearisation,
+//!
+//! ```text
+//! P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ,
 //! ```
 //!
 //! which stays symmetric positive semi-definite under rounding; the result is symmetrised.
 //! No measurement means a prediction-only step.
+//!
+//! Measured (20 seeds each, from tick 20): on fig3 (paper formulation) the mean squared error
+//! over the trace goes from 5.3 to 0.58 and the share beyond the 99 % bound from 22 % to
+//! 0.02 %; the test
+//! `update_is_consistent_a_few_centimetres_from_the_target` replays the failing geometry.
 
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2, Vector4};
 
@@ -76,9 +121,9 @@ impl<F: Real> TargetFilter<F> {
         }
     }
 
-    /// Applies one range–bearing measurement from a robot at `robot`. Returns `false` (and
-    /// leaves the estimate unchanged) if the innovation covariance is singular or the result
-    /// would not be finite.
+    /// Applies one range–bearing measurement from a robot at `robot`, by the iterated update
+    /// of the module docs. Returns `false` (and leaves the estimate unchanged) if an
+    /// innovation covariance is singular or the result would not be finite.
     pub fn update(
         &mut self,
         sensor: &SensorModel<F>,
@@ -86,7 +131,57 @@ impl<F: Real> TargetFilter<F> {
         range: F,
         bearing: F,
     ) -> bool {
-        let target = self.position();
+        self.update_iterated(sensor, robot, range, bearing, UPDATE_ITERATIONS)
+    }
+
+    /// [`TargetFilter::update`] with at most `iterations` Gauss–Newton steps (1: the EKF).
+    fn update_iterated(
+        &mut self,
+        sensor: &SensorModel<F>,
+        robot: &Vector2<F>,
+        range: F,
+        bearing: F,
+        iterations: usize,
+    ) -> bool {
+        let tol2 = F::lit(UPDATE_STEP_TOL * UPDATE_STEP_TOL);
+        let mut x = self.mean;
+        let mut last = None;
+        for _ in 0..iterations {
+            let Some(step) = self.linearised_at(sensor, robot, range, bearing, &x) else {
+                return false;
+            };
+            let (dx, dy) = (step.mean[0] - x[0], step.mean[1] - x[1]);
+            let moved = dx * dx + dy * dy;
+            x = step.mean;
+            last = Some(step);
+            if !(moved > tol2) {
+                break;
+            }
+        }
+        let Some(step) = last else {
+            return false;
+        };
+        let ikh = Matrix4::identity() - step.gain * step.h;
+        let cov = ikh * self.cov * ikh.transpose() + step.gain * step.r * step.gain.transpose();
+        if !(x.iter().all(|v| v.finite()) && cov.iter().all(|v| v.finite())) {
+            return false;
+        }
+        self.mean = x;
+        self.cov = cov.symmetric_part();
+        true
+    }
+
+    /// One Gauss–Newton step of the update, linearised at `x`: the Jacobian H and the noise
+    /// R at x's position, and the new mean `x̂ + K (z − h(x) − H (x̂ − x))`.
+    fn linearised_at(
+        &self,
+        sensor: &SensorModel<F>,
+        robot: &Vector2<F>,
+        range: F,
+        bearing: F,
+        x: &Vector4<F>,
+    ) -> Option<LinearisedStep<F>> {
+        let target = Vector2::new(x[0], x[1]);
         let p = robot - target;
         let (hr, hb) = jacobian(&p);
         let mut h = Matrix2x4::zeros();
@@ -96,25 +191,40 @@ impl<F: Real> TargetFilter<F> {
         h[(1, 1)] = hb.y;
         let d = (p.norm_squared() + F::lit(GEOMETRY_EPS)).root();
         let (a, b) = information(sensor, d);
-        let r = Matrix2::new(F::one() / a, F::zero(), F::zero(), F::one() / b);
+        // The radial variance of the target about the robot, the range's information
+        // included: σ_a² = (1/(nᵀPn) + a)⁻¹, n = (x − r)/d.
+        let radial_prior = hr.dot(&(self.position_cov() * hr));
+        let radial = radial_prior / (F::one() + a * radial_prior);
+        let r = Matrix2::new(
+            F::one() / a,
+            F::zero(),
+            F::zero(),
+            (F::one() + radial / (d * d)) / b,
+        );
         let zhat = predict(robot, &target);
         let innovation = Vector2::new(range - zhat.x, wrap_angle(bearing - zhat.y));
         let pht: Matrix4x2<F> = self.cov * h.transpose();
-        let s = h * pht + r;
-        let Some(s_inv) = inverse2(&s) else {
-            return false;
-        };
-        let k = pht * s_inv;
-        let ikh = Matrix4::identity() - k * h;
-        let cov = ikh * self.cov * ikh.transpose() + k * r * k.transpose();
-        let mean = self.mean + k * innovation;
-        if !(mean.iter().all(|v| v.finite()) && cov.iter().all(|v| v.finite())) {
-            return false;
-        }
-        self.mean = mean;
-        self.cov = cov.symmetric_part();
-        true
+        let s_inv = inverse2(&(h * pht + r))?;
+        let gain = pht * s_inv;
+        let mean = self.mean + gain * (innovation + h * (x - self.mean));
+        mean.iter()
+            .all(|v| v.finite())
+            .then_some(LinearisedStep { mean, gain, h, r })
     }
+}
+
+/// The most Gauss–Newton steps of one update (the iterated EKF; module docs).
+pub const UPDATE_ITERATIONS: usize = 8;
+/// The steps stop once the position estimate moves less than this (m).
+pub const UPDATE_STEP_TOL: f64 = 1e-4;
+
+/// One linearisation of the update: the mean it gives, and the gain, Jacobian and noise
+/// the covariance update uses.
+struct LinearisedStep<F: Real> {
+    mean: Vector4<F>,
+    gain: Matrix4x2<F>,
+    h: Matrix2x4<F>,
+    r: Matrix2<F>,
 }
 
 #[cfg(test)]
@@ -212,6 +322,85 @@ mod tests {
             (vel - Vector2::new(0.5, 0.2)).norm() < 0.1,
             "velocity {vel:?}"
         );
+    }
+
+    /// Squared Mahalanobis distance of the position estimate from the truth.
+    fn position_nees(f: &TargetFilter<f64>, truth: &Vector2<f64>) -> f64 {
+        let e = f.position() - truth;
+        let info = f.position_cov().try_inverse().expect("SPD");
+        (e.transpose() * info * e)[0]
+    }
+
+    /// Monte Carlo of `updates` updates in a row from one robot at `distance` (m, uniform)
+    /// from the true target, the prior consistent (σ uniform in `sigma`, the mean drawn from
+    /// it), the range clamped at 0 as the world draws it: (share of draws beyond χ²₂'s 99 %
+    /// point, mean position NEES / 2).
+    fn nees_after_updates(
+        distance: core::ops::Range<f64>,
+        sigma: core::ops::Range<f64>,
+        updates: usize,
+        iterations: usize,
+    ) -> (f64, f64) {
+        let s = sensor();
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let (mut beyond, mut sum, n) = (0usize, 0.0, 4000usize);
+        for _ in 0..n {
+            let truth = Vector2::new(1.0, -2.0);
+            let sd: f64 = rng.random_range(sigma.clone());
+            let angle: f64 = rng.random_range(0.0..core::f64::consts::TAU);
+            let robot =
+                truth + Vector2::new(angle.cos(), angle.sin()) * rng.random_range(distance.clone());
+            let mut cov = Matrix4::identity() * 0.01;
+            cov[(0, 0)] = sd * sd;
+            cov[(1, 1)] = sd * sd;
+            let offset = Vector2::new(normal.sample(&mut rng), normal.sample(&mut rng)) * sd;
+            let mut f = TargetFilter {
+                mean: Vector4::new(truth.x + offset.x, truth.y + offset.y, 0.0, 0.0),
+                cov,
+            };
+            for _ in 0..updates {
+                let z = predict(&robot, &truth);
+                let d = ((robot - truth).norm_squared() + GEOMETRY_EPS).sqrt();
+                let (a, b) = information(&s, d);
+                let range = (z.x + normal.sample(&mut rng) / a.sqrt()).max(0.0);
+                let bearing = z.y + normal.sample(&mut rng) / b.sqrt();
+                assert!(f.update_iterated(&s, &robot, range, bearing, iterations));
+            }
+            let e = position_nees(&f, &truth);
+            sum += e;
+            beyond += usize::from(e > 9.21);
+        }
+        (beyond as f64 / n as f64, sum / n as f64 / 2.0)
+    }
+
+    /// The geometry that broke the one-shot EKF (issue #12, fig3 seed 3): a robot 2–5 cm from
+    /// the true target with a prior of σ 0.1–0.2 m, so the estimate is typically 10–30 cm away
+    /// and the predicted bearing can be off by up to π; five updates from there. The one-shot
+    /// EKF ends with 66 % of the draws beyond the 99 % bound and a mean NEES 17× its
+    /// expectation; the iterated update with 10 % and 1.6×. (The rest of the 10 % is the range
+    /// clamped at 0 and the posterior's non-Gaussian wedge; in closed loop, where the robots
+    /// move, 0.02 % of target-ticks are beyond: docs/EXPERIMENTS.md.) A robot 1–3 m away
+    /// sees both consistent.
+    #[test]
+    fn update_is_consistent_a_few_centimetres_from_the_target() {
+        let (beyond_ekf, ratio_ekf) = nees_after_updates(0.02..0.05, 0.1..0.2, 5, 1);
+        assert!(
+            beyond_ekf > 0.5 && ratio_ekf > 10.0,
+            "the one-shot EKF is inconsistent here: {beyond_ekf} beyond, NEES/2 {ratio_ekf}"
+        );
+        let (beyond, ratio) = nees_after_updates(0.02..0.05, 0.1..0.2, 5, UPDATE_ITERATIONS);
+        assert!(
+            beyond < 0.15 && (0.5..=2.0).contains(&ratio),
+            "iterated, a few cm away: {beyond} beyond the 99 % bound, NEES/2 {ratio}"
+        );
+        for iterations in [1, UPDATE_ITERATIONS] {
+            let (beyond, ratio) = nees_after_updates(1.0..3.0, 0.1..0.5, 5, iterations);
+            assert!(
+                beyond <= 0.02 && (0.5..=2.0).contains(&ratio),
+                "{iterations} iterations, 1–3 m away: {beyond} beyond, NEES/2 {ratio}"
+            );
+        }
     }
 
     #[test]

@@ -25,6 +25,9 @@ pub struct RunMetrics {
     pub rmse_m: f64,
     /// The share of target-ticks whose squared error is beyond 9.21 × the trace (99 % bound).
     pub share_beyond_99: f64,
+    /// The estimate's mean squared error over the mean trace, from tick 20: about 1 for a
+    /// consistent filter ([`crate::report::output::TrackingSummary`]).
+    pub mse_over_trace: f64,
     /// The least distance of any robot to any zone's mean μ over the run (m).
     pub min_distance_to_zone_mean_m: f64,
     /// The mean over ticks of the least robot-to-zone-mean distance that tick (m).
@@ -148,6 +151,7 @@ impl RunMetrics {
             mean_trace: summary.mean_trace,
             rmse_m: summary.tracking.rmse_m,
             share_beyond_99: summary.tracking.share_beyond_99,
+            mse_over_trace: summary.tracking.mse_over_trace,
             min_distance_to_zone_mean_m: per_tick_min.iter().copied().fold(f64::INFINITY, f64::min),
             mean_distance_to_zone_mean_m: if n == 0 {
                 f64::NAN

@@ -109,6 +109,8 @@ pub struct VariantSummary {
     pub rmse_m: Interval,
     /// The share of target-ticks beyond the 99 % bound (e² > 9.21·trace).
     pub share_beyond_99: Interval,
+    /// A run's mean squared error over its mean trace (about 1 for a consistent filter).
+    pub mse_over_trace: Interval,
     /// The fraction of ticks with a robot inside a true sensing disc.
     pub in_zone_fraction: Interval,
     /// The fraction of ticks with a robot jammed.
@@ -273,6 +275,7 @@ pub fn sweep(
                 mean_trace: Interval::of(&col(&|m| m.mean_trace)),
                 rmse_m: Interval::of(&col(&|m| m.rmse_m)),
                 share_beyond_99: Interval::of(&col(&|m| m.share_beyond_99)),
+                mse_over_trace: Interval::of(&col(&|m| m.mse_over_trace)),
                 in_zone_fraction: Interval::of(&col(&in_zone)),
                 jammed_fraction: Interval::of(&col(&jammed)),
                 min_distance_to_zone_mean_m: Interval::of(&col(&|m| m.min_distance_to_zone_mean_m)),
@@ -330,8 +333,8 @@ impl SweepResult {
         };
         let mut t = format!(
             "Sweep of {}: {} seeds ({}..{}) × {} ticks per planner; mean ± 95 % CI.\n\n\
-             | planner | mean trace (m²) | RMSE (m) | beyond 99 % | in-zone fraction | jammed fraction | min distance to zone mean (m) | max exact risk / bound (Solved) | solver status | failed runs |\n\
-             |---|---|---|---|---|---|---|---|---|---|\n",
+             | planner | mean trace (m²) | RMSE (m) | MSE / trace | beyond 99 % | in-zone fraction | jammed fraction | min distance to zone mean (m) | max exact risk / bound (Solved) | solver status | failed runs |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|\n",
             self.scenario,
             self.runs,
             self.first_seed,
@@ -341,10 +344,11 @@ impl SweepResult {
         for v in &self.variants {
             let status: Vec<String> = v.status.iter().map(|(k, n)| format!("{k} {n}")).collect();
             t += &format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {:.3} | {} | {} |\n",
                 v.planner,
                 ci(&v.mean_trace, 4),
                 ci(&v.rmse_m, 3),
+                ci(&v.mse_over_trace, 2),
                 ci(&v.share_beyond_99, 4),
                 ci(&v.in_zone_fraction, 4),
                 ci(&v.jammed_fraction, 4),
