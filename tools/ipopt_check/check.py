@@ -5,6 +5,7 @@ The CasADi model below is written from README.md and the formulas in the planner
 docs, not from the Rust code. See README.md in this directory.
 """
 import argparse
+import collections
 import json
 import math
 import os
@@ -20,6 +21,7 @@ SIDE = 12.0  # positions in [0, SIDE]^2
 MARGIN0 = 0.02  # every constraint at u = 0 must be >= this
 REL_TOL = 1e-6  # objective agreement
 CON_TOL = 1e-9  # constraint value agreement / feasibility
+ACTIVE_TOL = 1e-6  # a constraint below this at IPOPT's best point is active
 DEFAULT_SENSOR = dict(range_peak=15.0, range_shape=0.2, bearing_peak=15.0, bearing_shape=0.2)
 
 
@@ -96,46 +98,60 @@ def propose(rng, i, pos, prob):
     return rng.uniform(0, SIDE, size=2)
 
 
+def base_problem(rng, wc_lo, wc_hi, max_robots=16):
+    """Everything but the robots: (number of robots, the problem without them)."""
+    m = int(rng.integers(2, max_robots + 1))
+    nt = int(rng.integers(1, 9))
+    ns = int(rng.integers(0, 5))
+    nc = int(rng.integers(0, 5))
+    prob = {
+        "dt": 0.1,
+        # The paper's formulation: a per-axis box of half-width `speed`, nothing else.
+        "formulation": "paper",
+        "limits": {"speed": float(rng.uniform(0.5, 2.0))},
+        "w_trace": 1.0,
+        "w_control": float(10 ** rng.uniform(math.log10(wc_lo), math.log10(wc_hi))),
+        "control": "norm",
+        "process_noise": float(rng.uniform(0.0, 0.05)),
+        "targets": [
+            {"mean": [float(v) for v in rng.uniform(0, SIDE, 2)], "cov": rand_spd(rng, 0.02, 2.0)}
+            for _ in range(nt)
+        ],
+        "sensing_zones": [
+            {
+                "mean": [float(v) for v in rng.uniform(0, SIDE, 2)],
+                "cov": rand_spd(rng, 0.01, 0.5),
+                "radius": float(rng.uniform(0.3, 1.5)),
+                "eps": float(rng.uniform(0.02, 0.45)),
+            }
+            for _ in range(ns)
+        ],
+        "comm_zones": [
+            {
+                "mean": [float(v) for v in rng.uniform(0, SIDE, 2)],
+                "cov": rand_spd(rng, 0.01, 0.5),
+                "delta": float(rng.uniform(0.2, 1.5)),
+                "eps": float(rng.uniform(0.55, 0.98)),
+            }
+            for _ in range(nc)
+        ],
+        "comm_range": float(rng.uniform(2.0, 8.0)),
+        "min_separation": float(rng.uniform(0.1, 0.5)),
+    }
+    return m, prob
+
+
+def add_workspace(rng, prob, pts):
+    """A workspace box around the points `pts`, tight enough to be active sometimes."""
+    p = np.asarray(pts)
+    lo = p.min(axis=0) - rng.uniform(0.005, 0.3, 2)
+    hi = p.max(axis=0) + rng.uniform(0.005, 0.3, 2)
+    prob["workspace"] = {"min": [float(v) for v in lo], "max": [float(v) for v in hi]}
+
+
 def generate(rng, wc_lo, wc_hi, extras):
     while True:
-        m = int(rng.integers(2, 17))
-        nt = int(rng.integers(1, 9))
-        ns = int(rng.integers(0, 5))
-        nc = int(rng.integers(0, 5))
-        prob = {
-            "dt": 0.1,
-            # The paper's formulation: a per-axis box of half-width `speed`, nothing else.
-            "formulation": "paper",
-            "limits": {"speed": float(rng.uniform(0.5, 2.0))},
-            "w_trace": 1.0,
-            "w_control": float(10 ** rng.uniform(math.log10(wc_lo), math.log10(wc_hi))),
-            "control": "norm",
-            "process_noise": float(rng.uniform(0.0, 0.05)),
-            "targets": [
-                {"mean": [float(v) for v in rng.uniform(0, SIDE, 2)], "cov": rand_spd(rng, 0.02, 2.0)}
-                for _ in range(nt)
-            ],
-            "sensing_zones": [
-                {
-                    "mean": [float(v) for v in rng.uniform(0, SIDE, 2)],
-                    "cov": rand_spd(rng, 0.01, 0.5),
-                    "radius": float(rng.uniform(0.3, 1.5)),
-                    "eps": float(rng.uniform(0.02, 0.45)),
-                }
-                for _ in range(ns)
-            ],
-            "comm_zones": [
-                {
-                    "mean": [float(v) for v in rng.uniform(0, SIDE, 2)],
-                    "cov": rand_spd(rng, 0.01, 0.5),
-                    "delta": float(rng.uniform(0.2, 1.5)),
-                    "eps": float(rng.uniform(0.55, 0.98)),
-                }
-                for _ in range(nc)
-            ],
-            "comm_range": float(rng.uniform(2.0, 8.0)),
-            "min_separation": float(rng.uniform(0.1, 0.5)),
-        }
+        m, prob = base_problem(rng, wc_lo, wc_hi)
         if extras:
             if rng.uniform() < 0.25:
                 prob["control"] = "squared"
@@ -155,11 +171,7 @@ def generate(rng, wc_lo, wc_hi, extras):
         prob["robots"] = pos
         if extras:
             if rng.uniform() < 0.25:
-                # a workspace box around the team, tight enough to be active sometimes
-                p = np.asarray(pos)
-                lo = p.min(axis=0) - rng.uniform(0.005, 0.3, 2)
-                hi = p.max(axis=0) + rng.uniform(0.005, 0.3, 2)
-                prob["workspace"] = {"min": [float(v) for v in lo], "max": [float(v) for v in hi]}
+                add_workspace(rng, prob, pos)
             if rng.uniform() < 0.2:
                 ok = [bool(rng.uniform() < 0.7) for _ in range(m)]
                 prob["sensor_ok"] = ok
@@ -168,6 +180,209 @@ def generate(rng, wc_lo, wc_hi, extras):
         if len(g0) and g0.min() < MARGIN0:
             continue  # the sequential check missed something: reject
         return prob
+
+
+# ------------------------------------------------------------------ the robot-limits family
+def random_limits(rng):
+    """The flyable formulation's limits, each part randomised: the norm speed bound (75 %) or
+    the box, an acceleration bound (80 %), a standoff (70 %). Every field is written out."""
+    lim = {
+        "speed": float(rng.uniform(0.5, 2.0)),
+        "speed_bound": "norm" if rng.uniform() < 0.75 else "box",
+        "accel": float(rng.uniform(0.5, 5.0)) if rng.uniform() < 0.8 else "none",
+        "standoff": float(rng.uniform(0.3, 1.5)) if rng.uniform() < 0.7 else "none",
+        "standoff_eps": float(rng.uniform(0.02, 0.3)),
+    }
+    return lim
+
+
+def propose_velocity(rng, lim):
+    """A reported velocity inside the speed bound: 35 % near its edge (0.85-0.97 of it), so
+    that the acceleration disc around it reaches past the speed bound."""
+    v = lim["speed"]
+    near = rng.uniform() < 0.35
+    if lim["bound"] == "norm":
+        th = rng.uniform(0, 2 * math.pi)
+        r = v * (rng.uniform(0.85, 0.97) if near else rng.uniform(0.0, 0.85))
+        return np.array([r * math.cos(th), r * math.sin(th)])
+    u = rng.uniform(-0.97 * v, 0.97 * v, 2)
+    if near:
+        k = int(rng.integers(2))
+        u[k] = rng.choice([-1.0, 1.0]) * v * rng.uniform(0.85, 0.97)
+    return u
+
+
+def standoff_zones(prob, lim):
+    """(mean, cov, c, d_s) of each target's standoff: centred on N(mu_j, cov_j + q*I)."""
+    if lim["standoff"] is None:
+        return []
+    q = prob.get("process_noise", 0.0)
+    cs = c_sense(lim["standoff_eps"])
+    return [(t["mean"], (np.asarray(t["cov"]) + q * np.eye(2)).tolist(), cs, lim["standoff"])
+            for t in prob["targets"]]
+
+
+def robot_ok_limits(x, v, i, pos, vel, prob, lim, keep):
+    """Robot i at x reporting v: are all constraints that involve it and robots < i satisfied
+    by >= MARGIN0 at the solver's rest command (v under an acceleration bound, else 0), in the
+    barrier form when there is one?"""
+    dt = prob["dt"]
+    rest = (lambda w: np.asarray(w)) if lim["accel"] is not None else (lambda w: np.zeros(2))
+    xi = np.asarray(x)
+    yi = xi + dt * rest(v)
+    if lim["bound"] == "norm" and 1 - (rest(v) @ rest(v)) / lim["speed"] ** 2 < MARGIN0:
+        return False
+    if np.any(np.abs(rest(v)) > 0.97 * lim["speed"]):
+        return False
+    for z in prob["sensing_zones"]:
+        cz = c_sense(z["eps"])
+        hx = zone_term(xi, z["mean"], z["cov"], cz) - z["radius"]
+        if zone_term(yi, z["mean"], z["cov"], cz) - z["radius"] - keep * max(hx, 0.0) < MARGIN0:
+            return False
+    for mean, cov, cs, ds in standoff_zones(prob, lim):
+        hx = zone_term(xi, mean, cov, cs) - ds
+        if zone_term(yi, mean, cov, cs) - ds - keep * hx < MARGIN0:
+            return False
+    cr2 = prob["comm_range"] ** 2
+    dmin = prob["min_separation"]
+    for j in range(i):
+        xj = np.asarray(pos[j])
+        yj = xj + dt * rest(vel[j])
+        if float((yi - yj) @ (yi - yj)) - dmin * dmin < MARGIN0:
+            return False
+        dx = math.sqrt(float((xi - xj) @ (xi - xj)))
+        if dx * dx <= cr2:
+            dy = math.sqrt(float((yi - yj) @ (yi - yj)))
+            for z in prob["comm_zones"]:
+                cz = c_comm(z["eps"])
+                for (pa, qa) in ((xi, yi), (xj, yj)):
+                    hx = zone_term(pa, z["mean"], z["cov"], cz) - z["delta"] * dx
+                    hy = zone_term(qa, z["mean"], z["cov"], cz) - z["delta"] * dy
+                    if hy - keep * max(hx, 0.0) < MARGIN0:
+                        return False
+    return True
+
+
+def propose_limits(rng, i, pos, prob, lim):
+    """A candidate (position, velocity): as `propose`, or (30 % with a standoff) just outside
+    a target's standoff, or, under an acceleration bound, a little inside it moving away (the
+    barrier form's recovery path)."""
+    so = standoff_zones(prob, lim)
+    v = propose_velocity(rng, lim)
+    if so and rng.uniform() < 0.3:
+        mean, cov, cs, ds = so[rng.integers(len(so))]
+        th = rng.uniform(0, 2 * math.pi)
+        a = np.array([math.cos(th), math.sin(th)])
+        sig = math.sqrt(a @ np.asarray(cov) @ a)
+        if lim["accel"] is not None and rng.uniform() < 0.25:
+            dist = ds + cs * sig - rng.uniform(0.0, 0.1)
+            v = -a * lim["speed"] * rng.uniform(0.6, 0.95) / (1.0 if lim["bound"] == "norm"
+                                                             else max(abs(a[0]), abs(a[1])))
+        else:
+            dist = ds + cs * sig + rng.uniform(MARGIN0, 0.4)
+        return np.asarray(mean) - dist * a, v
+    return propose(rng, i, pos, prob), v
+
+
+def generate_limits(rng, wc_lo, wc_hi):
+    """An instance of the robot-limits family (README, "The robot limits"): the flyable
+    formulation with random limits, reported velocities, and the rest command feasible by
+    >= MARGIN0 (as u = 0 is for the paper's instances)."""
+    while True:
+        m, prob = base_problem(rng, wc_lo, wc_hi, max_robots=12)
+        lim_file = random_limits(rng)
+        prob["formulation"] = "flyable"
+        prob["limits"] = lim_file
+        lim = limits_of(prob)
+        keep = 0.0
+        if lim["accel"] is not None:
+            keep = 1.0 - min(1.0, lim["accel"] * prob["dt"] / lim["speed"])
+        if rng.uniform() < 0.15:
+            prob["control"] = "squared"
+        pos, vel = [], []
+        failed = False
+        for i in range(m):
+            for _ in range(400):
+                x, v = propose_limits(rng, i, pos, prob, lim)
+                if (np.all(x >= 0) and np.all(x <= SIDE)
+                        and robot_ok_limits(x, v, i, pos, vel, prob, lim, keep)):
+                    pos.append([float(x[0]), float(x[1])])
+                    vel.append([float(v[0]), float(v[1])])
+                    break
+            else:
+                failed = True
+                break
+        if failed:
+            continue
+        prob["robots"] = pos
+        prob["velocities"] = vel
+        if rng.uniform() < 0.15:
+            p = np.asarray(pos)
+            ys = p + prob["dt"] * np.asarray(vel) if lim["accel"] is not None else p
+            add_workspace(rng, prob, np.vstack([p, ys]))
+        model = Model(prob)
+        u0 = rest_command(prob)
+        g0 = model.g_num(u0)
+        if len(g0) and g0.min() < MARGIN0:
+            continue  # the sequential check missed something: reject
+        if np.min(np.concatenate([u0 - model.lo, model.hi - u0])) <= 0:
+            continue
+        return prob
+
+def limits_of(prob):
+    """The robots' limits as the problem file states them, with the formulation's defaults
+    (README "host solve", scenarios/README.md "Robot limits"): speed 1; bound "norm" (flyable)
+    or "box" (paper); accel 2 (flyable) or none (paper); no standoff; eps_s 0.05."""
+    paper = prob.get("formulation", "flyable") == "paper"
+    lim = prob.get("limits", {})
+
+    def bound(key, flyable):
+        v = lim.get(key)
+        if v == "none":
+            return None
+        if v is None:
+            return None if paper else flyable
+        return float(v)
+
+    return {
+        "speed": float(lim.get("speed", 1.0)),
+        "bound": lim.get("speed_bound", "box" if paper else "norm"),
+        "accel": bound("accel", 2.0),
+        "standoff": bound("standoff", None),
+        "standoff_eps": float(lim.get("standoff_eps", 0.05)),
+    }
+
+
+def rest_command(prob):
+    """The command the solver's start blends toward (problem.rs, `rest_command`): the reported
+    velocity under an acceleration bound, else 0; clamped 1 % of the box width inside the box
+    as the solver's start is (solver/phase.rs)."""
+    m = len(prob["robots"])
+    vel = prob.get("velocities", [[0.0, 0.0]] * m)
+    u = np.zeros(2 * m)
+    if limits_of(prob)["accel"] is not None:
+        u = np.asarray(vel, dtype=float).ravel()
+    lo, hi = command_box(prob)
+    inset = 0.01 * (hi - lo)
+    return np.clip(u, lo + inset, hi - inset)
+
+
+def command_box(prob):
+    """|u_ik| <= speed (per-axis half-width, both bounds), intersected with the workspace box
+    (ws - x)/dt, each end clamped to [-speed, speed]."""
+    m = len(prob["robots"])
+    dt = prob["dt"]
+    umax = limits_of(prob)["speed"]
+    x = np.asarray(prob["robots"], dtype=float)
+    lo = np.full(2 * m, -umax)
+    hi = np.full(2 * m, umax)
+    ws = prob.get("workspace")
+    if ws:
+        for i in range(m):
+            for k in range(2):
+                lo[2 * i + k] = min(max((ws["min"][k] - x[i, k]) / dt, -umax), umax)
+                hi[2 * i + k] = min(max((ws["max"][k] - x[i, k]) / dt, -umax), umax)
+    return lo, hi
 
 
 # ----------------------------------------------------------------------------- model
@@ -179,7 +394,6 @@ class Model:
         m = len(prob["robots"])
         self.m = m
         dt = prob["dt"]
-        umax = prob["limits"]["speed"]
         x = np.asarray(prob["robots"], dtype=float)
         sen = dict(DEFAULT_SENSOR)
         sen.update(prob.get("sensor", {}))
@@ -225,14 +439,33 @@ class Model:
         # constraints, in the README's order, each with its (kind, robots, zone) key
         g, keys = [], []
         cr2 = prob["comm_range"] ** 2
+        lim = limits_of(prob)
+        vel = np.asarray(prob.get("velocities", [[0.0, 0.0]] * m), dtype=float)
+        # The barrier form under an acceleration bound (problem.rs "The barrier form"): each
+        # zone's margin h may shrink by at most the fraction gamma per tick.
+        keep = 0.0
+        if lim["accel"] is not None:
+            keep = 1.0 - min(1.0, lim["accel"] * dt / lim["speed"])
 
-        def zterm(yi, z, cz):
-            vx = z["mean"][0] - yi[0]
-            vy = z["mean"][1] - yi[1]
-            S = z["cov"]
+        def zterm(yi, mean, cov, cz):
+            # m(y) = D - c*sigma(v), v = mean - y (risk.rs); works on numbers and on SX
+            vx = mean[0] - yi[0]
+            vy = mean[1] - yi[1]
             vv = vx * vx + vy * vy
-            vsv = S[0][0] * vx * vx + 2 * S[0][1] * vx * vy + S[1][1] * vy * vy
+            vsv = cov[0][0] * vx * vx + (cov[0][1] + cov[1][0]) * vx * vy + cov[1][1] * vy * vy
             return ca.sqrt(vv) - cz * ca.sqrt(vsv / vv)
+
+        def num(e):
+            return float(ca.DM(e))
+
+        # the standoff zones: eq. 11's form centred on each target's predicted position
+        # N(mu_j, A_j), A_j = cov + q*I (the objective's A_j), radius d_s, c from eps_s
+        standoffs = []
+        if lim["standoff"] is not None:
+            cs = c_sense(lim["standoff_eps"])
+            for t in prob["targets"]:
+                a_mat = (np.asarray(t["cov"], dtype=float) + qn * np.eye(2)).tolist()
+                standoffs.append((t["mean"], a_mat, cs, lim["standoff"]))
 
         nbr = [
             [j for j in range(m) if j != i and float(((x[i] - x[j]) ** 2).sum()) <= cr2]
@@ -240,13 +473,40 @@ class Model:
         ]
         for i in range(m):
             for l, z in enumerate(prob["sensing_zones"]):
-                g.append(zterm(y[i], z, c_sense(z["eps"])) - z["radius"])
+                cz = c_sense(z["eps"])
+                h = zterm(y[i], z["mean"], z["cov"], cz) - z["radius"]
+                if keep > 0:
+                    h = h - keep * max(num(zterm(x[i], z["mean"], z["cov"], cz)) - z["radius"], 0.0)
+                g.append(h)
                 keys.append(("sensing", (i,), l))
+            for j, (mean, cov, cs, ds) in enumerate(standoffs):
+                h = zterm(y[i], mean, cov, cs) - ds
+                if keep > 0:
+                    # no floor at 0: a robot inside must only shrink its violation by gamma
+                    h = h - keep * (num(zterm(x[i], mean, cov, cs)) - ds)
+                g.append(h)
+                keys.append(("standoff", (i,), j))
+            if lim["bound"] == "norm":
+                r = lim["speed"] * dt
+                w = y[i] - x[i]
+                g.append(1 - (w[0] ** 2 + w[1] ** 2) / (r * r))
+                keys.append(("speed", (i,), None))
+            if lim["accel"] is not None:
+                r = lim["accel"] * dt * dt
+                w = y[i] - (x[i] + dt * vel[i])
+                g.append(1 - (w[0] ** 2 + w[1] ** 2) / (r * r))
+                keys.append(("accel", (i,), None))
             for k, z in enumerate(prob["comm_zones"]):
-                mk = zterm(y[i], z, c_comm(z["eps"]))
+                cz = c_comm(z["eps"])
+                mk = zterm(y[i], z["mean"], z["cov"], cz)
+                mkx = num(zterm(x[i], z["mean"], z["cov"], cz))
                 for j in nbr[i]:
                     dij = ca.sqrt((y[i][0] - y[j][0]) ** 2 + (y[i][1] - y[j][1]) ** 2)
-                    g.append(mk - z["delta"] * dij)
+                    h = mk - z["delta"] * dij
+                    if keep > 0:
+                        hx = mkx - z["delta"] * float(np.linalg.norm(x[i] - x[j]))
+                        h = h - keep * max(hx, 0.0)
+                    g.append(h)
                     keys.append(("comm", (i, j), k))
         dmin2 = prob["min_separation"] ** 2
         for i in range(m):
@@ -257,16 +517,7 @@ class Model:
         self.f = f
         self.g = ca.vertcat(*g) if g else ca.SX(0, 1)
         self.ng = len(g)
-
-        lo = np.full(2 * m, -umax)
-        hi = np.full(2 * m, umax)
-        ws = prob.get("workspace")
-        if ws:
-            for i in range(m):
-                for k in range(2):
-                    lo[2 * i + k] = min(max((ws["min"][k] - x[i, k]) / dt, -umax), umax)
-                    hi[2 * i + k] = min(max((ws["max"][k] - x[i, k]) / dt, -umax), umax)
-        self.lo, self.hi = lo, hi
+        self.lo, self.hi = command_box(prob)
         self.fg = ca.Function("fg", [u], [f, self.g, ca.vertcat(*self.trace_exprs)])
 
     def f_num(self, u):
@@ -368,7 +619,8 @@ def check_instance(prob, path, binary):
     m = model.m
     host = run_host(binary, path)
     rec = {"file": path, "m": m, "nt": len(prob["targets"]), "ng": model.ng,
-           "w_control": prob["w_control"], "control": prob.get("control", "norm")}
+           "w_control": prob["w_control"], "control": prob.get("control", "norm"),
+           "formulation": prob.get("formulation", "flyable"), "limits": limits_of(prob)}
     if "error" in host:
         rec.update({"status": "HostError", "error": host["error"]})
         return rec
@@ -404,8 +656,9 @@ def check_instance(prob, path, binary):
         worst = common[int(np.argmax(diffs))]
         rec["con_worst"] = [str(worst), mine[worst], theirs[worst]]
 
-    # IPOPT from zero and from ours
-    r0 = model.ipopt(np.zeros(2 * m), warm=False)
+    # IPOPT from the solver's start (u = 0, or the reported velocities under an acceleration
+    # bound) and from ours
+    r0 = model.ipopt(rest_command(prob), warm=False)
     rw = model.ipopt(uo, warm=True)
     for tag, r in (("ip0", r0), ("ipw", rw)):
         rec[tag] = {k: v for k, v in r.items() if k != "u"}
@@ -416,6 +669,14 @@ def check_instance(prob, path, binary):
         f_best = model.f_num(best["u"])
         rec["f_best"] = f_best
         rec["rel"] = (f_mine - f_best) / abs(f_best)
+        # which constraint kinds are active (value < ACTIVE_TOL) at IPOPT's best point
+        g_best = model.g_num(best["u"])
+        act = collections.Counter(k[0] for k, v in zip(model.keys, g_best) if v < ACTIVE_TOL)
+        ub = np.asarray(best["u"])
+        n_box = int(np.sum((ub - model.lo < 1e-8) | (model.hi - ub < 1e-8)))
+        if n_box:
+            act["box"] = n_box
+        rec["active"] = dict(sorted(act.items()))
     else:
         rec["f_best"] = None
         rec["rel"] = None
@@ -450,6 +711,9 @@ def main():
     ap.add_argument("--wc", type=float, nargs=2, default=[1e-5, 1e-2], metavar=("LO", "HI"))
     ap.add_argument("--extras", action="store_true",
                     help="also randomise control=squared, workspace, sensor_ok (beyond the brief)")
+    ap.add_argument("--limits", action="store_true",
+                    help="the robot-limits family instead: flyable formulation, norm or box "
+                         "speed bound, acceleration discs, standoff, reported velocities")
     ap.add_argument("--out", default="tools/ipopt_check/runs/default")
     ap.add_argument("--binary", default="target/release/host")
     ap.add_argument("--cases", default="tools/ipopt_check/cases")
@@ -479,7 +743,10 @@ def main():
     t_start = time.time()
     with open(results_path, "w") as out:
         for n in range(args.n):
-            prob = generate(rng, args.wc[0], args.wc[1], args.extras)
+            if args.limits:
+                prob = generate_limits(rng, args.wc[0], args.wc[1])
+            else:
+                prob = generate(rng, args.wc[0], args.wc[1], args.extras)
             path = os.path.join(inst_dir, f"{n:04d}.json")
             with open(path, "w") as fh:
                 json.dump(prob, fh, indent=1)

@@ -56,7 +56,7 @@ def summarize(path):
           f"{int((act > 0).sum())} / {n} instances have ≥ 1 (max {act.max()})")
     ip0 = collections.Counter(r["ip0"]["status"] for r in recs if "ip0" in r)
     ipw = collections.Counter(r["ipw"]["status"] for r in recs if "ipw" in r)
-    print(f"- IPOPT from 0: " + ", ".join(f"{k} {v}" for k, v in sorted(ip0.items())))
+    print(f"- IPOPT from the start (u = 0, or the rest command under an acceleration bound): " + ", ".join(f"{k} {v}" for k, v in sorted(ip0.items())))
     print(f"- IPOPT from ours: " + ", ".join(f"{k} {v}" for k, v in sorted(ipw.items())))
     v0 = collections.Counter(r["ip0"].get("variant", 0) for r in recs if "ip0" in r)
     vw = collections.Counter(r["ipw"].get("variant", 0) for r in recs if "ipw" in r)
@@ -75,7 +75,35 @@ def summarize(path):
           f"{pct(t_ipw,99)*1e3:.1f} / {t_ipw.max()*1e3:.1f} ms")
     print(f"- iterations p50 / max: ours {int(pct(it_ours,50))} / {it_ours.max()}; IPOPT from 0 "
           f"{int(pct(it_ip0,50))} / {it_ip0.max()}")
-    bad = [r for r in recs if r["class"] != "match"]
+    print(f"- iterations mean / sum: ours {it_ours.mean():.1f} / {it_ours.sum()}; IPOPT from the "
+          f"start {it_ip0.mean():.1f} / {it_ip0.sum()}; ours > 2x IPOPT-from-the-start in "
+          f"{int((it_ours > 2 * it_ip0).sum())} / {len(it_ours)}")
+    lims = [r.get("limits") for r in recs if r.get("limits")]
+    if any(r.get("formulation") == "flyable" for r in recs):
+        mix = collections.Counter(
+            (l["bound"], "accel" if l["accel"] is not None else "-",
+             "standoff" if l["standoff"] is not None else "-") for l in lims)
+        print("- limits (speed bound, accel, standoff): "
+              + ", ".join(f"{'/'.join(k)} {v}" for k, v in sorted(mix.items())))
+        by = collections.defaultdict(list)
+        for r in recs:
+            if "iters" in r and r.get("limits"):
+                by[r["limits"]["bound"]].append((r["iters"], r["ip0"]["iters"]))
+        for k, v in sorted(by.items()):
+            a = np.array(v)
+            print(f"- iterations with the {k} speed bound ({len(a)}): ours p50 {int(pct(a[:, 0], 50))}, "
+                  f"mean {a[:, 0].mean():.1f}, max {a[:, 0].max()}; IPOPT from the start p50 "
+                  f"{int(pct(a[:, 1], 50))}, mean {a[:, 1].mean():.1f}, max {a[:, 1].max()}")
+    kinds = collections.Counter()
+    kinds_m = collections.Counter()
+    for r in recs:
+        for k, c in r.get("active", {}).items():
+            kinds[k] += 1
+            kinds_m[k] += r["class"] == "match"
+    if kinds:
+        print("- constraint kinds active (< 1e-6) at IPOPT's best point, instances (of which "
+              "match): " + ", ".join(f"{k} {kinds[k]} ({kinds_m[k]})" for k in sorted(kinds)))
+    bad = [r for r in recs if r["class"] != "match" or r["status"] != "Solved"]
     if bad:
         print("\n| # | robots | status | iters | kkt | f ours | f IPOPT0 | f IPOPT-from-ours | "
               "dist ours→IPOPT-from-ours | local probe: min rel Δf, 300 random perturbations; robots with ‖u‖<1e-3 | rel | class |")
