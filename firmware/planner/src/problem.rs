@@ -58,6 +58,10 @@
 //! γ = min(1, a_max·dt / v_max)
 //! ```
 //!
+//! with `h(x_i)` the same margin at the robot's current position (a number for the tick), and
+//! `v_max` the speed limit's value, the norm bound's v_max or the box's u_max (the box's
+//! per-axis half-width, `SpeedLimit::per_axis`), whichever bound is set.
+//!
 //! i.e. the zone's radius grows by `(1 − γ)·max(h(x_i), 0)` (`(1 − γ)·h(x_i)`) for the tick
 //! (`Problem::shaped_zone`). The margin may shrink by at most the fraction γ per tick, so a
 //! robot approaching a zone slows down geometrically: from v_max the approach starts to slow
