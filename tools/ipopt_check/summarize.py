@@ -36,8 +36,8 @@ def summarize(path):
     r0 = [(r["f_ours"] - r["ip0"]["f"]) / abs(r["ip0"]["f"]) for r in solved
           if r["ip0"]["success"] and r["ip0"]["viol"] <= 1e-8]
     r0 = np.array(r0)
-    print(f"- ours vs IPOPT from u = 0 alone (both start at 0; {len(r0)} Solved with a good "
-          f"IPOPT-from-0 run): ours higher by > 1e-6 rel in {int((r0 > 1e-6).sum())}, lower by "
+    print(f"- ours vs IPOPT from the start alone (both start at u = 0, or the rest command; "
+          f"{len(r0)} Solved with a good IPOPT-from-the-start run): ours higher by > 1e-6 rel in {int((r0 > 1e-6).sum())}, lower by "
           f"> 1e-6 rel in {int((r0 < -1e-6).sum())}, equal within 1e-6 in "
           f"{int((abs(r0) <= 1e-6).sum())}")
     ce = np.array([r["con_max_abs_diff"] for r in recs if "con_max_abs_diff" in r])
@@ -52,7 +52,7 @@ def summarize(path):
     print(f"- min constraint value at our commands (independent formula): {mg.min():.3e}; "
           f"max box violation {max(r.get('box_viol_ours', 0) for r in recs):.1e}")
     act = np.array([r["ip0"]["n_active"] for r in recs if "ip0" in r])
-    print(f"- nonlinear constraints active (< 1e-6) at IPOPT-from-0 solution: "
+    print(f"- nonlinear constraints active (< 1e-6) at IPOPT-from-the-start solution: "
           f"{int((act > 0).sum())} / {n} instances have ≥ 1 (max {act.max()})")
     ip0 = collections.Counter(r["ip0"]["status"] for r in recs if "ip0" in r)
     ipw = collections.Counter(r["ipw"]["status"] for r in recs if "ipw" in r)
