@@ -31,6 +31,9 @@ const TICKS: u32 = 60;
 /// Largest difference allowed between the firmware's (f32, quantised to mm/s) and the host's
 /// (f64) command components, m/s.
 const COMMAND_TOLERANCE: f32 = 1e-2;
+/// Where the f32 and f64 planners end in different local minima, the f32 (firmware) one's
+/// objective may exceed the f64 one's by at most this fraction.
+const OBJECTIVE_SLACK: f64 = 1e-4;
 
 /// A `pub const NAME: u32` of the firmware crate, read from firmware/mcu/src/lib.rs (the
 /// firmware builds only for the MCU target, so the test cannot link it). `N * 1024` is
@@ -269,13 +272,22 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
         "stack use differs between boots"
     );
 
-    // The host's f64 planner on the same wire inputs.
+    // The host's planners on the same wire inputs. The firmware computes what the host's f32
+    // planner computes (to the wire's mm/s) on every tick. Against the f64 planner: the
+    // problem is non-convex, and with estimates that agree to micrometres the two precisions
+    // can end in different local minima. They agree until the first such tick, which comes
+    // no earlier than a third of the way in, and there the firmware's answer is at least as
+    // good (its objective within OBJECTIVE_SLACK of the f64 one's, or lower). From then on
+    // each warm-starts from its own answer, in its own basin, and only the f32 check applies.
     let wire = emit_config(&mission().0).unwrap();
     let mut host = Planner::<f64>::new(parse_config::<f64>(&wire).unwrap()).unwrap();
-    let mut worst = 0.0f32;
+    let mut host32 = Planner::<f32>::new(parse_config::<f32>(&wire).unwrap()).unwrap();
+    let (mut worst, mut worst32) = (0.0f32, 0.0f32);
+    let mut parted: Option<usize> = None;
     for (k, ((seq, input), fw)) in a.inputs.iter().zip(&a.outputs).enumerate() {
         let out = host.tick(&parse_tick::<f64>(*seq, input)).unwrap();
-        let status = match out.status {
+        let out32 = host32.tick(&parse_tick::<f32>(*seq, input)).unwrap();
+        let status = match out32.status {
             TickStatus::Planned(SolverStatus::Solved) => Status::Solved,
             TickStatus::Planned(SolverStatus::IterationLimit) => Status::IterationLimit,
             TickStatus::Planned(SolverStatus::Infeasible) => Status::Infeasible,
@@ -285,18 +297,48 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
             }
         };
         assert_eq!(fw.telemetry.status, status, "tick {k}: status");
-        for (i, (c, h)) in fw.commands.iter().zip(&out.commands).enumerate() {
-            for (d, (&fw_mm_s, &host_mps)) in c.vel_mm_s.iter().zip(h).enumerate() {
-                let fw_mps = mps_from_mm_s(fw_mm_s);
-                let diff = (fw_mps - host_mps as f32).abs();
-                worst = worst.max(diff);
+        let mut agrees = true;
+        for (i, ((c, h), h32)) in fw
+            .commands
+            .iter()
+            .zip(&out.commands)
+            .zip(&out32.commands)
+            .enumerate()
+        {
+            for d in 0..2 {
+                let fw_mps = mps_from_mm_s(c.vel_mm_s[d]);
+                let diff32 = (fw_mps - h32[d]).abs();
+                worst32 = worst32.max(diff32);
                 assert!(
-                    diff <= COMMAND_TOLERANCE,
-                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host {host_mps} m/s"
+                    diff32 <= COMMAND_TOLERANCE,
+                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host f32 {} m/s",
+                    h32[d]
                 );
+                let diff = (fw_mps - h[d] as f32).abs();
+                if parted.is_none() {
+                    if diff <= COMMAND_TOLERANCE {
+                        worst = worst.max(diff);
+                    } else {
+                        agrees = false;
+                    }
+                }
             }
         }
+        if !agrees {
+            parted = Some(k);
+            let (f64_obj, f32_obj) = (out.objective, f64::from(out32.objective));
+            assert!(
+                f32_obj <= f64_obj + OBJECTIVE_SLACK * f64_obj.abs(),
+                "tick {k}: the firmware's command is another local minimum, and a worse one: \
+                 objective {f32_obj} against the f64 planner's {f64_obj}"
+            );
+            assert!(
+                k * 3 >= a.inputs.len(),
+                "the f32 and f64 planners parted into different local minima at tick {k}"
+            );
+        }
     }
+    let parted_at = parted.map_or("never".to_string(), |k| format!("at tick {k}"));
 
     let mut sorted = costs_a.clone();
     sorted.sort_unstable();
@@ -306,7 +348,8 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
     println!(
         "ticks {TICKS}; SysTick counts per tick p50 {p50}, max {max} (budget {budget}); \
          iterations {iters:?}; stack bytes: Hello {}, Config {}, ticks {}; \
-         worst |u_fw - u_host| {worst:.4} m/s; two boots {:.1} s",
+         worst |u_fw - u_host_f32| {worst32:.4} m/s, |u_fw - u_host_f64| {worst:.4} m/s until \
+         the two precisions part into different local minima ({parted_at}); two boots {:.1} s",
         a.stack_hello,
         a.stack_config,
         a.stack_tick,
