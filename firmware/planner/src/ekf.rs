@@ -42,7 +42,7 @@
 //! The bearing's noise is widened by the target's radial uncertainty about the robot. The
 //! bearing fixes the target's offset across the line of sight to d_true·δβ, where d_true is
 //! the true distance, not the linearisation's d. With the radial variance σ_a² of the target
-//! about the robot, E[d_true²] = d² + σ_a², so the bearing variance that covers the offset is
+//! about the robot, E(d_true²) = d² + σ_a², so the bearing variance that covers the offset is
 //!
 //! ```text
 //! R_β = (1 + σ_a²/d²) / b(d),    σ_a² = (1/(nᵀ P n) + a(d))⁻¹,   n = (x − r)/d,
