@@ -27,7 +27,7 @@
 //! | `limits.speed` | 1 m/s | 1 m/s |
 //! | `limits.speed_bound` | `"norm"`: ‖u‖ ≤ speed | `"box"`: \|u_x\|, \|u_y\| ≤ speed |
 //! | `limits.accel` | 2 m/s² | `"none"` |
-//! | `limits.standoff`, `standoff_eps` | `"none"`, 0.05 | `"none"` |
+//! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
 
 use std::collections::BTreeSet;
@@ -393,7 +393,7 @@ impl MissionFile {
                 SpeedBound::Box => SpeedLimit::Box(speed),
             },
             accel: or_default(l.accel, Some(defaults::ACCEL)),
-            standoff: or_default(l.standoff, None).map(|distance| Standoff {
+            standoff: or_default(l.standoff, Some(defaults::STANDOFF)).map(|distance| Standoff {
                 distance,
                 eps: l.standoff_eps.unwrap_or(defaults::STANDOFF_EPS),
             }),

@@ -85,6 +85,8 @@ impl Instance {
                 mean: t.mean.map(r),
                 position_cov: t.position_cov.map(r),
                 prior_info: t.prior_info.map(r),
+                velocity: t.velocity.map(r),
+                velocity_var: r(t.velocity_var),
             })
             .collect();
         Instance::new(cfg, positions, self.mask, terms)
@@ -100,6 +102,8 @@ impl Instance {
                 mean: t.mean.cast(),
                 position_cov: t.position_cov.cast(),
                 prior_info: t.prior_info.cast(),
+                velocity: t.velocity.cast(),
+                velocity_var: t.velocity_var as f32,
             })
             .collect();
         Problem::new(&self.cfg.cast(), &positions, self.mask, &terms)

@@ -42,8 +42,10 @@ pub mod defaults {
     pub const SPEED: f64 = 1.0;
     /// a_max (m/s²): about 0.2 g, which such a robot sustains in any direction.
     pub const ACCEL: f64 = 2.0;
-    /// ε_s, the allowed probability of coming within a standoff's d_s of a target (the
-    /// standoff itself is off unless set: docs/EXPERIMENTS.md, "Robot limits").
+    /// d_s, the standoff from every target's estimate (m): about a small robot's size plus
+    /// the EKF's steady-state position error (docs/EXPERIMENTS.md, "Robot limits").
+    pub const STANDOFF: f64 = 0.5;
+    /// ε_s, the allowed probability of coming within a standoff's d_s of a target.
     pub const STANDOFF_EPS: f64 = 0.05;
     /// The sensor's minimum range (m): no measurement is taken nearer (the world's sensor).
     pub const MIN_RANGE: f64 = 0.2;
@@ -102,14 +104,17 @@ impl<F: Real> RobotLimits<F> {
         }
     }
 
-    /// The flyable robot's defaults: the norm bound [`defaults::SPEED`] and the acceleration
-    /// bound [`defaults::ACCEL`]. No standoff: it is the user's to set (docs/EXPERIMENTS.md,
-    /// "Robot limits", says what it costs today).
+    /// The flyable robot's defaults: the norm bound [`defaults::SPEED`], the acceleration
+    /// bound [`defaults::ACCEL`] and the braking-aware standoff [`defaults::STANDOFF`] with
+    /// ε_s = [`defaults::STANDOFF_EPS`] (docs/EXPERIMENTS.md, "Robot limits").
     pub fn flyable() -> Self {
         Self {
             speed: SpeedLimit::Norm(F::lit(defaults::SPEED)),
             accel: Some(F::lit(defaults::ACCEL)),
-            standoff: None,
+            standoff: Some(Standoff {
+                distance: F::lit(defaults::STANDOFF),
+                eps: F::lit(defaults::STANDOFF_EPS),
+            }),
         }
     }
 }

@@ -45,32 +45,88 @@
 //! then the separations `‖y_i − y_j‖² − d_min² ≥ 0` for i < j. Neighbours are fixed from the
 //! current positions (`‖x_i − x_j‖ ≤ comm_range`).
 //!
-//! ## The barrier form (items 1, 2 and 5, under an acceleration bound)
+//! ## The barrier form (items 1 and 5, under an acceleration bound)
 //! A robot that may change its velocity by only a_max·dt per tick cannot stop at a zone's edge
 //! from full speed, so a one-step constraint alone lets it arrive where no command is feasible.
-//! Under an acceleration bound, the zone constraints are written as a discrete-time control
-//! barrier function (Agrawal & Sreenath, RSS 2017): with `h(y) = m(y) − r` the chance
-//! constraint's margin (r = the zone's radius, or d_s),
+//! Under an acceleration bound, the sensing zones and eq. 13 are written as a discrete-time
+//! control barrier function (Agrawal & Sreenath, RSS 2017): with `h(y) = m(y) − r` the chance
+//! constraint's margin (r = the zone's radius),
 //!
 //! ```text
 //! sensing zone:  h(y_i) ≥ (1 − γ)·max(h(x_i), 0)
-//! standoff:      h(y_i) ≥ (1 − γ)·h(x_i)
 //! γ = min(1, a_max·dt / v_max)
 //! ```
 //!
-//! i.e. the zone's radius grows by `(1 − γ)·max(h(x_i), 0)` (`(1 − γ)·h(x_i)`) for the tick
+//! i.e. the zone's radius grows by `(1 − γ)·max(h(x_i), 0)` for the tick
 //! (`Problem::shaped_zone`). The margin may shrink by at most the fraction γ per tick, so a
 //! robot approaching a zone slows down geometrically: from v_max the approach starts to slow
 //! where `γ·h/dt = v_max`, and each tick then asks for `Δv ≤ γ·v_max = a_max·dt`, which the
 //! acceleration bound allows. A sensing zone's bound is never below `h(y) ≥ 0`, so a Solved
-//! tick keeps eq. 11. The standoff's centre is an estimate that moves with every measurement,
-//! so its margin can be negative at the start of a tick; its bound then asks only that the
-//! violation shrink by the fraction γ, a recovery path the robot can fly, instead of a jump
-//! back across the edge that the acceleration bound forbids. Eq. 13 takes the sensing zones'
-//! form, `h(y_i, y_j) ≥ (1 − γ)·max(h(x_i, x_j), 0)` (`Problem::comm_barrier`: without it,
-//! 28 of the 300 fig3 ticks are Infeasible, with it none); the separations keep their one-step
-//! form. Without an acceleration bound γ = 1: the plain constraints.
+//! tick keeps eq. 11. Eq. 13 takes the same form, `h(y_i, y_j) ≥ (1 − γ)·max(h(x_i, x_j), 0)`
+//! (`Problem::comm_barrier`: without it, 28 of the 300 fig3 ticks are Infeasible, with it
+//! none); the separations keep their one-step form. Without an acceleration bound γ = 1: the
+//! plain constraints.
 //!
+//! ## The braking-aware standoff (item 2, under an acceleration bound)
+//! The standoff's centre is a moving target whose estimate jumps with every measurement, so the
+//! barrier form's geometric decay (which holds the robot's state only through its position) is
+//! not enough: with it, 109 of the 300 fig3 ticks were Infeasible (docs/EXPERIMENTS.md, "Robot
+//! limits"). Instead the standoff is a viability constraint: the next position keeps d_s plus
+//! the distance the robot needs to stop its closing speed under a_max, added to the radius of
+//! eq. 11's form (Lemma 1, eq. 8; the margin factor c of eq. 9):
+//!
+//! ```text
+//! m_j(y_i) − d_s − k(s_ij) ≥ 0,   m_j(y) = D − c·σ  on N(μ_j, A_j)  (eq. 11's form)
+//! s_ij = (u_i − v_j)·â_ij + c·√(tr V_j)                  (closing speed, m/s)
+//! â_ij = (μ_j − dt·v_j − x_i)/‖·‖                          (toward the current estimate)
+//! k(s) = s̃²/(2·a_max),  s̃ = (s + √(s² + η²))/2,  η = a_max·dt   (stopping distance, m)
+//! ```
+//!
+//! with `v_j`, `V_j` the target's estimated velocity and its covariance (the constant-velocity
+//! EKF's; zero for a random walk), so `c·√(tr V)` bounds the excess of the closing speed's
+//! one-sided 1 − ε_s quantile (`âᵀVâ ≤ tr V`: one root, no direction, for the flash). â is fixed for the tick (from the current positions), so `s` is affine in
+//! y (`u_i = (y_i − x_i)/dt`) and the stopping term's derivatives are those of a scalar
+//! function of a linear form ([`RiskZone::stopping`], in units of √(2·a_max)):
+//!
+//! ```text
+//! ∇_y k = k'(s)·â/dt,   ∇²_y k = k''(s)·ââᵀ/dt²,
+//! k' = s̃·s̃'/a_max = s̃²/(a_max·R),   k'' = (s̃'² + s̃·s̃'')/a_max,   R = √(s² + η²).
+//! ```
+//!
+//! s̃ is a smoothed positive part (s̃ ≥ max(s, 0), s̃·s̃' ≥ s, C^∞), so k is smooth, convex and
+//! increasing in s, and at rest it costs `η²/(8·a_max)` = 2.5 mm at the defaults.
+//!
+//! **Why the next tick stays feasible** (when the estimate moves as predicted, σ does not grow,
+//! and no other constraint binds). Relative to the target, r = x − μ, w = u − v, and
+//! `s = w·â = −d‖r + τw‖/dτ` at τ = 0. ‖·‖ is convex, so along the tick's straight relative
+//! path the closing speed at the next position, `s₁ = w·â(r₁)`, is ≤ s. Next tick, brake:
+//! `u' = u − a_max·dt·â(r₁)`, which the acceleration bound allows, so `s' = s₁ − a_max·dt ≤
+//! s − a_max·dt`. By convexity again `D(r₁ + w'·dt) ≥ D(r₁) − s'·dt`, so the next margin is
+//!
+//! ```text
+//! h(y') ≥ h(y) − s'·dt ≥ k(s) − s'·dt ≥ k(s' + a·dt) − s'·dt = k(s') + a·dt²/2   (s' ≥ 0)
+//! ```
+//!
+//! for the exact `k = s₊²/(2a)` (the smoothed k keeps the inequality: `k(s) − k(s − a·dt) ≥
+//! a·dt·k'(s − a·dt) ≥ dt·(s − a·dt)₊` by convexity and `s̃·s̃' ≥ s`), and for s' < 0 the
+//! margin grows. The brake keeps a feasible command with `a·dt²/2` = 1 cm to spare for σ's
+//! change and the estimate's error. (The continuous `s²/(2a)` over-counts the discrete
+//! stopping distance `dt·Σ_k (s − k·a·dt)₊` by about `s·dt/2`: that is the spare.)
+//!
+//! **When it is violated anyway** (a measurement moves the estimate toward the robot by more
+//! than the spare, or the target turns), no command may restore it in one tick. The bound is
+//! then floored at what half the full escape achieves, `u_esc = u⁻ − ½·a_max·dt·â` (scaled into
+//! the speed disc): the radius is `min(d_s, m̃(x + dt·u_esc))`, with m̃ = m − k the constraint's
+//! term, so the violation must shrink at least as fast as braking at a_max/2 away from the
+//! target (any command between that and the full escape is strictly feasible), instead of
+//! asking for the jump back across the edge that the acceleration bound forbids. The floor is
+//! 0 (the plain bound) whenever half the escape restores it; Solved ticks with a floor below 0
+//! are the only ones whose standoff risk exceeds ε_s, and none with a smaller risk exists.
+//!
+//! **What it costs**: per robot and target, one term evaluation for the floor and one square
+//! root per evaluation; approaching a target at v_max the robot starts to brake
+//! `v_max²/(2·a_max)` = 0.25 m before the standoff's edge (at the defaults), and it keeps
+//! `c·σ_v` of closing speed in reserve. Without an acceleration bound: the plain eq. 11 form.
 //!
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
 //! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
@@ -98,6 +154,12 @@ pub struct TargetTerm<F> {
     pub position_cov: Matrix2<F>,
     /// A_j⁻¹, inverse of the predicted position covariance (1/m²).
     pub prior_info: Matrix2<F>,
+    /// The target's estimated velocity (m/s), for the braking-aware standoff; zero unless set
+    /// ([`Self::with_velocity`]).
+    pub velocity: Vector2<F>,
+    /// tr V of that velocity's covariance V (m²/s²), whose root bounds the velocity's standard
+    /// deviation along any direction; zero unless set.
+    pub velocity_var: F,
 }
 
 impl<F: Real> TargetTerm<F> {
@@ -109,7 +171,19 @@ impl<F: Real> TargetTerm<F> {
             mean,
             position_cov,
             prior_info,
+            velocity: Vector2::zeros(),
+            velocity_var: F::zero(),
         })
+    }
+
+    /// The same target with its estimated velocity and the trace of that velocity's
+    /// covariance.
+    pub fn with_velocity(self, velocity: Vector2<F>, velocity_var: F) -> Self {
+        Self {
+            velocity,
+            velocity_var,
+            ..self
+        }
     }
 }
 
@@ -217,11 +291,14 @@ pub struct Problem<F: Real> {
     pub speed_norm: Option<F>,
     /// 1/(a_max·dt²)² of the acceleration bound in y (1/m²); `None` without one.
     pub accel_inv_r2: Option<F>,
+    /// a_max·dt, the velocity change a tick allows (m/s); 0 without an acceleration bound.
+    /// The braking-aware standoff's a_max.
+    pub accel_step: F,
     /// The standoff as a zone without its centre ([`RiskZone::standoff`]): each target's
     /// constraint centres it on the target's predicted estimate ([`RiskZone::centred`]).
     /// `None` without a standoff.
     pub standoff: Option<RiskZone<F>>,
-    /// 1 − γ of the barrier form of the sensing-zone and standoff constraints under an
+    /// 1 − γ of the barrier form of the sensing-zone and eq. 13 constraints under an
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
 }
@@ -298,6 +375,7 @@ impl<F: Real> Problem<F> {
             speed_inv_r2: None,
             speed_norm: None,
             accel_inv_r2: None,
+            accel_step: F::zero(),
             standoff: zones.standoff,
             barrier_keep: F::zero(),
         };
@@ -315,6 +393,7 @@ impl<F: Real> Problem<F> {
         if let Some(a) = config.limits.accel {
             let r = a * dt * dt;
             p.accel_inv_r2 = Some(F::one() / (r * r));
+            p.accel_step = a * dt;
             let gamma = (a * dt / config.limits.speed.per_axis()).fmin(F::one());
             p.barrier_keep = F::one() - gamma;
         }
@@ -421,41 +500,72 @@ impl<F: Real> Problem<F> {
     }
 
     /// Zone `l` of robot `i`, now at `x`, as its constraint sees it, with the constraint's id:
-    /// a sensing zone (`l` < the number of sensing zones) or the standoff on target
-    /// `l − n_sensing`, centred on its predicted estimate; under an acceleration bound, in the
-    /// barrier form, its radius grown by `(1 − γ)·max(h(x), 0)`, or for the standoff by
-    /// `(1 − γ)·h(x)` (module docs, "The barrier form"). Out of line: the paper's
-    /// formulation never calls it, and its callers are every constraint visitor.
+    /// a sensing zone (`l` < the number of sensing zones), under an acceleration bound in the
+    /// barrier form, its radius grown by `(1 − γ)·max(h(x), 0)` (module docs, "The barrier
+    /// form"); or the standoff on target `l − n_sensing`, centred on its predicted estimate,
+    /// under an acceleration bound braking-aware, with its recovery floor (module docs, "The
+    /// braking-aware standoff"). Out of line: the paper's formulation never calls it, and its
+    /// callers are every constraint visitor.
     #[inline(never)]
     fn shaped_zone(&self, i: usize, l: usize, x: &Vector2<F>) -> (RiskZone<F>, ConstraintId) {
         let n_sensing = self.sensing.len();
-        let (z, id, recover) = match (l.checked_sub(n_sensing), &self.standoff) {
+        let robot = index_u8(i);
+        let (mut z, id, at) = match (l.checked_sub(n_sensing), &self.standoff) {
             (Some(j), Some(s)) => {
-                let t = &self.targets[j];
                 let id = ConstraintId::Standoff {
-                    robot: index_u8(i),
+                    robot,
                     target: index_u8(j),
                 };
-                (s.centred(t.mean, t.position_cov), id, true)
+                let t = &self.targets[j];
+                let z = s.centred(t.mean, t.position_cov);
+                let (a_dt, dt) = (self.accel_step, self.dt);
+                if !(a_dt > F::zero()) {
+                    return (z, id);
+                }
+                let half = F::lit(0.5);
+                // â, toward the target's current estimate μ_j − dt·v_j.
+                let d = t.mean - t.velocity * dt - x;
+                let dir = d / guarded_distance(&d);
+                // σ_v ≤ √(tr V) along any direction.
+                let sigma_v = t.velocity_var.fmax(F::zero()).root();
+                // 1/√(2·a_max) = √(dt/(2·a_max·dt)).
+                let q = (dt * half / a_dt).root();
+                let z = RiskZone {
+                    closing: dir * (q / dt),
+                    closing_at: q * (z.c * sigma_v - dir.dot(&(x / dt + t.velocity))),
+                    closing_core: half * a_dt * dt,
+                    ..z
+                };
+                // The recovery floor's point: half the full escape, inside the speed disc.
+                let mut esc = self.velocities[i] - dir * (half * a_dt);
+                if let Some(v) = self.speed_norm {
+                    let n = esc.norm_squared().root();
+                    if n > v {
+                        esc *= v / n;
+                    }
+                }
+                (z, id, x + esc * dt)
             }
             _ => {
                 let id = ConstraintId::Sensing {
-                    robot: index_u8(i),
+                    robot,
                     zone: index_u8(l),
                 };
-                (self.sensing[l.min(n_sensing.saturating_sub(1))], id, false)
+                let z = self.sensing[l.min(n_sensing.saturating_sub(1))];
+                if !(self.barrier_keep > F::zero()) {
+                    return (z, id);
+                }
+                (z, id, *x)
             }
         };
-        if !(self.barrier_keep > F::zero()) {
-            return (z, id);
-        }
-        let h = z.term(x) - z.radius;
-        let h = if recover { h } else { h.fmax(F::zero()) };
-        let shaped = RiskZone {
-            radius: z.radius + self.barrier_keep * h,
-            ..z
+        let m = z.term(&at);
+        z.radius = if matches!(id, ConstraintId::Standoff { .. }) {
+            // The floor: min(d_s, m̃(x + dt·u_esc)).
+            z.radius.fmin(m)
+        } else {
+            z.radius + self.barrier_keep * (m - z.radius).fmax(F::zero())
         };
-        (shaped, id)
+        (z, id)
     }
 
     /// Number of decision variables, 2·n_robots.

@@ -121,6 +121,15 @@ pub struct RiskZone<F> {
     pub radius: F,
     /// δ₂ of a communication zone; 0 for a sensing zone.
     pub delta: F,
+    /// The braking-aware standoff's stopping term (`crate::problem`, "The braking-aware
+    /// standoff"): its closing speed is `s(y) = closing·y + closing_at` in units of √(2·a_max)
+    /// (so the stopping distance is `s̃²` metres), smoothed with `closing_core` (m); all zero
+    /// for every other zone, which then has no stopping term ([`Self::stopping`]).
+    pub closing: Vector2<F>,
+    /// See [`Self::closing`] (√m).
+    pub closing_at: F,
+    /// e of the smoothed positive part `s̃ = (s + √(s² + e))/2` (m); 0: no stopping term.
+    pub closing_core: F,
 }
 
 impl<F: Real> RiskZone<F> {
@@ -133,6 +142,7 @@ impl<F: Real> RiskZone<F> {
             c: F::lit(core::f64::consts::SQRT_2) * k,
             radius: z.radius,
             delta: F::zero(),
+            ..Self::plain()
         }
     }
 
@@ -145,6 +155,7 @@ impl<F: Real> RiskZone<F> {
             c: F::lit(core::f64::consts::SQRT_2) * k,
             radius: F::zero(),
             delta: z.delta,
+            ..Self::plain()
         }
     }
 
@@ -157,8 +168,46 @@ impl<F: Real> RiskZone<F> {
             cov: Matrix2::zeros(),
             c: F::lit(core::f64::consts::SQRT_2) * k,
             radius: s.distance,
-            delta: F::zero(),
+            ..Self::plain()
         }
+    }
+
+    /// A zone at the origin with every field zero (the constructors' base).
+    fn plain() -> Self {
+        Self {
+            mean: Vector2::zeros(),
+            cov: Matrix2::zeros(),
+            c: F::zero(),
+            radius: F::zero(),
+            delta: F::zero(),
+            closing: Vector2::zeros(),
+            closing_at: F::zero(),
+            closing_core: F::zero(),
+        }
+    }
+
+    /// The stopping term `k(y) = s̃(y)²` of the braking-aware standoff (m) and the scalars of
+    /// its derivatives, `∇k = k₁·closing` and `∇²k = k₂·closing·closingᵀ`: with
+    /// `s = closing·y + closing_at`, `R = √(s² + e)`, `s̃ = (s + R)/2`, `s̃' = s̃/R` and
+    /// `s̃'' = e/(2R³)`,
+    ///
+    /// ```text
+    /// k₁ = 2·s̃·s̃' = 2·s̃²/R,     k₂ = 2·(s̃'² + s̃·s̃'') = 2·s̃²/R² + s̃·e/R³.
+    /// ```
+    ///
+    /// All zero without a stopping term (`closing_core` = 0). Out of line: every term
+    /// evaluation shares it.
+    #[inline(never)]
+    pub fn stopping(&self, y: &Vector2<F>) -> (F, F, F) {
+        let e = self.closing_core;
+        if !(e > F::zero()) {
+            return (F::zero(), F::zero(), F::zero());
+        }
+        let s = self.closing.dot(y) + self.closing_at;
+        let r = (s * s + e).root();
+        let t = (s + r) * F::lit(0.5);
+        let k1 = F::lit(2.0) * t * t / r;
+        (t * t, k1, k1 / r + t * e / (r * r * r))
     }
 
     /// This zone centred on N(`mean`, `cov`): the standoff on a target's predicted position
@@ -189,11 +238,13 @@ impl<F: Real> RiskZone<F> {
         (n.root(), (q / n).root())
     }
 
-    /// m(y) = D − c·σ.
-    #[inline]
+    /// m(y) = D − c·σ, less the stopping term k(y) of a braking-aware standoff
+    /// ([`Self::stopping`]; zero for every other zone).
+    /// Out of line: one copy for every caller (flash on the MCU).
+    #[inline(never)]
     pub fn term(&self, y: &Vector2<F>) -> F {
         let (d, sigma) = self.distance_and_sigma(y);
-        d - self.c * sigma
+        d - self.c * sigma - self.stopping(y).0
     }
 
     /// The pieces shared by the gradient and the Hessian of m.
@@ -223,8 +274,12 @@ impl<F: Real> RiskZone<F> {
     #[inline]
     pub fn term_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
         let t = self.parts(y);
+        let (k, k1, _) = self.stopping(y);
         // d/dy = −d/dv.
-        (t.d - self.c * t.sigma, -(t.grad_d - t.grad_sigma * self.c))
+        (
+            t.d - self.c * t.sigma - k,
+            -(t.grad_d - t.grad_sigma * self.c) - self.closing * k1,
+        )
     }
 
     /// m(y) with its gradient and Hessian with respect to y.
@@ -240,10 +295,11 @@ impl<F: Real> RiskZone<F> {
             / t.n;
         let hess_sigma = hess_psi / (two * t.sigma)
             - t.grad_psi * t.grad_psi.transpose() / (F::lit(4.0) * t.sigma * t.psi);
-        let value = t.d - self.c * t.sigma;
+        let (k, k1, k2) = self.stopping(y);
+        let value = t.d - self.c * t.sigma - k;
         // d/dy = −d/dv; the Hessian keeps its sign.
-        let grad = -(t.grad_d - t.grad_sigma * self.c);
-        let hess = hess_d - hess_sigma * self.c;
+        let grad = -(t.grad_d - t.grad_sigma * self.c) - self.closing * k1;
+        let hess = hess_d - hess_sigma * self.c - self.closing * self.closing.transpose() * k2;
         (value, grad, hess)
     }
 
@@ -279,6 +335,43 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for _ in 0..2000 {
             let z = zone(&mut rng);
+            let y = Vector2::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0));
+            if (y - z.mean).norm() < 0.05 {
+                continue;
+            }
+            let (v, g, hs) = z.term_derivatives(&y);
+            assert!((v - z.term(&y)).abs() < 1e-12);
+            assert_eq!(z.term_gradient(&y), (v, g));
+            let h = 1e-6;
+            for k in 0..2 {
+                let mut yp = y;
+                let mut ym = y;
+                yp[k] += h;
+                ym[k] -= h;
+                let fd = (z.term(&yp) - z.term(&ym)) / (2.0 * h);
+                assert!((fd - g[k]).abs() <= 1e-6 * g.amax().max(1.0), "grad {k}");
+                let fdg = (z.term_derivatives(&yp).1 - z.term_derivatives(&ym).1) / (2.0 * h);
+                for l in 0..2 {
+                    assert!(
+                        (fdg[l] - hs[(l, k)]).abs() <= 1e-5 * hs.amax().max(1.0),
+                        "hess {l}{k}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The braking-aware standoff's term, stopping term included (`Self::stopping`), against
+    /// central differences, on both sides of the closing speed's smoothed kink.
+    #[test]
+    fn braked_term_derivatives_match_central_differences() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for _ in 0..2000 {
+            let mut z = zone(&mut rng);
+            let a: f64 = rng.random_range(-1.0..1.0);
+            z.closing = Vector2::new(a.cos(), a.sin()) * rng.random_range(0.5..8.0);
+            z.closing_at = rng.random_range(-10.0..10.0);
+            z.closing_core = rng.random_range(0.001..0.05);
             let y = Vector2::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0));
             if (y - z.mean).norm() < 0.05 {
                 continue;

@@ -27,7 +27,7 @@ use crate::capacity::{
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
-use crate::model::{Config, ConfigError};
+use crate::model::{Config, ConfigError, MotionModel};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status};
@@ -366,6 +366,16 @@ impl<F: Kernel> Planner<F> {
         for f in filters.iter() {
             let ahead = f.predicted(period, period, motion, q);
             if let Some(t) = TargetTerm::new(ahead.position(), ahead.position_cov()) {
+                // The velocity, for the braking-aware standoff: the constant-velocity model's
+                // (a random walk has none).
+                let t = if motion == MotionModel::ConstantVelocity {
+                    t.with_velocity(
+                        Vector2::new(ahead.mean[2], ahead.mean[3]),
+                        ahead.cov[(2, 2)] + ahead.cov[(3, 3)],
+                    )
+                } else {
+                    t
+                };
                 let _ = terms.push(t);
             }
         }

@@ -136,6 +136,8 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
                 mean: t.mean.map(c),
                 position_cov: t.position_cov.map(c),
                 prior_info: t.prior_info.map(c),
+                velocity: t.velocity.map(c),
+                velocity_var: c(t.velocity_var),
             })
             .collect(),
         sensor: planner::model::SensorModel {
@@ -160,6 +162,7 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
         speed_inv_r2: p.speed_inv_r2.map(c),
         speed_norm: p.speed_norm.map(c),
         accel_inv_r2: p.accel_inv_r2.map(c),
+        accel_step: c(p.accel_step),
         standoff: p.standoff.as_ref().map(zone32),
         barrier_keep: c(p.barrier_keep),
     }
@@ -173,6 +176,9 @@ fn zone32(z: &planner::risk::RiskZone<f64>) -> planner::risk::RiskZone<f32> {
         c: c(z.c),
         radius: c(z.radius),
         delta: c(z.delta),
+        closing: z.closing.map(c),
+        closing_at: c(z.closing_at),
+        closing_core: c(z.closing_core),
     }
 }
 

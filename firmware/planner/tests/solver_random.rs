@@ -113,6 +113,103 @@ fn analytic_gradients_match_central_differences() {
     println!("worst relative gradient error: objective {worst_obj:e}, constraints {worst_con:e}");
 }
 
+/// The flyable formulation's constraints (the norm speed and acceleration bounds, the sensing
+/// zones' barrier form, the braking-aware standoff with its stopping term, its target
+/// velocities and recovery floor) against central differences: every constraint's gradient
+/// to ≤ 1e-6 and its Hessian to ≤ 1e-5 relative error, on 400 random instances.
+#[test]
+fn flyable_constraint_derivatives_match_central_differences() {
+    use planner::model::{RobotLimits, Standoff};
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let h = 1e-6;
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    for case in 0..400 {
+        let inst = {
+            let size = random_size(&mut rng);
+            random_instance(&mut rng, size)
+        };
+        let mut cfg = inst.cfg.clone();
+        cfg.limits = RobotLimits::flyable();
+        cfg.limits.standoff = Some(Standoff {
+            distance: rng.random_range(0.2..1.0),
+            eps: rng.random_range(0.02..0.3),
+        });
+        let terms: Vec<_> = inst
+            .terms
+            .iter()
+            .map(|t| {
+                let v = Vector2::new(rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5));
+                t.with_velocity(v, rng.random_range(0.0..0.2))
+            })
+            .collect();
+        let mut p = Problem::new(&cfg, &inst.positions, inst.mask, &terms);
+        let vel: Vec<Vector2<f64>> = (0..p.n_robots)
+            .map(|_| Vector2::new(rng.random_range(-0.7..0.7), rng.random_range(-0.7..0.7)))
+            .collect();
+        p.set_velocities(&vel);
+        let n = p.n_vars();
+        let u = random_point_in_box(&mut rng, &p);
+        // Dense Jacobian (in u) of every constraint, and each constraint's Hessian (in u).
+        let dense = |u: &[f64]| {
+            let mut jac = Vec::new();
+            let mut hess = Vec::new();
+            p.for_each_constraint_derivative(u, |_, lc| {
+                let mut g = vec![0.0; n];
+                let mut hm = vec![vec![0.0; n]; n];
+                for (r, a) in lc.robots.iter().take(lc.n_robots).enumerate() {
+                    for k in 0..2 {
+                        g[2 * a + k] += p.dt * lc.grad[2 * r + k];
+                        for (q, b) in lc.robots.iter().take(lc.n_robots).enumerate() {
+                            for l in 0..2 {
+                                hm[2 * a + k][2 * b + l] +=
+                                    p.dt * p.dt * lc.hess[2 * r + k][2 * q + l];
+                            }
+                        }
+                    }
+                }
+                jac.push(g);
+                hess.push(hm);
+            });
+            (jac, hess)
+        };
+        let (jac, hess) = dense(&u);
+        let m = jac.len();
+        assert_eq!(m, p.n_constraints());
+        let mut fd_jac = vec![vec![0.0; n]; m];
+        for k in 0..n {
+            let mut up = u.clone();
+            let mut um = u.clone();
+            up[k] += h;
+            um[k] -= h;
+            let (cp, cm) = (constraint_values(&p, &up), constraint_values(&p, &um));
+            let (gp, gm) = (dense(&up).0, dense(&um).0);
+            for c in 0..m {
+                fd_jac[c][k] = (cp[c] - cm[c]) / (2.0 * h);
+                let fd_col: Vec<f64> = (0..n).map(|r| (gp[c][r] - gm[c][r]) / (2.0 * h)).collect();
+                let col: Vec<f64> = (0..n).map(|r| hess[c][r][k]).collect();
+                let e = rel_err(&fd_col, &col, 1e-3);
+                worst.1 = worst.1.max(e);
+                assert!(
+                    e <= 1e-5,
+                    "case {case}: constraint {c} Hessian column {k} error {e:e}"
+                );
+            }
+        }
+        for c in 0..m {
+            let e = rel_err(&fd_jac[c], &jac[c], 1e-6);
+            worst.0 = worst.0.max(e);
+            assert!(
+                e <= 1e-6,
+                "case {case}: constraint {c} gradient error {e:e}"
+            );
+        }
+    }
+    println!(
+        "worst relative error: gradients {:e}, Hessians {:e}",
+        worst.0, worst.1
+    );
+}
+
 struct Outcome {
     solved: usize,
     limit: usize,

@@ -528,7 +528,7 @@ mod tests {
             MotionLimits {
                 speed: SpeedBound::Norm(1.0),
                 accel: Some(2.0),
-                standoff: None
+                standoff: Some(0.5)
             }
         );
         let mut paper_s = s.clone();

@@ -555,15 +555,15 @@ mod tests {
         let log = crate::report::metrics::run_inproc(&s, &opts).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let (without, with) = (dir.path().join("a.png"), dir.path().join("b.png"));
-        trajectories(&without, &log, &s).unwrap();
-        trajectories_with(&with, &log, &s, Some(0.5)).unwrap();
+        trajectories_with(&without, &log, &s, None).unwrap();
+        trajectories(&with, &log, &s).unwrap();
         let (a, b) = (
             std::fs::read(&without).unwrap(),
             std::fs::read(&with).unwrap(),
         );
         assert!(b.starts_with(&[0x89, b'P', b'N', b'G']));
-        // Today's scenarios have no standoff: the plain figure has no ring.
-        assert_eq!(MotionLimits::of(&s).standoff, None);
+        // The flyable formulation's default standoff is the one drawn.
+        assert_eq!(MotionLimits::of(&s).standoff, Some(0.5));
         assert_ne!(a, b, "the standoff rings and their legend entry are drawn");
     }
 }
