@@ -189,7 +189,8 @@ pub struct LimitsFile {
     pub speed_bound: Option<SpeedBound>,
     /// a_max (m/s²), or `"none"`: ‖u − u_prev‖ ≤ a_max·dt.
     pub accel: Option<Bound>,
-    /// d_s (m), or `"none"`: the standoff from every target's estimate.
+    /// d_s (m), or `"none"`: the standoff from every target's estimate; default
+    /// [`defaults::STANDOFF`] (flyable), none (paper).
     pub standoff: Option<Bound>,
     /// ε_s ∈ (0, 0.5), the allowed probability of coming within d_s; default
     /// [`defaults::STANDOFF_EPS`].

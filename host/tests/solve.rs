@@ -44,10 +44,19 @@ fn the_example_is_solved_and_every_output_field_is_there() {
             "{u:?} from {v0:?}"
         );
     }
-    // 4 robots × (1 sensing zone + speed + accel), 4 × 3 neighbours × 1 comm zone, 6 pairs.
+    // 4 robots × (1 sensing zone + 2 standoffs + speed + accel): the flyable formulation's
+    // default standoff (0.5 m) from each of the 2 targets; 4 × 3 neighbours × 1 comm zone,
+    // 6 pairs.
     let constraints = v["constraints"].as_array().unwrap();
-    assert_eq!(constraints.len(), 4 * 3 + 12 + 6);
-    for kind in ["sensing", "speed", "accel", "comm", "separation"] {
+    assert_eq!(constraints.len(), 4 * 5 + 12 + 6);
+    for kind in [
+        "sensing",
+        "standoff",
+        "speed",
+        "accel",
+        "comm",
+        "separation",
+    ] {
         assert!(
             constraints.iter().any(|c| c["kind"] == kind),
             "no {kind} constraint"

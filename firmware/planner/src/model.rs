@@ -73,7 +73,9 @@ impl<F: Real> SpeedLimit<F> {
 
 /// Each robot keeps its next position at a distance d_s from every target's estimate:
 /// `P(‖y_i − x_j‖ ≤ d_s) ≤ ε_s` with `x_j` the target's predicted position, built like eq. 11
-/// on the target's predicted mean and position covariance ([`crate::risk`]).
+/// on the target's predicted mean and position covariance ([`crate::risk`]); under an
+/// acceleration bound, plus the robot's stopping distance (`crate::problem`, "The
+/// braking-aware standoff").
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Standoff<F> {
     /// d_s (m), > 0.

@@ -35,7 +35,8 @@
 //! 1. its sensing zones l (eq. 11);
 //! 2. with a standoff, each target j: eq. 11's form with the target's predicted position
 //!    N(μ_j, A_j) as the centre and d_s as the radius, so `P(‖y_i − x_j‖ ≤ d_s) ≤ ε_s`
-//!    (Lemma 1 with the same tangent half-plane);
+//!    (Lemma 1 with the same tangent half-plane); under an acceleration bound with the
+//!    robot's stopping distance added to the radius ("The braking-aware standoff" below);
 //! 3. with the norm speed bound, `1 − ‖y_i − x_i‖²/(v_max·dt)² ≥ 0`, i.e. ‖u_i‖ ≤ v_max;
 //! 4. with an acceleration bound, `1 − ‖y_i − x_i − dt·u⁻_i‖²/(a_max·dt²)² ≥ 0`, i.e.
 //!    ‖u_i − u⁻_i‖ ≤ a_max·dt, with u⁻_i the velocity the robot reported;
