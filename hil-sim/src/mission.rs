@@ -27,7 +27,7 @@
 //! | `limits.speed` | 1 m/s | 1 m/s |
 //! | `limits.speed_bound` | `"norm"`: ‖u‖ ≤ speed | `"box"`: \|u_x\|, \|u_y\| ≤ speed |
 //! | `limits.accel` | 2 m/s² | `"none"` |
-//! | `limits.standoff`, `standoff_eps` | `"none"`, 0.05 | `"none"` |
+//! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
 
 use std::collections::BTreeSet;
@@ -189,7 +189,8 @@ pub struct LimitsFile {
     pub speed_bound: Option<SpeedBound>,
     /// a_max (m/s²), or `"none"`: ‖u − u_prev‖ ≤ a_max·dt.
     pub accel: Option<Bound>,
-    /// d_s (m), or `"none"`: the standoff from every target's estimate.
+    /// d_s (m), or `"none"`: the standoff from every target's estimate; default
+    /// [`defaults::STANDOFF`] (flyable), none (paper).
     pub standoff: Option<Bound>,
     /// ε_s ∈ (0, 0.5), the allowed probability of coming within d_s; default
     /// [`defaults::STANDOFF_EPS`].
@@ -393,7 +394,7 @@ impl MissionFile {
                 SpeedBound::Box => SpeedLimit::Box(speed),
             },
             accel: or_default(l.accel, Some(defaults::ACCEL)),
-            standoff: or_default(l.standoff, None).map(|distance| Standoff {
+            standoff: or_default(l.standoff, Some(defaults::STANDOFF)).map(|distance| Standoff {
                 distance,
                 eps: l.standoff_eps.unwrap_or(defaults::STANDOFF_EPS),
             }),
