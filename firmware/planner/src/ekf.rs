@@ -108,15 +108,28 @@ impl<F: Real> TargetFilter<F> {
 
     /// The estimate predicted `elapsed` seconds ahead (q scaled by elapsed/period).
     pub fn predicted(&self, elapsed: F, period: F, motion: MotionModel, q: F) -> Self {
-        let mut f = Matrix4::identity();
+        let (mut mean, mut cov) = (self.mean, self.cov);
         if motion == MotionModel::ConstantVelocity {
-            f[(0, 2)] = elapsed;
-            f[(1, 3)] = elapsed;
+            // F = [[I, Δt·I], [0, I]] applied in place: rows (F P), then columns ((F P) Fᵀ).
+            for k in 0..2 {
+                let v = mean[k + 2];
+                mean[k] += elapsed * v;
+                for c in 0..4 {
+                    let below = cov[(k + 2, c)];
+                    cov[(k, c)] += elapsed * below;
+                }
+                for r in 0..4 {
+                    let right = cov[(r, k + 2)];
+                    cov[(r, k)] += elapsed * right;
+                }
+            }
         }
-        let noise = Matrix4::identity() * (q * elapsed / period);
-        let cov = f * self.cov * f.transpose() + noise;
+        let noise = q * elapsed / period;
+        for i in 0..4 {
+            cov[(i, i)] += noise;
+        }
         Self {
-            mean: f * self.mean,
+            mean,
             cov: cov.symmetric_part(),
         }
     }

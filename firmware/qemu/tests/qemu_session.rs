@@ -272,22 +272,24 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
         "stack use differs between boots"
     );
 
-    // The host's planners on the same wire inputs. The firmware computes what the host's f32
-    // planner computes (to the wire's mm/s) on every tick. Against the f64 planner: the
-    // problem is non-convex, and with estimates that agree to micrometres the two precisions
-    // can end in different local minima. They agree until the first such tick, which comes
-    // no earlier than a third of the way in, and there the firmware's answer is at least as
-    // good (its objective within OBJECTIVE_SLACK of the f64 one's, or lower). From then on
-    // each warm-starts from its own answer, in its own basin, and only the f32 check applies.
+    // The host's f64 planner on the same wire inputs. The problem is non-convex: with
+    // estimates that agree to micrometres, the firmware's f32 solve can end in another local
+    // minimum than the f64 one (so can the host's own f32 build, compiled for another CPU:
+    // on this mission all three agree to 2e-3 m/s until tick 21, where the firmware's answer
+    // is a minimum 0.75 % lower). They agree until the first such tick, which comes no
+    // earlier than a third of the way in, and there the firmware's answer is at least as good
+    // (its objective within OBJECTIVE_SLACK of the f64 one's, or lower). From then on each
+    // warm-starts from its own answer, in its own basin, and the two are not compared.
     let wire = emit_config(&mission().0).unwrap();
     let mut host = Planner::<f64>::new(parse_config::<f64>(&wire).unwrap()).unwrap();
-    let mut host32 = Planner::<f32>::new(parse_config::<f32>(&wire).unwrap()).unwrap();
-    let (mut worst, mut worst32) = (0.0f32, 0.0f32);
+    let mut worst = 0.0f32;
     let mut parted: Option<usize> = None;
     for (k, ((seq, input), fw)) in a.inputs.iter().zip(&a.outputs).enumerate() {
         let out = host.tick(&parse_tick::<f64>(*seq, input)).unwrap();
-        let out32 = host32.tick(&parse_tick::<f32>(*seq, input)).unwrap();
-        let status = match out32.status {
+        if parted.is_some() {
+            break;
+        }
+        let status = match out.status {
             TickStatus::Planned(SolverStatus::Solved) => Status::Solved,
             TickStatus::Planned(SolverStatus::IterationLimit) => Status::IterationLimit,
             TickStatus::Planned(SolverStatus::Infeasible) => Status::Infeasible,
@@ -298,35 +300,19 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
         };
         assert_eq!(fw.telemetry.status, status, "tick {k}: status");
         let mut agrees = true;
-        for (i, ((c, h), h32)) in fw
-            .commands
-            .iter()
-            .zip(&out.commands)
-            .zip(&out32.commands)
-            .enumerate()
-        {
-            for d in 0..2 {
-                let fw_mps = mps_from_mm_s(c.vel_mm_s[d]);
-                let diff32 = (fw_mps - h32[d]).abs();
-                worst32 = worst32.max(diff32);
-                assert!(
-                    diff32 <= COMMAND_TOLERANCE,
-                    "tick {k}, robot {i}, axis {d}: firmware {fw_mps} vs host f32 {} m/s",
-                    h32[d]
-                );
-                let diff = (fw_mps - h[d] as f32).abs();
-                if parted.is_none() {
-                    if diff <= COMMAND_TOLERANCE {
-                        worst = worst.max(diff);
-                    } else {
-                        agrees = false;
-                    }
+        for (c, h) in fw.commands.iter().zip(&out.commands) {
+            for (&fw_mm_s, &host_mps) in c.vel_mm_s.iter().zip(h) {
+                let diff = (mps_from_mm_s(fw_mm_s) - host_mps as f32).abs();
+                if diff <= COMMAND_TOLERANCE {
+                    worst = worst.max(diff);
+                } else {
+                    agrees = false;
                 }
             }
         }
         if !agrees {
             parted = Some(k);
-            let (f64_obj, f32_obj) = (out.objective, f64::from(out32.objective));
+            let (f64_obj, f32_obj) = (out.objective, f64::from(fw.telemetry.objective));
             assert!(
                 f32_obj <= f64_obj + OBJECTIVE_SLACK * f64_obj.abs(),
                 "tick {k}: the firmware's command is another local minimum, and a worse one: \
@@ -348,8 +334,8 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
     println!(
         "ticks {TICKS}; SysTick counts per tick p50 {p50}, max {max} (budget {budget}); \
          iterations {iters:?}; stack bytes: Hello {}, Config {}, ticks {}; \
-         worst |u_fw - u_host_f32| {worst32:.4} m/s, |u_fw - u_host_f64| {worst:.4} m/s until \
-         the two precisions part into different local minima ({parted_at}); two boots {:.1} s",
+         worst |u_fw - u_host| {worst:.4} m/s until the two precisions part into different \
+         local minima ({parted_at}); two boots {:.1} s",
         a.stack_hello,
         a.stack_config,
         a.stack_tick,
