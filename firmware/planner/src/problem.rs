@@ -116,13 +116,16 @@
 //!
 //! **When it is violated anyway** (a measurement moves the estimate toward the robot by more
 //! than the spare, or the target turns), no command may restore it in one tick. The bound is
-//! then floored at what half the full escape achieves, `u_esc = u⁻ − ½·a_max·dt·â` (scaled into
-//! the speed disc): the radius is `min(d_s, m̃(x + dt·u_esc))`, with m̃ = m − k the constraint's
-//! term, so the violation must shrink at least as fast as braking at a_max/2 away from the
-//! target (any command between that and the full escape is strictly feasible), instead of
-//! asking for the jump back across the edge that the acceleration bound forbids. The floor is
-//! 0 (the plain bound) whenever half the escape restores it; Solved ticks with a floor below 0
-//! are the only ones whose standoff risk exceeds ε_s, and none with a smaller risk exists.
+//! then floored at what κ = ¾ of the full escape achieves, `u_esc = u⁻ − κ·a_max·dt·â` (scaled
+//! into the speed disc): the radius is `min(d_s, m̃(x + dt·u_esc))`, with m̃ = m − k the
+//! constraint's term, so the violation must shrink at least as fast as braking at κ·a_max away
+//! from the target (any command between that and the full escape is strictly feasible),
+//! instead of asking for the jump back across the edge that the acceleration bound forbids.
+//! The floor is inactive (the plain bound) whenever the κ-escape restores the bound; after a
+//! tight tick it does for closing speeds `s' ≤ κ²·a_max·dt/(2(1 − κ))` (from the chain above
+//! with the brake κ·a_max·dt: `κ·s'·dt + κ²·a·dt²/2 ≥ s'·dt`), 0.225 m/s at the defaults, and
+//! the continuous k's over-count covers the rest in the closed-loop tests (tests/standoff.rs).
+//! Solved ticks with an active floor are the only ones whose standoff bound exceeds ε_s.
 //!
 //! **What it costs**: per robot and target, one term evaluation for the floor and one square
 //! root per evaluation; approaching a target at v_max the robot starts to brake
@@ -303,6 +306,15 @@ pub struct Problem<F: Real> {
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
 }
+
+/// κ, the share of the full escape `a_max·dt` (away from the target) at which the braking-aware
+/// standoff's recovery floor is evaluated (module docs, "The braking-aware standoff"): the floor
+/// leaves the plain bound alone while braking at κ·a_max restores it, which it does from a
+/// tight tick for closing speeds up to `κ²·a_max·dt/(2(1 − κ))` (0.225 m/s at the defaults).
+/// ½ let the floor start too early: a robot flying at a target that comes at it broke the
+/// standoff by 2 cm (tests/standoff.rs); ¾ and above do not, and 0.9 doubles fig3's
+/// Infeasible ticks (thinner recovery sets).
+const ESCAPE_SHARE: f64 = 0.75;
 
 /// Inverse of a 2×2 matrix, `None` when singular or not finite.
 #[inline]
@@ -537,8 +549,8 @@ impl<F: Real> Problem<F> {
                     closing_core: half * a_dt * dt,
                     ..z
                 };
-                // The recovery floor's point: half the full escape, inside the speed disc.
-                let mut esc = self.velocities[i] - dir * (half * a_dt);
+                // The recovery floor's point: ¾ of the full escape, inside the speed disc.
+                let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * a_dt);
                 if let Some(v) = self.speed_norm {
                     let n = esc.norm_squared().root();
                     if n > v {
