@@ -85,9 +85,10 @@
 //!
 //! with `v_j`, `V_j` the target's estimated velocity and its covariance (the constant-velocity
 //! EKF's; zero for a random walk), so `c·√(tr V)` bounds the excess of the closing speed's
-//! one-sided 1 − ε_s quantile (`âᵀVâ ≤ tr V`: one root, no direction, for the flash). â is fixed for the tick (from the current positions), so `s` is affine in
-//! y (`u_i = (y_i − x_i)/dt`) and the stopping term's derivatives are those of a scalar
-//! function of a linear form ([`RiskZone::stopping`], in units of √(2·a_max)):
+//! one-sided 1 − ε_s quantile (`âᵀVâ ≤ tr V`: one root, no direction, for the flash). â is
+//! fixed for the tick (from the current positions), so `s` is affine in y
+//! (`u_i = (y_i − x_i)/dt`) and the stopping term's derivatives are those of a scalar function
+//! of a linear form ([`RiskZone::stopping`], in units of √(2·a_max)):
 //!
 //! ```text
 //! ∇_y k = k'(s)·â/dt,   ∇²_y k = k''(s)·ââᵀ/dt²,
@@ -124,13 +125,17 @@
 //! The floor is inactive (the plain bound) whenever the κ-escape restores the bound; after a
 //! tight tick it does for closing speeds `s' ≤ κ²·a_max·dt/(2(1 − κ))` (from the chain above
 //! with the brake κ·a_max·dt: `κ·s'·dt + κ²·a·dt²/2 ≥ s'·dt`), 0.225 m/s at the defaults, and
-//! the continuous k's over-count covers the rest in the closed-loop tests (tests/standoff.rs).
+//! the continuous k's over-count covers the rest in the closed-loop tests (the planner's
+//! tests/standoff.rs; a floor at ½·a_max failed them by 2 cm).
 //! Solved ticks with an active floor are the only ones whose standoff bound exceeds ε_s.
 //!
-//! **What it costs**: per robot and target, one term evaluation for the floor and one square
-//! root per evaluation; approaching a target at v_max the robot starts to brake
-//! `v_max²/(2·a_max)` = 0.25 m before the standoff's edge (at the defaults), and it keeps
-//! `c·σ_v` of closing speed in reserve. Without an acceleration bound: the plain eq. 11 form.
+//! **What it costs**: per robot and target, one more zone-term evaluation (the floor) and one
+//! square root (k) per evaluation, about 1.6× the firmware's instructions per fig3 tick and
+//! 724 B of flash (docs/PERFORMANCE.md); approaching a target at v_max the robot starts to
+//! brake `v_max²/(2·a_max)` = 0.25 m before the standoff's edge (at the defaults), and it keeps
+//! `c·√(tr V)` of closing speed in reserve, which with the margin c·σ of eq. 11 costs 9 % more
+//! trace on fig3 than no standoff (docs/EXPERIMENTS.md, "Robot limits"). Without an
+//! acceleration bound: the plain eq. 11 form.
 //!
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
 //! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
