@@ -89,9 +89,10 @@
 //!
 //! with `v_j`, `V_j` the target's estimated velocity and its covariance (the constant-velocity
 //! EKF's; zero for a random walk), so `c·√(tr V)` bounds the excess of the closing speed's
-//! one-sided 1 − ε_s quantile (`âᵀVâ ≤ tr V`: one root, no direction, for the flash). â is fixed for the tick (from the current positions), so `s` is affine in
-//! y (`u_i = (y_i − x_i)/dt`) and the stopping term's derivatives are those of a scalar
-//! function of a linear form ([`RiskZone::stopping`], in units of √(2·a_max)):
+//! one-sided 1 − ε_s quantile (`âᵀVâ ≤ tr V`: one root, no direction, for the flash). â is
+//! fixed for the tick (from the current positions), so `s` is affine in y
+//! (`u_i = (y_i − x_i)/dt`) and the stopping term's derivatives are those of a scalar function
+//! of a linear form ([`RiskZone::stopping`], in units of √(2·a_max)):
 //!
 //! ```text
 //! ∇_y k = k'(s)·â/dt,   ∇²_y k = k''(s)·ââᵀ/dt²,
@@ -120,18 +121,25 @@
 //!
 //! **When it is violated anyway** (a measurement moves the estimate toward the robot by more
 //! than the spare, or the target turns), no command may restore it in one tick. The bound is
-//! then floored at what half the full escape achieves, `u_esc = u⁻ − ½·a_max·dt·â` (scaled into
-//! the speed disc): the radius is `min(d_s, m̃(x + dt·u_esc))`, with m̃ = m − k the constraint's
-//! term, so the violation must shrink at least as fast as braking at a_max/2 away from the
-//! target (any command between that and the full escape is strictly feasible), instead of
-//! asking for the jump back across the edge that the acceleration bound forbids. The floor is
-//! 0 (the plain bound) whenever half the escape restores it; Solved ticks with a floor below 0
-//! are the only ones whose standoff risk exceeds ε_s, and none with a smaller risk exists.
+//! then floored at what κ = ¾ of the full escape achieves, `u_esc = u⁻ − κ·a_max·dt·â` (scaled
+//! into the speed disc): the radius is `min(d_s, m̃(x + dt·u_esc))`, with m̃ = m − k the
+//! constraint's term, so the violation must shrink at least as fast as braking at κ·a_max away
+//! from the target (any command between that and the full escape is strictly feasible),
+//! instead of asking for the jump back across the edge that the acceleration bound forbids.
+//! The floor is inactive (the plain bound) whenever the κ-escape restores the bound; after a
+//! tight tick it does for closing speeds `s' ≤ κ²·a_max·dt/(2(1 − κ))` (from the chain above
+//! with the brake κ·a_max·dt: `κ·s'·dt + κ²·a·dt²/2 ≥ s'·dt`), 0.225 m/s at the defaults, and
+//! the continuous k's over-count covers the rest in the closed-loop tests (the planner's
+//! tests/standoff.rs; a floor at ½·a_max failed them by 2 cm).
+//! Solved ticks with an active floor are the only ones whose standoff bound exceeds ε_s.
 //!
-//! **What it costs**: per robot and target, one term evaluation for the floor and one square
-//! root per evaluation; approaching a target at v_max the robot starts to brake
-//! `v_max²/(2·a_max)` = 0.25 m before the standoff's edge (at the defaults), and it keeps
-//! `c·σ_v` of closing speed in reserve. Without an acceleration bound: the plain eq. 11 form.
+//! **What it costs**: per robot and target, one more zone-term evaluation (the floor) and one
+//! square root (k) per evaluation, about 1.6× the firmware's instructions per fig3 tick and
+//! 724 B of flash (docs/PERFORMANCE.md); approaching a target at v_max the robot starts to
+//! brake `v_max²/(2·a_max)` = 0.25 m before the standoff's edge (at the defaults), and it keeps
+//! `c·√(tr V)` of closing speed in reserve, which with the margin c·σ of eq. 11 costs 9 % more
+//! trace on fig3 than no standoff (docs/EXPERIMENTS.md, "Robot limits"). Without an
+//! acceleration bound: the plain eq. 11 form.
 //!
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
 //! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
@@ -307,6 +315,15 @@ pub struct Problem<F: Real> {
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
 }
+
+/// κ, the share of the full escape `a_max·dt` (away from the target) at which the braking-aware
+/// standoff's recovery floor is evaluated (module docs, "The braking-aware standoff"): the floor
+/// leaves the plain bound alone while braking at κ·a_max restores it, which it does from a
+/// tight tick for closing speeds up to `κ²·a_max·dt/(2(1 − κ))` (0.225 m/s at the defaults).
+/// ½ let the floor start too early: a robot flying at a target that comes at it broke the
+/// standoff by 2 cm (tests/standoff.rs); ¾ and above do not, and 0.9 doubles fig3's
+/// Infeasible ticks (thinner recovery sets).
+const ESCAPE_SHARE: f64 = 0.75;
 
 /// Inverse of a 2×2 matrix, `None` when singular or not finite.
 #[inline]
@@ -541,8 +558,8 @@ impl<F: Real> Problem<F> {
                     closing_core: half * a_dt * dt,
                     ..z
                 };
-                // The recovery floor's point: half the full escape, inside the speed disc.
-                let mut esc = self.velocities[i] - dir * (half * a_dt);
+                // The recovery floor's point: ¾ of the full escape, inside the speed disc.
+                let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * a_dt);
                 if let Some(v) = self.speed_norm {
                     let n = esc.norm_squared().root();
                     if n > v {
