@@ -481,9 +481,30 @@ class Model:
                 keys.append(("sensing", (i,), l))
             for j, (mean, cov, cs, ds) in enumerate(standoffs):
                 h = zterm(y[i], mean, cov, cs) - ds
-                if keep > 0:
-                    # no floor at 0: a robot inside must only shrink its violation by gamma
-                    h = h - keep * (num(zterm(x[i], mean, cov, cs)) - ds)
+                if lim["accel"] is not None:
+                    # The braking-aware standoff (problem.rs): the radius grows by the stopping
+                    # distance k(s) = s~^2/(2a) of the closing speed s = u.a_hat toward the
+                    # target (host solve's targets are at rest: v_j = 0, V_j = 0), with
+                    # s~ = (s + sqrt(s^2 + (a dt)^2))/2; the radius d_s is floored at the term
+                    # m - k reached by 3/4 of the full escape u_esc = v_i - 3/4 a dt a_hat
+                    # (scaled into the speed disc under the norm bound).
+                    acc = lim["accel"]
+                    dvec = np.asarray(mean, dtype=float) - x[i]
+                    ahat = dvec / np.sqrt(float(dvec @ dvec))
+
+                    def kstop(ux, uy, ahat=ahat, acc=acc):
+                        sc = ux * ahat[0] + uy * ahat[1]
+                        st = 0.5 * (sc + ca.sqrt(sc * sc + (acc * dt) ** 2))
+                        return st * st / (2 * acc)
+
+                    esc = vel[i] - 0.75 * acc * dt * ahat
+                    if lim["bound"] == "norm":
+                        nrm = float(np.linalg.norm(esc))
+                        if nrm > lim["speed"]:
+                            esc = esc * (lim["speed"] / nrm)
+                    at = x[i] + dt * esc
+                    floor = num(zterm(at, mean, cov, cs)) - num(kstop(float(esc[0]), float(esc[1])))
+                    h = zterm(y[i], mean, cov, cs) - kstop(u[2 * i], u[2 * i + 1]) - min(ds, floor)
                 g.append(h)
                 keys.append(("standoff", (i,), j))
             if lim["bound"] == "norm":
