@@ -175,12 +175,30 @@ fn the_exact_risk_is_within_the_bound_at_every_solved_tick_of_every_builtin_scen
             worst = worst.max(z.max_solved / z.bound);
             checked += 1;
         }
-        let solved = summary.solver.status.get("solved").copied().unwrap_or(0);
+        let status = |k: &str| summary.solver.status.get(k).copied().unwrap_or(0) as usize;
+        // With a standoff, a Solved answer that misses the standoff's own bound (its recovery
+        // floor active) is reported Infeasible: the solver converged, to the recovery path.
+        // Those ticks keep the robots off the true targets (the motion figures), not eq. 11's
+        // bound on the estimate.
+        let recovering = if s.mission.limits().standoff.is_some() {
+            status("infeasible")
+        } else {
+            0
+        };
+        let converged = status("solved") + recovering;
         assert!(
-            solved as usize * 10 >= log.ticks.len() * 9,
-            "{}: only {solved} ticks solved",
-            s.name
+            converged * 10 >= log.ticks.len() * 9,
+            "{}: only {} ticks solved ({recovering} more in the standoff's recovery)",
+            s.name,
+            status("solved")
         );
+        if let Some(share) = summary.motion.share_beyond_standoff {
+            assert!(
+                share >= 0.95,
+                "{}: only {share} of robot-ticks beyond the standoff",
+                s.name
+            );
+        }
     }
     println!("{checked} zone runs, worst exact risk / bound {worst:.3}");
     // The bound is approached, not met with room to spare everywhere: some zone is active.

@@ -590,6 +590,25 @@ impl<F: Real> Problem<F> {
         (z, id)
     }
 
+    /// Whether the commands `u` keep every standoff's own bound, eq. 11's form without the
+    /// stopping term or a recovery floor: `m_j(y_i) ≥ d_s` for every robot and target. Under
+    /// an acceleration bound the constraint the solver sees is the braking-aware one, which
+    /// implies this unless its recovery floor is below d_s (module docs, "When it is violated
+    /// anyway"); the planner reports a Solved answer that misses it `Infeasible`
+    /// ([`crate::tick::Planner::tick`]).
+    #[inline(never)]
+    pub fn keeps_standoff(&self, u: &[F]) -> bool {
+        let Some(s) = &self.standoff else {
+            return true;
+        };
+        (0..self.n_robots).all(|i| {
+            let y = self.next_position(u, i);
+            self.targets
+                .iter()
+                .all(|t| !(s.centred(t.mean, t.position_cov).term(&y) < s.radius))
+        })
+    }
+
     /// Number of decision variables, 2·n_robots.
     #[inline]
     pub fn n_vars(&self) -> usize {

@@ -10,7 +10,8 @@
 //!    accepted measurements;
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
-//! 5. solve, warm-started from the previous tick's commands;
+//! 5. solve, warm-started from the previous tick's commands; a Solved answer that misses a
+//!    standoff's own bound (in recovery, [`Problem::keeps_standoff`]) is reported `Infeasible`;
 //! 6. report commands, status and traces; every zone's margin and probability bound at the
 //!    planned positions is available from [`Planner::zone_reports`] until the next tick.
 //!
@@ -412,7 +413,16 @@ impl<F: Kernel> Planner<F> {
         let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)
         {
             Ok(sol) => {
-                out.status = TickStatus::Planned(sol.status);
+                // A standoff in recovery whose own bound the answer misses (its floor below
+                // d_s): the command is the recovery path, not a solution of eq. 11's bound.
+                let status = if sol.status == Status::Solved
+                    && !problem.keeps_standoff(&sol.commands[..nv])
+                {
+                    Status::Infeasible
+                } else {
+                    sol.status
+                };
+                out.status = TickStatus::Planned(status);
                 out.iterations = sol.iterations;
                 out.objective = sol.objective;
                 out.kkt_residual = sol.kkt_residual;

@@ -77,3 +77,37 @@ fn a_robot_flying_at_a_target_brakes_in_time() {
     );
     assert!(m >= 0.0, "least margin {m}");
 }
+
+/// A robot that starts inside the standoff and flies at the target cannot get back beyond
+/// d_s in one tick under its acceleration bound: the solver's answer (on the recovery floor)
+/// misses the standoff's own bound, and `keeps_standoff` says so, which is what makes the
+/// planner report the tick `Infeasible` (planner::tick). Well outside, it keeps it.
+#[test]
+fn a_recovery_answer_misses_the_standoff_bound_and_is_flagged() {
+    let dt = 0.1;
+    let mut cfg = Config::<f64>::new(1, dt, 1.0);
+    cfg.limits = RobotLimits::flyable();
+    cfg.limits.standoff = Some(Standoff {
+        distance: 0.5,
+        eps: 0.05,
+    });
+    let cov = Matrix2::identity() * 0.02;
+    let target = Vector2::new(0.0, 0.0);
+    let term = TargetTerm::new(target, cov).unwrap();
+    let mut solver = Solver::<f64>::new();
+    for (x, v, keeps) in [
+        (Vector2::new(0.4, 0.0), Vector2::new(-0.8, 0.0), false),
+        (Vector2::new(3.0, 0.0), Vector2::new(0.0, 0.0), true),
+    ] {
+        let mut p = Problem::new(&cfg, &[x], u32::MAX, &[term]);
+        p.set_velocities(&[v]);
+        let sol = solver.solve(&p, &[v.x, v.y], &Settings::default()).unwrap();
+        assert!(sol.commands[..2].iter().all(|c| c.is_finite()));
+        assert_eq!(
+            p.keeps_standoff(&sol.commands[..2]),
+            keeps,
+            "robot at {x:?} flying {v:?}: status {:?}",
+            sol.status
+        );
+    }
+}
