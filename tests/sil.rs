@@ -373,13 +373,17 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
         "{:?}",
         restart[0]
     );
-    // That tick every robot stood still; the next ones are planned again and the robots move.
+    // That tick every robot stood still; the next ones are planned again and the robots move
+    // (Infeasible is a plan too: the restarted planner's priors are wide, and a standoff's
+    // bound on them may be out of reach for a tick).
     let at = |t: u32| &log.ticks[t as usize];
     assert_eq!(at(k).answer, Answer::NoReply);
     assert!(at(k).robots.iter().all(|r| r.applied == [0.0, 0.0]));
     assert!(matches!(
         at(k + 1).answer,
-        Answer::Planned(Status::Solved | Status::IterationLimit | Status::Stalled)
+        Answer::Planned(
+            Status::Solved | Status::IterationLimit | Status::Stalled | Status::Infeasible
+        )
     ));
     assert!((k + 1..ticks).any(|t| at(t).robots.iter().any(|r| r.applied != [0.0, 0.0])));
     // Every tick before and after was answered.
