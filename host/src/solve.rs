@@ -348,7 +348,9 @@ pub fn solve(v: &Validated) -> Result<SolveOutput, planner::solver::SolveError> 
     Ok(SolveOutput {
         commands: (0..p.n_robots).map(|i| [u[2 * i], u[2 * i + 1]]).collect(),
         objective: sol.objective,
-        status: sol.status.as_str().into(),
+        status: planner::tick::reported_status(&v.problem, sol.status, &sol.commands[..n])
+            .as_str()
+            .into(),
         iterations: sol.iterations,
         kkt_residual: sol.kkt_residual,
         constraints,

@@ -413,16 +413,8 @@ impl<F: Kernel> Planner<F> {
         let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)
         {
             Ok(sol) => {
-                // A standoff in recovery whose own bound the answer misses (its floor below
-                // d_s): the command is the recovery path, not a solution of eq. 11's bound.
-                let status = if sol.status == Status::Solved
-                    && !problem.keeps_standoff(&sol.commands[..nv])
-                {
-                    Status::Infeasible
-                } else {
-                    sol.status
-                };
-                out.status = TickStatus::Planned(status);
+                out.status =
+                    TickStatus::Planned(reported_status(&problem, sol.status, &sol.commands[..nv]));
                 out.iterations = sol.iterations;
                 out.objective = sol.objective;
                 out.kkt_residual = sol.kkt_residual;
@@ -441,6 +433,19 @@ impl<F: Kernel> Planner<F> {
             let _ = out.commands.push([commands[2 * i], commands[2 * i + 1]]);
         }
         Ok(out)
+    }
+}
+
+/// The status a planner reports for the solver's answer `u` to `problem`: the solver's own,
+/// except that a Solved answer which misses a standoff's own bound ([`Problem::keeps_standoff`]:
+/// the braking-aware standoff's recovery floor below d_s) is `Infeasible`, the command being
+/// the recovery path rather than a solution of eq. 11's bound. The tick and `host solve` both
+/// report through it.
+pub fn reported_status<F: Real>(problem: &Problem<F>, status: Status, u: &[F]) -> Status {
+    if status == Status::Solved && !problem.keeps_standoff(u) {
+        Status::Infeasible
+    } else {
+        status
     }
 }
 
