@@ -15,9 +15,12 @@ pub struct ExperimentArgs {
     /// A built-in experiment (`fig2`, `fig3`) or an experiment file (TOML).
     pub experiment: String,
     /// Output folder; default `runs/experiment-<name>/` (`-<planner>` appended for a
-    /// baseline).
+    /// baseline), or `….2`, … when that holds an earlier run.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an `--out` folder that already holds files.
+    #[arg(long)]
+    pub force: bool,
     /// Seed for every row (default: the base scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -42,13 +45,15 @@ fn load(arg: &str) -> Result<Experiment, String> {
 /// Runs the experiment; returns the table and the output folder.
 pub fn main(args: &ExperimentArgs) -> Result<(String, PathBuf), SilError> {
     let exp = load(&args.experiment).map_err(SilError::Scenario)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let suffix = match args.planner {
-            PlannerKind::RiskAware => String::new(),
-            p => format!("-{p}"),
-        };
-        PathBuf::from(format!("runs/experiment-{}{suffix}", exp.name))
-    });
+    let suffix = match args.planner {
+        PlannerKind::RiskAware => String::new(),
+        p => format!("-{p}"),
+    };
+    let out = crate::out_dir::resolve(
+        args.out.as_deref(),
+        PathBuf::from(format!("runs/experiment-{}{suffix}", exp.name)),
+        args.force,
+    )?;
     let runs = exp.run(args.planner, args.seed).map_err(SilError::Run)?;
     write(&out, &exp, &runs).map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
     Ok((markdown_table(&exp, &runs), out))

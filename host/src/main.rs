@@ -15,6 +15,7 @@ use clap::{Parser, Subcommand};
 
 mod experiment_cmd;
 mod hil;
+mod out_dir;
 mod planner_cmd;
 mod sil;
 mod solve;

@@ -33,9 +33,13 @@ pub struct ScenarioArgs {
     /// A scenario file (TOML) or a built-in scenario's name (`host scenarios`).
     #[arg(long, default_value = DEFAULT_SCENARIO)]
     pub scenario: String,
-    /// Output folder; default `runs/<scenario>-<seed>/`.
+    /// Output folder; default `runs/<scenario>-<seed>/`, or `….2`, `….3`, … when that holds an
+    /// earlier run.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an `--out` folder that already holds files.
+    #[arg(long)]
+    pub force: bool,
     /// Seed (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -73,10 +77,11 @@ impl ScenarioArgs {
         opts.max_consecutive_timeouts =
             self.max_missed
                 .unwrap_or(if self.faults.is_some() { 0 } else { 3 });
-        let out = self
-            .out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", s.name, opts.seed)));
+        let out = crate::out_dir::resolve(
+            self.out.as_deref(),
+            PathBuf::from(format!("runs/{}-{}", s.name, opts.seed)),
+            self.force,
+        )?;
         Ok((s, opts, out))
     }
 }
@@ -109,6 +114,7 @@ pub struct SilArgs {
 }
 
 /// Why `host sil` failed: a refused scenario (exit 2, nothing ran) or a failed run (exit 1).
+#[derive(Debug)]
 pub enum SilError {
     /// The scenario was refused.
     Scenario(String),

@@ -33,9 +33,13 @@ pub struct SweepArgs {
         default_value = "risk-aware,risk-neutral,worst-case"
     )]
     pub planner: Vec<PlannerKind>,
-    /// Output folder; default `runs/sweep-<scenario>/`.
+    /// Output folder; default `runs/sweep-<scenario>/`, or `….2`, … when that holds an
+    /// earlier sweep.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an `--out` folder that already holds files.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs the sweep, writes `sweep.json`, `sweep.md` and `runs.csv`; returns the Markdown table
@@ -50,10 +54,11 @@ pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
     }
     let mut planners = args.planner.clone();
     planners.dedup();
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("runs/sweep-{}", s.name)));
+    let out = crate::out_dir::resolve(
+        args.out.as_deref(),
+        PathBuf::from(format!("runs/sweep-{}", s.name)),
+        args.force,
+    )?;
     let total = (args.runs * planners.len()) as u64;
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     bar.set_style(

@@ -212,3 +212,22 @@ fn an_experiment_runs_rows_over_a_user_scenario_file() {
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("scenario: \"gone.toml\" is neither"), "{err}");
 }
+
+/// Runs never overwrite each other: a second `sil` into the same `--out` is refused (exit 2,
+/// naming `--out`) and leaves the first run's files as they were; `--force` writes into it.
+#[test]
+fn a_second_run_into_a_used_out_is_refused_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let args = ["sil", "--link", "inproc", "--ticks", "5"];
+    let first = host(&args, Some(&out));
+    assert_eq!(first.status.code(), Some(0), "{first:?}");
+    let summary = std::fs::read(out.join("summary.json")).unwrap();
+    let second = host(&args, Some(&out));
+    assert_eq!(second.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(err.contains("--out:") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), summary);
+    let forced = host(&[&args[..], &["--force"]].concat(), Some(&out));
+    assert_eq!(forced.status.code(), Some(0), "{forced:?}");
+}
