@@ -101,9 +101,11 @@ pub struct SilArgs {
     /// Baud rate for `--port`.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
-    /// How long to wait for each answer (ms).
-    #[arg(long, default_value_t = 1000)]
-    pub timeout_ms: u64,
+    /// How long to wait for each answer (ms). Default 1000; with `--faults` on a link whose
+    /// both ends are this program's (`inproc`, `pty`), 200 + 2 × the fault delay, since every
+    /// lost frame waits the whole timeout and the planner answers in milliseconds.
+    #[arg(long)]
+    pub timeout_ms: Option<u64>,
     /// Run the planner in f32, as on the MCU (the solver tolerance defaults to f32's, 1e-6).
     #[arg(long)]
     pub f32: bool,
@@ -159,9 +161,24 @@ pub fn load_named<T, E: std::fmt::Display>(
     }
 }
 
+/// The answer timeout (ms): `--timeout-ms`, else 1000, or with `--faults` on a local link
+/// 200 + 2 × the fault delay (a lost frame costs the whole timeout; `--faults drop=0.1` took 61 s
+/// at 1000 ms for a 300-tick run).
+fn timeout_ms(args: &SilArgs) -> u64 {
+    match (args.timeout_ms, &args.scenario.faults, &args.port) {
+        (Some(ms), _, _) => ms,
+        (None, Some(f), None) if f.is_active() => {
+            200 + 2 * u64::try_from(f.delay.as_millis()).unwrap_or(u64::MAX / 4)
+        }
+        _ => 1000,
+    }
+}
+
 /// Runs `host sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
-    let (s, mut opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
+    let (s, mut opts, out) = args
+        .scenario
+        .load(Duration::from_millis(timeout_ms(args)))?;
     opts.max_planner_restarts = args.planner_restarts;
 
     let faults = args.scenario.faults.clone().unwrap_or_default();
@@ -431,5 +448,38 @@ mod tests {
         ] {
             assert!(t.contains(part), "{part} missing from:\n{t}");
         }
+    }
+}
+
+#[cfg(test)]
+mod timeout_tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        sil: SilArgs,
+    }
+
+    fn timeout(args: &[&str]) -> u64 {
+        timeout_ms(&Cli::try_parse_from([&["sil"], args].concat()).unwrap().sil)
+    }
+
+    /// A lost frame waits the whole timeout: with faults on a local link the default is short,
+    /// and it covers the injected delay; a board (`--port`) and an explicit value are kept.
+    #[test]
+    fn faults_on_a_local_link_shorten_the_default_timeout() {
+        assert_eq!(timeout(&[]), 1000);
+        assert_eq!(timeout(&["--faults", "drop=0.1"]), 200);
+        assert_eq!(timeout(&["--faults", "delay=50,delay_p=0.2"]), 300);
+        assert_eq!(
+            timeout(&["--faults", "drop=0.1", "--timeout-ms", "700"]),
+            700
+        );
+        assert_eq!(
+            timeout(&["--faults", "drop=0.1", "--port", "/dev/ttyUSB0"]),
+            1000
+        );
     }
 }
