@@ -390,10 +390,10 @@ mod tests {
     /// The geometry that broke the one-shot EKF (issue #12, fig3 seed 3): a robot 2–5 cm from
     /// the true target with a prior of σ 0.1–0.2 m, so the estimate is typically 10–30 cm away
     /// and the predicted bearing can be off by up to π; five updates from there. The one-shot
-    /// EKF ends with 66 % of the draws beyond the 99 % bound and a mean NEES 17× its
-    /// expectation; the iterated update with 10 % and 1.6×. (The rest of the 10 % is the range
-    /// clamped at 0 and the posterior's non-Gaussian wedge; in closed loop, where the robots
-    /// move, 0.02 % of target-ticks are beyond: docs/EXPERIMENTS.md.) A robot 1–3 m away
+    /// EKF ends with 56 % of the draws beyond the 99 % bound and a mean NEES 10.7× its
+    /// expectation; the iterated update with 10 % and 1.6× (a static robot's five updates
+    /// share one geometry, where the posterior is a non-Gaussian wedge; in closed loop, where
+    /// the robots move, 0.02 % of target-ticks are beyond: docs/EXPERIMENTS.md). A robot 1–3 m away
     /// sees both consistent.
     #[test]
     fn update_is_consistent_a_few_centimetres_from_the_target() {

@@ -330,6 +330,30 @@ mod tests {
         })
     }
 
+    /// `term_derivatives` against `term` and `term_gradient`, and its gradient and Hessian
+    /// against central differences, at `y`.
+    fn assert_term_derivatives_match(z: &RiskZone<f64>, y: &Vector2<f64>) {
+        let (v, g, hs) = z.term_derivatives(y);
+        assert!((v - z.term(y)).abs() < 1e-12);
+        assert_eq!(z.term_gradient(y), (v, g));
+        let h = 1e-6;
+        for k in 0..2 {
+            let mut yp = *y;
+            let mut ym = *y;
+            yp[k] += h;
+            ym[k] -= h;
+            let fd = (z.term(&yp) - z.term(&ym)) / (2.0 * h);
+            assert!((fd - g[k]).abs() <= 1e-6 * g.amax().max(1.0), "grad {k}");
+            let fdg = (z.term_derivatives(&yp).1 - z.term_derivatives(&ym).1) / (2.0 * h);
+            for l in 0..2 {
+                assert!(
+                    (fdg[l] - hs[(l, k)]).abs() <= 1e-5 * hs.amax().max(1.0),
+                    "hess {l}{k}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn term_derivatives_match_central_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -339,25 +363,7 @@ mod tests {
             if (y - z.mean).norm() < 0.05 {
                 continue;
             }
-            let (v, g, hs) = z.term_derivatives(&y);
-            assert!((v - z.term(&y)).abs() < 1e-12);
-            assert_eq!(z.term_gradient(&y), (v, g));
-            let h = 1e-6;
-            for k in 0..2 {
-                let mut yp = y;
-                let mut ym = y;
-                yp[k] += h;
-                ym[k] -= h;
-                let fd = (z.term(&yp) - z.term(&ym)) / (2.0 * h);
-                assert!((fd - g[k]).abs() <= 1e-6 * g.amax().max(1.0), "grad {k}");
-                let fdg = (z.term_derivatives(&yp).1 - z.term_derivatives(&ym).1) / (2.0 * h);
-                for l in 0..2 {
-                    assert!(
-                        (fdg[l] - hs[(l, k)]).abs() <= 1e-5 * hs.amax().max(1.0),
-                        "hess {l}{k}"
-                    );
-                }
-            }
+            assert_term_derivatives_match(&z, &y);
         }
     }
 
@@ -376,25 +382,7 @@ mod tests {
             if (y - z.mean).norm() < 0.05 {
                 continue;
             }
-            let (v, g, hs) = z.term_derivatives(&y);
-            assert!((v - z.term(&y)).abs() < 1e-12);
-            assert_eq!(z.term_gradient(&y), (v, g));
-            let h = 1e-6;
-            for k in 0..2 {
-                let mut yp = y;
-                let mut ym = y;
-                yp[k] += h;
-                ym[k] -= h;
-                let fd = (z.term(&yp) - z.term(&ym)) / (2.0 * h);
-                assert!((fd - g[k]).abs() <= 1e-6 * g.amax().max(1.0), "grad {k}");
-                let fdg = (z.term_derivatives(&yp).1 - z.term_derivatives(&ym).1) / (2.0 * h);
-                for l in 0..2 {
-                    assert!(
-                        (fdg[l] - hs[(l, k)]).abs() <= 1e-5 * hs.amax().max(1.0),
-                        "hess {l}{k}"
-                    );
-                }
-            }
+            assert_term_derivatives_match(&z, &y);
         }
     }
 
