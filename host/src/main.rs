@@ -17,6 +17,7 @@ mod experiment_cmd;
 mod hil;
 mod out_dir;
 mod planner_cmd;
+mod run_out;
 mod sil;
 mod solve;
 mod sweep_cmd;
@@ -84,7 +85,12 @@ fn out_line(text: &str) -> ExitCode {
 /// The end of `host sil` and `host hil`: the summary table, or the error and its exit code.
 fn finish(result: Result<(hil_sim::report::output::Summary, PathBuf), sil::SilError>) -> ExitCode {
     match result {
-        Ok((summary, out)) => out_line(&sil::table(&summary, &out)),
+        Ok((summary, out)) => match out_line(&sil::table(&summary, &out)) {
+            code if code == ExitCode::SUCCESS && summary.interrupted => {
+                ExitCode::from(run_out::EXIT_INTERRUPTED)
+            }
+            code => code,
+        },
         Err(sil::SilError::Scenario(e)) => {
             eprintln!("error: {e}");
             ExitCode::from(2)

@@ -12,11 +12,13 @@ use hil_sim::link::inproc::InProcLink;
 use hil_sim::link::serial::PtyLink;
 use hil_sim::link::Link;
 use hil_sim::report::motion::{MotionSummary, SpeedBound};
-use hil_sim::report::output::{write_all, Summary};
+use hil_sim::report::output::Summary;
 use hil_sim::risk::baseline::PlannerKind;
 use hil_sim::scenario::{Scenario, BUILTIN, DEFAULT_SCENARIO};
-use hil_sim::session::{run, RunOptions};
+use hil_sim::session::RunOptions;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::run_out::{run_and_write, RunOut};
 
 /// Which link to the planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -59,11 +61,17 @@ pub struct ScenarioArgs {
     /// plus 3·σ_max).
     #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
     pub planner: PlannerKind,
+    /// Skip `trajectories.png` and `trace.png` (every other output is written).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Skip `run.mcap` (about 1.8 KB per fig3 tick; every other output is written).
+    #[arg(long)]
+    pub no_mcap: bool,
 }
 
 impl ScenarioArgs {
     /// The scenario, its run options (seed, ticks, the given timeout) and the output folder.
-    pub fn load(&self, timeout: Duration) -> Result<(Scenario, RunOptions, PathBuf), SilError> {
+    pub fn load(&self, timeout: Duration) -> Result<(Scenario, RunOptions, RunOut), SilError> {
         let s = load_scenario(&self.scenario).map_err(SilError::Scenario)?;
         let mut opts = RunOptions::for_scenario(&s);
         if let Some(seed) = self.seed {
@@ -82,6 +90,13 @@ impl ScenarioArgs {
             PathBuf::from(format!("runs/{}-{}", s.name, opts.seed)),
             self.force,
         )?;
+        let out = RunOut {
+            dir: out,
+            plots: !self.no_plots,
+            mcap: !self.no_mcap,
+            scenario_arg: self.scenario.clone(),
+            scenario_text: crate::run_out::scenario_text(&self.scenario),
+        };
         Ok((s, opts, out))
     }
 }
@@ -190,9 +205,11 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
                 .with_faults(faults, seed),
         ),
         (None, LinkArg::Inproc) if args.f32 => {
-            Box::new(InProcLink::<f32>::with_faults(faults, seed))
+            Box::new(InProcLink::<f32>::with_faults(faults, seed).forget_replies())
         }
-        (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::with_faults(faults, seed)),
+        (None, LinkArg::Inproc) => {
+            Box::new(InProcLink::<f64>::with_faults(faults, seed).forget_replies())
+        }
         (None, LinkArg::Pty) => {
             let exe = std::env::current_exe().map_err(run_err)?;
             let mut planner_args = vec!["planner".to_string()];
@@ -209,13 +226,14 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     execute(&s, &opts, link, out)
 }
 
-/// Runs `s` over `link` with a progress bar, drops the link (a child planner or QEMU ends),
-/// writes every output into `out`; the one run loop of `host sil` and `host hil`.
+/// Runs `s` over `link` with a progress bar, writing every output into `out` as the run goes
+/// ([`crate::run_out`]), then drops the link (a child planner or QEMU ends); the one run loop
+/// of `host sil` and `host hil`.
 pub fn execute(
     s: &Scenario,
     opts: &RunOptions,
     mut link: Box<dyn Link>,
-    out: PathBuf,
+    out: RunOut,
 ) -> Result<(Summary, PathBuf), SilError> {
     let bar =
         ProgressBar::with_draw_target(Some(u64::from(opts.ticks)), ProgressDrawTarget::stderr());
@@ -225,15 +243,12 @@ pub fn execute(
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_prefix(format!("{} seed {}", s.name, opts.seed));
-    let result = run(s, link.as_mut(), opts, &mut |done| {
+    let result = run_and_write(s, opts, link.as_mut(), &out, &mut |done| {
         bar.set_position(u64::from(done))
     });
     bar.finish_and_clear();
-    let log = result.map_err(|e| SilError::Run(e.to_string()))?;
     drop(link);
-    let summary =
-        write_all(&out, &log, s).map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
-    Ok((summary, out))
+    Ok((result?, out.dir))
 }
 
 /// A failure to set a link up, as a failed run.
@@ -407,6 +422,13 @@ pub fn table(s: &Summary, out: &Path) -> String {
     }
     if s.planner_restarts > 0 {
         let _ = writeln!(t, "planner restarts: {}", s.planner_restarts);
+    }
+    if s.interrupted {
+        let _ = writeln!(
+            t,
+            "interrupted (Ctrl-C) after {} ticks: the figures are those of the ticks that ran",
+            s.ticks
+        );
     }
     let _ = write!(t, "outputs: {}", out.display());
     t

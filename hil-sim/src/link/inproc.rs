@@ -22,6 +22,8 @@ pub struct InProcLink<F: Kernel> {
     clock: MicrosClock,
     stats: LinkStats,
     replies: Vec<(u32, TickOutput)>,
+    /// Keep every TickOutput in `replies` (the default; [`InProcLink::forget_replies`]: not).
+    keep_replies: bool,
 }
 
 impl<F: Kernel> Default for InProcLink<F> {
@@ -46,7 +48,15 @@ impl<F: Kernel> InProcLink<F> {
             clock: MicrosClock::default(),
             stats: LinkStats::default(),
             replies: Vec::new(),
+            keep_replies: true,
         }
+    }
+
+    /// Keeps no record of the planner's replies ([`InProcLink::planner_replies`] stays
+    /// empty), so that a long run's memory does not grow with its ticks (`host sil`).
+    pub fn forget_replies(mut self) -> Self {
+        self.keep_replies = false;
+        self
     }
 
     /// Every TickOutput the planner wrote, with its header's seq, in order: what it sent,
@@ -71,7 +81,9 @@ impl<F: Kernel> InProcLink<F> {
                 Ok((header, msg)) => {
                     if let Some(reply) = self.server.handle(&header, &msg, &mut self.clock) {
                         if let Message::TickOutput(out) = &reply {
-                            self.replies.push((header.seq, out.clone()));
+                            if self.keep_replies {
+                                self.replies.push((header.seq, out.clone()));
+                            }
                         }
                         self.planner
                             .send(header.seq, &reply)

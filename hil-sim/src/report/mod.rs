@@ -1,14 +1,20 @@
 //! What a run leaves behind: its files, its figures of merit, its plots.
 //!
 //! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv;
+//! - [`stream`]: every output written as the run goes, in flat memory;
+//! - [`foxglove`]: run.mcap, for Foxglove;
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
-//! - [`plot`]: the PNGs.
+//! - [`plot`]: the PNGs;
+//! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
 
+pub mod foxglove;
 pub mod metrics;
 pub mod motion;
 pub mod output;
 pub mod plot;
+pub mod stats;
+pub mod stream;
 
 /// A count (ticks, robots, panels) as the `u32` the reports carry, saturating at `u32::MAX`
 /// (about 13.6 years of 0.1 s ticks: never reached).

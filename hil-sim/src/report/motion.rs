@@ -21,7 +21,7 @@
 use serde::Serialize;
 
 use crate::report::count_u32;
-use crate::report::output::percentile;
+use crate::report::stats::Quantiles;
 use crate::scenario::Scenario;
 use crate::session::{Answer, RobotRecord, RunLog, TickRecord};
 
@@ -174,91 +174,151 @@ impl MotionSummary {
 
     /// The motion figures of the ticks of a run of period `dt` (s).
     pub fn of_ticks(ticks: &[TickRecord], dt: f64, limits: &MotionLimits) -> MotionSummary {
-        let n_robots = ticks.first().map_or(0, |t| t.robots.len());
-        let mut accel = Vec::new();
-        let mut accel_planned = Vec::new();
-        let mut path_length_m = vec![0.0; n_robots];
-        let (mut moving_pairs, mut turns_over_90, mut turn_sum) = (0usize, 0usize, 0.0);
-        let (mut at_speed, mut at_accel, mut at_rest) = (0usize, 0usize, 0usize);
-        let (mut beyond, mut below_half) = (0usize, 0usize);
-        let mut min_target_distance = f64::INFINITY;
-        for (i, length) in path_length_m.iter_mut().enumerate() {
-            let mut prev: Option<&RobotRecord> = None;
-            for t in ticks {
-                let Some(r) = t.robots.get(i) else { continue };
-                let u = r.applied;
-                let u_prev = prev.map_or([0.0; 2], |p| p.applied);
-                let a = norm([u[0] - u_prev[0], u[1] - u_prev[1]]) / dt;
-                accel.push(a);
-                if planner_applied(t, r) {
-                    accel_planned.push(a);
-                }
-                if prev.is_some() && norm(u) > REST_MPS && norm(u_prev) > REST_MPS {
-                    moving_pairs += 1;
-                    let dot = u[0] * u_prev[0] + u[1] * u_prev[1];
-                    let cross = u_prev[0] * u[1] - u_prev[1] * u[0];
-                    turn_sum += cross.abs().atan2(dot).to_degrees();
-                    turns_over_90 += usize::from(dot < 0.0);
-                }
-                *length += norm(u) * dt;
-                at_speed += usize::from(limits.speed.at_limit(u));
-                at_rest += usize::from(norm(u) <= REST_MPS);
-                if let Some(a_max) = limits.accel {
-                    at_accel += usize::from(a >= (1.0 - AT_LIMIT) * a_max);
-                }
-                let nearest = t
-                    .targets
-                    .iter()
-                    .map(|g| (g.truth - r.position).norm())
-                    .fold(f64::INFINITY, f64::min);
-                min_target_distance = min_target_distance.min(nearest);
-                if let Some(d) = limits.standoff {
-                    beyond += usize::from(nearest >= d);
-                    below_half += usize::from(nearest < d / 2.0);
-                }
-                prev = Some(r);
-            }
+        let mut acc = MotionAcc::new(dt, limits);
+        ticks.iter().for_each(|t| acc.push(t));
+        acc.finish()
+    }
+}
+
+/// One robot's running state in a [`MotionAcc`].
+#[derive(Debug, Clone, Default)]
+struct RobotMotion {
+    /// u_{t−1}; `None` before the first tick.
+    prev: Option<[f64; 2]>,
+    length: f64,
+    turn_sum: f64,
+}
+
+/// [`MotionSummary`] computed tick by tick, in bounded memory: the accelerations' percentiles
+/// come from [`Quantiles`] (exact up to 8192 robot-ticks, within 0.1 % above beyond).
+#[derive(Debug, Clone)]
+pub struct MotionAcc {
+    dt: f64,
+    limits: MotionLimits,
+    robots: Vec<RobotMotion>,
+    accel: Quantiles,
+    accel_planned: Quantiles,
+    within: usize,
+    moving_pairs: usize,
+    turns_over_90: usize,
+    at_speed: usize,
+    at_accel: usize,
+    at_rest: usize,
+    beyond: usize,
+    below_half: usize,
+    min_target_distance: f64,
+}
+
+impl MotionAcc {
+    /// Nothing seen yet, for a run of period `dt` (s) against `limits`.
+    pub fn new(dt: f64, limits: &MotionLimits) -> MotionAcc {
+        MotionAcc {
+            dt,
+            limits: *limits,
+            robots: Vec::new(),
+            accel: Quantiles::new(),
+            accel_planned: Quantiles::new(),
+            within: 0,
+            moving_pairs: 0,
+            turns_over_90: 0,
+            at_speed: 0,
+            at_accel: 0,
+            at_rest: 0,
+            beyond: 0,
+            below_half: 0,
+            min_target_distance: f64::INFINITY,
         }
-        let robot_ticks = accel.len();
-        let within = limits.accel.map(|a_max| {
-            let ok = accel_planned
+    }
+
+    /// Adds a tick. The robots are those of the first tick.
+    pub fn push(&mut self, t: &TickRecord) {
+        if self.accel.count() == 0 && self.robots.is_empty() {
+            self.robots = vec![RobotMotion::default(); t.robots.len()];
+        }
+        let (dt, limits) = (self.dt, self.limits);
+        for (state, r) in self.robots.iter_mut().zip(&t.robots) {
+            let u = r.applied;
+            let u_prev = state.prev.unwrap_or([0.0; 2]);
+            let a = norm([u[0] - u_prev[0], u[1] - u_prev[1]]) / dt;
+            self.accel.push(a);
+            if planner_applied(t, r) {
+                self.accel_planned.push(a);
+                if let Some(a_max) = limits.accel {
+                    self.within += usize::from(a <= a_max * (1.0 + ACCEL_TOLERANCE));
+                }
+            }
+            if state.prev.is_some() && norm(u) > REST_MPS && norm(u_prev) > REST_MPS {
+                self.moving_pairs += 1;
+                let dot = u[0] * u_prev[0] + u[1] * u_prev[1];
+                let cross = u_prev[0] * u[1] - u_prev[1] * u[0];
+                state.turn_sum += cross.abs().atan2(dot).to_degrees();
+                self.turns_over_90 += usize::from(dot < 0.0);
+            }
+            state.length += norm(u) * dt;
+            self.at_speed += usize::from(limits.speed.at_limit(u));
+            self.at_rest += usize::from(norm(u) <= REST_MPS);
+            if let Some(a_max) = limits.accel {
+                self.at_accel += usize::from(a >= (1.0 - AT_LIMIT) * a_max);
+            }
+            let nearest = t
+                .targets
                 .iter()
-                .filter(|&&a| a <= a_max * (1.0 + ACCEL_TOLERANCE))
-                .count();
-            share(ok, accel_planned.len())
-        });
-        let peak = |v: &[f64]| {
-            if v.is_empty() {
+                .map(|g| (g.truth - r.position).norm())
+                .fold(f64::INFINITY, f64::min);
+            self.min_target_distance = self.min_target_distance.min(nearest);
+            if let Some(d) = limits.standoff {
+                self.beyond += usize::from(nearest >= d);
+                self.below_half += usize::from(nearest < d / 2.0);
+            }
+            state.prev = Some(u);
+        }
+    }
+
+    /// The figures of the ticks pushed so far.
+    #[allow(
+        clippy::cast_possible_truncation,
+        reason = "robot-ticks of one run fit a usize"
+    )]
+    pub fn finish(&mut self) -> MotionSummary {
+        let limits = &self.limits;
+        let robot_ticks = self.accel.count() as usize;
+        let planned = self.accel_planned.count() as usize;
+        let n_robots = self.robots.len();
+        let within = limits.accel.map(|_| share(self.within, planned));
+        let peak = |q: &Quantiles| {
+            if q.count() == 0 {
                 f64::NAN
             } else {
-                v.iter().copied().fold(0.0, f64::max)
+                q.max().max(0.0)
             }
         };
+        let path_length_m: Vec<f64> = self.robots.iter().map(|r| r.length).collect();
+        let turn_sum: f64 = self.robots.iter().map(|r| r.turn_sum).sum();
         let path_length_mean_m = share(1, n_robots) * path_length_m.iter().sum::<f64>();
         MotionSummary {
             limits: *limits,
             robot_ticks: count_u32(robot_ticks),
-            moving_pairs: count_u32(moving_pairs),
-            turns_over_90_share: share(turns_over_90, moving_pairs),
-            mean_turn_deg: turn_sum * share(1, moving_pairs),
-            accel_peak_mps2: peak(&accel),
-            accel_p99_mps2: percentile(&mut accel, 99.0),
-            planned_robot_ticks: count_u32(accel_planned.len()),
-            accel_planned_peak_mps2: peak(&accel_planned),
-            accel_planned_p99_mps2: percentile(&mut accel_planned, 99.0),
+            moving_pairs: count_u32(self.moving_pairs),
+            turns_over_90_share: share(self.turns_over_90, self.moving_pairs),
+            mean_turn_deg: turn_sum * share(1, self.moving_pairs),
+            accel_peak_mps2: peak(&self.accel),
+            accel_p99_mps2: self.accel.percentile(99.0),
+            planned_robot_ticks: count_u32(planned),
+            accel_planned_peak_mps2: peak(&self.accel_planned),
+            accel_planned_p99_mps2: self.accel_planned.percentile(99.0),
             accel_within_limit_share: within,
-            min_target_distance_m: if min_target_distance.is_finite() {
-                min_target_distance
+            min_target_distance_m: if self.min_target_distance.is_finite() {
+                self.min_target_distance
             } else {
                 f64::NAN
             },
-            share_beyond_standoff: limits.standoff.map(|_| share(beyond, robot_ticks)),
-            share_below_half_standoff: limits.standoff.map(|_| share(below_half, robot_ticks)),
+            share_beyond_standoff: limits.standoff.map(|_| share(self.beyond, robot_ticks)),
+            share_below_half_standoff: limits.standoff.map(|_| share(self.below_half, robot_ticks)),
             path_length_m,
             path_length_mean_m,
-            share_at_speed_limit: share(at_speed, robot_ticks),
-            share_at_accel_limit: limits.accel.map(|_| share(at_accel, robot_ticks)),
-            share_at_rest: share(at_rest, robot_ticks),
+            share_at_speed_limit: share(self.at_speed, robot_ticks),
+            share_at_accel_limit: limits.accel.map(|_| share(self.at_accel, robot_ticks)),
+            share_at_rest: share(self.at_rest, robot_ticks),
         }
     }
 }
@@ -316,6 +376,7 @@ mod tests {
                         .map(|&g| TargetRecord {
                             truth: Vector2::from(g),
                             estimate: Vector2::from(g),
+                            covariance: [[0.05, 0.0], [0.0, 0.05]],
                             trace: 0.1,
                         })
                         .collect(),

@@ -1,8 +1,9 @@
 //! A run's output files: `summary.json`, `ticks.csv`, `targets.csv`, `events.csv`,
-//! `trajectories.png`, `trace.png`. Every format is documented in README.md ("host sil").
+//! `trajectories.png`, `trace.png`, `run.mcap`. Every format is documented in README.md
+//! ("host sil"). They are written as the run goes by [`crate::report::stream::RunWriter`];
+//! the summary's figures come from [`SummaryAcc`], tick by tick.
 
 use std::collections::BTreeMap;
-use std::fs;
 use std::io;
 use std::path::Path;
 
@@ -11,10 +12,11 @@ use serde::Serialize;
 
 use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
-use crate::report::motion::{MotionLimits, MotionSummary};
-use crate::report::{count_u32, plot};
+use crate::report::count_u32;
+use crate::report::motion::{MotionAcc, MotionLimits, MotionSummary};
+use crate::report::stats::{LastHalfMean, Mean, Quantiles};
 use crate::scenario::Scenario;
-use crate::session::{Answer, RunLog, TickRecord};
+use crate::session::{Answer, Event, RunLog, RunStart, TickRecord};
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -25,6 +27,9 @@ pub struct Summary {
     pub seed: u64,
     /// Ticks run.
     pub ticks: u32,
+    /// The run was stopped early by Ctrl-C (SIGINT), at a tick boundary: the figures are
+    /// those of the ticks that ran.
+    pub interrupted: bool,
     /// Tick period (s).
     pub dt_s: f64,
     /// `pty`, `inproc`, `qemu` or `serial`.
@@ -147,25 +152,39 @@ pub struct ZoneRisk {
     pub robot_ticks_over_bound: u32,
 }
 
-impl ZoneRisk {
-    fn of(log: &RunLog, bound: f64, risk: impl Fn(&crate::risk::exact::RobotRisk) -> f64) -> Self {
-        let (mut max, mut max_solved, mut over) = (0.0f64, 0.0f64, 0u32);
-        for t in &log.ticks {
-            let solved = t.answer == Answer::Planned(protocol::Status::Solved);
-            for r in &t.risk {
-                let p = risk(r);
-                max = max.max(p);
-                if solved {
-                    max_solved = max_solved.max(p);
-                }
-                over += u32::from(p > bound);
-            }
-        }
-        ZoneRisk {
+/// A [`ZoneRisk`] tick by tick.
+#[derive(Debug, Clone, Copy)]
+struct ZoneRiskAcc {
+    bound: f64,
+    max: f64,
+    max_solved: f64,
+    over: u32,
+}
+
+impl ZoneRiskAcc {
+    fn new(bound: f64) -> Self {
+        ZoneRiskAcc {
             bound,
-            max,
-            max_solved,
-            robot_ticks_over_bound: over,
+            max: 0.0,
+            max_solved: 0.0,
+            over: 0,
+        }
+    }
+
+    fn push(&mut self, p: f64, solved: bool) {
+        self.max = self.max.max(p);
+        if solved {
+            self.max_solved = self.max_solved.max(p);
+        }
+        self.over += u32::from(p > self.bound);
+    }
+
+    fn finish(&self) -> ZoneRisk {
+        ZoneRisk {
+            bound: self.bound,
+            max: self.max,
+            max_solved: self.max_solved,
+            robot_ticks_over_bound: self.over,
         }
     }
 }
@@ -247,17 +266,6 @@ pub fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[rank.clamp(1, v.len()) - 1]
 }
 
-fn mean(v: impl Iterator<Item = f64>) -> f64 {
-    let (s, n) = v
-        .filter(|x| x.is_finite())
-        .fold((0.0, 0u32), |(s, n), x| (s + x, n + 1));
-    if n == 0 {
-        f64::NAN
-    } else {
-        s / f64::from(n)
-    }
-}
-
 /// The planner's estimate (the host mirror's, see `targets.csv`) against the true target
 /// positions, over the target-ticks with a trace from tick [`TRACKING_FROM_TICK`] on (from 0 in
 /// a shorter run): the prior's transient is left out.
@@ -283,30 +291,68 @@ pub const TRACKING_FROM_TICK: usize = 20;
 impl TrackingSummary {
     /// The figures of a run's target records.
     pub fn of(log: &RunLog) -> TrackingSummary {
-        let from = if log.ticks.len() > TRACKING_FROM_TICK {
-            TRACKING_FROM_TICK
-        } else {
-            0
-        };
-        let (mut n, mut e2_sum, mut trace_sum, mut beyond) = (0u32, 0.0, 0.0, 0u32);
-        for t in &log.ticks[from..] {
-            for g in t.targets.iter().filter(|g| g.trace.is_finite()) {
-                let e2 = (g.estimate - g.truth).norm_squared();
-                n += 1;
-                e2_sum += e2;
-                trace_sum += g.trace;
-                if e2 > CHI2_2_99 * g.trace {
-                    beyond += 1;
-                }
+        let mut acc = TrackingAcc::default();
+        log.ticks.iter().for_each(|t| acc.push(t));
+        acc.finish()
+    }
+}
+
+/// The sums of a [`TrackingSummary`] from one tick on.
+#[derive(Debug, Clone, Copy, Default)]
+struct TrackingSums {
+    n: u32,
+    e2_sum: f64,
+    trace_sum: f64,
+    beyond: u32,
+}
+
+impl TrackingSums {
+    fn push(&mut self, t: &TickRecord) {
+        for g in t.targets.iter().filter(|g| g.trace.is_finite()) {
+            let e2 = (g.estimate - g.truth).norm_squared();
+            self.n += 1;
+            self.e2_sum += e2;
+            self.trace_sum += g.trace;
+            if e2 > CHI2_2_99 * g.trace {
+                self.beyond += 1;
             }
         }
-        let nf = f64::from(n);
+    }
+}
+
+/// [`TrackingSummary`] tick by tick: the sums from tick 0 and from [`TRACKING_FROM_TICK`],
+/// the one that applies chosen at the end.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TrackingAcc {
+    ticks: usize,
+    from_0: TrackingSums,
+    from_20: TrackingSums,
+}
+
+impl TrackingAcc {
+    /// Adds a tick.
+    pub fn push(&mut self, t: &TickRecord) {
+        self.from_0.push(t);
+        if self.ticks >= TRACKING_FROM_TICK {
+            self.from_20.push(t);
+        }
+        self.ticks += 1;
+    }
+
+    /// The figures of the ticks pushed so far.
+    pub fn finish(&self) -> TrackingSummary {
+        let (from, sums) = if self.ticks > TRACKING_FROM_TICK {
+            (TRACKING_FROM_TICK, self.from_20)
+        } else {
+            (0, self.from_0)
+        };
+        let nf = f64::from(sums.n);
         TrackingSummary {
-            from_tick: crate::report::count_u32(from),
-            target_ticks: n,
-            rmse_m: (e2_sum / nf).sqrt(),
-            mse_over_trace: e2_sum / trace_sum,
-            share_beyond_99: f64::from(beyond) / nf,
+            from_tick: count_u32(from),
+            target_ticks: sums.n,
+            rmse_m: (sums.e2_sum / nf).sqrt(),
+            mse_over_trace: sums.e2_sum / sums.trace_sum,
+            share_beyond_99: f64::from(sums.beyond) / nf,
         }
     }
 }
@@ -314,175 +360,301 @@ impl TrackingSummary {
 /// χ² with 2 degrees of freedom, 99 % point.
 const CHI2_2_99: f64 = 9.21;
 
-impl Summary {
-    /// The summary of a run.
-    pub fn of(log: &RunLog, s: &Scenario) -> Summary {
-        let n_ticks = log.ticks.len();
-        let traces = |r: std::ops::Range<usize>| {
-            mean(
-                log.ticks[r]
-                    .iter()
-                    .flat_map(|t| t.targets.iter().map(|g| g.trace)),
-            )
-        };
-        let all = traces(0..n_ticks);
-        let max_trace = log
-            .ticks
-            .iter()
-            .flat_map(|t| t.targets.iter().map(|g| g.trace))
-            .filter(|v| v.is_finite())
-            .fold(f64::NAN, f64::max);
-        let robots = (0..s.robots.len())
-            .map(|i| {
-                let path = || log.ticks.iter().map(move |t| (t, t.robots[i]));
-                let min_over = |f: &dyn Fn(&crate::session::TickRecord, Vector2<f64>) -> f64| {
-                    path()
-                        .map(|(t, r)| f(t, r.position))
-                        .fold(f64::INFINITY, f64::min)
-                };
-                let sensing = &log.world.sensing_zones;
-                let comm = &log.world.comm_zones;
-                RobotSummary {
-                    robot: i,
-                    min_clearance_sensing_disc_m: sensing
-                        .iter()
-                        .map(|z| min_over(&|_, x| (x - z.centre).norm() - z.radius))
-                        .collect(),
-                    min_clearance_sensing_mean_m: s
-                        .mission
-                        .sensing_zones
-                        .iter()
-                        .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
-                        .collect(),
-                    min_clearance_comm_disc_m: comm
-                        .iter()
-                        .map(|z| {
-                            min_over(&|t, x| (x - z.centre).norm() - z.delta * t.robots[i].c_star)
-                        })
-                        .collect(),
-                    min_clearance_comm_mean_m: s
-                        .mission
-                        .comm_zones
-                        .iter()
-                        .map(|z| min_over(&|_, x| (x - Vector2::from(z.mean)).norm()))
-                        .collect(),
-                    ticks_attacked: count_u32(path().filter(|(_, r)| r.attacked).count()),
-                    ticks_sensor_down: count_u32(path().filter(|(_, r)| !r.sensor_ok).count()),
-                    ticks_jammed: count_u32(path().filter(|(_, r)| r.jammed).count()),
-                    ticks_failsafe: count_u32(
-                        path()
-                            .filter(|(t, r)| r.jammed || !matches!(t.answer, Answer::Planned(_)))
-                            .count(),
-                    ),
-                }
-            })
-            .collect();
-        let mut status = BTreeMap::new();
-        for t in &log.ticks {
-            *status.entry(t.answer.as_str().to_string()).or_insert(0) += 1;
-        }
-        let planned = || {
-            log.ticks
-                .iter()
-                .filter(|t| matches!(t.answer, Answer::Planned(_)))
-        };
-        let mut iterations: Vec<f64> = planned().map(|t| f64::from(t.iterations)).collect();
-        let mut cost: Vec<f64> = planned().map(|t| f64::from(t.cost)).collect();
-        let mut rtt: Vec<f64> = planned().map(|t| t.round_trip_us as f64).collect();
-        let mut instr: Vec<u64> = log
-            .ticks
-            .iter()
-            .filter_map(|t| instructions(log.link, t))
-            .collect();
-        instr.sort_unstable();
-        let instructions_p50 = (!instr.is_empty()).then(|| instr[instr.len().div_ceil(2) - 1]);
-        let instructions_max = instr.last().copied();
-        let mut events = BTreeMap::new();
-        for e in &log.events {
-            *events.entry(e.kind.as_str().to_string()).or_insert(0) += 1;
-        }
+/// One robot's running figures in a [`SummaryAcc`].
+#[derive(Debug, Clone)]
+struct RobotAcc {
+    sensing_disc: Vec<f64>,
+    sensing_mean: Vec<f64>,
+    comm_disc: Vec<f64>,
+    comm_mean: Vec<f64>,
+    attacked: u32,
+    sensor_down: u32,
+    jammed: u32,
+    failsafe: u32,
+}
+
+/// [`Summary`] computed tick by tick as the run goes, in memory that does not grow with the
+/// ticks (the percentiles from [`Quantiles`]: exact up to 8192 samples and for whole numbers below 2048, within 0.1 % above
+/// beyond; the last half's mean from [`LastHalfMean`]). [`Summary::of`] a whole log is this
+/// accumulator fed every tick, so `host sil`, the experiments and the sweeps share one code.
+#[derive(Debug, Clone)]
+pub struct SummaryAcc {
+    scenario: String,
+    seed: u64,
+    link: LinkKind,
+    planner: String,
+    dt: f64,
+    zones: ZonesSummary,
+    sensing_means: Vec<Vector2<f64>>,
+    sensing_true: Vec<(Vector2<f64>, f64)>,
+    comm_means: Vec<Vector2<f64>>,
+    comm_true: Vec<(Vector2<f64>, f64)>,
+    ticks: usize,
+    trace_all: Mean,
+    trace_first_10: Mean,
+    trace_last_half: LastHalfMean,
+    max_trace: f64,
+    tracking: TrackingAcc,
+    motion: MotionAcc,
+    robots: Vec<RobotAcc>,
+    risk_sensing: Vec<ZoneRiskAcc>,
+    risk_comm: Vec<ZoneRiskAcc>,
+    status: BTreeMap<String, u32>,
+    iterations: Quantiles,
+    cost: Quantiles,
+    rtt: Quantiles,
+    instructions: Quantiles,
+    events: BTreeMap<String, u32>,
+}
+
+impl SummaryAcc {
+    /// Nothing seen yet of a run of `s` that is about to start.
+    pub fn new(s: &Scenario, start: &RunStart<'_>) -> SummaryAcc {
+        let world = start.world;
         let zone = |mean: [f64; 2], c: Vector2<f64>, size: f64| ZoneSummary {
             mean,
             true_centre: [c.x, c.y],
             size,
         };
-        let sim_s = n_ticks as f64 * log.dt;
+        let zones = ZonesSummary {
+            sensing: s
+                .mission
+                .sensing_zones
+                .iter()
+                .zip(&world.sensing_zones)
+                .map(|(f, t)| zone(f.mean, t.centre, t.radius))
+                .collect(),
+            comm: s
+                .mission
+                .comm_zones
+                .iter()
+                .zip(&world.comm_zones)
+                .map(|(f, t)| zone(f.mean, t.centre, t.delta))
+                .collect(),
+        };
+        let sensing_means: Vec<Vector2<f64>> = s
+            .mission
+            .sensing_zones
+            .iter()
+            .map(|z| Vector2::from(z.mean))
+            .collect();
+        let comm_means: Vec<Vector2<f64>> = s
+            .mission
+            .comm_zones
+            .iter()
+            .map(|z| Vector2::from(z.mean))
+            .collect();
+        let inf = |n: usize| vec![f64::INFINITY; n];
+        let robot = RobotAcc {
+            sensing_disc: inf(world.sensing_zones.len()),
+            sensing_mean: inf(sensing_means.len()),
+            comm_disc: inf(world.comm_zones.len()),
+            comm_mean: inf(comm_means.len()),
+            attacked: 0,
+            sensor_down: 0,
+            jammed: 0,
+            failsafe: 0,
+        };
+        SummaryAcc {
+            scenario: start.scenario.to_string(),
+            seed: start.seed,
+            link: start.link,
+            planner: start.planner.to_string(),
+            dt: start.dt,
+            zones,
+            sensing_true: world
+                .sensing_zones
+                .iter()
+                .map(|z| (z.centre, z.radius))
+                .collect(),
+            comm_true: world
+                .comm_zones
+                .iter()
+                .map(|z| (z.centre, z.delta))
+                .collect(),
+            sensing_means,
+            comm_means,
+            ticks: 0,
+            trace_all: Mean::default(),
+            trace_first_10: Mean::default(),
+            trace_last_half: LastHalfMean::new(u64::from(start.ticks_planned)),
+            max_trace: f64::NAN,
+            tracking: TrackingAcc::default(),
+            motion: MotionAcc::new(start.dt, &MotionLimits::of(s)),
+            robots: vec![robot; s.robots.len()],
+            risk_sensing: s
+                .mission
+                .sensing_zones
+                .iter()
+                .map(|z| ZoneRiskAcc::new(z.eps))
+                .collect(),
+            risk_comm: s
+                .mission
+                .comm_zones
+                .iter()
+                .map(|z| ZoneRiskAcc::new(1.0 - z.eps))
+                .collect(),
+            status: BTreeMap::new(),
+            iterations: Quantiles::new(),
+            cost: Quantiles::new(),
+            rtt: Quantiles::new(),
+            instructions: Quantiles::new(),
+            events: BTreeMap::new(),
+        }
+    }
+
+    /// Adds a tick and the events logged in it.
+    pub fn push(&mut self, t: &TickRecord, events: &[Event]) {
+        let traces = || t.targets.iter().map(|g| g.trace);
+        traces().for_each(|x| self.trace_all.push(x));
+        if self.ticks < 10 {
+            traces().for_each(|x| self.trace_first_10.push(x));
+        }
+        self.trace_last_half.push_tick(traces());
+        self.max_trace = traces()
+            .filter(|v| v.is_finite())
+            .fold(self.max_trace, f64::max);
+        self.tracking.push(t);
+        self.motion.push(t);
+        let planned = matches!(t.answer, Answer::Planned(_));
+        for (acc, r) in self.robots.iter_mut().zip(&t.robots) {
+            let x = r.position;
+            for (m, &(c, radius)) in acc.sensing_disc.iter_mut().zip(&self.sensing_true) {
+                *m = m.min((x - c).norm() - radius);
+            }
+            for (m, mean) in acc.sensing_mean.iter_mut().zip(&self.sensing_means) {
+                *m = m.min((x - mean).norm());
+            }
+            for (m, &(c, delta)) in acc.comm_disc.iter_mut().zip(&self.comm_true) {
+                *m = m.min((x - c).norm() - delta * r.c_star);
+            }
+            for (m, mean) in acc.comm_mean.iter_mut().zip(&self.comm_means) {
+                *m = m.min((x - mean).norm());
+            }
+            acc.attacked += u32::from(r.attacked);
+            acc.sensor_down += u32::from(!r.sensor_ok);
+            acc.jammed += u32::from(r.jammed);
+            acc.failsafe += u32::from(r.jammed || !planned);
+        }
+        let solved = t.answer == Answer::Planned(protocol::Status::Solved);
+        for r in &t.risk {
+            for (acc, &p) in self.risk_sensing.iter_mut().zip(&r.sensing) {
+                acc.push(p, solved);
+            }
+            for (acc, &p) in self.risk_comm.iter_mut().zip(&r.comm) {
+                acc.push(p, solved);
+            }
+        }
+        *self
+            .status
+            .entry(t.answer.as_str().to_string())
+            .or_insert(0) += 1;
+        if planned {
+            self.iterations.push(f64::from(t.iterations));
+            self.cost.push(f64::from(t.cost));
+            #[allow(clippy::cast_precision_loss, reason = "µs below 2^53")]
+            self.rtt.push(t.round_trip_us as f64);
+        }
+        if let Some(n) = instructions(self.link, t) {
+            #[allow(clippy::cast_precision_loss, reason = "counts below 2^53")]
+            self.instructions.push(n as f64);
+        }
+        self.push_events(events);
+        self.ticks += 1;
+    }
+
+    /// Counts events by kind.
+    pub fn push_events(&mut self, events: &[Event]) {
+        for e in events {
+            *self.events.entry(e.kind.as_str().to_string()).or_insert(0) += 1;
+        }
+    }
+
+    /// Ticks pushed so far.
+    pub fn ticks(&self) -> usize {
+        self.ticks
+    }
+
+    /// The summary of the ticks pushed so far, with the counters of `end` (the log
+    /// [`crate::session::run_observed`] returns: its ticks are not read).
+    #[allow(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        reason = "instruction counts are whole numbers below 2^53, kept as f64 exactly"
+    )]
+    pub fn finish(&mut self, end: &RunLog) -> Summary {
+        let n_ticks = self.ticks;
+        let sim_s = n_ticks as f64 * self.dt;
+        let instructions_p50 =
+            (self.instructions.count() > 0).then(|| self.instructions.percentile(50.0) as u64);
+        let instructions_max =
+            (self.instructions.count() > 0).then(|| self.instructions.max() as u64);
+        let robots = self
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| RobotSummary {
+                robot: i,
+                min_clearance_sensing_disc_m: r.sensing_disc.clone(),
+                min_clearance_sensing_mean_m: r.sensing_mean.clone(),
+                min_clearance_comm_disc_m: r.comm_disc.clone(),
+                min_clearance_comm_mean_m: r.comm_mean.clone(),
+                ticks_attacked: r.attacked,
+                ticks_sensor_down: r.sensor_down,
+                ticks_jammed: r.jammed,
+                ticks_failsafe: r.failsafe,
+            })
+            .collect();
         Summary {
-            scenario: log.scenario.clone(),
-            seed: log.seed,
+            scenario: self.scenario.clone(),
+            seed: self.seed,
             ticks: count_u32(n_ticks),
-            dt_s: log.dt,
-            link: log.link.to_string(),
-            planner: log.planner.to_string(),
-            wall_s: log.wall_s,
-            ticks_per_s: n_ticks as f64 / log.wall_s,
-            speed_vs_real_time: sim_s / log.wall_s,
-            mean_trace: all,
-            max_trace,
-            mean_trace_first_10: traces(0..n_ticks.min(10)),
-            mean_trace_last_half: traces(n_ticks / 2..n_ticks),
-            tracking: TrackingSummary::of(log),
-            motion: MotionSummary::of(log, &MotionLimits::of(s)),
+            interrupted: end.interrupted,
+            dt_s: self.dt,
+            link: self.link.to_string(),
+            planner: self.planner.clone(),
+            wall_s: end.wall_s,
+            ticks_per_s: n_ticks as f64 / end.wall_s,
+            speed_vs_real_time: sim_s / end.wall_s,
+            mean_trace: self.trace_all.mean(),
+            max_trace: self.max_trace,
+            mean_trace_first_10: self.trace_first_10.mean(),
+            mean_trace_last_half: self.trace_last_half.mean(),
+            tracking: self.tracking.finish(),
+            motion: self.motion.finish(),
             robots,
-            zones: ZonesSummary {
-                sensing: s
-                    .mission
-                    .sensing_zones
-                    .iter()
-                    .zip(&log.world.sensing_zones)
-                    .map(|(f, t)| zone(f.mean, t.centre, t.radius))
-                    .collect(),
-                comm: s
-                    .mission
-                    .comm_zones
-                    .iter()
-                    .zip(&log.world.comm_zones)
-                    .map(|(f, t)| zone(f.mean, t.centre, t.delta))
-                    .collect(),
-            },
+            zones: self.zones.clone(),
             exact_risk: RiskSummary {
-                sensing: s
-                    .mission
-                    .sensing_zones
-                    .iter()
-                    .enumerate()
-                    .map(|(l, z)| ZoneRisk::of(log, z.eps, |r| r.sensing[l]))
-                    .collect(),
-                comm: s
-                    .mission
-                    .comm_zones
-                    .iter()
-                    .enumerate()
-                    .map(|(k, z)| ZoneRisk::of(log, 1.0 - z.eps, |r| r.comm[k]))
-                    .collect(),
+                sensing: self.risk_sensing.iter().map(ZoneRiskAcc::finish).collect(),
+                comm: self.risk_comm.iter().map(ZoneRiskAcc::finish).collect(),
             },
             solver: SolverSummary {
-                status,
-                iterations_p50: percentile(&mut iterations, 50.0),
-                iterations_p99: percentile(&mut iterations, 99.0),
+                status: self.status.clone(),
+                iterations_p50: self.iterations.percentile(50.0),
+                iterations_p99: self.iterations.percentile(99.0),
             },
             tick_cost: Percentiles {
-                p50: percentile(&mut cost, 50.0),
-                p99: percentile(&mut cost, 99.0),
+                p50: self.cost.percentile(50.0),
+                p99: self.cost.percentile(99.0),
             },
             instructions_p50,
             instructions_max,
             round_trip_us: Percentiles {
-                p50: percentile(&mut rtt, 50.0),
-                p99: percentile(&mut rtt, 99.0),
+                p50: self.rtt.percentile(50.0),
+                p99: self.rtt.percentile(99.0),
             },
             link_counters: LinkCounters {
-                frames_sent: log.link_stats.frames_sent,
-                frames_received: log.link_stats.frames_received,
-                crc_errors: log.link_stats.decoder.bad_crc,
-                decode_errors: log.link_stats.decoder.errors(),
-                timeouts: log.timeouts,
-                stale_replies: log.stale_replies,
+                frames_sent: end.link_stats.frames_sent,
+                frames_received: end.link_stats.frames_received,
+                crc_errors: end.link_stats.decoder.bad_crc,
+                decode_errors: end.link_stats.decoder.errors(),
+                timeouts: end.timeouts,
+                stale_replies: end.stale_replies,
             },
-            planner_restarts: log.planner_restarts,
-            session_resyncs: log.session_resyncs,
+            planner_restarts: end.planner_restarts,
+            session_resyncs: end.session_resyncs,
             faults: {
-                let f = log.link_stats.faults;
+                let f = end.link_stats.faults;
                 let t = f.total();
                 FaultSummary {
                     dropped: t.dropped,
@@ -493,8 +665,28 @@ impl Summary {
                     to_host: f.to_host,
                 }
             },
-            events,
+            events: self.events.clone(),
         }
+    }
+}
+
+impl Summary {
+    /// The summary of a run whose log keeps its ticks ([`crate::session::run`]): a
+    /// [`SummaryAcc`] fed every tick.
+    pub fn of(log: &RunLog, s: &Scenario) -> Summary {
+        let start = RunStart {
+            scenario: &log.scenario,
+            seed: log.seed,
+            link: log.link,
+            planner: log.planner,
+            dt: log.dt,
+            ticks_planned: count_u32(log.ticks.len()),
+            world: &log.world,
+        };
+        let mut acc = SummaryAcc::new(s, &start);
+        acc.push_events(&log.events);
+        log.ticks.iter().for_each(|t| acc.push(t, &[]));
+        acc.finish(log)
     }
 
     /// Pretty JSON; a figure that could not be computed (NaN, e.g. no trace at all) is null.
@@ -511,120 +703,13 @@ pub const FILES: &[&str] = &[
     "events.csv",
     "trajectories.png",
     "trace.png",
+    "run.mcap",
 ];
 
-/// Writes every output file into `dir` (created if needed); returns the summary.
+/// Writes every output file into `dir` (created if needed) from a log that keeps its ticks;
+/// returns the summary. The same writer as a streamed run ([`crate::report::stream`]).
 pub fn write_all(dir: &Path, log: &RunLog, s: &Scenario) -> io::Result<Summary> {
-    fs::create_dir_all(dir)?;
-    let summary = Summary::of(log, s);
-    fs::write(dir.join("summary.json"), summary.to_json() + "\n")?;
-    write_ticks(&dir.join("ticks.csv"), log, s)?;
-    write_targets(&dir.join("targets.csv"), log)?;
-    write_events(&dir.join("events.csv"), log)?;
-    plot::trajectories(&dir.join("trajectories.png"), log, s)
-        .map_err(|e| io::Error::other(e.to_string()))?;
-    plot::traces(&dir.join("trace.png"), log).map_err(|e| io::Error::other(e.to_string()))?;
-    Ok(summary)
-}
-
-fn csv_err(e: csv::Error) -> io::Error {
-    io::Error::other(e)
-}
-
-fn write_ticks(path: &Path, log: &RunLog, s: &Scenario) -> io::Result<()> {
-    let (n_sensing, n_comm) = (s.mission.sensing_zones.len(), s.mission.comm_zones.len());
-    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
-    let header = [
-        "tick",
-        "t",
-        "robot",
-        "x",
-        "y",
-        "ux",
-        "uy",
-        "sensor_ok",
-        "link_ok",
-        "status",
-        "instructions",
-    ];
-    w.write_record(
-        header
-            .into_iter()
-            .map(String::from)
-            .chain((0..n_sensing).map(|l| format!("p_sensing_{l}")))
-            .chain((0..n_comm).map(|k| format!("p_jam_{k}"))),
-    )
-    .map_err(csv_err)?;
-    for t in &log.ticks {
-        for (i, r) in t.robots.iter().enumerate() {
-            let risk = t.risk.get(i).cloned().unwrap_or_default();
-            let p = |v: Option<&f64>| v.map_or_else(String::new, |p| format!("{p:.4e}"));
-            let fixed = [
-                t.tick.to_string(),
-                format!("{:.1}", t.time),
-                i.to_string(),
-                format!("{:.4}", r.position.x),
-                format!("{:.4}", r.position.y),
-                format!("{:.3}", r.applied[0]),
-                format!("{:.3}", r.applied[1]),
-                u8::from(r.sensor_ok).to_string(),
-                u8::from(!r.jammed).to_string(),
-                t.answer.as_str().to_string(),
-                instructions(log.link, t).map_or_else(String::new, |n| n.to_string()),
-            ];
-            w.write_record(
-                fixed
-                    .into_iter()
-                    .chain((0..n_sensing).map(|l| p(risk.sensing.get(l))))
-                    .chain((0..n_comm).map(|k| p(risk.comm.get(k)))),
-            )
-            .map_err(csv_err)?;
-        }
-    }
-    w.flush()
-}
-
-fn write_targets(path: &Path, log: &RunLog) -> io::Result<()> {
-    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
-    w.write_record([
-        "tick", "target", "x_true", "y_true", "x_est", "y_est", "trace",
-    ])
-    .map_err(csv_err)?;
-    for t in &log.ticks {
-        for (j, g) in t.targets.iter().enumerate() {
-            w.write_record([
-                t.tick.to_string(),
-                j.to_string(),
-                format!("{:.4}", g.truth.x),
-                format!("{:.4}", g.truth.y),
-                format!("{:.4}", g.estimate.x),
-                format!("{:.4}", g.estimate.y),
-                if g.trace.is_finite() {
-                    format!("{:.6}", g.trace)
-                } else {
-                    String::new()
-                },
-            ])
-            .map_err(csv_err)?;
-        }
-    }
-    w.flush()
-}
-
-fn write_events(path: &Path, log: &RunLog) -> io::Result<()> {
-    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
-    w.write_record(["tick", "robot", "event", "detail"])
-        .map_err(csv_err)?;
-    for e in &log.events {
-        w.write_record([
-            e.tick.to_string(),
-            e.robot.to_string(),
-            e.kind.as_str().to_string(),
-            e.detail.clone(),
-        ])
-        .map_err(csv_err)?;
-    }
-    w.flush()
+    crate::report::stream::write_log(dir, log, s, crate::report::stream::WriterOptions::default())
 }
 
 #[cfg(test)]

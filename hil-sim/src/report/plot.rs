@@ -84,6 +84,30 @@ type Chart<'a, DB> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
+/// A run as the figures see it: the ticks of its log (every tick, or the decimated subset of a
+/// long run, [`crate::report::stream::Snapshots`]), the ticks it ran, and its mean c* (over
+/// every robot-tick, whatever was kept).
+#[derive(Debug, Clone, Copy)]
+pub struct Drawn<'a> {
+    /// The log; its `ticks` are the ones drawn.
+    pub log: &'a RunLog,
+    /// Ticks the run ran (the title's count).
+    pub ticks_run: usize,
+    /// The mean c* over every robot-tick (m): a jammer's disc is drawn at δ2 × it.
+    pub mean_c_star: f64,
+}
+
+impl<'a> Drawn<'a> {
+    /// A log that keeps every tick.
+    pub fn of(log: &'a RunLog) -> Drawn<'a> {
+        Drawn {
+            log,
+            ticks_run: log.ticks.len(),
+            mean_c_star: mean_c_star(log),
+        }
+    }
+}
+
 /// The radius drawn for a jammer's disc: δ2 × the run's mean c* (the real radius moves with
 /// the neighbours).
 fn mean_c_star(log: &RunLog) -> f64 {
@@ -101,10 +125,10 @@ fn mean_c_star(log: &RunLog) -> f64 {
 
 /// A square view `(x0, x1, y0, y1)` that holds every path, the zones' 2σ ellipses and true
 /// discs of all `runs`, with an 8 % margin.
-fn view(runs: &[(&RunLog, &Scenario)]) -> (f64, f64, f64, f64) {
+fn view(runs: &[(Drawn<'_>, &Scenario)]) -> (f64, f64, f64, f64) {
     let mut pts: Vec<(f64, f64)> = Vec::new();
-    for (log, s) in runs {
-        let c_star = mean_c_star(log);
+    for (d, s) in runs {
+        let (log, c_star) = (d.log, d.mean_c_star);
         for t in &log.ticks {
             pts.extend(t.robots.iter().map(|r| (r.position.x, r.position.y)));
             pts.extend(t.targets.iter().map(|g| (g.truth.x, g.truth.y)));
@@ -145,14 +169,15 @@ fn view(runs: &[(&RunLog, &Scenario)]) -> (f64, f64, f64, f64) {
 /// ρ(a) = b + c·√(aᵀΣa), b = r (sensing) or δ₂ × the run's mean c* (jammer), and c the
 /// planner's margin factor. The Σ and c are those of the run's variant (`--planner`): none
 /// for risk-neutral, k·σ_max for worst-case.
-fn keep_out(log: &RunLog, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
+fn keep_out(d: Drawn<'_>, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
+    let log = d.log;
     let mut zones: Vec<(RiskZone<f64>, f64, RGBColor)> = Vec::new();
     // A loaded scenario's config is valid; without one there is no boundary to draw.
     let Ok(mut cfg) = s.config() else {
         return Vec::new();
     };
     log.planner.planner_config(&mut cfg);
-    let c_star = mean_c_star(log);
+    let c_star = d.mean_c_star;
     for z in &cfg.sensing_zones {
         zones.push((RiskZone::sensing(z), z.radius, SENSING));
     }
@@ -161,17 +186,21 @@ fn keep_out(log: &RunLog, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
     }
     zones
         .into_iter()
-        .map(|(z, b, colour)| {
-            let pts = (0..=96)
-                .map(|k| {
-                    let th = k as f64 / 96.0 * std::f64::consts::TAU;
-                    let a = Vector2::new(th.cos(), th.sin());
-                    let rho = b + z.c * a.dot(&(z.cov * a)).sqrt();
-                    let p = z.mean - a * rho;
-                    (p.x, p.y)
-                })
-                .collect();
-            (pts, colour)
+        .map(|(z, b, colour)| (keep_out_points(&z, b, 96), colour))
+        .collect()
+}
+
+/// `segments` + 1 points of a keep-out boundary (eqs. 11 and 13) around `z`'s mean:
+/// x = μ − ρ(a)·a over unit directions a, ρ(a) = b + c·√(aᵀΣa) ([`keep_out`]'s docs).
+#[allow(clippy::cast_precision_loss, reason = "a few hundred segment indices")]
+pub(crate) fn keep_out_points(z: &RiskZone<f64>, b: f64, segments: usize) -> Vec<(f64, f64)> {
+    (0..=segments)
+        .map(|k| {
+            let th = k as f64 / segments as f64 * std::f64::consts::TAU;
+            let a = Vector2::new(th.cos(), th.sin());
+            let rho = b + z.c * a.dot(&(z.cov * a)).sqrt();
+            let p = z.mean - a * rho;
+            (p.x, p.y)
         })
         .collect()
 }
@@ -183,7 +212,7 @@ fn keep_out(log: &RunLog, s: &Scenario) -> Vec<(Vec<(f64, f64)>, RGBColor)> {
 /// `legend`, the series get legend labels.
 fn draw_world<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
-    log: &RunLog,
+    d: Drawn<'_>,
     s: &Scenario,
     upto: usize,
     legend: bool,
@@ -193,8 +222,8 @@ where
     DB::ErrorType: 'static,
 {
     let n_robots = s.robots.len();
+    let (log, c_star) = (d.log, d.mean_c_star);
     let ticks = &log.ticks[..upto.min(log.ticks.len())];
-    let c_star = mean_c_star(log);
     // Zones first, so the paths lie on top.
     for (i, (z, truth)) in s
         .mission
@@ -239,7 +268,7 @@ where
         draw_uncertainty(chart, z.mean, &z.cov, COMM, legend && i == 0, "jammer")?;
     }
 
-    for (i, (pts, colour)) in keep_out(log, s).into_iter().enumerate() {
+    for (i, (pts, colour)) in keep_out(d, s).into_iter().enumerate() {
         // Dotted: every third segment.
         let dots = pts
             .windows(2)
@@ -325,17 +354,23 @@ where
 /// `trajectories.png`: the whole run, drawn (by `draw_world`) like the paper's Fig. 2 and 3,
 /// with the scenario's standoff ([`MotionLimits::of`]) around each target's final position.
 pub fn trajectories(path: &Path, log: &RunLog, s: &Scenario) -> Result<(), Error> {
-    trajectories_with(path, log, s, MotionLimits::of(s).standoff)
+    trajectories_of(path, Drawn::of(log), s)
+}
+
+/// `trajectories.png` of a run as [`Drawn`] (a long run's decimated ticks).
+pub fn trajectories_of(path: &Path, d: Drawn<'_>, s: &Scenario) -> Result<(), Error> {
+    trajectories_with(path, d, s, MotionLimits::of(s).standoff)
 }
 
 fn trajectories_with(
     path: &Path,
-    log: &RunLog,
+    d: Drawn<'_>,
     s: &Scenario,
     standoff: Option<f64>,
 ) -> Result<(), Error> {
     register_font();
-    let (x0, x1, y0, y1) = view(&[(log, s)]);
+    let log = d.log;
+    let (x0, x1, y0, y1) = view(&[(d, s)]);
     let canvas = BitMapBackend::new(path, (1000, 1110)).into_drawing_area();
     canvas.fill(&WHITE)?;
     let (root, footer) = canvas.split_vertically(1055);
@@ -344,8 +379,8 @@ fn trajectories_with(
         log.scenario,
         log.planner,
         log.seed,
-        log.ticks.len(),
-        log.ticks.len() as f64 * log.dt,
+        d.ticks_run,
+        d.ticks_run as f64 * log.dt,
         log.link
     );
     let mut chart = ChartBuilder::on(&root)
@@ -361,7 +396,7 @@ fn trajectories_with(
         .label_style(("sans-serif", 18))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    draw_world(&mut chart, log, s, log.ticks.len(), true, standoff)?;
+    draw_world(&mut chart, d, s, log.ticks.len(), true, standoff)?;
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
@@ -394,7 +429,8 @@ pub fn snapshot_grid(
     snapshots: &[f64],
 ) -> Result<(), Error> {
     register_font();
-    let runs: Vec<(&RunLog, &Scenario)> = rows.iter().map(|(_, l, s)| (*l, *s)).collect();
+    let runs: Vec<(Drawn<'_>, &Scenario)> =
+        rows.iter().map(|(_, l, s)| (Drawn::of(l), *s)).collect();
     let (x0, x1, y0, y1) = view(&runs);
     let (panel, cols) = (440u32, count_u32(snapshots.len().max(1)));
     let (width, height) = (panel * cols, panel * count_u32(rows.len()) + 100);
@@ -431,7 +467,7 @@ pub fn snapshot_grid(
                 .draw()?;
             draw_world(
                 &mut chart,
-                log,
+                runs[r].0,
                 s,
                 upto,
                 false,
@@ -486,7 +522,13 @@ where
 
 /// `trace.png`: each target's covariance trace (from telemetry) over time.
 pub fn traces(path: &Path, log: &RunLog) -> Result<(), Error> {
+    traces_of(path, Drawn::of(log))
+}
+
+/// `trace.png` of a run as [`Drawn`] (a long run's decimated ticks).
+pub fn traces_of(path: &Path, d: Drawn<'_>) -> Result<(), Error> {
     register_font();
+    let log = d.log;
     let n_targets = log.ticks.first().map_or(0, |t| t.targets.len());
     let max = log
         .ticks
@@ -555,7 +597,7 @@ mod tests {
         let log = crate::report::metrics::run_inproc(&s, &opts).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let (without, with) = (dir.path().join("a.png"), dir.path().join("b.png"));
-        trajectories_with(&without, &log, &s, None).unwrap();
+        trajectories_with(&without, Drawn::of(&log), &s, None).unwrap();
         trajectories(&with, &log, &s).unwrap();
         let (a, b) = (
             std::fs::read(&without).unwrap(),

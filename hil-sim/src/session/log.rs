@@ -84,6 +84,8 @@ pub struct TargetRecord {
     pub truth: Vector2<f64>,
     /// The host mirror's estimate after this tick's update (m).
     pub estimate: Vector2<f64>,
+    /// The host mirror's position covariance after this tick's update (m², row-major).
+    pub covariance: [[f64; 2]; 2],
     /// The planner's trace from telemetry (m²); NaN on a tick without answer.
     pub trace: f64,
 }
@@ -160,7 +162,74 @@ pub struct Exchange {
     pub output: Option<TickOutput>,
 }
 
-/// A finished run.
+/// What an [`Observer`] learns once the session is set up, before the first tick.
+#[derive(Debug, Clone, Copy)]
+pub struct RunStart<'a> {
+    /// The scenario's name.
+    pub scenario: &'a str,
+    /// The seed.
+    pub seed: u64,
+    /// The link it runs over.
+    pub link: LinkKind,
+    /// The planner variant.
+    pub planner: PlannerKind,
+    /// The period (s).
+    pub dt: f64,
+    /// The ticks the run is to go (it may stop earlier: an error, or a stop request).
+    pub ticks_planned: u32,
+    /// The world's truth at the start (the zones' true centres, drawn once, never move).
+    pub world: &'a World,
+}
+
+/// Sees a run as it goes: [`crate::session::run_observed`] hands it every tick as soon as the
+/// tick is done, so the run itself keeps nothing per tick. An error ends the run
+/// ([`crate::session::RunError::Output`]).
+pub trait Observer {
+    /// Once, after the session set-up, before the first tick.
+    fn start(&mut self, start: &RunStart<'_>) -> Result<(), String>;
+    /// After each tick: its record, its exchange as it went over the link, and the events
+    /// logged during the tick (in order).
+    fn tick(
+        &mut self,
+        tick: &TickRecord,
+        exchange: &Exchange,
+        events: &[Event],
+    ) -> Result<(), String>;
+}
+
+/// The [`Observer`] of [`crate::session::run`]: keeps every tick, exchange and event in memory.
+#[derive(Debug, Default)]
+pub struct KeepAll {
+    /// Every tick.
+    pub ticks: Vec<TickRecord>,
+    /// Every exchange.
+    pub exchanges: Vec<Exchange>,
+    /// Every event.
+    pub events: Vec<Event>,
+}
+
+impl Observer for KeepAll {
+    fn start(&mut self, start: &RunStart<'_>) -> Result<(), String> {
+        self.ticks.reserve(start.ticks_planned as usize);
+        self.exchanges.reserve(start.ticks_planned as usize);
+        Ok(())
+    }
+    fn tick(
+        &mut self,
+        tick: &TickRecord,
+        exchange: &Exchange,
+        events: &[Event],
+    ) -> Result<(), String> {
+        self.ticks.push(tick.clone());
+        self.exchanges.push(exchange.clone());
+        self.events.extend_from_slice(events);
+        Ok(())
+    }
+}
+
+/// A run: what ran, its counters, and (from [`crate::session::run`]) every tick. From
+/// [`crate::session::run_observed`] `ticks`, `exchanges` and `events` are empty: its observer
+/// saw them.
 #[derive(Debug, Clone)]
 pub struct RunLog {
     /// The scenario's name.
@@ -195,4 +264,8 @@ pub struct RunLog {
     pub session_resyncs: u32,
     /// Wall time of the tick loop (s), session set-up excluded.
     pub wall_s: f64,
+    /// Ticks run (`ticks.len()` when the log keeps them).
+    pub ticks_run: u32,
+    /// The run stopped early on a stop request (Ctrl-C), at a tick boundary.
+    pub interrupted: bool,
 }

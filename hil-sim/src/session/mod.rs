@@ -49,10 +49,14 @@ pub mod setup;
 mod tick;
 
 use std::fmt;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 pub use exchange::tick_input;
-pub use log::{Answer, Event, EventKind, Exchange, RobotRecord, RunLog, TargetRecord, TickRecord};
+pub use log::{
+    Answer, Event, EventKind, Exchange, KeepAll, Observer, RobotRecord, RunLog, RunStart,
+    TargetRecord, TickRecord,
+};
 
 use crate::link::{Link, LinkError};
 use crate::risk::baseline::PlannerKind;
@@ -126,6 +130,8 @@ pub enum RunError {
         /// What is known about the peer.
         peer: Option<String>,
     },
+    /// The run's observer failed (e.g. an output file could not be written).
+    Output(String),
 }
 
 impl fmt::Display for RunError {
@@ -151,34 +157,85 @@ impl fmt::Display for RunError {
                 )?;
                 peer.iter().try_for_each(|p| write!(f, "; {p}"))
             }
+            RunError::Output(why) => write!(f, "writing the run's outputs: {why}"),
         }
     }
 }
 
 impl std::error::Error for RunError {}
 
-/// Runs a scenario over a link (module docs: the six steps of a tick). `progress` is called
-/// after each tick with the ticks done.
+/// Runs a scenario over a link (module docs: the six steps of a tick) and keeps every tick in
+/// the returned log. `progress` is called after each tick with the ticks done.
 pub fn run(
     s: &Scenario,
     link: &mut dyn Link,
     opts: &RunOptions,
     progress: &mut dyn FnMut(u32),
 ) -> Result<RunLog, RunError> {
-    let mut session = Session::open(s, link, opts)?;
-    let started = Instant::now();
-    for _ in 0..opts.ticks {
-        let seen = session.observe();
-        let sent = session.tick_input(&seen);
-        let exchanged = session.exchange(link, &seen, &sent)?;
-        let commands = session.apply(link, &seen, &exchanged)?;
-        session.resync(link, &seen, &exchanged)?;
-        let applied = session.advance(&commands);
-        let done = seen.obs.tick + 1;
-        session.record(seen, sent, exchanged, commands, applied);
-        progress(done);
+    let mut keep = KeepAll::default();
+    let (mut log, failed) = run_observed(s, link, opts, progress, &mut keep, None)?;
+    if let Some(e) = failed {
+        return Err(e);
     }
-    Ok(session.finish(link, started.elapsed().as_secs_f64()))
+    log.ticks = keep.ticks;
+    log.exchanges = keep.exchanges;
+    log.events = keep.events;
+    Ok(log)
+}
+
+/// Runs a scenario over a link and hands each tick to `observer` as soon as it is done,
+/// keeping nothing per tick: memory stays flat whatever the number of ticks.
+///
+/// A `stop` flag set (e.g. by Ctrl-C) ends the run at the next tick boundary, with the log's
+/// `interrupted` set. `Err`: the run never started (the set-up failed, or the observer's
+/// `start`). `Ok((log, Some(error)))`: it started and an error ended it after `log.ticks_run`
+/// ticks, each of which the observer saw; `Ok((log, None))`: it ran to the end or was stopped.
+pub fn run_observed(
+    s: &Scenario,
+    link: &mut dyn Link,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(u32),
+    observer: &mut dyn Observer,
+    stop: Option<&AtomicBool>,
+) -> Result<(RunLog, Option<RunError>), RunError> {
+    let mut session = Session::open(s, link, opts)?;
+    observer
+        .start(&session.start(link))
+        .map_err(RunError::Output)?;
+    let started = Instant::now();
+    let (mut failed, mut interrupted) = (None, false);
+    for _ in 0..opts.ticks {
+        if stop.is_some_and(|f| f.load(Ordering::SeqCst)) {
+            interrupted = true;
+            break;
+        }
+        match one_tick(&mut session, link, observer) {
+            Ok(done) => progress(done),
+            Err(e) => {
+                failed = Some(e);
+                break;
+            }
+        }
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    Ok((session.finish(link, wall_s, interrupted), failed))
+}
+
+/// One tick's six steps; the ticks done after it.
+fn one_tick(
+    session: &mut Session<'_>,
+    link: &mut dyn Link,
+    observer: &mut dyn Observer,
+) -> Result<u32, RunError> {
+    let seen = session.observe();
+    let sent = session.tick_input(&seen);
+    let exchanged = session.exchange(link, &seen, &sent)?;
+    let commands = session.apply(link, &seen, &exchanged)?;
+    session.resync(link, &seen, &exchanged)?;
+    let applied = session.advance(&commands);
+    let done = seen.obs.tick + 1;
+    session.record(seen, sent, exchanged, commands, applied, observer)?;
+    Ok(done)
 }
 
 #[cfg(test)]

@@ -13,7 +13,8 @@ use protocol::TickInput;
 use super::exchange::{exchange, tick_input, Reply};
 use super::failsafe::{Failsafe, Outcome, Verdict};
 use super::log::{
-    Answer, Event, EventKind, Exchange, RobotRecord, RunLog, TargetRecord, TickRecord,
+    Answer, Event, EventKind, Exchange, Observer, RobotRecord, RunLog, RunStart, TargetRecord,
+    TickRecord,
 };
 use super::mirror::Mirror;
 use super::setup::{handshake, send_config, Seq};
@@ -75,8 +76,9 @@ pub(super) struct Session<'a> {
     refused_in_a_row: u32,
     session_resyncs: u32,
     stale_replies: u32,
-    ticks: Vec<TickRecord>,
-    exchanges: Vec<Exchange>,
+    /// Ticks recorded so far.
+    ticks_run: u32,
+    /// The events of the tick in progress (handed to the observer with its record).
     events: Vec<Event>,
 }
 
@@ -143,8 +145,7 @@ impl<'a> Session<'a> {
             refused_in_a_row: 0,
             session_resyncs: 0,
             stale_replies: 0,
-            ticks: Vec::with_capacity(opts.ticks as usize),
-            exchanges: Vec::with_capacity(opts.ticks as usize),
+            ticks_run: 0,
             events: Vec::new(),
         })
     }
@@ -373,8 +374,22 @@ impl<'a> Session<'a> {
         self.world.advance(&commands.received)
     }
 
+    /// What the observer learns before the first tick.
+    pub(super) fn start(&self, link: &dyn Link) -> RunStart<'_> {
+        RunStart {
+            scenario: &self.s.name,
+            seed: self.opts.seed,
+            link: link.kind(),
+            planner: self.opts.planner,
+            dt: self.s.mission.dt,
+            ticks_planned: self.opts.ticks,
+            world: &self.world,
+        }
+    }
+
     /// Step 6: the tick's records: robots, targets (the mirror's estimate, the telemetry's
-    /// trace), the exact risk of the planned moves, and the exchange as it went.
+    /// trace), the exact risk of the planned moves, and the exchange as it went; handed to the
+    /// observer with the tick's events.
     pub(super) fn record(
         &mut self,
         seen: Observed,
@@ -382,7 +397,8 @@ impl<'a> Session<'a> {
         exchanged: Exchanged,
         commands: Commands,
         applied: Vec<[f64; 2]>,
-    ) {
+        observer: &mut dyn Observer,
+    ) -> Result<(), RunError> {
         let Observed { obs, targets } = seen;
         let next: Vec<Vector2<f64>> = obs
             .robots
@@ -412,15 +428,19 @@ impl<'a> Session<'a> {
             .map(|(j, (truth, f))| TargetRecord {
                 truth: *truth,
                 estimate: f.position(),
+                covariance: {
+                    let c = f.position_cov();
+                    [[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]]
+                },
                 trace: traces.get(j).copied().unwrap_or(f64::NAN),
             })
             .collect();
-        self.exchanges.push(Exchange {
+        let exchange = Exchange {
             seq: sent.seq,
             input: sent.wire,
             output: exchanged.reply.output().cloned(),
-        });
-        self.ticks.push(TickRecord {
+        };
+        let record = TickRecord {
             tick: obs.tick,
             time: obs.time,
             robots,
@@ -430,11 +450,16 @@ impl<'a> Session<'a> {
             cost,
             round_trip_us: exchanged.round_trip_us,
             risk,
-        });
+        };
+        self.ticks_run += 1;
+        let result = observer.tick(&record, &exchange, &self.events);
+        self.events.clear();
+        result.map_err(RunError::Output)
     }
 
-    /// The run's log; `wall_s`: the tick loop's wall time (s).
-    pub(super) fn finish(self, link: &dyn Link, wall_s: f64) -> RunLog {
+    /// The run's log, without its ticks (the observer had them); `wall_s`: the tick loop's
+    /// wall time (s).
+    pub(super) fn finish(self, link: &dyn Link, wall_s: f64, interrupted: bool) -> RunLog {
         RunLog {
             scenario: self.s.name.clone(),
             seed: self.opts.seed,
@@ -442,16 +467,18 @@ impl<'a> Session<'a> {
             planner: self.opts.planner,
             dt: self.s.mission.dt,
             world: self.world,
-            ticks: self.ticks,
-            exchanges: self.exchanges,
+            ticks: Vec::new(),
+            exchanges: Vec::new(),
             wire_config: self.wire_config,
-            events: self.events,
+            events: Vec::new(),
             link_stats: link.stats(),
             timeouts: self.failsafe.missed_total(),
             stale_replies: self.stale_replies,
             planner_restarts: self.planner_restarts,
             session_resyncs: self.session_resyncs,
             wall_s,
+            ticks_run: self.ticks_run,
+            interrupted,
         }
     }
 }
