@@ -15,6 +15,57 @@ const CHANNELS: [(&str, &str, bool); 4] = [
     ("/vigil/events", "foxglove.Log", false),
 ];
 
+/// Checks `v` against the JSON schema `schema` as far as Foxglove's schemas use it: `type`,
+/// `required`, `properties`, `items`, and `oneOf` of `const`s (the enums). `at` names the place.
+fn conforms(schema: &serde_json::Value, v: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    if let Some(options) = schema["oneOf"].as_array() {
+        assert!(
+            options.iter().any(|o| o["const"] == *v),
+            "{at}: {v} is none of the enum's values"
+        );
+        return;
+    }
+    let types: Vec<&str> = match &schema["type"] {
+        Value::String(t) => vec![t.as_str()],
+        Value::Array(ts) => ts.iter().filter_map(Value::as_str).collect(),
+        _ => Vec::new(),
+    };
+    if !types.is_empty() {
+        let ok = types.iter().any(|t| match *t {
+            "object" => v.is_object(),
+            "array" => v.is_array(),
+            "string" => v.is_string(),
+            "boolean" => v.is_boolean(),
+            "integer" => v.is_u64() || v.is_i64(),
+            "number" => v.is_number(),
+            "null" => v.is_null(),
+            _ => false,
+        });
+        assert!(ok, "{at}: {v} is not of type {types:?}");
+    }
+    if let Some(required) = schema["required"].as_array() {
+        for k in required.iter().filter_map(Value::as_str) {
+            assert!(v.get(k).is_some(), "{at}: no `{k}`");
+        }
+    }
+    if let (Some(props), Some(obj)) = (schema["properties"].as_object(), v.as_object()) {
+        for (k, sub) in props {
+            if let Some(x) = obj.get(k) {
+                conforms(sub, x, &format!("{at}.{k}"));
+            }
+        }
+        for k in obj.keys() {
+            assert!(props.contains_key(k), "{at}: `{k}` is not in the schema");
+        }
+    }
+    if let (Some(items), Some(arr)) = (schema.get("items"), v.as_array()) {
+        for (i, x) in arr.iter().enumerate() {
+            conforms(items, x, &format!("{at}[{i}]"));
+        }
+    }
+}
+
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -92,6 +143,12 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
         assert!(m.log_time >= last_time, "messages in time order");
         last_time = m.log_time;
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        // Each message against its channel's schema (Foxglove's own for the scenes and logs),
+        // the first few of each channel.
+        if count.get(&m.channel.topic).copied().unwrap_or(0) < 3 {
+            let schema: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+            conforms(&schema, &v, &m.channel.topic);
+        }
         if m.channel.topic == "/vigil/tick" {
             // Simulated time: tick × dt (0.1 s), in ns.
             assert_eq!(m.log_time, v["tick"].as_u64().unwrap() * 100_000_000);

@@ -99,7 +99,7 @@ fn tick_schema() -> Value {
             "cost": {"type": "integer", "description": "the planner's tick cost from telemetry (µs on the host, cycles on an MCU)"},
             "round_trip_us": {"type": "integer"},
             "trace": nums("per target: the planner's covariance trace (m²), null without an answer"),
-            "trace_sum": num,
+            "trace_sum": {"type": ["number", "null"], "description": "the sum of the traces (m²), null without an answer"},
             "error_m": nums("per target: ‖estimate − truth‖ (m)"),
             "max_p_sensing": nums("per sensing zone: the largest exact risk over the robots"),
             "max_p_jam": nums("per jammer: the largest exact risk over the robots"),
