@@ -217,14 +217,13 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     assert!(!bare.join("trajectories.png").exists() && !bare.join("trace.png").exists());
 }
 
-/// SIGINT halfway through a 20 000-tick run: the run stops at a tick boundary, exit code 130,
-/// and every file is whole for the ticks that ran.
-#[test]
-fn sigint_halfway_leaves_a_complete_folder_and_exits_130() {
+/// Runs `host sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and
+/// checks the folder of the ticks that ran and the exit code; returns the summary.
+fn interrupted_run(link: &str) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let mut child = Command::new(env!("CARGO_BIN_EXE_host"))
-        .args(["sil", "--link", "inproc", "--ticks", "20000", "--out"])
+        .args(["sil", "--link", link, "--ticks", "20000", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -247,13 +246,36 @@ fn sigint_halfway_leaves_a_complete_folder_and_exits_130() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let pid = i32::try_from(child.id()).unwrap();
-    // SAFETY: kill(2) on the child we spawned and have not yet waited for.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
+    // To the child's main thread (its thread id is its pid), the one that runs the ticks and
+    // waits on the link: a signal there interrupts that wait (EINTR) when it is in one.
+    // SAFETY: tgkill(2) on the child we spawned and have not yet waited for.
+    let sent = unsafe { libc::syscall(libc::SYS_tgkill, pid, pid, libc::SIGINT) };
+    assert_eq!(sent, 0);
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{o:?}");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("interrupted (Ctrl-C)"), "{stdout}");
-    let ticks = json(&out.join("summary.json"))["ticks"].as_u64().unwrap();
+    let summary = json(&out.join("summary.json"));
+    let ticks = summary["ticks"].as_u64().unwrap();
     assert!((2000..20000).contains(&ticks), "{ticks}");
     check_folder(&out, ticks, true);
+    summary
+}
+
+/// SIGINT halfway through a 20 000-tick run: the run stops at a tick boundary, exit code 130,
+/// and every file is whole for the ticks that ran.
+#[test]
+fn sigint_halfway_leaves_a_complete_folder_and_exits_130() {
+    interrupted_run("inproc");
+}
+
+/// Over the pty (the planner in its own process): the same clean stop, and the planner is
+/// not restarted for it. (A signal that interrupts the host's wait on the link, EINTR, is
+/// retried by `DeadlinePort`; this test does not force that case: it does not fail without
+/// the retry, the signal rarely lands in the wait.)
+#[test]
+fn sigint_over_the_pty_stops_the_run_without_restarting_the_planner() {
+    let summary = interrupted_run("pty");
+    assert_eq!(summary["planner_restarts"], 0);
+    assert_eq!(summary["link"], "pty");
 }

@@ -94,17 +94,22 @@ impl<P> DeadlinePort<P> {
     }
 }
 
+/// A read interrupted by a signal (EINTR: Ctrl-C, whose handler stops the run at the end of
+/// the tick) is tried again until the deadline: the link is not closed for it.
 impl<P: Port> io::Read for DeadlinePort<P> {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        let left = self.deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() {
-            return Err(io::ErrorKind::TimedOut.into());
-        }
-        self.port.set_read_timeout(left)?;
-        match self.port.read(buf) {
-            // A serial read never returns 0 bytes unless the other side is gone.
-            Ok(0) => Err(io::ErrorKind::UnexpectedEof.into()),
-            other => other,
+        loop {
+            let left = self.deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(io::ErrorKind::TimedOut.into());
+            }
+            self.port.set_read_timeout(left)?;
+            match self.port.read(buf) {
+                // A serial read never returns 0 bytes unless the other side is gone.
+                Ok(0) => return Err(io::ErrorKind::UnexpectedEof.into()),
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                other => return other,
+            }
         }
     }
 }
