@@ -94,7 +94,7 @@ fn tick_schema() -> Value {
             "tick": {"type": "integer"},
             "t": {"type": "number", "description": "simulated time (s)"},
             "status": {"type": "string", "description": "solved, iteration_limit, infeasible, stalled, numerical_fault, nack, no_reply"},
-            "status_code": {"type": "integer", "description": "0 solved, 1 iteration_limit, 2 infeasible, 3 stalled, 4 numerical_fault, 5 nack, 6 no_reply"},
+            "status_code": {"type": "integer", "description": "the planned statuses in wire order (0 solved, 1 iteration_limit, 2 infeasible, 3 stalled, 4 numerical_fault, …), then nack, then no_reply"},
             "iterations": {"type": "integer"},
             "cost": {"type": "integer", "description": "the planner's tick cost from telemetry (µs on the host, cycles on an MCU)"},
             "round_trip_us": {"type": "integer"},
@@ -114,16 +114,18 @@ fn tick_schema() -> Value {
     })
 }
 
-/// Wire code of an answer in `/vigil/tick` (`status_code`).
-fn status_code(a: &Answer) -> u8 {
-    Answer::PLANNED.iter().position(|p| p == a).map_or(
-        if matches!(a, Answer::Refused(_)) {
-            5
+/// Code of an answer in `/vigil/tick` (`status_code`): the planned statuses in wire order
+/// ([`Answer::PLANNED`]: 0 solved, 1 iteration_limit, …), then nack, then no_reply.
+fn status_code(a: &Answer) -> usize {
+    let planned = Answer::PLANNED.len();
+    Answer::PLANNED
+        .iter()
+        .position(|p| p == a)
+        .unwrap_or(if matches!(a, Answer::Refused(_)) {
+            planned
         } else {
-            6
-        },
-        |i| u8::try_from(i).unwrap_or(6),
-    )
+            planned + 1
+        })
 }
 
 /// Rounded to 1 mm (and the orientations to 1e-3): the file stays small, the 3D panel
@@ -366,7 +368,7 @@ struct TickNumbers<'a> {
     tick: u32,
     t: f64,
     status: &'static str,
-    status_code: u8,
+    status_code: usize,
     iterations: u16,
     cost: u32,
     round_trip_us: u64,
