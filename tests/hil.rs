@@ -72,6 +72,7 @@ fn host_status(s: SolverStatus) -> Status {
         SolverStatus::Infeasible => Status::Infeasible,
         SolverStatus::Stalled => Status::Stalled,
         SolverStatus::NumericalFault => Status::NumericalFault,
+        SolverStatus::BudgetExhausted => Status::BudgetExhausted,
     }
 }
 

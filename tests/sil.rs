@@ -382,7 +382,11 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
     assert!(matches!(
         at(k + 1).answer,
         Answer::Planned(
-            Status::Solved | Status::IterationLimit | Status::Stalled | Status::Infeasible
+            Status::Solved
+                | Status::IterationLimit
+                | Status::Stalled
+                | Status::Infeasible
+                | Status::BudgetExhausted
         )
     ));
     assert!((k + 1..ticks).any(|t| at(t).robots.iter().any(|r| r.applied != [0.0, 0.0])));

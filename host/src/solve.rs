@@ -11,7 +11,7 @@ use hil_sim::mission::{self, matrix2, MissionFile};
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::model::{ConfigError, Field, TargetPrior};
 use planner::problem::{ConstraintId, Problem, TargetTerm};
-use planner::solver::{Settings, Solver};
+use planner::solver::{Settings, Solver, WorkBudget};
 use planner::tick::zone_reports;
 use serde::{Deserialize, Serialize};
 
@@ -44,6 +44,10 @@ pub struct TickFields {
     /// Try a second start when a robot ends at rest (default true).
     #[serde(default)]
     pub second_start: Option<bool>,
+    /// The solver's work budget per solve, in work units (`planner::solver::WorkBudget`;
+    /// default: none, the iteration cap alone bounds the work).
+    #[serde(default)]
+    pub work_budget: Option<u32>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -235,6 +239,9 @@ impl ProblemFile {
             tolerance: cfg.solver.effective_tolerance(),
             max_iterations: cfg.solver.max_iterations,
             second_start: t.second_start.unwrap_or(true),
+            work_budget: t
+                .work_budget
+                .map_or(WorkBudget::UNLIMITED, |units| WorkBudget { units }),
             ..Settings::default()
         };
         Ok(Validated {
@@ -279,6 +286,8 @@ pub struct SolveOutput {
     pub objective: f64,
     pub status: String,
     pub iterations: u16,
+    /// Work units used (`planner::solver::WorkBudget`), of all the solves of a second start.
+    pub work: u32,
     pub kkt_residual: f64,
     pub constraints: Vec<ConstraintOut>,
     /// Posterior position trace per target after the planned measurement (m²).
@@ -352,6 +361,7 @@ pub fn solve(v: &Validated) -> Result<SolveOutput, planner::solver::SolveError> 
             .as_str()
             .into(),
         iterations: sol.iterations,
+        work: sol.work,
         kkt_residual: sol.kkt_residual,
         constraints,
         traces,

@@ -150,3 +150,33 @@ fn an_infeasible_problem_prints_its_answer_and_exits_3() {
     let commands = v["commands"].as_array().unwrap();
     assert_eq!(commands.len(), 2);
 }
+
+/// A work budget too small for the solve to converge: the answer is the best feasible iterate,
+/// the status says the budget ran out, the work used is within it, and the exit code is 0 (a
+/// stop at a limit, like IterationLimit).
+#[test]
+fn a_work_budget_that_runs_out_gives_budget_exhausted_and_exit_0() {
+    let mut v: serde_json::Value = serde_json::from_str(EXAMPLE).unwrap();
+    let full = solve(EXAMPLE);
+    let full: serde_json::Value = serde_json::from_slice(&full.stdout).unwrap();
+    let full_work = full["work"].as_u64().unwrap();
+    assert!(full_work > 0);
+    let budget = full_work / 4;
+    v["work_budget"] = serde_json::json!(budget);
+    v["second_start"] = serde_json::json!(false);
+    let out = solve(&v.to_string());
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["status"], "BudgetExhausted");
+    assert!(r["work"].as_u64().unwrap() <= budget, "{r}");
+    assert!(r["constraints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|c| c["value"].as_f64().unwrap() >= 0.0));
+}

@@ -295,8 +295,8 @@ mod tests {
         let mut out = [0u8; MAX_FRAME_LEN];
         // A heartbeat with its tag rewritten and its CRC recomputed.
         for (tag, want) in [
-            (0x47u8, DecodeError::BadVersion(4)),
-            (0x3F, DecodeError::UnknownKind(15)),
+            (0x37u8, DecodeError::BadVersion(3)),
+            (0x4F, DecodeError::UnknownKind(15)),
         ] {
             let mut raw = [tag, 0x05, 0, 0, 0, 0];
             let crc = FRAME_CRC.checksum(&raw[..2]).to_le_bytes();

@@ -78,7 +78,7 @@ pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;
 
 /// The protocol version in every frame header (4 bits, 1..=15) and in Hello / HelloAck.
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 
 /// Most robots in a Config or a TickInput (≤ 255: counts and indices are u8 on the wire).
 pub const MAX_ROBOTS: usize = 16;

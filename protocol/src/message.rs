@@ -694,6 +694,10 @@ pub enum Status {
     /// found before it, or, when the problem itself is not finite, every robot stopped (zero
     /// clamped into the box). Always finite and within bounds.
     NumericalFault = 4,
+    /// The tick's work budget (from dt and the board's speed) ran out before the solver
+    /// converged; the commands are the best feasible iterate, as for `IterationLimit`
+    /// (version 4).
+    BudgetExhausted = 5,
 }
 
 /// Per-tick telemetry.

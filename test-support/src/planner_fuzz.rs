@@ -330,6 +330,14 @@ fn expect_served<F: Kernel>(
 pub fn check_config(data: &[u8]) {
     check_config_with::<f32>(data);
     check_config_with::<f64>(data);
+    // One verdict for both precisions (model.rs, `Config::validate`).
+    if let Some(wire) = assemble(data) {
+        assert_eq!(
+            parse_config::<f32>(&wire).err(),
+            parse_config::<f64>(&wire).err(),
+            "the f32 and f64 planners judged the same Config differently"
+        );
+    }
 }
 
 fn check_config_with<F: Kernel>(bytes: &[u8]) {
@@ -386,7 +394,7 @@ fn check_config_with<F: Kernel>(bytes: &[u8]) {
             }
         }
         Err(e) => {
-            assert_names_a_bad_field::<F>(&e, &wire);
+            assert_names_a_bad_field(&e, &wire);
             let code = if e.reason == Reason::OverCapacity {
                 NackCode::CapacityExceeded
             } else {
@@ -450,11 +458,32 @@ fn spd4<F: Real>(m: &Matrix4<F>) -> bool {
 /// Not positive definite to the precision of F, or so large or so small that F cannot form
 /// the products of its entries (the f32 validation then refuses it: a refusal on the safe
 /// side, and only for covariances of more than 10¹⁸ m² or less than 10⁻¹⁵ m²).
-fn not_clearly_spd<F: Real>(n: usize, (lambda, scale): (f64, f64)) -> bool {
-    let (eps, f_max, f_min) = limits::<F>();
-    let n = n as f64;
-    let products_leave_f = scale * scale * n * n >= f_max || scale * scale <= f_min / eps;
-    lambda <= 64.0 * eps * scale * n || products_leave_f
+///
+/// Since the validation judges every covariance in f32 with a conditioning margin
+/// (`planner::model::bounds::COV_CONDITION`): a refused one has its smallest eigenvalue below
+/// that margin × its largest entry, up to f32's rounding, whatever F is.
+fn not_clearly_spd(n: usize, (lambda, scale): (f64, f64)) -> bool {
+    let eps = f64::from(f32::EPSILON);
+    let margin = f64::from(planner::model::bounds::COV_CONDITION);
+    lambda <= margin * scale + 64.0 * eps * scale * n as f64
+}
+
+/// Whether a finite wire value of `field` is above its upper bound (`planner::model::bounds`;
+/// for a coordinate, its magnitude).
+fn over_bound(field: Field, v: &[f64]) -> bool {
+    use planner::model::bounds as B;
+    let over = |x: &f64, b: f32| x.is_finite() && x.abs() > f64::from(b);
+    match field {
+        Field::TargetMean(_) => {
+            v[..2].iter().any(|x| over(x, B::POSITION_M))
+                || v[2..].iter().any(|x| over(x, B::TARGET_SPEED_MPS))
+        }
+        f => {
+            // Every bound is an integer ≥ 1, exact in f32.
+            let b = f.upper_bound() as f32;
+            b > 0.0 && v.iter().any(|x| over(x, b))
+        }
+    }
 }
 
 /// An accepted Config: every number finite and in its documented range (model.rs), the lists
@@ -466,6 +495,34 @@ fn assert_documented_ranges<F: Real>(c: &Config<F>, w: &protocol::Config) {
     let finite = |v: F, name: &str| assert!(f(v).is_finite(), "{name} = {v:?}");
     pos(c.dt, "dt");
     pos(c.limits.speed.per_axis(), "limits.speed");
+    {
+        use planner::model::bounds as B;
+        let le = |v: F, b: f32, name: &str| assert!(f(v).abs() <= f64::from(b), "{name} = {v:?}");
+        le(c.dt, B::DT_S, "dt");
+        le(c.limits.speed.per_axis(), B::SPEED_MPS, "limits.speed");
+        if let Some(a) = c.limits.accel {
+            le(a, B::ACCEL_MPS2, "limits.accel");
+        }
+        le(c.w_trace, B::WEIGHT, "w_trace");
+        le(c.w_control, B::WEIGHT, "w_control");
+        le(c.process_noise, B::PROCESS_NOISE, "process_noise");
+        le(c.comm_range, B::RANGE_M, "comm_range");
+        le(c.min_separation, B::DISTANCE_M, "min_separation");
+        for t in &c.targets {
+            t.cov.iter().for_each(|v| le(*v, B::COV, "target cov"));
+            le(t.mean[0], B::POSITION_M, "target mean");
+            le(t.mean[3], B::TARGET_SPEED_MPS, "target velocity");
+        }
+        for z in &c.sensing_zones {
+            le(z.radius, B::DISTANCE_M, "sensing radius");
+            z.cov.iter().for_each(|v| le(*v, B::COV, "sensing cov"));
+        }
+        for z in &c.comm_zones {
+            le(z.delta, B::COMM_DELTA, "comm delta");
+            le(z.mean.y, B::POSITION_M, "comm mean");
+        }
+        assert!(c.solver.max_iterations <= B::MAX_ITERATIONS);
+    }
     if let Some(a) = c.limits.accel {
         pos(a, "limits.accel");
     }
@@ -595,7 +652,7 @@ fn field_values(w: &protocol::Config, field: Field) -> Values {
 
 /// A refused Config: the error's field is out of its documented range, and for the reason
 /// given (checked on the wire values, independently of the validation).
-fn assert_names_a_bad_field<F: Real>(e: &ConfigError, w: &protocol::Config) {
+fn assert_names_a_bad_field(e: &ConfigError, w: &protocol::Config) {
     let values = field_values(w, e.field);
     let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     let ok = match (e.reason, &values) {
@@ -617,17 +674,26 @@ fn assert_names_a_bad_field<F: Real>(e: &ConfigError, w: &protocol::Config) {
             e.field == Field::Workspace && all_finite(v) && (v[0] >= v[2] || v[1] >= v[3])
         }
         (Reason::OverCapacity, Values::Count(n)) => e.field == Field::Robots && *n > MAX_ROBOTS,
+        (Reason::TooLarge, Values::Scalars(v)) => over_bound(e.field, v),
+        // A field of several values (a covariance, a workspace) is judged value by value: a
+        // finite one past the bound may come before a non-finite one.
+        (Reason::TooLarge, Values::Sym2(v)) => over_bound(e.field, v),
+        (Reason::TooLarge, Values::Sym4(v)) => over_bound(e.field, v),
+        (Reason::TooLarge, Values::Count(n)) => {
+            e.field == Field::SolverMaxIterations
+                && *n > usize::from(planner::model::bounds::MAX_ITERATIONS)
+        }
         // Built from the upper triangle, a wire covariance is symmetric by construction.
         (Reason::NotSymmetric, _) => false,
         (Reason::NotPositiveDefinite, Values::Sym2(v)) => {
-            all_finite(v) && not_clearly_spd::<F>(2, eigen2(&Matrix2::new(v[0], v[1], v[1], v[2])))
+            all_finite(v) && not_clearly_spd(2, eigen2(&Matrix2::new(v[0], v[1], v[1], v[2])))
         }
         (Reason::NotPositiveDefinite, Values::Sym4(u)) => {
             let m = Matrix4::new(
                 u[0], u[1], u[2], u[3], u[1], u[4], u[5], u[6], u[2], u[5], u[7], u[8], u[3], u[6],
                 u[8], u[9],
             );
-            all_finite(u) && not_clearly_spd::<F>(4, eigen4(&m))
+            all_finite(u) && not_clearly_spd(4, eigen4(&m))
         }
         _ => false,
     };

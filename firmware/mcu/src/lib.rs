@@ -61,6 +61,17 @@ pub const FLASH_CEILING_BYTES: u32 = 64 * 1024;
 /// See [`FLASH_CEILING_BYTES`].
 pub const RAM_CEILING_BYTES: u32 = 32 * 1024;
 
+/// The watchdog's timeout (ms): the longest a request may be served without the watchdog
+/// being fed (waiting for the host feeds it). Two periods of the longest tick a Config may
+/// ask for (`planner::model::bounds::DT_S`, 1 s), whose solve the work budget keeps within
+/// half its period (`planner::solver::SOLVE_SHARE`) on the reference board; at the default
+/// 0.1 s it is 20 periods. The board resets when it runs out (`board`): CMSDK watchdog under
+/// QEMU, IWDG on the NUCLEO-F446RE.
+pub const WATCHDOG_TIMEOUT_MS: u32 = 2_000;
+
+/// The line the firmware prints when the watchdog fires, before the reset (QEMU).
+pub const WATCHDOG_REPORT: &str = "watchdog: a request ran past its timeout; resetting";
+
 /// Start of the line printed after every reply: `stack: reply N used B`, the bytes of stack
 /// used (high-water mark) while serving the request that reply answered. The QEMU test parses it.
 pub const STACK_REPORT_PREFIX: &str = "stack: reply";

@@ -380,74 +380,161 @@ impl<F: Real> Config<F> {
     }
 
     /// Checks every field; the first failure is returned, naming the field.
+    ///
+    /// **One verdict for f32 and f64.** Every check judges the value rounded to f32 (the
+    /// wire's precision; exact for an f32 planner and for a Config decoded from the wire), in
+    /// f32 arithmetic, against bounds that are exact in f32 ([`bounds`]). So a `Config<f64>`
+    /// and its `cast::<f32>()` always get the same verdict, and so do the f32 and f64 planners
+    /// given the same wire bytes. (An f64 value judged this way may lie within half an f32 ulp
+    /// past a bound; the bounds are sanity limits, far from any meaningful value.) The
+    /// covariances must moreover be well conditioned ([`bounds::COV_CONDITION`]), so that one
+    /// positive definite in f32 is positive definite in f64 too.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        use bounds as B;
         use Field as Fd;
-        positive(self.dt, Fd::Dt)?;
-        positive(self.limits.speed.per_axis(), Fd::Speed)?;
+        let s = |x: F| x.to_single();
+        positive(s(self.dt), B::DT_S, Fd::Dt)?;
+        positive(s(self.limits.speed.per_axis()), B::SPEED_MPS, Fd::Speed)?;
         if let Some(a) = self.limits.accel {
-            positive(a, Fd::Accel)?;
+            positive(s(a), B::ACCEL_MPS2, Fd::Accel)?;
         }
-        if let Some(s) = self.limits.standoff {
-            positive(s.distance, Fd::Standoff)?;
-            open_interval(s.eps, F::zero(), F::lit(0.5), Fd::StandoffEps)?;
+        if let Some(st) = self.limits.standoff {
+            positive(s(st.distance), B::DISTANCE_M, Fd::Standoff)?;
+            open_interval(s(st.eps), 0.0, 0.5, Fd::StandoffEps)?;
         }
         if let Some(ws) = &self.workspace {
             for v in [ws.min.x, ws.min.y, ws.max.x, ws.max.y] {
-                finite(v, Fd::Workspace)?;
+                coordinate(s(v), B::POSITION_M, Fd::Workspace)?;
             }
-            if ws.min.x >= ws.max.x || ws.min.y >= ws.max.y {
+            if s(ws.min.x) >= s(ws.max.x) || s(ws.min.y) >= s(ws.max.y) {
                 return Err(ConfigError::new(Fd::Workspace, Reason::Empty));
             }
         }
-        non_negative(self.w_trace, Fd::WTrace)?;
-        non_negative(self.w_control, Fd::WControl)?;
+        non_negative(s(self.w_trace), B::WEIGHT, Fd::WTrace)?;
+        non_negative(s(self.w_control), B::WEIGHT, Fd::WControl)?;
         if let ControlCost::Norm { eta } = self.control {
-            positive(eta, Fd::ControlEta)?;
+            positive(s(eta), B::ETA_MPS, Fd::ControlEta)?;
         }
-        positive(self.sensor.range_peak, Fd::SensorRangePeak)?;
-        non_negative(self.sensor.range_shape, Fd::SensorRangeShape)?;
-        positive(self.sensor.bearing_peak, Fd::SensorBearingPeak)?;
-        non_negative(self.sensor.bearing_shape, Fd::SensorBearingShape)?;
-        non_negative(self.process_noise, Fd::ProcessNoise)?;
+        let sensor = &self.sensor;
+        positive(s(sensor.range_peak), B::SENSOR_PEAK, Fd::SensorRangePeak)?;
+        non_negative(s(sensor.range_shape), B::SENSOR_SHAPE, Fd::SensorRangeShape)?;
+        positive(
+            s(sensor.bearing_peak),
+            B::SENSOR_PEAK,
+            Fd::SensorBearingPeak,
+        )?;
+        non_negative(
+            s(sensor.bearing_shape),
+            B::SENSOR_SHAPE,
+            Fd::SensorBearingShape,
+        )?;
+        non_negative(s(self.process_noise), B::PROCESS_NOISE, Fd::ProcessNoise)?;
         if self.n_robots == 0 {
             return Err(ConfigError::new(Fd::Robots, Reason::NotPositive));
         }
         check_count(self.n_robots, MAX_ROBOTS, Fd::Robots)?;
         for (i, t) in self.targets.iter().enumerate() {
-            for v in t.mean.iter() {
-                finite(*v, Fd::TargetMean(index_u8(i)))?;
-            }
-            spd4(&t.cov, Fd::TargetCov(index_u8(i)))?;
+            let f = Fd::TargetMean(index_u8(i));
+            coordinate(s(t.mean[0]), B::POSITION_M, f)?;
+            coordinate(s(t.mean[1]), B::POSITION_M, f)?;
+            coordinate(s(t.mean[2]), B::TARGET_SPEED_MPS, f)?;
+            coordinate(s(t.mean[3]), B::TARGET_SPEED_MPS, f)?;
+            spd4(&t.cov.map(s), Fd::TargetCov(index_u8(i)))?;
         }
         for (i, z) in self.sensing_zones.iter().enumerate() {
             let i = index_u8(i);
-            finite(z.mean.x, Fd::SensingMean(i))?;
-            finite(z.mean.y, Fd::SensingMean(i))?;
-            spd2(&z.cov, Fd::SensingCov(i))?;
-            positive(z.radius, Fd::SensingRadius(i))?;
-            open_interval(z.eps, F::zero(), F::lit(0.5), Fd::SensingEps(i))?;
+            coordinate(s(z.mean.x), B::POSITION_M, Fd::SensingMean(i))?;
+            coordinate(s(z.mean.y), B::POSITION_M, Fd::SensingMean(i))?;
+            spd2(&z.cov.map(s), Fd::SensingCov(i))?;
+            positive(s(z.radius), B::DISTANCE_M, Fd::SensingRadius(i))?;
+            open_interval(s(z.eps), 0.0, 0.5, Fd::SensingEps(i))?;
         }
         for (i, z) in self.comm_zones.iter().enumerate() {
             let i = index_u8(i);
-            finite(z.mean.x, Fd::CommMean(i))?;
-            finite(z.mean.y, Fd::CommMean(i))?;
-            spd2(&z.cov, Fd::CommCov(i))?;
-            positive(z.delta, Fd::CommDelta(i))?;
-            open_interval(z.eps, F::lit(0.5), F::one(), Fd::CommEps(i))?;
+            coordinate(s(z.mean.x), B::POSITION_M, Fd::CommMean(i))?;
+            coordinate(s(z.mean.y), B::POSITION_M, Fd::CommMean(i))?;
+            spd2(&z.cov.map(s), Fd::CommCov(i))?;
+            positive(s(z.delta), B::COMM_DELTA, Fd::CommDelta(i))?;
+            open_interval(s(z.eps), 0.5, 1.0, Fd::CommEps(i))?;
         }
-        non_negative(self.comm_range, Fd::CommRange)?;
-        non_negative(self.min_separation, Fd::MinSeparation)?;
+        non_negative(s(self.comm_range), B::RANGE_M, Fd::CommRange)?;
+        non_negative(s(self.min_separation), B::DISTANCE_M, Fd::MinSeparation)?;
         if let Some(tol) = self.solver.tolerance {
-            positive(tol, Fd::SolverTolerance)?;
+            positive(s(tol), B::TOLERANCE, Fd::SolverTolerance)?;
         }
-        if self.solver.max_iterations == 0 {
+        let cap = self.solver.max_iterations;
+        if cap == 0 {
             return Err(ConfigError::new(
                 Fd::SolverMaxIterations,
                 Reason::NotPositive,
             ));
         }
+        if cap > B::MAX_ITERATIONS {
+            return Err(ConfigError::new(Fd::SolverMaxIterations, Reason::TooLarge));
+        }
         Ok(())
     }
+}
+
+/// The upper bounds of a Config's values, each with its reason. All are exact in f32 (integers
+/// below 2²⁴ or simple fractions), so an f32 value compares with them the same way in f32 and
+/// f64. A value above its bound is refused with [`Reason::TooLarge`], naming the field.
+pub mod bounds {
+    /// dt (s): a velocity command held for longer than a second (up to 32 m of blind travel at
+    /// [`SPEED_MPS`]) is no longer closed-loop tracking (the paper's tick is 0.1 s); the work
+    /// budget and the firmware's watchdog timeout (two of these) follow from it.
+    pub const DT_S: f32 = 1.0;
+    /// The speed bound (m/s): the wire's commands are i16 mm/s, which end at 32.767 m/s.
+    pub const SPEED_MPS: f32 = 32.0;
+    /// a_max (m/s²): 10 g, beyond any robot the planner flies.
+    pub const ACCEL_MPS2: f32 = 100.0;
+    /// A distance between a robot and something near it (m): the standoff d_s, a sensing
+    /// zone's radius, d_min. A kilometre is far beyond one tick of motion at [`SPEED_MPS`]
+    /// and the sensor's information (its decay makes a 1 km measurement worthless).
+    pub const DISTANCE_M: f32 = 1_000.0;
+    /// The neighbour range (m): 10 km, a long-range radio link.
+    pub const RANGE_M: f32 = 10_000.0;
+    /// A coordinate's magnitude (m): workspace corners, target and zone means. 10 km keeps
+    /// f32's resolution at a millimetre (an ulp at 10⁴ is 0.98 mm), below the wire's cm.
+    pub const POSITION_M: f32 = 10_000.0;
+    /// A target's velocity component in its prior (m/s): 100 m/s, a fast car.
+    pub const TARGET_SPEED_MPS: f32 = 100.0;
+    /// A covariance entry (m², or (m/s)², m²/s for target priors): σ up to 1 km. Also keeps
+    /// the entries' products (the determinant, the Cholesky pivots) far inside f32's range.
+    pub const COV: f32 = 1.0e6;
+    /// A covariance is refused as not positive definite unless its determinant (2×2) or each
+    /// Cholesky pivot (4×4) exceeds 2⁻²⁰ ≈ 10⁻⁶ of its largest entry's square (its largest
+    /// entry): a condition number up to about 10⁶, whose inverse still has digits in f32. The
+    /// margin is 16 times f32's rounding of those products, so a covariance that passes in f32
+    /// is positive definite in exact arithmetic too.
+    pub const COV_CONDITION: f32 = 1.0 / 1_048_576.0;
+    /// δ₂, the least signal-to-jamming ratio a/c (dimensionless): 1000, far beyond any
+    /// link margin (60 dB of distance ratio).
+    pub const COMM_DELTA: f32 = 1_000.0;
+    /// η of the smoothed norm (m/s): smoothing wider than 1 m/s would flatten the control
+    /// cost over the whole speed range.
+    pub const ETA_MPS: f32 = 1.0;
+    /// q, the EKF's process noise (m²/s): 10⁴, a random walk of 100 m in one second.
+    pub const PROCESS_NOISE: f32 = 1.0e4;
+    /// w1 and w2: 10⁶, six decades around the defaults (1, 0.1); only their ratio matters, and
+    /// larger values only lose f32 digits in the objective.
+    pub const WEIGHT: f32 = 1.0e6;
+    /// The sensor's peak information (1/m², 1/rad²): 10⁶, a 1 mm (1 mrad) noise σ.
+    pub const SENSOR_PEAK: f32 = 1.0e6;
+    /// The sensor's information decay rate (1/m): 100, information gone within centimetres.
+    pub const SENSOR_SHAPE: f32 = 100.0;
+    /// The KKT tolerance: a residual of 1 is no convergence at all.
+    pub const TOLERANCE: f32 = 1.0;
+    /// `solver.max_iterations`: the iterations that fit the longest tick at full capacity.
+    /// A Newton iteration at full capacity (16 robots, 8 targets, 4 + 4 zones) costs at most
+    /// 1.28·10⁶ Cortex-M4F instructions as measured under QEMU (docs/PERFORMANCE.md, "The work
+    /// budget": `qemu_budget`'s cold tick of 4 iterations, 6.39·10⁶ instructions, less the
+    /// 1.29·10⁶ of a tick outside its iterations; the warm ticks' iterations cost 1.07·10⁶).
+    /// The longest tick ([`DT_S`]) on the reference 168 MHz Cortex-M4F, at the solver's share
+    /// of it (½), is 84·10⁶ instructions: 65 such iterations, rounded down to 64. The work
+    /// budget (`crate::solver::WorkBudget`) stops every tick within its own period anyway; the
+    /// cap keeps a Config from asking for iterations that no tick could run.
+    pub const MAX_ITERATIONS: u16 = 64;
 }
 
 /// Returns `Err(OverCapacity)` naming `field` when `count > capacity`. Used by every decoder
@@ -460,33 +547,48 @@ pub fn check_count(count: usize, capacity: usize, field: Field) -> Result<(), Co
     }
 }
 
-fn finite<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
-    if v.finite() {
+fn finite(v: f32, field: Field) -> Result<(), ConfigError> {
+    if v.is_finite() {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotFinite))
     }
 }
 
-fn positive<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
+/// Finite and ≤ `max`.
+fn at_most(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
-    if v > F::zero() {
+    if v <= max {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, Reason::TooLarge))
+    }
+}
+
+/// A coordinate: finite and |v| ≤ `max`.
+fn coordinate(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
+    at_most(v.abs(), max, field)
+}
+
+fn positive(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
+    at_most(v, max, field)?;
+    if v > 0.0 {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotPositive))
     }
 }
 
-fn non_negative<F: Real>(v: F, field: Field) -> Result<(), ConfigError> {
-    finite(v, field)?;
-    if v >= F::zero() {
+fn non_negative(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
+    at_most(v, max, field)?;
+    if v >= 0.0 {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::Negative))
     }
 }
 
-fn open_interval<F: Real>(v: F, lo: F, hi: F, field: Field) -> Result<(), ConfigError> {
+fn open_interval(v: f32, lo: f32, hi: f32, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
     if v > lo && v < hi {
         Ok(())
@@ -495,53 +597,55 @@ fn open_interval<F: Real>(v: F, lo: F, hi: F, field: Field) -> Result<(), Config
     }
 }
 
-/// Symmetric within a relative 1e-6 (room for f32 rounding on the wire), then positive
-/// definite (2×2: leading minor and determinant > 0).
-fn spd2<F: Real>(m: &Matrix2<F>, field: Field) -> Result<(), ConfigError> {
+/// Entries finite and within [`bounds::COV`], symmetric within a relative 1e-6 (room for f32
+/// rounding on the wire), then positive definite with [`bounds::COV_CONDITION`]'s margin
+/// (leading minor > 0 and determinant > the margin × the largest entry²).
+fn spd2(m: &Matrix2<f32>, field: Field) -> Result<(), ConfigError> {
     for v in m.iter() {
-        finite(*v, field)?;
+        coordinate(*v, bounds::COV, field)?;
     }
     let scale = m.amax();
-    if (m[(0, 1)] - m[(1, 0)]).abs() > F::lit(1e-6) * scale {
+    if (m[(0, 1)] - m[(1, 0)]).abs() > 1e-6 * scale {
         return Err(ConfigError::new(field, Reason::NotSymmetric));
     }
     let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
-    if m[(0, 0)] > F::zero() && det > F::zero() {
+    if m[(0, 0)] > 0.0 && det > bounds::COV_CONDITION * scale * scale {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotPositiveDefinite))
     }
 }
 
-fn spd4<F: Real>(m: &Matrix4<F>, field: Field) -> Result<(), ConfigError> {
+fn spd4(m: &Matrix4<f32>, field: Field) -> Result<(), ConfigError> {
     for v in m.iter() {
-        finite(*v, field)?;
+        coordinate(*v, bounds::COV, field)?;
     }
     let scale = m.amax();
     for r in 0..4 {
         for c in 0..r {
-            if (m[(r, c)] - m[(c, r)]).abs() > F::lit(1e-6) * scale {
+            if (m[(r, c)] - m[(c, r)]).abs() > 1e-6 * scale {
                 return Err(ConfigError::new(field, Reason::NotSymmetric));
             }
         }
     }
-    if positive_definite4(&m.symmetric_part()) {
+    if positive_definite4(&m.symmetric_part(), bounds::COV_CONDITION * scale) {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotPositiveDefinite))
     }
 }
 
-/// Whether the Cholesky factorisation of the symmetric `a` succeeds with every pivot > 0.
-/// (Not nalgebra's `cholesky()`: it links libm's software square root into the f32 image.)
-fn positive_definite4<F: Real>(a: &Matrix4<F>) -> bool {
-    let mut l = [[F::zero(); 4]; 4];
+/// Whether the Cholesky factorisation of the symmetric `a` succeeds with every pivot (the
+/// squared diagonal of the factor) > `floor`. (Not nalgebra's `cholesky()`: it links libm's
+/// software square root into the f32 image.)
+fn positive_definite4(a: &Matrix4<f32>, floor: f32) -> bool {
+    let mut l = [[0.0f32; 4]; 4];
     for j in 0..4 {
         let mut d = a[(j, j)];
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
-        if !(d > F::zero()) || !d.finite() {
+        if !(d > floor) || !d.is_finite() {
             return false;
         }
         let ljj = d.root();
@@ -674,6 +778,41 @@ impl Describe for Field {
     }
 }
 
+impl Field {
+    /// The field's upper bound ([`bounds`]; for a coordinate, of its magnitude), as the
+    /// integer it is; 0 for a field without one.
+    pub fn upper_bound(&self) -> u32 {
+        use bounds as B;
+        use Field::*;
+        let b = match *self {
+            Dt => B::DT_S,
+            Speed => B::SPEED_MPS,
+            Accel => B::ACCEL_MPS2,
+            Standoff | SensingRadius(_) | MinSeparation => B::DISTANCE_M,
+            CommRange => B::RANGE_M,
+            Workspace | SensingMean(_) | CommMean(_) => B::POSITION_M,
+            TargetCov(_) | SensingCov(_) | CommCov(_) => B::COV,
+            CommDelta(_) => B::COMM_DELTA,
+            ControlEta => B::ETA_MPS,
+            ProcessNoise => B::PROCESS_NOISE,
+            WTrace | WControl => B::WEIGHT,
+            SensorRangePeak | SensorBearingPeak => B::SENSOR_PEAK,
+            SensorRangeShape | SensorBearingShape => B::SENSOR_SHAPE,
+            SolverTolerance => B::TOLERANCE,
+            SolverMaxIterations => return u32::from(B::MAX_ITERATIONS),
+            // A target's mean has two (position, velocity): the message names neither.
+            TargetMean(_) | StandoffEps | Robots | Targets | SensingZones | SensingEps(_)
+            | CommZones | CommEps(_) => 0.0,
+        };
+        #[allow(
+            clippy::cast_possible_truncation,
+            reason = "every bound is an integer below 2²⁴, exact in f32 and u32"
+        )]
+        let b = b as u32;
+        b
+    }
+}
+
 impl fmt::Display for Field {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         describe::display(self, f)
@@ -700,6 +839,8 @@ pub enum Reason {
     OverCapacity,
     /// A box with min ≥ max.
     Empty,
+    /// Above the field's upper bound ([`bounds`]; for a coordinate, its magnitude).
+    TooLarge,
 }
 
 impl Describe for Reason {
@@ -713,6 +854,7 @@ impl Describe for Reason {
             Reason::NotPositiveDefinite => "not positive definite",
             Reason::OverCapacity => "over capacity",
             Reason::Empty => "empty (min >= max)",
+            Reason::TooLarge => "too large",
         })
     }
 }

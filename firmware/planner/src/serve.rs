@@ -113,6 +113,12 @@ impl<F: Kernel> Server<F> {
         self.stats
     }
 
+    /// Sets the board's instruction rate, from which each tick's work budget follows
+    /// ([`Planner::set_instruction_rate`]).
+    pub fn set_instruction_rate(&mut self, instructions_per_s: u32) {
+        self.planner.set_instruction_rate(instructions_per_s);
+    }
+
     /// The planner, once a Config has been applied.
     pub fn planner(&self) -> Option<&Planner<F>> {
         self.configured.then_some(&self.planner)
@@ -214,6 +220,9 @@ impl<F: Kernel> Server<F> {
                     TickStatus::Planned(Status::IterationLimit) => protocol::Status::IterationLimit,
                     TickStatus::Planned(Status::Infeasible) => protocol::Status::Infeasible,
                     TickStatus::Planned(Status::Stalled) => protocol::Status::Stalled,
+                    TickStatus::Planned(Status::BudgetExhausted) => {
+                        protocol::Status::BudgetExhausted
+                    }
                     // A non-finite residual (best iterate) or a non-finite problem (stop).
                     TickStatus::Planned(Status::NumericalFault) | TickStatus::SolverFault => {
                         protocol::Status::NumericalFault

@@ -31,7 +31,7 @@ pub use crate::estimate::MeasurementInput;
 use crate::model::{Config, ConfigError, MotionModel};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
-use crate::solver::{Settings, Solver, Status};
+use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
 use crate::{Kernel, Real};
 
 /// Zones reported per robot: sensing zones first, then communication zones.
@@ -94,6 +94,9 @@ pub struct TickOutput<F> {
     pub status: TickStatus,
     /// Newton iterations of the solve (phase 1 + phase 2).
     pub iterations: u16,
+    /// Work units of the solve, within [`Planner::tick_budget`] (`crate::solver`, "The work
+    /// budget"); not sent on the wire.
+    pub work: u32,
     /// f(u), eq. 14a.
     pub objective: F,
     /// KKT residual at the solver's last iterate.
@@ -182,6 +185,8 @@ pub struct PlannerStats {
     pub rejected_entries: u32,
     /// Ticks whose solve hit a non-finite computation ([`TickStatus::SolverFault`]).
     pub solver_faults: u32,
+    /// Work units of the last tick's solve ([`TickOutput::work`]).
+    pub last_work: u32,
 }
 
 /// The planner: config, target filters, warm start, solver workspace.
@@ -195,6 +200,8 @@ pub struct Planner<F: Real> {
     warm: [F; MAX_VARS],
     solver: Solver<F>,
     stats: PlannerStats,
+    /// The board's instruction rate, from which each tick's work budget follows.
+    instructions_per_s: u32,
 }
 
 impl<F: Kernel> Planner<F> {
@@ -210,6 +217,7 @@ impl<F: Kernel> Planner<F> {
             warm: [F::zero(); MAX_VARS],
             solver: Solver::new(),
             stats: PlannerStats::default(),
+            instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
         })
     }
 
@@ -247,6 +255,19 @@ impl<F: Kernel> Planner<F> {
         // The zones, neighbours and box depend only on the config and the positions.
         let problem = Problem::with_zones(&self.config, &self.zones, &positions[..n], 0, &[]);
         zone_reports(&problem, &self.warm[..problem.n_vars()])
+    }
+
+    /// Sets the instruction rate of the board the planner runs on (instructions per second;
+    /// default [`REFERENCE_INSTRUCTIONS_PER_S`]): each tick's solve gets the work budget
+    /// [`WorkBudget::for_tick`] of the Config's dt at this rate, and stops with
+    /// `BudgetExhausted` when it runs out. Kept across Configs.
+    pub fn set_instruction_rate(&mut self, instructions_per_s: u32) {
+        self.instructions_per_s = instructions_per_s;
+    }
+
+    /// The work budget of each tick under the Config in force ([`Self::set_instruction_rate`]).
+    pub fn tick_budget(&self) -> WorkBudget {
+        WorkBudget::for_tick(self.config.dt.to_single(), self.instructions_per_s)
     }
 
     /// The Config in force.
@@ -397,6 +418,7 @@ impl<F: Kernel> Planner<F> {
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
+            work_budget: self.tick_budget(),
             ..Settings::default()
         };
         let nv = problem.n_vars();
@@ -405,6 +427,7 @@ impl<F: Kernel> Planner<F> {
             commands: Vec::new(),
             status: TickStatus::SolverFault,
             iterations: 0,
+            work: 0,
             objective: F::zero(),
             kkt_residual: F::zero(),
             traces: filters.iter().map(|f| f.position_trace()).collect(),
@@ -416,6 +439,8 @@ impl<F: Kernel> Planner<F> {
                 out.status =
                     TickStatus::Planned(reported_status(&problem, sol.status, &sol.commands[..nv]));
                 out.iterations = sol.iterations;
+                out.work = sol.work;
+                self.stats.last_work = sol.work;
                 out.objective = sol.objective;
                 out.kkt_residual = sol.kkt_residual;
                 sol.commands

@@ -254,7 +254,10 @@ fn check_instances(seed: u64, count: usize, samples: usize) -> Outcome {
         match sol.status {
             Status::Solved => out.solved += 1,
             // Stopped short: the best feasible iterate.
-            Status::IterationLimit | Status::Stalled | Status::NumericalFault => {
+            Status::IterationLimit
+            | Status::Stalled
+            | Status::NumericalFault
+            | Status::BudgetExhausted => {
                 out.limit += 1;
                 assert!(
                     sol.min_constraint > 0.0,

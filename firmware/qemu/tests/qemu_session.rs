@@ -294,6 +294,7 @@ fn the_image_serves_a_closed_loop_deterministically_and_agrees_with_the_host() {
             TickStatus::Planned(SolverStatus::IterationLimit) => Status::IterationLimit,
             TickStatus::Planned(SolverStatus::Infeasible) => Status::Infeasible,
             TickStatus::Planned(SolverStatus::Stalled) => Status::Stalled,
+            TickStatus::Planned(SolverStatus::BudgetExhausted) => Status::BudgetExhausted,
             TickStatus::Planned(SolverStatus::NumericalFault) | TickStatus::SolverFault => {
                 Status::NumericalFault
             }

@@ -101,12 +101,13 @@ pub enum Answer {
 
 impl Answer {
     /// Every answer that carried a command (a TickOutput), in wire-status order.
-    pub const PLANNED: [Answer; 5] = [
+    pub const PLANNED: [Answer; 6] = [
         Answer::Planned(Status::Solved),
         Answer::Planned(Status::IterationLimit),
         Answer::Planned(Status::Infeasible),
         Answer::Planned(Status::Stalled),
         Answer::Planned(Status::NumericalFault),
+        Answer::Planned(Status::BudgetExhausted),
     ];
 
     /// The name in `ticks.csv` and `summary.json`.
@@ -117,6 +118,7 @@ impl Answer {
             Answer::Planned(Status::Infeasible) => "infeasible",
             Answer::Planned(Status::Stalled) => "stalled",
             Answer::Planned(Status::NumericalFault) => "numerical_fault",
+            Answer::Planned(Status::BudgetExhausted) => "budget_exhausted",
             Answer::Refused(_) => "nack",
             Answer::NoReply => "no_reply",
         }
@@ -195,4 +197,33 @@ pub struct RunLog {
     pub session_resyncs: u32,
     /// Wall time of the tick loop (s), session set-up excluded.
     pub wall_s: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every wire status is a planned answer with a name of its own, so `summary.json` counts
+    /// each (a BudgetExhausted tick as `budget_exhausted`, next to `iteration_limit`).
+    #[test]
+    fn every_wire_status_is_counted_under_its_own_name() {
+        let names: Vec<&str> = Answer::PLANNED.iter().map(Answer::as_str).collect();
+        assert_eq!(
+            names,
+            [
+                "solved",
+                "iteration_limit",
+                "infeasible",
+                "stalled",
+                "numerical_fault",
+                "budget_exhausted"
+            ]
+        );
+        for (code, a) in Answer::PLANNED.iter().enumerate() {
+            let Answer::Planned(s) = a else {
+                panic!("{a:?}")
+            };
+            assert_eq!(*s as usize, code, "{a:?} in wire-status order");
+        }
+    }
 }

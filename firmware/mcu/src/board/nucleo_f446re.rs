@@ -5,6 +5,9 @@
 //!   so the board's USB cable carries it (`/dev/ttyACM*` on the host). 115 200 Bd, 8N1, polled.
 //! - The DWT cycle counter (32 bits at the core clock, wrapping after 23.8 s) is the cost
 //!   clock: `Telemetry.cost` is in CPU cycles.
+//! - The IWDG (independent watchdog, on the 32 kHz LSI) resets the board when a request is
+//!   served for longer than [`crate::WATCHDOG_TIMEOUT_MS`]: the UART's wait for a byte and
+//!   every flushed reply feed it.
 //! - Logs go out over RTT with defmt (`probe-rs run` shows them); a panic is printed the same
 //!   way by panic-probe, which then halts the core for the debugger.
 
@@ -18,6 +21,7 @@ use stm32f4xx_hal::pac::{self, USART2};
 use stm32f4xx_hal::prelude::*;
 use stm32f4xx_hal::rcc::Config;
 use stm32f4xx_hal::serial::Serial;
+use stm32f4xx_hal::watchdog::IndependentWatchdog;
 
 /// The board's name in logs.
 pub const NAME: &str = "NUCLEO-F446RE";
@@ -31,6 +35,7 @@ pub const BAUD: u32 = 115_200;
 pub struct Uart {
     serial: Serial<USART2, u8>,
     line_errors: u32,
+    watchdog: IndependentWatchdog,
 }
 
 impl Uart {
@@ -65,6 +70,8 @@ impl embedded_io::Read for Uart {
             if let Some(b) = self.try_read() {
                 break b;
             }
+            // Waiting for the host is not a hang.
+            self.watchdog.feed();
         };
         let mut n = 1;
         for slot in rest {
@@ -89,6 +96,7 @@ impl embedded_io::Write for Uart {
 
     fn flush(&mut self) -> Result<(), Infallible> {
         let _ = nb::block!(self.serial.flush());
+        self.watchdog.feed();
         Ok(())
     }
 }
@@ -141,10 +149,13 @@ impl Board {
             .USART2
             .serial((gpioa.pa2, gpioa.pa3), BAUD.bps(), &mut rcc)
             .expect("115200 Bd is reachable from the APB1 clock");
+        let mut watchdog = IndependentWatchdog::new(dp.IWDG);
+        watchdog.start(crate::WATCHDOG_TIMEOUT_MS.millis());
         Board {
             uart: Uart {
                 serial,
                 line_errors: 0,
+                watchdog,
             },
             clock: CostClock::new(cp.DCB, cp.DWT),
         }

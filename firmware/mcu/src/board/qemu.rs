@@ -6,6 +6,15 @@
 //!   instruction per nanosecond of virtual time and SysTick counts at 25 MHz of that time, so
 //!   one count is 40 emulated instructions, identical from run to run.
 //! - Semihosting carries logging, panics and the exit status.
+//! - The watchdog is the CMSDK APB watchdog at `0x4000_8000`, clocked (`WDOGCLK`) by the
+//!   25 MHz system clock. QEMU 7.2 models it (hw/watchdog/cmsdk-apb-watchdog.c, wired in
+//!   hw/arm/mps2.c): its counter reloads from WDOGLOAD on a write of WDOGINTCLR (the feed);
+//!   at zero it raises its interrupt, which mps2.c wires to the core's NMI, and reloads; at
+//!   zero again with the interrupt still raised and RESEN set, it resets the machine
+//!   (`watchdog_perform_action`, QEMU's default action `reset`). The NMI handler here resets
+//!   at the first expiry already (SYSRESETREQ), after a log line; RESEN is the fallback. A
+//!   reset reloads the ELF and boots the firmware anew: the UART's pty and QEMU's stdout stay
+//!   as they were, so the host sees the boot banner again and its next Hello is answered.
 #![allow(unsafe_code)]
 
 use core::convert::Infallible;
@@ -30,6 +39,12 @@ const DATA: usize = 0x0;
 const STATE: usize = 0x4;
 const CTRL: usize = 0x8;
 const BAUDDIV: usize = 0x10;
+const WDOG: usize = 0x4000_8000;
+const WDOG_LOAD: usize = 0x0;
+const WDOG_CONTROL: usize = 0x8;
+const WDOG_INTCLR: usize = 0xC;
+const WDOG_INTEN: u32 = 1 << 0;
+const WDOG_RESEN: u32 = 1 << 1;
 const STATE_TX_FULL: u32 = 1 << 0;
 const STATE_RX_FULL: u32 = 1 << 1;
 const CTRL_TX_EN: u32 = 1 << 0;
@@ -80,7 +95,11 @@ impl embedded_io::Read for Uart {
         if buf.is_empty() {
             return Ok(0);
         }
-        while !self.rx_ready() {}
+        while !self.rx_ready() {
+            // Waiting for the host is not a hang: only a request being served can starve the
+            // watchdog.
+            feed_watchdog();
+        }
         let mut n = 0;
         for slot in buf.iter_mut() {
             if !self.rx_ready() {
@@ -103,8 +122,25 @@ impl embedded_io::Write for Uart {
 
     fn flush(&mut self) -> Result<(), Infallible> {
         while self.state() & STATE_TX_FULL != 0 {}
+        feed_watchdog();
         Ok(())
     }
+}
+
+/// Restarts the watchdog's count from WDOGLOAD (a write of WDOGINTCLR, which also clears its
+/// interrupt).
+#[inline]
+pub fn feed_watchdog() {
+    // SAFETY: an MMIO register of the watchdog, which only this module drives.
+    unsafe { write_volatile((WDOG + WDOG_INTCLR) as *mut u32, 1) }
+}
+
+/// The watchdog's first expiry: a request ran [`crate::WATCHDOG_TIMEOUT_MS`] without a feed.
+/// Logs it and resets (the second expiry would, too: RESEN).
+#[exception]
+unsafe fn NonMaskableInt() {
+    crate::info!(crate::WATCHDOG_REPORT);
+    SCB::sys_reset()
 }
 
 /// SysTick periods completed since the last [`CostClock::start`], counted by the exception.
@@ -184,10 +220,13 @@ impl Board {
     pub fn init() -> Self {
         let cp = cortex_m::Peripherals::take().expect("Board::init is called once");
         let uart = Uart { base: UART0 };
-        // SAFETY: UART0's registers; nothing else drives them.
+        // SAFETY: UART0's and the watchdog's registers; nothing else drives them.
         unsafe {
             write_volatile(uart.reg(BAUDDIV), CORE_HZ / BAUD);
             write_volatile(uart.reg(CTRL), CTRL_TX_EN | CTRL_RX_EN);
+            let counts = CORE_HZ / 1000 * crate::WATCHDOG_TIMEOUT_MS;
+            write_volatile((WDOG + WDOG_LOAD) as *mut u32, counts);
+            write_volatile((WDOG + WDOG_CONTROL) as *mut u32, WDOG_INTEN | WDOG_RESEN);
         }
         Board {
             uart,

@@ -18,7 +18,7 @@ pub(super) enum LoopEnd {
     Converged,
     /// Phase 1 reached a strictly feasible point (s ≤ −10⁻⁴).
     Feasible,
-    /// Stopped short: `IterationLimit`, `Stalled` or `NumericalFault`.
+    /// Stopped short: `IterationLimit`, `Stalled`, `NumericalFault` or `BudgetExhausted`.
     Stopped(Status),
 }
 
@@ -39,6 +39,13 @@ impl<F: Real> Solver<F> {
     ) -> LoopEnd {
         let nn = phase.n_total(p.n_vars());
         let mut barrier = Barrier::new(mu0, tol);
+        // The iterate is the best so far until a step improves on it (phase 2's answer when
+        // the budget stops the loop before its first step).
+        self.work.best = self.it.z;
+        // The central multipliers and φ_μ at the start: two value passes.
+        if !self.meter.try_charge(2 * self.costs.value) {
+            return LoopEnd::Stopped(Status::BudgetExhausted);
+        }
         if !reuse_duals {
             let bounds = &self.work.bounds;
             self.it.init_duals(p, phase, barrier.mu(), bounds);
@@ -47,8 +54,10 @@ impl<F: Real> Solver<F> {
             return LoopEnd::Stopped(Status::Stalled);
         };
         let mut best_f = at.f;
-        self.work.best = self.it.z;
         loop {
+            if !self.meter.try_charge(self.costs.derivatives) {
+                return LoopEnd::Stopped(Status::BudgetExhausted);
+            }
             let res = self.assemble(p, phase, barrier.mu());
             if let Some(end) = self.check_termination(&res, tol) {
                 return end;
@@ -65,8 +74,10 @@ impl<F: Real> Solver<F> {
             *iterations += 1;
             let tau = fraction_to_boundary(mu);
             self.newton_direction(nn);
-            let Some(step) = self.line_search(p, phase, &at, tau) else {
-                return LoopEnd::Stopped(Status::Stalled);
+            let step = match self.line_search(p, phase, &at, tau) {
+                _ if self.meter.exhausted => return LoopEnd::Stopped(Status::BudgetExhausted),
+                Some(step) => step,
+                None => return LoopEnd::Stopped(Status::Stalled),
             };
             self.damping
                 .after_step(step.alpha, self.work.kkt.curvature_scale);
@@ -102,11 +113,14 @@ impl<F: Real> Solver<F> {
         (self.kkt_of_last <= tol).then_some(LoopEnd::Converged)
     }
 
-    /// The Newton direction of the assembled system, from the damping's τ.
+    /// The Newton direction of the assembled system, from the damping's τ. Each
+    /// factorisation attempt is charged to the work budget; when one does not fit, the meter
+    /// is exhausted and the direction is not computed (the caller stops).
     pub(super) fn newton_direction(&mut self, nn: usize) {
         let w = &mut self.work;
+        let cost = (&mut self.meter, self.costs.factorisation);
         w.kkt
-            .newton_direction(nn, &w.bounds, self.damping.tau(), &mut self.warm.reg);
+            .newton_direction(nn, &w.bounds, self.damping.tau(), &mut self.warm.reg, cost);
     }
 
     /// The multipliers by α along their Newton directions (from the old point), then the

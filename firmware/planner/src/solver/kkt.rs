@@ -17,6 +17,7 @@ use crate::linalg::{cholesky_in_place, cholesky_solve, SymMatrix};
 use crate::problem::Problem;
 use crate::Real;
 
+use super::budget::Meter;
 use super::iterate::{clamp, Bounds, Iterate};
 use super::phase::{Phase, PHASE1_PROX};
 
@@ -320,12 +321,24 @@ impl<F: Real> KktSystem<F> {
     /// The Newton direction on the free variables into `dir` (0 on the fixed ones), raising
     /// τ from `damping` until the factorisation succeeds; `reg` is the last successful τ,
     /// from which a failed τ = 0 restarts (a third of it).
-    pub fn newton_direction(&mut self, nn: usize, bounds: &Bounds<F>, damping: F, reg: &mut F) {
+    /// `budget`: the meter and the units of one factorisation attempt, charged per attempt;
+    /// one that does not fit leaves `dir` zero and `reg` as it was (the meter says why).
+    pub fn newton_direction(
+        &mut self,
+        nn: usize,
+        bounds: &Bounds<F>,
+        damping: F,
+        reg: &mut F,
+        budget: (&mut Meter, u32),
+    ) {
         let m = self.select_free(nn, bounds);
         if m == 0 {
             return;
         }
-        *reg = self.factorise(m, nn, damping, *reg);
+        let Some(tau) = self.factorise(m, nn, damping, *reg, budget) else {
+            return;
+        };
+        *reg = tau;
         let mut rhs = [F::zero(); NP];
         for a in 0..m {
             rhs[a] = -self.grad[self.free[a] as usize];
@@ -350,15 +363,26 @@ impl<F: Real> KktSystem<F> {
     }
 
     /// Cholesky of the free block + τI, from τ = `damping`, ×8 per failure (from 0: 10⁻⁴ × the
-    /// largest diagonal entry, or a third of the last τ `reg`); returns the last τ tried.
+    /// largest diagonal entry, or a third of the last τ `reg`); returns the last τ tried, or
+    /// `None` when an attempt did not fit the work budget.
     /// Not inlined: the factorisation's loops get the registers to themselves (fewer
     /// instructions per MCU tick).
     #[inline(never)]
-    fn factorise(&mut self, m: usize, nn: usize, damping: F, reg: F) -> F {
+    fn factorise(
+        &mut self,
+        m: usize,
+        nn: usize,
+        damping: F,
+        reg: F,
+        (meter, cost): (&mut Meter, u32),
+    ) -> Option<F> {
         let mut tau = damping;
         // Usually every variable is free and the free block is the leading block.
         let all_free = m == nn;
         for _ in 0..MAX_FACTORISATIONS {
+            if !meter.try_charge(cost) {
+                return None;
+            }
             if all_free {
                 self.factor.copy_leading(&self.hess, m);
                 for a in 0..m {
@@ -388,7 +412,7 @@ impl<F: Real> KktSystem<F> {
                 tau * F::lit(8.0)
             };
         }
-        tau
+        Some(tau)
     }
 
     /// Largest diagonal entry of the Newton matrix over the free variables (≥ 1e-8).

@@ -139,6 +139,10 @@ impl<F: Real> Solver<F> {
         trial: Trial<F>,
     ) -> Option<Step<F>> {
         let nn = phase.n_total(p.n_vars());
+        // A trial point is a value pass: none once the budget is out.
+        if !self.meter.try_charge(self.costs.value) {
+            return None;
+        }
         let Trial { alpha, slope } = trial;
         for k in 0..nn {
             self.work.trial[k] = self.it.z[k] + alpha * self.work.kkt.dir[k];

@@ -100,14 +100,35 @@
 //! (`NumericalFault`) return the same command; a problem that is not finite at the start is
 //! the error [`SolveError::NonFinite`].
 //!
+//! **The work budget** (`budget`, [`WorkBudget`]): each solve also counts its work in
+//! deterministic units (a value pass over the constraints, a derivative pass, a
+//! factorisation, each weighted by the problem's size) and stops before a pass that would
+//! not fit the budget, with the status `BudgetExhausted` and the same command as
+//! `IterationLimit`. The tick's budget comes from dt and the board's instruction rate
+//! ([`WorkBudget::for_tick`]), so no Config makes a tick run past its period.
+//!
+//! **What the returned command satisfies.** Every phase-2 iterate is strictly feasible for
+//! the constraints as the barrier sees them: the start is kept only once every g_k ≥ 10⁻⁴
+//! (or phase 1 ended at s ≤ −10⁻⁴), and the line search accepts a trial point only if every
+//! g_k(u + αd) > 0 and it is strictly inside the box. For each family that is: the sensing
+//! zones and eq. 13 in their barrier form (under an acceleration bound, the share 1 − γ
+//! evaluated at the current positions too: `problem`, "The barrier form"), the standoffs with
+//! their braking-aware recovery floor (so a feasible iterate may be below d_s while it
+//! recovers, which the tick reports as `Infeasible` for a `Solved` answer), the speed and
+//! acceleration discs, the separations and the workspace box. The best iterate is the lowest
+//! f among them, starting with phase 2's first, so a stopped solve is never worse than its
+//! start. If phase 1 never reached a strictly feasible point, the command is phase 1's last
+//! iterate, the least violation found (as for `Infeasible`).
+//!
 //! # Layout
-//! `settings` and `status` are the interface; `workspace` holds the scratch buffers,
+//! `settings` and `status` are the interface; `budget` the work count; `workspace` holds the scratch buffers,
 //! `iterate` the primal-dual point and the box, `warm` what survives between solves;
 //! `kkt` assembles and factors the Newton system, `barrier` is φ_μ and its μ rule,
 //! `line_search` and `safeguards` choose the step, `engine` is the loop and `phase`
 //! the start and the two phases around it.
 
 mod barrier;
+mod budget;
 mod engine;
 mod iterate;
 mod kkt;
@@ -123,9 +144,14 @@ use crate::model::ControlCost;
 use crate::problem::Problem;
 use crate::Real;
 
+pub use budget::{
+    WorkBudget, DERIVATIVE_WEIGHT, INSTRUCTIONS_PER_UNIT, MULADDS_PER_UNIT,
+    REFERENCE_INSTRUCTIONS_PER_S, SOLVE_SHARE,
+};
 pub use settings::{Settings, SettingsError};
 pub use status::{Solution, SolveError, Status};
 
+use budget::Meter;
 use iterate::Iterate;
 use safeguards::Damping;
 use warm::{Start, WarmStart};
@@ -151,6 +177,11 @@ pub struct Solver<F: Real> {
     /// KKT residual at the last evaluated iterate (a solve that stalls before evaluating one
     /// reports the previous value).
     kkt_of_last: F,
+    /// The work units of this solve against its budget ([`WorkBudget`]).
+    meter: Meter,
+    /// The units of a value pass, a derivative pass and a factorisation of this solve's
+    /// problem (`budget`), computed once per solve.
+    costs: budget::Costs,
 }
 
 impl<F: Real> Default for Solver<F> {
@@ -168,6 +199,8 @@ impl<F: Real> Solver<F> {
             warm: WarmStart::new(),
             damping: Damping::new(),
             kkt_of_last: F::zero(),
+            meter: Meter::new(WorkBudget::UNLIMITED, 0),
+            costs: budget::Costs::ZERO,
         }
     }
 
@@ -179,6 +212,7 @@ impl<F: Real> Solver<F> {
         self.warm.reset();
         self.damping = Damping::new();
         self.kkt_of_last = F::zero();
+        self.meter = Meter::new(WorkBudget::UNLIMITED, 0);
     }
 
     /// Solves `problem` from scratch, starting from the commands `warm` (`2·n_robots`, e.g.
@@ -200,7 +234,8 @@ impl<F: Real> Solver<F> {
         settings: &Settings<F>,
     ) -> Result<Solution<F>, SolveError> {
         let cold = Start::cold(settings);
-        let first = self.solve_inner(p, warm, settings, cold)?;
+        let m = p.n_constraints();
+        let first = self.solve_inner(p, m, warm, settings, cold)?;
         if !settings.second_start
             || first.status != Status::Solved
             || !Self::has_robot_at_rest(p, &first.commands)
@@ -210,17 +245,19 @@ impl<F: Real> Solver<F> {
         let n = p.n_vars();
         let mut best = first;
         let mut iterations = first.iterations;
+        let mut work = first.work;
         let mut best_is_last = true;
         // Two bridges out of the bowl: the squared norm (no bowl at all), and a norm smoothed
         // 10³ times wider (η = 0.1 m/s), whose shallow bowl lets the trace pull robots out.
         for bridge_control in [ControlCost::Squared, ControlCost::Norm { eta: F::lit(0.1) }] {
             let mut smooth = p.clone();
             smooth.control = bridge_control;
-            let bridge = self.solve_inner(&smooth, warm, settings, cold)?;
-            let second = self.solve_inner(p, &bridge.commands[..n], settings, cold)?;
+            let bridge = self.solve_inner(&smooth, m, warm, settings, cold)?;
+            let second = self.solve_inner(p, m, &bridge.commands[..n], settings, cold)?;
             iterations = iterations
                 .saturating_add(bridge.iterations)
                 .saturating_add(second.iterations);
+            work = work.saturating_add(bridge.work).saturating_add(second.work);
             let better = second.status == Status::Solved
                 && second.objective < best.objective - F::lit(1e-12) * best.objective.abs();
             if better {
@@ -229,6 +266,7 @@ impl<F: Real> Solver<F> {
             best_is_last = better;
         }
         best.iterations = iterations;
+        best.work = work;
         // The multipliers in the iterate are the last solve's: a warm start after this must
         // not reuse them unless the kept result is that solve's.
         self.warm.last_solved = best_is_last;
@@ -253,20 +291,26 @@ impl<F: Real> Solver<F> {
         warm: &[F],
         settings: &Settings<F>,
     ) -> Result<Solution<F>, SolveError> {
-        let start = self.warm.start_for(p, settings);
-        self.solve_inner(p, warm, settings, start)
+        let m = p.n_constraints();
+        let start = self.warm.start_for(p, m, settings);
+        self.solve_inner(p, m, warm, settings, start)
     }
 
-    /// Both phases from `start`, then what the next warm start may reuse.
+    /// Both phases from `start` on `p`, which has `m` constraints, then what the next warm
+    /// start may reuse.
     fn solve_inner(
         &mut self,
         p: &Problem<F>,
+        m: usize,
         warm: &[F],
         settings: &Settings<F>,
         start: Start<F>,
     ) -> Result<Solution<F>, SolveError> {
+        // The answer's value pass (objective and smallest constraint) is reserved.
+        self.costs = budget::Costs::of(p, m);
+        self.meter = Meter::new(settings.work_budget, self.costs.value);
         let result = self.solve_phases(p, warm, settings, start);
-        self.warm.record(p, &result);
+        self.warm.record(p, m, &result);
         result
     }
 }

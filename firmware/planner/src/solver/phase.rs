@@ -128,6 +128,7 @@ impl<F: Real> Solver<F> {
                 );
             }
             let m = p.min_constraint(&trial[..n]);
+            self.meter.charge(self.costs.value);
             if !m.finite() && m != inf {
                 return Err(SolveError::NonFinite);
             }
@@ -166,8 +167,10 @@ impl<F: Real> Solver<F> {
             iterations,
             cap,
         );
-        let feasible = end == LoopEnd::Feasible
-            || (self.it.z[n] < F::zero() && p.min_constraint(&self.it.z[..n]) > F::zero());
+        let feasible = end == LoopEnd::Feasible || {
+            self.meter.charge(self.costs.value);
+            self.it.z[n] < F::zero() && p.min_constraint(&self.it.z[..n]) > F::zero()
+        };
         if feasible {
             return None;
         }
@@ -179,10 +182,10 @@ impl<F: Real> Solver<F> {
     }
 
     /// The solution at the iterate: its commands projected onto the box and the speed disc (a
-    /// last safeguard, [`Problem::project_command`]), f and the smallest constraint there. A
-    /// non-finite command is the error `NonFinite`.
+    /// last safeguard, [`Problem::project_command`]), f and the smallest constraint there (the
+    /// value pass reserved in the work budget). A non-finite command is the error `NonFinite`.
     fn finish(
-        &self,
+        &mut self,
         p: &Problem<F>,
         status: Status,
         iterations: u16,
@@ -198,6 +201,7 @@ impl<F: Real> Solver<F> {
             commands[k] = v;
         }
         p.project_command(&mut commands[..n]);
+        self.meter.charge(self.costs.value);
         Ok(Solution {
             commands,
             status,
@@ -205,6 +209,7 @@ impl<F: Real> Solver<F> {
             objective: p.objective(&commands[..n]),
             kkt_residual: kkt,
             min_constraint: p.min_constraint(&commands[..n]),
+            work: self.meter.used(),
         })
     }
 }

@@ -2,6 +2,8 @@
 
 use crate::Real;
 
+use super::budget::WorkBudget;
+
 /// Solver settings.
 ///
 /// The solver assumes them valid ([`Settings::validate`]); the planner's are checked once, by
@@ -22,6 +24,9 @@ pub struct Settings<F> {
     /// (see there). Off by default; `host solve` turns it on. At most triples the work of a
     /// cold solve.
     pub second_start: bool,
+    /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
+    /// second start gives each of its solves this budget). Default: unlimited.
+    pub work_budget: WorkBudget,
 }
 
 impl<F: Real> Default for Settings<F> {
@@ -32,6 +37,7 @@ impl<F: Real> Default for Settings<F> {
             mu_init: F::lit(1e-1),
             mu_warm: F::lit(1e-3),
             second_start: false,
+            work_budget: WorkBudget::UNLIMITED,
         }
     }
 }

@@ -22,6 +22,10 @@ pub enum Status {
     /// The KKT residual was not finite at a strictly feasible iterate (the problem's
     /// derivatives overflowed there). The command is as for `IterationLimit`.
     NumericalFault,
+    /// The solve's work budget ([`WorkBudget`](super::WorkBudget), from the tick period) ran
+    /// out first; the command is as for `IterationLimit`: the best feasible iterate seen, or
+    /// phase 1's least-violation iterate if no feasible one was reached.
+    BudgetExhausted,
 }
 
 impl Status {
@@ -33,6 +37,7 @@ impl Status {
             Status::Infeasible => "Infeasible",
             Status::Stalled => "Stalled",
             Status::NumericalFault => "NumericalFault",
+            Status::BudgetExhausted => "BudgetExhausted",
         }
     }
 }
@@ -71,4 +76,7 @@ pub struct Solution<F> {
     pub kkt_residual: F,
     /// The smallest constraint value at the returned commands.
     pub min_constraint: F,
+    /// Work units used ([`WorkBudget`](super::WorkBudget)); never more than the budget when
+    /// the budget is at least [`WorkBudget::MIN_UNITS`](super::WorkBudget::MIN_UNITS).
+    pub work: u32,
 }

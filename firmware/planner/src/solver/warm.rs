@@ -70,9 +70,9 @@ impl<F: Real> WarmStart<F> {
         *self = Self::new();
     }
 
-    /// The start for `p`: warm if the previous solve ended `Solved` on the same layout.
-    pub fn start_for(&self, p: &Problem<F>, settings: &Settings<F>) -> Start<F> {
-        let m = p.n_constraints();
+    /// The start for `p`, which has `m` constraints: warm if the previous solve ended
+    /// `Solved` on the same layout.
+    pub fn start_for(&self, p: &Problem<F>, m: usize, settings: &Settings<F>) -> Start<F> {
         if self.last_solved && self.last_layout == (p.n_vars(), m) {
             Start::warm(settings)
         } else {
@@ -80,8 +80,8 @@ impl<F: Real> WarmStart<F> {
         }
     }
 
-    /// After a solve of `p`: what the next one may reuse.
-    pub fn record(&mut self, p: &Problem<F>, result: &Result<Solution<F>, SolveError>) {
+    /// After a solve of `p`, which has `m` constraints: what the next one may reuse.
+    pub fn record(&mut self, p: &Problem<F>, m: usize, result: &Result<Solution<F>, SolveError>) {
         self.last_solved = matches!(
             result,
             Ok(Solution {
@@ -89,6 +89,6 @@ impl<F: Real> WarmStart<F> {
                 ..
             })
         );
-        self.last_layout = (p.n_vars(), p.n_constraints());
+        self.last_layout = (p.n_vars(), m);
     }
 }

@@ -1,0 +1,201 @@
+//! The work budget of a solve: a deterministic count of the solver's work, so that a tick
+//! ends within its period whatever the Config and the inputs.
+//!
+//! # The unit
+//! One **work unit** is one constraint row evaluated by value (a zone, standoff, speed,
+//! acceleration, separation or workspace term of [`Problem`]), or one robot–target trace term of
+//! the objective, or one box term. The solver charges its three kinds of work in it, from the
+//! problem's size alone (never from wall time, so the count is the same on every machine and in
+//! f32 and f64):
+//!
+//! - a **value pass** (φ_μ of a trial point, the smallest constraint of a start, the central
+//!   multipliers) costs [`value_pass`] = constraints + robots × targets + variables + 1;
+//! - a **derivative pass** (`assemble`: every constraint's gradient and Hessian, the
+//!   objective's, the condensed Newton matrix) costs [`DERIVATIVE_WEIGHT`] value passes;
+//! - a **factorisation** attempt of the n × n Newton matrix (and its solve) costs
+//!   [`factorisation`] = ⌈n³ / 6⌉ multiply-adds at [`MULADDS_PER_UNIT`] per unit, plus n.
+//!
+//! Before each pass or factorisation the solver checks that it still fits the budget (less
+//! what returning the answer costs, which is reserved); when it does not, the solve stops with
+//! [`Status::BudgetExhausted`](super::Status::BudgetExhausted) and the best feasible iterate.
+//! So the units used never exceed the budget, except that the start (at most four value passes
+//! to blend the warm start toward rest, one to check phase 1's point) is always paid: a budget
+//! of at least [`WorkBudget::MIN_UNITS`] covers it at full capacity.
+//!
+//! # From units to instructions
+//! [`INSTRUCTIONS_PER_UNIT`] is the measured worst ratio of Cortex-M4F instructions to units of
+//! whole ticks under QEMU (docs/PERFORMANCE.md, "The work budget"), so a tick whose solve is
+//! given `B` units executes at most about `B ×` [`INSTRUCTIONS_PER_UNIT`] instructions in its
+//! solver. [`WorkBudget::for_tick`] turns a tick period and a board's instruction rate into
+//! units: [`SOLVE_SHARE`] of the period's instructions, the rest left to the EKF, the wire and
+//! the margin.
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "counts below the capacities (at most 2 330 a pass, 33 variables) fit u32; a budget \
+              in f32 saturates on purpose (`as`)"
+)]
+
+use crate::capacity::{MAX_CONSTRAINTS, MAX_ROBOTS, MAX_TARGETS, MAX_VARS_PHASE1};
+use crate::problem::Problem;
+use crate::Real;
+
+/// A derivative pass costs this many value passes: the gradient and the 2×2 (4×4 for a pair)
+/// Hessian of each term, and its rank-one update of the Newton matrix, on top of its value.
+pub const DERIVATIVE_WEIGHT: u32 = 4;
+/// Cholesky multiply-adds per work unit: one unit (a zone term's value: a 2×2 quadratic form,
+/// a square root, erf⁻¹ kept per Config) is worth about as many instructions as this many
+/// multiply-add steps of the factorisation's inner loop (two loads, one fused multiply-add).
+pub const MULADDS_PER_UNIT: u32 = 32;
+/// The measured worst Cortex-M4F instructions per work unit of a tick (the tick's SysTick
+/// cost × 40 over the solver's units), under QEMU `mps2-an386` with `-icount shift=0`, over
+/// the ticks of `firmware/qemu/tests/qemu_budget.rs` (full-capacity cold ticks at budgets
+/// from the smallest up, and the 4-robot closed loop), rounded up. docs/PERFORMANCE.md, "The
+/// work budget", has the measurement.
+pub const INSTRUCTIONS_PER_UNIT: u32 = 160;
+/// The instruction rate the planner's tick budget assumes unless told otherwise
+/// ([`crate::tick::Planner::set_instruction_rate`]): the reference Cortex-M4F at 168 MHz,
+/// at one instruction per cycle (the M4F issues at most one). The host planner (`host
+/// planner`, `host sil`) uses it too, so that it gives the answers a reference board would; the
+/// QEMU image too (its emulated clock is the instruction count, not a board's speed).
+pub const REFERENCE_INSTRUCTIONS_PER_S: u32 = 168_000_000;
+/// The share of a tick period the solver may use: the rest is the EKF, the conversion of the
+/// wire input, the UART and a margin for the instructions-per-unit spread.
+pub const SOLVE_SHARE: f32 = 0.5;
+
+/// A value pass at full capacity.
+const FULL_VALUE_PASS: u32 =
+    (MAX_CONSTRAINTS + MAX_ROBOTS * MAX_TARGETS + MAX_VARS_PHASE1 + 1) as u32;
+
+/// The units of one value pass over `p`, which has `m` constraints: its constraints, its
+/// robot–target trace terms, its box terms, and one for the pass itself.
+pub fn value_pass<F: Real>(p: &Problem<F>, m: usize) -> u32 {
+    // All are below the capacities (≤ 2 168 + 128 + 33), so the sum cannot overflow.
+    (m + p.n_robots * p.targets.len() + p.n_vars() + 1) as u32
+}
+
+/// The units of one factorisation attempt of an `n` × `n` Newton matrix and its solve.
+pub const fn factorisation(n: usize) -> u32 {
+    let n = n as u32;
+    (n * n * n).div_ceil(6 * MULADDS_PER_UNIT) + n
+}
+
+/// A solve's work budget in work units (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WorkBudget {
+    /// The units the solve may use.
+    pub units: u32,
+}
+
+impl WorkBudget {
+    /// No limit (the iteration cap alone bounds the work): `host solve` and the tests that
+    /// study convergence.
+    pub const UNLIMITED: WorkBudget = WorkBudget { units: u32::MAX };
+
+    /// The smallest budget [`WorkBudget::for_tick`] gives, so that every tick gets at least
+    /// one Newton step at full capacity (2 168 constraints, 16 × 8 trace terms, 33 variables
+    /// with phase 1's slack: 2 330 units a value pass): the start's forced value passes (four
+    /// blends, the check of phase 1's point), the reserve for the answer (one), a loop's start
+    /// (φ_μ and the central multipliers: two), one iteration (a derivative pass, three
+    /// factorisations, two trial points).
+    pub const MIN_UNITS: u32 = FULL_VALUE_PASS * (4 + 1 + 1 + 2 + DERIVATIVE_WEIGHT + 2)
+        + 3 * factorisation(MAX_VARS_PHASE1);
+
+    /// The budget of a tick of `dt_s` seconds on a board that executes `instructions_per_s`
+    /// instructions per second: [`SOLVE_SHARE`] of the period's instructions, over
+    /// [`INSTRUCTIONS_PER_UNIT`], at least [`WorkBudget::MIN_UNITS`]. Computed in f32 from the
+    /// Config's dt (an f32 on the wire), so f32 and f64 planners get the same budget.
+    pub fn for_tick(dt_s: f32, instructions_per_s: u32) -> WorkBudget {
+        let per_unit = INSTRUCTIONS_PER_UNIT as f32;
+        let units = dt_s * SOLVE_SHARE * (instructions_per_s as f32 / per_unit);
+        // `as` saturates (and maps NaN to 0); validation keeps dt finite and positive anyway.
+        let units = if units.is_finite() { units as u32 } else { 0 };
+        WorkBudget {
+            units: units.max(Self::MIN_UNITS),
+        }
+    }
+}
+
+impl Default for WorkBudget {
+    fn default() -> Self {
+        Self::UNLIMITED
+    }
+}
+
+/// The units used so far in one solve, against its limit.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Meter {
+    used: u32,
+    /// A charge did not fit: the solve stops with `BudgetExhausted`.
+    pub exhausted: bool,
+    /// The budget less the reserve for returning the answer.
+    limit: u32,
+}
+
+impl Meter {
+    /// A meter for a solve of `budget`, reserving `reserve` units for the answer.
+    pub fn new(budget: WorkBudget, reserve: u32) -> Self {
+        Self {
+            used: 0,
+            exhausted: false,
+            limit: budget.units.saturating_sub(reserve),
+        }
+    }
+
+    /// Charges `units` if they fit the limit; `false` (nothing charged, and the meter marked
+    /// exhausted) if they do not. Out of line: a call per pass costs nothing next to the pass,
+    /// and one copy saves flash on the MCU.
+    #[inline(never)]
+    pub fn try_charge(&mut self, units: u32) -> bool {
+        match self.used.checked_add(units) {
+            Some(u) if u <= self.limit => {
+                self.used = u;
+                true
+            }
+            _ => {
+                self.exhausted = true;
+                false
+            }
+        }
+    }
+
+    /// Charges `units` that must be paid whatever the budget (the start, the answer).
+    #[inline]
+    pub fn charge(&mut self, units: u32) {
+        self.used = self.used.saturating_add(units);
+    }
+
+    /// The units used so far.
+    pub fn used(&self) -> u32 {
+        self.used
+    }
+}
+
+/// The units of one solve's three kinds of work.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Costs {
+    /// A value pass ([`value_pass`]).
+    pub value: u32,
+    /// A derivative pass ([`DERIVATIVE_WEIGHT`] value passes).
+    pub derivatives: u32,
+    /// A factorisation attempt of phase 1's size (n + 1: the larger phase).
+    pub factorisation: u32,
+}
+
+impl Costs {
+    /// Nothing (before the first solve).
+    pub const ZERO: Costs = Costs {
+        value: 0,
+        derivatives: 0,
+        factorisation: 0,
+    };
+
+    /// The costs of solving `p`, which has `m` constraints.
+    pub fn of<F: Real>(p: &Problem<F>, m: usize) -> Costs {
+        let value = value_pass(p, m);
+        Costs {
+            value,
+            derivatives: DERIVATIVE_WEIGHT * value,
+            factorisation: factorisation(p.n_vars() + 1),
+        }
+    }
+}
