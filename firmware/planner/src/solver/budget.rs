@@ -25,8 +25,8 @@
 //! # From units to instructions
 //! [`INSTRUCTIONS_PER_UNIT`] is the measured worst ratio of Cortex-M4F instructions to units of
 //! whole ticks under QEMU (docs/PERFORMANCE.md, "The work budget"), so a tick whose solve is
-//! given `B` units executes at most about `B ×` [`INSTRUCTIONS_PER_UNIT`] instructions in its
-//! solver. [`WorkBudget::for_tick`] turns a tick period and a board's instruction rate into
+//! given `B` units took at most `B ×` [`INSTRUCTIONS_PER_UNIT`] instructions in every
+//! measured full-capacity tick at the 100 ms budget. [`WorkBudget::for_tick`] turns a tick period and a board's instruction rate into
 //! units: [`SOLVE_SHARE`] of the period's instructions, the rest left to the EKF, the wire and
 //! the margin.
 #![allow(
@@ -46,11 +46,13 @@ pub const DERIVATIVE_WEIGHT: u32 = 4;
 /// a square root, erf⁻¹ kept per Config) is worth about as many instructions as this many
 /// multiply-add steps of the factorisation's inner loop (two loads, one fused multiply-add).
 pub const MULADDS_PER_UNIT: u32 = 32;
-/// The measured worst Cortex-M4F instructions per work unit of a tick (the tick's SysTick
-/// cost × 40 over the solver's units), under QEMU `mps2-an386` with `-icount shift=0`, over
-/// the ticks of `firmware/qemu/tests/qemu_budget.rs` (full-capacity cold ticks at budgets
-/// from the smallest up, and the 4-robot closed loop), rounded up. docs/PERFORMANCE.md, "The
-/// work budget", has the measurement.
+/// The measured worst Cortex-M4F instructions per work unit of a tick (the whole tick's
+/// SysTick cost × 40, its EKF update and problem set-up included, over the solver's units),
+/// under QEMU `mps2-an386` with `-icount shift=0`: 150.9 over the full-capacity ticks of
+/// `firmware/qemu/tests/qemu_budget.rs` (cold and warm, at the 100 ms tick's budget), rounded
+/// up; the test fails above it. A tick also spends about 1.3·10⁶ instructions outside its
+/// solve at full capacity, so at budgets much smaller than the 100 ms tick's the ratio of the
+/// whole tick is higher. docs/PERFORMANCE.md, "The work budget", has the measurement.
 pub const INSTRUCTIONS_PER_UNIT: u32 = 160;
 /// The instruction rate the planner's tick budget assumes unless told otherwise
 /// ([`crate::tick::Planner::set_instruction_rate`]): the reference Cortex-M4F at 168 MHz,
