@@ -339,6 +339,73 @@ fn an_outage_stops_the_robots_and_the_run_resumes() {
 }
 
 #[test]
+fn a_realtime_run_over_a_real_pty_keeps_every_deadline() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paced");
+    let o = sil(&[
+        "--realtime",
+        "--ticks",
+        "40",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let s = summary_of(&out);
+    let p = &s["pacing"];
+    assert_eq!(p["period_us"], 100_000, "{p}");
+    assert_eq!(p["ticks"], 40, "{p}");
+    assert_eq!(p["deadline_misses"], 0, "{p}");
+    assert_eq!(s["link_counters"]["timeouts"], 0);
+    // Paced at dt: the median period is dt, within 1 % (the summary keeps three significant
+    // digits, rounded down).
+    let p50 = p["period_jitter_us"]["period_p50"].as_u64().unwrap();
+    assert!((99_000..=101_000).contains(&p50), "{p}");
+    assert!(String::from_utf8_lossy(&o.stdout).contains("deadline misses 0 of 40 ticks"));
+    // Unpaced runs say so.
+    let fast = dir.path().join("unpaced");
+    ok(&sil(&["--ticks", "5", "--out", fast.to_str().unwrap()]));
+    assert!(summary_of(&fast)["pacing"].is_null());
+}
+
+#[test]
+fn a_realtime_answer_later_than_dt_is_a_counted_deadline_miss_and_the_robots_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("late");
+    // Replies held 250 ms, 2.5 dt: each one misses its tick's deadline.
+    let o = sil(&[
+        "--realtime",
+        "--ticks",
+        "60",
+        "--faults",
+        "delay=250,delay_p=0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    ok(&o);
+    let s = summary_of(&out);
+    let misses = s["pacing"]["deadline_misses"].as_u64().unwrap();
+    let delayed = s["faults"]["delayed"].as_u64().unwrap();
+    assert!(misses >= 1 && misses <= delayed, "{s}");
+    assert_eq!(s["link_counters"]["timeouts"].as_u64().unwrap(), misses);
+    let (h, rows) = read_csv(&out.join("ticks.csv"));
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (tick, ux, uy, status) = (col("tick"), col("ux"), col("uy"), col("status"));
+    let mut stopped = std::collections::BTreeSet::new();
+    for r in rows.iter().filter(|r| r[status] == "no_reply") {
+        assert_eq!(
+            (r[ux].parse::<f64>().unwrap(), r[uy].parse::<f64>().unwrap()),
+            (0.0, 0.0)
+        );
+        stopped.insert(r[tick].clone());
+    }
+    assert_eq!(
+        stopped.len() as u64,
+        misses,
+        "every missed tick stops every robot"
+    );
+}
+
+#[test]
 fn a_bad_faults_flag_names_the_key_and_exits_2() {
     for (spec, want) in [
         ("corrupt=1.2", "corrupt: 1.2 is not a probability in [0, 1]"),

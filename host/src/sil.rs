@@ -59,6 +59,14 @@ pub struct ScenarioArgs {
     /// plus 3·σ_max).
     #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
     pub planner: PlannerKind,
+    /// Pace the ticks at the scenario's dt on a drift-free schedule, as robots send their
+    /// state; an answer not in before the next tick is a deadline miss (counted, the robots
+    /// stop that tick). The default with `--port`.
+    #[arg(long, overrides_with = "no_realtime")]
+    pub realtime: bool,
+    /// Do not pace the ticks, even with `--port`: each tick goes as soon as the last answer is in.
+    #[arg(long, overrides_with = "realtime")]
+    pub no_realtime: bool,
 }
 
 impl ScenarioArgs {
@@ -74,6 +82,7 @@ impl ScenarioArgs {
         }
         opts.timeout = timeout;
         opts.planner = self.planner;
+        opts.realtime = self.realtime;
         opts.max_consecutive_timeouts =
             self.max_missed
                 .unwrap_or(if self.faults.is_some() { 0 } else { 3 });
@@ -174,12 +183,19 @@ fn timeout_ms(args: &SilArgs) -> u64 {
     }
 }
 
+/// Whether the ticks are paced at dt: `--realtime`, or by default with `--port` (a board
+/// answers in wall time, so its deadline is tested) unless `--no-realtime`.
+fn realtime(args: &SilArgs) -> bool {
+    args.scenario.realtime || (args.port.is_some() && !args.scenario.no_realtime)
+}
+
 /// Runs `host sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     let (s, mut opts, out) = args
         .scenario
         .load(Duration::from_millis(timeout_ms(args)))?;
     opts.max_planner_restarts = args.planner_restarts;
+    opts.realtime = realtime(args);
 
     let faults = args.scenario.faults.clone().unwrap_or_default();
     let seed = opts.seed;
@@ -405,11 +421,31 @@ pub fn table(s: &Summary, out: &Path) -> String {
             s.faults.dropped, s.faults.corrupted, s.faults.duplicated, s.faults.delayed
         );
     }
+    if let Some(p) = &s.pacing {
+        let _ = writeln!(
+            t,
+            "paced at {} ms: deadline misses {} of {} ticks · start late p50 {} p99 {} max {} µs · period p1 {} p99 {} max {} µs",
+            p.period_us as f64 / 1000.0,
+            p.deadline_misses,
+            p.ticks,
+            opt(p.start_lateness_us.p50),
+            opt(p.start_lateness_us.p99),
+            p.start_lateness_us.max,
+            opt(p.period_jitter_us.period_p1),
+            opt(p.period_jitter_us.period_p99),
+            p.period_jitter_us.period_max,
+        );
+    }
     if s.planner_restarts > 0 {
         let _ = writeln!(t, "planner restarts: {}", s.planner_restarts);
     }
     let _ = write!(t, "outputs: {}", out.display());
     t
+}
+
+/// A figure or "-" when there is none.
+fn opt(v: Option<u64>) -> String {
+    v.map_or_else(|| "-".into(), |v| v.to_string())
 }
 
 #[cfg(test)]
@@ -464,6 +500,22 @@ mod timeout_tests {
 
     fn timeout(args: &[&str]) -> u64 {
         timeout_ms(&Cli::try_parse_from([&["sil"], args].concat()).unwrap().sil)
+    }
+
+    fn paced(args: &[&str]) -> bool {
+        realtime(&Cli::try_parse_from([&["sil"], args].concat()).unwrap().sil)
+    }
+
+    #[test]
+    fn a_board_is_paced_by_default_and_local_links_on_request() {
+        assert!(!paced(&[]));
+        assert!(!paced(&["--link", "inproc"]));
+        assert!(paced(&["--realtime"]));
+        assert!(paced(&["--port", "/dev/ttyUSB0"]));
+        assert!(!paced(&["--port", "/dev/ttyUSB0", "--no-realtime"]));
+        // The last of the two flags wins.
+        assert!(paced(&["--no-realtime", "--realtime"]));
+        assert!(!paced(&["--realtime", "--no-realtime"]));
     }
 
     /// A lost frame waits the whole timeout: with faults on a local link the default is short,

@@ -14,6 +14,7 @@ use crate::link::LinkKind;
 use crate::report::motion::{MotionLimits, MotionSummary};
 use crate::report::{count_u32, plot};
 use crate::scenario::Scenario;
+use crate::session::pace::PacingSummary;
 use crate::session::{Answer, RunLog, TickRecord};
 
 /// `summary.json`.
@@ -74,6 +75,9 @@ pub struct Summary {
     /// Times the session was set up again (Hello and the Config) after the planner refused
     /// `RESYNC_AFTER` ticks in a row.
     pub session_resyncs: u32,
+    /// A paced run's rate (`--realtime`): deadline misses, start lateness, period jitter;
+    /// `null` unpaced.
+    pub pacing: Option<PacingSummary>,
     /// Faults injected on the link (`--faults`), both directions together and per direction.
     pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
@@ -481,6 +485,7 @@ impl Summary {
             },
             planner_restarts: log.planner_restarts,
             session_resyncs: log.session_resyncs,
+            pacing: log.pacing,
             faults: {
                 let f = log.link_stats.faults;
                 let t = f.total();

@@ -193,6 +193,8 @@ pub struct RunLog {
     pub planner_restarts: u32,
     /// Times the session was set up again after the planner refused ticks in a row.
     pub session_resyncs: u32,
+    /// How a paced run kept its rate ([`super::pace`]); `None` unpaced.
+    pub pacing: Option<super::pace::PacingSummary>,
     /// Wall time of the tick loop (s), session set-up excluded.
     pub wall_s: f64,
 }

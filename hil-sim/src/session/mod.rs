@@ -12,6 +12,10 @@
 //! 5. `advance`: [`World::advance`], the robots apply what they received, the targets move;
 //! 6. `record`: the tick's records and exchange into the [`RunLog`].
 //!
+//! With [`RunOptions::realtime`] each tick first waits for its slot on a drift-free schedule
+//! at dt ([`pace`]), and its answer is due before the next slot: a later one is a deadline miss,
+//! handled as no answer (summary.json `pacing`).
+//!
 //! Faults, as a robot would see them:
 //! - a jammed robot loses its command: it stops (failsafe), logged as
 //!   [`EventKind::JammedFailsafe`];
@@ -45,6 +49,7 @@ pub mod exchange;
 pub mod failsafe;
 mod log;
 mod mirror;
+pub mod pace;
 pub mod setup;
 mod tick;
 
@@ -80,11 +85,14 @@ pub struct RunOptions {
     pub max_planner_restarts: u32,
     /// The planner variant: the paper's, or a baseline ([`PlannerKind`]).
     pub planner: PlannerKind,
+    /// Pace the ticks at dt, each answer due before the next tick ([`pace`], `--realtime`);
+    /// otherwise the next tick goes as soon as the answer is in.
+    pub realtime: bool,
 }
 
 impl RunOptions {
     /// The scenario's ticks and seed, a 1 s timeout, 3 timeouts in a row, 5 Hello attempts, the
-    /// planner's own tolerance, no planner restarts, the risk-aware planner.
+    /// planner's own tolerance, no planner restarts, the risk-aware planner, not paced.
     pub fn for_scenario(s: &Scenario) -> RunOptions {
         RunOptions {
             ticks: s.ticks,
@@ -95,6 +103,7 @@ impl RunOptions {
             tolerance: None,
             max_planner_restarts: 0,
             planner: PlannerKind::RiskAware,
+            realtime: false,
         }
     }
 }
@@ -168,9 +177,10 @@ pub fn run(
     let mut session = Session::open(s, link, opts)?;
     let started = Instant::now();
     for _ in 0..opts.ticks {
+        let slot = session.pace();
         let seen = session.observe();
         let sent = session.tick_input(&seen);
-        let exchanged = session.exchange(link, &seen, &sent)?;
+        let exchanged = session.exchange(link, &seen, &sent, slot)?;
         let commands = session.apply(link, &seen, &exchanged)?;
         session.resync(link, &seen, &exchanged)?;
         let applied = session.advance(&commands);
@@ -343,6 +353,95 @@ mod tests {
         let e = run(&s, &mut link, &o, &mut |_| {}).unwrap_err();
         assert!(matches!(e, RunError::Link { tick: 9, .. }), "{e}");
         assert!(e.to_string().contains("closed: gone"), "{e}");
+    }
+
+    /// Holds the reply of one tick for `delay` (longer than dt): the planner answers late.
+    struct LateOnTick {
+        inner: InProcLink<f64>,
+        slow_tick: u32,
+        tick: Option<u32>,
+        delay: Duration,
+    }
+
+    impl Link for LateOnTick {
+        fn kind(&self) -> LinkKind {
+            LinkKind::Inproc
+        }
+        fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+            self.inner.send(seq, msg)
+        }
+        fn recv(&mut self, t: Duration) -> Result<(Header, Message), LinkError> {
+            if self.tick == Some(self.slow_tick) && self.delay > Duration::ZERO {
+                // The reply stays queued in the planner's pipe and arrives during the next tick.
+                std::thread::sleep(t.min(self.delay));
+                if self.delay > t {
+                    self.delay = self.delay.saturating_sub(t);
+                    return Err(LinkError::Timeout);
+                }
+                self.delay = Duration::ZERO;
+            }
+            self.inner.recv(t)
+        }
+        fn stats(&self) -> LinkStats {
+            self.inner.stats()
+        }
+        fn begin_tick(&mut self, tick: u32) {
+            self.tick = Some(tick);
+        }
+    }
+
+    #[test]
+    fn a_paced_tick_answered_after_its_deadline_is_a_miss_and_the_robots_stop() {
+        let s = fig3();
+        let dt = Duration::from_secs_f64(s.mission.dt);
+        let o = RunOptions {
+            realtime: true,
+            // Longer than dt: the deadline, not the timeout, is what the late answer misses.
+            timeout: Duration::from_secs(2),
+            ..opts(&s, 8)
+        };
+        let mut link = LateOnTick {
+            inner: InProcLink::new(),
+            slow_tick: 4,
+            tick: None,
+            delay: dt * 3 / 2,
+        };
+        let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+        let pacing = log.pacing.expect("a paced run reports its pacing");
+        assert_eq!((pacing.ticks, pacing.deadline_misses), (8, 1));
+        assert_eq!(log.timeouts, 1);
+        // The late answer came during tick 5 and was dropped as answering an older tick.
+        assert_eq!(log.stale_replies, 1);
+        for t in &log.ticks {
+            if t.tick == 4 {
+                assert_eq!(t.answer, Answer::NoReply);
+                assert!(t.robots.iter().all(|r| r.applied == [0.0, 0.0]));
+            } else {
+                assert_eq!(t.answer, Answer::Planned(Status::Solved), "tick {}", t.tick);
+            }
+        }
+        let stopped: Vec<usize> = log
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::NoReplyFailsafe)
+            .inspect(|e| assert_eq!(e.tick, 4))
+            .map(|e| e.robot)
+            .collect();
+        assert_eq!(stopped, (0..s.robots.len()).collect::<Vec<_>>());
+        // Unpaced, the same late answer is waited for: no miss, and no pacing figures.
+        let mut link = LateOnTick {
+            inner: InProcLink::new(),
+            slow_tick: 4,
+            tick: None,
+            delay: dt * 3 / 2,
+        };
+        let o = RunOptions {
+            realtime: false,
+            ..o
+        };
+        let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+        assert!(log.pacing.is_none());
+        assert_eq!(log.timeouts, 0);
     }
 
     #[test]

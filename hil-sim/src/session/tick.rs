@@ -16,6 +16,7 @@ use super::log::{
     Answer, Event, EventKind, Exchange, RobotRecord, RunLog, TargetRecord, TickRecord,
 };
 use super::mirror::Mirror;
+use super::pace::{Pacer, Slot};
 use super::setup::{handshake, send_config, Seq};
 use super::{RunError, RunOptions, RESYNC_AFTER};
 use crate::link::{Link, LinkError};
@@ -75,6 +76,8 @@ pub(super) struct Session<'a> {
     refused_in_a_row: u32,
     session_resyncs: u32,
     stale_replies: u32,
+    /// The drift-free ticker of a paced run ([`RunOptions::realtime`]).
+    pacer: Option<Pacer>,
     ticks: Vec<TickRecord>,
     exchanges: Vec<Exchange>,
     events: Vec<Event>,
@@ -143,10 +146,18 @@ impl<'a> Session<'a> {
             refused_in_a_row: 0,
             session_resyncs: 0,
             stale_replies: 0,
+            pacer: opts
+                .realtime
+                .then(|| Pacer::new(std::time::Duration::from_secs_f64(s.mission.dt))),
             ticks: Vec::with_capacity(opts.ticks as usize),
             exchanges: Vec::with_capacity(opts.ticks as usize),
             events: Vec::new(),
         })
+    }
+
+    /// Step 0 of a paced run: waits for the tick's slot ([`Pacer::wait`]); `None` unpaced.
+    pub(super) fn pace(&mut self) -> Option<Slot> {
+        self.pacer.as_mut().map(Pacer::wait)
     }
 
     /// Step 1: the attacks and measurements at the robots' positions ([`World::observe`]).
@@ -174,18 +185,22 @@ impl<'a> Session<'a> {
         }
     }
 
-    /// Step 3: the TickInput out, its reply back within the timeout. A link that closed
-    /// restarts its planner if it can and the options allow; otherwise the run ends.
+    /// Step 3: the TickInput out, its reply back within the timeout, and in a paced run
+    /// before the next tick's slot (`slot`): a reply not in by then is a deadline miss, counted
+    /// and handled as no reply. A link that closed restarts its planner if it can and the
+    /// options allow; otherwise the run ends.
     pub(super) fn exchange(
         &mut self,
         link: &mut dyn Link,
         seen: &Observed,
         sent: &Sent,
+        slot: Option<Slot>,
     ) -> Result<Exchanged, RunError> {
         let tick = seen.obs.tick;
         link.begin_tick(tick);
         let start = Instant::now();
-        let deadline = start + self.opts.timeout;
+        let timeout = start + self.opts.timeout;
+        let deadline = slot.map_or(timeout, |s| s.deadline.min(timeout));
         let reply = match exchange(
             link,
             sent.seq,
@@ -201,6 +216,9 @@ impl<'a> Session<'a> {
             }
             Err(e) => return Err(link_error(tick, e, link)),
         };
+        if let (Reply::Missed, Some(pacer)) = (&reply, self.pacer.as_mut()) {
+            pacer.missed();
+        }
         Ok(Exchanged {
             reply,
             round_trip_us: u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX),
@@ -451,6 +469,7 @@ impl<'a> Session<'a> {
             stale_replies: self.stale_replies,
             planner_restarts: self.planner_restarts,
             session_resyncs: self.session_resyncs,
+            pacing: self.pacer.as_ref().map(Pacer::summary),
             wall_s,
         }
     }
