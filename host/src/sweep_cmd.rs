@@ -3,16 +3,23 @@
 
 use std::path::PathBuf;
 
-use clap::Args;
+use clap::{Args, Subcommand};
 use hil_sim::risk::baseline::PlannerKind;
-use hil_sim::study::sweep::sweep;
+use hil_sim::scenario::Scenario;
+use hil_sim::study::grid::{Grid, Setting};
+use hil_sim::study::plan::{GridResult, SweepPlan};
+use hil_sim::study::shard::{self, Shard, ShardFile, SHARD_FILE, SHARD_FORMAT};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::sil::{load_scenario, SilError};
 
 /// `host sweep` arguments.
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
+    /// `merge`: combine the shards of a sweep.
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
     /// A scenario file (TOML) or a built-in scenario's name.
     #[arg(long, default_value = "fig2")]
     pub scenario: String,
@@ -40,110 +47,128 @@ pub struct SweepArgs {
     /// Write into an `--out` folder that already holds files.
     #[arg(long)]
     pub force: bool,
+    /// A parameter to sweep: `KEY=V1,V2,…`, KEY a dotted path into the scenario
+    /// (`w_control`, `limits.accel`, `sensing_zones.0.eps`), the values TOML. Repeat for a
+    /// grid (the Cartesian product); every point runs every planner on the same seeds.
+    #[arg(long, value_name = "KEY=V1,V2,…")]
+    pub set: Vec<Setting>,
+    /// Run only shard K of N (1 ≤ K ≤ N): the jobs whose index mod N is K − 1. Writes
+    /// `shard.bin` for `host sweep merge`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
 }
 
-/// Runs the sweep, writes `sweep.json`, `sweep.md` and `runs.csv`; returns the Markdown table
-/// and the output folder.
+/// `host sweep merge`.
+#[derive(Subcommand, Debug)]
+pub enum SweepCommand {
+    /// Merges the shards of one sweep (`--shard K/N` runs) into its sweep.md, sweep.json and
+    /// runs.csv, the same bytes as the sweep run whole.
+    Merge(MergeArgs),
+}
+
+/// `host sweep merge` arguments.
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// The shards' output folders, one per shard, in any order.
+    #[arg(required = true, value_name = "DIR")]
+    pub shards: Vec<PathBuf>,
+    /// Output folder; default `runs/sweep-<scenario>/`, or `….2`, … when that holds an
+    /// earlier sweep.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write into an `--out` folder that already holds files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The base scenario's TOML: the file `arg`, else the built-in scenario of that name.
+fn scenario_text(arg: &str) -> Result<String, SilError> {
+    // `load_scenario` first: it names the field of a file that does not parse or validate.
+    load_scenario(arg).map_err(SilError::Scenario)?;
+    if std::path::Path::new(arg).is_file() {
+        std::fs::read_to_string(arg).map_err(|e| SilError::Scenario(format!("{arg}: {e}")))
+    } else {
+        Scenario::builtin_text(arg)
+            .map(str::to_string)
+            .ok_or_else(|| SilError::Scenario(format!("{arg}: not a built-in scenario")))
+    }
+}
+
+/// Runs the sweep (or its shard, or merges shards), writes its outputs; returns the Markdown
+/// table and the output folder.
 pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
-    let s = load_scenario(&args.scenario).map_err(SilError::Scenario)?;
+    if let Some(SweepCommand::Merge(m)) = &args.command {
+        return merge(m);
+    }
+    let text = scenario_text(&args.scenario)?;
     if args.runs == 0 {
         return Err(SilError::Scenario("--runs: must be at least 1".into()));
     }
-    if args.ticks == Some(0) {
-        return Err(SilError::Scenario("--ticks: must be at least 1".into()));
-    }
     let mut planners = args.planner.clone();
     planners.dedup();
-    let out = crate::out_dir::resolve(
-        args.out.as_deref(),
-        PathBuf::from(format!("runs/sweep-{}", s.name)),
-        args.force,
-    )?;
-    let total = (args.runs * planners.len()) as u64;
+    let grid = Grid(args.set.clone());
+    let plan = SweepPlan::new(&text, &grid, &planners, args.seed, args.runs, args.ticks)
+        .map_err(SilError::Scenario)?;
+    let default = match args.shard {
+        Some(s) => format!("runs/sweep-{}-shard{}of{}", plan.meta.scenario, s.k, s.n),
+        None => format!("runs/sweep-{}", plan.meta.scenario),
+    };
+    let out = crate::out_dir::resolve(args.out.as_deref(), PathBuf::from(default), args.force)?;
+    let keep = |i: usize| args.shard.is_none_or(|s| s.holds(i));
+    let total = (0..plan.meta.jobs().len()).filter(|&i| keep(i)).count() as u64;
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} runs {per_sec} {eta}")
             .map(|s| s.progress_chars("=> "))
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    bar.set_prefix(format!("sweep {}", s.name));
-    let result = sweep(&s, &planners, args.seed, args.runs, args.ticks, &|| {
-        bar.inc(1)
+    bar.set_prefix(match args.shard {
+        Some(s) => format!("sweep {} shard {s}", plan.meta.scenario),
+        None => format!("sweep {}", plan.meta.scenario),
     });
+    let runs = plan.run(&keep, &|| bar.inc(1));
     bar.finish_and_clear();
 
     let io = |e: std::io::Error| SilError::Run(format!("{}: {e}", out.display()));
     std::fs::create_dir_all(&out).map_err(io)?;
-    std::fs::write(out.join("sweep.json"), result.to_json() + "\n").map_err(io)?;
-    let table = result.markdown();
-    std::fs::write(out.join("sweep.md"), &table).map_err(io)?;
-    let mut w = csv::Writer::from_path(out.join("runs.csv"))
-        .map_err(|e| SilError::Run(format!("{}: {e}", out.display())))?;
-    let csv_err = |e: csv::Error| SilError::Run(format!("{}: {e}", out.display()));
-    w.write_record([
-        "planner",
-        "seed",
-        "mean_trace",
-        "rmse_m",
-        "mse_over_trace",
-        "share_beyond_99",
-        "ticks_in_sensing_disc",
-        "ticks_jammed",
-        "ticks",
-        "min_distance_to_zone_mean_m",
-        "max_risk_over_bound_solved",
-        "solved",
-        "turns_over_90_share",
-        "accel_p99_mps2",
-        "accel_peak_mps2",
-        "accel_within_limit_share",
-        "min_target_distance_m",
-        "path_length_mean_m",
-        "share_at_speed_limit",
-        "share_at_accel_limit",
-        "share_beyond_standoff",
-        "share_below_half_standoff",
-        "error",
-    ])
-    .map_err(csv_err)?;
-    // A figure about a limit the scenario does not set is empty.
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
-    for r in &result.all {
-        let m = r.metrics.as_ref();
-        let num = |f: &dyn Fn(&hil_sim::report::metrics::RunMetrics) -> String| {
-            m.map_or(String::new(), f)
-        };
-        w.write_record([
-            r.planner.to_string(),
-            r.seed.to_string(),
-            num(&|m| format!("{:.6}", m.mean_trace)),
-            num(&|m| format!("{:.4}", m.rmse_m)),
-            num(&|m| format!("{:.4}", m.mse_over_trace)),
-            num(&|m| format!("{:.6}", m.share_beyond_99)),
-            num(&|m| m.ticks_in_sensing_disc.to_string()),
-            num(&|m| m.ticks_jammed.to_string()),
-            num(&|m| m.ticks.to_string()),
-            num(&|m| format!("{:.4}", m.min_distance_to_zone_mean_m)),
-            num(&|m| format!("{:.4}", m.max_risk_over_bound_solved)),
-            num(&|m| m.solved().to_string()),
-            num(&|m| format!("{:.6}", m.turns_over_90_share)),
-            num(&|m| format!("{:.4}", m.accel_p99_mps2)),
-            num(&|m| format!("{:.4}", m.accel_peak_mps2)),
-            num(&|m| opt(m.accel_within_limit_share)),
-            num(&|m| format!("{:.4}", m.min_target_distance_m)),
-            num(&|m| format!("{:.4}", m.path_length_mean_m)),
-            num(&|m| format!("{:.6}", m.share_at_speed_limit)),
-            num(&|m| opt(m.share_at_accel_limit)),
-            num(&|m| opt(m.share_beyond_standoff)),
-            num(&|m| opt(m.share_below_half_standoff)),
-            r.error.clone().unwrap_or_default(),
-        ])
-        .map_err(csv_err)?;
-    }
-    w.flush().map_err(io)?;
-    let failed: usize = result.variants.iter().map(|v| v.failed).sum();
+    let failed = runs.iter().filter(|(_, r)| r.metrics.is_none()).count();
     if failed > 0 {
         eprintln!("warning: {failed} runs failed; their errors are in runs.csv");
     }
-    Ok((table, out))
+    if let Some(shard) = args.shard {
+        let n = runs.len();
+        ShardFile {
+            format: SHARD_FORMAT,
+            meta: plan.meta,
+            k: u32::try_from(shard.k).unwrap_or(u32::MAX),
+            n: u32::try_from(shard.n).unwrap_or(u32::MAX),
+            runs,
+        }
+        .write(&out)
+        .map_err(io)?;
+        let note = format!(
+            "Shard {shard}: {n} runs in {}/{SHARD_FILE} (and runs.csv). Merge the {} shards with \
+             `host sweep merge DIR…`.\n",
+            out.display(),
+            shard.n
+        );
+        return Ok((note, out));
+    }
+    let result = GridResult::of(plan.meta, runs.into_iter().map(|(_, r)| r).collect());
+    result.write(&out).map_err(io)?;
+    Ok((result.markdown(), out))
+}
+
+/// `host sweep merge`.
+fn merge(m: &MergeArgs) -> Result<(String, PathBuf), SilError> {
+    let result = shard::merge(&m.shards).map_err(|e| SilError::Scenario(e.to_string()))?;
+    let out = crate::out_dir::resolve(
+        m.out.as_deref(),
+        PathBuf::from(format!("runs/sweep-{}", result.meta.scenario)),
+        m.force,
+    )?;
+    let io = |e: std::io::Error| SilError::Run(format!("{}: {e}", out.display()));
+    std::fs::create_dir_all(&out).map_err(io)?;
+    result.write(&out).map_err(io)?;
+    Ok((result.markdown(), out))
 }

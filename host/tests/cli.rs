@@ -231,3 +231,147 @@ fn a_second_run_into_a_used_out_is_refused_unless_forced() {
     let forced = host(&[&args[..], &["--force"]].concat(), Some(&out));
     assert_eq!(forced.status.code(), Some(0), "{forced:?}");
 }
+
+fn ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `--set KEY=V1,V2` sweeps a scenario field: every point runs every planner on the same
+/// seeds; the table, runs.csv and sweep.json carry the values, and each main figure is
+/// plotted against the parameter. A key the scenario does not have is refused naming it.
+#[test]
+fn a_parameter_sweep_runs_the_grid_and_plots_each_figure_against_the_parameter() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = host(
+        &[
+            "sweep",
+            "--scenario",
+            "fig3",
+            "--runs",
+            "2",
+            "--ticks",
+            "30",
+            "--planner",
+            "risk-aware,worst-case",
+            "--set",
+            "w_control=1e-4,3e-4,1e-3",
+            "--set",
+            "comm_zones.0.eps=0.95,0.99",
+        ],
+        Some(dir.path()),
+    );
+    ok(&out);
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        stdout.contains("| w_control | comm_zones.0.eps | planner |"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("| 0.0003 | 0.99 | worst-case |"),
+        "{stdout}"
+    );
+    let runs = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    // 3 × 2 points × 2 planners × 2 seeds.
+    assert_eq!(runs.lines().count(), 1 + 24, "{runs}");
+    assert!(runs.starts_with("w_control,comm_zones.0.eps,planner,seed,"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        json["grid"],
+        serde_json::json!(["w_control", "comm_zones.0.eps"])
+    );
+    assert_eq!(json["points"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        json["points"][5]["values"],
+        serde_json::json!(["0.001", "0.99"])
+    );
+    assert_eq!(
+        json["points"][5]["result"]["variants"][1]["mean_trace"]["n"],
+        2
+    );
+    for figure in [
+        "mean_trace",
+        "rmse_m",
+        "in_zone_fraction",
+        "jammed_fraction",
+        "min_target_distance_m",
+    ] {
+        let png = dir.path().join(format!("sweep-{figure}.png"));
+        assert!(
+            std::fs::metadata(&png).unwrap().len() > 10_000,
+            "{}",
+            png.display()
+        );
+    }
+    let out = host(&["sweep", "--runs", "1", "--set", "w_contrl=1e-4"], None);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr).unwrap().contains("w_contrl"));
+}
+
+/// A sweep run as 4 shards (`--shard K/4`) and merged (`sweep merge`, the folders in any
+/// order) writes the same sweep.md, sweep.json and runs.csv, byte for byte, as the sweep run
+/// whole; a merge with a shard missing is refused naming it.
+#[test]
+fn four_shards_merged_equal_the_unsharded_sweep_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let common = [
+        "sweep",
+        "--scenario",
+        "fig2",
+        "--runs",
+        "3",
+        "--ticks",
+        "25",
+        "--set",
+        "w_control=1e-4,1e-3",
+    ];
+    let whole = dir.path().join("whole");
+    ok(&host(&common, Some(&whole)));
+    let mut shards = Vec::new();
+    for k in 1..=4 {
+        let d = dir.path().join(format!("shard{k}"));
+        let spec = format!("{k}/4");
+        let mut args = common.to_vec();
+        args.extend(["--shard", &spec]);
+        ok(&host(&args, Some(&d)));
+        assert!(d.join("shard.bin").is_file());
+        shards.push(d);
+    }
+    let merged = dir.path().join("merged");
+    let mut args = vec!["sweep", "merge"];
+    let names: Vec<String> = [3, 0, 2, 1]
+        .iter()
+        .map(|&i: &usize| shards[i].to_str().unwrap().to_string())
+        .collect();
+    args.extend(names.iter().map(String::as_str));
+    ok(&host(&args, Some(&merged)));
+    for f in ["sweep.md", "sweep.json", "runs.csv"] {
+        let (a, b) = (
+            std::fs::read(whole.join(f)).unwrap(),
+            std::fs::read(merged.join(f)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{f} differs between the whole sweep and the merged shards"
+        );
+    }
+    let out = host(
+        &[
+            "sweep",
+            "merge",
+            names[0].as_str(),
+            names[1].as_str(),
+            names[2].as_str(),
+        ],
+        Some(&dir.path().join("partial")),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8(out.stderr)
+        .unwrap()
+        .contains("missing shards: "));
+}

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Vector2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::link::inproc::InProcLink;
 use crate::report::count_u32;
@@ -14,7 +14,7 @@ use crate::scenario::Scenario;
 use crate::session::{run, Answer, RunError, RunLog, RunOptions};
 
 /// One run's comparison figures.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RunMetrics {
     /// Ticks run.
     pub ticks: u32,

@@ -36,6 +36,7 @@ use crate::report::plot;
 use crate::risk::baseline::PlannerKind;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::session::{RunLog, RunOptions};
+use crate::study::set_path;
 
 /// The built-in experiments: (name, TOML text). Also in `scenarios/experiments/`.
 pub const BUILTIN_EXPERIMENTS: &[(&str, &str)] = &[
@@ -117,42 +118,6 @@ fn err(path: impl Into<String>, reason: impl Into<String>) -> ExperimentError {
         path: path.into(),
         reason: reason.into(),
     }
-}
-
-/// Sets `value` at the dotted `path` of `table` (see the module docs).
-fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) -> Result<(), String> {
-    let parts: Vec<&str> = path.split('.').collect();
-    let (last, inner) = parts.split_last().ok_or("an empty key")?;
-    if inner.is_empty() {
-        table.insert((*last).to_string(), value);
-        return Ok(());
-    }
-    let mut at = table
-        .get_mut(inner[0])
-        .ok_or_else(|| format!("the scenario has no field {:?}", inner[0]))?;
-    for part in &inner[1..] {
-        at = match at {
-            toml::Value::Table(t) => t.get_mut(*part),
-            toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
-            _ => None,
-        }
-        .ok_or_else(|| format!("the scenario has nothing at {part:?}"))?;
-    }
-    match at {
-        toml::Value::Table(t) => {
-            t.insert((*last).to_string(), value);
-        }
-        toml::Value::Array(a) => {
-            let slot = last
-                .parse::<usize>()
-                .ok()
-                .and_then(|i| a.get_mut(i))
-                .ok_or_else(|| format!("the scenario has nothing at {last:?}"))?;
-            *slot = value;
-        }
-        _ => return Err(format!("the scenario has nothing at {last:?}")),
-    }
-    Ok(())
 }
 
 /// The base scenario's text: a built-in one by name, else the file `name` relative to `dir`.

@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::report::metrics::{run_inproc, RunMetrics};
 use crate::risk::baseline::PlannerKind;
@@ -21,7 +21,7 @@ use crate::scenario::Scenario;
 use crate::session::RunOptions;
 
 /// One run of a sweep.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct SweepRun {
     /// The planner variant.
     pub planner: PlannerKind,
@@ -184,6 +184,72 @@ pub struct SweepResult {
     pub all: Vec<SweepRun>,
 }
 
+/// One run of a sweep to do: a scenario (a grid point's, by index), a planner, a seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Job {
+    /// The grid point (index into the plan's scenarios); 0 without a grid.
+    pub point: usize,
+    /// The planner variant.
+    pub planner: PlannerKind,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// The jobs of `points` scenarios × `planners` × `runs` seeds from `first_seed`, in the
+/// sweep's order: point, then planner, then seed. A shard is a slice of this order
+/// ([`crate::study::shard`]), so the order is part of the output's definition.
+pub fn jobs(points: usize, planners: &[PlannerKind], first_seed: u64, runs: usize) -> Vec<Job> {
+    (0..points)
+        .flat_map(|point| {
+            planners.iter().flat_map(move |&planner| {
+                (0..runs as u64).map(move |i| Job {
+                    point,
+                    planner,
+                    seed: first_seed + i,
+                })
+            })
+        })
+        .collect()
+}
+
+/// Runs each job on its scenario (`scenarios[job.point]`), in parallel, `ticks` ticks per run
+/// (`None`: the scenario's). `progress` is called once per finished run, from any thread.
+/// The runs come back in the jobs' order.
+pub fn run_jobs(
+    scenarios: &[Scenario],
+    jobs: &[Job],
+    ticks: Option<u32>,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepRun> {
+    jobs.par_iter()
+        .map(|job| {
+            let s = &scenarios[job.point];
+            let mut opts = RunOptions::for_scenario(s);
+            opts.seed = job.seed;
+            opts.planner = job.planner;
+            if let Some(t) = ticks {
+                opts.ticks = t;
+            }
+            let result = run_inproc(s, &opts);
+            progress();
+            match result {
+                Ok(log) => SweepRun {
+                    planner: job.planner,
+                    seed: job.seed,
+                    metrics: Some(RunMetrics::of(&log, s)),
+                    error: None,
+                },
+                Err(e) => SweepRun {
+                    planner: job.planner,
+                    seed: job.seed,
+                    metrics: None,
+                    error: Some(e.to_string()),
+                },
+            }
+        })
+        .collect()
+}
+
 /// Runs `s` for `runs` seeds from `first_seed`, with each planner in `planners`, `ticks`
 /// ticks per run (`None`: the scenario's). `progress` is called once per finished run, from
 /// any thread.
@@ -195,37 +261,32 @@ pub fn sweep(
     ticks: Option<u32>,
     progress: &(dyn Fn() + Sync),
 ) -> SweepResult {
-    let jobs: Vec<(PlannerKind, u64)> = planners
-        .iter()
-        .flat_map(|&p| (0..runs as u64).map(move |i| (p, first_seed + i)))
-        .collect();
-    let all: Vec<SweepRun> = jobs
-        .par_iter()
-        .map(|&(planner, seed)| {
-            let mut opts = RunOptions::for_scenario(s);
-            opts.seed = seed;
-            opts.planner = planner;
-            if let Some(t) = ticks {
-                opts.ticks = t;
-            }
-            let result = run_inproc(s, &opts);
-            progress();
-            match result {
-                Ok(log) => SweepRun {
-                    planner,
-                    seed,
-                    metrics: Some(RunMetrics::of(&log, s)),
-                    error: None,
-                },
-                Err(e) => SweepRun {
-                    planner,
-                    seed,
-                    metrics: None,
-                    error: Some(e.to_string()),
-                },
-            }
-        })
-        .collect();
+    let all = run_jobs(
+        std::slice::from_ref(s),
+        &jobs(1, planners, first_seed, runs),
+        ticks,
+        progress,
+    );
+    summarize(
+        &s.name,
+        planners,
+        first_seed,
+        runs,
+        ticks.unwrap_or(s.ticks),
+        all,
+    )
+}
+
+/// The sweep's figures from its runs (`all`, every planner × seed, in any order within a
+/// planner): per variant the intervals, and the paired differences with risk-aware.
+pub fn summarize(
+    scenario: &str,
+    planners: &[PlannerKind],
+    first_seed: u64,
+    runs: usize,
+    ticks: u32,
+    all: Vec<SweepRun>,
+) -> SweepResult {
     let by_seed = |p: PlannerKind| -> BTreeMap<u64, &RunMetrics> {
         all.iter()
             .filter(|r| r.planner == p)
@@ -316,10 +377,10 @@ pub fn sweep(
         })
         .collect();
     SweepResult {
-        scenario: s.name.clone(),
+        scenario: scenario.to_string(),
         first_seed,
         runs,
-        ticks: ticks.unwrap_or(s.ticks),
+        ticks,
         variants,
         all,
     }
