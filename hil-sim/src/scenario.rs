@@ -194,6 +194,71 @@ impl Scenario {
         BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
     }
 
+    /// What is valid but suspicious about the start: robots closer than `min_separation` to
+    /// each other, a robot or target outside the workspace, a robot inside a sensing zone's disc
+    /// around its mean or inside a target's standoff. Each makes the first ticks Infeasible
+    /// (or a recovery), which a run would report without saying why; `host` prints them as
+    /// warnings before it runs. One line per finding, naming the fields.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        let at = |p: [f64; 2]| Vector2::from(p);
+        let sep = self.mission.min_separation;
+        for (i, a) in self.robots.iter().enumerate() {
+            for (j, b) in self.robots.iter().enumerate().skip(i + 1) {
+                let d = (at(a.position) - at(b.position)).norm();
+                if d < sep {
+                    w.push(format!(
+                        "robots[{i}] and robots[{j}] start {d:.2} m apart, closer than \
+                         min_separation {sep} m"
+                    ));
+                }
+            }
+        }
+        if let Some(ws) = &self.mission.workspace {
+            let outside = |p: [f64; 2]| (0..2).any(|k| p[k] < ws.min[k] || p[k] > ws.max[k]);
+            let starts = self.robots.iter().map(|r| ("robots", r.position));
+            let targets = self.targets.iter().map(|t| ("targets", t.position));
+            let mut index = [0usize; 2];
+            for (what, p) in starts.chain(targets) {
+                let k = usize::from(what == "targets");
+                let i = index[k];
+                index[k] += 1;
+                if outside(p) {
+                    w.push(format!(
+                        "{what}[{i}].position ({}, {}) is outside the workspace \
+                         ({}, {})..({}, {})",
+                        p[0], p[1], ws.min[0], ws.min[1], ws.max[0], ws.max[1]
+                    ));
+                }
+            }
+        }
+        for (i, r) in self.robots.iter().enumerate() {
+            for (k, z) in self.mission.sensing_zones.iter().enumerate() {
+                let d = (at(r.position) - at(z.mean)).norm();
+                if d < z.radius {
+                    w.push(format!(
+                        "robots[{i}] starts {d:.2} m from sensing_zones[{k}].mean, inside its \
+                         radius {} m",
+                        z.radius
+                    ));
+                }
+            }
+            if let Some(st) = self.mission.limits().standoff {
+                for (j, t) in self.targets.iter().enumerate() {
+                    let d = (at(r.position) - at(t.position)).norm();
+                    if d < st.distance {
+                        w.push(format!(
+                            "robots[{i}] starts {d:.2} m from targets[{j}], inside the standoff \
+                             limits.standoff {} m",
+                            st.distance
+                        ));
+                    }
+                }
+            }
+        }
+        w
+    }
+
     /// Checks the world's fields, then the planner's config (whose errors name the field).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         if self.ticks == 0 {
@@ -329,6 +394,43 @@ fn config_error(e: &ConfigError) -> ScenarioError {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn suspicious_starts_are_warned_about_and_the_builtins_have_none() {
+        for (name, _) in BUILTIN {
+            let s = Scenario::builtin(name).unwrap().unwrap();
+            assert_eq!(s.warnings(), Vec::<String>::new(), "{name}");
+        }
+        let mut s = Scenario::builtin("fig2").unwrap().unwrap();
+        while s.robots.len() < 4 {
+            s.robots.push(RobotFile {
+                position: [-40.0 - s.robots.len() as f64, -40.0],
+            });
+        }
+        s.robots[1].position = s.robots[0].position;
+        s.robots[2].position = s.mission.sensing_zones[0].mean;
+        s.mission.workspace = Some(crate::mission::WorkspaceFile {
+            min: [-100.0, -100.0],
+            max: [100.0, s.robots[3].position[1] - 1.0],
+        });
+        s.robots[0].position = s.targets[0].position;
+        s.robots[1].position = [s.targets[0].position[0] + 0.1, s.targets[0].position[1]];
+        let w = s.warnings().join("\n");
+        assert!(
+            w.contains("robots[2] starts 0.00 m from sensing_zones[0].mean"),
+            "{w}"
+        );
+        assert!(w.contains("robots[3].position"), "{w}");
+        assert!(w.contains("outside the workspace"), "{w}");
+        assert!(
+            w.contains("robots[0] and robots[1] start 0.10 m apart"),
+            "{w}"
+        );
+        assert!(
+            w.contains("robots[0] starts 0.00 m from targets[0], inside the standoff"),
+            "{w}"
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -64,6 +64,12 @@ enum Command {
         #[command(subcommand)]
         action: Option<ScenariosAction>,
     },
+    /// Print a completion script for SHELL (bash, zsh, fish, elvish, powershell), e.g.
+    /// `host completions bash > ~/.local/share/bash-completion/completions/host`.
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
 }
 
 /// Writes `text` and a newline to stdout. A closed stdout (`host solve … | head`) ends the
@@ -150,6 +156,12 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            let name = cmd.get_name().to_string();
+            clap_complete::generate(shell, &mut cmd, name, &mut std::io::stdout());
+            ExitCode::SUCCESS
+        }
         Command::Sil(args) => finish(sil::main(&args)),
         Command::Hil(args) => finish(hil::main(&args)),
         Command::Experiment(args) => finish_table(experiment_cmd::main(&args)),

@@ -134,14 +134,21 @@ pub enum SilError {
 }
 
 /// Loads a scenario by file name or built-in name; errors name the file, the field, the reason.
+///
+/// A valid scenario with a suspicious start ([`Scenario::warnings`]) runs, after a warning per
+/// finding on stderr.
 pub fn load_scenario(arg: &str) -> Result<Scenario, String> {
-    load_named(
+    let s = load_named(
         arg,
         "scenario",
         Scenario::from_toml,
         Scenario::builtin,
         BUILTIN,
-    )
+    )?;
+    for w in s.warnings() {
+        eprintln!("warning: {arg}: {w}");
+    }
+    Ok(s)
 }
 
 /// Loads `arg` as a file if one exists, else as a built-in by name (`what`: "scenario",

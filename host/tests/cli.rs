@@ -375,3 +375,46 @@ fn four_shards_merged_equal_the_unsharded_sweep_byte_for_byte() {
         .unwrap()
         .contains("missing shards: "));
 }
+
+/// A valid scenario with a suspicious start runs, after a warning that names the fields.
+#[test]
+fn a_suspicious_scenario_runs_with_a_warning_naming_the_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = include_str!("../../scenarios/fig3.toml")
+        .replace("position = [-0.5, -4.0]", "position = [-1.5, -4.0]");
+    let file = dir.path().join("crowded.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = host(
+        &[
+            "sil",
+            "--link",
+            "inproc",
+            "--ticks",
+            "3",
+            "--scenario",
+            file.to_str().unwrap(),
+        ],
+        Some(&dir.path().join("out")),
+    );
+    ok(&out);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("warning: ") && err.contains("robots[0] and robots[1] start 0.00 m apart"),
+        "{err}"
+    );
+}
+
+/// `host completions SHELL` prints a completion script that knows the subcommands and flags.
+#[test]
+fn completions_are_printed_for_each_shell() {
+    for shell in ["bash", "zsh", "fish"] {
+        let out = host(&["completions", shell], None);
+        ok(&out);
+        let text = String::from_utf8(out.stdout).unwrap();
+        for word in ["sil", "sweep", "realtime", "scenario"] {
+            assert!(text.contains(word), "{shell}: {word} missing");
+        }
+    }
+    let out = host(&["completions", "tcsh"], None);
+    assert_eq!(out.status.code(), Some(2));
+}
