@@ -363,22 +363,26 @@ pub fn table(s: &Summary, out: &Path) -> String {
     motion_lines(&mut t, &s.motion);
     let _ = writeln!(
         t,
+        "per robot: least clearance over the run (m; negative: it was inside), and ticks"
+    );
+    let _ = writeln!(
+        t,
         "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
-        "robot",
+        "",
         "sensing disc",
-        "sensing mean",
-        "jam disc",
-        "jammer mean",
+        "sensing μ",
+        "jamming disc",
+        "jammer μ",
         "attacked",
         "jammed",
-        "failsafe"
+        "stopped"
     );
     let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
     for r in &s.robots {
         let _ = writeln!(
             t,
             "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
-            r.robot,
+            format!("robot {}", r.robot),
             f(min(&r.min_clearance_sensing_disc_m)),
             f(min(&r.min_clearance_sensing_mean_m)),
             f(min(&r.min_clearance_comm_disc_m)),
@@ -390,7 +394,9 @@ pub fn table(s: &Summary, out: &Path) -> String {
     }
     let _ = writeln!(
         t,
-        "(clearances: minimum over the run and over the zones, m)"
+        "  (disc: the zone's true disc, the jammer's radius δ₂·c* at each tick; μ: distance to the \
+         zone's mean as the planner knows it, \"-\" without such a zone; stopped: ticks the \
+         failsafe stopped the robot)"
     );
     let status: Vec<String> = s
         .solver
@@ -398,9 +404,17 @@ pub fn table(s: &Summary, out: &Path) -> String {
         .iter()
         .map(|(k, v)| format!("{k} {v}"))
         .collect();
+    // The planner's tick cost is what its clock counts: µs on the host, SysTick counts under
+    // QEMU (40 emulated instructions each), CPU cycles on a board.
+    let cost_unit = match s.link.as_str() {
+        "qemu" => "SysTick counts",
+        "serial" => "cycles",
+        _ => "µs",
+    };
     let _ = writeln!(
         t,
-        "solver: {} · iterations p50 {} p99 {} · tick cost p50 {} p99 {} · round trip p50 {} p99 {} µs",
+        "solver: {} ticks · iterations p50 {} p99 {} · planner's tick p50 {} p99 {} {cost_unit} · \
+         round trip p50 {} p99 {} µs",
         status.join(", "),
         s.solver.iterations_p50,
         s.solver.iterations_p99,
@@ -416,10 +430,14 @@ pub fn table(s: &Summary, out: &Path) -> String {
         );
     }
     let l = &s.link_counters;
-    let _ = writeln!(
+    // Every frame but a ConfigBegin and the Config chunks before the last is answered, so on a
+    // clean link the frames received are the frames sent less those.
+    let _ =
+        writeln!(
         t,
-        "link: sent {} received {} · CRC errors {} · decode errors {} · timeouts {} · stale replies {}",
-        l.frames_sent, l.frames_received, l.crc_errors, l.decode_errors, l.timeouts, l.stale_replies
+        "link frames: {} sent, {} received valid · rejected by the host's decoder: {} (of which \
+         CRC {}) · ticks without an answer {} · answers to an older tick, dropped {}",
+        l.frames_sent, l.frames_received, l.decode_errors, l.crc_errors, l.timeouts, l.stale_replies
     );
     if s.faults.dropped + s.faults.corrupted + s.faults.duplicated + s.faults.delayed > 0 {
         let _ = writeln!(
