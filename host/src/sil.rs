@@ -21,9 +21,11 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 /// Which link to the planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LinkArg {
-    /// The planner in its own process (`host planner`) on a pseudo-terminal pair.
+    // Plain comments, not doc comments: documented values would switch `--help` to clap's long
+    // layout, unlike `host hil --help`; the `--link` flag's help lists them instead.
+    // The planner in its own process (`host planner`) on a pseudo-terminal pair.
     Pty,
-    /// The planner in this process; every frame still goes through the protocol.
+    // The planner in this process; every frame still goes through the protocol.
     Inproc,
 }
 
@@ -101,7 +103,8 @@ pub struct SilArgs {
     /// Scenario, output folder, seed, ticks.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Link to the planner.
+    /// Link to the planner: `pty`, in its own process (`host planner`) on a pseudo-terminal
+    /// pair; `inproc`, in this process, every frame still through the protocol.
     #[arg(long, value_enum, default_value_t = LinkArg::Pty, conflicts_with = "port")]
     pub link: LinkArg,
     /// Talk to a planner already running on this serial device (a board) instead.

@@ -418,3 +418,18 @@ fn completions_are_printed_for_each_shell() {
     let out = host(&["completions", "tcsh"], None);
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// `sil --help` and `hil --help` share one layout: each flag's help on its own line.
+#[test]
+fn sil_and_hil_help_share_one_layout() {
+    for cmd in ["sil", "hil"] {
+        let out = host(&[cmd, "--help"], None);
+        ok(&out);
+        let text = String::from_utf8(out.stdout).unwrap();
+        let line = text
+            .lines()
+            .find(|l| l.contains("--scenario <SCENARIO>"))
+            .unwrap_or_else(|| panic!("{cmd}: no --scenario in\n{text}"));
+        assert!(line.contains("A scenario file"), "{cmd}: {line}");
+    }
+}
