@@ -10,6 +10,7 @@ use clap::{ArgGroup, Args};
 use hil_sim::link::serial::{PtyLink, SerialLink};
 use hil_sim::link::Link;
 use hil_sim::report::output::Summary;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qemu_link::{build_firmware, QemuLink};
 
 use crate::sil::{execute, run_err, ScenarioArgs, SilError};
@@ -47,7 +48,41 @@ fn firmware_elf(elf: Option<&Path>) -> Result<PathBuf, SilError> {
             "--elf {}: no such file",
             p.display()
         ))),
-        None => build_firmware().map_err(|e| SilError::Run(format!("firmware image: {e}"))),
+        None => {
+            // A prebuilt image named by the environment needs no build and no source tree.
+            if std::env::var_os(qemu_link::FIRMWARE_ELF_VAR).is_none() {
+                let dir = qemu_link::firmware_dir();
+                if !dir.join("Cargo.toml").is_file() {
+                    return Err(SilError::Run(format!(
+                        "firmware image: no firmware source at {} (this binary was built from \
+                         another tree); pass --elf FILE, or set {}=FILE",
+                        dir.display(),
+                        qemu_link::FIRMWARE_ELF_VAR
+                    )));
+                }
+            }
+            let spinner = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+            spinner.set_style(
+                ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+                    .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+            );
+            spinner.set_message(
+                "building the firmware image (cargo build --release in firmware/mcu; the first \
+                 build takes a minute or two, later ones a second)",
+            );
+            spinner.enable_steady_tick(Duration::from_millis(200));
+            let started = std::time::Instant::now();
+            let built = build_firmware();
+            spinner.finish_and_clear();
+            let elf = built.map_err(|e| SilError::Run(format!("firmware image: {e}")))?;
+            let elf = elf.canonicalize().unwrap_or(elf);
+            eprintln!(
+                "firmware image: {} (checked or built in {:.1} s)",
+                elf.display(),
+                started.elapsed().as_secs_f64()
+            );
+            Ok(elf)
+        }
     }
 }
 
