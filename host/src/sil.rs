@@ -401,6 +401,19 @@ pub fn table(s: &Summary, out: &Path) -> String {
          zone's mean as the planner knows it, \"-\" without such a zone; stopped: ticks the \
          failsafe stopped the robot)"
     );
+    let rr = &s.run_risk;
+    let _ = writeln!(
+        t,
+        "run-level risk: robot-ticks attacked {:.2} %, jammed {:.2} % · ticks with a robot jammed \
+         {:.2} % · P(jammed again next tick) {} · longest jammed spell {} ticks ({} over {})",
+        100.0 * rr.attacked_share,
+        100.0 * rr.jammed_share,
+        100.0 * rr.ticks_any_jammed_share,
+        rr.jammed_again.map_or("-".into(), |p| format!("{p:.3}")),
+        rr.longest_jammed_spell,
+        rr.long_jammed_spells,
+        hil_sim::report::run_risk::LONG_SPELL
+    );
     let status: Vec<String> = s
         .solver
         .status

@@ -7,6 +7,8 @@ use std::collections::BTreeMap;
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
+use crate::report::run_risk::RunRisk;
+
 use crate::link::inproc::InProcLink;
 use crate::report::count_u32;
 use crate::report::output::Summary;
@@ -76,6 +78,8 @@ pub struct RunMetrics {
     pub share_below_half_standoff: Option<f64>,
     /// Ticks per solver answer (`solved`, `iteration_limit`, …).
     pub status: BTreeMap<String, u32>,
+    /// Run-level risk ([`crate::report::run_risk`]).
+    pub run_risk: RunRisk,
 }
 
 impl RunMetrics {
@@ -179,6 +183,7 @@ impl RunMetrics {
             share_beyond_standoff: motion.share_beyond_standoff,
             share_below_half_standoff: motion.share_below_half_standoff,
             status: summary.solver.status,
+            run_risk: summary.run_risk,
         }
     }
 

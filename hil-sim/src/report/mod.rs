@@ -3,12 +3,14 @@
 //! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv;
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
-//! - [`plot`]: the PNGs.
+//! - [`plot`]: the PNGs;
+//! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
 pub mod metrics;
 pub mod motion;
 pub mod output;
 pub mod plot;
+pub mod run_risk;
 
 /// A count (ticks, robots, panels) as the `u32` the reports carry, saturating at `u32::MAX`
 /// (about 13.6 years of 0.1 s ticks: never reached).

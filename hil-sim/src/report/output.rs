@@ -12,6 +12,7 @@ use serde::Serialize;
 use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
 use crate::report::motion::{MotionLimits, MotionSummary};
+use crate::report::run_risk::{RunRisk, RunRiskCounter};
 use crate::report::{count_u32, plot};
 use crate::scenario::Scenario;
 use crate::session::pace::PacingSummary;
@@ -82,6 +83,9 @@ pub struct Summary {
     pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
     pub events: BTreeMap<String, u32>,
+    /// Run-level risk: attacked and jammed shares, the chance of being jammed again on the next
+    /// tick, the longest jammed spell ([`crate::report::run_risk`]).
+    pub run_risk: RunRisk,
 }
 
 /// One robot's figures.
@@ -499,6 +503,7 @@ impl Summary {
                 }
             },
             events,
+            run_risk: RunRiskCounter::of(&log.ticks),
         }
     }
 

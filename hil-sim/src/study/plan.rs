@@ -324,6 +324,9 @@ pub fn write_runs_csv<'a>(
         "share_at_accel_limit",
         "share_beyond_standoff",
         "share_below_half_standoff",
+        "jammed_robot_share",
+        "jammed_again",
+        "longest_jammed_spell",
         "error",
     ]);
     w.write_record(&head)?;
@@ -357,6 +360,9 @@ pub fn write_runs_csv<'a>(
             num(&|m| opt(m.share_at_accel_limit)),
             num(&|m| opt(m.share_beyond_standoff)),
             num(&|m| opt(m.share_below_half_standoff)),
+            num(&|m| format!("{:.6}", m.run_risk.jammed_share)),
+            num(&|m| opt(m.run_risk.jammed_again)),
+            num(&|m| m.run_risk.longest_jammed_spell.to_string()),
             r.error.clone().unwrap_or_default(),
         ]);
         w.write_record(&record)?;

@@ -146,6 +146,16 @@ pub struct VariantSummary {
     /// Motion: the largest share, over the runs, of robot-ticks closer than d_s/2 to a true
     /// target (`None` without a standoff).
     pub share_below_half_standoff_most: Option<f64>,
+    /// Run-level risk: a run's share of robot-ticks jammed.
+    pub jammed_robot_share: Interval,
+    /// Run-level risk: P(jammed at the next tick | jammed now), pooled over every run's robots
+    /// and consecutive ticks (`None` if no robot was ever jammed).
+    pub jammed_again_pooled: Option<f64>,
+    /// Run-level risk: the longest jammed spell over every run (ticks).
+    pub longest_jammed_spell_max: u32,
+    /// Run-level risk: runs with a jammed spell longer than
+    /// [`crate::report::run_risk::LONG_SPELL`] ticks.
+    pub runs_with_long_jammed_spell: usize,
     /// Solver answers summed over every run and tick.
     pub status: BTreeMap<String, u64>,
     /// Paired with risk-aware, seed by seed: this variant's mean trace minus risk-aware's
@@ -364,6 +374,25 @@ pub fn summarize(
                     .map(|v| Interval::of(&v)),
                 share_below_half_standoff_most: col_some(&|m| m.share_below_half_standoff)
                     .map(|v| fold(v, f64::NAN, f64::max)),
+                jammed_robot_share: Interval::of(&col(&|m| m.run_risk.jammed_share)),
+                jammed_again_pooled: {
+                    let (again, pairs) = ms.iter().fold((0u64, 0u64), |(a, p), m| {
+                        (
+                            a + m.run_risk.jammed_next_too,
+                            p + m.run_risk.jammed_with_next,
+                        )
+                    });
+                    (pairs > 0).then(|| again as f64 / pairs as f64)
+                },
+                longest_jammed_spell_max: ms
+                    .iter()
+                    .map(|m| m.run_risk.longest_jammed_spell)
+                    .max()
+                    .unwrap_or(0),
+                runs_with_long_jammed_spell: ms
+                    .iter()
+                    .filter(|m| m.run_risk.long_jammed_spells > 0)
+                    .count(),
                 status,
                 mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
                 rmse_m_minus_risk_aware: paired(&|m| m.rmse_m),
@@ -440,6 +469,23 @@ impl SweepResult {
                 worst(v.accel_within_limit_least),
                 opt(&v.share_beyond_standoff, 4),
                 worst(v.share_below_half_standoff_most),
+            );
+        }
+        t += &format!(
+            "\nRun-level risk (the world's truth; per-tick bounds hold tick by tick, these are over the run): share of robot-ticks jammed, mean ± 95 % CI over the runs; P(jammed at the next tick | jammed now), pooled over the runs; the longest jammed spell over the runs; runs with a spell over {} ticks:\n\n\
+              | planner | jammed robot-ticks | P(jammed again) | longest jammed spell (ticks) | runs with a spell > {} |\n|---|---|---|---|---|\n",
+            crate::report::run_risk::LONG_SPELL,
+            crate::report::run_risk::LONG_SPELL
+        );
+        for v in &self.variants {
+            t += &format!(
+                "| {} | {} | {} | {} | {} |\n",
+                v.planner,
+                ci(&v.jammed_robot_share, 4),
+                v.jammed_again_pooled
+                    .map_or("-".into(), |p| format!("{p:.3}")),
+                v.longest_jammed_spell_max,
+                v.runs_with_long_jammed_spell
             );
         }
         let paired: Vec<&VariantSummary> = self
