@@ -64,6 +64,7 @@ pub mod frame;
 pub mod message;
 pub mod transport;
 pub mod units;
+pub mod wire_len;
 
 pub use config::{ChunkError, ConfigAssembler, ConfigSplitter, CONFIG_MAX_CHUNKS, CONFIG_MAX_LEN};
 pub use decoder::{Decoder, DecoderStats, FeedResult};

@@ -274,10 +274,13 @@ pub struct Config {
     /// Number of robots in the team (≤ [`MAX_ROBOTS`]).
     pub n_robots: u8,
     /// Targets' initial estimates.
+    #[serde(with = "crate::wire_len")]
     pub targets: Vec<TargetPrior, MAX_TARGETS>,
     /// Sensing danger zones (eq. 10–11).
+    #[serde(with = "crate::wire_len")]
     pub sensing_zones: Vec<SensingZone, MAX_SENSING_ZONES>,
     /// Communication danger zones (eq. 12–13).
+    #[serde(with = "crate::wire_len")]
     pub comm_zones: Vec<CommZone, MAX_COMM_ZONES>,
     /// Inter-robot communication range, m.
     pub comm_range_m: f32,
@@ -421,6 +424,7 @@ pub struct ConfigChunk {
     /// Position of this chunk, 0-based.
     pub index: u8,
     /// `CONFIG_CHUNK_LEN` bytes, or the remainder for the last chunk.
+    #[serde(with = "crate::wire_len")]
     pub data: Vec<u8, CONFIG_CHUNK_LEN>,
 }
 
@@ -706,6 +710,7 @@ pub struct Telemetry {
     /// Objective value (eq. 14a).
     pub objective: f32,
     /// Trace of each target's predicted covariance, in target order.
+    #[serde(with = "crate::wire_len")]
     pub trace: Vec<f32, MAX_TARGETS>,
     /// The tick's cost: CPU cycles on the MCU, µs on the host.
     pub cost: u32,
@@ -715,6 +720,7 @@ pub struct Telemetry {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, MaxSize)]
 pub struct TickOutput {
     /// One command per robot, in robot order.
+    #[serde(with = "crate::wire_len")]
     pub commands: Vec<Command, MAX_ROBOTS>,
     /// How the tick went.
     pub telemetry: Telemetry,

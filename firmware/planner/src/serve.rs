@@ -11,6 +11,7 @@
 //! | Hello | HelloAck with the capacities, or Nack{UnsupportedVersion} |
 //! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`] and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
 //! | TickInput | TickOutput (commands + telemetry), or Nack{NotConfigured, StaleSequence, InvalidInput} |
+//! | Heartbeat | Heartbeat (a liveness probe; configured or not) |
 //! | anything else | Nack{UnexpectedMessage} |
 //!
 //! A frame the decoder rejects (bad CRC, truncated, …) is never answered: it is counted by the
@@ -136,7 +137,8 @@ impl<F: Kernel> Server<F> {
             })),
             Message::ConfigBegin(_) | Message::ConfigChunk(_) => self.config_part(msg),
             Message::TickInput(t) => Some(self.tick(header.seq, t, clock)),
-            Message::Heartbeat => None,
+            // A liveness probe: answered in kind, with the probe's seq (SPEC §5.7).
+            Message::Heartbeat => Some(Message::Heartbeat),
             _ => Some(nack(
                 NackCode::UnexpectedMessage,
                 "only Hello, Config, TickInput and Heartbeat",
