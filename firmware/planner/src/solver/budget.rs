@@ -31,7 +31,7 @@
 //! the margin.
 #![allow(
     clippy::cast_possible_truncation,
-    reason = "counts below the capacities (at most 2 330 a pass, 33 variables) fit u32; a budget \
+    reason = "counts below the capacities (at most 1 466 a pass, 33 variables) fit u32; a budget \
               in f32 saturates on purpose (`as`)"
 )]
 
@@ -71,7 +71,7 @@ const FULL_VALUE_PASS: u32 =
 /// The units of one value pass over `p`, which has `m` constraints: its constraints, its
 /// robot–target trace terms, its box terms, and one for the pass itself.
 pub fn value_pass<F: Real>(p: &Problem<F>, m: usize) -> u32 {
-    // All are below the capacities (≤ 2 168 + 128 + 33), so the sum cannot overflow.
+    // All are below the capacities (≤ 1 304 + 128 + 33), so the sum cannot overflow.
     (m + p.n_robots * p.targets.len() + p.n_vars() + 1) as u32
 }
 
@@ -94,8 +94,9 @@ impl WorkBudget {
     pub const UNLIMITED: WorkBudget = WorkBudget { units: u32::MAX };
 
     /// The smallest budget [`WorkBudget::for_tick`] gives, so that every tick gets at least
-    /// one Newton step at full capacity (2 168 constraints, 16 × 8 trace terms, 33 variables
-    /// with phase 1's slack: 2 330 units a value pass): the start's forced value passes (four
+    /// one Newton step at full capacity (`MAX_CONSTRAINTS` = 1 304 constraints, 16 × 8 trace
+    /// terms, 33 variables with phase 1's slack: 1 466 units a value pass; 21 187 units in
+    /// all): the start's forced value passes (four
     /// blends, the check of phase 1's point), the reserve for the answer (one), a loop's start
     /// (φ_μ and the central multipliers: two), one iteration (a derivative pass, three
     /// factorisations, two trial points).
@@ -199,5 +200,48 @@ impl Costs {
             derivatives: DERIVATIVE_WEIGHT * value,
             factorisation: factorisation(p.n_vars() + 1),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tick_budget_is_half_the_period_at_the_rate_and_never_below_the_floor() {
+        // 0.1 s × ½ × 168·10⁶ / 160.
+        let b = WorkBudget::for_tick(0.1, REFERENCE_INSTRUCTIONS_PER_S);
+        assert_eq!(b.units, 52_500);
+        assert_eq!(WorkBudget::MIN_UNITS, 21_187);
+        // A slow board, a tiny or a non-finite period: the floor.
+        assert_eq!(WorkBudget::for_tick(0.1, 1).units, WorkBudget::MIN_UNITS);
+        assert_eq!(
+            WorkBudget::for_tick(f32::NAN, u32::MAX).units,
+            WorkBudget::MIN_UNITS
+        );
+        // The longest tick on the fastest rate saturates, without wrapping.
+        assert!(WorkBudget::for_tick(1.0, u32::MAX).units > 13_000_000);
+    }
+
+    #[test]
+    fn the_meter_refuses_what_does_not_fit_and_reserves_the_answer() {
+        let mut m = Meter::new(WorkBudget { units: 100 }, 30);
+        assert!(m.try_charge(60));
+        assert!(!m.try_charge(11), "60 + 11 > 100 − 30");
+        assert!(m.exhausted);
+        assert_eq!(m.used(), 60);
+        assert!(m.try_charge(10));
+        m.charge(30);
+        assert_eq!(m.used(), 100);
+        let mut unlimited = Meter::new(WorkBudget::UNLIMITED, 30);
+        assert!(unlimited.try_charge(u32::MAX - 30));
+        assert!(!unlimited.try_charge(1));
+    }
+
+    #[test]
+    fn a_factorisation_costs_its_multiply_adds() {
+        // 33³/6 = 5 989.5 multiply-adds at 32 a unit: 188 units, plus 33.
+        assert_eq!(factorisation(33), 221);
+        assert_eq!(factorisation(0), 0);
     }
 }
