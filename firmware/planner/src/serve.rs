@@ -11,6 +11,7 @@
 //! | Hello | HelloAck with the capacities, or Nack{UnsupportedVersion} |
 //! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`] and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
 //! | TickInput | TickOutput (commands + telemetry), or Nack{NotConfigured, StaleSequence, InvalidInput} |
+//! | Heartbeat | Heartbeat (a liveness probe; configured or not) |
 //! | anything else | Nack{UnexpectedMessage} |
 //!
 //! A frame the decoder rejects (bad CRC, truncated, …) is never answered: it is counted by the
@@ -113,6 +114,12 @@ impl<F: Kernel> Server<F> {
         self.stats
     }
 
+    /// Sets the board's instruction rate, from which each tick's work budget follows
+    /// ([`Planner::set_instruction_rate`]).
+    pub fn set_instruction_rate(&mut self, instructions_per_s: u32) {
+        self.planner.set_instruction_rate(instructions_per_s);
+    }
+
     /// The planner, once a Config has been applied.
     pub fn planner(&self) -> Option<&Planner<F>> {
         self.configured.then_some(&self.planner)
@@ -136,7 +143,8 @@ impl<F: Kernel> Server<F> {
             })),
             Message::ConfigBegin(_) | Message::ConfigChunk(_) => self.config_part(msg),
             Message::TickInput(t) => Some(self.tick(header.seq, t, clock)),
-            Message::Heartbeat => None,
+            // A liveness probe: answered in kind, with the probe's seq (SPEC §5.7).
+            Message::Heartbeat => Some(Message::Heartbeat),
             _ => Some(nack(
                 NackCode::UnexpectedMessage,
                 "only Hello, Config, TickInput and Heartbeat",
@@ -214,6 +222,9 @@ impl<F: Kernel> Server<F> {
                     TickStatus::Planned(Status::IterationLimit) => protocol::Status::IterationLimit,
                     TickStatus::Planned(Status::Infeasible) => protocol::Status::Infeasible,
                     TickStatus::Planned(Status::Stalled) => protocol::Status::Stalled,
+                    TickStatus::Planned(Status::BudgetExhausted) => {
+                        protocol::Status::BudgetExhausted
+                    }
                     // A non-finite residual (best iterate) or a non-finite problem (stop).
                     TickStatus::Planned(Status::NumericalFault) | TickStatus::SolverFault => {
                         protocol::Status::NumericalFault

@@ -94,7 +94,7 @@ fn tick_schema() -> Value {
             "tick": {"type": "integer"},
             "t": {"type": "number", "description": "simulated time (s)"},
             "status": {"type": "string", "description": "solved, iteration_limit, infeasible, stalled, numerical_fault, nack, no_reply"},
-            "status_code": {"type": "integer", "description": "the planned statuses in wire order (0 solved, 1 iteration_limit, 2 infeasible, 3 stalled, 4 numerical_fault, …), then nack, then no_reply"},
+            "status_code": {"type": "integer", "description": "the planned statuses in wire order (0 solved, 1 iteration_limit, 2 infeasible, 3 stalled, 4 numerical_fault, 5 budget_exhausted, …), then nack, then no_reply"},
             "iterations": {"type": "integer"},
             "cost": {"type": "integer", "description": "the planner's tick cost from telemetry (µs on the host, cycles on an MCU)"},
             "round_trip_us": {"type": "integer"},

@@ -5,7 +5,9 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Vector2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+use crate::report::run_risk::RunRisk;
 
 use crate::link::inproc::InProcLink;
 use crate::report::count_u32;
@@ -14,7 +16,7 @@ use crate::scenario::Scenario;
 use crate::session::{run, Answer, RunError, RunLog, RunOptions};
 
 /// One run's comparison figures.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RunMetrics {
     /// Ticks run.
     pub ticks: u32,
@@ -76,6 +78,8 @@ pub struct RunMetrics {
     pub share_below_half_standoff: Option<f64>,
     /// Ticks per solver answer (`solved`, `iteration_limit`, …).
     pub status: BTreeMap<String, u32>,
+    /// Run-level risk ([`crate::report::run_risk`]).
+    pub run_risk: RunRisk,
 }
 
 impl RunMetrics {
@@ -179,6 +183,7 @@ impl RunMetrics {
             share_beyond_standoff: motion.share_beyond_standoff,
             share_below_half_standoff: motion.share_below_half_standoff,
             status: summary.solver.status,
+            run_risk: summary.run_risk,
         }
     }
 

@@ -7,12 +7,14 @@
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the PNGs;
 //! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
+//! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
 pub mod foxglove;
 pub mod metrics;
 pub mod motion;
 pub mod output;
 pub mod plot;
+pub mod run_risk;
 pub mod stats;
 pub mod stream;
 

@@ -14,8 +14,10 @@ use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
 use crate::report::count_u32;
 use crate::report::motion::{MotionAcc, MotionLimits, MotionSummary};
+use crate::report::run_risk::{RunRisk, RunRiskCounter};
 use crate::report::stats::{LastHalfMean, Mean, Quantiles};
 use crate::scenario::Scenario;
+use crate::session::pace::PacingSummary;
 use crate::session::{Answer, Event, RunLog, RunStart, TickRecord};
 
 /// `summary.json`.
@@ -79,10 +81,16 @@ pub struct Summary {
     /// Times the session was set up again (Hello and the Config) after the planner refused
     /// `RESYNC_AFTER` ticks in a row.
     pub session_resyncs: u32,
+    /// A paced run's rate (`--realtime`): deadline misses, start lateness, period jitter;
+    /// `null` unpaced.
+    pub pacing: Option<PacingSummary>,
     /// Faults injected on the link (`--faults`), both directions together and per direction.
     pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
     pub events: BTreeMap<String, u32>,
+    /// Run-level risk: attacked and jammed shares, the chance of being jammed again on the next
+    /// tick, the longest jammed spell ([`crate::report::run_risk`]).
+    pub run_risk: RunRisk,
 }
 
 /// One robot's figures.
@@ -405,6 +413,7 @@ pub struct SummaryAcc {
     rtt: Quantiles,
     instructions: Quantiles,
     events: BTreeMap<String, u32>,
+    run_risk: RunRiskCounter,
 }
 
 impl SummaryAcc {
@@ -500,6 +509,7 @@ impl SummaryAcc {
             rtt: Quantiles::new(),
             instructions: Quantiles::new(),
             events: BTreeMap::new(),
+            run_risk: RunRiskCounter::default(),
         }
     }
 
@@ -516,6 +526,7 @@ impl SummaryAcc {
             .fold(self.max_trace, f64::max);
         self.tracking.push(t);
         self.motion.push(t);
+        self.run_risk.push(t);
         let planned = matches!(t.answer, Answer::Planned(_));
         for (acc, r) in self.robots.iter_mut().zip(&t.robots) {
             let x = r.position;
@@ -653,6 +664,7 @@ impl SummaryAcc {
             },
             planner_restarts: end.planner_restarts,
             session_resyncs: end.session_resyncs,
+            pacing: end.pacing,
             faults: {
                 let f = end.link_stats.faults;
                 let t = f.total();
@@ -666,6 +678,7 @@ impl SummaryAcc {
                 }
             },
             events: self.events.clone(),
+            run_risk: self.run_risk.summary(),
         }
     }
 }

@@ -103,12 +103,13 @@ pub enum Answer {
 
 impl Answer {
     /// Every answer that carried a command (a TickOutput), in wire-status order.
-    pub const PLANNED: [Answer; 5] = [
+    pub const PLANNED: [Answer; 6] = [
         Answer::Planned(Status::Solved),
         Answer::Planned(Status::IterationLimit),
         Answer::Planned(Status::Infeasible),
         Answer::Planned(Status::Stalled),
         Answer::Planned(Status::NumericalFault),
+        Answer::Planned(Status::BudgetExhausted),
     ];
 
     /// The name in `ticks.csv` and `summary.json`.
@@ -119,6 +120,7 @@ impl Answer {
             Answer::Planned(Status::Infeasible) => "infeasible",
             Answer::Planned(Status::Stalled) => "stalled",
             Answer::Planned(Status::NumericalFault) => "numerical_fault",
+            Answer::Planned(Status::BudgetExhausted) => "budget_exhausted",
             Answer::Refused(_) => "nack",
             Answer::NoReply => "no_reply",
         }
@@ -262,10 +264,41 @@ pub struct RunLog {
     pub planner_restarts: u32,
     /// Times the session was set up again after the planner refused ticks in a row.
     pub session_resyncs: u32,
+    /// How a paced run kept its rate ([`super::pace`]); `None` unpaced.
+    pub pacing: Option<super::pace::PacingSummary>,
     /// Wall time of the tick loop (s), session set-up excluded.
     pub wall_s: f64,
     /// Ticks run (`ticks.len()` when the log keeps them).
     pub ticks_run: u32,
     /// The run stopped early on a stop request (Ctrl-C), at a tick boundary.
     pub interrupted: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every wire status is a planned answer with a name of its own, so `summary.json` counts
+    /// each (a BudgetExhausted tick as `budget_exhausted`, next to `iteration_limit`).
+    #[test]
+    fn every_wire_status_is_counted_under_its_own_name() {
+        let names: Vec<&str> = Answer::PLANNED.iter().map(Answer::as_str).collect();
+        assert_eq!(
+            names,
+            [
+                "solved",
+                "iteration_limit",
+                "infeasible",
+                "stalled",
+                "numerical_fault",
+                "budget_exhausted"
+            ]
+        );
+        for (code, a) in Answer::PLANNED.iter().enumerate() {
+            let Answer::Planned(s) = a else {
+                panic!("{a:?}")
+            };
+            assert_eq!(*s as usize, code, "{a:?} in wire-status order");
+        }
+    }
 }
