@@ -161,8 +161,9 @@ use workspace::Workspace;
 /// every tick.
 ///
 /// At full capacity: two packed symmetric 33 × 33 matrices (Newton matrix and its factor),
-/// twelve vectors of 2M + 1 = 33 scalars and one multiplier per constraint: 2·561 + 12·33 +
-/// 2 168 = 3 686 scalars (14.4 KiB in f32).
+/// twelve vectors of 2M + 1 = 33 scalars and one multiplier per constraint
+/// ([`crate::capacity::MAX_CONSTRAINTS`] = 1 304): 2·561 + 12·33 + 1 304 = 2 822 scalars
+/// (11.0 KiB in f32).
 #[derive(Clone)]
 #[repr(C)]
 pub struct Solver<F: Real> {
