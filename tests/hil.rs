@@ -90,7 +90,11 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
         tolerance: Some(1e-6),
         ..RunOptions::for_scenario(&s)
     };
-    let mut link = SerialLink::qemu(QemuLink::boot(&elf).expect("boot QEMU"));
+    // A fresh team key, its record loaded into the image's key address.
+    let key = hil_sim::link::keys::random_key().unwrap();
+    let record = protocol::auth::key_record(&key);
+    let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
+    let mut link = SerialLink::qemu(qemu, &key);
     let started = Instant::now();
     let log = run(&s, &mut link, &opts, &mut |_| {})
         .unwrap_or_else(|e| panic!("{e}; console: {:#?}", link.qemu_link().console()));
@@ -212,6 +216,9 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     let link = &summary["link_counters"];
     assert_eq!(link["crc_errors"], 0);
     assert_eq!(link["decode_errors"], 0);
+    // A fresh key for the run, loaded into the image's key record: authenticated.
+    assert_eq!(link["link_auth"], "hmac-sha256-64");
+    assert_eq!(link["auth_failed"], 0);
     assert_eq!(link["timeouts"], 0);
     let p50 = summary["instructions_p50"]
         .as_u64()

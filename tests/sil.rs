@@ -88,6 +88,10 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
     assert_eq!(link["timeouts"], 0);
     assert_eq!(link["crc_errors"], 0, "a clean link has no CRC errors");
     assert_eq!(link["decode_errors"], 0);
+    // The default run is authenticated: a fresh key for the run, handed to `host planner`.
+    assert_eq!(link["link_auth"], "hmac-sha256-64");
+    assert_eq!(link["auth_failed"], 0);
+    assert_eq!(link["replayed"], 0);
     // Hello, ConfigBegin, the chunks and one TickInput per tick; one answer each (chunks but
     // the last are not answered).
     let sent = link["frames_sent"].as_u64().unwrap();
@@ -187,7 +191,8 @@ fn run_killing_the_planner_at(
     max_planner_restarts: u32,
 ) -> Result<RunLog, RunError> {
     let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
-    let mut link = PtyLink::spawn(&host(), &["planner".to_string()]).unwrap();
+    let key = hil_sim::link::keys::random_key().unwrap();
+    let mut link = PtyLink::spawn(&host(), &["planner".to_string()], &key).unwrap();
     let planner = link.child_id().expect("a spawned planner");
     let opts = RunOptions {
         ticks,

@@ -275,7 +275,12 @@ fn duplicated_frames_are_answered_once_and_the_copies_dropped() {
         .ticks
         .iter()
         .all(|t| matches!(t.answer, Answer::Planned(_))));
-    assert!(log.stale_replies > 0);
+    // Every copy is a replay of a counter already seen: the planner's decoder drops the copies
+    // of the host's frames, the host's the copies of the planner's, before they are answered
+    // or looked at (protocol/SPEC.md §4.1).
+    assert!(link.planner_decoder_stats().replayed > 0);
+    assert!(log.link_stats.decoder.replayed > 0);
+    assert_eq!(log.stale_replies, 0);
     // The planner planned each tick once, whatever the copies.
     assert_eq!(link.planner_replies().len(), 20);
 }

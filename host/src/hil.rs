@@ -37,6 +37,9 @@ pub struct HilArgs {
     /// How long to wait for each answer (ms); the f32 planner runs emulated or on an MCU.
     #[arg(long, default_value_t = 2000)]
     pub timeout_ms: u64,
+    /// The team key (under QEMU: loaded into the image's key record, firmware/mcu/README.md).
+    #[command(flatten)]
+    pub key: crate::key_cmd::KeyArgs,
 }
 
 /// The QEMU image: `--elf`, else [`build_firmware`].
@@ -53,19 +56,23 @@ fn firmware_elf(elf: Option<&Path>) -> Result<PathBuf, SilError> {
 
 /// Runs `host hil`; returns the summary and the output folder.
 pub fn main(args: &HilArgs) -> Result<(Summary, PathBuf), SilError> {
+    let key = args.key.key(args.port.is_some())?;
     let (s, opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;
     let faults = args.scenario.faults.clone().unwrap_or_default();
     let link: Box<dyn Link> = match &args.port {
         Some(dev) => Box::new(
-            PtyLink::open(dev, args.baud)
+            PtyLink::open(dev, args.baud, &key)
                 .map_err(run_err)?
                 .with_faults(faults, opts.seed),
         ),
         None => {
             let elf = firmware_elf(args.elf.as_deref())?;
-            let qemu = QemuLink::boot(&elf)
+            // An insecure run boots the image with no key record (the firmware then serves
+            // the all-zero key); otherwise QEMU's loader puts the key's record in.
+            let record = (!key.is_insecure()).then(|| protocol::auth::key_record(&key));
+            let qemu = QemuLink::boot_keyed(&elf, record.as_ref().map(|r| &r[..]))
                 .map_err(|e| SilError::Run(format!("booting {} in QEMU: {e}", elf.display())))?;
-            Box::new(SerialLink::qemu(qemu).with_faults(faults, opts.seed))
+            Box::new(SerialLink::qemu(qemu, &key).with_faults(faults, opts.seed))
         }
     };
     execute(&s, &opts, link, out)

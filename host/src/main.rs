@@ -3,7 +3,8 @@
 //! - `host solve PROBLEM.json` solves one tick's problem offline and prints JSON;
 //! - `host sil` runs a scenario in the loop with the planner (pty, in-process or a board);
 //! - `host hil` runs a scenario with the firmware: under QEMU (`--qemu`) or on a board (`--port`);
-//! - `host planner --port DEV` is the planner's tick loop on a serial device or pty;
+//! - `host planner --port DEV --key FILE` is the planner's tick loop on a serial device or pty;
+//! - `host key new FILE`, `host key record FILE --out REC` make a team key and its firmware record;
 //! - `host experiment fig2|fig3` runs the paper's experiments (three rows, a figure, a table);
 //! - `host sweep` runs a Monte Carlo over seeds for one or more planner variants;
 //! - `host scenarios` lists the built-in scenarios and experiments.
@@ -15,6 +16,7 @@ use clap::{Parser, Subcommand};
 
 mod experiment_cmd;
 mod hil;
+mod key_cmd;
 mod out_dir;
 mod planner_cmd;
 mod sil;
@@ -54,6 +56,14 @@ enum Command {
         /// Run the planner in f32, as on the MCU.
         #[arg(long)]
         f32: bool,
+        /// The team key (`--key FILE` or `--insecure`; one is required).
+        #[command(flatten)]
+        key: key_cmd::KeyArgs,
+    },
+    /// Team keys: a new key file, or the firmware's key record of one.
+    Key {
+        #[command(subcommand)]
+        action: key_cmd::KeyAction,
     },
     /// Run one of the paper's experiments (three rows of a scenario): a figure and a table.
     Experiment(experiment_cmd::ExperimentArgs),
@@ -154,11 +164,30 @@ fn main() -> ExitCode {
         Command::Hil(args) => finish(hil::main(&args)),
         Command::Experiment(args) => finish_table(experiment_cmd::main(&args)),
         Command::Sweep(args) => finish_table(sweep_cmd::main(&args)),
-        Command::Planner { port, baud, f32 } => match planner_cmd::main(&port, baud, f32) {
-            Ok(()) => ExitCode::SUCCESS,
+        Command::Planner {
+            port,
+            baud,
+            f32,
+            key,
+        } => {
+            // A port: `--key FILE` or `--insecure`, never a key made up here.
+            let key = match key.key(true) {
+                Ok(k) => k,
+                Err(e) => return finish(Err(e)),
+            };
+            match planner_cmd::main(&port, baud, f32, &key) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("planner: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Key { action } => match key_cmd::main(&action) {
+            Ok(said) => out_line(&said),
             Err(e) => {
-                eprintln!("planner: {e}");
-                ExitCode::FAILURE
+                eprintln!("error: key: {e}");
+                ExitCode::from(2)
             }
         },
         Command::Scenarios {

@@ -11,7 +11,7 @@ use embedded_io_adapters::std::FromStd;
 use hil_sim::link::MicrosClock;
 use planner::serve::{run, ServeError, Server};
 use planner::Kernel;
-use protocol::{RecvError, Transport};
+use protocol::{Key, LinkAuth, RecvError, Role, Transport};
 use serialport::{SerialPort, TTYPort};
 
 /// A serial port whose reads wait as long as it takes: a read that times out is retried, so the
@@ -42,8 +42,9 @@ impl io::Write for BlockingPort {
     }
 }
 
-fn serve<F: Kernel>(port: TTYPort) -> Result<(), String> {
-    let mut transport = Transport::new(FromStd::new(BlockingPort(port)));
+fn serve<F: Kernel>(port: TTYPort, key: &Key) -> Result<(), String> {
+    let auth = LinkAuth::new(Role::Planner, key);
+    let mut transport = Transport::new(FromStd::new(BlockingPort(port)), auth);
     let mut server = Server::<F>::new();
     let mut clock = MicrosClock::default();
     match run(&mut transport, &mut server, &mut clock) {
@@ -54,15 +55,15 @@ fn serve<F: Kernel>(port: TTYPort) -> Result<(), String> {
 }
 
 /// Opens `device` and serves until the link closes.
-pub fn main(device: &str, baud: u32, f32: bool) -> Result<(), String> {
+pub fn main(device: &str, baud: u32, f32: bool, key: &Key) -> Result<(), String> {
     let mut port = serialport::new(device, baud)
         .open_native()
         .map_err(|e| format!("{device}: {e}"))?;
     port.set_timeout(Duration::from_secs(3600))
         .map_err(|e| format!("{device}: {e}"))?;
     if f32 {
-        serve::<f32>(port)
+        serve::<f32>(port, key)
     } else {
-        serve::<f64>(port)
+        serve::<f64>(port, key)
     }
 }

@@ -113,6 +113,9 @@ pub struct SilArgs {
     /// ends the run.
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub planner_restarts: u32,
+    /// The team key.
+    #[command(flatten)]
+    pub key: crate::key_cmd::KeyArgs,
 }
 
 /// Why `host sil` failed: a refused scenario (exit 2, nothing ran) or a failed run (exit 1).
@@ -176,6 +179,7 @@ fn timeout_ms(args: &SilArgs) -> u64 {
 
 /// Runs `host sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
+    let key = args.key.key(args.port.is_some())?;
     let (s, mut opts, out) = args
         .scenario
         .load(Duration::from_millis(timeout_ms(args)))?;
@@ -185,14 +189,14 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     let seed = opts.seed;
     let link: Box<dyn Link> = match (&args.port, args.link) {
         (Some(dev), _) => Box::new(
-            PtyLink::open(dev, args.baud)
+            PtyLink::open(dev, args.baud, &key)
                 .map_err(run_err)?
                 .with_faults(faults, seed),
         ),
         (None, LinkArg::Inproc) if args.f32 => {
-            Box::new(InProcLink::<f32>::with_faults(faults, seed))
+            Box::new(InProcLink::<f32>::with_key(&key, faults, seed))
         }
-        (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::with_faults(faults, seed)),
+        (None, LinkArg::Inproc) => Box::new(InProcLink::<f64>::with_key(&key, faults, seed)),
         (None, LinkArg::Pty) => {
             let exe = std::env::current_exe().map_err(run_err)?;
             let mut planner_args = vec!["planner".to_string()];
@@ -200,7 +204,7 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
                 planner_args.push("--f32".into());
             }
             Box::new(
-                PtyLink::spawn(&exe, &planner_args)
+                PtyLink::spawn(&exe, &planner_args, &key)
                     .map_err(run_err)?
                     .with_faults(faults, seed),
             )

@@ -231,3 +231,130 @@ fn a_second_run_into_a_used_out_is_refused_unless_forced() {
     let forced = host(&[&args[..], &["--force"]].concat(), Some(&out));
     assert_eq!(forced.status.code(), Some(0), "{forced:?}");
 }
+
+#[test]
+fn port_without_a_key_or_insecure_is_refused_naming_both_flags() {
+    for cmd in ["sil", "hil"] {
+        let out = Command::cargo_bin("host")
+            .unwrap()
+            .args([cmd, "--port", "/dev/null", "--ticks", "1"])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{cmd}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--key FILE") && err.contains("--insecure"),
+            "{cmd}: {err}"
+        );
+    }
+    // `host planner` too (it serves a port).
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["planner", "--port", "/dev/null"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--key FILE") && err.contains("--insecure"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_bad_key_file_is_refused_naming_the_flag_and_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.key");
+    std::fs::write(&bad, "not a key\n").unwrap();
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["sil", "--link", "inproc", "--ticks", "1", "--key"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--key") && err.contains("64 hex digits"),
+        "{err}"
+    );
+}
+
+#[test]
+fn key_new_writes_a_key_file_and_key_record_its_44_byte_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("team.key");
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["key", "new"])
+        .arg(&key)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&key).unwrap();
+    assert_eq!(text.len(), 65);
+    assert!(text.trim_end().chars().all(|c| c.is_ascii_hexdigit()));
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&key).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600, "owner-only");
+    }
+    // Never overwrites.
+    let again = Command::cargo_bin("host")
+        .unwrap()
+        .args(["key", "new"])
+        .arg(&key)
+        .output()
+        .unwrap();
+    assert_eq!(again.status.code(), Some(2));
+
+    let rec = dir.path().join("keyrec.bin");
+    let out = Command::cargo_bin("host")
+        .unwrap()
+        .args(["key", "record"])
+        .arg(&key)
+        .arg("--out")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes: [u8; protocol::auth::KEY_RECORD_LEN] =
+        std::fs::read(&rec).unwrap().try_into().unwrap();
+    let back = protocol::auth::read_key_record(&bytes).unwrap();
+    assert_eq!(back, hil_sim::link::keys::read_key_file(&key).unwrap());
+}
+
+#[test]
+fn the_default_inproc_run_is_authenticated_and_insecure_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    for (extra, want) in [(None, "hmac-sha256-64"), (Some("--insecure"), "insecure")] {
+        let out_dir = dir.path().join(want);
+        let mut cmd = Command::cargo_bin("host").unwrap();
+        cmd.args(["sil", "--link", "inproc", "--ticks", "3", "--out"])
+            .arg(&out_dir);
+        if let Some(e) = extra {
+            cmd.arg(e);
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+                .unwrap();
+        let link = &summary["link_counters"];
+        assert_eq!(link["link_auth"], want);
+        assert_eq!(link["auth_failed"], 0);
+        assert_eq!(link["replayed"], 0);
+    }
+}

@@ -15,6 +15,7 @@
 //! does bounded work per call: O(len(bytes)) to scan, plus at most one frame decode of at most
 //! [`MAX_FRAME_LEN`] bytes.
 
+use crate::auth::LinkAuth;
 use crate::frame::{decode_frame, DecodeError, Header, MAX_FRAME_LEN};
 use crate::message::Message;
 
@@ -33,6 +34,10 @@ pub struct DecoderStats {
     pub bad_version: u32,
     /// Bad COBS, too short, or a payload that did not parse.
     pub malformed: u32,
+    /// CRC-valid frames that failed authentication (forged, reflected, another session's).
+    pub auth_failed: u32,
+    /// Authentic frames dropped as replays (counter seen or below the window).
+    pub replayed: u32,
 }
 
 impl DecoderStats {
@@ -43,6 +48,13 @@ impl DecoderStats {
             .saturating_add(self.unknown_kind)
             .saturating_add(self.bad_version)
             .saturating_add(self.malformed)
+            .saturating_add(self.auth_failed)
+            .saturating_add(self.replayed)
+    }
+
+    /// Frames dropped by authentication: failed tags and replays.
+    pub fn auth_drops(&self) -> u32 {
+        self.auth_failed.saturating_add(self.replayed)
     }
 
     fn count(&mut self, e: DecodeError) {
@@ -52,6 +64,8 @@ impl DecoderStats {
             DecodeError::UnknownKind(_) => &mut self.unknown_kind,
             DecodeError::BadVersion(_) => &mut self.bad_version,
             DecodeError::Malformed => &mut self.malformed,
+            DecodeError::AuthFailed => &mut self.auth_failed,
+            DecodeError::Replayed => &mut self.replayed,
         };
         *c = c.saturating_add(1);
     }
@@ -113,6 +127,8 @@ impl Decoder {
                 unknown_kind: 0,
                 bad_version: 0,
                 malformed: 0,
+                auth_failed: 0,
+                replayed: 0,
             },
         }
     }
@@ -133,9 +149,9 @@ impl Decoder {
         self.len
     }
 
-    /// Consumes `bytes` up to the end of the first frame that ends in them; see the module
-    /// docs.
-    pub fn feed<'a>(&mut self, bytes: &'a [u8]) -> FeedResult<'a> {
+    /// Consumes `bytes` up to the end of the first frame that ends in them, and judges that
+    /// frame with `auth` ([`decode_frame`]); see the module docs.
+    pub fn feed<'a>(&mut self, bytes: &'a [u8], auth: &mut LinkAuth) -> FeedResult<'a> {
         for (i, &b) in bytes.iter().enumerate() {
             if b != 0 {
                 if self.overflow {
@@ -161,7 +177,7 @@ impl Decoder {
                 continue;
             } else {
                 match self.buf.get_mut(..len) {
-                    Some(frame) => decode_frame(frame),
+                    Some(frame) => decode_frame(frame, auth),
                     None => Err(DecodeError::Malformed),
                 }
             };
@@ -187,16 +203,30 @@ impl Decoder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{encode_frame, Message};
+    use crate::auth::{FrameKey, Key, Role, HOST_TO_PLANNER};
+    use crate::frame::encode_signed;
+    use crate::Message;
+
+    fn planner() -> LinkAuth {
+        LinkAuth::new(Role::Planner, &Key::INSECURE)
+    }
+
+    /// A Hello (under the team key, counter 0) with header seq `seq`.
+    fn hello(seq: u32, out: &mut [u8]) -> usize {
+        let k = FrameKey::new(&Key::INSECURE);
+        let msg = Message::Hello(crate::Hello::new([0; 16]));
+        encode_signed(&msg, seq, &k, HOST_TO_PLANNER, 0, out).unwrap()
+    }
 
     #[test]
     fn frame_fed_byte_by_byte_decodes_once() {
         let mut out = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(&Message::Heartbeat, 300, &mut out).unwrap();
+        let n = hello(300, &mut out);
         let mut d = Decoder::new();
+        let mut auth = planner();
         let mut frames = 0;
         for (i, b) in out[..n].iter().enumerate() {
-            match d.feed(core::slice::from_ref(b)) {
+            match d.feed(core::slice::from_ref(b), &mut auth) {
                 FeedResult::Consumed => assert!(i < n - 1),
                 FeedResult::Frame {
                     header,
@@ -205,7 +235,7 @@ mod tests {
                 } => {
                     assert_eq!(i, n - 1);
                     assert_eq!(header.seq, 300);
-                    assert_eq!(message, Message::Heartbeat);
+                    assert!(matches!(message, Message::Hello(_)));
                     assert!(remaining.is_empty());
                     frames += 1;
                 }
@@ -219,19 +249,22 @@ mod tests {
     #[test]
     fn oversize_is_reported_once_at_the_next_delimiter_and_resyncs() {
         let mut d = Decoder::new();
+        let mut auth = planner();
         let junk = [0x55u8; MAX_FRAME_LEN + 10];
-        assert_eq!(d.feed(&junk), FeedResult::Consumed);
+        assert_eq!(d.feed(&junk, &mut auth), FeedResult::Consumed);
         let mut out = [0u8; MAX_FRAME_LEN];
         out[0] = 0;
-        let n = encode_frame(&Message::Heartbeat, 7, &mut out[1..]).unwrap();
-        let rest = match d.feed(&out[..n + 1]) {
+        let n = hello(7, &mut out[1..]);
+        let rest = match d.feed(&out[..n + 1], &mut auth) {
             FeedResult::Error {
                 error: DecodeError::Oversize,
                 remaining,
             } => remaining,
             other => panic!("{other:?}"),
         };
-        assert!(matches!(d.feed(rest), FeedResult::Frame { header, .. } if header.seq == 7));
+        assert!(
+            matches!(d.feed(rest, &mut auth), FeedResult::Frame { header, .. } if header.seq == 7)
+        );
         assert_eq!(d.stats().oversize, 1);
         assert_eq!(d.stats().frames_ok, 1);
     }
@@ -239,19 +272,20 @@ mod tests {
     #[test]
     fn idle_delimiters_are_not_errors() {
         let mut d = Decoder::new();
-        assert_eq!(d.feed(&[0, 0, 0]), FeedResult::Consumed);
+        assert_eq!(d.feed(&[0, 0, 0], &mut planner()), FeedResult::Consumed);
         assert_eq!(d.stats(), DecoderStats::default());
     }
 
     #[test]
     fn two_frames_in_one_chunk_are_returned_one_per_call() {
         let mut buf = [0u8; 2 * MAX_FRAME_LEN];
-        let a = encode_frame(&Message::Heartbeat, 1, &mut buf).unwrap();
-        let b = encode_frame(&Message::Heartbeat, 2, &mut buf[a..]).unwrap();
+        let a = hello(1, &mut buf);
+        let b = hello(2, &mut buf[a..]);
         let mut d = Decoder::new();
+        let mut auth = planner();
         let FeedResult::Frame {
             header, remaining, ..
-        } = d.feed(&buf[..a + b])
+        } = d.feed(&buf[..a + b], &mut auth)
         else {
             panic!("first frame");
         };
@@ -259,7 +293,7 @@ mod tests {
         assert_eq!(remaining.len(), b);
         let FeedResult::Frame {
             header, remaining, ..
-        } = d.feed(remaining)
+        } = d.feed(remaining, &mut auth)
         else {
             panic!("second frame");
         };

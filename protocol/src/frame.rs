@@ -1,32 +1,40 @@
-//! Frame layer: header, CRC-32C and COBS around one message payload.
+//! Frame layer: header, auth trailer, CRC-32C and COBS around one message payload.
 //!
 //! ```text
-//! raw   = tag (version << 4 | kind) ‖ seq (varint u32) ‖ payload ‖ crc32c(tag‖seq‖payload) LE
-//! wire  = COBS(raw) ‖ 0x00
+//! signed = tag (version << 4 | kind) ‖ seq (varint u32) ‖ payload ‖ link_id (u8) ‖ counter (varint u32)
+//! raw    = signed ‖ mac8 ‖ crc32c(signed ‖ mac8) LE
+//! mac8   = HMAC-SHA256(key, "vigil-v4" ‖ signed)[..8]          (crate::auth)
+//! wire   = COBS(raw) ‖ 0x00
 //! ```
 //!
-//! [`encode_frame`] builds the wire bytes of one message; [`decode_frame`] checks and parses the
-//! COBS bytes of one frame (delimiter stripped). The incremental [`crate::Decoder`] finds the
-//! frame boundaries in a byte stream and calls [`decode_frame`].
+//! [`encode_frame`] builds the wire bytes of one message under a [`LinkAuth`]'s key and
+//! counter ([`encode_signed`] under any key, for tests and tools); [`decode_frame`] checks,
+//! parses and authenticates the COBS bytes of one frame (delimiter stripped), [`parse_frame`]
+//! only checks and parses. The incremental [`crate::Decoder`] finds the frame boundaries in a
+//! byte stream and calls [`decode_frame`].
 //!
 //! Panic contract: no function here panics, whatever the input; each does work bounded by the
 //! length of its input (at most [`MAX_FRAME_LEN`] bytes for a decodable frame).
 
-use crc::{Crc, CRC_32_ISCSI};
+use crc::{Crc, NoTable, CRC_32_ISCSI};
 
+use crate::auth::{
+    AuthError, FrameKey, LinkAuth, Role, SealError, Trailer, MAX_TRAILER_LEN, MIN_TRAILER_LEN,
+    TAG_LEN,
+};
 use crate::message::{Kind, Message, TickInputError};
 use crate::PROTOCOL_VERSION;
 
 /// The frame check: CRC-32C (Castagnoli, as in iSCSI): polynomial 0x1EDC6F41, init 0xFFFFFFFF,
 /// reflected in and out, xorout 0xFFFFFFFF, check value ("123456789") 0xE3069283.
-pub const FRAME_CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+pub const FRAME_CRC: Crc<u32, NoTable> = Crc::<u32, NoTable>::new(&CRC_32_ISCSI);
 
 /// Bytes of the CRC at the end of a raw frame.
 pub const CRC_LEN: usize = 4;
 /// Longest header: the tag byte and a 5-byte varint u32.
 pub const MAX_HEADER_LEN: usize = 1 + 5;
-/// Shortest raw frame: tag, 1-byte seq, empty payload, CRC.
-pub const MIN_RAW_LEN: usize = 1 + 1 + CRC_LEN;
+/// Shortest raw frame: tag, 1-byte seq, empty payload, shortest auth trailer, CRC.
+pub const MIN_RAW_LEN: usize = 1 + 1 + MIN_TRAILER_LEN + CRC_LEN;
 
 const fn max_payload_len() -> usize {
     let mut max = 0;
@@ -44,7 +52,7 @@ const fn max_payload_len() -> usize {
 /// Largest payload of any message, from the types' postcard `MaxSize`.
 pub const MAX_PAYLOAD_LEN: usize = max_payload_len();
 /// Largest raw (pre-COBS) frame.
-pub const MAX_RAW_LEN: usize = MAX_HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
+pub const MAX_RAW_LEN: usize = MAX_HEADER_LEN + MAX_PAYLOAD_LEN + MAX_TRAILER_LEN + CRC_LEN;
 
 /// Upper bound of the COBS encoding of `n` bytes: one code byte per started block of 254.
 pub const fn cobs_max_len(n: usize) -> usize {
@@ -79,8 +87,13 @@ pub enum DecodeError {
     UnknownKind(u8),
     /// A CRC-valid frame of another protocol version (version given).
     BadVersion(u8),
-    /// Bad COBS, too short, or a payload that does not parse exactly.
+    /// Bad COBS, too short, or a payload and trailer that do not parse exactly.
     Malformed,
+    /// A CRC-valid frame whose tag does not verify under any key this end holds, or whose
+    /// direction is not the peer's: a forgery, a reflection, a frame of another session.
+    AuthFailed,
+    /// An authentic frame whose counter was seen already or is below the replay window.
+    Replayed,
 }
 
 impl core::fmt::Display for DecodeError {
@@ -93,6 +106,8 @@ impl core::fmt::Display for DecodeError {
                 write!(f, "protocol version {v}, expected {PROTOCOL_VERSION}")
             }
             DecodeError::Malformed => f.write_str("malformed frame"),
+            DecodeError::AuthFailed => f.write_str("frame not authenticated"),
+            DecodeError::Replayed => f.write_str("frame replayed"),
         }
     }
 }
@@ -109,6 +124,10 @@ pub enum EncodeError {
     /// The serialiser refused the message (cannot happen for the types of this crate; kept so
     /// that no error is swallowed).
     Serialize,
+    /// No session to sign with: send a Hello first.
+    NoSession,
+    /// The session's counter is exhausted: set up a new session (Hello) first.
+    CounterExhausted,
 }
 
 impl core::fmt::Display for EncodeError {
@@ -117,6 +136,10 @@ impl core::fmt::Display for EncodeError {
             EncodeError::BufferTooSmall => f.write_str("output buffer too small"),
             EncodeError::InvalidTickInput(e) => write!(f, "invalid TickInput: {e}"),
             EncodeError::Serialize => f.write_str("serialisation failed"),
+            EncodeError::NoSession => f.write_str("no session: send a Hello first"),
+            EncodeError::CounterExhausted => {
+                f.write_str("the session's frame counter is exhausted: send a Hello first")
+            }
         }
     }
 }
@@ -124,15 +147,39 @@ impl core::fmt::Display for EncodeError {
 impl core::error::Error for EncodeError {}
 
 /// Encodes `msg` with sequence number `seq` into `out` as one complete wire frame (COBS bytes
-/// and the 0x00 delimiter). Returns the number of bytes written.
+/// and the 0x00 delimiter), signed with the key and the next counter `auth` chooses
+/// ([`LinkAuth::seal`]). Returns the number of bytes written.
 ///
 /// `out` of [`MAX_FRAME_LEN`] bytes always suffices.
-pub fn encode_frame(msg: &Message, seq: u32, out: &mut [u8]) -> Result<usize, EncodeError> {
+pub fn encode_frame(
+    msg: &Message,
+    seq: u32,
+    auth: &mut LinkAuth,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    let seal = auth.seal(seq, msg).map_err(|e| match e {
+        SealError::NoSession => EncodeError::NoSession,
+        SealError::CounterExhausted => EncodeError::CounterExhausted,
+    })?;
+    encode_signed(msg, seq, seal.key, seal.link_id, seal.counter, out)
+}
+
+/// Encodes `msg` like [`encode_frame`], signed with `key` under direction `link_id` and
+/// `counter`, whatever they are: a link uses [`encode_frame`]; this is for tests, golden bytes
+/// and tools (an attacker's forgeries are built with it).
+pub fn encode_signed(
+    msg: &Message,
+    seq: u32,
+    key: &FrameKey,
+    link_id: u8,
+    counter: u32,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
     if let Message::TickInput(t) = msg {
         t.target_masks().map_err(EncodeError::InvalidTickInput)?;
     }
     let mut raw = [0u8; MAX_RAW_LEN];
-    let n = write_raw(msg, seq, &mut raw)?;
+    let n = write_raw(msg, seq, key, link_id, counter, &mut raw)?;
     let body = raw.get(..n).ok_or(EncodeError::Serialize)?;
     let used = cobs_encode(body, out).ok_or(EncodeError::BufferTooSmall)?;
     let delim = out.get_mut(used).ok_or(EncodeError::BufferTooSmall)?;
@@ -140,8 +187,15 @@ pub fn encode_frame(msg: &Message, seq: u32, out: &mut [u8]) -> Result<usize, En
     Ok(used + 1)
 }
 
-/// Writes tag, seq, payload and CRC into `raw`; returns the length.
-fn write_raw(msg: &Message, seq: u32, raw: &mut [u8; MAX_RAW_LEN]) -> Result<usize, EncodeError> {
+/// Writes tag, seq, payload, auth trailer and CRC into `raw`; returns the length.
+fn write_raw(
+    msg: &Message,
+    seq: u32,
+    key: &FrameKey,
+    link_id: u8,
+    counter: u32,
+    raw: &mut [u8; MAX_RAW_LEN],
+) -> Result<usize, EncodeError> {
     raw[0] = (PROTOCOL_VERSION << 4) | msg.kind().code();
     let (_, rest) = raw.split_at_mut(1);
     let seq_len = postcard::to_slice(&seq, rest)
@@ -149,12 +203,23 @@ fn write_raw(msg: &Message, seq: u32, raw: &mut [u8; MAX_RAW_LEN]) -> Result<usi
         .len();
     let head = 1 + seq_len;
     let payload_buf = raw
-        .get_mut(head..MAX_RAW_LEN - CRC_LEN)
+        .get_mut(head..MAX_RAW_LEN - CRC_LEN - MAX_TRAILER_LEN)
         .ok_or(EncodeError::Serialize)?;
     let payload_len = msg
         .write_payload(payload_buf)
         .map_err(|_| EncodeError::Serialize)?;
-    let n = head + payload_len;
+    let mut n = head + payload_len;
+    *raw.get_mut(n).ok_or(EncodeError::Serialize)? = link_id;
+    n += 1;
+    let counter_buf = raw.get_mut(n..).ok_or(EncodeError::Serialize)?;
+    n += postcard::to_slice(&counter, counter_buf)
+        .map_err(|_| EncodeError::Serialize)?
+        .len();
+    let tag = key.tag(raw.get(..n).ok_or(EncodeError::Serialize)?);
+    raw.get_mut(n..n + TAG_LEN)
+        .ok_or(EncodeError::Serialize)?
+        .copy_from_slice(&tag);
+    n += TAG_LEN;
     let crc = FRAME_CRC.checksum(raw.get(..n).ok_or(EncodeError::Serialize)?);
     raw.get_mut(n..n + CRC_LEN)
         .ok_or(EncodeError::Serialize)?
@@ -162,11 +227,50 @@ fn write_raw(msg: &Message, seq: u32, raw: &mut [u8; MAX_RAW_LEN]) -> Result<usi
     Ok(n + CRC_LEN)
 }
 
-/// Decodes the COBS bytes of one frame (without the delimiter), in place, and parses it.
+/// A frame that passed every check but authentication ([`parse_frame`]).
+#[derive(Debug)]
+pub struct ParsedFrame<'a> {
+    /// Its header.
+    pub header: Header,
+    /// Its message.
+    pub message: Message,
+    /// Its auth trailer.
+    pub trailer: Trailer,
+    /// The bytes its tag covers: tag ‖ seq ‖ body ‖ link_id ‖ counter.
+    pub signed: &'a [u8],
+}
+
+/// Decodes the COBS bytes of one frame (without the delimiter), in place, parses it and
+/// authenticates it with `auth` ([`LinkAuth::open`]).
 ///
 /// Order of checks: COBS and minimum length (`Malformed`), CRC (`BadCrc`), version
-/// (`BadVersion`), kind (`UnknownKind`), then header and payload (`Malformed`).
-pub fn decode_frame(cobs: &mut [u8]) -> Result<(Header, Message), DecodeError> {
+/// (`BadVersion`), kind, known and one this end receives (`UnknownKind`), header, payload and
+/// trailer (`Malformed`), then the
+/// tag and the direction (`AuthFailed`) and the counter (`Replayed`). Parsing before the tag
+/// costs nothing in safety (the parser takes any bytes, SPEC.md §3) and lets a HelloAck's
+/// nonce name its session key.
+pub fn decode_frame(
+    cobs: &mut [u8],
+    auth: &mut LinkAuth,
+) -> Result<(Header, Message), DecodeError> {
+    let f = parse(cobs, Some(auth.role()))?;
+    auth.open(f.header.seq, &f.message, &f.trailer, f.signed)
+        .map_err(|e| match e {
+            AuthError::Failed => DecodeError::AuthFailed,
+            AuthError::Replayed => DecodeError::Replayed,
+        })?;
+    Ok((f.header, f.message))
+}
+
+/// Decodes the COBS bytes of one frame in place and parses it, without authenticating it
+/// (for tests and tools: a link uses [`decode_frame`]).
+pub fn parse_frame(cobs: &mut [u8]) -> Result<ParsedFrame<'_>, DecodeError> {
+    parse(cobs, None)
+}
+
+/// [`parse_frame`]; with a `receiver`, a kind it never receives ([`Kind::received_by`]) is
+/// `UnknownKind` before its body is looked at.
+fn parse(cobs: &mut [u8], receiver: Option<Role>) -> Result<ParsedFrame<'_>, DecodeError> {
     let n = cobs_decode_in_place(cobs).ok_or(DecodeError::Malformed)?;
     let raw = cobs.get(..n).ok_or(DecodeError::Malformed)?;
     if raw.len() < MIN_RAW_LEN {
@@ -178,16 +282,36 @@ pub fn decode_frame(cobs: &mut [u8]) -> Result<(Header, Message), DecodeError> {
     if FRAME_CRC.checksum(body) != u32::from_le_bytes(crc_bytes) {
         return Err(DecodeError::BadCrc);
     }
-    let (&tag, rest) = body.split_first().ok_or(DecodeError::Malformed)?;
-    let version = tag >> 4;
+    let (signed, tag) = body.split_at(body.len() - TAG_LEN);
+    let (&tag_byte, rest) = signed.split_first().ok_or(DecodeError::Malformed)?;
+    let version = tag_byte >> 4;
     if version != PROTOCOL_VERSION {
         return Err(DecodeError::BadVersion(version));
     }
-    let kind = Kind::from_code(tag & 0x0F).ok_or(DecodeError::UnknownKind(tag & 0x0F))?;
+    let kind = Kind::from_code(tag_byte & 0x0F)
+        .filter(|k| receiver.is_none_or(|r| k.received_by(r)))
+        .ok_or(DecodeError::UnknownKind(tag_byte & 0x0F))?;
     let (seq, payload) =
         postcard::take_from_bytes::<u32>(rest).map_err(|_| DecodeError::Malformed)?;
-    let message = Message::read_payload(kind, payload).map_err(|_| DecodeError::Malformed)?;
-    Ok((Header { version, kind, seq }, message))
+    let (message, trailer) =
+        Message::read_payload(kind, payload).map_err(|_| DecodeError::Malformed)?;
+    let (&link_id, counter) = trailer.split_first().ok_or(DecodeError::Malformed)?;
+    let counter = match postcard::take_from_bytes::<u32>(counter) {
+        Ok((c, [])) => c,
+        _ => return Err(DecodeError::Malformed),
+    };
+    let mut mac = [0u8; TAG_LEN];
+    mac.copy_from_slice(tag);
+    Ok(ParsedFrame {
+        header: Header { version, kind, seq },
+        message,
+        trailer: Trailer {
+            link_id,
+            counter,
+            tag: mac,
+        },
+        signed,
+    })
 }
 
 /// COBS-encodes `src` into `dst` (no delimiter). Returns the encoded length, or `None` if
@@ -281,13 +405,31 @@ mod tests {
         assert_eq!(cobs_decode_in_place(&mut [0x05, 0x01, 0x02]), None);
     }
 
+    use crate::auth::{Key, Role, HOST_TO_PLANNER};
+
+    fn key() -> FrameKey {
+        FrameKey::new(&Key::INSECURE)
+    }
+
     #[test]
     fn encode_frame_reports_small_buffer() {
         let mut out = [0u8; 4];
         assert_eq!(
-            encode_frame(&Message::Heartbeat, 1, &mut out),
+            encode_signed(&Message::Heartbeat, 1, &key(), HOST_TO_PLANNER, 1, &mut out),
             Err(EncodeError::BufferTooSmall)
         );
+    }
+
+    #[test]
+    fn a_host_without_a_session_sends_only_hello() {
+        let mut out = [0u8; MAX_FRAME_LEN];
+        let mut host = LinkAuth::new(Role::Host, &Key::INSECURE);
+        assert_eq!(
+            encode_frame(&Message::Heartbeat, 1, &mut host, &mut out),
+            Err(EncodeError::NoSession)
+        );
+        let hello = Message::Hello(crate::Hello::new([1; 16]));
+        assert!(encode_frame(&hello, 1, &mut host, &mut out).is_ok());
     }
 
     #[test]
@@ -295,14 +437,19 @@ mod tests {
         let mut out = [0u8; MAX_FRAME_LEN];
         // A heartbeat with its tag rewritten and its CRC recomputed.
         for (tag, want) in [
-            (0x47u8, DecodeError::BadVersion(4)),
-            (0x3F, DecodeError::UnknownKind(15)),
+            (0x57u8, DecodeError::BadVersion(5)),
+            (0x4F, DecodeError::UnknownKind(15)),
         ] {
-            let mut raw = [tag, 0x05, 0, 0, 0, 0];
-            let crc = FRAME_CRC.checksum(&raw[..2]).to_le_bytes();
-            raw[2..].copy_from_slice(&crc);
+            let mut raw = [0u8; 1 + 1 + MIN_TRAILER_LEN + CRC_LEN];
+            raw[0] = tag;
+            raw[1] = 0x05;
+            raw[3] = 0x01;
+            let end = raw.len() - CRC_LEN;
+            let crc = FRAME_CRC.checksum(&raw[..end]).to_le_bytes();
+            raw[end..].copy_from_slice(&crc);
             let n = cobs_encode(&raw, &mut out).unwrap();
-            assert_eq!(decode_frame(&mut out[..n]), Err(want));
+            let mut auth = LinkAuth::new(Role::Planner, &Key::INSECURE);
+            assert_eq!(decode_frame(&mut out[..n], &mut auth), Err(want));
         }
     }
 
@@ -335,16 +482,18 @@ mod tests {
             }
         }
         let mut raw = [0u8; MAX_RAW_LEN];
-        let raw_len = write_raw(&Message::TickInput(t.clone()), u32::MAX, &mut raw).unwrap();
+        let msg = Message::TickInput(t.clone());
+        let raw_len = write_raw(&msg, u32::MAX, &key(), 1, u32::MAX, &mut raw).unwrap();
         assert_eq!(raw_len, MAX_RAW_LEN, "MaxSize of TickInput is exact");
         let mut out = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(&Message::TickInput(t), u32::MAX, &mut out).unwrap();
+        let n = encode_signed(&msg, u32::MAX, &key(), 1, u32::MAX, &mut out).unwrap();
         assert!(n <= MAX_FRAME_LEN);
         let chunk = ConfigChunk {
             index: u8::MAX,
             data: heapless::Vec::from_slice(&[0u8; crate::CONFIG_CHUNK_LEN]).unwrap(),
         };
-        let n = encode_frame(&Message::ConfigChunk(chunk), u32::MAX, &mut out).unwrap();
+        let msg = Message::ConfigChunk(chunk);
+        let n = encode_signed(&msg, u32::MAX, &key(), 1, u32::MAX, &mut out).unwrap();
         assert!(n <= MAX_FRAME_LEN);
     }
 }

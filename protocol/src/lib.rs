@@ -9,15 +9,17 @@
 //! |---|---|---|
 //! | [`message`] | [`Message`] and its bodies | typed contents, serde + postcard |
 //! | [`units`] | fixed-point helpers | metres ↔ cm, m/s ↔ mm/s, radians ↔ [`Bearing`] |
-//! | [`frame`] | [`Header`], [`encode_frame`], [`decode_frame`] | tag + seq + payload + CRC-32C, COBS, 0x00 |
+//! | [`auth`] | [`LinkAuth`], [`Key`] | HMAC-SHA256 tags, session keys, replay windows |
+//! | [`frame`] | [`Header`], [`encode_frame`], [`decode_frame`] | tag + seq + payload + auth trailer + CRC-32C, COBS, 0x00 |
 //! | [`decoder`] | [`Decoder`] | finds frames in an arbitrary byte stream, counts errors |
 //! | [`config`] | [`ConfigSplitter`], [`ConfigAssembler`] | a Config larger than a frame, in chunks |
 //! | [`transport`] | [`Transport`] | frames over `embedded_io::Read + Write` |
 //! | [`describe`] | [`describe::Describe`], [`describe::Sink`] | error texts and log lines without `core::fmt` |
 //!
 //! Every byte on the line is untrusted. A frame becomes a message only if its COBS is valid,
-//! its CRC-32C matches, its version and kind are known, and its payload parses exactly, with no
-//! byte left over, within the capacities below.
+//! its CRC-32C matches, its version and kind are known, its payload and auth trailer parse
+//! exactly, with no byte left over, within the capacities below, and its HMAC-SHA256 tag and
+//! counter pass [`LinkAuth`] (SPEC.md §4.1).
 //!
 //! # Panic contract
 //!
@@ -34,16 +36,20 @@
 //! # Using it
 //!
 //! ```
-//! use protocol::{encode_frame, Decoder, FeedResult, Message, MAX_FRAME_LEN};
+//! use protocol::{encode_frame, Decoder, FeedResult, Hello, Key, LinkAuth, Message, Role};
+//! use protocol::MAX_FRAME_LEN;
 //!
+//! let team = Key([7; 32]);
+//! let (mut host, mut planner) = (LinkAuth::new(Role::Host, &team), LinkAuth::new(Role::Planner, &team));
 //! let mut wire = [0u8; MAX_FRAME_LEN];
-//! let n = encode_frame(&Message::Heartbeat, 42, &mut wire).unwrap();
+//! let hello = Message::Hello(Hello::new([1; 16]));
+//! let n = encode_frame(&hello, 42, &mut host, &mut wire).unwrap();
 //!
 //! let mut decoder = Decoder::new();
-//! match decoder.feed(&wire[..n]) {
+//! match decoder.feed(&wire[..n], &mut planner) {
 //!     FeedResult::Frame { header, message, remaining } => {
 //!         assert_eq!(header.seq, 42);
-//!         assert_eq!(message, Message::Heartbeat);
+//!         assert_eq!(message, hello);
 //!         assert!(remaining.is_empty());
 //!     }
 //!     other => panic!("{other:?}"),
@@ -57,6 +63,7 @@
     warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod auth;
 pub mod config;
 pub mod decoder;
 pub mod describe;
@@ -65,9 +72,13 @@ pub mod message;
 pub mod transport;
 pub mod units;
 
+pub use auth::{Key, LinkAuth, Role};
 pub use config::{ChunkError, ConfigAssembler, ConfigSplitter, CONFIG_MAX_CHUNKS, CONFIG_MAX_LEN};
 pub use decoder::{Decoder, DecoderStats, FeedResult};
-pub use frame::{decode_frame, encode_frame, DecodeError, EncodeError, Header, MAX_FRAME_LEN};
+pub use frame::{
+    decode_frame, encode_frame, encode_signed, parse_frame, DecodeError, EncodeError, Header,
+    MAX_FRAME_LEN,
+};
 pub use message::{
     Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost, Hello,
     HelloAck, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, RobotLimits,
@@ -78,7 +89,7 @@ pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;
 
 /// The protocol version in every frame header (4 bits, 1..=15) and in Hello / HelloAck.
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 
 /// Most robots in a Config or a TickInput (≤ 255: counts and indices are u8 on the wire).
 pub const MAX_ROBOTS: usize = 16;
@@ -113,8 +124,9 @@ mod budget {
     use super::*;
     use units::{cm_from_m, mm_s_from_mps, range_cm_from_m};
 
-    /// 115 200 baud, 8N1: 10 bits per byte; 12.5 % of a 100 ms tick (SPEC.md, "Budget").
-    const BUDGET_BITS: usize = 115_200 / 10 / 8;
+    /// 115 200 baud, 8N1: 10 bits per byte; 15 % of a 100 ms tick (SPEC.md, "Budget"; 12.5 %
+    /// until version 4, whose auth trailer costs 11 bytes per tick frame).
+    const BUDGET_BITS: usize = 115_200 * 15 / 100 / 10;
 
     fn example() -> (TickInput, TickOutput) {
         let pos = [(3.2, -4.5), (12.7, 8.1), (-15.3, 2.2), (6.6, -18.9)];
@@ -169,17 +181,22 @@ mod budget {
     }
 
     #[test]
-    fn four_robots_two_targets_fit_an_eighth_of_a_100ms_tick() {
+    fn four_robots_two_targets_fit_15_percent_of_a_100ms_tick() {
         let (input, output) = example();
         assert_eq!(input.measurements.len(), 8);
         let mut buf = [0u8; MAX_FRAME_LEN];
         let tick_seq = 953;
-        let n_in = encode_frame(&Message::TickInput(input), tick_seq, &mut buf).unwrap();
-        let n_out = encode_frame(&Message::TickOutput(output), tick_seq, &mut buf).unwrap();
+        // In a session: the host's counter after its Hello (0), ConfigBegin and 2 chunks and
+        // 953 ticks; the planner's after its HelloAck (0), ConfigAck and 952 TickOutputs.
+        let key = auth::FrameKey::new(&Key([0x5A; 32]));
+        let input = Message::TickInput(input);
+        let n_in = encode_signed(&input, tick_seq, &key, 0, 956, &mut buf).unwrap();
+        let output = Message::TickOutput(output);
+        let n_out = encode_signed(&output, tick_seq, &key, 1, 954, &mut buf).unwrap();
         // Exact counts, framing included (SPEC.md, "Budget"): a change of the format that moves
         // them must update the spec.
-        assert_eq!(n_in, 81, "TickInput bytes");
-        assert_eq!(n_out, 44, "TickOutput bytes");
+        assert_eq!(n_in, 92, "TickInput bytes");
+        assert_eq!(n_out, 55, "TickOutput bytes");
         assert!((n_in + n_out) * 10 <= BUDGET_BITS, "{} bytes", n_in + n_out);
     }
 }

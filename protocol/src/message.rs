@@ -17,6 +17,7 @@ use serde::de::{self, SeqAccess, Visitor};
 use serde::ser::{self, SerializeTuple};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+use crate::auth::NONCE_LEN;
 use crate::units::Bearing;
 use crate::{
     CONFIG_CHUNK_LEN, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
@@ -69,6 +70,21 @@ impl Kind {
     /// The 4-bit code on the wire.
     pub fn code(self) -> u8 {
         self as u8
+    }
+
+    /// Whether the end `role` receives frames of this kind (SPEC.md §3's direction column):
+    /// the planner Hello, ConfigBegin, ConfigChunk, TickInput; the host HelloAck, TickOutput,
+    /// ConfigAck; both Nack and Heartbeat. A receiver drops any other kind as
+    /// [`crate::DecodeError::UnknownKind`], before parsing its body.
+    pub fn received_by(self, role: crate::auth::Role) -> bool {
+        use crate::auth::Role;
+        match self {
+            Kind::Nack | Kind::Heartbeat => true,
+            Kind::Hello | Kind::ConfigBegin | Kind::ConfigChunk | Kind::TickInput => {
+                role == Role::Planner
+            }
+            Kind::HelloAck | Kind::TickOutput | Kind::ConfigAck => role == Role::Host,
+        }
     }
 
     /// The largest postcard payload a message of this kind can have, in bytes.
@@ -127,50 +143,77 @@ impl Message {
         }
     }
 
-    /// Serialises the body into `buf`; returns the number of bytes written.
+    /// Serialises the body into `buf`; returns the number of bytes written. A kind of the side
+    /// this build leaves out (features `host-side`, `planner-side`) is refused.
     pub(crate) fn write_payload(&self, buf: &mut [u8]) -> Result<usize, postcard::Error> {
         let used = match self {
+            #[cfg(feature = "host-side")]
             Message::Hello(m) => postcard::to_slice(m, buf)?.len(),
-            Message::HelloAck(m) => postcard::to_slice(m, buf)?.len(),
+            #[cfg(feature = "host-side")]
             Message::ConfigBegin(m) => postcard::to_slice(m, buf)?.len(),
+            #[cfg(feature = "host-side")]
             Message::ConfigChunk(m) => postcard::to_slice(m, buf)?.len(),
+            #[cfg(feature = "host-side")]
             Message::TickInput(m) => postcard::to_slice(m, buf)?.len(),
+            #[cfg(feature = "planner-side")]
+            Message::HelloAck(m) => postcard::to_slice(m, buf)?.len(),
+            #[cfg(feature = "planner-side")]
             Message::TickOutput(m) => postcard::to_slice(m, buf)?.len(),
+            #[cfg(feature = "planner-side")]
+            Message::ConfigAck(m) => postcard::to_slice(m, buf)?.len(),
             Message::Nack(m) => postcard::to_slice(m, buf)?.len(),
             Message::Heartbeat => 0,
-            Message::ConfigAck(m) => postcard::to_slice(m, buf)?.len(),
+            #[allow(
+                unreachable_patterns,
+                reason = "reached only without one of the features"
+            )]
+            _ => return Err(postcard::Error::SerializeBufferFull),
         };
         Ok(used)
     }
 
-    /// Parses a body of the given kind. The body must be consumed exactly: trailing bytes are an
-    /// error, so that one frame has exactly one meaning.
-    pub(crate) fn read_payload(kind: Kind, bytes: &[u8]) -> Result<Message, postcard::Error> {
+    /// Parses a body of the given kind from the front of `bytes` (a kind of the side this build
+    /// leaves out is refused); returns it and the bytes
+    /// after it (the frame's auth trailer, which the caller must then consume exactly, so that
+    /// one frame has exactly one meaning).
+    pub(crate) fn read_payload(
+        kind: Kind,
+        bytes: &[u8],
+    ) -> Result<(Message, &[u8]), postcard::Error> {
         // Never inlined, and the message built in the return value: each kind's parse then has
         // a frame of its own, one at a time, and the result is written where the caller wants
         // it. (On the MCU, with every kind's body inlined here, this frame was the receive path's
         // largest: docs/PERFORMANCE.md, “Firmware under QEMU”.)
         #[inline(never)]
-        fn exact<'a, T: Deserialize<'a>>(
+        fn take<'a, T: Deserialize<'a>>(
             bytes: &'a [u8],
             wrap: fn(T) -> Message,
-        ) -> Result<Message, postcard::Error> {
-            match postcard::take_from_bytes::<T>(bytes)? {
-                (value, []) => Ok(wrap(value)),
-                _ => Err(postcard::Error::DeserializeBadEncoding),
-            }
+        ) -> Result<(Message, &'a [u8]), postcard::Error> {
+            let (value, rest) = postcard::take_from_bytes::<T>(bytes)?;
+            Ok((wrap(value), rest))
         }
         match kind {
-            Kind::Hello => exact(bytes, Message::Hello),
-            Kind::HelloAck => exact(bytes, Message::HelloAck),
-            Kind::ConfigBegin => exact(bytes, Message::ConfigBegin),
-            Kind::ConfigChunk => exact(bytes, Message::ConfigChunk),
-            Kind::TickInput => exact(bytes, Message::TickInput),
-            Kind::TickOutput => exact(bytes, Message::TickOutput),
-            Kind::Nack => exact(bytes, Message::Nack),
-            Kind::Heartbeat if bytes.is_empty() => Ok(Message::Heartbeat),
-            Kind::Heartbeat => Err(postcard::Error::DeserializeBadEncoding),
-            Kind::ConfigAck => exact(bytes, Message::ConfigAck),
+            #[cfg(feature = "planner-side")]
+            Kind::Hello => take(bytes, Message::Hello),
+            #[cfg(feature = "planner-side")]
+            Kind::ConfigBegin => take(bytes, Message::ConfigBegin),
+            #[cfg(feature = "planner-side")]
+            Kind::ConfigChunk => take(bytes, Message::ConfigChunk),
+            #[cfg(feature = "planner-side")]
+            Kind::TickInput => take(bytes, Message::TickInput),
+            #[cfg(feature = "host-side")]
+            Kind::HelloAck => take(bytes, Message::HelloAck),
+            #[cfg(feature = "host-side")]
+            Kind::TickOutput => take(bytes, Message::TickOutput),
+            #[cfg(feature = "host-side")]
+            Kind::ConfigAck => take(bytes, Message::ConfigAck),
+            Kind::Nack => take(bytes, Message::Nack),
+            Kind::Heartbeat => Ok((Message::Heartbeat, bytes)),
+            #[allow(
+                unreachable_patterns,
+                reason = "reached only without one of the features"
+            )]
+            _ => Err(postcard::Error::DeserializeBadEncoding),
         }
     }
 }
@@ -183,12 +226,16 @@ impl Message {
 pub struct Hello {
     /// The protocol version the host speaks.
     pub protocol_version: u8,
+    /// The host's fresh random nonce for this session's key (SPEC.md §4.1).
+    pub nonce_h: [u8; NONCE_LEN],
 }
 
-impl Default for Hello {
-    fn default() -> Self {
+impl Hello {
+    /// A Hello of this protocol version with the host's nonce.
+    pub fn new(nonce_h: [u8; NONCE_LEN]) -> Self {
         Hello {
             protocol_version: PROTOCOL_VERSION,
+            nonce_h,
         }
     }
 }
@@ -200,6 +247,8 @@ pub struct HelloAck {
     pub protocol_version: u8,
     /// What the planner can hold.
     pub capacities: Capacities,
+    /// The planner's nonce for this session's key (SPEC.md §4.1).
+    pub nonce_p: [u8; NONCE_LEN],
 }
 
 /// The planner's compile-time capacities, as announced in [`HelloAck`].

@@ -8,6 +8,7 @@
 
 use embedded_io::{Read, Write};
 
+use crate::auth::LinkAuth;
 use crate::decoder::{Decoder, DecoderStats, FeedResult};
 use crate::frame::{encode_frame, DecodeError, EncodeError, Header, MAX_FRAME_LEN};
 use crate::message::Message;
@@ -61,6 +62,7 @@ impl<E: core::fmt::Debug> core::error::Error for RecvError<E> {}
 pub struct Transport<T> {
     io: T,
     decoder: Decoder,
+    auth: LinkAuth,
     rx: [u8; RX_CHUNK_LEN],
     rx_start: usize,
     rx_end: usize,
@@ -68,11 +70,12 @@ pub struct Transport<T> {
 }
 
 impl<T: Read + Write> Transport<T> {
-    /// Wraps a byte stream.
-    pub fn new(io: T) -> Self {
+    /// Wraps a byte stream; `auth` signs what is sent and judges what is received.
+    pub fn new(io: T, auth: LinkAuth) -> Self {
         Transport {
             io,
             decoder: Decoder::new(),
+            auth,
             rx: [0; RX_CHUNK_LEN],
             rx_start: 0,
             rx_end: 0,
@@ -80,7 +83,8 @@ impl<T: Read + Write> Transport<T> {
         }
     }
 
-    /// Encodes `msg` with sequence number `seq`, writes the frame and flushes.
+    /// Encodes `msg` with sequence number `seq`, signs it (the next counter of the session in
+    /// force, [`LinkAuth::seal`]), writes the frame and flushes.
     ///
     /// Never inlined (like [`Transport::recv`]): the encoder's temporaries then live in a frame
     /// of their own, popped before the caller's next step, instead of widening the caller's
@@ -88,13 +92,14 @@ impl<T: Read + Write> Transport<T> {
     /// docs/PERFORMANCE.md, “Firmware under QEMU — the first measurement”).
     #[inline(never)]
     pub fn send(&mut self, seq: u32, msg: &Message) -> Result<(), SendError<T::Error>> {
-        let n = encode_frame(msg, seq, &mut self.tx).map_err(SendError::Encode)?;
+        let n = encode_frame(msg, seq, &mut self.auth, &mut self.tx).map_err(SendError::Encode)?;
         let frame = self.tx.get(..n).unwrap_or(&[]);
         self.io.write_all(frame).map_err(SendError::Io)?;
         self.io.flush().map_err(SendError::Io)
     }
 
-    /// Reads until a frame ends; returns its message, or the reason it was rejected.
+    /// Reads until a frame ends; returns its message if it passed every check, authentication
+    /// included, or the reason it was rejected (counted in [`Transport::stats`]).
     #[inline(never)]
     pub fn recv(&mut self) -> Result<(Header, Message), RecvError<T::Error>> {
         loop {
@@ -102,7 +107,7 @@ impl<T: Read + Write> Transport<T> {
                 let pending = self.rx.get(self.rx_start..self.rx_end).unwrap_or(&[]);
                 // Each arm returns what it got directly: no intermediate holding a Message
                 // (≈ 1 KB, which on the MCU would be one more copy on the stack).
-                match self.decoder.feed(pending) {
+                match self.decoder.feed(pending, &mut self.auth) {
                     FeedResult::Consumed => self.rx_start = self.rx_end,
                     FeedResult::Frame {
                         header,
@@ -130,6 +135,16 @@ impl<T: Read + Write> Transport<T> {
     /// The decoder's counters.
     pub fn stats(&self) -> DecoderStats {
         self.decoder.stats()
+    }
+
+    /// The authentication state (sessions, their counters).
+    pub fn auth(&self) -> &LinkAuth {
+        &self.auth
+    }
+
+    /// The authentication state, to reset it or to make a planner nonce.
+    pub fn auth_mut(&mut self) -> &mut LinkAuth {
+        &mut self.auth
     }
 
     /// The underlying stream, to look at.

@@ -38,20 +38,23 @@ struct Sent {
     wire: Vec<u8>,
 }
 
-fn sent(msg: Message, seq: u32) -> Sent {
-    let mut buf = [0u8; MAX_FRAME_LEN];
-    let n = encode_frame(&msg, seq, &mut buf).unwrap();
+/// A pool frame: sent by the host in the tests' session with counter `counter` (each pool
+/// frame its own counter). The decoder judges each fed piece with a fresh copy of the
+/// planner's auth (`feed`), so that a pool frame sent again is not a replay: this test is
+/// about the framing and the CRC (tests/auth.rs is about replays).
+fn sent(msg: Message, seq: u32, counter: u32) -> Sent {
+    let wire = common::host_wire(&msg, seq, counter);
     let mut d = Decoder::new();
     let FeedResult::Frame {
         header, message, ..
-    } = d.feed(&buf[..n])
+    } = d.feed(&wire, &mut common::planner_in_session())
     else {
         panic!("pool frame does not decode");
     };
     Sent {
         header,
         message,
-        wire: buf[..n].to_vec(),
+        wire,
     }
 }
 
@@ -60,13 +63,19 @@ fn pool() -> Vec<Sent> {
     let mut out = Vec::new();
     let mut seq = 1u32;
     for round in 0..4u32 {
-        for msg in common::sample_messages() {
-            out.push(sent(msg, seq.wrapping_mul(1 + round * 40_000)));
+        // The kinds the planner receives (the planner's auth judges them; the planner's own
+        // kinds are judged by the host, and their bodies' parsers are exercised by the
+        // round-trip and fuzz tests).
+        for msg in common::sample_messages()
+            .into_iter()
+            .filter(|m| m.kind().received_by(Role::Planner))
+        {
+            out.push(sent(msg, seq.wrapping_mul(1 + round * 40_000), 1 + seq));
             seq += 1;
         }
         let mut t = common::sample_tick_input();
         t.time_ms += round * 100;
-        out.push(sent(Message::TickInput(t), 1_000_000 + round));
+        out.push(sent(Message::TickInput(t), 1_000_000 + round, 100 + round));
     }
     out
 }
@@ -126,8 +135,14 @@ fn corrupt(rng: &mut Rng, wire: &[u8], kind: usize) -> Vec<u8> {
     v
 }
 
+std::thread_local! {
+    /// The planner's auth in the tests' session, copied for each `feed`.
+    static PLANNER: LinkAuth = common::planner_in_session();
+}
+
 /// Feeds `bytes` in random chunks; returns the decoded frames.
 fn feed(rng: &mut Rng, d: &mut Decoder, bytes: &[u8], out: &mut Vec<(Header, Message)>) {
+    let mut auth = PLANNER.with(Clone::clone);
     let mut rest = bytes;
     while !rest.is_empty() {
         let n = (1 + rng.below(64)).min(rest.len());
@@ -135,7 +150,7 @@ fn feed(rng: &mut Rng, d: &mut Decoder, bytes: &[u8], out: &mut Vec<(Header, Mes
         rest = tail;
         let mut pending = chunk;
         loop {
-            match d.feed(pending) {
+            match d.feed(pending, &mut auth) {
                 FeedResult::Consumed => break,
                 FeedResult::Frame {
                     header,

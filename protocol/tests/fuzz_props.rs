@@ -24,10 +24,11 @@ use protocol::*;
 use vigil_test_support::protocol_fuzz as props;
 use vigil_test_support::seeds::check_seed_corpora;
 
-/// A message's raw frame without its CRC (tag ‖ seq ‖ payload): a `payload` input.
+/// A message's raw frame without its CRC (tag ‖ seq ‖ payload ‖ auth trailer): a `payload`
+/// input.
 fn raw_body(msg: &Message, seq: u32) -> Vec<u8> {
-    let mut buf = [0u8; MAX_FRAME_LEN];
-    let n = encode_frame(msg, seq, &mut buf).unwrap();
+    let mut buf = sender_wire(msg, seq, 2);
+    let n = buf.len();
     let raw = cobs_decode_in_place(&mut buf[..n - 1]).unwrap();
     buf[..raw - 4].to_vec()
 }
@@ -35,10 +36,8 @@ fn raw_body(msg: &Message, seq: u32) -> Vec<u8> {
 /// Messages' frames back to back: a `decoder` stream.
 fn stream(msgs: &[Message]) -> Vec<u8> {
     let mut out = Vec::new();
-    let mut buf = [0u8; MAX_FRAME_LEN];
     for (i, m) in msgs.iter().enumerate() {
-        let n = encode_frame(m, i as u32 * 1000, &mut buf).unwrap();
-        out.extend_from_slice(&buf[..n]);
+        out.extend(host_wire(m, i as u32 * 1000, 2 + i as u32));
     }
     out
 }

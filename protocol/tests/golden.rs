@@ -1,5 +1,6 @@
 //! Golden bytes: one instance of every message, pinned on the wire (frames with sequence
-//! number 300 + kind code). A change here is a change of the wire format: bump
+//! number 300 + kind code, signed as `signing` says with the keys of tests/common: team key
+//! 32 × 0x5A, nonces 16 × 0x11 and 16 × 0x22). A change here is a change of the wire format: bump
 //! PROTOCOL_VERSION and update SPEC.md.
 
 mod common;
@@ -14,22 +15,48 @@ fn hex(bytes: &[u8]) -> String {
         .join(" ")
 }
 
+/// Whether the planner sends this kind (HelloAck, TickOutput, Nack, ConfigAck).
+fn from_planner(kind: Kind) -> bool {
+    matches!(
+        kind,
+        Kind::HelloAck | Kind::TickOutput | Kind::Nack | Kind::ConfigAck
+    )
+}
+
+/// The signing of a golden frame: a Hello under the team key with counter 0, a HelloAck under
+/// the session key with counter 0, any other frame under the session key with counter = its
+/// kind code; the direction is its sender's.
+fn signing(kind: Kind) -> (auth::FrameKey, u8, u32) {
+    let link = if from_planner(kind) {
+        auth::PLANNER_TO_HOST
+    } else {
+        auth::HOST_TO_PLANNER
+    };
+    match kind {
+        Kind::Hello => (auth::FrameKey::new(&common::TEAM), link, 0),
+        Kind::HelloAck => (common::session_key(), link, 0),
+        k => (common::session_key(), link, u32::from(k.code())),
+    }
+}
+
 fn wire(msg: &Message) -> Vec<u8> {
     let mut buf = [0u8; MAX_FRAME_LEN];
-    let n = encode_frame(msg, 300 + u32::from(msg.kind().code()), &mut buf).unwrap();
+    let (key, link, counter) = signing(msg.kind());
+    let seq = 300 + u32::from(msg.kind().code());
+    let n = encode_signed(msg, seq, &key, link, counter, &mut buf).unwrap();
     buf[..n].to_vec()
 }
 
 const GOLDEN: [&str; 9] = [
-    "09 30 ac 02 03 e3 3b df 8e 00",
-    "11 31 ad 02 03 10 08 04 04 b5 07 80 04 34 db 6c 90 00",
-    "10 32 ae 02 85 02 01 85 a3 f9 f0 04 3a f3 62 e9 00",
-    "04 33 af 02 08 85 02 cd cc cc 3d 01 01 04 c0 3f 01 01 01 03 40 01 01 01 07 3f cd cc 4c 3d 01 01 03 a0 c1 01 03 a0 c1 01 03 a0 41 01 03 a0 41 01 07 80 3f cd cc cc 3d 05 17 b7 d1 38 01 07 70 41 cd cc 4c 3e 01 07 70 41 cd cc 4c 3e 07 cd cc 4c 3d 04 02 01 03 a0 40 01 03 a0 40 01 01 02 3f 01 01 01 01 01 03 80 3f 01 01 01 01 01 01 01 01 01 01 01 01 01 03 80 3f 01 01 01 01 01 01 01 01 01 03 80 3e 01 01 01 01 01 03 80 3e 01 01 02 c1 01 03 20 c1 01 01 01 01 01 01 02 bf 01 01 06 40 cd cc cc 3d 01 01 01 01 01 01 01 01 01 01 02 40 01 01 01 01 01 01 01 01 01 03 80 3e 01 01 01 01 01 04 80 3e 01 01 01 01 01 01 01 06 41 cd cc 4c 3e 01 01 01 05 cd cc 4c 3e 01 08 40 40 cd cc cc 3d 01 01 03 a0 c0 01 01 01 01 01 01 06 3f cd cc cc 3d 01 01 02 3f 01 01 06 40 66 66 66 3f 01 03 70 41 01 0e 80 3f c8 01 01 17 b7 d1 38 f4 ab 91 17 00",
-    "13 34 b0 02 c4 e8 05 03 80 05 83 07 f8 0a f7 0a 0f bd 07 0a 40 a0 0a 23 c1 ec 13 d4 0c 01 0c 01 f3 17 b8 03 cf 0f 46 0a c8 01 06 80 52 2a 2d 66 00",
-    "0d 35 b1 02 03 b8 17 b7 17 b4 0b df 12 18 0a 01 32 a4 70 45 41 02 29 5c 4f 3f 5c 8f a2 3f 80 c5 66 15 54 29 e9 00",
-    "04 36 b2 02 31 2b 73 65 6e 73 69 6e 67 5f 7a 6f 6e 65 73 5b 31 5d 2e 63 6f 76 3a 20 6e 6f 74 20 70 6f 73 69 74 69 76 65 20 64 65 66 69 6e 69 74 65 b0 20 5a 09 00",
-    "08 37 b3 02 99 71 23 eb 00",
-    "09 38 b4 02 de ca 82 da 01 04 32 f0 e9 00",
+    "15 40 ac 02 04 11 11 11 11 11 11 11 11 11 11 11 11 11 11 11 11 01 0d 4a 68 51 9d d7 9a 0b 67 89 bd 25 c4 00",
+    "1e 41 ad 02 04 10 08 04 04 c3 07 80 04 22 22 22 22 22 22 22 22 22 22 22 22 22 22 22 22 01 06 93 c0 a5 03 88 07 d5 f1 46 79 10 4b 00",
+    "0c 42 ae 02 85 02 01 85 a3 f9 f0 04 0e 02 51 b4 6e 68 ae 29 dc 87 e5 e2 30 a8 00",
+    "04 43 af 02 08 85 02 cd cc cc 3d 01 01 04 c0 3f 01 01 01 03 40 01 01 01 07 3f cd cc 4c 3d 01 01 03 a0 c1 01 03 a0 c1 01 03 a0 41 01 03 a0 41 01 07 80 3f cd cc cc 3d 05 17 b7 d1 38 01 07 70 41 cd cc 4c 3e 01 07 70 41 cd cc 4c 3e 07 cd cc 4c 3d 04 02 01 03 a0 40 01 03 a0 40 01 01 02 3f 01 01 01 01 01 03 80 3f 01 01 01 01 01 01 01 01 01 01 01 01 01 03 80 3f 01 01 01 01 01 01 01 01 01 03 80 3e 01 01 01 01 01 03 80 3e 01 01 02 c1 01 03 20 c1 01 01 01 01 01 01 02 bf 01 01 06 40 cd cc cc 3d 01 01 01 01 01 01 01 01 01 01 02 40 01 01 01 01 01 01 01 01 01 03 80 3e 01 01 01 01 01 04 80 3e 01 01 01 01 01 01 01 06 41 cd cc 4c 3e 01 01 01 05 cd cc 4c 3e 01 08 40 40 cd cc cc 3d 01 01 03 a0 c0 01 01 01 01 01 01 06 3f cd cc cc 3d 01 01 02 3f 01 01 06 40 66 66 66 3f 01 03 70 41 01 0a 80 3f c8 01 01 17 b7 d1 38 0e 03 cb da 31 fe 94 91 11 3d c1 39 c6 14 00",
+    "13 44 b0 02 c4 e8 05 03 80 05 83 07 f8 0a f7 0a 0f bd 07 0a 40 a0 0a 23 c1 ec 13 d4 0c 01 0c 01 f3 17 b8 03 cf 0f 46 0a c8 01 02 80 0e 04 b0 60 c1 9b 86 96 d6 e0 ba a3 57 84 00",
+    "0d 45 b1 02 03 b8 17 b7 17 b4 0b df 12 22 0a 01 32 a4 70 45 41 02 29 5c 4f 3f 5c 8f a2 3f 80 c5 66 01 05 4e 75 0f 58 17 0f 9c 6b 48 b5 c3 88 00",
+    "04 46 b2 02 3b 2b 73 65 6e 73 69 6e 67 5f 7a 6f 6e 65 73 5b 31 5d 2e 63 6f 76 3a 20 6e 6f 74 20 70 6f 73 69 74 69 76 65 20 64 65 66 69 6e 69 74 65 01 06 3c 76 a0 8b d1 99 19 d4 a7 33 af 07 00",
+    "04 47 b3 02 0e 07 2d 83 f2 ac 80 e2 7e 17 b0 d2 0e f6 00",
+    "17 48 b4 02 de ca 82 da 01 01 08 dd b3 db cd 4c 92 e7 95 83 11 bb 81 00",
 ];
 
 #[test]
@@ -40,33 +67,33 @@ fn every_message_has_its_pinned_wire_bytes() {
 }
 
 #[test]
-fn pinned_bytes_decode_to_the_sample_messages() {
+fn pinned_bytes_decode_to_the_sample_messages_and_verify() {
     for (msg, golden) in common::sample_messages().iter().zip(GOLDEN) {
-        let bytes: Vec<u8> = golden
+        let mut bytes: Vec<u8> = golden
             .split(' ')
             .map(|h| u8::from_str_radix(h, 16).unwrap())
             .collect();
-        let mut d = Decoder::new();
-        let FeedResult::Frame {
-            header,
-            message,
-            remaining,
-        } = d.feed(&bytes)
-        else {
-            panic!("{golden} does not decode");
-        };
-        assert!(remaining.is_empty());
-        assert_eq!(header.seq, 300 + u32::from(msg.kind().code()));
-        assert_eq!(&message, msg);
+        let n = bytes.len() - 1;
+        let f = parse_frame(&mut bytes[..n]).unwrap();
+        assert_eq!(f.header.seq, 300 + u32::from(msg.kind().code()));
+        assert_eq!(&f.message, msg);
+        let (key, link, counter) = signing(msg.kind());
+        assert_eq!((f.trailer.link_id, f.trailer.counter), (link, counter));
+        assert!(key.verify(f.signed, &f.trailer.tag), "{:?}", msg.kind());
+        let other = auth::FrameKey::new(&Key([0x5B; 32]));
+        assert!(!other.verify(f.signed, &f.trailer.tag));
     }
 }
 
 #[test]
 fn heartbeat_frame_matches_the_worked_example_in_spec() {
-    // SPEC.md, "Worked example": tag 0x37, seq 307 = b3 02, CRC-32C(37 b3 02) = 0xeb237199.
+    // SPEC.md, "Worked example": the host's Heartbeat with seq 307 and counter 7 under the
+    // tests' session key.
     let w = wire(&Message::Heartbeat);
-    assert_eq!(w, [0x08, 0x37, 0xb3, 0x02, 0x99, 0x71, 0x23, 0xeb, 0x00]);
+    assert_eq!(hex(&w), WORKED_EXAMPLE);
 }
+
+const WORKED_EXAMPLE: &str = "04 47 b3 02 0e 07 2d 83 f2 ac 80 e2 7e 17 b0 d2 0e f6 00";
 
 #[test]
 fn every_status_has_its_pinned_code() {

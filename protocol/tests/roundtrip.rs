@@ -12,7 +12,11 @@ use proptest::prelude::*;
 use protocol::*;
 
 /// Feeds `wire` to a fresh decoder in chunks of the given sizes; returns every decoded frame.
-fn decode_chunked(wire: &[u8], chunk_sizes: &[usize]) -> std::vec::Vec<(Header, Message)> {
+fn decode_chunked(
+    wire: &[u8],
+    chunk_sizes: &[usize],
+    mut auth: LinkAuth,
+) -> std::vec::Vec<(Header, Message)> {
     let mut d = Decoder::new();
     let mut out = std::vec::Vec::new();
     let mut rest = wire;
@@ -23,7 +27,7 @@ fn decode_chunked(wire: &[u8], chunk_sizes: &[usize]) -> std::vec::Vec<(Header, 
         rest = tail;
         let mut pending = chunk;
         loop {
-            match d.feed(pending) {
+            match d.feed(pending, &mut auth) {
                 FeedResult::Consumed => break,
                 FeedResult::Frame {
                     header,
@@ -62,12 +66,12 @@ proptest! {
         seq in any::<u32>(),
         chunks in proptest::collection::vec(1usize..40, 1..8),
     ) {
-        let mut wire = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(&msg, seq, &mut wire).unwrap();
+        let wire = sender_wire(&msg, seq, 2);
+        let n = wire.len();
         prop_assert!(n <= MAX_FRAME_LEN);
         prop_assert_eq!(wire[n - 1], 0);
         prop_assert!(!wire[..n - 1].contains(&0));
-        let frames = decode_chunked(&wire[..n], &chunks);
+        let frames = decode_chunked(&wire[..n], &chunks, receiver_for(msg.kind()));
         prop_assert_eq!(frames.len(), 1);
         let (header, back) = &frames[0];
         prop_assert_eq!(header.seq, seq);
@@ -88,28 +92,24 @@ proptest! {
         if len > 0 {
             shuffled.measurements.rotate_left((seed as usize) % len);
         }
-        let mut a = [0u8; MAX_FRAME_LEN];
-        let mut b = [0u8; MAX_FRAME_LEN];
-        let na = encode_frame(&Message::TickInput(t), 1, &mut a).unwrap();
-        let nb = encode_frame(&Message::TickInput(shuffled), 1, &mut b).unwrap();
-        prop_assert_eq!(&a[..na], &b[..nb]);
+        let a = host_wire(&Message::TickInput(t), 1, 2);
+        let b = host_wire(&Message::TickInput(shuffled), 1, 2);
+        prop_assert_eq!(a, b);
     }
 
     #[test]
     fn config_round_trips_through_splitter_and_assembler(config in arb_config(), seq0 in any::<u32>()) {
         // Through real frames, so that the chunks' framing is exercised too.
         let mut wire = std::vec::Vec::new();
-        let mut buf = [0u8; MAX_FRAME_LEN];
         let split = ConfigSplitter::new(&config).unwrap();
         let chunks = usize::from(split.chunk_count());
         prop_assert!((1..=CONFIG_MAX_CHUNKS).contains(&chunks));
         for (i, msg) in split.enumerate() {
-            let n = encode_frame(&msg, seq0.wrapping_add(i as u32), &mut buf).unwrap();
-            wire.extend_from_slice(&buf[..n]);
+            wire.extend(host_wire(&msg, seq0.wrapping_add(i as u32), 2 + i as u32));
         }
         let mut asm = ConfigAssembler::new();
         let mut done = None;
-        for (_, msg) in decode_chunked(&wire, &[64]) {
+        for (_, msg) in decode_chunked(&wire, &[64], planner_in_session()) {
             prop_assert!(done.is_none(), "config yielded before the last chunk");
             done = asm.handle(&msg).unwrap();
         }

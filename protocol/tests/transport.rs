@@ -15,35 +15,38 @@ use protocol::*;
 #[test]
 fn messages_cross_a_socket_pair_and_noise_is_reported_then_skipped() {
     let (a, b) = UnixStream::pair().unwrap();
-    let mut host = Transport::new(FromStd::new(a));
-    let mut planner = Transport::new(FromStd::new(b));
+    let mut host = Transport::new(FromStd::new(a), common::host_in_session());
+    let mut planner = Transport::new(FromStd::new(b), common::planner_in_session());
 
     // Line noise first: written raw, ended by a delimiter.
     std::io::Write::write_all(host.inner_mut().inner_mut(), &[0x12, 0x34, 0x56, 0x00]).unwrap();
-    for (seq, msg) in common::sample_messages().iter().enumerate() {
-        host.send(seq as u32, msg).unwrap();
-    }
-    drop(host);
-
     assert!(matches!(
         planner.recv(),
         Err(RecvError::Decode(DecodeError::Malformed))
     ));
+    // Each message from the end that sends it to the end that receives it.
     for (seq, msg) in common::sample_messages().iter().enumerate() {
-        let (header, back) = planner.recv().unwrap();
+        let (from, to) = if msg.kind().received_by(Role::Planner) {
+            (&mut host, &mut planner)
+        } else {
+            (&mut planner, &mut host)
+        };
+        from.send(seq as u32, msg).unwrap();
+        let (header, back) = to.recv().unwrap();
         assert_eq!(header.seq, seq as u32);
         assert_eq!(&back, msg);
     }
+    drop(host);
     assert!(matches!(planner.recv(), Err(RecvError::Eof)));
     let stats = planner.stats();
-    assert_eq!(stats.frames_ok, common::sample_messages().len() as u32);
     assert_eq!(stats.malformed, 1);
+    assert_eq!(stats.errors(), 1);
 }
 
 #[test]
 fn send_refuses_an_inconsistent_tick_input() {
     let (a, _b) = UnixStream::pair().unwrap();
-    let mut t = Transport::new(FromStd::new(a));
+    let mut t = Transport::new(FromStd::new(a), common::host_in_session());
     let mut input = common::sample_tick_input();
     input.measurements[0].robot = 9;
     let err = t.send(1, &Message::TickInput(input)).unwrap_err();

@@ -21,7 +21,7 @@ use planner::tick::{Planner, TickError, TickInput, TickOutput};
 use planner::wire::{parse_config, parse_tick};
 use planner::{Kernel, Real};
 use protocol::config::chunk_count;
-use protocol::frame::{cobs_encode, cobs_max_len, decode_frame, FRAME_CRC, MAX_RAW_LEN};
+use protocol::frame::{cobs_encode, cobs_max_len, parse_frame, FRAME_CRC, MAX_RAW_LEN};
 use protocol::units::mm_s_from_mps;
 use protocol::{
     ConfigAssembler, ConfigBegin, ConfigChunk, ConfigSplitter, Header, Kind, Message, NackCode,
@@ -753,15 +753,23 @@ fn parse_tick_input(seq: u32, payload: &[u8]) -> Option<(Header, protocol::TickI
     let body = raw.get_mut(n..n + payload.len())?;
     body.copy_from_slice(payload);
     n += payload.len();
+    // The auth trailer: host → planner, counter 1, a tag nobody checks (parse_frame).
+    raw.get_mut(n..n + 10)?
+        .copy_from_slice(&[0, 1, 0, 0, 0, 0, 0, 0, 0, 0]);
+    n += 10;
     let crc = FRAME_CRC.checksum(&raw[..n]).to_le_bytes();
     raw.get_mut(n..n + 4)?.copy_from_slice(&crc);
     n += 4;
     let mut cobs = [0u8; cobs_max_len(MAX_RAW_LEN)];
     let len = cobs_encode(&raw[..n], &mut cobs)?;
-    match decode_frame(&mut cobs[..len]) {
-        Ok((h, Message::TickInput(t))) => {
-            assert_eq!(h.seq, seq, "the header's sequence number");
-            Some((h, t))
+    match parse_frame(&mut cobs[..len]) {
+        Ok(protocol::frame::ParsedFrame {
+            header,
+            message: Message::TickInput(t),
+            ..
+        }) => {
+            assert_eq!(header.seq, seq, "the header's sequence number");
+            Some((header, t))
         }
         _ => None,
     }
@@ -803,11 +811,13 @@ fn poison<F: Real>(input: &mut TickInput<F>, poison: u8) -> (Option<usize>, u16)
 /// The postcard payload of a TickInput frame (what a `tick_input` record carries).
 pub fn tick_payload(t: &protocol::TickInput) -> Vec<u8> {
     let mut buf = [0u8; protocol::MAX_FRAME_LEN];
-    let n = protocol::encode_frame(&Message::TickInput(t.clone()), 0, &mut buf)
+    let key = protocol::auth::FrameKey::new(&protocol::Key::INSECURE);
+    let msg = Message::TickInput(t.clone());
+    let n = protocol::encode_signed(&msg, 0, &key, 0, 1, &mut buf)
         .expect("a consistent TickInput encodes");
     let raw = protocol::frame::cobs_decode_in_place(&mut buf[..n - 1]).expect("valid COBS");
-    // Tag, the 1-byte varint of seq 0, payload, CRC.
-    buf[2..raw - 4].to_vec()
+    // Tag, the 1-byte varint of seq 0, payload, link_id, 1-byte counter, tag, CRC.
+    buf[2..raw - 4 - 8 - 2].to_vec()
 }
 
 /// One `tick_input` record: `op`, `poison`, the payload's length (at most 255 bytes are

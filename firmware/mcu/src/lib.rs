@@ -6,6 +6,7 @@
 //!
 //! - [`board`]: one module per board, selected by feature — a UART implementing
 //!   `embedded_io::{Read, Write}`, a [`planner::serve::CostClock`], logging, exit.
+//! - [`key`]: the team key, read from the board's key record (not from the image).
 //! - [`stack`]: stack painting at boot and the high-water mark.
 //! - [`Watched`]: the UART wrapped so that the high-water mark is checked after every reply.
 //! - [`TICK_BUDGET_CYCLES`]: the per-tick cost budget the QEMU test holds the image to.
@@ -20,6 +21,7 @@ compile_error!("features `qemu` and `nucleo-f446re` are exclusive: pick one boar
 compile_error!("enable a board feature: `qemu` (default) or `nucleo-f446re`");
 
 pub mod board;
+pub mod key;
 pub mod log;
 pub mod stack;
 

@@ -8,17 +8,20 @@
 //!
 //! | request | answer |
 //! |---|---|
-//! | Hello | HelloAck with the capacities, or Nack{UnsupportedVersion} |
+//! | Hello | HelloAck with the capacities and the planner's nonce ([`answer`]), or Nack{UnsupportedVersion} |
 //! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`] and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
 //! | TickInput | TickOutput (commands + telemetry), or Nack{NotConfigured, StaleSequence, InvalidInput} |
 //! | anything else | Nack{UnexpectedMessage} |
 //!
-//! A frame the decoder rejects (bad CRC, truncated, …) is never answered: it is counted by the
-//! transport's decoder and the loop goes on, so a corrupted frame can never become a command.
+//! A frame the decoder rejects (bad CRC, truncated, …) or that fails authentication (a forged
+//! tag, a reflected frame, another session's key, a replayed counter: protocol::auth) is never
+//! answered: it is counted by the transport's decoder and the loop goes on, so a corrupted or
+//! forged frame can never become a command.
 
 use core::convert::Infallible;
 
 use heapless::Vec;
+use protocol::auth::NONCE_LEN;
 use protocol::describe::Describe;
 use protocol::units::mm_s_from_mps;
 use protocol::{
@@ -38,6 +41,13 @@ pub trait CostClock {
     fn start(&mut self);
     /// Cost since the last [`CostClock::start`], in the clock's unit (cycles or µs).
     fn elapsed(&mut self) -> u32;
+    /// Whatever varies between Hellos and between boots on this board (a free-running counter
+    /// read now, a hardware RNG), mixed into the planner's session nonce
+    /// (`protocol::LinkAuth::planner_nonce`, SPEC.md §4.1). The default, 0, leaves only the
+    /// nonce's per-boot count: unique within a boot, repeated across boots.
+    fn entropy(&mut self) -> u64 {
+        0
+    }
 }
 
 /// A clock that always reads zero, for tests and for links that do not report cost.
@@ -130,9 +140,11 @@ impl<F: Kernel> Server<F> {
             Message::Hello(h) if h.protocol_version != PROTOCOL_VERSION => {
                 Some(nack(NackCode::UnsupportedVersion, &h.protocol_version))
             }
+            // The nonce is the transport's to make ([`answer`]): it holds the team key.
             Message::Hello(_) => Some(Message::HelloAck(HelloAck {
                 protocol_version: PROTOCOL_VERSION,
                 capacities: Capacities::THIS,
+                nonce_p: [0; NONCE_LEN],
             })),
             Message::ConfigBegin(_) | Message::ConfigChunk(_) => self.config_part(msg),
             Message::TickInput(t) => Some(self.tick(header.seq, t, clock)),
@@ -264,6 +276,28 @@ impl<E: core::fmt::Debug> core::fmt::Display for ServeError<E> {
     }
 }
 
+/// [`Server::handle`]'s answer to a frame `t` received, with a HelloAck's nonce made by `t`'s
+/// [`protocol::LinkAuth::planner_nonce`] from the Hello's nonce and `clock`'s entropy: sending
+/// that HelloAck then puts the session it names in the transport as pending (SPEC.md §4.1).
+pub fn answer<T, F>(
+    t: &mut Transport<T>,
+    server: &mut Server<F>,
+    header: &Header,
+    msg: &Message,
+    clock: &mut impl CostClock,
+) -> Option<Message>
+where
+    T: embedded_io::Read + embedded_io::Write,
+    F: Kernel,
+{
+    let mut reply = server.handle(header, msg, clock);
+    if let (Some(Message::HelloAck(ack)), Message::Hello(hello)) = (&mut reply, msg) {
+        let entropy = clock.entropy();
+        ack.nonce_p = t.auth_mut().planner_nonce(entropy, &hello.nonce_h);
+    }
+    reply
+}
+
 /// The tick loop: receive, answer, repeat. Returns only when the link fails or closes; a
 /// frame the decoder rejects is skipped (and counted in the transport's stats).
 pub fn run<T, F>(
@@ -281,7 +315,7 @@ where
         // under QEMU”).
         let received = t.recv();
         if let Ok((header, msg)) = &received {
-            if let Some(reply) = server.handle(header, msg, clock) {
+            if let Some(reply) = answer(t, server, header, msg, clock) {
                 t.send(header.seq, &reply).map_err(ServeError::Send)?;
             }
             continue;

@@ -15,9 +15,12 @@ use planner::serve::{run, NoClock, Server};
 use planner::wire::emit_config;
 use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
 use protocol::{
-    Bearing, ConfigSplitter, Hello, Measurement, Message, NackCode, RecvError, RobotInput,
-    TickInput, Transport,
+    Bearing, ConfigSplitter, Hello, Key, LinkAuth, Measurement, Message, NackCode, RecvError,
+    RobotInput, Role, TickInput, Transport,
 };
+
+/// The team key of the session.
+const TEAM: Key = Key([0x42; 32]);
 
 fn mission() -> Config<f64> {
     let mut c = Config::<f64>::new(3, 0.1, 1.0);
@@ -91,22 +94,22 @@ fn send_config(
 fn a_whole_session_over_a_socket_pair() {
     let (a, b) = UnixStream::pair().unwrap();
     let planner = thread::spawn(move || {
-        let mut t = Transport::new(FromStd::new(b));
+        let mut t = Transport::new(FromStd::new(b), LinkAuth::new(Role::Planner, &TEAM));
         let mut server = Server::<f64>::new();
         let end = run(&mut t, &mut server, &mut NoClock);
         (end.map(|_| ()), server.stats(), t.stats())
     });
-    let mut host = Transport::new(FromStd::new(a));
+    let mut host = Transport::new(FromStd::new(a), LinkAuth::new(Role::Host, &TEAM));
     let mut seq = 0;
 
-    // A tick before any Config is refused.
-    host.send(1, &Message::TickInput(tick(0))).unwrap();
-    let (h, m) = host.recv().unwrap();
-    assert_eq!(h.seq, 1);
-    assert!(matches!(m, Message::Nack(n) if n.code == NackCode::NotConfigured));
-
-    host.send(2, &Message::Hello(Hello::default())).unwrap();
+    host.send(1, &Message::Hello(Hello::new([7; 16]))).unwrap();
     assert!(matches!(host.recv().unwrap().1, Message::HelloAck(_)));
+
+    // A tick before any Config is refused.
+    host.send(2, &Message::TickInput(tick(0))).unwrap();
+    let (h, m) = host.recv().unwrap();
+    assert_eq!(h.seq, 2);
+    assert!(matches!(m, Message::Nack(n) if n.code == NackCode::NotConfigured));
     seq = seq.max(2);
 
     // A valid Config is acknowledged.

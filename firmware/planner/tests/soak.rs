@@ -8,8 +8,11 @@
 use nalgebra::Vector2;
 use planner::serve::{NoClock, Server};
 use planner::wire::emit_config;
+use protocol::auth::FrameKey;
 use protocol::units::mps_from_mm_s;
-use protocol::{decode_frame, encode_frame, ConfigSplitter, Header, Hello, Message, MAX_FRAME_LEN};
+use protocol::{
+    encode_signed, parse_frame, ConfigSplitter, Header, Hello, Key, Message, MAX_FRAME_LEN,
+};
 use vigil_test_support::scenario::{mission, wire_input, SIZES};
 
 fn ticks() -> u32 {
@@ -27,15 +30,23 @@ fn rss_bytes() -> u64 {
     pages * 4096
 }
 
-/// Encodes, decodes and hands one message to the server, as the wire would.
+/// Encodes, parses and hands one message to the server, as the wire would (signed under the
+/// insecure key and not authenticated: this test is about the server; protocol/tests/auth.rs
+/// and tests/forgery.rs are about the authentication).
 fn exchange(server: &mut Server<f64>, seq: u32, msg: &Message) -> Option<Message> {
+    let key = FrameKey::new(&Key::INSECURE);
     let mut buf = [0u8; MAX_FRAME_LEN];
-    let n = encode_frame(msg, seq, &mut buf).expect("encode");
+    let n = encode_signed(msg, seq, &key, 0, seq, &mut buf).expect("encode");
     // The frame without its trailing delimiter, as the decoder sees it.
-    let (header, decoded): (Header, Message) = decode_frame(&mut buf[..n - 1]).expect("decode");
+    let f = parse_frame(&mut buf[..n - 1]).expect("decode");
+    let (header, decoded): (Header, Message) = (f.header, f.message);
     let reply = server.handle(&header, &decoded, &mut NoClock)?;
-    let n = encode_frame(&reply, header.seq, &mut buf).expect("encode reply");
-    Some(decode_frame(&mut buf[..n - 1]).expect("decode reply").1)
+    let n = encode_signed(&reply, header.seq, &key, 1, seq, &mut buf).expect("encode reply");
+    Some(
+        parse_frame(&mut buf[..n - 1])
+            .expect("decode reply")
+            .message,
+    )
 }
 
 #[test]
@@ -44,7 +55,7 @@ fn a_long_closed_loop_stays_finite_bounded_and_flat_in_memory() {
     let u_max = cfg.limits.speed.per_axis();
     let mut server = Server::<f64>::new();
     assert!(matches!(
-        exchange(&mut server, 1, &Message::Hello(Hello::default())),
+        exchange(&mut server, 1, &Message::Hello(Hello::new([0; 16]))),
         Some(Message::HelloAck(_))
     ));
     let mut seq = 1;

@@ -47,6 +47,11 @@ pub const DEFAULT_READ_TIMEOUT: Duration = Duration::from_secs(10);
 /// `firmware/mcu/src/bin/calibrate.rs` and checked by this crate's tests.
 pub const INSTRUCTIONS_PER_COST_COUNT: u64 = 40;
 
+/// Where the firmware reads its team key record on `mps2-an386` (just past the image's 64 KiB;
+/// firmware/mcu/memory/qemu.x, `KEYREC`). [`QemuLink::boot_keyed`] puts a record there with
+/// QEMU's generic loader (`-device loader,file=REC,addr=0x10000`).
+pub const KEY_RECORD_ADDR: u32 = 0x0001_0000;
+
 /// QEMU's arguments before the ELF path.
 pub fn qemu_args() -> [&'static str; 12] {
     [
@@ -168,6 +173,8 @@ pub fn program_path(firmware_elf: &Path, name: &str) -> PathBuf {
 /// A running QEMU with the firmware, its UART as a byte stream.
 pub struct QemuLink {
     child: Child,
+    /// The key record file QEMU loaded, removed with the link.
+    record: Option<PathBuf>,
     pty: File,
     pty_path: PathBuf,
     read_timeout: Duration,
@@ -176,15 +183,57 @@ pub struct QemuLink {
 
 impl QemuLink {
     /// Starts QEMU on `elf` and opens its UART. Fails if QEMU cannot start, exits, or does not
-    /// name its pty within [`BOOT_TIMEOUT`].
+    /// name its pty within [`BOOT_TIMEOUT`]. The firmware finds no key record: it serves the
+    /// insecure all-zero key.
     pub fn boot(elf: &Path) -> io::Result<Self> {
-        let mut child = Command::new(QEMU)
-            .args(qemu_args())
-            .arg(elf)
+        Self::boot_keyed(elf, None)
+    }
+
+    /// [`QemuLink::boot`], with `record` (a key record, `protocol::auth::key_record`) loaded at
+    /// [`KEY_RECORD_ADDR`] before the firmware starts; `None` loads nothing.
+    pub fn boot_keyed(elf: &Path, record: Option<&[u8]>) -> io::Result<Self> {
+        let record = match record {
+            None => None,
+            Some(bytes) => {
+                static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+                let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let path = std::env::temp_dir()
+                    .join(format!("vigil-keyrec-{}-{n}.bin", std::process::id()));
+                {
+                    use std::os::unix::fs::OpenOptionsExt;
+                    let mut f = OpenOptions::new()
+                        .write(true)
+                        .create(true)
+                        .truncate(true)
+                        .mode(0o600)
+                        .open(&path)?;
+                    f.write_all(bytes)?;
+                }
+                Some(path)
+            }
+        };
+        let mut cmd = Command::new(QEMU);
+        cmd.args(qemu_args()).arg(elf);
+        if let Some(path) = &record {
+            cmd.arg("-device").arg(format!(
+                "loader,file={},addr={KEY_RECORD_ADDR:#x}",
+                path.display()
+            ));
+        }
+        let spawned = cmd
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
-            .spawn()?;
+            .spawn();
+        let mut child = match spawned {
+            Ok(c) => c,
+            Err(e) => {
+                if let Some(p) = &record {
+                    let _ = std::fs::remove_file(p);
+                }
+                return Err(e);
+            }
+        };
         let console = Arc::new(Mutex::new(Vec::new()));
         let (tx, rx) = mpsc::channel();
         for stream in [
@@ -232,6 +281,7 @@ impl QemuLink {
         };
         Ok(QemuLink {
             child,
+            record,
             pty,
             pty_path,
             read_timeout: DEFAULT_READ_TIMEOUT,
@@ -328,6 +378,9 @@ impl Drop for QemuLink {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+        if let Some(p) = &self.record {
+            let _ = std::fs::remove_file(p);
+        }
     }
 }
 

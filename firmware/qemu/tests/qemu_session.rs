@@ -19,9 +19,11 @@ use planner::model::{CommZone, Config, SensingZone, TargetPrior};
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
 use planner::wire::{emit_config, parse_config, parse_tick};
+use protocol::auth::key_record;
 use protocol::units::mps_from_mm_s;
 use protocol::{
-    ConfigSplitter, Hello, Message, Status, TickInput, TickOutput, Transport, PROTOCOL_VERSION,
+    ConfigSplitter, Hello, Key, LinkAuth, Message, Role, Status, TickInput, TickOutput, Transport,
+    PROTOCOL_VERSION,
 };
 use qemu_link::{program_path, QemuLink};
 use vigil_test_support::scenario::{wire_input, Circle};
@@ -122,6 +124,9 @@ impl Session {
     }
 }
 
+/// The team key the tests provision under QEMU (its key record loaded at the key address).
+const TEAM: Key = Key([0xC3; 32]);
+
 fn seq_of(k: u32) -> u32 {
     1000 + k
 }
@@ -131,10 +136,10 @@ fn seq_of(k: u32) -> u32 {
 /// every target (noise-free range and bearing, quantised as on the wire).
 fn session(elf: &std::path::Path) -> Session {
     let (cfg, mut robots, circles) = mission();
-    let link = QemuLink::boot(elf).expect("boot QEMU");
-    let mut t = Transport::new(FromStd::new(link));
+    let link = QemuLink::boot_keyed(elf, Some(&key_record(&TEAM))).expect("boot QEMU");
+    let mut t = Transport::new(FromStd::new(link), LinkAuth::new(Role::Host, &TEAM));
 
-    t.send(1, &Message::Hello(Hello::default())).unwrap();
+    t.send(1, &Message::Hello(Hello::new([0x3C; 16]))).unwrap();
     let (h, m) = t.recv().expect("HelloAck");
     assert_eq!(h.seq, 1);
     match m {
@@ -501,4 +506,180 @@ fn a_systick_count_is_forty_instructions_under_qemu() {
             "{instructions} instructions"
         );
     }
+}
+
+/// `src/bin/authcost.rs` times the frame-MAC and CRC work of one tick of SPEC.md §8's example;
+/// printed for docs/PERFORMANCE.md, "Authentication" (`-- --nocapture`).
+#[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
+fn the_authentication_of_a_tick_costs_what_authcost_measures() {
+    let Some(elf) = firmware() else { return };
+    let mut link = QemuLink::boot(&program_path(&elf, "authcost")).expect("boot QEMU");
+    let status = link
+        .wait_exit(std::time::Duration::from_secs(60))
+        .expect("authcost exits");
+    assert!(
+        status.success(),
+        "authcost: {status}; {:#?}",
+        link.console()
+    );
+    let results: Vec<(String, u64)> = link
+        .console()
+        .iter()
+        .filter_map(|l| l.strip_prefix("authcost: "))
+        .filter_map(|l| {
+            let (what, rest) = l.split_once(' ')?;
+            let counts = rest.strip_suffix(" counts per 100")?.parse().ok()?;
+            Some((what.to_string(), counts))
+        })
+        .collect();
+    assert_eq!(results.len(), 6, "{:#?}", link.console());
+    for (what, counts) in &results {
+        // Per repetition, in instructions (40 per count).
+        let per = counts * qemu_link::INSTRUCTIONS_PER_COST_COUNT / 100;
+        println!("authcost {what}: {per} instructions");
+        assert!(per > 0, "{what}");
+    }
+    let of = |w: &str| {
+        results
+            .iter()
+            .find(|(x, _)| x == w)
+            .map(|(_, c)| *c)
+            .unwrap()
+    };
+    // A MAC is a few SHA-256 blocks: more than a CRC, well under the tick's solve.
+    assert!(of("verify-tickinput") > of("tag-tickoutput"));
+    assert!(of("crc-bitwise-tickinput") > of("crc-table-tickinput"));
+}
+
+/// Forged and replayed frames injected under QEMU between the real host's ticks (the
+/// firmware's side of tests/forgery.rs, briefer): every real tick is answered, and nothing is
+/// answered to a forgery but a HelloAck to a replayed Hello, which the host drops.
+#[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
+fn forged_and_replayed_frames_under_qemu_are_refused_and_every_tick_is_served() {
+    use protocol::auth::{session_key, FrameKey, HOST_TO_PLANNER};
+    use std::io::Write as _;
+    let Some(elf) = firmware() else { return };
+    const FORGED_PER_TICK: usize = 100;
+    const FORGED_TICKS: u32 = 50;
+    let started = Instant::now();
+    let (cfg, robots, circles) = mission();
+    let wire = emit_config(&cfg).unwrap();
+    let link = QemuLink::boot_keyed(&elf, Some(&key_record(&TEAM))).expect("boot QEMU");
+    let mut t = Transport::new(FromStd::new(link), LinkAuth::new(Role::Host, &TEAM));
+    let nonce_h = [9u8; 16];
+    t.send(1, &Message::Hello(Hello::new(nonce_h))).unwrap();
+    let Ok((_, Message::HelloAck(ack))) = t.recv() else {
+        panic!("no HelloAck")
+    };
+    // The attacker's copies of the real host's frames are made again here, byte for byte:
+    // the Hello under the team key, the ticks under the session key (this test knows both).
+    let mut buf = [0u8; protocol::MAX_FRAME_LEN];
+    let team = FrameKey::new(&TEAM);
+    let n = protocol::encode_signed(
+        &Message::Hello(Hello::new(nonce_h)),
+        1,
+        &team,
+        HOST_TO_PLANNER,
+        0,
+        &mut buf,
+    )
+    .unwrap();
+    let hello = buf[..n].to_vec();
+    let k_s = FrameKey::new(&session_key(&TEAM, &nonce_h, &ack.nonce_p));
+    let mut seq = 1;
+    let mut counter = 0;
+    for part in ConfigSplitter::new(&wire).unwrap() {
+        seq += 1;
+        counter += 1;
+        t.send(seq, &part).unwrap();
+    }
+    let (_, m) = t.recv().expect("ConfigAck");
+    assert!(matches!(m, Message::ConfigAck(_)), "{m:?}");
+
+    let mut rng = 0x5EEDu64;
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    let (mut forged, mut hellos, mut replays) = (0usize, 0usize, 0usize);
+    let mut previous: Option<Vec<u8>> = None;
+    for k in 0..FORGED_TICKS {
+        let mut batch = Vec::new();
+        for i in 0..FORGED_PER_TICK {
+            match (i % 10, &previous) {
+                // The session's Hello again: answered with a HelloAck, never promoted.
+                (0, _) => {
+                    hellos += 1;
+                    batch.extend_from_slice(&hello);
+                }
+                // The previous real tick again: a counter already seen.
+                (1 | 2, Some(p)) => {
+                    replays += 1;
+                    batch.extend_from_slice(p);
+                }
+                // A TickInput under a random key, with a far-future seq and time.
+                _ => {
+                    let key = FrameKey::new(&Key(core::array::from_fn(|_| next() as u8)));
+                    let mut input = wire_input(k, cfg.dt, &robots, &circles);
+                    input.time_ms = u32::MAX;
+                    let n = protocol::encode_signed(
+                        &Message::TickInput(input),
+                        u32::MAX,
+                        &key,
+                        HOST_TO_PLANNER,
+                        next() as u32,
+                        &mut buf,
+                    )
+                    .unwrap();
+                    batch.extend_from_slice(&buf[..n]);
+                }
+            }
+            forged += 1;
+        }
+        t.inner_mut().inner_mut().write_all(&batch).unwrap();
+        let input = Message::TickInput(wire_input(k, cfg.dt, &robots, &circles));
+        let s = seq_of(k);
+        counter += 1;
+        let n =
+            protocol::encode_signed(&input, s, &k_s, HOST_TO_PLANNER, counter, &mut buf).unwrap();
+        previous = Some(buf[..n].to_vec());
+        t.send(s, &input).unwrap();
+        loop {
+            match t.recv() {
+                Ok((h, Message::TickOutput(out))) if h.seq == s => {
+                    assert_eq!(out.commands.len(), robots.len(), "tick {k}");
+                    break;
+                }
+                Ok((h, m)) => panic!("tick {k}: unexpected answer to {}: {m:?}", h.seq),
+                // The HelloAcks to the replayed Hello: the host has no Hello in flight.
+                Err(protocol::RecvError::Decode(protocol::DecodeError::Replayed)) => {}
+                Err(e) => panic!("tick {k}: {e}"),
+            }
+        }
+    }
+    let stats = t.stats();
+    println!(
+        "{forged} forged frames ({hellos} replayed Hellos, {replays} replayed ticks) around \
+         {FORGED_TICKS} ticks under QEMU in {:.1} s; host decoder {stats:?}",
+        started.elapsed().as_secs_f64()
+    );
+    assert_eq!(
+        stats.replayed as usize, hellos,
+        "one HelloAck per replayed Hello"
+    );
+    assert_eq!(
+        stats.errors(),
+        stats.replayed,
+        "nothing else but the HelloAcks"
+    );
 }

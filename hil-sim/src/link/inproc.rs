@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 use embedded_io_adapters::std::FromStd;
 use planner::serve::Server;
 use planner::Kernel;
-use protocol::{DecoderStats, Header, Message, RecvError, TickOutput, Transport};
+use protocol::{
+    DecoderStats, Header, Key, LinkAuth, Message, RecvError, Role, TickOutput, Transport,
+};
 
 use super::fault::{FaultConfig, Faulty};
 use super::port::PipeEnd;
@@ -38,10 +40,20 @@ impl<F: Kernel> InProcLink<F> {
 
     /// A fresh planner behind a pipe with the faults of `faults`, drawn from `seed`.
     pub fn with_faults(faults: FaultConfig, seed: u64) -> Self {
+        // Both ends are this process's: a fresh random key for each link.
+        let key = super::keys::random_key().expect("the OS random generator");
+        Self::with_key(&key, faults, seed)
+    }
+
+    /// A link whose two ends hold `key`.
+    pub fn with_key(key: &Key, faults: FaultConfig, seed: u64) -> Self {
         let (h, p) = PipeEnd::pair();
         InProcLink {
-            host: Transport::new(FromStd::new(Faulty::new(h, faults, seed))),
-            planner: Transport::new(FromStd::new(p)),
+            host: Transport::new(
+                FromStd::new(Faulty::new(h, faults, seed)),
+                LinkAuth::new(Role::Host, key),
+            ),
+            planner: Transport::new(FromStd::new(p), LinkAuth::new(Role::Planner, key)),
             server: Server::new(),
             clock: MicrosClock::default(),
             stats: LinkStats::default(),
@@ -69,7 +81,14 @@ impl<F: Kernel> InProcLink<F> {
         loop {
             match self.planner.recv() {
                 Ok((header, msg)) => {
-                    if let Some(reply) = self.server.handle(&header, &msg, &mut self.clock) {
+                    let reply = planner::serve::answer(
+                        &mut self.planner,
+                        &mut self.server,
+                        &header,
+                        &msg,
+                        &mut self.clock,
+                    );
+                    if let Some(reply) = reply {
                         if let Message::TickOutput(out) = &reply {
                             self.replies.push((header.seq, out.clone()));
                         }
@@ -131,6 +150,7 @@ impl<F: Kernel> Link for InProcLink<F> {
         LinkStats {
             decoder: self.host.stats(),
             faults: self.host.inner().inner().stats(),
+            insecure: self.host.auth().is_insecure(),
             ..self.stats
         }
     }

@@ -23,7 +23,12 @@
 //! - [`port`]: byte streams with a read timeout ([`Port`]), the in-process pipe;
 //! - [`fault`]: the fault injector, a [`Port`] wrapping a [`Port`];
 //! - this module: the [`Link`] trait, its errors and counters;
-//! - [`inproc`], [`serial`]: the links, a transport over a faulty port.
+//! - [`inproc`], [`serial`]: the links, a transport over a faulty port;
+//! - [`keys`]: team keys (key files, fresh random keys, nonces).
+//!
+//! Every link is authenticated (protocol/SPEC.md §4.1): it is built with the team key its
+//! planner holds (a fresh random one when this process starts the planner too, `--key FILE`
+//! for a board, [`protocol::Key::INSECURE`] only when asked for with `--insecure`).
 //!
 //! [`InProcLink`]: inproc::InProcLink
 //! [`PtyLink::spawn`]: serial::PtyLink::spawn
@@ -36,6 +41,7 @@
 
 pub mod fault;
 pub mod inproc;
+pub mod keys;
 pub mod port;
 pub mod serial;
 
@@ -81,8 +87,11 @@ pub struct LinkStats {
     pub frames_sent: u64,
     /// Frames that passed every check.
     pub frames_received: u64,
-    /// The receiving decoder's counters (bad CRC, malformed, …).
+    /// The receiving decoder's counters (bad CRC, malformed, …, failed authentication,
+    /// replays).
     pub decoder: DecoderStats,
+    /// Whether the link's team key is the insecure all-zero key.
+    pub insecure: bool,
     /// Faults injected on the link, per direction.
     pub faults: FaultStats,
 }

@@ -8,11 +8,12 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use embedded_io_adapters::std::FromStd;
-use protocol::{Header, Message, RecvError, Transport};
+use protocol::{Header, Key, LinkAuth, Message, RecvError, Role, Transport};
 use qemu_link::QemuLink;
 use serialport::{SerialPort, TTYPort};
 
 use super::fault::{FaultConfig, Faulty};
+use super::keys::TempKeyFile;
 use super::port::{DeadlinePort, Port};
 use super::{send_error, Link, LinkError, LinkKind, LinkStats};
 
@@ -28,6 +29,8 @@ pub struct SerialLink<P: Port> {
     slave: Option<TTYPort>,
     stats: LinkStats,
     respawn: Option<Respawn<P>>,
+    /// The key file a spawned planner reads (removed with the link).
+    key_file: Option<TempKeyFile>,
 }
 
 /// Starts the peer again: its new port, its process, the slave end to hold until it answers.
@@ -40,9 +43,11 @@ pub type PtyLink = SerialLink<TTYPort>;
 pub type QemuPortLink = SerialLink<QemuLink>;
 
 impl SerialLink<QemuLink> {
-    /// The firmware's UART under QEMU, as booted by [`QemuLink::boot`].
-    pub fn qemu(link: QemuLink) -> QemuPortLink {
-        SerialLink::new(link, LinkKind::Qemu, None, None)
+    /// The firmware's UART under QEMU, as booted by [`QemuLink::boot_keyed`] with `key`'s
+    /// record (or by [`QemuLink::boot`], whose firmware has no key: then `key` must be
+    /// [`Key::INSECURE`]).
+    pub fn qemu(link: QemuLink, key: &Key) -> QemuPortLink {
+        SerialLink::new(link, LinkKind::Qemu, None, None, key)
     }
 
     /// The QEMU process and its console.
@@ -52,23 +57,34 @@ impl SerialLink<QemuLink> {
 }
 
 impl SerialLink<TTYPort> {
-    /// Opens a pseudo-terminal pair and starts `program args… --port <slave>` on it;
-    /// [`Link::restart`] does the same again on a new pair.
-    pub fn spawn(program: &Path, args: &[String]) -> io::Result<PtyLink> {
-        let (master, child, slave) = spawn_on_pty(program, args)?;
-        let mut link = PtyLink::new(master, LinkKind::Pty, Some(child), Some(slave));
-        let (program, args) = (program.to_path_buf(), args.to_vec());
+    /// Opens a pseudo-terminal pair and starts `program args… --key FILE --port <slave>` on
+    /// it, FILE a temporary key file of `key` that lives as long as the link (`--insecure`
+    /// instead for [`Key::INSECURE`]); [`Link::restart`] does the same again on a new pair.
+    pub fn spawn(program: &Path, args: &[String], key: &Key) -> io::Result<PtyLink> {
+        let mut args = args.to_vec();
+        let key_file = if key.is_insecure() {
+            args.push("--insecure".into());
+            None
+        } else {
+            let f = TempKeyFile::new(key)?;
+            args.extend(["--key".to_string(), f.path().display().to_string()]);
+            Some(f)
+        };
+        let (master, child, slave) = spawn_on_pty(program, &args)?;
+        let mut link = PtyLink::new(master, LinkKind::Pty, Some(child), Some(slave), key);
+        link.key_file = key_file;
+        let program = program.to_path_buf();
         link.respawn = Some(Box::new(move || spawn_on_pty(&program, &args)));
         Ok(link)
     }
 
-    /// Opens a serial device on which a planner is already running (a board).
-    pub fn open(device: &str, baud: u32) -> io::Result<PtyLink> {
+    /// Opens a serial device on which a planner is already running (a board) holding `key`.
+    pub fn open(device: &str, baud: u32, key: &Key) -> io::Result<PtyLink> {
         let port = serialport::new(device, baud)
             .timeout(Duration::from_secs(1))
             .open_native()
             .map_err(|e| io::Error::other(format!("{device}: {e}")))?;
-        Ok(PtyLink::new(port, LinkKind::Serial, None, None))
+        Ok(PtyLink::new(port, LinkKind::Serial, None, None, key))
     }
 
     /// The child's process id, for a spawned planner.
@@ -96,13 +112,23 @@ fn spawn_on_pty(program: &Path, args: &[String]) -> io::Result<(TTYPort, Child, 
 }
 
 impl<P: Port> SerialLink<P> {
-    fn new(port: P, kind: LinkKind, child: Option<Child>, slave: Option<TTYPort>) -> Self {
+    fn new(
+        port: P,
+        kind: LinkKind,
+        child: Option<Child>,
+        slave: Option<TTYPort>,
+        key: &Key,
+    ) -> Self {
         SerialLink {
-            transport: Transport::new(FromStd::new(DeadlinePort::new(Faulty::new(
-                port,
-                FaultConfig::default(),
-                0,
-            )))),
+            transport: Transport::new(
+                FromStd::new(DeadlinePort::new(Faulty::new(
+                    port,
+                    FaultConfig::default(),
+                    0,
+                ))),
+                LinkAuth::new(Role::Host, key),
+            ),
+            key_file: None,
             kind,
             child,
             slave,
@@ -157,6 +183,7 @@ impl<P: Port> Link for SerialLink<P> {
     fn stats(&self) -> LinkStats {
         LinkStats {
             decoder: self.transport.stats(),
+            insecure: self.transport.auth().is_insecure(),
             faults: self.transport.inner().inner().inner().stats(),
             ..self.stats
         }

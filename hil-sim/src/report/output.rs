@@ -216,8 +216,18 @@ pub struct LinkCounters {
     pub frames_received: u64,
     /// Frames the host's decoder rejected for a CRC mismatch.
     pub crc_errors: u32,
-    /// Every frame the host's decoder rejected (CRC, malformed, oversize, version, kind).
+    /// Every frame the host's decoder rejected (CRC, malformed, oversize, version, kind,
+    /// authentication, replay).
     pub decode_errors: u32,
+    /// How the link's frames are authenticated (protocol/SPEC.md §4.1): `"hmac-sha256-64"`
+    /// under a team key, `"insecure"` under the documented all-zero key (`--insecure`).
+    pub link_auth: &'static str,
+    /// CRC-valid frames the host dropped because their tag did not verify (forged, reflected,
+    /// another session's). The planner's own drops are not reported over the link.
+    pub auth_failed: u32,
+    /// Authentic frames the host dropped as replays (a counter seen before, or a HelloAck
+    /// answering an earlier Hello attempt).
+    pub replayed: u32,
     /// Ticks without an answer within the timeout.
     pub timeouts: u32,
     /// Replies dropped because they answered an older frame.
@@ -476,6 +486,13 @@ impl Summary {
                 frames_received: log.link_stats.frames_received,
                 crc_errors: log.link_stats.decoder.bad_crc,
                 decode_errors: log.link_stats.decoder.errors(),
+                link_auth: if log.link_stats.insecure {
+                    "insecure"
+                } else {
+                    "hmac-sha256-64"
+                },
+                auth_failed: log.link_stats.decoder.auth_failed,
+                replayed: log.link_stats.decoder.replayed,
                 timeouts: log.timeouts,
                 stale_replies: log.stale_replies,
             },

@@ -26,9 +26,14 @@ pub(super) fn handshake(
     seq: &mut Seq,
     opts: &RunOptions,
 ) -> Result<(), RunError> {
+    // One fresh nonce per handshake, the same for its retries: a HelloAck that answers an
+    // earlier attempt then verifies and is told apart by its seq (counted as a replay, not as
+    // a forgery; protocol::auth).
+    let nonce =
+        crate::link::keys::random_nonce().map_err(|e| RunError::Handshake(e.to_string()))?;
     for _ in 0..opts.hello_attempts.max(1) {
         let s = seq.next();
-        link.send(s, &Message::Hello(Hello::default()))
+        link.send(s, &Message::Hello(Hello::new(nonce)))
             .map_err(|e| RunError::Handshake(e.to_string()))?;
         let deadline = Instant::now() + opts.timeout;
         loop {

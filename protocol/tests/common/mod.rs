@@ -10,6 +10,115 @@ use proptest::collection::vec;
 use proptest::prelude::*;
 use protocol::*;
 
+/// The team key of the tests.
+pub const TEAM: Key = Key([0x5A; 32]);
+/// The host's nonce of the tests' session.
+pub const NONCE_H: [u8; 16] = [0x11; 16];
+/// The planner's nonce of the tests' session.
+pub const NONCE_P: [u8; 16] = [0x22; 16];
+
+/// The tests' session key (TEAM, NONCE_H, NONCE_P), prepared for frames.
+pub fn session_key() -> auth::FrameKey {
+    auth::FrameKey::new(&auth::session_key(&TEAM, &NONCE_H, &NONCE_P))
+}
+
+/// The wire bytes of `msg` as the host sends it in the tests' session: a Hello under TEAM with
+/// counter 0, anything else under the session key with `counter`.
+pub fn host_wire(msg: &Message, seq: u32, counter: u32) -> std::vec::Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = if matches!(msg, Message::Hello(_)) {
+        let k = auth::FrameKey::new(&TEAM);
+        encode_signed(msg, seq, &k, auth::HOST_TO_PLANNER, 0, &mut buf)
+    } else {
+        encode_signed(
+            msg,
+            seq,
+            &session_key(),
+            auth::HOST_TO_PLANNER,
+            counter,
+            &mut buf,
+        )
+    }
+    .unwrap();
+    buf[..n].to_vec()
+}
+
+/// The wire bytes of `msg` as its sender sends it in the tests' session: the host for the
+/// kinds the planner receives ([`host_wire`]), else the planner (session key, planner → host,
+/// `counter`).
+pub fn sender_wire(msg: &Message, seq: u32, counter: u32) -> std::vec::Vec<u8> {
+    if msg.kind().received_by(Role::Planner) {
+        return host_wire(msg, seq, counter);
+    }
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode_signed(
+        msg,
+        seq,
+        &session_key(),
+        auth::PLANNER_TO_HOST,
+        counter,
+        &mut buf,
+    )
+    .unwrap();
+    buf[..n].to_vec()
+}
+
+/// The auth, in the tests' session, of the end that receives `kind`.
+pub fn receiver_for(kind: Kind) -> LinkAuth {
+    if kind.received_by(Role::Planner) {
+        planner_in_session()
+    } else {
+        host_in_session()
+    }
+}
+
+/// A planner's auth with the tests' session in force (its counter 1 seen: the Heartbeat that
+/// promoted it).
+pub fn planner_in_session() -> LinkAuth {
+    let mut p = LinkAuth::new(Role::Planner, &TEAM);
+    let mut hello = host_wire(&Message::Hello(Hello::new(NONCE_H)), 1, 0);
+    let n = hello.len() - 1;
+    decode_frame(&mut hello[..n], &mut p).unwrap();
+    let ack = Message::HelloAck(HelloAck {
+        protocol_version: PROTOCOL_VERSION,
+        capacities: Capacities::THIS,
+        nonce_p: NONCE_P,
+    });
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    encode_frame(&ack, 1, &mut p, &mut buf).unwrap();
+    let mut hb = host_wire(&Message::Heartbeat, 2, 1);
+    let n = hb.len() - 1;
+    decode_frame(&mut hb[..n], &mut p).unwrap();
+    assert!(p.has_session());
+    p
+}
+
+/// A host's auth with the tests' session in force, its counter 1 spent (on the Heartbeat that
+/// promoted the session at [`planner_in_session`]): its next counter is 2.
+pub fn host_in_session() -> LinkAuth {
+    let mut h = LinkAuth::new(Role::Host, &TEAM);
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    encode_frame(&Message::Hello(Hello::new(NONCE_H)), 1, &mut h, &mut buf).unwrap();
+    let ack = Message::HelloAck(HelloAck {
+        protocol_version: PROTOCOL_VERSION,
+        capacities: Capacities::THIS,
+        nonce_p: NONCE_P,
+    });
+    let n = encode_signed(&ack, 1, &session_key(), auth::PLANNER_TO_HOST, 0, &mut buf).unwrap();
+    decode_frame(&mut buf[..n - 1], &mut h).unwrap();
+    assert!(h.has_session());
+    encode_frame(&Message::Heartbeat, 2, &mut h, &mut buf).unwrap();
+    h
+}
+
+/// Parses wire bytes (delimiter included) without authenticating them.
+pub fn parse(wire: &[u8]) -> (Header, Message, auth::Trailer) {
+    let mut b = wire.to_vec();
+    let n = b.len() - 1;
+    let f = parse_frame(&mut b[..n]).unwrap();
+    (f.header, f.message, f.trailer)
+}
+
 /// Finite or infinite f32s (not NaN, so that `==` is a fair round-trip check).
 pub fn f32_any() -> impl Strategy<Value = f32> {
     use proptest::num::f32::*;
@@ -172,10 +281,11 @@ pub fn sample_messages() -> [Message; 9] {
     let begin = split.next().unwrap();
     let chunk = split.next().unwrap();
     [
-        Message::Hello(Hello::default()),
+        Message::Hello(Hello::new(NONCE_H)),
         Message::HelloAck(HelloAck {
             protocol_version: PROTOCOL_VERSION,
             capacities: Capacities::THIS,
+            nonce_p: NONCE_P,
         }),
         begin,
         chunk,
@@ -401,20 +511,32 @@ pub fn finite(bits: u32) -> f32 {
 /// Any message, of any kind.
 pub fn arb_message() -> impl Strategy<Value = Message> {
     prop_oneof![
-        any::<u8>().prop_map(|protocol_version| Message::Hello(Hello { protocol_version })),
-        (any::<u8>(), any::<[u8; 4]>(), any::<[u16; 2]>()).prop_map(|(v, c, l)| {
-            Message::HelloAck(HelloAck {
-                protocol_version: v,
-                capacities: Capacities {
-                    max_robots: c[0],
-                    max_targets: c[1],
-                    max_sensing_zones: c[2],
-                    max_comm_zones: c[3],
-                    max_frame_len: l[0],
-                    config_chunk_len: l[1],
-                },
+        (any::<u8>(), any::<[u8; 16]>()).prop_map(|(protocol_version, nonce_h)| {
+            Message::Hello(Hello {
+                protocol_version,
+                nonce_h,
             })
         }),
+        (
+            any::<u8>(),
+            any::<[u8; 4]>(),
+            any::<[u16; 2]>(),
+            any::<[u8; 16]>()
+        )
+            .prop_map(|(v, c, l, nonce_p)| {
+                Message::HelloAck(HelloAck {
+                    protocol_version: v,
+                    nonce_p,
+                    capacities: Capacities {
+                        max_robots: c[0],
+                        max_targets: c[1],
+                        max_sensing_zones: c[2],
+                        max_comm_zones: c[3],
+                        max_frame_len: l[0],
+                        config_chunk_len: l[1],
+                    },
+                })
+            }),
         any::<(u16, u8, u32)>().prop_map(|(total_len, chunk_count, crc32)| {
             Message::ConfigBegin(ConfigBegin {
                 total_len,

@@ -7,7 +7,7 @@ use cortex_m_rt::entry;
 use firmware::board::{self, Board, CostClock};
 use firmware::{info, stack, Watched};
 use planner::serve::{run, ServeError, Server};
-use protocol::Transport;
+use protocol::{Key, LinkAuth, Role, Transport};
 
 type Link = Transport<Watched<board::Uart>>;
 
@@ -15,12 +15,24 @@ type Link = Transport<Watched<board::Uart>>;
 fn main() -> ! {
     stack::paint();
     let Board { uart, mut clock } = Board::init();
+    let key = match firmware::key::team_key() {
+        Ok(k) => {
+            info!("team key: provisioned");
+            k
+        }
+        Err(e) => {
+            info!("team key: ", e, ": serving the insecure all-zero key");
+            Key::INSECURE
+        }
+    };
+    let auth = LinkAuth::new(Role::Planner, &key);
     // The server (planner workspace) and the transport (frame buffers) live in statics, not
     // on the stack: `singleton!` places them in .bss and hands out the only `&'static mut`.
     let server: &'static mut Server<f32> =
         cortex_m::singleton!(: Server<f32> = Server::new()).expect("main runs once");
     let link: &'static mut Link =
-        cortex_m::singleton!(: Link = Transport::new(Watched::new(uart))).expect("main runs once");
+        cortex_m::singleton!(: Link = Transport::new(Watched::new(uart), auth))
+            .expect("main runs once");
     info!(
         "vigil firmware ",
         env!("CARGO_PKG_VERSION"),

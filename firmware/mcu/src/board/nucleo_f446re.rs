@@ -116,6 +116,13 @@ impl planner::serve::CostClock for CostClock {
     fn elapsed(&mut self) -> u32 {
         DWT::cycle_count().wrapping_sub(self.start)
     }
+
+    /// The cycle counter when the Hello arrived (180 MHz since boot: when the host started
+    /// its run, to 5.6 ns). Varies from boot to boot in practice, with no guarantee; the
+    /// F446's hardware RNG is not used yet (SPEC.md §4.1).
+    fn entropy(&mut self) -> u64 {
+        u64::from(DWT::cycle_count())
+    }
 }
 
 /// The board's peripherals, initialised.
