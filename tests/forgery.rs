@@ -317,7 +317,8 @@ fn a_hundred_thousand_forged_and_replayed_frames_are_refused_and_every_real_tick
                 // One of this session's real frames with a bit changed.
                 4..=7 => {
                     forged.flipped += 1;
-                    flip_a_bit(&mut rng, &now_sent[rng.below(now_sent.len())])
+                    let i = rng.below(now_sent.len());
+                    flip_a_bit(&mut rng, &now_sent[i])
                 }
                 // One of this session's real frames again.
                 8..=10 => {
