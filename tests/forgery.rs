@@ -65,7 +65,11 @@ impl Read for Blocking {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         loop {
             match self.0.read(buf) {
-                Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::Interrupted) => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                    ) => {}
                 other => return other,
             }
         }
@@ -240,7 +244,9 @@ fn a_hundred_thousand_forged_and_replayed_frames_are_refused_and_every_real_tick
     let team = Key(Rng(0xACE5).bytes::<32>());
     let (mut master, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
     master.set_timeout(Duration::from_secs(10)).unwrap();
-    let attacker_port = master.try_clone_native().expect("a second handle on the master");
+    let attacker_port = master
+        .try_clone_native()
+        .expect("a second handle on the master");
 
     let planner_key = team.clone();
     let planner = thread::spawn(move || -> (DecoderStats, AuthStats, ServerStats) {
@@ -378,7 +384,10 @@ fn a_hundred_thousand_forged_and_replayed_frames_are_refused_and_every_real_tick
         forged.total() - forged.old_hellos,
         "{decoder:?}"
     );
-    assert_eq!(decoder.bad_crc, 0, "forgeries have correct CRCs: only authentication drops them");
+    assert_eq!(
+        decoder.bad_crc, 0,
+        "forgeries have correct CRCs: only authentication drops them"
+    );
     assert!(decoder.auth_failed > 0 && decoder.replayed > 0 && decoder.unknown_kind > 0);
     // An old Hello is answered (a HelloAck, a pending session) but never takes over: the
     // planner's sessions in force are the real host's two, and it applied its two Configs.

@@ -294,10 +294,22 @@ fn faults_over_a_real_pty_are_counted_detected_and_survived() {
         f["to_planner"]["corrupted"].as_u64().unwrap()
             + f["to_host"]["corrupted"].as_u64().unwrap()
     );
-    // Every corrupted frame that reached the host was rejected by the host's decoder.
+    // Every corrupted frame that reached the host was rejected by the host's decoder, and so
+    // was every duplicate, as a replay of a counter already seen; nothing else was.
+    let link = &s["link_counters"];
+    let replayed = link["replayed"].as_u64().unwrap();
     assert_eq!(
-        s["link_counters"]["decode_errors"], f["to_host"]["corrupted"],
+        link["decode_errors"].as_u64().unwrap(),
+        f["to_host"]["corrupted"].as_u64().unwrap() + replayed,
         "{s}"
+    );
+    assert!(
+        replayed <= f["to_host"]["duplicated"].as_u64().unwrap(),
+        "{s}"
+    );
+    assert_eq!(
+        link["auth_failed"], 0,
+        "corruption is BadCrc, not a forgery: {s}"
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("faults injected: "));
 }
