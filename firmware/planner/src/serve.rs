@@ -291,11 +291,22 @@ where
     F: Kernel,
 {
     let mut reply = server.handle(header, msg, clock);
-    if let (Some(Message::HelloAck(ack)), Message::Hello(hello)) = (&mut reply, msg) {
+    fill_nonce(t, &mut reply, msg, clock);
+    reply
+}
+
+/// Writes the planner's nonce into `reply` if it is the HelloAck to the Hello `msg`: in place,
+/// so that the loop holds one Message, not a copy (the MCU's stack, docs/PERFORMANCE.md).
+fn fill_nonce<T: embedded_io::Read + embedded_io::Write>(
+    t: &mut Transport<T>,
+    reply: &mut Option<Message>,
+    msg: &Message,
+    clock: &mut impl CostClock,
+) {
+    if let (Some(Message::HelloAck(ack)), Message::Hello(hello)) = (reply, msg) {
         let entropy = clock.entropy();
         ack.nonce_p = t.auth_mut().planner_nonce(entropy, &hello.nonce_h);
     }
-    reply
 }
 
 /// The tick loop: receive, answer, repeat. Returns only when the link fails or closes; a
@@ -315,8 +326,10 @@ where
         // under QEMU”).
         let received = t.recv();
         if let Ok((header, msg)) = &received {
-            if let Some(reply) = answer(t, server, header, msg, clock) {
-                t.send(header.seq, &reply).map_err(ServeError::Send)?;
+            let mut reply = server.handle(header, msg, clock);
+            fill_nonce(t, &mut reply, msg, clock);
+            if let Some(reply) = &reply {
+                t.send(header.seq, reply).map_err(ServeError::Send)?;
             }
             continue;
         }
