@@ -351,6 +351,10 @@ struct Session {
 }
 
 impl Session {
+    #[cfg_attr(
+        not(any(feature = "host-side", feature = "planner-side")),
+        allow(dead_code, reason = "no handshake without a side")
+    )]
     fn new(key: &Key) -> Self {
         Session {
             key: FrameKey::new(key),
@@ -547,6 +551,10 @@ impl LinkAuth {
     /// from the tag through the counter, `trailer` its parsed trailer, `header_seq` and `msg`
     /// what it says. On success the frame's counter is recorded (and, on the planner, a
     /// pending session it verified under is promoted).
+    #[cfg_attr(
+        not(any(feature = "host-side", feature = "planner-side")),
+        allow(unused_variables, reason = "header_seq names a handshake's frames")
+    )]
     pub fn open(
         &mut self,
         header_seq: u32,
