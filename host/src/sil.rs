@@ -21,9 +21,11 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 /// Which link to the planner.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LinkArg {
-    /// The planner in its own process (`host planner`) on a pseudo-terminal pair.
+    // Plain comments, not doc comments: documented values would switch `--help` to clap's long
+    // layout, unlike `host hil --help`; the `--link` flag's help lists them instead.
+    // The planner in its own process (`host planner`) on a pseudo-terminal pair.
     Pty,
-    /// The planner in this process; every frame still goes through the protocol.
+    // The planner in this process; every frame still goes through the protocol.
     Inproc,
 }
 
@@ -59,6 +61,14 @@ pub struct ScenarioArgs {
     /// plus 3·σ_max).
     #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
     pub planner: PlannerKind,
+    /// Pace the ticks at the scenario's dt on a drift-free schedule, as robots send their
+    /// state; an answer not in before the next tick is a deadline miss (counted, the robots
+    /// stop that tick). The default with `--port`.
+    #[arg(long, overrides_with = "no_realtime")]
+    pub realtime: bool,
+    /// Do not pace the ticks, even with `--port`: each tick goes as soon as the last answer is in.
+    #[arg(long, overrides_with = "realtime")]
+    pub no_realtime: bool,
 }
 
 impl ScenarioArgs {
@@ -74,6 +84,7 @@ impl ScenarioArgs {
         }
         opts.timeout = timeout;
         opts.planner = self.planner;
+        opts.realtime = self.realtime;
         opts.max_consecutive_timeouts =
             self.max_missed
                 .unwrap_or(if self.faults.is_some() { 0 } else { 3 });
@@ -92,7 +103,8 @@ pub struct SilArgs {
     /// Scenario, output folder, seed, ticks.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Link to the planner.
+    /// Link to the planner: `pty`, in its own process (`host planner`) on a pseudo-terminal
+    /// pair; `inproc`, in this process, every frame still through the protocol.
     #[arg(long, value_enum, default_value_t = LinkArg::Pty, conflicts_with = "port")]
     pub link: LinkArg,
     /// Talk to a planner already running on this serial device (a board) instead.
@@ -128,14 +140,21 @@ pub enum SilError {
 }
 
 /// Loads a scenario by file name or built-in name; errors name the file, the field, the reason.
+///
+/// A valid scenario with a suspicious start ([`Scenario::warnings`]) runs, after a warning per
+/// finding on stderr.
 pub fn load_scenario(arg: &str) -> Result<Scenario, String> {
-    load_named(
+    let s = load_named(
         arg,
         "scenario",
         Scenario::from_toml,
         Scenario::builtin,
         BUILTIN,
-    )
+    )?;
+    for w in s.warnings() {
+        eprintln!("warning: {arg}: {w}");
+    }
+    Ok(s)
 }
 
 /// Loads `arg` as a file if one exists, else as a built-in by name (`what`: "scenario",
@@ -177,6 +196,12 @@ fn timeout_ms(args: &SilArgs) -> u64 {
     }
 }
 
+/// Whether the ticks are paced at dt: `--realtime`, or by default with `--port` (a board
+/// answers in wall time, so its deadline is tested) unless `--no-realtime`.
+fn realtime(args: &SilArgs) -> bool {
+    args.scenario.realtime || (args.port.is_some() && !args.scenario.no_realtime)
+}
+
 /// Runs `host sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     let key = args.key.key(args.port.is_some())?;
@@ -184,6 +209,7 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
         .scenario
         .load(Duration::from_millis(timeout_ms(args)))?;
     opts.max_planner_restarts = args.planner_restarts;
+    opts.realtime = realtime(args);
 
     let faults = args.scenario.faults.clone().unwrap_or_default();
     let seed = opts.seed;
@@ -344,22 +370,26 @@ pub fn table(s: &Summary, out: &Path) -> String {
     motion_lines(&mut t, &s.motion);
     let _ = writeln!(
         t,
+        "per robot: least clearance over the run (m; negative: it was inside), and ticks"
+    );
+    let _ = writeln!(
+        t,
         "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
-        "robot",
+        "",
         "sensing disc",
-        "sensing mean",
-        "jam disc",
-        "jammer mean",
+        "sensing μ",
+        "jamming disc",
+        "jammer μ",
         "attacked",
         "jammed",
-        "failsafe"
+        "stopped"
     );
     let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
     for r in &s.robots {
         let _ = writeln!(
             t,
             "{:<6} {:>14} {:>14} {:>14} {:>14} {:>9} {:>7} {:>9}",
-            r.robot,
+            format!("robot {}", r.robot),
             f(min(&r.min_clearance_sensing_disc_m)),
             f(min(&r.min_clearance_sensing_mean_m)),
             f(min(&r.min_clearance_comm_disc_m)),
@@ -371,7 +401,22 @@ pub fn table(s: &Summary, out: &Path) -> String {
     }
     let _ = writeln!(
         t,
-        "(clearances: minimum over the run and over the zones, m)"
+        "  (disc: the zone's true disc, the jammer's radius δ₂·c* at each tick; μ: distance to the \
+         zone's mean as the planner knows it, \"-\" without such a zone; stopped: ticks the \
+         failsafe stopped the robot)"
+    );
+    let rr = &s.run_risk;
+    let _ = writeln!(
+        t,
+        "run-level risk: robot-ticks attacked {:.2} %, jammed {:.2} % · ticks with a robot jammed \
+         {:.2} % · P(jammed again next tick) {} · longest jammed spell {} ticks ({} over {})",
+        100.0 * rr.attacked_share,
+        100.0 * rr.jammed_share,
+        100.0 * rr.ticks_any_jammed_share,
+        rr.jammed_again.map_or("-".into(), |p| format!("{p:.3}")),
+        rr.longest_jammed_spell,
+        rr.long_jammed_spells,
+        hil_sim::report::run_risk::LONG_SPELL
     );
     let status: Vec<String> = s
         .solver
@@ -379,9 +424,17 @@ pub fn table(s: &Summary, out: &Path) -> String {
         .iter()
         .map(|(k, v)| format!("{k} {v}"))
         .collect();
+    // The planner's tick cost is what its clock counts: µs on the host, SysTick counts under
+    // QEMU (40 emulated instructions each), CPU cycles on a board.
+    let cost_unit = match s.link.as_str() {
+        "qemu" => "SysTick counts",
+        "serial" => "cycles",
+        _ => "µs",
+    };
     let _ = writeln!(
         t,
-        "solver: {} · iterations p50 {} p99 {} · tick cost p50 {} p99 {} · round trip p50 {} p99 {} µs",
+        "solver: {} ticks · iterations p50 {} p99 {} · planner's tick p50 {} p99 {} {cost_unit} · \
+         round trip p50 {} p99 {} µs",
         status.join(", "),
         s.solver.iterations_p50,
         s.solver.iterations_p99,
@@ -397,10 +450,14 @@ pub fn table(s: &Summary, out: &Path) -> String {
         );
     }
     let l = &s.link_counters;
-    let _ = writeln!(
+    // Every frame but a ConfigBegin and the Config chunks before the last is answered, so on a
+    // clean link the frames received are the frames sent less those.
+    let _ =
+        writeln!(
         t,
-        "link: sent {} received {} · CRC errors {} · decode errors {} · timeouts {} · stale replies {}",
-        l.frames_sent, l.frames_received, l.crc_errors, l.decode_errors, l.timeouts, l.stale_replies
+        "link frames: {} sent, {} received valid · rejected by the host's decoder: {} (of which \
+         CRC {}) · ticks without an answer {} · answers to an older tick, dropped {}",
+        l.frames_sent, l.frames_received, l.decode_errors, l.crc_errors, l.timeouts, l.stale_replies
     );
     if s.faults.dropped + s.faults.corrupted + s.faults.duplicated + s.faults.delayed > 0 {
         let _ = writeln!(
@@ -409,11 +466,31 @@ pub fn table(s: &Summary, out: &Path) -> String {
             s.faults.dropped, s.faults.corrupted, s.faults.duplicated, s.faults.delayed
         );
     }
+    if let Some(p) = &s.pacing {
+        let _ = writeln!(
+            t,
+            "paced at {} ms: deadline misses {} of {} ticks · start late p50 {} p99 {} max {} µs · period p1 {} p99 {} max {} µs",
+            p.period_us as f64 / 1000.0,
+            p.deadline_misses,
+            p.ticks,
+            opt(p.start_lateness_us.p50),
+            opt(p.start_lateness_us.p99),
+            p.start_lateness_us.max,
+            opt(p.period_jitter_us.period_p1),
+            opt(p.period_jitter_us.period_p99),
+            p.period_jitter_us.period_max,
+        );
+    }
     if s.planner_restarts > 0 {
         let _ = writeln!(t, "planner restarts: {}", s.planner_restarts);
     }
     let _ = write!(t, "outputs: {}", out.display());
     t
+}
+
+/// A figure or "-" when there is none.
+fn opt(v: Option<u64>) -> String {
+    v.map_or_else(|| "-".into(), |v| v.to_string())
 }
 
 #[cfg(test)]
@@ -468,6 +545,22 @@ mod timeout_tests {
 
     fn timeout(args: &[&str]) -> u64 {
         timeout_ms(&Cli::try_parse_from([&["sil"], args].concat()).unwrap().sil)
+    }
+
+    fn paced(args: &[&str]) -> bool {
+        realtime(&Cli::try_parse_from([&["sil"], args].concat()).unwrap().sil)
+    }
+
+    #[test]
+    fn a_board_is_paced_by_default_and_local_links_on_request() {
+        assert!(!paced(&[]));
+        assert!(!paced(&["--link", "inproc"]));
+        assert!(paced(&["--realtime"]));
+        assert!(paced(&["--port", "/dev/ttyUSB0"]));
+        assert!(!paced(&["--port", "/dev/ttyUSB0", "--no-realtime"]));
+        // The last of the two flags wins.
+        assert!(paced(&["--no-realtime", "--realtime"]));
+        assert!(!paced(&["--realtime", "--no-realtime"]));
     }
 
     /// A lost frame waits the whole timeout: with faults on a local link the default is short,

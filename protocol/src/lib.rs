@@ -71,6 +71,7 @@ pub mod frame;
 pub mod message;
 pub mod transport;
 pub mod units;
+pub mod wire_len;
 
 pub use auth::{Key, LinkAuth, Role};
 pub use config::{ChunkError, ConfigAssembler, ConfigSplitter, CONFIG_MAX_CHUNKS, CONFIG_MAX_LEN};

@@ -12,8 +12,10 @@ use serde::Serialize;
 use crate::link::fault::FaultCounts;
 use crate::link::LinkKind;
 use crate::report::motion::{MotionLimits, MotionSummary};
+use crate::report::run_risk::{RunRisk, RunRiskCounter};
 use crate::report::{count_u32, plot};
 use crate::scenario::Scenario;
+use crate::session::pace::PacingSummary;
 use crate::session::{Answer, RunLog, TickRecord};
 
 /// `summary.json`.
@@ -74,10 +76,16 @@ pub struct Summary {
     /// Times the session was set up again (Hello and the Config) after the planner refused
     /// `RESYNC_AFTER` ticks in a row.
     pub session_resyncs: u32,
+    /// A paced run's rate (`--realtime`): deadline misses, start lateness, period jitter;
+    /// `null` unpaced.
+    pub pacing: Option<PacingSummary>,
     /// Faults injected on the link (`--faults`), both directions together and per direction.
     pub faults: FaultSummary,
     /// Events by kind (`events.csv`).
     pub events: BTreeMap<String, u32>,
+    /// Run-level risk: attacked and jammed shares, the chance of being jammed again on the next
+    /// tick, the longest jammed spell ([`crate::report::run_risk`]).
+    pub run_risk: RunRisk,
 }
 
 /// One robot's figures.
@@ -498,6 +506,7 @@ impl Summary {
             },
             planner_restarts: log.planner_restarts,
             session_resyncs: log.session_resyncs,
+            pacing: log.pacing,
             faults: {
                 let f = log.link_stats.faults;
                 let t = f.total();
@@ -511,6 +520,7 @@ impl Summary {
                 }
             },
             events,
+            run_risk: RunRiskCounter::of(&log.ticks),
         }
     }
 

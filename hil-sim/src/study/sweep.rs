@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::report::metrics::{run_inproc, RunMetrics};
 use crate::risk::baseline::PlannerKind;
@@ -21,7 +21,7 @@ use crate::scenario::Scenario;
 use crate::session::RunOptions;
 
 /// One run of a sweep.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct SweepRun {
     /// The planner variant.
     pub planner: PlannerKind,
@@ -146,6 +146,16 @@ pub struct VariantSummary {
     /// Motion: the largest share, over the runs, of robot-ticks closer than d_s/2 to a true
     /// target (`None` without a standoff).
     pub share_below_half_standoff_most: Option<f64>,
+    /// Run-level risk: a run's share of robot-ticks jammed.
+    pub jammed_robot_share: Interval,
+    /// Run-level risk: P(jammed at the next tick | jammed now), pooled over every run's robots
+    /// and consecutive ticks (`None` if no robot was ever jammed).
+    pub jammed_again_pooled: Option<f64>,
+    /// Run-level risk: the longest jammed spell over every run (ticks).
+    pub longest_jammed_spell_max: u32,
+    /// Run-level risk: runs with a jammed spell longer than
+    /// [`crate::report::run_risk::LONG_SPELL`] ticks.
+    pub runs_with_long_jammed_spell: usize,
     /// Solver answers summed over every run and tick.
     pub status: BTreeMap<String, u64>,
     /// Paired with risk-aware, seed by seed: this variant's mean trace minus risk-aware's
@@ -184,6 +194,72 @@ pub struct SweepResult {
     pub all: Vec<SweepRun>,
 }
 
+/// One run of a sweep to do: a scenario (a grid point's, by index), a planner, a seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Job {
+    /// The grid point (index into the plan's scenarios); 0 without a grid.
+    pub point: usize,
+    /// The planner variant.
+    pub planner: PlannerKind,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// The jobs of `points` scenarios × `planners` × `runs` seeds from `first_seed`, in the
+/// sweep's order: point, then planner, then seed. A shard is a slice of this order
+/// ([`crate::study::shard`]), so the order is part of the output's definition.
+pub fn jobs(points: usize, planners: &[PlannerKind], first_seed: u64, runs: usize) -> Vec<Job> {
+    (0..points)
+        .flat_map(|point| {
+            planners.iter().flat_map(move |&planner| {
+                (0..runs as u64).map(move |i| Job {
+                    point,
+                    planner,
+                    seed: first_seed + i,
+                })
+            })
+        })
+        .collect()
+}
+
+/// Runs each job on its scenario (`scenarios[job.point]`), in parallel, `ticks` ticks per run
+/// (`None`: the scenario's). `progress` is called once per finished run, from any thread.
+/// The runs come back in the jobs' order.
+pub fn run_jobs(
+    scenarios: &[Scenario],
+    jobs: &[Job],
+    ticks: Option<u32>,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepRun> {
+    jobs.par_iter()
+        .map(|job| {
+            let s = &scenarios[job.point];
+            let mut opts = RunOptions::for_scenario(s);
+            opts.seed = job.seed;
+            opts.planner = job.planner;
+            if let Some(t) = ticks {
+                opts.ticks = t;
+            }
+            let result = run_inproc(s, &opts);
+            progress();
+            match result {
+                Ok(log) => SweepRun {
+                    planner: job.planner,
+                    seed: job.seed,
+                    metrics: Some(RunMetrics::of(&log, s)),
+                    error: None,
+                },
+                Err(e) => SweepRun {
+                    planner: job.planner,
+                    seed: job.seed,
+                    metrics: None,
+                    error: Some(e.to_string()),
+                },
+            }
+        })
+        .collect()
+}
+
 /// Runs `s` for `runs` seeds from `first_seed`, with each planner in `planners`, `ticks`
 /// ticks per run (`None`: the scenario's). `progress` is called once per finished run, from
 /// any thread.
@@ -195,37 +271,32 @@ pub fn sweep(
     ticks: Option<u32>,
     progress: &(dyn Fn() + Sync),
 ) -> SweepResult {
-    let jobs: Vec<(PlannerKind, u64)> = planners
-        .iter()
-        .flat_map(|&p| (0..runs as u64).map(move |i| (p, first_seed + i)))
-        .collect();
-    let all: Vec<SweepRun> = jobs
-        .par_iter()
-        .map(|&(planner, seed)| {
-            let mut opts = RunOptions::for_scenario(s);
-            opts.seed = seed;
-            opts.planner = planner;
-            if let Some(t) = ticks {
-                opts.ticks = t;
-            }
-            let result = run_inproc(s, &opts);
-            progress();
-            match result {
-                Ok(log) => SweepRun {
-                    planner,
-                    seed,
-                    metrics: Some(RunMetrics::of(&log, s)),
-                    error: None,
-                },
-                Err(e) => SweepRun {
-                    planner,
-                    seed,
-                    metrics: None,
-                    error: Some(e.to_string()),
-                },
-            }
-        })
-        .collect();
+    let all = run_jobs(
+        std::slice::from_ref(s),
+        &jobs(1, planners, first_seed, runs),
+        ticks,
+        progress,
+    );
+    summarize(
+        &s.name,
+        planners,
+        first_seed,
+        runs,
+        ticks.unwrap_or(s.ticks),
+        all,
+    )
+}
+
+/// The sweep's figures from its runs (`all`, every planner × seed, in any order within a
+/// planner): per variant the intervals, and the paired differences with risk-aware.
+pub fn summarize(
+    scenario: &str,
+    planners: &[PlannerKind],
+    first_seed: u64,
+    runs: usize,
+    ticks: u32,
+    all: Vec<SweepRun>,
+) -> SweepResult {
     let by_seed = |p: PlannerKind| -> BTreeMap<u64, &RunMetrics> {
         all.iter()
             .filter(|r| r.planner == p)
@@ -303,6 +374,25 @@ pub fn sweep(
                     .map(|v| Interval::of(&v)),
                 share_below_half_standoff_most: col_some(&|m| m.share_below_half_standoff)
                     .map(|v| fold(v, f64::NAN, f64::max)),
+                jammed_robot_share: Interval::of(&col(&|m| m.run_risk.jammed_share)),
+                jammed_again_pooled: {
+                    let (again, pairs) = ms.iter().fold((0u64, 0u64), |(a, p), m| {
+                        (
+                            a + m.run_risk.jammed_next_too,
+                            p + m.run_risk.jammed_with_next,
+                        )
+                    });
+                    (pairs > 0).then(|| again as f64 / pairs as f64)
+                },
+                longest_jammed_spell_max: ms
+                    .iter()
+                    .map(|m| m.run_risk.longest_jammed_spell)
+                    .max()
+                    .unwrap_or(0),
+                runs_with_long_jammed_spell: ms
+                    .iter()
+                    .filter(|m| m.run_risk.long_jammed_spells > 0)
+                    .count(),
                 status,
                 mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
                 rmse_m_minus_risk_aware: paired(&|m| m.rmse_m),
@@ -316,10 +406,10 @@ pub fn sweep(
         })
         .collect();
     SweepResult {
-        scenario: s.name.clone(),
+        scenario: scenario.to_string(),
         first_seed,
         runs,
-        ticks: ticks.unwrap_or(s.ticks),
+        ticks,
         variants,
         all,
     }
@@ -379,6 +469,23 @@ impl SweepResult {
                 worst(v.accel_within_limit_least),
                 opt(&v.share_beyond_standoff, 4),
                 worst(v.share_below_half_standoff_most),
+            );
+        }
+        t += &format!(
+            "\nRun-level risk (the world's truth; per-tick bounds hold tick by tick, these are over the run): share of robot-ticks jammed, mean ± 95 % CI over the runs; P(jammed at the next tick | jammed now), pooled over the runs; the longest jammed spell over the runs; runs with a spell over {} ticks:\n\n\
+              | planner | jammed robot-ticks | P(jammed again) | longest jammed spell (ticks) | runs with a spell > {} |\n|---|---|---|---|---|\n",
+            crate::report::run_risk::LONG_SPELL,
+            crate::report::run_risk::LONG_SPELL
+        );
+        for v in &self.variants {
+            t += &format!(
+                "| {} | {} | {} | {} | {} |\n",
+                v.planner,
+                ci(&v.jammed_robot_share, 4),
+                v.jammed_again_pooled
+                    .map_or("-".into(), |p| format!("{p:.3}")),
+                v.longest_jammed_spell_max,
+                v.runs_with_long_jammed_spell
             );
         }
         let paired: Vec<&VariantSummary> = self
