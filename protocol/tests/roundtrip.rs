@@ -71,7 +71,7 @@ proptest! {
         prop_assert!(n <= MAX_FRAME_LEN);
         prop_assert_eq!(wire[n - 1], 0);
         prop_assert!(!wire[..n - 1].contains(&0));
-        let frames = decode_chunked(&wire[..n], &chunks, receiver_for(msg.kind()));
+        let frames = decode_chunked(&wire[..n], &chunks, receiver_for(&msg, seq));
         prop_assert_eq!(frames.len(), 1);
         let (header, back) = &frames[0];
         prop_assert_eq!(header.seq, seq);

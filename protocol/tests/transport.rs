@@ -24,8 +24,13 @@ fn messages_cross_a_socket_pair_and_noise_is_reported_then_skipped() {
         planner.recv(),
         Err(RecvError::Decode(DecodeError::Malformed))
     ));
-    // Each message from the end that sends it to the end that receives it.
-    for (seq, msg) in common::sample_messages().iter().enumerate() {
+    // Each message from the end that sends it to the end that receives it; not the HelloAck,
+    // which would set up a new session (tests/auth.rs has the handshake).
+    let msgs: Vec<Message> = common::sample_messages()
+        .into_iter()
+        .filter(|m| !matches!(m, Message::HelloAck(_)))
+        .collect();
+    for (seq, msg) in msgs.iter().enumerate() {
         let (from, to) = if msg.kind().received_by(Role::Planner) {
             (&mut host, &mut planner)
         } else {

@@ -51,25 +51,38 @@ pub fn sender_wire(msg: &Message, seq: u32, counter: u32) -> std::vec::Vec<u8> {
         return host_wire(msg, seq, counter);
     }
     let mut buf = [0u8; MAX_FRAME_LEN];
-    let n = encode_signed(
-        msg,
-        seq,
-        &session_key(),
-        auth::PLANNER_TO_HOST,
-        counter,
-        &mut buf,
-    )
+    let n = match msg {
+        // A HelloAck goes under the session key its own nonce names, with counter 0.
+        Message::HelloAck(a) => {
+            let k = auth::FrameKey::new(&auth::session_key(&TEAM, &NONCE_H, &a.nonce_p));
+            encode_signed(msg, seq, &k, auth::PLANNER_TO_HOST, 0, &mut buf)
+        }
+        _ => encode_signed(
+            msg,
+            seq,
+            &session_key(),
+            auth::PLANNER_TO_HOST,
+            counter,
+            &mut buf,
+        ),
+    }
     .unwrap();
     buf[..n].to_vec()
 }
 
-/// The auth, in the tests' session, of the end that receives `kind`.
-pub fn receiver_for(kind: Kind) -> LinkAuth {
-    if kind.received_by(Role::Planner) {
-        planner_in_session()
-    } else {
-        host_in_session()
+/// The auth, in the tests' session, of the end that receives `msg` sent with header `seq`
+/// ([`sender_wire`]): for a HelloAck, a host whose Hello (NONCE_H) with that seq is in flight.
+pub fn receiver_for(msg: &Message, seq: u32) -> LinkAuth {
+    if msg.kind().received_by(Role::Planner) {
+        return planner_in_session();
     }
+    if matches!(msg, Message::HelloAck(_)) {
+        let mut h = LinkAuth::new(Role::Host, &TEAM);
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        encode_frame(&Message::Hello(Hello::new(NONCE_H)), seq, &mut h, &mut buf).unwrap();
+        return h;
+    }
+    host_in_session()
 }
 
 /// A planner's auth with the tests' session in force (its counter 1 seen: the Heartbeat that
