@@ -88,6 +88,10 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
     assert_eq!(link["timeouts"], 0);
     assert_eq!(link["crc_errors"], 0, "a clean link has no CRC errors");
     assert_eq!(link["decode_errors"], 0);
+    // The default run is authenticated: a fresh key for the run, handed to `host planner`.
+    assert_eq!(link["link_auth"], "hmac-sha256-64");
+    assert_eq!(link["auth_failed"], 0);
+    assert_eq!(link["replayed"], 0);
     // Hello, ConfigBegin, the chunks and one TickInput per tick; one answer each (chunks but
     // the last are not answered).
     let sent = link["frames_sent"].as_u64().unwrap();
@@ -187,7 +191,8 @@ fn run_killing_the_planner_at(
     max_planner_restarts: u32,
 ) -> Result<RunLog, RunError> {
     let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
-    let mut link = PtyLink::spawn(&host(), &["planner".to_string()]).unwrap();
+    let key = hil_sim::link::keys::random_key().unwrap();
+    let mut link = PtyLink::spawn(&host(), &["planner".to_string()], &key).unwrap();
     let planner = link.child_id().expect("a spawned planner");
     let opts = RunOptions {
         ticks,
@@ -289,10 +294,22 @@ fn faults_over_a_real_pty_are_counted_detected_and_survived() {
         f["to_planner"]["corrupted"].as_u64().unwrap()
             + f["to_host"]["corrupted"].as_u64().unwrap()
     );
-    // Every corrupted frame that reached the host was rejected by the host's decoder.
+    // Every corrupted frame that reached the host was rejected by the host's decoder, and so
+    // was every duplicate, as a replay of a counter already seen; nothing else was.
+    let link = &s["link_counters"];
+    let replayed = link["replayed"].as_u64().unwrap();
     assert_eq!(
-        s["link_counters"]["decode_errors"], f["to_host"]["corrupted"],
+        link["decode_errors"].as_u64().unwrap(),
+        f["to_host"]["corrupted"].as_u64().unwrap() + replayed,
         "{s}"
+    );
+    assert!(
+        replayed <= f["to_host"]["duplicated"].as_u64().unwrap(),
+        "{s}"
+    );
+    assert_eq!(
+        link["auth_failed"], 0,
+        "corruption is BadCrc, not a forgery: {s}"
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("faults injected: "));
 }

@@ -22,7 +22,9 @@ use planner::serve::{NoClock, Server};
 use planner::solver::{WorkBudget, INSTRUCTIONS_PER_UNIT};
 use planner::wire::emit_config;
 use protocol::units::mps_from_mm_s;
-use protocol::{ConfigSplitter, Header, Hello, Message, TickOutput, Transport};
+use protocol::{
+    ConfigSplitter, Header, Hello, Key, LinkAuth, Message, Role, TickOutput, Transport,
+};
 use qemu_link::{QemuLink, INSTRUCTIONS_PER_COST_COUNT};
 use vigil_test_support::scenario::{mission, wire_input, Circle, Size};
 
@@ -121,11 +123,14 @@ fn full_capacity_ticks_stay_within_their_work_budget_in_instructions() {
     let mut link = QemuLink::boot(&elf).expect("boot QEMU");
     link.set_read_timeout(std::time::Duration::from_secs(60));
     let mut pair = Pair {
-        fw: Transport::new(FromStd::new(link)),
+        fw: Transport::new(
+            FromStd::new(link),
+            LinkAuth::new(Role::Host, &Key::INSECURE),
+        ),
         host: Server::new(),
         seq: 0,
     };
-    let hello = Message::Hello(Hello::default());
+    let hello = Message::Hello(Hello::new([0x42; 16]));
     assert!(matches!(pair.send(&hello), Some(Message::HelloAck(_))));
     assert!(matches!(pair.recv(), Message::HelloAck(_)));
 

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use embedded_io_adapters::std::FromStd;
 use planner::wire::emit_config;
-use protocol::{ConfigSplitter, Hello, Message, Transport};
+use protocol::{ConfigSplitter, Hello, Key, LinkAuth, Message, Role, Transport};
 use qemu_link::{program_path, QemuLink};
 use vigil_test_support::scenario::{mission, wire_input, Size};
 
@@ -54,7 +54,9 @@ impl Host {
     /// Hello, the Config transfer and `ticks` ticks, each answered as it should be.
     fn session(&mut self, ticks: u32) {
         let (cfg, robots, circles) = mission(Size(4, 2, 1, 1), 1);
-        let m = self.ask(&Message::Hello(Hello::default()));
+        // A fresh nonce per session (the image has no key: the insecure all-zero one).
+        let nonce = [u8::try_from(self.seq % 251).unwrap_or(0) + 1; 16];
+        let m = self.ask(&Message::Hello(Hello::new(nonce)));
         assert!(matches!(m, Message::HelloAck(_)), "{m:?}");
         let wire = emit_config(&cfg).unwrap();
         let parts: Vec<Message> = ConfigSplitter::new(&wire).unwrap().collect();
@@ -88,7 +90,10 @@ fn a_stuck_tick_resets_the_board_and_a_new_session_is_served() {
     };
     let link = QemuLink::boot(&program_path(&elf, "stuck")).expect("boot QEMU");
     let mut host = Host {
-        t: Transport::new(FromStd::new(link)),
+        t: Transport::new(
+            FromStd::new(link),
+            LinkAuth::new(Role::Host, &Key::INSECURE),
+        ),
         seq: 0,
     };
     // Two ticks are served; the third hangs.

@@ -243,8 +243,18 @@ pub struct LinkCounters {
     pub frames_received: u64,
     /// Frames the host's decoder rejected for a CRC mismatch.
     pub crc_errors: u32,
-    /// Every frame the host's decoder rejected (CRC, malformed, oversize, version, kind).
+    /// Every frame the host's decoder rejected (CRC, malformed, oversize, version, kind,
+    /// authentication, replay).
     pub decode_errors: u32,
+    /// How the link's frames are authenticated (protocol/SPEC.md §4.1): `"hmac-sha256-64"`
+    /// under a team key, `"insecure"` under the documented all-zero key (`--insecure`).
+    pub link_auth: &'static str,
+    /// CRC-valid frames the host dropped because their tag did not verify (forged, reflected,
+    /// another session's). The planner's own drops are not reported over the link.
+    pub auth_failed: u32,
+    /// Authentic frames the host dropped as replays (a counter seen before, or a HelloAck
+    /// answering an earlier Hello attempt).
+    pub replayed: u32,
     /// Ticks without an answer within the timeout.
     pub timeouts: u32,
     /// Replies dropped because they answered an older frame.
@@ -659,6 +669,13 @@ impl SummaryAcc {
                 frames_received: end.link_stats.frames_received,
                 crc_errors: end.link_stats.decoder.bad_crc,
                 decode_errors: end.link_stats.decoder.errors(),
+                link_auth: if end.link_stats.insecure {
+                    "insecure"
+                } else {
+                    "hmac-sha256-64"
+                },
+                auth_failed: end.link_stats.decoder.auth_failed,
+                replayed: end.link_stats.decoder.replayed,
                 timeouts: end.timeouts,
                 stale_replies: end.stale_replies,
             },

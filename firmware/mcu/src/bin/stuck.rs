@@ -11,7 +11,7 @@ use cortex_m_rt::entry;
 use firmware::board::{self, Board};
 use firmware::{info, stack, Watched};
 use planner::serve::{run, CostClock, Server};
-use protocol::Transport;
+use protocol::{Key, LinkAuth, Role, Transport};
 
 /// The tick (counted from 1 after boot) that hangs.
 const STUCK_TICK: u32 = 3;
@@ -47,7 +47,11 @@ fn main() -> ! {
     let Board { uart, clock } = Board::init();
     let server: &'static mut Server<f32> =
         cortex_m::singleton!(: Server<f32> = Server::new()).expect("main runs once");
-    let mut link = Transport::new(Watched::new(uart));
+    // Booted without a key record: the insecure all-zero key, as the firmware would serve.
+    let mut link = Transport::new(
+        Watched::new(uart),
+        LinkAuth::new(Role::Planner, &Key::INSECURE),
+    );
     info!("stuck: serving; tick ", STUCK_TICK, " will hang");
     let mut clock = StuckClock {
         inner: clock,
