@@ -569,7 +569,13 @@ fn forged_and_replayed_frames_under_qemu_are_refused_and_every_tick_is_served() 
     use std::io::Write as _;
     let Some(elf) = firmware() else { return };
     const FORGED_PER_TICK: usize = 100;
-    const FORGED_TICKS: u32 = 50;
+    // 5 000 forged frames in the default suite; the issue's 10⁵ under `VIGIL_SOAK=1` (about
+    // 15 minutes of emulation).
+    let forged_ticks: u32 = if std::env::var_os("VIGIL_SOAK").is_some() {
+        1_000
+    } else {
+        50
+    };
     let started = Instant::now();
     let (cfg, robots, circles) = mission();
     let wire = emit_config(&cfg).unwrap();
@@ -614,7 +620,7 @@ fn forged_and_replayed_frames_under_qemu_are_refused_and_every_tick_is_served() 
     };
     let (mut forged, mut hellos, mut replays) = (0usize, 0usize, 0usize);
     let mut previous: Option<Vec<u8>> = None;
-    for k in 0..FORGED_TICKS {
+    for k in 0..forged_ticks {
         let mut batch = Vec::new();
         for i in 0..FORGED_PER_TICK {
             match (i % 10, &previous) {
@@ -671,7 +677,7 @@ fn forged_and_replayed_frames_under_qemu_are_refused_and_every_tick_is_served() 
     let stats = t.stats();
     println!(
         "{forged} forged frames ({hellos} replayed Hellos, {replays} replayed ticks) around \
-         {FORGED_TICKS} ticks under QEMU in {:.1} s; host decoder {stats:?}",
+         {forged_ticks} ticks under QEMU in {:.1} s; host decoder {stats:?}",
         started.elapsed().as_secs_f64()
     );
     assert_eq!(
