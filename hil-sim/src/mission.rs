@@ -29,14 +29,16 @@
 //! | `limits.accel` | 2 m/s² | `"none"` |
 //! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
+//! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, MotionModel, RobotLimits, SensingZone,
-    SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
+    defaults, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode, MotionModel,
+    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
+    Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -195,6 +197,21 @@ pub struct LimitsFile {
     /// ε_s ∈ (0, 0.5), the allowed probability of coming within d_s; default
     /// [`defaults::STANDOFF_EPS`].
     pub standoff_eps: Option<f64>,
+    /// What a robot does without a valid command: `"hold"` (paper) or `"retreat"` (flyable).
+    pub failsafe: Option<FailsafeKind>,
+    /// k ≥ 1: a robot retreats from its k-th tick in a row without a command; default
+    /// [`defaults::FAILSAFE_AFTER`].
+    pub failsafe_after: Option<u8>,
+}
+
+/// `limits.failsafe`: what a robot does on a tick without a valid command.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FailsafeKind {
+    /// Stop and hold position.
+    Hold,
+    /// Move away from the zone means it knows, within its limits ([`planner::retreat`]).
+    Retreat,
 }
 
 /// Control-effort term of eq. 14a.
@@ -398,6 +415,15 @@ impl MissionFile {
                 distance,
                 eps: l.standoff_eps.unwrap_or(defaults::STANDOFF_EPS),
             }),
+            failsafe: Failsafe {
+                mode: match l.failsafe {
+                    Some(FailsafeKind::Hold) => FailsafeMode::Hold,
+                    Some(FailsafeKind::Retreat) => FailsafeMode::Retreat,
+                    None if paper => FailsafeMode::Hold,
+                    None => RobotLimits::<f64>::flyable().failsafe.mode,
+                },
+                after_ticks: l.failsafe_after.unwrap_or(defaults::FAILSAFE_AFTER),
+            },
         }
     }
 

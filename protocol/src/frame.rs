@@ -445,9 +445,10 @@ mod tests {
     fn decode_frame_classifies_version_and_kind() {
         let mut out = [0u8; MAX_FRAME_LEN];
         // A heartbeat with its tag rewritten and its CRC recomputed.
+        let next = PROTOCOL_VERSION + 1;
         for (tag, want) in [
-            (0x57u8, DecodeError::BadVersion(5)),
-            (0x4F, DecodeError::UnknownKind(15)),
+            ((next << 4) | 7, DecodeError::BadVersion(next)),
+            ((PROTOCOL_VERSION << 4) | 0xF, DecodeError::UnknownKind(15)),
         ] {
             let mut raw = [0u8; 1 + 1 + MIN_TRAILER_LEN + CRC_LEN];
             raw[0] = tag;

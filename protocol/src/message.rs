@@ -349,6 +349,26 @@ pub struct RobotLimits {
     pub accel_mps2: Option<f32>,
     /// The chance-constrained standoff from every target; `None` for none (the paper's).
     pub standoff: Option<Standoff>,
+    /// What a robot does on a tick without a valid command (jammed, or no answer).
+    pub failsafe: Failsafe,
+}
+
+/// A robot's failsafe: what it does on board on a tick without a valid command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Failsafe {
+    /// Hold, or retreat from the zone means.
+    pub mode: FailsafeMode,
+    /// k ≥ 1: a robot retreats from its k-th tick in a row without a command.
+    pub after_ticks: u8,
+}
+
+/// Hold or retreat (SPEC.md §5.2, "The robot's failsafe").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum FailsafeMode {
+    /// Stop and hold position (the paper's).
+    Hold,
+    /// Move away from the Config's zone means, within the speed and acceleration bounds.
+    Retreat,
 }
 
 /// The bound on a robot's velocity command.

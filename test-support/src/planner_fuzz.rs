@@ -74,6 +74,10 @@ pub fn preset(i: u8) -> protocol::Config {
             speed: protocol::SpeedLimit::Box { u_max_mps: 1.0 },
             accel_mps2: None,
             standoff: None,
+            failsafe: protocol::Failsafe {
+                mode: protocol::FailsafeMode::Hold,
+                after_ticks: 1,
+            },
         },
         workspace: None,
         w_trace: 1.0,
@@ -122,6 +126,10 @@ pub fn preset(i: u8) -> protocol::Config {
                     distance_m: 0.5,
                     eps: 0.05,
                 }),
+                failsafe: protocol::Failsafe {
+                    mode: protocol::FailsafeMode::Retreat,
+                    after_ticks: 2,
+                },
             };
             let _ = c.sensing_zones.push(sensing);
             let _ = c.comm_zones.push(comm);
@@ -647,6 +655,7 @@ fn field_values(w: &protocol::Config, field: Field) -> Values {
         Field::MinSeparation => s(&[w.min_separation_m]),
         Field::SolverTolerance => s(w.solver.tolerance.as_slice()),
         Field::SolverMaxIterations => Count(usize::from(w.solver.max_iterations)),
+        Field::FailsafeAfter => Count(usize::from(w.limits.failsafe.after_ticks)),
     }
 }
 
@@ -679,10 +688,11 @@ fn assert_names_a_bad_field(e: &ConfigError, w: &protocol::Config) {
         // finite one past the bound may come before a non-finite one.
         (Reason::TooLarge, Values::Sym2(v)) => over_bound(e.field, v),
         (Reason::TooLarge, Values::Sym4(v)) => over_bound(e.field, v),
-        (Reason::TooLarge, Values::Count(n)) => {
-            e.field == Field::SolverMaxIterations
-                && *n > usize::from(planner::model::bounds::MAX_ITERATIONS)
-        }
+        (Reason::TooLarge, Values::Count(n)) => match e.field {
+            Field::SolverMaxIterations => *n > usize::from(planner::model::bounds::MAX_ITERATIONS),
+            Field::FailsafeAfter => *n > usize::from(planner::model::bounds::FAILSAFE_AFTER_TICKS),
+            _ => false,
+        },
         // Built from the upper triangle, a wire covariance is symmetric by construction.
         (Reason::NotSymmetric, _) => false,
         (Reason::NotPositiveDefinite, Values::Sym2(v)) => {

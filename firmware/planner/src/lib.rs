@@ -18,6 +18,8 @@
 //! - [`capacity`] and the scalar trait [`Real`]: the ground floor, depending on nothing;
 //! - [`linalg`]: packed symmetric matrices and their Cholesky factorisation;
 //! - [`model`]: the configuration (robots, sensor, targets, zones, weights) and its validation;
+//! - [`retreat`]: a robot's own failsafe without a command (hold, or retreat from the zones),
+//!   and how a robot applies a command within its limits;
 //! - [`measurement`]: the range–bearing sensor, its information and derivatives;
 //! - [`ekf`]: one extended Kalman filter per target;
 //! - [`estimate`]: the filter bank of a tick (predict to the input's time, apply the
@@ -57,6 +59,7 @@ pub mod measurement;
 pub mod model;
 pub mod problem;
 mod real;
+pub mod retreat;
 pub mod risk;
 pub mod serve;
 pub mod solver;

@@ -49,6 +49,10 @@ pub mod defaults {
     pub const STANDOFF_EPS: f64 = 0.05;
     /// The sensor's minimum range (m): no measurement is taken nearer (the world's sensor).
     pub const MIN_RANGE: f64 = 0.2;
+    /// Ticks without a valid command before a robot's failsafe retreats
+    /// ([`super::FailsafeMode::Retreat`]): at once, since a jammed robot loses its command
+    /// on the tick it is jammed (docs/EXPERIMENTS.md, "The retreat failsafe").
+    pub const FAILSAFE_AFTER: u8 = 1;
 }
 
 /// The bound on a robot's velocity command.
@@ -84,6 +88,42 @@ pub struct Standoff<F> {
     pub eps: F,
 }
 
+/// What a robot does on a tick without a valid command: it is jammed (its command is lost),
+/// or the planner did not answer, or refused the tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FailsafeMode {
+    /// It stops and holds its position (the paper's: a robot without a command stops).
+    Hold,
+    /// After [`Failsafe::after_ticks`] ticks in a row without one, it moves away from the zone
+    /// means it knows, within its speed and acceleration bounds, and holds where no zone is
+    /// near ([`crate::retreat`]).
+    Retreat,
+}
+
+/// A robot's failsafe (what it does without a valid command), the same for every robot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Failsafe {
+    /// Hold or retreat.
+    pub mode: FailsafeMode,
+    /// k ≥ 1: a robot retreats from its k-th tick in a row without a valid command; before,
+    /// it holds. Ignored by [`FailsafeMode::Hold`].
+    pub after_ticks: u8,
+}
+
+impl Failsafe {
+    /// The paper's: hold.
+    pub const HOLD: Failsafe = Failsafe {
+        mode: FailsafeMode::Hold,
+        after_ticks: defaults::FAILSAFE_AFTER,
+    };
+
+    /// Whether a robot without a valid command for `ticks` ticks in a row (this one included,
+    /// ≥ 1) retreats.
+    pub fn retreats(&self, ticks: u32) -> bool {
+        self.mode == FailsafeMode::Retreat && ticks >= u32::from(self.after_ticks)
+    }
+}
+
 /// What a robot can do, the same for every robot of the team.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RobotLimits<F> {
@@ -94,6 +134,8 @@ pub struct RobotLimits<F> {
     pub accel: Option<F>,
     /// The standoff from targets; `None`: none (the paper's).
     pub standoff: Option<Standoff<F>>,
+    /// What a robot does without a valid command.
+    pub failsafe: Failsafe,
 }
 
 impl<F: Real> RobotLimits<F> {
@@ -103,12 +145,14 @@ impl<F: Real> RobotLimits<F> {
             speed: SpeedLimit::Box(u_max),
             accel: None,
             standoff: None,
+            failsafe: Failsafe::HOLD,
         }
     }
 
     /// The flyable robot's defaults: the norm bound [`defaults::SPEED`], the acceleration
     /// bound [`defaults::ACCEL`] and the braking-aware standoff [`defaults::STANDOFF`] with
-    /// ε_s = [`defaults::STANDOFF_EPS`] (docs/EXPERIMENTS.md, "Robot limits").
+    /// ε_s = [`defaults::STANDOFF_EPS`] (docs/EXPERIMENTS.md, "Robot limits"), and the
+    /// retreat failsafe after [`defaults::FAILSAFE_AFTER`] ticks.
     pub fn flyable() -> Self {
         Self {
             speed: SpeedLimit::Norm(F::lit(defaults::SPEED)),
@@ -117,6 +161,10 @@ impl<F: Real> RobotLimits<F> {
                 distance: F::lit(defaults::STANDOFF),
                 eps: F::lit(defaults::STANDOFF_EPS),
             }),
+            failsafe: Failsafe {
+                mode: FailsafeMode::Retreat,
+                after_ticks: defaults::FAILSAFE_AFTER,
+            },
         }
     }
 }
@@ -322,6 +370,7 @@ impl<F: Real> Config<F> {
                     distance: c(s.distance),
                     eps: c(s.eps),
                 }),
+                failsafe: self.limits.failsafe,
             },
             workspace: self.workspace.map(|w| Workspace {
                 min: v2(&w.min),
@@ -401,6 +450,13 @@ impl<F: Real> Config<F> {
         if let Some(st) = self.limits.standoff {
             positive(s(st.distance), B::DISTANCE_M, Fd::Standoff)?;
             open_interval(s(st.eps), 0.0, 0.5, Fd::StandoffEps)?;
+        }
+        let after = self.limits.failsafe.after_ticks;
+        if after == 0 {
+            return Err(ConfigError::new(Fd::FailsafeAfter, Reason::NotPositive));
+        }
+        if after > B::FAILSAFE_AFTER_TICKS {
+            return Err(ConfigError::new(Fd::FailsafeAfter, Reason::TooLarge));
         }
         if let Some(ws) = &self.workspace {
             for v in [ws.min.x, ws.min.y, ws.max.x, ws.max.y] {
@@ -535,6 +591,9 @@ pub mod bounds {
     /// budget (`crate::solver::WorkBudget`) stops every tick within its own period anyway; the
     /// cap keeps a Config from asking for iterations that no tick could run.
     pub const MAX_ITERATIONS: u16 = 64;
+    /// `limits.failsafe_after` (ticks): 100, ten seconds at the paper's tick; a robot that
+    /// waits longer before leaving a zone has no failsafe worth the name.
+    pub const FAILSAFE_AFTER_TICKS: u8 = 100;
 }
 
 /// Returns `Err(OverCapacity)` naming `field` when `count > capacity`. Used by every decoder
@@ -674,6 +733,8 @@ pub enum Field {
     Standoff,
     /// `limits.standoff_eps`, ε_s.
     StandoffEps,
+    /// `limits.failsafe_after`, the ticks without a command before a robot retreats.
+    FailsafeAfter,
     /// `workspace`, the box for the next positions.
     Workspace,
     /// `w_trace`, the trace weight w1.
@@ -740,6 +801,7 @@ impl Describe for Field {
             Accel => ("limits.accel", None, ""),
             Standoff => ("limits.standoff", None, ""),
             StandoffEps => ("limits.standoff_eps", None, ""),
+            FailsafeAfter => ("limits.failsafe_after", None, ""),
             Workspace => ("workspace", None, ""),
             WTrace => ("w_trace", None, ""),
             WControl => ("w_control", None, ""),
@@ -800,6 +862,7 @@ impl Field {
             SensorRangeShape | SensorBearingShape => B::SENSOR_SHAPE,
             SolverTolerance => B::TOLERANCE,
             SolverMaxIterations => return u32::from(B::MAX_ITERATIONS),
+            FailsafeAfter => return u32::from(B::FAILSAFE_AFTER_TICKS),
             // A target's mean has two (position, velocity): the message names neither.
             TargetMean(_) | StandoffEps | Robots | Targets | SensingZones | SensingEps(_)
             | CommZones | CommEps(_) => 0.0,

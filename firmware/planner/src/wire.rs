@@ -23,9 +23,9 @@ use protocol::units::{m_from_cm, m_from_range_cm, mps_from_mm_s};
 
 use crate::capacity::MAX_ROBOTS;
 use crate::model::{
-    check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
-    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
-    Workspace,
+    check_count, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode, Field,
+    MotionModel, Reason, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit,
+    Standoff, TargetPrior, Workspace,
 };
 use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickOutput};
 use crate::{Kernel, Real};
@@ -50,6 +50,13 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
             distance: d(s.distance_m),
             eps: d(s.eps),
         }),
+        failsafe: Failsafe {
+            mode: match c.limits.failsafe.mode {
+                protocol::FailsafeMode::Hold => FailsafeMode::Hold,
+                protocol::FailsafeMode::Retreat => FailsafeMode::Retreat,
+            },
+            after_ticks: c.limits.failsafe.after_ticks,
+        },
     };
     cfg.workspace = c.workspace.map(|w| Workspace {
         min: Vector2::new(d(w[0]), d(w[1])),
@@ -180,6 +187,13 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
                 distance_m: f(s.distance),
                 eps: f(s.eps),
             }),
+            failsafe: protocol::Failsafe {
+                mode: match c.limits.failsafe.mode {
+                    FailsafeMode::Hold => protocol::FailsafeMode::Hold,
+                    FailsafeMode::Retreat => protocol::FailsafeMode::Retreat,
+                },
+                after_ticks: c.limits.failsafe.after_ticks,
+            },
         },
         workspace: c
             .workspace

@@ -444,7 +444,11 @@ mod tests {
         let e = with_row("\"nonsense\" = 1").unwrap_err();
         assert!(e.to_string().contains("nonsense: unknown field"), "{e}");
         let e = with_row("\"nonsense.deeper\" = 1").unwrap_err();
-        assert!(e.reason.contains("no field"), "{e}");
+        assert!(e.to_string().contains("nonsense: unknown field"), "{e}");
+        // A table the scenario does not have is added: fig2 has no `[limits]`.
+        assert!(with_row("\"limits.accel\" = 1.0").is_ok());
+        let e = with_row("\"limits.nonsense\" = 1").unwrap_err();
+        assert!(e.to_string().contains("nonsense"), "{e}");
         let e = with_row("\"dt\" = \"fast\"").unwrap_err();
         assert!(e.to_string().contains("dt"), "{e}");
         assert!(with_row("\"sensing_zones.0.eps\" = 0.01").is_ok());

@@ -15,7 +15,9 @@ mod sweep_plot;
 
 /// Sets `value` at the dotted `path` of `table` (`experiment`'s module docs): a table's
 /// field by name, an array's element by index; the value replaces what is there, or adds the
-/// field if the table has none.
+/// field if the table has none. A table the path goes through is added when the scenario has
+/// none (`limits.accel` on a scenario without `[limits]`); a field that does not exist is then
+/// refused by the scenario's own parser, by name.
 pub(crate) fn set_path(
     table: &mut toml::Table,
     path: &str,
@@ -28,11 +30,14 @@ pub(crate) fn set_path(
         return Ok(());
     }
     let mut at = table
-        .get_mut(inner[0])
-        .ok_or_else(|| format!("the scenario has no field {:?}", inner[0]))?;
+        .entry(inner[0].to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     for part in &inner[1..] {
         at = match at {
-            toml::Value::Table(t) => t.get_mut(*part),
+            toml::Value::Table(t) => Some(
+                t.entry((*part).to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            ),
             toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
             _ => None,
         }

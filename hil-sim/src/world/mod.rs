@@ -20,9 +20,13 @@
 //!    limits (single integrator, `x ← x + dt·u`): clamped to the speed bound (per axis for the
 //!    paper's box, scaled onto the disc for a norm bound), then, with an acceleration bound,
 //!    moved toward its current velocity v until ‖u − v‖ ≤ a_max·dt (on the segment from v, so
-//!    it stays within the speed bound when v is). A robot that received none (jammed, or the
-//!    planner did not answer) applies the failsafe: it stops at once, and its velocity is 0.
-//!    Then the targets move. The velocity a robot applied is what it reports next tick.
+//!    it stays within the speed bound when v is; [`planner::retreat::within_limits`]). A robot
+//!    that received none (jammed, or the planner did not answer) applies its failsafe
+//!    (`limits.failsafe`, [`planner::retreat::failsafe_velocity`], from the Config it knows on
+//!    board): under "hold", and under "retreat" before its `failsafe_after`-th tick in a row
+//!    without a command, it stops at once (velocity 0); from then on it retreats from the
+//!    zone means it knows, within its limits. Then the targets move. The velocity a robot
+//!    applied is what it reports next tick.
 //!
 //! The sensor takes no measurement of a target nearer than its minimum range
 //! (`sensor.min_range`), as real range–bearing sensors do not.
@@ -42,7 +46,9 @@ mod zones;
 
 use nalgebra::{Vector2, Vector4};
 use planner::measurement::{information, predict, wrap_angle, GEOMETRY_EPS};
-use planner::model::{RobotLimits, SensorModel, SpeedLimit};
+use planner::model::{Config, RobotLimits, SensorModel};
+use planner::retreat::failsafe_velocity;
+pub use planner::retreat::within_limits;
 use rand_chacha::ChaCha8Rng;
 
 use crate::scenario::Scenario;
@@ -63,6 +69,8 @@ pub struct Robot {
     inside_last: bool,
     /// Jammed at the last observation.
     jammed_last: bool,
+    /// Ticks in a row it received no command (its failsafe's k).
+    uncommanded: u32,
 }
 
 /// One robot's view of the tick, as [`World::observe`] found it.
@@ -129,6 +137,10 @@ pub struct World {
     pub comm_zones: Vec<TrueCommZone>,
     /// The planner's prior means, drawn once (the true start state plus prior noise).
     pub prior_means: Vec<Vector4<f64>>,
+    /// What a robot knows on board for its failsafe: the scenario's Config (its limits, the
+    /// zones' means and covariances). `None` only for a scenario that does not validate, whose
+    /// robots then hold.
+    onboard: Option<Config<f64>>,
     sensor_rng: ChaCha8Rng,
     target_rng: ChaCha8Rng,
 }
@@ -183,6 +195,7 @@ impl World {
                     velocity: Vector2::zeros(),
                     inside_last: false,
                     jammed_last: false,
+                    uncommanded: 0,
                 })
                 .collect(),
             targets: (0..s.targets.len())
@@ -194,6 +207,7 @@ impl World {
             sensing_zones,
             comm_zones,
             prior_means,
+            onboard: s.config().ok(),
             sensor_rng: stream(seed, STREAM_SENSOR),
             target_rng: stream(seed, STREAM_TARGETS),
         }
@@ -283,13 +297,23 @@ impl World {
         let mut applied = Vec::with_capacity(self.robots.len());
         let (limits, dt) = (self.limits, self.dt);
         for (i, r) in self.robots.iter_mut().enumerate() {
-            let u = commands
+            let command = commands
                 .get(i)
                 .copied()
                 .flatten()
-                .filter(|u| u.iter().all(|v| v.is_finite()))
-                .map(|u| within_limits(Vector2::from(u), r.velocity, &limits, dt))
-                .unwrap_or_else(Vector2::zeros);
+                .filter(|u| u.iter().all(|v| v.is_finite()));
+            let u = match command {
+                Some(u) => {
+                    r.uncommanded = 0;
+                    within_limits(Vector2::from(u), r.velocity, &limits, dt)
+                }
+                None => {
+                    r.uncommanded = r.uncommanded.saturating_add(1);
+                    self.onboard.as_ref().map_or_else(Vector2::zeros, |c| {
+                        failsafe_velocity(c, &r.position, &r.velocity, r.uncommanded)
+                    })
+                }
+            };
             r.position += u * dt;
             r.velocity = u;
             applied.push([u.x, u.y]);
@@ -302,33 +326,12 @@ impl World {
     }
 }
 
-/// A command as a robot with `limits` applies it, moving at `v` now (module docs, step 3).
-pub fn within_limits(
-    u: Vector2<f64>,
-    v: Vector2<f64>,
-    limits: &RobotLimits<f64>,
-    dt: f64,
-) -> Vector2<f64> {
-    let mut u = match limits.speed {
-        SpeedLimit::Box(m) => u.map(|c| c.clamp(-m, m)),
-        SpeedLimit::Norm(m) if u.norm() > m => u * (m / u.norm()),
-        SpeedLimit::Norm(_) => u,
-    };
-    if let Some(a) = limits.accel {
-        let step = u - v;
-        let max = a * dt;
-        if step.norm() > max {
-            u = v + step * (max / step.norm());
-        }
-    }
-    u
-}
-
 #[cfg(test)]
 #[allow(clippy::float_cmp, reason = "clamped and zeroed commands are exact")]
 mod tests {
     use super::*;
     use crate::scenario::{TargetMotion, DEFAULT_SCENARIO};
+    use planner::model::SpeedLimit;
 
     /// fig3 in the paper's formulation (a per-axis box, no acceleration bound).
     fn fig3() -> Scenario {
@@ -339,7 +342,9 @@ mod tests {
 
     #[test]
     fn flyable_robots_keep_their_speed_and_acceleration_bounds() {
-        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        // Robots that hold without a command (the retreat: the next test).
+        s.mission.limits.failsafe = Some(crate::mission::FailsafeKind::Hold);
         let limits = s.mission.limits();
         assert_eq!(limits.speed, SpeedLimit::Norm(1.0));
         assert_eq!(limits.accel, Some(2.0));
@@ -464,6 +469,65 @@ mod tests {
         w.advance(&[]);
         let o = w.observe();
         assert!(!o.robots[0].link_ok_reported);
+    }
+
+    #[test]
+    fn a_jammed_flyable_robot_retreats_within_its_limits_and_a_paper_robot_holds() {
+        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        let mean = Vector2::from(s.mission.comm_zones[0].mean);
+        let mut w = World::new(&s, 1);
+        // Robot 0 1 m from the jammer's mean (inside its reach, 0.4·8 + 3·0.22 m), jammed.
+        w.robots[0].position = mean + Vector2::new(0.0, -1.0);
+        w.comm_zones[0].centre = mean;
+        let o = w.observe();
+        assert!(o.robots[0].jammed, "{:?}", o.robots[0]);
+        let before = (w.robots[0].position - mean).norm();
+        let mut speeds = Vec::new();
+        for _ in 0..8 {
+            let a = w.advance(&[None, Some([0.0, 0.0]), Some([0.0, 0.0]), Some([0.0, 0.0])]);
+            speeds.push(Vector2::from(a[0]).norm());
+        }
+        // Straight away from the mean (−y), speeding up by a_max·dt = 0.2 m/s per tick to
+        // v_max = 1 m/s: 0.2 + 0.4 + … + 1.0 + 1.0 + 1.0 m/s · 0.1 s = 0.6 m.
+        let x = w.robots[0].position;
+        assert!(x.x.abs() < 1e-12 && x.y < mean.y, "{x:?}");
+        assert!(
+            ((x - mean).norm() - before - 0.6).abs() < 1e-9,
+            "{}",
+            (x - mean).norm() - before
+        );
+        for (k, v) in speeds.iter().enumerate() {
+            let want = (0.2 * (k as f64 + 1.0)).min(1.0);
+            assert!((v - want).abs() < 1e-9, "tick {k}: {v} m/s, want {want}");
+        }
+        // The paper's robot stops at once and stays.
+        let mut s = s;
+        s.mission.formulation = crate::mission::Formulation::Paper;
+        let mut w = World::new(&s, 1);
+        w.robots[0].position = mean + Vector2::new(0.0, -1.0);
+        let x0 = w.robots[0].position;
+        for _ in 0..8 {
+            assert_eq!(w.advance(&[None])[0], [0.0, 0.0]);
+        }
+        assert_eq!(w.robots[0].position, x0);
+    }
+
+    #[test]
+    fn a_retreat_waits_for_failsafe_after_ticks_and_a_command_resets_the_count() {
+        let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        s.mission.limits.failsafe_after = Some(3);
+        let mean = Vector2::from(s.mission.comm_zones[0].mean);
+        let mut w = World::new(&s, 1);
+        w.robots[0].position = mean + Vector2::new(1.0, 0.0);
+        let moved = |w: &mut World, cmd: Option<[f64; 2]>| Vector2::from(w.advance(&[cmd])[0]);
+        assert_eq!(moved(&mut w, None), Vector2::zeros());
+        assert_eq!(moved(&mut w, None), Vector2::zeros());
+        assert!(moved(&mut w, None).x > 0.0, "the third tick retreats");
+        // A command in between starts the count again.
+        let _ = moved(&mut w, Some([0.0, 0.0]));
+        assert_eq!(moved(&mut w, None), Vector2::zeros());
+        assert_eq!(moved(&mut w, None), Vector2::zeros());
+        assert!(moved(&mut w, None).x > 0.0);
     }
 
     #[test]

@@ -148,6 +148,10 @@ pub fn sample_config() -> Config {
                 distance_m: 0.5,
                 eps: 0.05,
             }),
+            failsafe: Failsafe {
+                mode: FailsafeMode::Retreat,
+                after_ticks: 1,
+            },
         },
         workspace: Some([-20.0, -20.0, 20.0, 20.0]),
         w_trace: 1.0,
@@ -449,6 +453,7 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
         vec(target, 0..=MAX_TARGETS),
         vec(szone, 0..=MAX_SENSING_ZONES),
         vec(czone, 0..=MAX_COMM_ZONES),
+        any::<(bool, u8)>(),
     )
         .prop_map(
             |(
@@ -459,6 +464,7 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 t,
                 s,
                 c,
+                (retreat, after_ticks),
             )| Config {
                 dt_s: finite(f[0]),
                 limits: RobotLimits {
@@ -476,6 +482,14 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                         distance_m: finite(d),
                         eps: finite(e),
                     }),
+                    failsafe: Failsafe {
+                        mode: if retreat {
+                            FailsafeMode::Retreat
+                        } else {
+                            FailsafeMode::Hold
+                        },
+                        after_ticks,
+                    },
                 },
                 workspace: ws.map(|w| w.map(finite)),
                 w_trace: finite(f[2]),
