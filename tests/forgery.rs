@@ -22,6 +22,7 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use embedded_io_adapters::std::FromStd;
+use hil_sim::link::port::BlockingPort;
 use planner::model::{Config, TargetPrior};
 use planner::serve::{run, NoClock, Server, ServerStats};
 use planner::wire::emit_config;
@@ -33,57 +34,12 @@ use protocol::{
     Message, RobotInput, Role, TickInput, Transport, MAX_FRAME_LEN,
 };
 use serialport::{SerialPort, TTYPort};
+use vigil_test_support::splitmix::SplitMix as Rng;
 
 /// Forged frames injected in all (the "at least 10⁵ attempts").
 const FORGED: usize = 100_000;
 /// Real ticks of the second session, each after a batch of forged frames.
 const TICKS: u32 = 500;
-
-/// SplitMix64.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn bytes<const N: usize>(&mut self) -> [u8; N] {
-        core::array::from_fn(|_| self.next() as u8)
-    }
-}
-
-/// The planner's end: reads block until bytes come (timeouts retried), like `host planner`.
-struct Blocking(TTYPort);
-
-impl Read for Blocking {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        loop {
-            match self.0.read(buf) {
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
-                    ) => {}
-                other => return other,
-            }
-        }
-    }
-}
-
-impl Write for Blocking {
-    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.0.write(buf)
-    }
-    fn flush(&mut self) -> io::Result<()> {
-        self.0.flush()
-    }
-}
 
 /// Whole frames (delimiter included), as they crossed the line.
 type Frames = Rc<RefCell<Vec<Vec<u8>>>>;
@@ -251,7 +207,7 @@ fn a_hundred_thousand_forged_and_replayed_frames_are_refused_and_every_real_tick
     let planner_key = team.clone();
     let planner = thread::spawn(move || -> (DecoderStats, AuthStats, ServerStats) {
         let auth = LinkAuth::new(Role::Planner, &planner_key);
-        let mut t = Transport::new(FromStd::new(Blocking(slave)), auth);
+        let mut t = Transport::new(FromStd::new(BlockingPort(slave)), auth);
         let mut server = Server::<f64>::new();
         // Returns when the host's end is gone (an I/O error on the slave).
         let _ = run(&mut t, &mut server, &mut NoClock);
@@ -314,7 +270,7 @@ fn a_hundred_thousand_forged_and_replayed_frames_are_refused_and_every_real_tick
                     let counter = if matches!(msg, Message::Hello(_)) {
                         0
                     } else {
-                        rng.next() as u32
+                        rng.next_u64() as u32
                     };
                     let n = encode_signed(&msg, seq + 1, &key, HOST_TO_PLANNER, counter, &mut buf)
                         .unwrap();

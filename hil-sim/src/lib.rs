@@ -7,6 +7,8 @@
 //! ```
 //!
 //! Modules by role, bottom up; each uses only those above it in this list:
+//! - [`stats`]: streaming statistics in bounded memory (percentiles, means), for the session's
+//!   pacing and the reports;
 //! - [`mission`]: the mission's fields as written in scenario and problem files, one serde type;
 //! - [`scenario`]: scenario files, their validation, the built-in scenarios;
 //! - [`world`]: targets, robots, sensors, the zones' attacks (the truth the planner never sees);
@@ -29,5 +31,6 @@ pub mod report;
 pub mod risk;
 pub mod scenario;
 pub mod session;
+pub mod stats;
 pub mod study;
 pub mod world;

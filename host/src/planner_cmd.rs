@@ -4,43 +4,15 @@
 //! It serves until the link closes (the host closed its end: EOF or an I/O error), then exits
 //! with status 0 after end of stream and 1 after an I/O error, with the reason on stderr.
 
-use std::io;
 use std::time::Duration;
 
 use embedded_io_adapters::std::FromStd;
+use hil_sim::link::port::BlockingPort;
 use hil_sim::link::MicrosClock;
 use planner::serve::{run, ServeError, Server};
 use planner::Kernel;
 use protocol::{Key, LinkAuth, RecvError, Role, Transport};
 use serialport::{SerialPort, TTYPort};
-
-/// A serial port whose reads wait as long as it takes: a read that times out is retried, so the
-/// tick loop blocks until bytes arrive or the device fails.
-struct BlockingPort(TTYPort);
-
-impl io::Read for BlockingPort {
-    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
-        loop {
-            match self.0.read(buf) {
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
-                    ) => {}
-                other => return other,
-            }
-        }
-    }
-}
-
-impl io::Write for BlockingPort {
-    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.0.write(buf)
-    }
-    fn flush(&mut self) -> io::Result<()> {
-        self.0.flush()
-    }
-}
 
 fn serve<F: Kernel>(port: TTYPort, key: &Key) -> Result<(), String> {
     let auth = LinkAuth::new(Role::Planner, key);

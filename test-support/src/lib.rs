@@ -5,6 +5,7 @@
 //!   per target. The fuzz targets and their proptest equivalents (`protocol/tests/fuzz_props.rs`,
 //!   `firmware/planner/tests/fuzz_props.rs`) call the same functions (docs/FUZZING.md).
 //! - [`seeds`]: the fuzz seed corpora as a regression test.
+//! - [`splitmix`]: a tiny seeded generator for the corruption and forgery tests.
 //! - [`scenario`]: closed-loop tick sequences (the planner's benches, example and tick tests,
 //!   the soak test, the firmware's QEMU session test).
 //! - [`instances`]: random solver instances (the planner's solver tests, hil-sim's exact-risk
@@ -16,6 +17,7 @@
 
 pub mod protocol_fuzz;
 pub mod seeds;
+pub mod splitmix;
 
 #[cfg(feature = "planner")]
 pub mod planner_fuzz;

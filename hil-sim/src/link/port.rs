@@ -175,3 +175,32 @@ impl io::Write for PipeEnd {
         Ok(())
     }
 }
+
+/// A serial port whose reads wait as long as it takes: a read that times out is retried, so a
+/// tick loop over it blocks until bytes arrive or the device fails (the planner's end of a pty
+/// or a serial device: `host planner`, the forgery test).
+pub struct BlockingPort(pub TTYPort);
+
+impl io::Read for BlockingPort {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        loop {
+            match self.0.read(buf) {
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                    ) => {}
+                other => return other,
+            }
+        }
+    }
+}
+
+impl io::Write for BlockingPort {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.0.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.0.flush()
+    }
+}

@@ -6,7 +6,6 @@
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the PNGs;
-//! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
 pub mod foxglove;
@@ -15,7 +14,6 @@ pub mod motion;
 pub mod output;
 pub mod plot;
 pub mod run_risk;
-pub mod stats;
 pub mod stream;
 
 /// A count (ticks, robots, panels) as the `u32` the reports carry, saturating at `u32::MAX`

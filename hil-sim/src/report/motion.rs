@@ -21,9 +21,9 @@
 use serde::Serialize;
 
 use crate::report::count_u32;
-use crate::report::stats::Quantiles;
 use crate::scenario::Scenario;
 use crate::session::{Answer, RobotRecord, RunLog, TickRecord};
+use crate::stats::Quantiles;
 
 /// A speed at or below this is at rest (m/s); above it the robot moves.
 pub const REST_MPS: f64 = 1e-3;

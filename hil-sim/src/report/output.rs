@@ -15,10 +15,10 @@ use crate::link::LinkKind;
 use crate::report::count_u32;
 use crate::report::motion::{MotionAcc, MotionLimits, MotionSummary};
 use crate::report::run_risk::{RunRisk, RunRiskCounter};
-use crate::report::stats::{LastHalfMean, Mean, Quantiles};
 use crate::scenario::Scenario;
 use crate::session::pace::PacingSummary;
 use crate::session::{Answer, Event, RunLog, RunStart, TickRecord};
+use crate::stats::{LastHalfMean, Mean, Quantiles};
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -268,20 +268,6 @@ pub struct LinkCounters {
 pub fn instructions(link: LinkKind, t: &TickRecord) -> Option<u64> {
     (link == LinkKind::Qemu && matches!(t.answer, Answer::Planned(_)))
         .then(|| u64::from(t.cost) * qemu_link::INSTRUCTIONS_PER_COST_COUNT)
-}
-
-/// Nearest-rank percentile of `v` (sorted in place); NaN for an empty slice.
-#[allow(
-    clippy::cast_possible_truncation,
-    reason = "the rank saturates (NaN to 0) and is clamped to 1..=len right after"
-)]
-pub fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let rank = ((p / 100.0) * v.len() as f64).ceil() as usize;
-    v[rank.clamp(1, v.len()) - 1]
 }
 
 /// The planner's estimate (the host mirror's, see `targets.csv`) against the true target
@@ -749,16 +735,6 @@ pub fn write_all(dir: &Path, log: &RunLog, s: &Scenario) -> io::Result<Summary> 
 )]
 mod tests {
     use super::*;
-
-    #[test]
-    fn nearest_rank_percentiles() {
-        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
-        assert_eq!(percentile(&mut v, 50.0), 50.0);
-        assert_eq!(percentile(&mut v, 99.0), 99.0);
-        assert_eq!(percentile(&mut v, 100.0), 100.0);
-        assert_eq!(percentile(&mut [3.0], 99.0), 3.0);
-        assert!(percentile(&mut [], 50.0).is_nan());
-    }
 
     fn record(answer: Answer, cost: u32) -> TickRecord {
         TickRecord {

@@ -13,76 +13,14 @@
 //!   the tick is treated like one without an answer (every robot stops, the failsafe) and the
 //!   late answer, when it comes, is dropped as a stale reply.
 //! - **Jitter.** Per tick, the start's lateness (actual − due) and the period (this start − the
-//!   previous one) are kept in [`Quantiles`], whose memory does not grow with the run.
+//!   previous one) are kept in µs in [`Quantiles`] (the report's), whose memory does not grow
+//!   with the run.
 
-use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-/// Quantiles of non-negative whole values (µs here), in bounded memory: each value is kept at
-/// three significant digits (exact below 1 000, a relative error below 0.1 % above), so the
-/// histogram holds at most 900 distinct keys per decade, whatever the number of values.
-#[derive(Debug, Clone, Default)]
-pub struct Quantiles {
-    counts: BTreeMap<u64, u64>,
-    n: u64,
-    max: u64,
-}
-
-impl Quantiles {
-    /// `v` rounded down to three significant digits.
-    fn key(v: u64) -> u64 {
-        let mut scale = 1;
-        while v / scale >= 1000 {
-            scale *= 10;
-        }
-        v / scale * scale
-    }
-
-    /// Counts one value.
-    pub fn push(&mut self, v: u64) {
-        *self.counts.entry(Self::key(v)).or_default() += 1;
-        self.n += 1;
-        self.max = self.max.max(v);
-    }
-
-    /// Values counted.
-    pub fn len(&self) -> u64 {
-        self.n
-    }
-
-    /// Whether none was counted.
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-
-    /// The nearest-rank `p`-th percentile (0 < p ≤ 100), at three significant digits; `None`
-    /// without values.
-    pub fn percentile(&self, p: f64) -> Option<u64> {
-        if self.n == 0 {
-            return None;
-        }
-        // Nearest rank: the ⌈p/100 · n⌉-th smallest, at least the first.
-        #[allow(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            clippy::cast_precision_loss,
-            reason = "a rank in 1..=n, clamped"
-        )]
-        let rank = ((p / 100.0 * self.n as f64).ceil() as u64).clamp(1, self.n);
-        let mut seen = 0;
-        self.counts.iter().find_map(|(&k, &c)| {
-            seen += c;
-            (seen >= rank).then_some(k)
-        })
-    }
-
-    /// The largest value, exact; 0 without values.
-    pub fn max(&self) -> u64 {
-        self.max
-    }
-}
+use crate::stats::Quantiles;
 
 /// The drift-free ticker of a paced run and its statistics.
 #[derive(Debug, Clone)]
@@ -134,9 +72,9 @@ impl Pacer {
         }
         let started = Instant::now();
         self.lateness_us
-            .push(micros(started.saturating_duration_since(due)));
+            .push(micros_f64(started.saturating_duration_since(due)));
         if let Some(last) = self.last {
-            self.period_us.push(micros(started - last));
+            self.period_us.push(micros_f64(started - last));
         }
         self.last = Some(started);
         self.ticks += 1;
@@ -155,27 +93,44 @@ impl Pacer {
     /// The statistics so far.
     pub fn summary(&self) -> PacingSummary {
         let period_us = micros(self.period);
+        let (mut lateness, mut period) = (self.lateness_us.clone(), self.period_us.clone());
+        let max = |q: &Quantiles| whole(q.max()).unwrap_or(0);
+        let period_p1 = whole(period.percentile(1.0));
+        let period_max = max(&period);
         PacingSummary {
             period_us,
             ticks: self.ticks,
             deadline_misses: self.deadline_misses,
             start_lateness_us: Spread {
-                p50: self.lateness_us.percentile(50.0),
-                p99: self.lateness_us.percentile(99.0),
-                max: self.lateness_us.max(),
+                p50: whole(lateness.percentile(50.0)),
+                p99: whole(lateness.percentile(99.0)),
+                max: max(&lateness),
             },
             period_jitter_us: PeriodJitter {
-                period_p1: self.period_us.percentile(1.0),
-                period_p50: self.period_us.percentile(50.0),
-                period_p99: self.period_us.percentile(99.0),
-                period_max: self.period_us.max(),
-                worst: self.period_us.percentile(1.0).map(|p1| {
-                    p1.abs_diff(period_us)
-                        .max(self.period_us.max().abs_diff(period_us))
-                }),
+                period_p1,
+                period_p50: whole(period.percentile(50.0)),
+                period_p99: whole(period.percentile(99.0)),
+                period_max,
+                worst: period_p1
+                    .map(|p1| p1.abs_diff(period_us).max(period_max.abs_diff(period_us))),
             },
         }
     }
+}
+
+/// A statistic of whole µs back as an integer; `None` without samples (NaN).
+#[allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss,
+    reason = "whole, non-negative µs below 2^53, pushed as u64"
+)]
+fn whole(x: f64) -> Option<u64> {
+    x.is_finite().then_some(x as u64)
+}
+
+#[allow(clippy::cast_precision_loss, reason = "µs below 2^53: 285 years")]
+fn micros_f64(d: Duration) -> f64 {
+    micros(d) as f64
 }
 
 fn micros(d: Duration) -> u64 {
@@ -197,7 +152,8 @@ pub struct PacingSummary {
     pub period_jitter_us: PeriodJitter,
 }
 
-/// Nearest-rank percentiles and the maximum (µs; percentiles at three significant digits).
+/// Nearest-rank percentiles and the maximum (µs; exact up to 8192 ticks, within 0.1 % above:
+/// [`Quantiles`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Spread {
     /// Median; `null` without ticks.
@@ -228,36 +184,6 @@ pub struct PeriodJitter {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quantiles_are_exact_below_a_thousand_and_within_a_tenth_of_a_percent_above() {
-        let mut q = Quantiles::default();
-        for v in 1..=999 {
-            q.push(v);
-        }
-        assert_eq!(q.percentile(50.0), Some(500));
-        assert_eq!(q.percentile(100.0), Some(999));
-        assert_eq!(q.percentile(0.01), Some(1));
-        let mut big = Quantiles::default();
-        for v in [123_456, 123_999, 99_999_999] {
-            big.push(v);
-        }
-        assert_eq!(big.percentile(1.0), Some(123_000));
-        assert_eq!(big.percentile(100.0), Some(99_900_000));
-        assert_eq!(big.max(), 99_999_999);
-        assert_eq!(Quantiles::default().percentile(50.0), None);
-    }
-
-    #[test]
-    fn quantiles_memory_is_bounded_by_the_digits_not_the_count() {
-        let mut q = Quantiles::default();
-        for v in 0..1_000_000u64 {
-            q.push(100_000 + v % 50_000);
-        }
-        // 100 000..150 000 at three significant digits: 100, 101, …, 149 thousand.
-        assert_eq!(q.counts.len(), 50);
-        assert_eq!(q.len(), 1_000_000);
-    }
 
     #[test]
     fn the_schedule_does_not_drift_after_a_late_tick() {

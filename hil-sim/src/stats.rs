@@ -13,7 +13,19 @@
 
 use std::collections::BTreeMap;
 
-use crate::report::output::percentile;
+/// Nearest-rank percentile of `v` (sorted in place); NaN for an empty slice.
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "the rank saturates (NaN to 0) and is clamped to 1..=len right after"
+)]
+pub fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let rank = ((p / 100.0) * v.len() as f64).ceil() as usize;
+    v[rank.clamp(1, v.len()) - 1]
+}
 
 /// Nearest-rank percentiles of a stream of samples, in bounded memory (module docs).
 #[derive(Debug, Clone, Default)]
@@ -222,6 +234,16 @@ impl LastHalfMean {
 )]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        assert_eq!(percentile(&mut v, 50.0), 50.0);
+        assert_eq!(percentile(&mut v, 99.0), 99.0);
+        assert_eq!(percentile(&mut v, 100.0), 100.0);
+        assert_eq!(percentile(&mut [3.0], 99.0), 3.0);
+        assert!(percentile(&mut [], 50.0).is_nan());
+    }
 
     #[test]
     fn quantiles_are_exact_up_to_the_cap_and_within_the_resolution_beyond() {
