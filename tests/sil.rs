@@ -14,6 +14,7 @@ use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use hil_sim::link::serial::PtyLink;
+use hil_sim::mission::FailsafeKind;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, Event, EventKind, RunError, RunLog, RunOptions};
 use protocol::Status;
@@ -190,7 +191,9 @@ fn run_killing_the_planner_at(
     ticks: u32,
     max_planner_restarts: u32,
 ) -> Result<RunLog, RunError> {
-    let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    // Robots that hold without a command: "that tick every robot stood still" below.
+    s.mission.limits.failsafe = Some(FailsafeKind::Hold);
     let key = hil_sim::link::keys::random_key().unwrap();
     let mut link = PtyLink::spawn(&host(), &["planner".to_string()], &key).unwrap();
     let planner = link.child_id().expect("a spawned planner");
@@ -260,6 +263,15 @@ fn a_run_that_fails_exits_1_with_the_error_on_stderr() {
     );
 }
 
+/// fig3 with `[limits] failsafe = "hold"` written to `dir`: robots that stop without a
+/// command (the default retreats: hil-sim/tests/faults.rs checks that).
+fn fig3_holding(dir: &Path) -> PathBuf {
+    let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
+    let path = dir.join("fig3-hold.toml");
+    fs::write(&path, format!("{text}\n[limits]\nfailsafe = \"hold\"\n")).unwrap();
+    path
+}
+
 fn summary_of(out: &Path) -> serde_json::Value {
     serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
@@ -318,7 +330,10 @@ fn faults_over_a_real_pty_are_counted_detected_and_survived() {
 fn an_outage_stops_the_robots_and_the_run_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("outage");
+    let scenario = fig3_holding(dir.path());
     let o = sil(&[
+        "--scenario",
+        scenario.to_str().unwrap(),
         "--link",
         "inproc",
         "--ticks",
@@ -388,8 +403,11 @@ fn a_realtime_run_over_a_real_pty_keeps_every_deadline() {
 fn a_realtime_answer_later_than_dt_is_a_counted_deadline_miss_and_the_robots_stop() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("late");
+    let scenario = fig3_holding(dir.path());
     // Replies held 250 ms, 2.5 dt: each one misses its tick's deadline.
     let o = sil(&[
+        "--scenario",
+        scenario.to_str().unwrap(),
         "--realtime",
         "--ticks",
         "60",

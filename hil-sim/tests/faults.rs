@@ -11,6 +11,7 @@ use std::time::Duration;
 
 use hil_sim::link::inproc::InProcLink;
 use hil_sim::link::{Link, LinkError, LinkKind, LinkStats};
+use hil_sim::mission::FailsafeKind;
 use hil_sim::report::output::write_all;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, EventKind, RunLog, RunOptions};
@@ -18,8 +19,12 @@ use nalgebra::Vector2;
 use protocol::units::mps_from_mm_s;
 use protocol::{Header, Message, TickOutput};
 
+/// fig3 with robots that hold without a command, so that "no command, no motion" can be
+/// checked; the default retreat is checked by its own test below.
 fn fig3() -> Scenario {
-    Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap()
+    let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    s.mission.limits.failsafe = Some(FailsafeKind::Hold);
+    s
 }
 
 fn opts(s: &Scenario, ticks: u32, max_missed: u32) -> RunOptions {
@@ -224,6 +229,51 @@ fn an_outage_stops_every_robot_at_once_and_tracking_resumes_after_it() {
     );
     assert_eq!(log.timeouts, 20);
     assert_eq!(log.link_stats.faults.total().dropped, 20);
+}
+
+#[test]
+fn in_an_outage_the_default_robots_retreat_by_the_law_and_end_it_farther_from_the_zone() {
+    let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    let config = s.config().unwrap();
+    assert_eq!(
+        config.limits.failsafe.mode,
+        planner::model::FailsafeMode::Retreat
+    );
+    let o = opts(&s, 200, 0);
+    let mut link = InProcLink::<f64>::with_faults("outage=100..120".parse().unwrap(), o.seed);
+    let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+    let mean = config.comm_zones[0].mean;
+    let mut retreated = vec![false; s.robots.len()];
+    for k in 100..120 {
+        let t = &log.ticks[k];
+        assert_eq!(t.answer, Answer::NoReply, "tick {k}");
+        for (i, r) in t.robots.iter().enumerate() {
+            // The k-th tick without a command: the law, from the velocity applied before.
+            let v = Vector2::from(log.ticks[k - 1].robots[i].applied);
+            let want = planner::retreat::failsafe_velocity(&config, &r.position, &v, k as u32 - 99);
+            assert!(
+                (Vector2::from(r.applied) - want).norm() < 1e-12,
+                "tick {k} robot {i}: {:?}, the law {want:?}",
+                r.applied
+            );
+            retreated[i] |= r.applied != [0.0, 0.0];
+        }
+    }
+    assert!(
+        retreated.iter().any(|&r| r),
+        "no robot was within a zone's reach"
+    );
+    // Braking first (within a_max) if it was flying toward the jammer, then away: every
+    // robot that retreated ends the outage farther from the jammer's mean than it began it.
+    for (i, _) in retreated.iter().enumerate().filter(|(_, &r)| r) {
+        let d = |k: usize| (log.ticks[k].robots[i].position - mean).norm();
+        assert!(
+            d(120) > d(100),
+            "robot {i}: {} m, then {} m",
+            d(100),
+            d(120)
+        );
+    }
 }
 
 #[test]

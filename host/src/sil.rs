@@ -71,7 +71,7 @@ pub struct ScenarioArgs {
     pub no_mcap: bool,
     /// Pace the ticks at the scenario's dt on a drift-free schedule, as robots send their
     /// state; an answer not in before the next tick is a deadline miss (counted, the robots
-    /// stop that tick). The default with `--port`.
+    /// apply their failsafe that tick). The default with `--port`.
     #[arg(long, overrides_with = "no_realtime")]
     pub realtime: bool,
     /// Do not pace the ticks, even with `--port`: each tick goes as soon as the last answer is in.

@@ -17,9 +17,11 @@
 //! handled as no answer (summary.json `pacing`).
 //!
 //! Faults, as a robot would see them:
-//! - a jammed robot loses its command: it stops (failsafe), logged as
-//!   [`EventKind::JammedFailsafe`];
-//! - no TickOutput within the timeout (or a Nack): every robot stops for the tick, logged and
+//! - a jammed robot loses its command: it applies its failsafe (the world's robot: it stops, or
+//!   under `limits.failsafe = "retreat"` moves away from the zones; [`planner::retreat`]),
+//!   logged as [`EventKind::JammedFailsafe`];
+//! - no TickOutput within the timeout (or a Nack): every robot applies its failsafe for the
+//!   tick, logged and
 //!   counted; after `max_consecutive_timeouts` such ticks in a row (0: never) the run ends
 //!   with an error. A command is valid only for the tick whose TickInput it answers, so a robot
 //!   never applies an old command: it stops on the first tick without one and resumes on the

@@ -10,7 +10,7 @@
 //!   its lateness shows in the statistics.
 //! - **Deadline.** Tick k's answer must arrive before tick k + 1 is due, `t₀ + (k + 1)·dt` (or
 //!   the answer timeout, if that comes first). An answer later than that is a *deadline miss*:
-//!   the tick is treated like one without an answer (every robot stops, the failsafe) and the
+//!   the tick is treated like one without an answer (every robot applies its failsafe) and the
 //!   late answer, when it comes, is dropped as a stale reply.
 //! - **Jitter.** Per tick, the start's lateness (actual − due) and the period (this start − the
 //!   previous one) are kept in µs in [`Quantiles`] (the report's), whose memory does not grow

@@ -247,9 +247,10 @@ impl<'a> Session<'a> {
         Ok(Reply::Restarted(why))
     }
 
-    /// Step 4: the planner's commands, or the failsafe ([`Failsafe`]): every robot stops
-    /// without a TickOutput, and the run ends after too many ticks in a row without an
-    /// answer. Then a jammed robot loses its command.
+    /// Step 4: the planner's commands, or the failsafe ([`Failsafe`]): no robot gets a command
+    /// without a TickOutput (each applies its own failsafe in [`World::advance`]), and the run
+    /// ends after too many ticks in a row without an answer. Then a jammed robot loses its
+    /// command.
     pub(super) fn apply(
         &mut self,
         link: &mut dyn Link,
