@@ -1,5 +1,5 @@
 //! Conformance to protocol/SPEC.md (issue #14, item 4): one script of requests, each with the
-//! answer the spec prescribes, run against both planners that ship: `host planner` (the f64
+//! answer the spec prescribes, run against both planners that ship: `vigil planner` (the f64
 //! tick loop, its own process, over a pseudo-terminal, keyed with `--key FILE`) and the
 //! firmware under QEMU (f32, keyed with a key record through QEMU's loader). Both must give
 //! every answer the spec gives, and the same answers as each other (kinds, Nack codes and
@@ -323,11 +323,11 @@ fn postcard_bytes(c: &protocol::Config) -> Vec<u8> {
         .collect()
 }
 
-/// The `host` binary beside this test's executable.
+/// The `vigil` binary beside this test's executable.
 fn host_binary() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let dir = exe.parent().and_then(Path::parent).unwrap();
-    let host = dir.join("host");
+    let host = dir.join("vigil");
     assert!(
         host.is_file(),
         "{} is missing: cargo test --workspace builds it",
@@ -377,10 +377,10 @@ fn host_planner_and_the_qemu_firmware_answer_as_the_spec_says_and_alike() {
     let firmware = script(&mut Peer::new(link));
     assert_eq!(
         host, firmware,
-        "host planner and firmware answered differently"
+        "vigil planner and firmware answered differently"
     );
     eprintln!(
-        "conformance: {} requests, host planner and QEMU firmware answered alike",
+        "conformance: {} requests, vigil planner and QEMU firmware answered alike",
         firmware.len()
     );
 }

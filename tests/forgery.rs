@@ -58,7 +58,7 @@ impl Rng {
     }
 }
 
-/// The planner's end: reads block until bytes come (timeouts retried), like `host planner`.
+/// The planner's end: reads block until bytes come (timeouts retried), like `vigil planner`.
 struct Blocking(TTYPort);
 
 impl Read for Blocking {

@@ -1,7 +1,7 @@
 //! HIL under QEMU: the firmware image (f32) serves the default scenario (fig3) over its emulated
-//! UART, through the same run loop as `host sil`; the host's f64 planner, fed the very TickInputs
+//! UART, through the same run loop as `vigil sil`; the host's f64 planner, fed the very TickInputs
 //! the run sent, agrees with every status and every command to 1e-2 m/s (on a tick whose
-//! objective is flat, see [`FLAT_OBJECTIVE`], with the objective value instead); `host hil
+//! objective is flat, see [`FLAT_OBJECTIVE`], with the objective value instead); `vigil hil
 //! --qemu` writes the outputs with the instruction counts.
 //!
 //! Needs `qemu-system-arm`. Without it the tests are ignored (`cfg(qemu_missing)`, set by
@@ -53,14 +53,14 @@ fn firmware() -> Option<PathBuf> {
     qemu_link::firmware_for_test("HIL under QEMU")
 }
 
-/// The `host` binary, beside this test's executable (target/<profile>/deps/hil-… → ../host).
+/// The `vigil` binary, beside this test's executable (target/<profile>/deps/hil-… → ../vigil).
 fn host() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let host = exe
         .parent()
         .and_then(Path::parent)
         .expect("target/<profile>/deps")
-        .join("host");
+        .join("vigil");
     assert!(host.is_file(), "{} is missing", host.display());
     host
 }
@@ -187,11 +187,11 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
         .args(["--ticks", "50", "--out"])
         .arg(&out)
         .output()
-        .expect("run host hil");
+        .expect("run vigil hil");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
-        "host hil failed: {}\nstdout:\n{stdout}\nstderr:\n{}",
+        "vigil hil failed: {}\nstdout:\n{stdout}\nstderr:\n{}",
         o.status,
         String::from_utf8_lossy(&o.stderr)
     );

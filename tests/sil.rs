@@ -1,6 +1,6 @@
-//! SIL end to end: `host sil` runs the world and spawns `host planner` in its own process on a
+//! SIL end to end: `vigil sil` runs the world and spawns `vigil planner` in its own process on a
 //! real pseudo-terminal pair. The planner-kill tests run the same loop in this process
-//! (`hil_sim::session::run`, the planner still `host planner` on a pty) and kill the planner
+//! (`hil_sim::session::run`, the planner still `vigil planner` on a pty) and kill the planner
 //! at a chosen tick from the loop's progress callback.
 #![allow(
     clippy::cast_possible_truncation,
@@ -18,14 +18,14 @@ use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, Event, EventKind, RunError, RunLog, RunOptions};
 use protocol::Status;
 
-/// The `host` binary, beside this test's executable (target/<profile>/deps/sil-… → ../host).
+/// The `vigil` binary, beside this test's executable (target/<profile>/deps/sil-… → ../vigil).
 fn host() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let dir = exe
         .parent()
         .and_then(Path::parent)
         .expect("target/<profile>/deps");
-    let host = dir.join("host");
+    let host = dir.join("vigil");
     assert!(
         host.is_file(),
         "{} is missing: build it first (cargo test --workspace does, or cargo build -p host)",
@@ -39,13 +39,13 @@ fn sil(args: &[&str]) -> Output {
         .arg("sil")
         .args(args)
         .output()
-        .expect("run host sil")
+        .expect("run vigil sil")
 }
 
 fn ok(out: &Output) {
     assert!(
         out.status.success(),
-        "host sil failed: {}\nstdout:\n{}\nstderr:\n{}",
+        "vigil sil failed: {}\nstdout:\n{}\nstderr:\n{}",
         out.status,
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
@@ -88,7 +88,7 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
     assert_eq!(link["timeouts"], 0);
     assert_eq!(link["crc_errors"], 0, "a clean link has no CRC errors");
     assert_eq!(link["decode_errors"], 0);
-    // The default run is authenticated: a fresh key for the run, handed to `host planner`.
+    // The default run is authenticated: a fresh key for the run, handed to `vigil planner`.
     assert_eq!(link["link_auth"], "hmac-sha256-64");
     assert_eq!(link["auth_failed"], 0);
     assert_eq!(link["replayed"], 0);
@@ -181,7 +181,7 @@ fn inproc_and_pty_links_give_identical_ticks() {
     }
 }
 
-/// Starts `host planner` on a pseudo-terminal pair as `host sil` does, runs fig3 for `ticks`
+/// Starts `vigil planner` on a pseudo-terminal pair as `vigil sil` does, runs fig3 for `ticks`
 /// ticks over it, and from the progress callback, once `kill_at` ticks are done, kills the
 /// planner process with SIGKILL and waits until it is dead: tick `kill_at` is the first to find
 /// the link closed, whatever the machine's speed.

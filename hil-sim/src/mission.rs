@@ -1,5 +1,5 @@
 //! The mission as written in a file: one serde type, [`MissionFile`], for the planner's fields
-//! of a scenario (TOML, [`crate::scenario`]) and of a one-tick problem (JSON, `host solve`).
+//! of a scenario (TOML, [`crate::scenario`]) and of a one-tick problem (JSON, `vigil solve`).
 //!
 //! Both files keep the mission's fields at their top level, beside fields of their own (a
 //! scenario's robots, targets and how they move; a problem's robot positions, target

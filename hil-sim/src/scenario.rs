@@ -24,7 +24,7 @@ use crate::mission::{self, MissionFile};
 pub struct Scenario {
     /// Short name: the default output folder is `runs/<name>-<seed>/`.
     pub name: String,
-    /// One line for `host scenarios`.
+    /// One line for `vigil scenarios`.
     pub description: String,
     /// Ticks to run unless `--ticks` says otherwise.
     pub ticks: u32,
@@ -156,7 +156,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ),
 ];
 
-/// The scenario `host sil` runs without `--scenario`.
+/// The scenario `vigil sil` runs without `--scenario`.
 pub const DEFAULT_SCENARIO: &str = "fig3";
 
 impl Scenario {
@@ -197,7 +197,7 @@ impl Scenario {
     /// What is valid but suspicious about the start: robots closer than `min_separation` to
     /// each other, a robot or target outside the workspace, a robot inside a sensing zone's disc
     /// around its mean or inside a target's standoff. Each makes the first ticks Infeasible
-    /// (or a recovery), which a run would report without saying why; `host` prints them as
+    /// (or a recovery), which a run would report without saying why; `vigil` prints them as
     /// warnings before it runs. One line per finding, naming the fields.
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();

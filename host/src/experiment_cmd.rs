@@ -1,4 +1,4 @@
-//! `host experiment fig2|fig3`: the paper's experiments, three rows each, with a figure and a
+//! `vigil experiment fig2|fig3`: the paper's experiments, three rows each, with a figure and a
 //! results table (`hil_sim::study::experiment`).
 
 use std::path::{Path, PathBuf};
@@ -9,7 +9,7 @@ use hil_sim::study::experiment::{markdown_table, write, Experiment, BUILTIN_EXPE
 
 use crate::sil::{load_named, SilError};
 
-/// `host experiment` arguments.
+/// `vigil experiment` arguments.
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
     /// A built-in experiment (`fig2`, `fig3`) or an experiment file (TOML).

@@ -1,7 +1,7 @@
-//! `host hil`: the world here, the planner on the firmware: the image under QEMU (`--qemu`) or
-//! a board on a serial port (`--port DEV`). The same run loop and outputs as `host sil`, with
+//! `vigil hil`: the world here, the planner on the firmware: the image under QEMU (`--qemu`) or
+//! a board on a serial port (`--port DEV`). The same run loop and outputs as `vigil sil`, with
 //! a longer default tick timeout (the firmware applies its own f32 solver tolerance). Formats:
-//! README.md, "host hil".
+//! README.md, "vigil hil".
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -15,7 +15,7 @@ use qemu_link::{build_firmware, QemuLink};
 
 use crate::sil::{execute, run_err, ScenarioArgs, SilError};
 
-/// `host hil` arguments.
+/// `vigil hil` arguments.
 #[derive(Args, Debug)]
 #[command(group(ArgGroup::new("target").required(true).args(["qemu", "port"])))]
 pub struct HilArgs {
@@ -89,7 +89,7 @@ fn firmware_elf(elf: Option<&Path>) -> Result<PathBuf, SilError> {
     }
 }
 
-/// Runs `host hil`; returns the summary and the output folder.
+/// Runs `vigil hil`; returns the summary and the output folder.
 pub fn main(args: &HilArgs) -> Result<(Summary, PathBuf), SilError> {
     let key = args.key.key(args.port.is_some())?;
     let (s, opts, out) = args.scenario.load(Duration::from_millis(args.timeout_ms))?;

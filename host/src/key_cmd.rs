@@ -1,5 +1,5 @@
 //! Team keys on the command line (protocol/SPEC.md §4.1): `--key FILE` / `--insecure` of
-//! `host sil`, `host hil` and `host planner`, and `host key new|record`.
+//! `vigil sil`, `vigil hil` and `vigil planner`, and `vigil key new|record`.
 
 use std::path::{Path, PathBuf};
 
@@ -14,7 +14,7 @@ use crate::sil::SilError;
 #[derive(Args, Debug, Default)]
 pub struct KeyArgs {
     /// The team key file: exactly 64 hex digits (32 bytes) and at most a line end
-    /// (`host key new FILE` writes one). Default with a link whose both ends are this
+    /// (`vigil key new FILE` writes one). Default with a link whose both ends are this
     /// program's (pty, inproc, QEMU): a fresh random key for the run. Required with `--port`,
     /// unless `--insecure`.
     #[arg(long, value_name = "FILE", conflicts_with = "insecure")]
@@ -42,7 +42,7 @@ impl KeyArgs {
     }
 }
 
-/// `host key` actions.
+/// `vigil key` actions.
 #[derive(Subcommand, Debug)]
 pub enum KeyAction {
     /// Write a fresh random team key to a new key file (mode 0600; never overwrites).
@@ -61,7 +61,7 @@ pub enum KeyAction {
     },
 }
 
-/// Runs `host key …`; the error names the file or flag.
+/// Runs `vigil key …`; the error names the file or flag.
 pub fn main(action: &KeyAction) -> Result<String, String> {
     match action {
         KeyAction::New { file } => {

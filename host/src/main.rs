@@ -1,13 +1,14 @@
-//! `host`: the vigil command line.
+//! `vigil`: the command line (package `host`).
 //!
-//! - `host solve PROBLEM.json` solves one tick's problem offline and prints JSON;
-//! - `host sil` runs a scenario in the loop with the planner (pty, in-process or a board);
-//! - `host hil` runs a scenario with the firmware: under QEMU (`--qemu`) or on a board (`--port`);
-//! - `host planner --port DEV --key FILE` is the planner's tick loop on a serial device or pty;
-//! - `host key new FILE`, `host key record FILE --out REC` make a team key and its firmware record;
-//! - `host experiment fig2|fig3` runs the paper's experiments (three rows, a figure, a table);
-//! - `host sweep` runs a Monte Carlo over seeds for one or more planner variants;
-//! - `host scenarios` lists the built-in scenarios and experiments.
+//! - `vigil solve PROBLEM.json` solves one tick's problem offline and prints JSON;
+//! - `vigil sil` runs a scenario in the loop with the planner (pty, in-process or a board);
+//! - `vigil hil` runs a scenario with the firmware: under QEMU (`--qemu`) or on a board (`--port`);
+//! - `vigil planner --port DEV --key FILE` is the planner's tick loop on a serial device or pty;
+//! - `vigil key new FILE`, `vigil key record FILE --out REC` make a team key and its firmware record;
+//! - `vigil experiment fig2|fig3` runs the paper's experiments (three rows, a figure, a table);
+//! - `vigil sweep` runs a Monte Carlo over seeds for one or more planner variants;
+//! - `vigil plot RUN` redraws a run folder's figures (`--animate`: a GIF);
+//! - `vigil scenarios` lists the built-in scenarios and experiments.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,6 +20,7 @@ mod hil;
 mod key_cmd;
 mod out_dir;
 mod planner_cmd;
+mod plot_cmd;
 mod run_out;
 mod sil;
 mod solve;
@@ -26,7 +28,7 @@ mod sweep_cmd;
 
 #[derive(Parser)]
 #[command(
-    name = "host",
+    name = "vigil",
     version,
     about = "vigil: risk-aware multi-robot target tracking"
 )]
@@ -39,7 +41,7 @@ struct Cli {
 enum Command {
     /// Solve one tick's problem from a JSON file and print the result as JSON.
     Solve {
-        /// The problem file (format: README.md, "host solve"); `-` reads standard input.
+        /// The problem file (format: README.md, "vigil solve"); `-` reads standard input.
         problem: PathBuf,
     },
     /// Run a scenario in the loop with the planner; write summary, logs and plots.
@@ -70,20 +72,22 @@ enum Command {
     Experiment(experiment_cmd::ExperimentArgs),
     /// Monte Carlo over seeds, per planner variant: mean ± 95 % CI of the figures.
     Sweep(sweep_cmd::SweepArgs),
+    /// Redraw a run folder's figures (PNG and SVG), over a time range, or animate it (GIF).
+    Plot(plot_cmd::PlotArgs),
     /// List the built-in scenarios and experiments, or print one's TOML (`scenarios show NAME`).
     Scenarios {
         #[command(subcommand)]
         action: Option<ScenariosAction>,
     },
     /// Print a completion script for SHELL (bash, zsh, fish, elvish, powershell), e.g.
-    /// `host completions bash > ~/.local/share/bash-completion/completions/host`.
+    /// `vigil completions bash > ~/.local/share/bash-completion/completions/vigil`.
     Completions {
         /// The shell.
         shell: clap_complete::Shell,
     },
 }
 
-/// Writes `text` and a newline to stdout. A closed stdout (`host solve … | head`) ends the
+/// Writes `text` and a newline to stdout. A closed stdout (`vigil solve … | head`) ends the
 /// program quietly instead of panicking as `println!` would.
 fn out_line(text: &str) -> ExitCode {
     use std::io::Write;
@@ -98,7 +102,7 @@ fn out_line(text: &str) -> ExitCode {
     }
 }
 
-/// The end of `host sil` and `host hil`: the summary table, or the error and its exit code.
+/// The end of `vigil sil` and `vigil hil`: the summary table, or the error and its exit code.
 fn finish(result: Result<(hil_sim::report::output::Summary, PathBuf), sil::SilError>) -> ExitCode {
     match result {
         Ok((summary, out)) => match out_line(&sil::table(&summary, &out)) {
@@ -118,7 +122,7 @@ fn finish(result: Result<(hil_sim::report::output::Summary, PathBuf), sil::SilEr
     }
 }
 
-/// The end of `host experiment` and `host sweep`: the table and where the files are.
+/// The end of `vigil experiment` and `vigil sweep`: the table and where the files are.
 fn finish_table(result: Result<(String, PathBuf), sil::SilError>) -> ExitCode {
     match result {
         Ok((table, out)) => out_line(&format!("{table}\noutputs: {}", out.display())),
@@ -126,13 +130,13 @@ fn finish_table(result: Result<(String, PathBuf), sil::SilError>) -> ExitCode {
     }
 }
 
-/// `host scenarios` actions.
+/// `vigil scenarios` actions.
 #[derive(Subcommand)]
 enum ScenariosAction {
     /// Print a built-in scenario's TOML (or an experiment's, with `--experiment`), to copy
     /// and edit.
     Show {
-        /// Its name (`host scenarios` lists them).
+        /// Its name (`vigil scenarios` lists them).
         name: String,
         /// The experiment of that name (fig2 and fig3 are both a scenario and an experiment).
         #[arg(long)]
@@ -181,6 +185,10 @@ fn main() -> ExitCode {
         Command::Sil(args) => finish(sil::main(&args)),
         Command::Hil(args) => finish(hil::main(&args)),
         Command::Experiment(args) => finish_table(experiment_cmd::main(&args)),
+        Command::Plot(args) => match plot_cmd::main(&args) {
+            Ok(said) => out_line(&said),
+            Err(e) => finish(Err(e)),
+        },
         Command::Sweep(args) => finish_table(sweep_cmd::main(&args)),
         Command::Planner {
             port,
@@ -214,7 +222,7 @@ fn main() -> ExitCode {
             Some(text) => out_line(text.trim_end()),
             None => {
                 eprintln!(
-                    "error: scenarios show: {name:?} is not a built-in {} (host scenarios \
+                    "error: scenarios show: {name:?} is not a built-in {} (vigil scenarios \
                      lists them)",
                     if experiment { "experiment" } else { "scenario" }
                 );
@@ -230,7 +238,7 @@ fn main() -> ExitCode {
                     None => {}
                 }
             }
-            text += "\nexperiments (host experiment NAME):\n";
+            text += "\nexperiments (vigil experiment NAME):\n";
             for (name, _) in hil_sim::study::experiment::BUILTIN_EXPERIMENTS {
                 match hil_sim::study::experiment::Experiment::builtin(name) {
                     Some(Ok(e)) => text += &format!("{name:<12} {}\n", e.title),

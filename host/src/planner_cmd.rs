@@ -1,5 +1,5 @@
-//! `host planner --port DEV [--f32]`: the firmware's tick loop ([`planner::serve::run`]) on the
-//! host, over a serial device or a pseudo-terminal. `host sil` starts it on its pty.
+//! `vigil planner --port DEV [--f32]`: the firmware's tick loop ([`planner::serve::run`]) on the
+//! host, over a serial device or a pseudo-terminal. `vigil sil` starts it on its pty.
 //!
 //! It serves until the link closes (the host closed its end: EOF or an I/O error), then exits
 //! with status 0 after end of stream and 1 after an I/O error, with the reason on stderr.

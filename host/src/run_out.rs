@@ -1,4 +1,4 @@
-//! A run's folder, written as the run goes (`host sil`, `host hil`): the outputs of
+//! A run's folder, written as the run goes (`vigil sil`, `vigil hil`): the outputs of
 //! [`hil_sim::report::stream::RunWriter`], and what reproduces the run, `run.json` (the
 //! command line, the version, the git commit, the seed, the ticks) and `scenario.toml` (the
 //! scenario's text as loaded, from its file or the built-in one; `--seed` and `--ticks` are in

@@ -1,6 +1,6 @@
-//! `host sil`: software in the loop. The world runs here; the planner runs in its own process
+//! `vigil sil`: software in the loop. The world runs here; the planner runs in its own process
 //! on a pseudo-terminal (`--link pty`, the default), in this process behind an in-memory byte
-//! pipe (`--link inproc`), or on a board (`--port DEV`). Formats: README.md, "host sil".
+//! pipe (`--link inproc`), or on a board (`--port DEV`). Formats: README.md, "vigil sil".
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -24,17 +24,17 @@ use crate::run_out::{run_and_write, RunOut};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum LinkArg {
     // Plain comments, not doc comments: documented values would switch `--help` to clap's long
-    // layout, unlike `host hil --help`; the `--link` flag's help lists them instead.
-    // The planner in its own process (`host planner`) on a pseudo-terminal pair.
+    // layout, unlike `vigil hil --help`; the `--link` flag's help lists them instead.
+    // The planner in its own process (`vigil planner`) on a pseudo-terminal pair.
     Pty,
     // The planner in this process; every frame still goes through the protocol.
     Inproc,
 }
 
-/// The scenario options of `host sil` and `host hil`.
+/// The scenario options of `vigil sil` and `vigil hil`.
 #[derive(Args, Debug)]
 pub struct ScenarioArgs {
-    /// A scenario file (TOML) or a built-in scenario's name (`host scenarios`).
+    /// A scenario file (TOML) or a built-in scenario's name (`vigil scenarios`).
     #[arg(long, default_value = DEFAULT_SCENARIO)]
     pub scenario: String,
     /// Output folder; default `runs/<scenario>-<seed>/`, or `….2`, `….3`, … when that holds an
@@ -112,13 +112,13 @@ impl ScenarioArgs {
     }
 }
 
-/// `host sil` arguments.
+/// `vigil sil` arguments.
 #[derive(Args, Debug)]
 pub struct SilArgs {
     /// Scenario, output folder, seed, ticks.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Link to the planner: `pty`, in its own process (`host planner`) on a pseudo-terminal
+    /// Link to the planner: `pty`, in its own process (`vigil planner`) on a pseudo-terminal
     /// pair; `inproc`, in this process, every frame still through the protocol.
     #[arg(long, value_enum, default_value_t = LinkArg::Pty, conflicts_with = "port")]
     pub link: LinkArg,
@@ -145,7 +145,7 @@ pub struct SilArgs {
     pub key: crate::key_cmd::KeyArgs,
 }
 
-/// Why `host sil` failed: a refused scenario (exit 2, nothing ran) or a failed run (exit 1).
+/// Why `vigil sil` failed: a refused scenario (exit 2, nothing ran) or a failed run (exit 1).
 #[derive(Debug)]
 pub enum SilError {
     /// The scenario was refused.
@@ -217,7 +217,7 @@ fn realtime(args: &SilArgs) -> bool {
     args.scenario.realtime || (args.port.is_some() && !args.scenario.no_realtime)
 }
 
-/// Runs `host sil`; returns the summary and the output folder.
+/// Runs `vigil sil`; returns the summary and the output folder.
 pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
     let key = args.key.key(args.port.is_some())?;
     let (s, mut opts, out) = args
@@ -258,7 +258,7 @@ pub fn main(args: &SilArgs) -> Result<(Summary, PathBuf), SilError> {
 
 /// Runs `s` over `link` with a progress bar, writing every output into `out` as the run goes
 /// ([`crate::run_out`]), then drops the link (a child planner or QEMU ends); the one run loop
-/// of `host sil` and `host hil`.
+/// of `vigil sil` and `vigil hil`.
 pub fn execute(
     s: &Scenario,
     opts: &RunOptions,

@@ -1,6 +1,6 @@
-//! `host solve PROBLEM.json`: one tick's problem, solved offline.
+//! `vigil solve PROBLEM.json`: one tick's problem, solved offline.
 //!
-//! The file format is documented in README.md ("host solve"). Every field is checked: a JSON
+//! The file format is documented in README.md ("vigil solve"). Every field is checked: a JSON
 //! error names its path (`sensing_zones[0].cov`), a value error names the field and why.
 
 use std::fmt;
@@ -279,7 +279,7 @@ pub struct RiskOut {
     pub probability_bound: f64,
 }
 
-/// The `host solve` output.
+/// The `vigil solve` output.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct SolveOutput {
     pub commands: Vec<[f64; 2]>,
@@ -370,7 +370,7 @@ pub fn solve(v: &Validated) -> Result<SolveOutput, planner::solver::SolveError> 
     })
 }
 
-/// The exit code of `host solve` when the problem is infeasible (the output is printed).
+/// The exit code of `vigil solve` when the problem is infeasible (the output is printed).
 pub const EXIT_INFEASIBLE: u8 = 3;
 
 /// Reads (`-`: from standard input), validates and solves a problem file.

@@ -1,4 +1,4 @@
-//! `host sweep`: Monte Carlo over seeds for one scenario and one or more planner variants
+//! `vigil sweep`: Monte Carlo over seeds for one scenario and one or more planner variants
 //! (`hil_sim::study::sweep`), in parallel, with a progress bar.
 
 use std::path::PathBuf;
@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::sil::{load_scenario, SilError};
 
-/// `host sweep` arguments.
+/// `vigil sweep` arguments.
 #[derive(Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
@@ -53,12 +53,12 @@ pub struct SweepArgs {
     #[arg(long, value_name = "KEY=V1,V2,…")]
     pub set: Vec<Setting>,
     /// Run only shard K of N (1 ≤ K ≤ N): the jobs whose index mod N is K − 1. Writes
-    /// `shard.bin` for `host sweep merge`.
+    /// `shard.bin` for `vigil sweep merge`.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<Shard>,
 }
 
-/// `host sweep merge`.
+/// `vigil sweep merge`.
 #[derive(Subcommand, Debug)]
 pub enum SweepCommand {
     /// Merges the shards of one sweep (`--shard K/N` runs) into its sweep.md, sweep.json and
@@ -66,7 +66,7 @@ pub enum SweepCommand {
     Merge(MergeArgs),
 }
 
-/// `host sweep merge` arguments.
+/// `vigil sweep merge` arguments.
 #[derive(Args, Debug)]
 pub struct MergeArgs {
     /// The shards' output folders, one per shard, in any order.
@@ -148,7 +148,7 @@ pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
         .map_err(io)?;
         let note = format!(
             "Shard {shard}: {n} runs in {}/{SHARD_FILE} (and runs.csv). Merge the {} shards with \
-             `host sweep merge DIR…`.\n",
+             `vigil sweep merge DIR…`.\n",
             out.display(),
             shard.n
         );
@@ -159,7 +159,7 @@ pub fn main(args: &SweepArgs) -> Result<(String, PathBuf), SilError> {
     Ok((result.markdown(), out))
 }
 
-/// `host sweep merge`.
+/// `vigil sweep merge`.
 fn merge(m: &MergeArgs) -> Result<(String, PathBuf), SilError> {
     let result = shard::merge(&m.shards).map_err(|e| SilError::Scenario(e.to_string()))?;
     let out = crate::out_dir::resolve(

@@ -1,11 +1,11 @@
-//! The `host` command line: scenario listing and refusal of invalid scenarios. (Also makes
-//! `cargo test --workspace` build the `host` binary that tests/sil.rs runs.)
+//! The `vigil` command line: scenario listing and refusal of invalid scenarios. (Also makes
+//! `cargo test --workspace` build the `vigil` binary that tests/sil.rs runs.)
 
 use assert_cmd::Command;
 
 /// Runs `host ARGS…` to the end.
 fn host(args: &[&str], out: Option<&std::path::Path>) -> std::process::Output {
-    let mut cmd = Command::cargo_bin("host").unwrap();
+    let mut cmd = Command::cargo_bin("vigil").unwrap();
     cmd.args(args);
     if let Some(dir) = out {
         cmd.arg("--out").arg(dir);
@@ -15,7 +15,7 @@ fn host(args: &[&str], out: Option<&std::path::Path>) -> std::process::Output {
 
 #[test]
 fn scenarios_lists_every_builtin_with_a_description() {
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .arg("scenarios")
         .output()
@@ -38,7 +38,7 @@ fn an_invalid_scenario_file_is_refused_naming_file_and_field_and_nothing_runs() 
     let file = dir.path().join("bad.toml");
     std::fs::write(&file, text).unwrap();
     let out_dir = dir.path().join("out");
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["sil", "--link", "inproc", "--scenario"])
         .arg(&file)
@@ -54,7 +54,7 @@ fn an_invalid_scenario_file_is_refused_naming_file_and_field_and_nothing_runs() 
     );
     assert!(!out_dir.exists(), "nothing starts");
 
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["sil", "--scenario", "no-such-scenario"])
         .output()
@@ -137,7 +137,7 @@ fn sweep_writes_every_planner_with_intervals_and_refuses_zero_runs() {
     assert!(String::from_utf8(out.stderr).unwrap().contains("cautious"));
 }
 
-/// `host scenarios show NAME` prints the built-in TOML as compiled in, which loads as the
+/// `vigil scenarios show NAME` prints the built-in TOML as compiled in, which loads as the
 /// scenario; `--experiment` picks the experiment of the same name; an unknown name exits 2.
 #[test]
 fn scenarios_show_prints_a_builtin_scenario_or_experiment() {
@@ -404,7 +404,7 @@ fn a_suspicious_scenario_runs_with_a_warning_naming_the_fields() {
     );
 }
 
-/// `host completions SHELL` prints a completion script that knows the subcommands and flags.
+/// `vigil completions SHELL` prints a completion script that knows the subcommands and flags.
 #[test]
 fn completions_are_printed_for_each_shell() {
     for shell in ["bash", "zsh", "fish"] {
@@ -437,7 +437,7 @@ fn sil_and_hil_help_share_one_layout() {
 #[test]
 fn port_without_a_key_or_insecure_is_refused_naming_both_flags() {
     for cmd in ["sil", "hil"] {
-        let out = Command::cargo_bin("host")
+        let out = Command::cargo_bin("vigil")
             .unwrap()
             .args([cmd, "--port", "/dev/null", "--ticks", "1"])
             .output()
@@ -449,8 +449,8 @@ fn port_without_a_key_or_insecure_is_refused_naming_both_flags() {
             "{cmd}: {err}"
         );
     }
-    // `host planner` too (it serves a port).
-    let out = Command::cargo_bin("host")
+    // `vigil planner` too (it serves a port).
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["planner", "--port", "/dev/null"])
         .output()
@@ -468,7 +468,7 @@ fn a_bad_key_file_is_refused_naming_the_flag_and_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.key");
     std::fs::write(&bad, "not a key\n").unwrap();
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["sil", "--link", "inproc", "--ticks", "1", "--key"])
         .arg(&bad)
@@ -486,7 +486,7 @@ fn a_bad_key_file_is_refused_naming_the_flag_and_the_reason() {
 fn key_new_writes_a_key_file_and_key_record_its_44_byte_record() {
     let dir = tempfile::tempdir().unwrap();
     let key = dir.path().join("team.key");
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["key", "new"])
         .arg(&key)
@@ -506,7 +506,7 @@ fn key_new_writes_a_key_file_and_key_record_its_44_byte_record() {
         assert_eq!(mode & 0o777, 0o600, "owner-only");
     }
     // Never overwrites.
-    let again = Command::cargo_bin("host")
+    let again = Command::cargo_bin("vigil")
         .unwrap()
         .args(["key", "new"])
         .arg(&key)
@@ -515,7 +515,7 @@ fn key_new_writes_a_key_file_and_key_record_its_44_byte_record() {
     assert_eq!(again.status.code(), Some(2));
 
     let rec = dir.path().join("keyrec.bin");
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["key", "record"])
         .arg(&key)
@@ -539,7 +539,7 @@ fn the_default_inproc_run_is_authenticated_and_insecure_says_so() {
     let dir = tempfile::tempdir().unwrap();
     for (extra, want) in [(None, "hmac-sha256-64"), (Some("--insecure"), "insecure")] {
         let out_dir = dir.path().join(want);
-        let mut cmd = Command::cargo_bin("host").unwrap();
+        let mut cmd = Command::cargo_bin("vigil").unwrap();
         cmd.args(["sil", "--link", "inproc", "--ticks", "3", "--out"])
             .arg(&out_dir);
         if let Some(e) = extra {

@@ -1,5 +1,5 @@
 //! Memory stays flat whatever the number of ticks (issue #16): the peak resident memory of a
-//! `host sil --link inproc` run ten times longer is within 1.3× of the shorter run's.
+//! `vigil sil --link inproc` run ten times longer is within 1.3× of the shorter run's.
 //!
 //! The peak is the child's `ru_maxrss` (getrusage of the waited-for children): deterministic
 //! enough, not timed. Its own test binary, one test, so no other test's children count. The
@@ -22,7 +22,7 @@ fn children_max_rss_kib() -> i64 {
 
 fn run(scenario: &str, ticks: u32, dir: &std::path::Path) -> i64 {
     let out = dir.join(format!("run-{ticks}"));
-    let o = Command::new(env!("CARGO_BIN_EXE_host"))
+    let o = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["sil", "--link", "inproc", "--scenario", scenario])
         .args(["--ticks", &ticks.to_string(), "--out"])
         .arg(&out)

@@ -179,14 +179,14 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
 fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = Command::new(env!("CARGO_BIN_EXE_host"))
+    let o = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["sil", "--link", "inproc", "--ticks", "60", "--out"])
         .arg(&out)
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{o:?}");
     check_folder(&out, 60, false);
-    let shown = Command::new(env!("CARGO_BIN_EXE_host"))
+    let shown = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["scenarios", "show", "fig3"])
         .output()
         .unwrap();
@@ -199,7 +199,7 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
 
     // --no-plots: everything but the figures.
     let bare = dir.path().join("bare");
-    let o = Command::new(env!("CARGO_BIN_EXE_host"))
+    let o = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args([
             "sil",
             "--link",
@@ -217,12 +217,12 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     assert!(!bare.join("trajectories.png").exists() && !bare.join("trace.png").exists());
 }
 
-/// Runs `host sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and
+/// Runs `vigil sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and
 /// checks the folder of the ticks that ran and the exit code; returns the summary.
 fn interrupted_run(link: &str) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_host"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["sil", "--link", link, "--ticks", "20000", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())

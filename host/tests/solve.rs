@@ -1,4 +1,4 @@
-//! `host solve`: the output contract, and refusal of bad problem files with the field named
+//! `vigil solve`: the output contract, and refusal of bad problem files with the field named
 //! and exit code 2.
 
 use assert_cmd::Command;
@@ -9,7 +9,7 @@ fn solve(text: &str) -> std::process::Output {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("p.json");
     std::fs::write(&file, text).unwrap();
-    Command::cargo_bin("host")
+    Command::cargo_bin("vigil")
         .unwrap()
         .arg("solve")
         .arg(&file)
@@ -116,10 +116,10 @@ fn bad_files_are_refused_naming_the_field_with_exit_code_2() {
     }
 }
 
-/// `host solve -` reads the problem from standard input.
+/// `vigil solve -` reads the problem from standard input.
 #[test]
 fn a_problem_on_standard_input_is_solved() {
-    let out = Command::cargo_bin("host")
+    let out = Command::cargo_bin("vigil")
         .unwrap()
         .args(["solve", "-"])
         .write_stdin(EXAMPLE)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Cross-check `host solve` against IPOPT (CasADi) on random feasible instances.
+"""Cross-check `vigil solve` against IPOPT (CasADi) on random feasible instances.
 
 The CasADi model below is written from README.md and the formulas in the planner's module
 docs, not from the Rust code. See README.md in this directory.
@@ -331,7 +331,7 @@ def generate_limits(rng, wc_lo, wc_hi):
 
 def limits_of(prob):
     """The robots' limits as the problem file states them, with the formulation's defaults
-    (README "host solve", scenarios/README.md "Robot limits"): speed 1; bound "norm" (flyable)
+    (README "vigil solve", scenarios/README.md "Robot limits"): speed 1; bound "norm" (flyable)
     or "box" (paper); accel 2 (flyable) or none (paper); no standoff; eps_s 0.05."""
     paper = prob.get("formulation", "flyable") == "paper"
     lim = prob.get("limits", {})
@@ -484,7 +484,7 @@ class Model:
                 if lim["accel"] is not None:
                     # The braking-aware standoff (problem.rs): the radius grows by the stopping
                     # distance k(s) = s~^2/(2a) of the closing speed s = u.a_hat toward the
-                    # target (host solve's targets are at rest: v_j = 0, V_j = 0), with
+                    # target (vigil solve's targets are at rest: v_j = 0, V_j = 0), with
                     # s~ = (s + sqrt(s^2 + (a dt)^2))/2; the radius d_s is floored at the term
                     # m - k reached by 3/4 of the full escape u_esc = v_i - 3/4 a dt a_hat
                     # (scaled into the speed disc under the norm bound).
@@ -605,7 +605,7 @@ class Model:
 # ----------------------------------------------------------------------------- checking
 def run_host(binary, path):
     p = subprocess.run([binary, "solve", path], capture_output=True, text=True)
-    # 3: solved to a verdict of Infeasible (the JSON is printed), README "host solve".
+    # 3: solved to a verdict of Infeasible (the JSON is printed), README "vigil solve".
     if p.returncode not in (0, 3):
         return {"error": p.stderr.strip(), "rc": p.returncode}
     return json.loads(p.stdout)
@@ -736,7 +736,7 @@ def main():
                     help="the robot-limits family instead: flyable formulation, norm or box "
                          "speed bound, acceleration discs, standoff, reported velocities")
     ap.add_argument("--out", default="tools/ipopt_check/runs/default")
-    ap.add_argument("--binary", default="target/release/host")
+    ap.add_argument("--binary", default="target/release/vigil")
     ap.add_argument("--cases", default="tools/ipopt_check/cases")
     ap.add_argument("--reprobe", metavar="RESULTS",
                     help="only re-run the perturbation probe on the mismatches of RESULTS")

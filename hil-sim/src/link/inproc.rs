@@ -65,7 +65,7 @@ impl<F: Kernel> InProcLink<F> {
     }
 
     /// Keeps no record of the planner's replies ([`InProcLink::planner_replies`] stays
-    /// empty), so that a long run's memory does not grow with its ticks (`host sil`).
+    /// empty), so that a long run's memory does not grow with its ticks (`vigil sil`).
     pub fn forget_replies(mut self) -> Self {
         self.keep_replies = false;
         self

@@ -29,7 +29,7 @@ impl fmt::Display for KeyFileError {
             KeyFileError::Format(p, why) => write!(
                 f,
                 "--key {}: {why} (a key file holds exactly 64 hex digits, the 32-byte key, and \
-                 at most a line end; `host key new FILE` writes one)",
+                 at most a line end; `vigil key new FILE` writes one)",
                 p.display()
             ),
         }
@@ -117,7 +117,7 @@ pub fn random_nonce() -> io::Result<[u8; NONCE_LEN]> {
 }
 
 /// A key file in the temporary directory, removed when dropped: how a run hands its fresh
-/// key to the planner process it spawns (`host planner --key FILE`).
+/// key to the planner process it spawns (`vigil planner --key FILE`).
 #[derive(Debug)]
 pub struct TempKeyFile(PathBuf);
 

@@ -6,7 +6,7 @@
 //! | link | [`LinkKind`] | the planner |
 //! |---|---|---|
 //! | [`InProcLink`] | `inproc` | a [`planner::serve::Server`] in this process, behind an in-memory byte pipe |
-//! | [`PtyLink::spawn`] | `pty` | `host planner --port PTY`, a child process on a pseudo-terminal pair |
+//! | [`PtyLink::spawn`] | `pty` | `vigil planner --port PTY`, a child process on a pseudo-terminal pair |
 //! | [`PtyLink::open`] | `serial` | an already running planner on a serial device (a board) |
 //! | [`SerialLink::qemu`] | `qemu` | the firmware image under QEMU (`qemu_link::QemuLink`), on its emulated UART |
 //!

@@ -1,5 +1,5 @@
-//! The figures that compare runs, shared by `host experiment` (one row per run) and
-//! `host sweep` (their mean over seeds): tracking, the zones, and the motion's quality
+//! The figures that compare runs, shared by `vigil experiment` (one row per run) and
+//! `vigil sweep` (their mean over seeds): tracking, the zones, and the motion's quality
 //! ([`crate::report::motion`]).
 
 use std::collections::BTreeMap;
@@ -197,7 +197,7 @@ impl RunMetrics {
 }
 
 /// Runs a scenario with an in-process f64 planner (every frame still through the protocol), as
-/// `host sil --link inproc` does.
+/// `vigil sil --link inproc` does.
 pub fn run_inproc(s: &Scenario, opts: &RunOptions) -> Result<RunLog, RunError> {
     let mut link = InProcLink::<f64>::new();
     run(s, &mut link, opts, &mut |_| {})

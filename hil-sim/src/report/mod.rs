@@ -5,7 +5,8 @@
 //! - [`foxglove`]: run.mcap, for Foxglove;
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
-//! - [`plot`]: the PNGs;
+//! - [`plot`]: the figures (PNG and SVG) and the animated GIF;
+//! - [`run_folder`]: a run folder read back for its figures (`vigil plot`);
 //! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
@@ -14,6 +15,7 @@ pub mod metrics;
 pub mod motion;
 pub mod output;
 pub mod plot;
+pub mod run_folder;
 pub mod run_risk;
 pub mod stats;
 pub mod stream;

@@ -1,6 +1,6 @@
 //! A run's output files: `summary.json`, `ticks.csv`, `targets.csv`, `events.csv`,
 //! `trajectories.png`, `trace.png`, `run.mcap`. Every format is documented in README.md
-//! ("host sil"). They are written as the run goes by [`crate::report::stream::RunWriter`];
+//! ("vigil sil"). They are written as the run goes by [`crate::report::stream::RunWriter`];
 //! the summary's figures come from [`SummaryAcc`], tick by tick.
 
 use std::collections::BTreeMap;
@@ -394,7 +394,7 @@ struct RobotAcc {
 /// [`Summary`] computed tick by tick as the run goes, in memory that does not grow with the
 /// ticks (the percentiles from [`Quantiles`]: exact up to 8192 samples and for whole numbers below 2048, within 0.1 % above
 /// beyond; the last half's mean from [`LastHalfMean`]). [`Summary::of`] a whole log is this
-/// accumulator fed every tick, so `host sil`, the experiments and the sweeps share one code.
+/// accumulator fed every tick, so `vigil sil`, the experiments and the sweeps share one code.
 #[derive(Debug, Clone)]
 pub struct SummaryAcc {
     scenario: String,

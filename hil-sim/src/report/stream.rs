@@ -9,7 +9,7 @@
 //! - `run.mcap` ([`crate::report::foxglove`]): compressed chunks, closed at least every second.
 //! - `summary.json`: from [`SummaryAcc`], the running figures, at the end (also after Ctrl-C or
 //!   a failed tick: the figures of the ticks that ran).
-//! - `trajectories.png`, `trace.png`: from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
+//! - `trajectories.png`, `trace.png` (and `.svg`): from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
 //!   (every tick of a run up to that long; beyond, every k-th, k doubling), at the end.
 
 use std::collections::BTreeMap;
@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use crate::link::LinkKind;
 use crate::report::foxglove::McapOut;
 use crate::report::output::{instructions, Summary, SummaryAcc};
-use crate::report::plot::{self, Drawn};
+use crate::report::plot::{self, PlotRun, PlotTick};
 use crate::scenario::Scenario;
 use crate::session::{Event, Exchange, Observer, RunLog, RunStart, TickRecord};
 
@@ -35,15 +35,13 @@ pub const FLUSH_AFTER: Duration = Duration::from_millis(50);
 /// tick is always drawn (the robots' final positions).
 #[derive(Debug, Clone, Default)]
 pub struct Snapshots {
-    kept: Vec<TickRecord>,
+    kept: Vec<PlotTick>,
     every: u32,
-    last: Option<TickRecord>,
-    c_star_sum: f64,
-    robot_ticks: u64,
+    last: Option<PlotTick>,
 }
 
 impl Snapshots {
-    /// Ticks kept at most (a 4-robot tick without its risk is about 600 bytes: ≈ 2.5 MiB).
+    /// Ticks kept at most (a 4-robot, 2-target tick is about 250 bytes: ≈ 1 MiB).
     pub const CAP: usize = 4096;
 
     /// None yet.
@@ -54,17 +52,14 @@ impl Snapshots {
         }
     }
 
-    /// Sees a tick; keeps it if it falls on the current stride.
+    /// Sees a tick; keeps what the figures draw of it if it falls on the current stride.
     pub fn push(&mut self, t: &TickRecord) {
-        for r in &t.robots {
-            self.c_star_sum += r.c_star;
-            self.robot_ticks += 1;
-        }
-        // The figures do not draw the risk: not kept.
-        let slim = || TickRecord {
-            risk: Vec::new(),
-            ..t.clone()
-        };
+        self.push_drawn(PlotTick::from(t));
+    }
+
+    /// Sees a drawn tick (ticks in increasing order); keeps it if it falls on the current
+    /// stride.
+    pub fn push_drawn(&mut self, t: PlotTick) {
         if t.tick.is_multiple_of(self.every) {
             if self.kept.len() == Self::CAP {
                 self.every *= 2;
@@ -72,10 +67,10 @@ impl Snapshots {
                 self.kept.retain(|k| k.tick.is_multiple_of(every));
             }
             if t.tick.is_multiple_of(self.every) {
-                self.kept.push(slim());
+                self.kept.push(t.clone());
             }
         }
-        self.last = Some(slim());
+        self.last = Some(t);
     }
 
     /// The stride: every how many ticks one is kept.
@@ -84,7 +79,7 @@ impl Snapshots {
     }
 
     /// The ticks to draw (the kept ones and the last one), in order.
-    pub fn ticks(&self) -> Vec<TickRecord> {
+    pub fn ticks(&self) -> Vec<PlotTick> {
         let mut v = self.kept.clone();
         if let Some(l) = &self.last {
             if v.last().is_none_or(|k| k.tick != l.tick) {
@@ -92,16 +87,6 @@ impl Snapshots {
             }
         }
         v
-    }
-
-    /// The mean c* over every robot-tick seen (m); 0 without any.
-    #[allow(clippy::cast_precision_loss, reason = "robot-ticks below 2^53")]
-    pub fn mean_c_star(&self) -> f64 {
-        if self.robot_ticks == 0 {
-            0.0
-        } else {
-            self.c_star_sum / self.robot_ticks as f64
-        }
     }
 }
 
@@ -192,21 +177,14 @@ impl<'a> RunWriter<'a> {
         let summary = o.summary.finish(end);
         fs::write(self.dir.join("summary.json"), summary.to_json() + "\n")?;
         if self.options.plots {
-            let log = RunLog {
+            let run = PlotRun {
                 ticks: o.snapshots.ticks(),
-                exchanges: Vec::new(),
-                events: Vec::new(),
-                ..end.clone()
-            };
-            let drawn = Drawn {
-                log: &log,
                 ticks_run: o.summary.ticks(),
-                mean_c_star: o.snapshots.mean_c_star(),
+                ..PlotRun::head(end, self.s)
             };
             let plot_err = |e: Box<dyn std::error::Error>| io::Error::other(e.to_string());
-            plot::trajectories_of(&self.dir.join("trajectories.png"), drawn, self.s)
-                .map_err(plot_err)?;
-            plot::traces_of(&self.dir.join("trace.png"), drawn).map_err(plot_err)?;
+            plot::trajectories_of(&self.dir.join("trajectories.png"), &run).map_err(plot_err)?;
+            plot::traces_of(&self.dir.join("trace.png"), &run).map_err(plot_err)?;
         }
         Ok(summary)
     }
@@ -493,6 +471,5 @@ mod tests {
             .all(|t| t.tick % snaps.every() == 0));
         assert_eq!(kept.last().unwrap().tick, n - 1);
         assert!(kept.windows(2).all(|w| w[0].tick < w[1].tick));
-        assert!(kept.iter().all(|t| t.risk.is_empty()));
     }
 }

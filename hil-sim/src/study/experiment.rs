@@ -4,7 +4,7 @@
 //! ```toml
 //! name = "fig2"
 //! title = "Fig. 2: …"
-//! scenario = "fig2"            # a built-in scenario (`host scenarios`), or a scenario file
+//! scenario = "fig2"            # a built-in scenario (`vigil scenarios`), or a scenario file
 //!                              # relative to this one (`my-scenario.toml`)
 //! snapshots = [10.0, 20.0, 30.0] # the figure's columns (s)
 //! set = { formulation = "paper" } # optional: changes for every row, before the row's own
@@ -342,7 +342,7 @@ pub fn markdown_table(exp: &Experiment, runs: &[RowRun]) -> String {
 pub const FILES: &[&str] = &["figure.png", "table.md", "table.csv"];
 
 /// Writes the figure (`figure.png`, rows × snapshots), the table (`table.md`, `table.csv`)
-/// and every row's own run outputs (`row<i>/`, as `host sil` writes them) into `dir`.
+/// and every row's own run outputs (`row<i>/`, as `vigil sil` writes them) into `dir`.
 pub fn write(dir: &Path, exp: &Experiment, runs: &[RowRun]) -> io::Result<()> {
     fs::create_dir_all(dir)?;
     let rows: Vec<(&str, &RunLog, &Scenario)> = runs

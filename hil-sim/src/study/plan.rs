@@ -1,4 +1,4 @@
-//! A sweep over a parameter grid and seeds (`host sweep`), and its outputs.
+//! A sweep over a parameter grid and seeds (`vigil sweep`), and its outputs.
 //!
 //! A [`SweepPlan`] is the base scenario, the grid's points ([`crate::study::grid`]), the
 //! planner variants and the seeds. Its jobs are point × planner × seed, in that order

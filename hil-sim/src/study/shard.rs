@@ -1,5 +1,5 @@
-//! A sweep cut into deterministic slices (`host sweep --shard K/N`) and merged back
-//! (`host sweep merge DIR…`), for sweeps too big for one machine: a Slurm job array or GNU
+//! A sweep cut into deterministic slices (`vigil sweep --shard K/N`) and merged back
+//! (`vigil sweep merge DIR…`), for sweeps too big for one machine: a Slurm job array or GNU
 //! parallel runs the N shards, and the merge writes the same `sweep.md`, `sweep.json` and
 //! `runs.csv`, byte for byte, as the sweep run whole.
 //!

@@ -1,4 +1,4 @@
-//! Monte Carlo over seeds (`host sweep`). Each seed draws the true zone centres, the priors,
+//! Monte Carlo over seeds (`vigil sweep`). Each seed draws the true zone centres, the priors,
 //! the sensor noise and the targets' noise. Every planner variant runs on the same seeds, so
 //! the comparisons between variants are paired.
 //!

@@ -13,17 +13,7 @@ use crate::study::plan::{GridResult, FIGURES};
 
 type Error = Box<dyn std::error::Error>;
 
-/// The Okabe–Ito palette (colour-blind safe), black last.
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(0, 114, 178),
-    RGBColor(213, 94, 0),
-    RGBColor(0, 158, 115),
-    RGBColor(204, 121, 167),
-    RGBColor(230, 159, 0),
-    RGBColor(86, 180, 233),
-    RGBColor(240, 228, 66),
-    RGBColor(0, 0, 0),
-];
+use crate::report::plot::style::OKABE_ITO as PALETTE;
 
 /// One line: its label and its points (x index, mean, half-width).
 struct Line {

@@ -110,6 +110,25 @@ pub struct Observation {
     pub measurements: Vec<WorldMeasurement>,
 }
 
+/// c* of robot `i` among robots at `positions` (eq. 6): the distance to its farthest
+/// neighbour within `comm_range`, 0 without any. [`World::c_star`], and the figures drawn from
+/// a run folder's positions ([`crate::report::run_folder`]).
+pub fn c_star_among(
+    positions: impl Iterator<Item = Vector2<f64>> + Clone,
+    i: usize,
+    comm_range: f64,
+) -> f64 {
+    let Some(xi) = positions.clone().nth(i) else {
+        return 0.0;
+    };
+    positions
+        .enumerate()
+        .filter(|&(j, _)| j != i)
+        .map(|(_, p)| (p - xi).norm())
+        .filter(|&c| c <= comm_range)
+        .fold(0.0, f64::max)
+}
+
 /// The world simulation.
 #[derive(Debug, Clone)]
 pub struct World {
@@ -211,14 +230,7 @@ impl World {
 
     /// Distance to the farthest neighbour within `comm_range` (c*, eq. 6), 0 without any.
     pub fn c_star(&self, i: usize) -> f64 {
-        let xi = self.robots[i].position;
-        self.robots
-            .iter()
-            .enumerate()
-            .filter(|&(j, _)| j != i)
-            .map(|(_, r)| (r.position - xi).norm())
-            .filter(|&c| c <= self.comm_range)
-            .fold(0.0, f64::max)
+        c_star_among(self.robots.iter().map(|r| r.position), i, self.comm_range)
     }
 
     /// The attacks at the current positions and this tick's measurements (module docs, step 1).
