@@ -215,6 +215,7 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     assert_eq!(o.status.code(), Some(0), "{o:?}");
     assert!(bare.join("summary.json").is_file() && bare.join("run.mcap").is_file());
     assert!(!bare.join("trajectories.png").exists() && !bare.join("trace.png").exists());
+    assert!(!bare.join("trajectories.svg").exists() && !bare.join("trace.svg").exists());
 }
 
 /// Runs `vigil sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and

@@ -732,7 +732,9 @@ pub const FILES: &[&str] = &[
     "targets.csv",
     "events.csv",
     "trajectories.png",
+    "trajectories.svg",
     "trace.png",
+    "trace.svg",
     "run.mcap",
 ];
 

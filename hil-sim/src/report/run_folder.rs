@@ -350,27 +350,28 @@ mod tests {
     use super::*;
     use crate::link::inproc::InProcLink;
     use crate::report::stream::WriterOptions;
-    use crate::scenario::DEFAULT_SCENARIO;
     use crate::session::{run, RunOptions};
 
     #[test]
     fn a_folder_reads_back_the_ticks_the_run_drew() {
-        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        // fig2 without its zone constraints: the robots drive through the sensing disc.
+        let s = Scenario::builtin("fig2").unwrap().unwrap();
         let mut opts = RunOptions::for_scenario(&s);
-        opts.ticks = 150;
+        opts.ticks = 250;
+        opts.planner = PlannerKind::RiskNeutral;
         let log = run(&s, &mut InProcLink::<f64>::new(), &opts, &mut |_| {}).unwrap();
         let dir = tempfile::tempdir().unwrap();
         crate::report::stream::write_log(dir.path(), &log, &s, WriterOptions::default()).unwrap();
         std::fs::write(
             dir.path().join("scenario.toml"),
-            Scenario::builtin_text(DEFAULT_SCENARIO).unwrap(),
+            Scenario::builtin_text("fig2").unwrap(),
         )
         .unwrap();
         let folder = RunFolder::open(dir.path()).unwrap();
         assert_eq!((folder.seed, folder.planner), (log.seed, log.planner));
         let read = folder.read(TimeRange::default()).unwrap();
         let kept = PlotRun::of_log(&log, &s);
-        assert_eq!(read.ticks.len(), 150);
+        assert_eq!(read.ticks.len(), 250);
         assert_eq!(read.sensing, kept.sensing);
         assert_eq!(read.comm, kept.comm);
         let mut hits = 0;
@@ -393,7 +394,7 @@ mod tests {
                 assert!(g.trace.is_nan() && h.trace.is_nan() || (g.trace - h.trace).abs() < 1e-5);
             }
         }
-        // fig3's robots are jammed on some ticks: the hit flags are exercised.
+        // Ticks inside the disc: the hit flags are exercised.
         assert!(hits > 0);
         // A range.
         let part = folder

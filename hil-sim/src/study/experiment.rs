@@ -339,9 +339,9 @@ pub fn markdown_table(exp: &Experiment, runs: &[RowRun]) -> String {
 }
 
 /// The files `write` puts into the experiment's folder.
-pub const FILES: &[&str] = &["figure.png", "table.md", "table.csv"];
+pub const FILES: &[&str] = &["figure.png", "figure.svg", "table.md", "table.csv"];
 
-/// Writes the figure (`figure.png`, rows × snapshots), the table (`table.md`, `table.csv`)
+/// Writes the figure (`figure.png` and `figure.svg`, rows × snapshots), the table (`table.md`, `table.csv`)
 /// and every row's own run outputs (`row<i>/`, as `vigil sil` writes them) into `dir`.
 pub fn write(dir: &Path, exp: &Experiment, runs: &[RowRun]) -> io::Result<()> {
     fs::create_dir_all(dir)?;
