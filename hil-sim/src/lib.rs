@@ -18,7 +18,8 @@
 //! - [`session`]: the session with the planner (Hello, Config), the tick loop, its failsafe, the
 //!   host-side EKF mirror, and the run's log;
 //! - [`report`]: summary.json, ticks.csv, targets.csv, events.csv ([`report::output`]), the
-//!   figures that compare runs ([`report::metrics`]), the figures, PNG, SVG and GIF ([`report::plot`]), and a run folder read back ([`report::run_folder`]);
+//!   figures that compare runs ([`report::metrics`]), the figures, PNG, SVG and GIF
+//!   ([`report::plot`]), and a run folder read back for them ([`report::run_folder`]);
 //! - [`study`]: the paper's Fig. 2 and 3 as rows of runs ([`study::experiment`]), Monte Carlo
 //!   over seeds ([`study::sweep`]).
 #![deny(unsafe_code)]
