@@ -56,6 +56,8 @@ pub struct RunOut {
     pub plots: bool,
     /// Write `run.mcap` (`--no-mcap`: not).
     pub mcap: bool,
+    /// Serve its channels live on this address (`--live`).
+    pub live: Option<String>,
     /// `--scenario` as given (a file or a built-in name).
     pub scenario_arg: String,
     /// The scenario's TOML text as loaded; `None` if it cannot be read again.
@@ -150,6 +152,18 @@ pub fn run_and_write(
     .into_iter()
     .map(|(k, v)| (k.to_string(), v))
     .collect();
+    let live = match &out.live {
+        Some(addr) => {
+            let server = hil_sim::report::live::LiveServer::start(addr)
+                .map_err(|e| SilError::Scenario(format!("--live {addr}: {e}")))?;
+            eprintln!(
+                "live: ws://{} (Foxglove: Open connection, Foxglove WebSocket)",
+                server.addr()
+            );
+            Some(std::sync::Arc::new(server))
+        }
+        None => None,
+    };
     let mut writing = Writing {
         writer: RunWriter::new(
             &out.dir,
@@ -158,6 +172,7 @@ pub fn run_and_write(
                 plots: out.plots,
                 mcap: out.mcap,
                 metadata,
+                live: live.clone(),
             },
         ),
         out,
@@ -174,6 +189,14 @@ pub fn run_and_write(
         .writer
         .finish(&log)
         .map_err(|e| SilError::Run(format!("{}: {e}", out.dir.display())))?;
+    if let Some(l) = &live {
+        if l.dropped() > 0 {
+            eprintln!(
+                "live: {} messages not sent (a client's queue was full)",
+                l.dropped()
+            );
+        }
+    }
     let mut end = writing.run_json;
     end["ticks_run"] = json!(log.ticks_run);
     end["interrupted"] = json!(interrupted);

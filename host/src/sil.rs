@@ -67,8 +67,13 @@ pub struct ScenarioArgs {
     #[arg(long)]
     pub no_plots: bool,
     /// Skip `run.mcap` (about 1.8 KB per fig3 tick; every other output is written).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "live")]
     pub no_mcap: bool,
+    /// Serve run.mcap's channels live over Foxglove's WebSocket protocol while the run goes
+    /// on, on ADDR (default 127.0.0.1:8765; port 0: any free port). In Foxglove: Open
+    /// connection, Foxglove WebSocket, ws://ADDR.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hil_sim::report::live::DEFAULT_ADDR)]
+    pub live: Option<String>,
     /// Pace the ticks at the scenario's dt on a drift-free schedule, as robots send their
     /// state; an answer not in before the next tick is a deadline miss (counted, the robots
     /// stop that tick). The default with `--port`.
@@ -105,6 +110,7 @@ impl ScenarioArgs {
             dir: out,
             plots: !self.no_plots,
             mcap: !self.no_mcap,
+            live: self.live.clone(),
             scenario_arg: self.scenario.clone(),
             scenario_text: crate::run_out::scenario_text(&self.scenario),
         };

@@ -21,6 +21,7 @@
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Cholesky, Matrix2, Vector2};
@@ -28,6 +29,7 @@ use planner::risk::RiskZone;
 use serde::Serialize;
 use serde_json::{json, Value};
 
+use crate::report::live::LiveServer;
 use crate::report::plot::keep_out_points;
 use crate::scenario::Scenario;
 use crate::session::{Answer, Event, EventKind, RunStart, TickRecord};
@@ -71,6 +73,16 @@ pub const CHANNELS: [ChannelSpec; 4] = [
         per_tick: false,
     },
 ];
+
+/// Each channel's schema (in [`CHANNELS`] order): Foxglove's vendored JSON schemas for the
+/// scenes and the log, [`tick_schema`] for `/vigil/tick`. `run.mcap` and `--live` alike.
+pub fn channel_schemas() -> [String; 4] {
+    CHANNELS.map(|c| match c.schema {
+        "foxglove.SceneUpdate" => SCENE_UPDATE_SCHEMA.to_string(),
+        "foxglove.Log" => LOG_SCHEMA.to_string(),
+        _ => tick_schema().to_string(),
+    })
+}
 
 /// The uncompressed size at which a chunk is closed (bytes).
 pub const CHUNK_BYTES: u64 = 1024 * 1024;
@@ -446,6 +458,8 @@ pub struct McapOut<W: Write + Seek> {
     last_close: Instant,
     /// The message being written (reused).
     buf: Vec<u8>,
+    /// Where the messages also go, live.
+    live: Option<Arc<LiveServer>>,
 }
 
 fn mcap_err(e: ::mcap::McapError) -> String {
@@ -465,6 +479,17 @@ impl<W: Write + Seek> McapOut<W> {
         start: &RunStart<'_>,
         metadata: &BTreeMap<String, String>,
     ) -> Result<McapOut<W>, String> {
+        Self::with_live(w, s, start, metadata, None)
+    }
+
+    /// [`McapOut::new`], and every message also handed to `live` (`--live`).
+    pub fn with_live(
+        w: W,
+        s: &Scenario,
+        start: &RunStart<'_>,
+        metadata: &BTreeMap<String, String>,
+        live: Option<Arc<LiveServer>>,
+    ) -> Result<McapOut<W>, String> {
         let mut w = ::mcap::WriteOptions::new()
             .profile("")
             .library(concat!("vigil hil-sim ", env!("CARGO_PKG_VERSION")))
@@ -472,14 +497,8 @@ impl<W: Write + Seek> McapOut<W> {
             .chunk_size(Some(CHUNK_BYTES))
             .create(w)
             .map_err(mcap_err)?;
-        let tick = tick_schema().to_string();
         let mut ids = [0u16; 4];
-        for (id, c) in ids.iter_mut().zip(CHANNELS) {
-            let data = match c.schema {
-                "foxglove.SceneUpdate" => SCENE_UPDATE_SCHEMA,
-                "foxglove.Log" => LOG_SCHEMA,
-                _ => tick.as_str(),
-            };
+        for ((id, c), data) in ids.iter_mut().zip(CHANNELS).zip(channel_schemas()) {
             let schema = w
                 .add_schema(c.schema, SCHEMA_ENCODING, data.as_bytes())
                 .map_err(mcap_err)?;
@@ -539,6 +558,7 @@ impl<W: Write + Seek> McapOut<W> {
             zones,
             last_close: Instant::now(),
             buf: Vec::with_capacity(1 << 14),
+            live,
         })
     }
 
@@ -546,6 +566,9 @@ impl<W: Write + Seek> McapOut<W> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, msg).map_err(|e| format!("run.mcap: {e}"))?;
         self.seq = self.seq.wrapping_add(1);
+        if let Some(live) = &self.live {
+            live.publish(channel, ns, &self.buf);
+        }
         self.w
             .write_to_known_channel(
                 &::mcap::records::MessageHeader {

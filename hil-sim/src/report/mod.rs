@@ -2,7 +2,8 @@
 //!
 //! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv;
 //! - [`stream`]: every output written as the run goes, in flat memory;
-//! - [`foxglove`]: run.mcap, for Foxglove;
+//! - [`foxglove`]: run.mcap, for Foxglove; [`live`]: its channels served over Foxglove's
+//!   WebSocket protocol while the run goes on (`--live`);
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the figures (PNG and SVG) and the animated GIF;
@@ -11,6 +12,7 @@
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
 pub mod foxglove;
+pub mod live;
 pub mod metrics;
 pub mod motion;
 pub mod output;

@@ -16,10 +16,12 @@ use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::link::LinkKind;
 use crate::report::foxglove::McapOut;
+use crate::report::live::LiveServer;
 use crate::report::output::{instructions, Summary, SummaryAcc};
 use crate::report::plot::{self, PlotRun, PlotTick};
 use crate::scenario::Scenario;
@@ -99,6 +101,8 @@ pub struct WriterOptions {
     pub mcap: bool,
     /// The run's identity, stored in `run.mcap`'s `vigil` metadata record.
     pub metadata: BTreeMap<String, String>,
+    /// `run.mcap`'s messages also served live (`--live`; needs `mcap`).
+    pub live: Option<Arc<LiveServer>>,
 }
 
 impl Default for WriterOptions {
@@ -107,6 +111,7 @@ impl Default for WriterOptions {
             plots: true,
             mcap: true,
             metadata: BTreeMap::new(),
+            live: None,
         }
     }
 }
@@ -287,11 +292,12 @@ impl Observer for RunWriter<'_> {
         let mcap = if self.options.mcap {
             let path = dir.join("run.mcap");
             let file = File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-            Some(McapOut::new(
+            Some(McapOut::with_live(
                 BufWriter::with_capacity(1 << 16, file),
                 self.s,
                 start,
                 &self.options.metadata,
+                self.options.live.clone(),
             )?)
         } else {
             None
