@@ -3,7 +3,7 @@
 
 use assert_cmd::Command;
 
-/// Runs `host ARGS…` to the end.
+/// Runs `vigil ARGS…` to the end.
 fn host(args: &[&str], out: Option<&std::path::Path>) -> std::process::Output {
     let mut cmd = Command::cargo_bin("vigil").unwrap();
     cmd.args(args);
@@ -417,6 +417,23 @@ fn completions_are_printed_for_each_shell() {
     }
     let out = host(&["completions", "tcsh"], None);
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// The command is `vigil` (issue #16, finding 5: `host` is the DNS lookup tool): its usage
+/// line, its version line and its bash completion name it.
+#[test]
+fn the_command_is_named_vigil() {
+    let out = host(&["--help"], None);
+    ok(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Usage: vigil <COMMAND>"));
+    let out = host(&["--version"], None);
+    ok(&out);
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("vigil "));
+    let out = host(&["completions", "bash"], None);
+    ok(&out);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with("_vigil() {"), "{}", &text[..40]);
+    assert!(text.contains("complete -F _vigil") && !text.contains("_host"));
 }
 
 /// `sil --help` and `hil --help` share one layout: each flag's help on its own line.

@@ -366,7 +366,7 @@ mod tests {
         assert!(svg.contains("standoff 0.5 m"));
         for i in 0..s.robots.len() {
             assert!(
-                svg.contains(&format!(">robot R{i}<")),
+                svg.contains(&format!("\nrobot R{i}\n")),
                 "robot R{i} in the legend"
             );
         }
