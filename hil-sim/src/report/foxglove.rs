@@ -75,7 +75,7 @@ pub const CHANNELS: [ChannelSpec; 4] = [
 ];
 
 /// Each channel's schema (in [`CHANNELS`] order): Foxglove's vendored JSON schemas for the
-/// scenes and the log, [`tick_schema`] for `/vigil/tick`. `run.mcap` and `--live` alike.
+/// scenes and the log, `tick_schema` for `/vigil/tick`. `run.mcap` and `--live` alike.
 pub fn channel_schemas() -> [String; 4] {
     CHANNELS.map(|c| match c.schema {
         "foxglove.SceneUpdate" => SCENE_UPDATE_SCHEMA.to_string(),

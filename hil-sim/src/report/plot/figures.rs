@@ -1,6 +1,6 @@
 //! The still figures: `trajectories` (the map of a whole run), `trace` (each target's
 //! covariance trace over time) and an experiment's snapshot grid (rows of runs, columns of
-//! times, like the paper's Fig. 2 and 3). Each is a [`Figure`], written as PNG and SVG.
+//! times, like the paper's Fig. 2 and 3). Each is a `Figure`, written as PNG and SVG.
 
 use std::path::Path;
 

@@ -1,14 +1,14 @@
 //! The figures of a run, drawn for a paper: `trajectories` (like the paper's Fig. 2 and 3),
 //! `trace` (each target's covariance trace), an experiment's snapshot grid, and an animated
 //! GIF of a run ([`animate`]). Each still figure is written twice, as PNG and as SVG (plotters'
-//! SVG backend), from one drawing routine ([`Figure`]).
+//! SVG backend), from one drawing routine (`Figure`).
 //!
-//! - [`style`]: the colour-blind-safe palette (Okabe–Ito), the line styles and the legend,
+//! - `style`: the colour-blind-safe palette (Okabe–Ito), the line styles and the legend,
 //!   drawn outside the data with samples in the styles the figure uses;
-//! - [`geometry`]: ellipses, discs, the keep-out boundaries (eqs. 11 and 13) and the view;
+//! - `geometry`: ellipses, discs, the keep-out boundaries (eqs. 11 and 13) and the view;
 //! - [`frames`]: what a figure draws of a run ([`PlotRun`]): the (decimated) ticks, the
 //!   world's truth, the planner variant;
-//! - [`world`]: the map (zones, keep-outs, paths, markers) up to a tick;
+//! - `world`: the map (zones, keep-outs, paths, markers) up to a tick;
 //! - [`figures`]: the still figures; [`animate`]: the GIF.
 //!
 //! Text is drawn with DejaVu Sans, compiled in (`assets/`, its licence beside it), so the plots
