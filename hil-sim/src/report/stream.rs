@@ -43,7 +43,8 @@ pub struct Snapshots {
 }
 
 impl Snapshots {
-    /// Ticks kept at most (a 4-robot, 2-target tick is about 250 bytes: ≈ 1 MiB).
+    /// Ticks kept at most (a 4-robot, 2-target [`PlotTick`] is 64 + 4·32 + 2·24 = 240 bytes by
+    /// `size_of`, plus two allocations: under 1.5 MiB).
     pub const CAP: usize = 4096;
 
     /// None yet.

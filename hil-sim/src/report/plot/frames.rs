@@ -127,3 +127,16 @@ impl<'a> PlotRun<'a> {
         n.max(usize::from(!self.ticks.is_empty()))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_drawn_tick_is_as_small_as_its_docs_say() {
+        // Snapshots::CAP's docs: 64 + 4·32 + 2·24 = 240 bytes for 4 robots and 2 targets.
+        assert_eq!(std::mem::size_of::<PlotTick>(), 64);
+        assert_eq!(std::mem::size_of::<PlotRobot>(), 32);
+        assert_eq!(std::mem::size_of::<PlotTarget>(), 24);
+    }
+}
