@@ -178,7 +178,7 @@ impl io::Write for PipeEnd {
 
 /// A serial port whose reads wait as long as it takes: a read that times out is retried, so a
 /// tick loop over it blocks until bytes arrive or the device fails (the planner's end of a pty
-/// or a serial device: `host planner`, the forgery test).
+/// or a serial device: `vigil planner`, the forgery test).
 pub struct BlockingPort(pub TTYPort);
 
 impl io::Read for BlockingPort {
