@@ -47,6 +47,7 @@
 // `!(x > 0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod belief;
 pub mod capacity;
 pub mod ekf;
 pub mod erfinv;
