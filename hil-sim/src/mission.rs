@@ -29,14 +29,15 @@
 //! | `limits.accel` | 2 m/s² | `"none"` |
 //! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
+//! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, MotionModel, RobotLimits, SensingZone,
-    SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
+    defaults, BeliefMode, CommZone, Config, ConfigError, ControlCost, MotionModel, RobotLimits,
+    SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -95,7 +96,24 @@ pub struct MissionFile {
     /// Communication danger zones (jammers).
     #[serde(default)]
     pub comm_zones: Vec<CommZoneFile>,
+    /// `"prior"` (the paper) or `"posterior"`: whether the attacks inform the zones' belief
+    /// (`planner::belief`); default the formulation's (module docs).
+    #[serde(default)]
+    pub belief: Option<BeliefKind>,
 }
+
+/// The `belief` setting as written.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BeliefKind {
+    /// The Config's prior on every tick.
+    Prior,
+    /// The prior and the attack-informed posterior.
+    Posterior,
+}
+
+/// The flyable formulation's `belief` (docs/EXPERIMENTS.md, "Attack-informed zone belief").
+pub const FLYABLE_BELIEF: BeliefKind = BeliefKind::Prior;
 
 /// Which defaults a mission's robot limits take (module docs).
 #[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
@@ -409,6 +427,17 @@ impl MissionFile {
         })
     }
 
+    /// The `belief` setting: the file's, or the formulation's default.
+    pub fn belief(&self) -> BeliefMode {
+        match self.belief.unwrap_or(match self.formulation {
+            Formulation::Flyable => FLYABLE_BELIEF,
+            Formulation::Paper => BeliefKind::Prior,
+        }) {
+            BeliefKind::Prior => BeliefMode::Prior,
+            BeliefKind::Posterior => BeliefMode::Posterior,
+        }
+    }
+
     /// The planner's Config for `n_robots` robots with the given target priors, validated.
     /// `process_noise` is the file kind's default q when the file sets none.
     pub fn config(
@@ -455,6 +484,7 @@ impl MissionFile {
         }
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
+        c.belief = self.belief();
         c.solver = SolverSettings {
             tolerance: self.tolerance,
             max_iterations: self

@@ -36,6 +36,23 @@ pub struct Scenario {
     pub targets: Vec<TargetFile>,
     /// The planner's fields: dt, u_max, weights, sensor, zones, solver settings.
     pub mission: MissionFile,
+    /// Where the zones truly are, when not drawn from their priors (`[truth_offset]`).
+    pub truth_offset: TruthOffset,
+}
+
+/// `[truth_offset]`: zones whose true centre is not drawn from N(μ, Σ) but placed at
+/// Mahalanobis distance k from μ, `μ + k·L·u` (LLᵀ = Σ), in a direction u drawn per seed
+/// (uniform): a badly placed prior, off by k standard deviations. One k ≥ 0 per zone, in the
+/// zones' order; a zone past the list's end is drawn from its prior.
+#[derive(Debug, Clone, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TruthOffset {
+    /// k per sensing zone.
+    #[serde(default)]
+    pub sensing: Vec<f64>,
+    /// k per communication zone.
+    #[serde(default)]
+    pub comm: Vec<f64>,
 }
 
 /// The world's own fields of a scenario file.
@@ -50,6 +67,8 @@ struct WorldFields {
     seed: u64,
     robots: Vec<RobotFile>,
     targets: Vec<TargetFile>,
+    #[serde(default)]
+    truth_offset: TruthOffset,
 }
 
 fn default_ticks() -> u32 {
@@ -151,6 +170,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ),
     ("line", include_str!("../../scenarios/line.toml")),
     (
+        "two-jammers",
+        include_str!("../../scenarios/two-jammers.toml"),
+    ),
+    (
         "random-walk",
         include_str!("../../scenarios/random-walk.toml"),
     ),
@@ -179,6 +202,7 @@ impl Scenario {
             robots: w.robots,
             targets: w.targets,
             mission,
+            truth_offset: w.truth_offset,
         };
         s.validate()?;
         Ok(s)
@@ -279,6 +303,32 @@ impl Scenario {
             let ms = dt * 1000.0;
             if (ms - ms.round()).abs() > 1e-9 || ms.round() < 1.0 {
                 return Err(invalid("dt", "must be a whole number of milliseconds"));
+            }
+        }
+        let offsets = [
+            (
+                "sensing",
+                &self.truth_offset.sensing,
+                self.mission.sensing_zones.len(),
+            ),
+            (
+                "comm",
+                &self.truth_offset.comm,
+                self.mission.comm_zones.len(),
+            ),
+        ];
+        for (kind, ks, zones) in offsets {
+            if ks.len() > zones {
+                return Err(invalid(
+                    format!("truth_offset.{kind}"),
+                    format!("{} entries for {zones} {kind} zones", ks.len()),
+                ));
+            }
+            if let Some(i) = ks.iter().position(|k| !(k.is_finite() && *k >= 0.0)) {
+                return Err(invalid(
+                    format!("truth_offset.{kind}[{i}]"),
+                    "must be finite and >= 0",
+                ));
             }
         }
         let min_range = self.mission.min_range();

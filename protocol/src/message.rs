@@ -337,6 +337,8 @@ pub struct Config {
     pub min_separation_m: f32,
     /// Solver limits.
     pub solver: SolverSettings,
+    /// Which zone centre the chance constraints plan with (protocol version 5).
+    pub belief: BeliefMode,
 }
 
 /// A robot's limits, the same for every robot of the team.
@@ -395,6 +397,16 @@ pub enum MotionModel {
     ConstantVelocity,
     /// Position random walk; the velocity part of the state is unused.
     RandomWalk,
+}
+
+/// Which zone centre the chance constraints plan with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum BeliefMode {
+    /// The Config's prior N(μ, Σ) (the paper).
+    Prior,
+    /// The prior and the belief conditioned on the reported attacks: each zone's constraint
+    /// implies both.
+    Posterior,
 }
 
 /// Range/bearing sensor noise model parameters.
@@ -491,7 +503,7 @@ pub struct RobotInput {
     /// The robot's sensor works this tick.
     pub sensor_ok: bool,
     /// The robot's link worked last tick (it was not jammed). Carried for the planner's
-    /// attack-informed zone belief (issue #13); today's planner does not read it.
+    /// attack-informed zone belief ([`BeliefMode::Posterior`]).
     pub link_ok: bool,
 }
 

@@ -167,6 +167,17 @@ pub enum MotionModel {
     RandomWalk,
 }
 
+/// Which zone centre the chance constraints plan with (issue #13, [`crate::belief`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BeliefMode {
+    /// The Config's prior N(μ, Σ) on every tick (the paper).
+    #[default]
+    Prior,
+    /// The prior and, once attacks have informed it, the posterior too: each zone's constraint
+    /// implies both ([`crate::risk`], "The posterior").
+    Posterior,
+}
+
 /// An axis-aligned workspace box the robots' next positions must stay in (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Workspace<F> {
@@ -276,6 +287,8 @@ pub struct Config<F> {
     pub min_separation: F,
     /// The solver's tolerance and iteration cap.
     pub solver: SolverSettings<F>,
+    /// Whether the attacks inform the zones' belief ([`BeliefMode`]).
+    pub belief: BeliefMode,
 }
 
 impl<F: Real> Config<F> {
@@ -301,6 +314,7 @@ impl<F: Real> Config<F> {
             comm_range: F::lit(defaults::COMM_RANGE),
             min_separation: F::lit(defaults::MIN_SEPARATION),
             solver: SolverSettings::default(),
+            belief: BeliefMode::Prior,
         }
     }
 
@@ -376,6 +390,7 @@ impl<F: Real> Config<F> {
                 tolerance: self.solver.tolerance.map(c),
                 max_iterations: self.solver.max_iterations,
             },
+            belief: self.belief,
         }
     }
 

@@ -44,10 +44,32 @@
 //!
 //! with `b = r` for a sensing zone and `b = δ₂·c*` for a communication zone;
 //! `m − b ≥ 0` is exactly this bound being ≤ ε₁ (resp. ≤ 1 − ε₂).
+//!
+//! # The posterior (issue #13: `belief = "posterior"`)
+//! A zone whose belief has moved from the prior ([`crate::belief`]) carries it as
+//! [`RiskZone::posterior`]. Its term is then a smooth minimum of the prior's m₁ and the
+//! posterior's m₂ (each as above, with the same c),
+//!
+//! ```text
+//! m = (m₁ + m₂ − R)/2,   R = √((m₁ − m₂)² + κ²),   κ = SOFT_MIN_WIDTH,
+//! ```
+//!
+//! and since R ≥ |m₁ − m₂|, m ≤ min(m₁, m₂): a constraint `m − b ≥ 0` implies both the prior's
+//! and the posterior's, so eq. 8's bound under the Config's prior still holds at every
+//! feasible point; the posterior only adds caution (where m₂ < m₁, near the attacks), and
+//! costs at most κ/2 where the two cross. With `Δ = m₁ − m₂`, `p₁ = (1 − Δ/R)/2`,
+//! `p₂ = (1 + Δ/R)/2`:
+//!
+//! ```text
+//! ∇m = p₁∇m₁ + p₂∇m₂,   ∇²m = p₁∇²m₁ + p₂∇²m₂ − κ²/(2R³)·(∇m₁ − ∇m₂)(∇m₁ − ∇m₂)ᵀ.
+//! ```
+//!
+//! The reported probability bound is the larger of the two Gaussians' (each bounds its own).
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
 
+use crate::belief::{Gaussian, ZoneBelief};
 use crate::capacity::{MAX_COMM_ZONES, MAX_SENSING_ZONES};
 use crate::erfinv::erfinv_tail;
 use crate::model::{CommZone, Config, SensingZone, Standoff};
@@ -55,6 +77,10 @@ use crate::Real;
 
 /// γ (m²), the guard that keeps the zone term finite at its centre.
 pub const CENTRE_GUARD: f64 = 1e-12;
+
+/// κ (m) of the smooth minimum of the prior's and the posterior's terms (module docs, "The
+/// posterior"): it costs at most κ/2 of margin.
+pub const SOFT_MIN_WIDTH: f64 = 0.05;
 
 /// Intermediate values of the zone term at one point (see the module docs).
 struct TermParts<F> {
@@ -106,6 +132,19 @@ impl<F: Real> ZoneSet<F> {
         }
         self.standoff = config.limits.standoff.as_ref().map(RiskZone::standoff);
     }
+
+    /// Gives each zone whose belief has moved from its prior that belief as its posterior
+    /// (module docs, "The posterior"); a zone still at its prior has none.
+    pub fn inform(&mut self, belief: &ZoneBelief<F>) {
+        let pairs = self
+            .sensing
+            .iter_mut()
+            .zip(belief.sensing.iter())
+            .chain(self.comm.iter_mut().zip(belief.comm.iter()));
+        for (z, g) in pairs {
+            z.posterior = (g.mean != z.mean || g.cov != z.cov).then_some(*g);
+        }
+    }
 }
 
 /// A danger zone as the constraints see it.
@@ -130,6 +169,9 @@ pub struct RiskZone<F> {
     pub closing_at: F,
     /// e of the smoothed positive part `s̃ = (s + √(s² + e))/2` (m); 0: no stopping term.
     pub closing_core: F,
+    /// The attack-informed belief of the centre, when it has moved from the prior
+    /// (module docs, "The posterior"); `None`: the prior alone (the paper).
+    pub posterior: Option<Gaussian<F>>,
 }
 
 impl<F: Real> RiskZone<F> {
@@ -183,7 +225,38 @@ impl<F: Real> RiskZone<F> {
             closing: Vector2::zeros(),
             closing_at: F::zero(),
             closing_core: F::zero(),
+            posterior: None,
         }
+    }
+
+    /// This zone with the prior replaced by `g` and no posterior: the posterior's own term.
+    #[inline]
+    fn under(&self, g: &Gaussian<F>) -> Self {
+        Self {
+            mean: g.mean,
+            cov: g.cov,
+            posterior: None,
+            ..*self
+        }
+    }
+
+    /// The smooth minimum of two terms with their gradients and Hessians (module docs, "The
+    /// posterior"); the prior's first.
+    fn soft_min(
+        (m1, g1, h1): (F, Vector2<F>, Matrix2<F>),
+        (m2, g2, h2): (F, Vector2<F>, Matrix2<F>),
+    ) -> (F, Vector2<F>, Matrix2<F>) {
+        let k = F::lit(SOFT_MIN_WIDTH);
+        let half = F::lit(0.5);
+        let delta = m1 - m2;
+        let r = (delta * delta + k * k).root();
+        let (p1, p2) = (half * (F::one() - delta / r), half * (F::one() + delta / r));
+        let dg = g1 - g2;
+        (
+            half * (m1 + m2 - r),
+            g1 * p1 + g2 * p2,
+            h1 * p1 + h2 * p2 - dg * dg.transpose() * (half * k * k / (r * r * r)),
+        )
     }
 
     /// The stopping term `k(y) = s̃(y)²` of the braking-aware standoff (m) and the scalars of
@@ -241,8 +314,22 @@ impl<F: Real> RiskZone<F> {
     /// m(y) = D − c·σ, less the stopping term k(y) of a braking-aware standoff
     /// ([`Self::stopping`]; zero for every other zone).
     /// Out of line: one copy for every caller (flash on the MCU).
+    /// With a posterior, the smooth minimum of the prior's and its (module docs).
     #[inline(never)]
     pub fn term(&self, y: &Vector2<F>) -> F {
+        let m = self.prior_term(y);
+        match &self.posterior {
+            None => m,
+            Some(g) => {
+                let z = (Vector2::zeros(), Matrix2::zeros());
+                Self::soft_min((m, z.0, z.1), (self.under(g).prior_term(y), z.0, z.1)).0
+            }
+        }
+    }
+
+    /// m(y) of the prior alone.
+    #[inline]
+    fn prior_term(&self, y: &Vector2<F>) -> F {
         let (d, sigma) = self.distance_and_sigma(y);
         d - self.c * sigma - self.stopping(y).0
     }
@@ -273,6 +360,20 @@ impl<F: Real> RiskZone<F> {
     /// m(y) with its gradient with respect to y.
     #[inline]
     pub fn term_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
+        match &self.posterior {
+            None => self.prior_gradient(y),
+            Some(g) => {
+                let (a, b) = (self.prior_gradient(y), self.under(g).prior_gradient(y));
+                let h = Matrix2::zeros();
+                let (m, grad, _) = Self::soft_min((a.0, a.1, h), (b.0, b.1, h));
+                (m, grad)
+            }
+        }
+    }
+
+    /// m(y) of the prior alone with its gradient.
+    #[inline]
+    fn prior_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
         let t = self.parts(y);
         let (k, k1, _) = self.stopping(y);
         // d/dy = −d/dv.
@@ -284,6 +385,17 @@ impl<F: Real> RiskZone<F> {
 
     /// m(y) with its gradient and Hessian with respect to y.
     pub fn term_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
+        match &self.posterior {
+            None => self.prior_derivatives(y),
+            Some(g) => Self::soft_min(
+                self.prior_derivatives(y),
+                self.under(g).prior_derivatives(y),
+            ),
+        }
+    }
+
+    /// m(y) of the prior alone with its gradient and Hessian.
+    fn prior_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
         let t = self.parts(y);
         let two = F::lit(2.0);
         let id = Matrix2::identity();
@@ -304,11 +416,15 @@ impl<F: Real> RiskZone<F> {
     }
 
     /// The bound of Lemma 1 (eq. 8) on the probability that the zone's disc of radius `b`
-    /// (r, or δ₂·c*) reaches `y`.
+    /// (r, or δ₂·c*) reaches `y`; with a posterior, the larger of the prior's and its.
     pub fn probability_bound(&self, y: &Vector2<F>, b: F) -> F {
         let (d, sigma) = self.distance_and_sigma(y);
         let half = F::lit(0.5);
-        half + half * ((b - d) / (F::lit(core::f64::consts::SQRT_2) * sigma)).erf()
+        let p = half + half * ((b - d) / (F::lit(core::f64::consts::SQRT_2) * sigma)).erf();
+        match &self.posterior {
+            None => p,
+            Some(g) => p.fmax(self.under(g).probability_bound(y, b)),
+        }
     }
 }
 
@@ -380,6 +496,26 @@ mod tests {
             z.closing_core = rng.random_range(0.001..0.05);
             let y = Vector2::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0));
             if (y - z.mean).norm() < 0.05 {
+                continue;
+            }
+            assert_term_derivatives_match(&z, &y);
+        }
+    }
+
+    /// A zone with a posterior: the smooth minimum's gradient and Hessian (module docs, "The
+    /// posterior") against central differences, where either term binds and where they cross.
+    #[test]
+    fn posterior_term_derivatives_match_central_differences() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for _ in 0..2000 {
+            let mut z = zone(&mut rng);
+            let q = zone(&mut rng);
+            z.posterior = Some(Gaussian {
+                mean: q.mean,
+                cov: q.cov,
+            });
+            let y = Vector2::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0));
+            if (y - z.mean).norm() < 0.05 || (y - q.mean).norm() < 0.05 {
                 continue;
             }
             assert_term_derivatives_match(&z, &y);

@@ -21,6 +21,7 @@ use heapless::Vec;
 use nalgebra::Vector2;
 use protocol::describe::{self, Describe, Sink};
 
+use crate::belief::ZoneBelief;
 use crate::capacity::{
     index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
     MAX_VARS,
@@ -28,7 +29,7 @@ use crate::capacity::{
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
-use crate::model::{Config, ConfigError, MotionModel};
+use crate::model::{BeliefMode, Config, ConfigError, MotionModel};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
@@ -47,6 +48,9 @@ pub struct RobotInput<F> {
     /// The robot's sensor works (it is not damaged). A damaged robot's measurements are
     /// rejected, but it still plans as if it will measure next tick (see [`Planner::tick`]).
     pub sensor_ok: bool,
+    /// The robot's link worked last tick (it was not jammed then): evidence for the zone
+    /// belief ([`crate::belief`]).
+    pub link_ok: bool,
 }
 
 /// What arrives each tick.
@@ -194,6 +198,8 @@ pub struct Planner<F: Real> {
     config: Config<F>,
     /// The Config's zones as the constraints see them, built when the Config is applied.
     zones: ZoneSet<F>,
+    /// The zones' attack-informed belief (read under [`BeliefMode::Posterior`] only).
+    belief: ZoneBelief<F>,
     estimator: Estimator<F>,
     last_seq: Option<u32>,
     positions: [Option<Vector2<F>>; MAX_ROBOTS],
@@ -210,6 +216,7 @@ impl<F: Kernel> Planner<F> {
         config.validate()?;
         Ok(Self {
             zones: ZoneSet::of(&config),
+            belief: ZoneBelief::of(&config),
             estimator: Estimator::new(&config),
             config,
             last_seq: None,
@@ -233,6 +240,7 @@ impl<F: Kernel> Planner<F> {
         self.estimator.reset(config);
         self.config.clone_from(config);
         self.zones.set(config);
+        self.belief.reset(config);
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
@@ -278,6 +286,12 @@ impl<F: Kernel> Planner<F> {
     /// The targets' current estimates, in target order.
     pub fn filters(&self) -> &[TargetFilter<F>] {
         self.estimator.filters()
+    }
+
+    /// The zones' belief: the Config's priors, moved by the attacks under
+    /// [`BeliefMode::Posterior`] ([`crate::belief`]).
+    pub fn belief(&self) -> &ZoneBelief<F> {
+        &self.belief
     }
 
     /// The counters so far.
@@ -342,6 +356,7 @@ impl<F: Kernel> Planner<F> {
         let mut positions = [Vector2::zeros(); MAX_ROBOTS];
         let mut velocities = [Vector2::zeros(); MAX_ROBOTS];
         let mut sensing_mask = 0u32;
+        let mut link_mask = 0u32;
         for (i, r) in robots.enumerate() {
             let pos = if r.position.iter().all(|v| v.finite()) {
                 Some(r.position)
@@ -360,9 +375,15 @@ impl<F: Kernel> Planner<F> {
             if r.sensor_ok {
                 sensing_mask |= 1 << i;
             }
+            if r.link_ok {
+                link_mask |= 1 << i;
+            }
         }
         // The tick is accepted from here on.
         self.last_seq = Some(seq);
+        if self.config.belief == BeliefMode::Posterior {
+            self.inform(&positions[..n], sensing_mask, link_mask);
+        }
         for i in 0..n {
             self.positions[i] = Some(positions[i]);
         }
@@ -458,6 +479,27 @@ impl<F: Kernel> Planner<F> {
             let _ = out.commands.push([commands[2 * i], commands[2 * i + 1]]);
         }
         Ok(out)
+    }
+}
+
+impl<F: Kernel> Planner<F> {
+    /// Conditions the zone belief on this tick's attack reports and hands the posteriors to
+    /// the constraints ([`ZoneSet::inform`]). Out of line: the paper's formulation never runs
+    /// it.
+    #[inline(never)]
+    fn inform(&mut self, now: &[Vector2<F>], sensor_ok: u32, link_ok: u32) {
+        let mut before = [Vector2::zeros(); MAX_ROBOTS];
+        let mut known = true;
+        for (b, p) in before.iter_mut().zip(self.positions.iter()).take(now.len()) {
+            match p {
+                Some(p) => *b = *p,
+                None => known = false,
+            }
+        }
+        let before = known.then_some(&before[..now.len()]);
+        self.belief
+            .observe(&self.config, now, before, sensor_ok, link_ok);
+        self.zones.inform(&self.belief);
     }
 }
 

@@ -23,9 +23,9 @@ use protocol::units::{m_from_cm, m_from_range_cm, mps_from_mm_s};
 
 use crate::capacity::MAX_ROBOTS;
 use crate::model::{
-    check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
-    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
-    Workspace,
+    check_count, BeliefMode, CommZone, Config, ConfigError, ControlCost, Field, MotionModel,
+    Reason, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff,
+    TargetPrior, Workspace,
 };
 use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickOutput};
 use crate::{Kernel, Real};
@@ -72,6 +72,10 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
         protocol::MotionModel::RandomWalk => MotionModel::RandomWalk,
     };
     cfg.process_noise = d(c.process_noise);
+    cfg.belief = match c.belief {
+        protocol::BeliefMode::Prior => BeliefMode::Prior,
+        protocol::BeliefMode::Posterior => BeliefMode::Posterior,
+    };
     let over = |field| ConfigError::new(field, Reason::OverCapacity);
     for t in &c.targets {
         let u = t.cov.map(d);
@@ -212,6 +216,10 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
             max_iterations: c.solver.max_iterations,
             tolerance: c.solver.tolerance.map(f),
         },
+        belief: match c.belief {
+            BeliefMode::Prior => protocol::BeliefMode::Prior,
+            BeliefMode::Posterior => protocol::BeliefMode::Posterior,
+        },
     })
 }
 
@@ -253,6 +261,7 @@ pub fn parse_robot<F: Real>(r: &protocol::RobotInput) -> RobotInput<F> {
             c(mps_from_mm_s(r.vel_mm_s[1])),
         ),
         sensor_ok: r.sensor_ok,
+        link_ok: r.link_ok,
     }
 }
 

@@ -179,6 +179,10 @@ fn zone32(z: &planner::risk::RiskZone<f64>) -> planner::risk::RiskZone<f32> {
         closing: z.closing.map(c),
         closing_at: c(z.closing_at),
         closing_core: c(z.closing_core),
+        posterior: z.posterior.map(|g| planner::belief::Gaussian {
+            mean: g.mean.map(c),
+            cov: g.cov.map(c),
+        }),
     }
 }
 

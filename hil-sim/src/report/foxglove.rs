@@ -9,7 +9,7 @@
 //! | topic | schema | per tick | what |
 //! |---|---|---|---|
 //! | `/vigil/scene` | `foxglove.SceneUpdate` | yes | robots (sphere, velocity arrow, label; red when jammed or in a sensing disc), true targets (black), estimates (sphere and 1σ/2σ covariance ellipses) |
-//! | `/vigil/zones` | `foxglove.SceneUpdate` | yes | per zone: μ with its 1σ and 2σ ellipses, the true disc, the planner's keep-out boundary (eq. 11; a jammer's eq. 13 per robot at that tick's c*, with the true disc δ₂·c*) |
+//! | `/vigil/zones` | `foxglove.SceneUpdate` | yes | per zone: μ with its 1σ and 2σ ellipses, the planner's belief (its 2σ ellipse and mean, `zones.csv`), the true disc, the planner's keep-out boundary (eq. 11; a jammer's eq. 13 per robot at that tick's c*, with the true disc δ₂·c*) |
 //! | `/vigil/tick` | `vigil.Tick` | yes | plot-able numbers: traces, commands, status, exact risk, tick cost, round trip |
 //! | `/vigil/events` | `foxglove.Log` | no | `events.csv`'s events |
 //!
@@ -672,6 +672,7 @@ impl<W: Write + Seek> McapOut<W> {
                 .push(line(&ellipse(mean, cov, 2.0), 1.0, colour(SENSING, 0.6)));
             e.lines
                 .push(line(&circle(centre, radius), 2.0, colour(SENSING, 0.5)));
+            belief_lines(&mut e, t, false, l, SENSING);
             if let Some((rz, b)) = z.sensing_keep_out.get(l) {
                 e.lines.push(line(
                     &keep_out_points(rz, *b, SEGMENTS),
@@ -691,6 +692,7 @@ impl<W: Write + Seek> McapOut<W> {
                 .push(line(&ellipse(mean, cov, 1.0), 2.0, colour(COMM, 0.9)));
             e.lines
                 .push(line(&ellipse(mean, cov, 2.0), 1.0, colour(COMM, 0.6)));
+            belief_lines(&mut e, t, true, k, COMM);
             for r in t.robots.iter().filter(|r| r.c_star > 0.0) {
                 e.lines.push(line(
                     &circle(centre, delta * r.c_star),
@@ -718,6 +720,24 @@ impl<W: Write + Seek> McapOut<W> {
         self.w.finish().map_err(mcap_err)?;
         Ok(self.w.into_inner())
     }
+}
+
+/// The zone's belief at this tick (`TickRecord::zones`; the prior until an attack moves it):
+/// its 2σ ellipse and its mean.
+fn belief_lines(e: &mut Entity, t: &TickRecord, comm: bool, index: usize, c: (u8, u8, u8)) {
+    let Some(z) = t.zones.iter().find(|z| z.comm == comm && z.index == index) else {
+        return;
+    };
+    let cov = Matrix2::new(
+        z.covariance[0][0],
+        z.covariance[0][1],
+        z.covariance[1][0],
+        z.covariance[1][1],
+    );
+    e.lines
+        .push(line(&ellipse(z.mean, &cov, 2.0), 1.5, colour(c, 1.0)));
+    e.spheres
+        .push(sphere(z.mean.x, z.mean.y, 0.06, colour(c, 0.6)));
 }
 
 /// The `/vigil/tick` message of a tick.

@@ -6,9 +6,11 @@
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the PNGs;
+//! - [`belief_plot`]: `belief.png`, one zone's belief ellipse over the run;
 //! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
+pub mod belief_plot;
 pub mod foxglove;
 pub mod metrics;
 pub mod motion;

@@ -771,6 +771,7 @@ mod tests {
             cost,
             round_trip_us: 0,
             risk: Vec::new(),
+            zones: Vec::new(),
         }
     }
 

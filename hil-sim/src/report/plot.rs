@@ -56,7 +56,7 @@ fn robot_colour(i: usize, n: usize) -> RGBColor {
 }
 
 /// Points on the k-σ ellipse of N(μ, Σ): μ + k·L·(cos θ, sin θ), L Lᵀ = Σ.
-fn ellipse(mean: [f64; 2], cov: &[[f64; 2]; 2], k: f64) -> Vec<(f64, f64)> {
+pub(crate) fn ellipse(mean: [f64; 2], cov: &[[f64; 2]; 2], k: f64) -> Vec<(f64, f64)> {
     let m = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
     let l = Cholesky::new(m)
         .map(|c| c.l())

@@ -160,6 +160,7 @@ mod tests {
                 cost: 0,
                 round_trip_us: 0,
                 risk: Vec::new(),
+                zones: Vec::new(),
             })
             .collect()
     }

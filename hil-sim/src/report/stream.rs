@@ -2,14 +2,15 @@
 //! [`crate::session::run_observed`]): memory stays flat whatever the number of ticks, and a run
 //! that dies leaves a valid prefix of every file.
 //!
-//! - `ticks.csv`, `targets.csv`, `events.csv`: a tick's rows are formatted into the writer's
+//! - `ticks.csv`, `targets.csv`, `events.csv`, `zones.csv` (each zone's belief, the host
+//!   mirror's, beside its true centre): a tick's rows are formatted into the writer's
 //!   buffer (1 MiB) and the buffer goes to the file, whole rows only, every
 //!   [`FLUSH_TICKS`] ticks or [`FLUSH_AFTER`] of wall time, whichever comes first, and at the
 //!   end. A crash loses at most those last ticks and never leaves half a row.
 //! - `run.mcap` ([`crate::report::foxglove`]): compressed chunks, closed at least every second.
 //! - `summary.json`: from [`SummaryAcc`], the running figures, at the end (also after Ctrl-C or
 //!   a failed tick: the figures of the ticks that ran).
-//! - `trajectories.png`, `trace.png`: from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
+//! - `trajectories.png`, `trace.png`, `belief.png` ([`crate::report::belief_plot`]): from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
 //!   (every tick of a run up to that long; beyond, every k-th, k doubling), at the end.
 
 use std::collections::BTreeMap;
@@ -19,6 +20,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::link::LinkKind;
+use crate::report::belief_plot;
 use crate::report::foxglove::McapOut;
 use crate::report::output::{instructions, Summary, SummaryAcc};
 use crate::report::plot::{self, Drawn};
@@ -131,6 +133,7 @@ struct Open {
     ticks: csv::Writer<File>,
     targets: csv::Writer<File>,
     events: csv::Writer<File>,
+    zones: csv::Writer<File>,
     mcap: Option<McapOut<BufWriter<File>>>,
     summary: SummaryAcc,
     snapshots: Snapshots,
@@ -183,7 +186,7 @@ impl<'a> RunWriter<'a> {
         let Some(mut o) = self.open else {
             return Err(io::Error::other("the run never started"));
         };
-        for w in [&mut o.ticks, &mut o.targets, &mut o.events] {
+        for w in [&mut o.ticks, &mut o.targets, &mut o.events, &mut o.zones] {
             w.flush()?;
         }
         if let Some(m) = o.mcap.take() {
@@ -207,6 +210,7 @@ impl<'a> RunWriter<'a> {
             plot::trajectories_of(&self.dir.join("trajectories.png"), drawn, self.s)
                 .map_err(plot_err)?;
             plot::traces_of(&self.dir.join("trace.png"), drawn).map_err(plot_err)?;
+            belief_plot::belief_of(&self.dir.join("belief.png"), &log).map_err(plot_err)?;
         }
         Ok(summary)
     }
@@ -248,6 +252,21 @@ impl<'a> RunWriter<'a> {
                 } else {
                     String::new()
                 },
+            ])?;
+        }
+        for z in &t.zones {
+            let c = z.covariance;
+            o.zones.write_record([
+                t.tick.to_string(),
+                (if z.comm { "comm" } else { "sensing" }).to_string(),
+                z.index.to_string(),
+                format!("{:.4}", z.mean.x),
+                format!("{:.4}", z.mean.y),
+                format!("{:.4e}", c[0][0]),
+                format!("{:.4e}", c[0][1]),
+                format!("{:.4e}", c[1][1]),
+                format!("{:.4}", z.truth.x),
+                format!("{:.4}", z.truth.y),
             ])?;
         }
         for e in events {
@@ -303,7 +322,14 @@ impl Observer for RunWriter<'_> {
         events
             .write_record(["tick", "robot", "event", "detail"])
             .map_err(csv_err)?;
-        for w in [&mut ticks, &mut targets, &mut events] {
+        let mut zones = writer(&dir.join("zones.csv"))?;
+        zones
+            .write_record([
+                "tick", "kind", "zone", "x_mean", "y_mean", "cov_xx", "cov_xy", "cov_yy", "x_true",
+                "y_true",
+            ])
+            .map_err(csv_err)?;
+        for w in [&mut ticks, &mut targets, &mut events, &mut zones] {
             w.flush().map_err(|e| e.to_string())?;
         }
         let mcap = if self.options.mcap {
@@ -322,6 +348,7 @@ impl Observer for RunWriter<'_> {
             ticks,
             targets,
             events,
+            zones,
             mcap,
             summary: SummaryAcc::new(self.s, start),
             snapshots: Snapshots::new(),
@@ -348,7 +375,7 @@ impl RunWriter<'_> {
         Self::write_rows(o, t, events).map_err(csv_err)?;
         o.since_flush += 1;
         if o.since_flush >= FLUSH_TICKS || o.last_flush.elapsed() >= FLUSH_AFTER {
-            for w in [&mut o.ticks, &mut o.targets, &mut o.events] {
+            for w in [&mut o.ticks, &mut o.targets, &mut o.events, &mut o.zones] {
                 w.flush().map_err(|e| e.to_string())?;
             }
             o.since_flush = 0;

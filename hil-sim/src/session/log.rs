@@ -151,6 +151,24 @@ pub struct TickRecord {
     /// risk of staying put. A jammed robot loses its command and stays put; its risk is still
     /// that of the planned move.
     pub risk: Vec<RobotRisk>,
+    /// Per zone, sensing zones first: the planner's belief of its centre after this tick's
+    /// reports (the host mirror's, `planner::belief`), and where it truly is.
+    pub zones: Vec<ZoneRecord>,
+}
+
+/// One zone's belief at one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneRecord {
+    /// A communication zone (jammer); otherwise a sensing zone.
+    pub comm: bool,
+    /// Its index among the zones of its kind.
+    pub index: usize,
+    /// The belief's mean (m).
+    pub mean: Vector2<f64>,
+    /// The belief's covariance (m², row-major).
+    pub covariance: [[f64; 2]; 2],
+    /// The true centre (m).
+    pub truth: Vector2<f64>,
 }
 
 /// One tick's exchange exactly as it went over the link: what a replay needs.

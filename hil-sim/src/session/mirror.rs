@@ -6,11 +6,16 @@
 //! and the Config as decoded from the wire. So its estimate is the planner's own for an f64
 //! planner and agrees to f32 rounding with an f32 one. `targets.csv` takes the trace from the
 //! telemetry and the estimate from the mirror.
+//!
+//! Under `belief = "posterior"` it also steps the planner's zone belief
+//! ([`planner::belief::ZoneBelief::observe`]) on the same reports and positions, so the
+//! belief needs no telemetry: `zones.csv` and the belief figure take it from here.
 
 use nalgebra::Vector2;
+use planner::belief::ZoneBelief;
 use planner::ekf::TargetFilter;
 use planner::estimate::Estimator;
-use planner::model::Config;
+use planner::model::{BeliefMode, Config};
 use planner::wire::parse_tick;
 use protocol::TickInput;
 
@@ -18,6 +23,9 @@ use protocol::TickInput;
 pub(super) struct Mirror {
     config: Config<f64>,
     estimator: Estimator<f64>,
+    belief: ZoneBelief<f64>,
+    /// The positions of the last tick the estimator accepted (what the planner keeps).
+    before: Option<Vec<Vector2<f64>>>,
 }
 
 impl Mirror {
@@ -25,6 +33,8 @@ impl Mirror {
     pub(super) fn new(config: Config<f64>) -> Mirror {
         Mirror {
             estimator: Estimator::new(&config),
+            belief: ZoneBelief::of(&config),
+            before: None,
             config,
         }
     }
@@ -44,6 +54,22 @@ impl Mirror {
             .enumerate()
             .filter(|(_, r)| r.sensor_ok)
             .fold(0u32, |mask, (i, _)| mask | 1 << i);
+        if self.config.belief == BeliefMode::Posterior {
+            let link = input
+                .robots
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.link_ok)
+                .fold(0u32, |mask, (i, _)| mask | 1 << i);
+            self.belief.observe(
+                &self.config,
+                &positions,
+                self.before.as_deref(),
+                sensing,
+                link,
+            );
+        }
+        self.before = Some(positions.clone());
         self.estimator.step(
             &self.config,
             input.time,
@@ -51,6 +77,11 @@ impl Mirror {
             sensing,
             input.measurements.iter().copied(),
         );
+    }
+
+    /// The planner's zone belief (the Config's priors under `belief = "prior"`).
+    pub(super) fn belief(&self) -> &ZoneBelief<f64> {
+        &self.belief
     }
 
     /// One filter per target.

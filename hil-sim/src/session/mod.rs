@@ -60,7 +60,7 @@ use std::time::{Duration, Instant};
 pub use exchange::tick_input;
 pub use log::{
     Answer, Event, EventKind, Exchange, KeepAll, Observer, RobotRecord, RunLog, RunStart,
-    TargetRecord, TickRecord,
+    TargetRecord, TickRecord, ZoneRecord,
 };
 
 use crate::link::{Link, LinkError};

@@ -14,7 +14,7 @@ use super::exchange::{exchange, tick_input, Reply};
 use super::failsafe::{Failsafe, Outcome, Verdict};
 use super::log::{
     Answer, Event, EventKind, Exchange, Observer, RobotRecord, RunLog, RunStart, TargetRecord,
-    TickRecord,
+    TickRecord, ZoneRecord,
 };
 use super::mirror::Mirror;
 use super::pace::{Pacer, Slot};
@@ -405,6 +405,31 @@ impl<'a> Session<'a> {
         }
     }
 
+    /// Every zone's belief (the mirror's) beside its true centre, sensing zones first.
+    fn zone_records(&self) -> Vec<ZoneRecord> {
+        let b = self.mirror.belief();
+        let row = |comm: bool, index: usize, g: &planner::belief::Gaussian<f64>, truth| {
+            let c = g.cov;
+            ZoneRecord {
+                comm,
+                index,
+                mean: g.mean,
+                covariance: [[c[(0, 0)], c[(0, 1)]], [c[(1, 0)], c[(1, 1)]]],
+                truth,
+            }
+        };
+        let sensing = b.sensing.iter().zip(&self.world.sensing_zones);
+        let comm = b.comm.iter().zip(&self.world.comm_zones);
+        sensing
+            .enumerate()
+            .map(|(k, (g, t))| row(false, k, g, t.centre))
+            .chain(
+                comm.enumerate()
+                    .map(|(k, (g, t))| row(true, k, g, t.centre)),
+            )
+            .collect()
+    }
+
     /// Step 6: the tick's records: robots, targets (the mirror's estimate, the telemetry's
     /// trace), the exact risk of the planned moves, and the exchange as it went; handed to the
     /// observer with the tick's events.
@@ -468,6 +493,7 @@ impl<'a> Session<'a> {
             cost,
             round_trip_us: exchanged.round_trip_us,
             risk,
+            zones: self.zone_records(),
         };
         self.ticks_run += 1;
         let result = observer.tick(&record, &exchange, &self.events);

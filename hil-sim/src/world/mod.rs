@@ -47,7 +47,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::scenario::Scenario;
 use random::{
-    gaussian2, normal2, stream, STREAM_PRIORS, STREAM_SENSOR, STREAM_TARGETS, STREAM_ZONES,
+    gaussian2, normal2, offset2, stream, STREAM_PRIORS, STREAM_SENSOR, STREAM_TARGETS, STREAM_ZONES,
 };
 pub use target::Target;
 pub use zones::{TrueCommZone, TrueSensingZone};
@@ -141,8 +141,12 @@ impl World {
             .mission
             .sensing_zones
             .iter()
-            .map(|z| TrueSensingZone {
-                centre: gaussian2(&mut zones, z.mean, &z.cov),
+            .enumerate()
+            .map(|(i, z)| TrueSensingZone {
+                centre: match s.truth_offset.sensing.get(i) {
+                    Some(&k) => offset2(&mut zones, z.mean, &z.cov, k),
+                    None => gaussian2(&mut zones, z.mean, &z.cov),
+                },
                 radius: z.radius,
             })
             .collect();
@@ -150,8 +154,12 @@ impl World {
             .mission
             .comm_zones
             .iter()
-            .map(|z| TrueCommZone {
-                centre: gaussian2(&mut zones, z.mean, &z.cov),
+            .enumerate()
+            .map(|(i, z)| TrueCommZone {
+                centre: match s.truth_offset.comm.get(i) {
+                    Some(&k) => offset2(&mut zones, z.mean, &z.cov, k),
+                    None => gaussian2(&mut zones, z.mean, &z.cov),
+                },
                 delta: z.delta,
             })
             .collect();

@@ -30,3 +30,19 @@ pub(super) fn gaussian2(rng: &mut ChaCha8Rng, mean: [f64; 2], cov: &[[f64; 2]; 2
         .unwrap_or_else(Matrix2::zeros);
     Vector2::from(mean) + l * normal2(rng)
 }
+
+/// `mean + k·L·u` (LLᵀ = `cov`) with u a uniform direction, that of the draw [`gaussian2`]
+/// would make from the same stream: a point at Mahalanobis distance k from the mean.
+pub(super) fn offset2(
+    rng: &mut ChaCha8Rng,
+    mean: [f64; 2],
+    cov: &[[f64; 2]; 2],
+    k: f64,
+) -> Vector2<f64> {
+    let m = Matrix2::new(cov[0][0], cov[0][1], cov[1][0], cov[1][1]);
+    let l = Cholesky::new(m)
+        .map(|c| c.l())
+        .unwrap_or_else(Matrix2::zeros);
+    let z = normal2(rng);
+    Vector2::from(mean) + l * z * (k / z.norm().max(f64::MIN_POSITIVE))
+}
