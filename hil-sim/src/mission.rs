@@ -112,8 +112,11 @@ pub enum BeliefKind {
     Posterior,
 }
 
-/// The flyable formulation's `belief` (docs/EXPERIMENTS.md, "Attack-informed zone belief").
-pub const FLYABLE_BELIEF: BeliefKind = BeliefKind::Prior;
+/// The flyable formulation's `belief`: the posterior, on the measurements of
+/// docs/EXPERIMENTS.md, "Attack-informed zone belief" (200-seed sweeps of fig3 and two-jammers:
+/// far fewer jammed and attacked ticks, the mean trace no worse, the exact risk under the
+/// prior within its bound at every Solved tick).
+pub const FLYABLE_BELIEF: BeliefKind = BeliefKind::Posterior;
 
 /// Which defaults a mission's robot limits take (module docs).
 #[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
@@ -763,6 +766,20 @@ mod tests {
                 max: [1.0, 2.0]
             })
         );
+    }
+
+    #[test]
+    fn the_paper_plans_with_the_prior_and_flyable_with_the_posterior_unless_told() {
+        let belief = |text: &str| toml_doc(text).unwrap().0.config(2, [], 0.0).unwrap().belief;
+        assert_eq!(belief("formulation = \"paper\"\n"), BeliefMode::Prior);
+        assert_eq!(belief(""), BeliefMode::Posterior);
+        assert_eq!(belief("belief = \"prior\"\n"), BeliefMode::Prior);
+        assert_eq!(
+            belief("formulation = \"paper\"\nbelief = \"posterior\"\n"),
+            BeliefMode::Posterior
+        );
+        let e = toml_doc("belief = \"learned\"\n").unwrap_err();
+        assert!(e.to_string().starts_with("belief:"), "{e}");
     }
 
     #[test]

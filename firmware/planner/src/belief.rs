@@ -118,6 +118,7 @@ fn cholesky<F: Real>(s: &Matrix2<F>) -> Option<Matrix2<F>> {
 
 /// The moments of `g` restricted to the disc of radius `radius` around `centre` (module docs,
 /// "The disc's moments"). Zero for a radius ≤ 0; `None` when Σ is not positive definite.
+#[inline(never)]
 pub fn disc_moments<F: Real>(
     g: &Gaussian<F>,
     centre: &Vector2<F>,
@@ -197,6 +198,7 @@ pub fn disc_moments<F: Real>(
 
 /// Raises the generalised eigenvalues of `post` against `prior` to [`MAX_SHRINK`] and its
 /// eigenvalues to [`MIN_VARIANCE`], symmetric (module docs, "Robustness").
+#[inline(never)]
 fn guarded_cov<F: Real>(post: &Matrix2<F>, prior: &Matrix2<F>) -> Matrix2<F> {
     let mut s = post.symmetric_part();
     // det(S − λP) = 0: det P·λ² − (s11·p22 + s22·p11 − 2·s12·p12)·λ + det S = 0.
@@ -230,6 +232,7 @@ fn inverse<F: Real>(m: &Matrix2<F>) -> Option<Matrix2<F>> {
 
 /// Conditions the beliefs `zones` (one kind) on "some zone k lies within `radii[k]` of `at`"
 /// (module docs). Zones with a radius ≤ 0 cannot explain it and are left alone.
+#[inline(never)]
 pub fn condition<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector2<F>) {
     let n = zones
         .len()
@@ -270,6 +273,7 @@ pub fn condition<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector2<F
 }
 
 /// Replaces `g` by N(mean, guarded cov) if everything is finite.
+#[inline(never)]
 fn set_guarded<F: Real>(g: &mut Gaussian<F>, mean: Vector2<F>, cov: &Matrix2<F>) {
     let cov = guarded_cov(cov, &g.cov);
     if mean.iter().chain(cov.iter()).all(|x| x.finite()) {
@@ -280,6 +284,7 @@ fn set_guarded<F: Real>(g: &mut Gaussian<F>, mean: Vector2<F>, cov: &Matrix2<F>)
 /// The far-tail fallback (module docs, "Robustness"): the disc as a Gaussian likelihood,
 /// attributed by marginal likelihood, each zone moved by its share (moment-matched mixture of
 /// the product posterior and the belief).
+#[inline(never)]
 fn product_fallback<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector2<F>) {
     let n = zones.len();
     let mut fit = [(F::zero(), F::zero()); MAX_SENSING_ZONES + MAX_COMM_ZONES];

@@ -231,6 +231,7 @@ impl<F: Real> RiskZone<F> {
 
     /// This zone with the prior replaced by `g` and no posterior: the posterior's own term.
     #[inline]
+    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
     fn under(&self, g: &Gaussian<F>) -> Self {
         Self {
             mean: g.mean,
@@ -241,7 +242,9 @@ impl<F: Real> RiskZone<F> {
     }
 
     /// The smooth minimum of two terms with their gradients and Hessians (module docs, "The
-    /// posterior"); the prior's first.
+    /// posterior"); the prior's first. Out of line (flash).
+    #[inline(never)]
+    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
     fn soft_min(
         (m1, g1, h1): (F, Vector2<F>, Matrix2<F>),
         (m2, g2, h2): (F, Vector2<F>, Matrix2<F>),
@@ -319,11 +322,12 @@ impl<F: Real> RiskZone<F> {
     pub fn term(&self, y: &Vector2<F>) -> F {
         let m = self.prior_term(y);
         match &self.posterior {
-            None => m,
+            #[cfg(feature = "belief")]
             Some(g) => {
                 let z = (Vector2::zeros(), Matrix2::zeros());
                 Self::soft_min((m, z.0, z.1), (self.under(g).prior_term(y), z.0, z.1)).0
             }
+            _ => m,
         }
     }
 
@@ -361,14 +365,21 @@ impl<F: Real> RiskZone<F> {
     #[inline]
     pub fn term_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
         match &self.posterior {
-            None => self.prior_gradient(y),
-            Some(g) => {
-                let (a, b) = (self.prior_gradient(y), self.under(g).prior_gradient(y));
-                let h = Matrix2::zeros();
-                let (m, grad, _) = Self::soft_min((a.0, a.1, h), (b.0, b.1, h));
-                (m, grad)
-            }
+            #[cfg(feature = "belief")]
+            Some(g) => self.posterior_gradient(g, y),
+            _ => self.prior_gradient(y),
         }
+    }
+
+    /// [`Self::term_gradient`] with a posterior `g`. Out of line: one copy for every caller
+    /// (flash on the MCU), and the paper's formulation never calls it.
+    #[inline(never)]
+    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    fn posterior_gradient(&self, g: &Gaussian<F>, y: &Vector2<F>) -> (F, Vector2<F>) {
+        let (a, b) = (self.prior_gradient(y), self.under(g).prior_gradient(y));
+        let h = Matrix2::zeros();
+        let (m, grad, _) = Self::soft_min((a.0, a.1, h), (b.0, b.1, h));
+        (m, grad)
     }
 
     /// m(y) of the prior alone with its gradient.
@@ -386,12 +397,25 @@ impl<F: Real> RiskZone<F> {
     /// m(y) with its gradient and Hessian with respect to y.
     pub fn term_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
         match &self.posterior {
-            None => self.prior_derivatives(y),
-            Some(g) => Self::soft_min(
-                self.prior_derivatives(y),
-                self.under(g).prior_derivatives(y),
-            ),
+            #[cfg(feature = "belief")]
+            Some(g) => self.posterior_derivatives(g, y),
+            _ => self.prior_derivatives(y),
         }
+    }
+
+    /// [`Self::term_derivatives`] with a posterior `g`. Out of line, as
+    /// [`Self::posterior_gradient`].
+    #[inline(never)]
+    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    fn posterior_derivatives(
+        &self,
+        g: &Gaussian<F>,
+        y: &Vector2<F>,
+    ) -> (F, Vector2<F>, Matrix2<F>) {
+        Self::soft_min(
+            self.prior_derivatives(y),
+            self.under(g).prior_derivatives(y),
+        )
     }
 
     /// m(y) of the prior alone with its gradient and Hessian.
@@ -422,8 +446,9 @@ impl<F: Real> RiskZone<F> {
         let half = F::lit(0.5);
         let p = half + half * ((b - d) / (F::lit(core::f64::consts::SQRT_2) * sigma)).erf();
         match &self.posterior {
-            None => p,
+            #[cfg(feature = "belief")]
             Some(g) => p.fmax(self.under(g).probability_bound(y, b)),
+            _ => p,
         }
     }
 }

@@ -21,6 +21,7 @@ use heapless::Vec;
 use nalgebra::Vector2;
 use protocol::describe::{self, Describe, Sink};
 
+#[cfg(feature = "belief")]
 use crate::belief::ZoneBelief;
 use crate::capacity::{
     index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
@@ -29,7 +30,9 @@ use crate::capacity::{
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
-use crate::model::{BeliefMode, Config, ConfigError, MotionModel};
+#[cfg(feature = "belief")]
+use crate::model::BeliefMode;
+use crate::model::{Config, ConfigError, MotionModel};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
@@ -199,6 +202,7 @@ pub struct Planner<F: Real> {
     /// The Config's zones as the constraints see them, built when the Config is applied.
     zones: ZoneSet<F>,
     /// The zones' attack-informed belief (read under [`BeliefMode::Posterior`] only).
+    #[cfg(feature = "belief")]
     belief: ZoneBelief<F>,
     estimator: Estimator<F>,
     last_seq: Option<u32>,
@@ -216,6 +220,7 @@ impl<F: Kernel> Planner<F> {
         config.validate()?;
         Ok(Self {
             zones: ZoneSet::of(&config),
+            #[cfg(feature = "belief")]
             belief: ZoneBelief::of(&config),
             estimator: Estimator::new(&config),
             config,
@@ -240,6 +245,7 @@ impl<F: Kernel> Planner<F> {
         self.estimator.reset(config);
         self.config.clone_from(config);
         self.zones.set(config);
+        #[cfg(feature = "belief")]
         self.belief.reset(config);
         self.last_seq = None;
         self.positions = [None; MAX_ROBOTS];
@@ -290,6 +296,7 @@ impl<F: Kernel> Planner<F> {
 
     /// The zones' belief: the Config's priors, moved by the attacks under
     /// [`BeliefMode::Posterior`] ([`crate::belief`]).
+    #[cfg(feature = "belief")]
     pub fn belief(&self) -> &ZoneBelief<F> {
         &self.belief
     }
@@ -381,9 +388,12 @@ impl<F: Kernel> Planner<F> {
         }
         // The tick is accepted from here on.
         self.last_seq = Some(seq);
+        #[cfg(feature = "belief")]
         if self.config.belief == BeliefMode::Posterior {
             self.inform(&positions[..n], sensing_mask, link_mask);
         }
+        #[cfg(not(feature = "belief"))]
+        let _ = link_mask;
         for i in 0..n {
             self.positions[i] = Some(positions[i]);
         }
@@ -482,6 +492,7 @@ impl<F: Kernel> Planner<F> {
     }
 }
 
+#[cfg(feature = "belief")]
 impl<F: Kernel> Planner<F> {
     /// Conditions the zone belief on this tick's attack reports and hands the posteriors to
     /// the constraints ([`ZoneSet::inform`]). Out of line: the paper's formulation never runs

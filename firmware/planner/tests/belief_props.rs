@@ -10,18 +10,19 @@ use planner::risk::RiskZone;
 use planner::Real;
 use proptest::prelude::*;
 
-/// A prior from a lower-triangular factor with positive diagonal: 1e-3 to 10 m std.
+/// A prior from a lower-triangular factor with positive diagonal: 0.03 to 10 m std along
+/// each axis, condition number below about 10⁶ (what a Config's validation accepts).
 fn prior() -> impl Strategy<Value = Gaussian<f64>> {
     (
         -50.0..50.0f64,
         -50.0..50.0f64,
-        -3.0..1.0f64,
-        -3.0..1.0f64,
-        -1.0..1.0f64,
+        -1.5..1.0f64,
+        -1.5..1.0f64,
+        -0.9..0.9f64,
     )
         .prop_map(|(x, y, a, b, c)| {
             let (l11, l22) = (10f64.powf(a), 10f64.powf(b));
-            let l = Matrix2::new(l11, 0.0, c * l11.max(l22), l22);
+            let l = Matrix2::new(l11, 0.0, c * l11.min(l22), l22);
             Gaussian {
                 mean: Vector2::new(x, y),
                 cov: (l * l.transpose()).symmetric_part(),

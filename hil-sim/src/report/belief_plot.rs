@@ -1,10 +1,10 @@
-//! `belief.png`: one zone's belief over a run (issue #13): its 2σ ellipse each time an attack
-//! moved it, light to dark, over the prior's (grey) and the true centre (×). The zone drawn is
-//! the one whose belief shrank most (the trace of Σ, last over first); with none moved, zone 0
-//! of the first kind there is, at its prior.
+//! `belief.png`: every zone's belief over a run (issue #13), one panel per zone: its 2σ ellipse
+//! each time an attack moved it, light to dark blue, over the prior's (grey) and the true
+//! centre (×).
 
 use std::path::Path;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::report::plot::{ellipse, register_font};
@@ -12,31 +12,48 @@ use crate::session::{RunLog, ZoneRecord};
 
 type Error = Box<dyn std::error::Error>;
 
-/// Ellipses drawn at most (every k-th change beyond, the last always).
+/// Ellipses drawn per zone at most (every k-th update beyond, the last always).
 const MAX_ELLIPSES: usize = 16;
-
-fn trace(z: &ZoneRecord) -> f64 {
-    z.covariance[0][0] + z.covariance[1][1]
-}
+/// Panel size (px).
+const PANEL: u32 = 600;
 
 /// Writes `belief.png` for `log`; `false` (nothing written) when the run has no zone.
 pub fn belief_of(path: &Path, log: &RunLog) -> Result<bool, Error> {
-    let (Some(first), Some(last)) = (log.ticks.first(), log.ticks.last()) else {
-        return Ok(false);
-    };
-    if first.zones.is_empty() {
+    let n = log.ticks.first().map_or(0, |t| t.zones.len());
+    if n == 0 {
         return Ok(false);
     }
-    let zone = (0..first.zones.len())
-        .min_by(|&a, &b| {
-            let shrink = |k: usize| trace(&last.zones[k]) / trace(&first.zones[k]);
-            shrink(a).total_cmp(&shrink(b))
-        })
-        .unwrap_or(0);
-    // Each distinct belief, in order.
+    register_font();
+    let width = PANEL * u32::try_from(n).unwrap_or(1);
+    let root = BitMapBackend::new(path, (width, PANEL + 40)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (title, body) = root.split_vertically(40);
+    title.titled(
+        &format!(
+            "{} · seed {} · each zone's 2σ belief at its updates",
+            log.scenario, log.seed
+        ),
+        ("sans-serif", 22),
+    )?;
+    for (zone, panel) in body.split_evenly((1, n)).iter().enumerate() {
+        draw_zone(panel, log, zone)?;
+    }
+    root.present()?;
+    Ok(true)
+}
+
+/// One zone's panel.
+fn draw_zone(
+    panel: &DrawingArea<BitMapBackend<'_>, Shift>,
+    log: &RunLog,
+    zone: usize,
+) -> Result<(), Error> {
+    // Each distinct belief, in order; the first is the prior.
     let mut changes: Vec<(f64, ZoneRecord)> = Vec::new();
     for t in &log.ticks {
-        let z = t.zones[zone];
+        let Some(&z) = t.zones.get(zone) else {
+            continue;
+        };
         if changes
             .last()
             .is_none_or(|(_, p)| p.mean != z.mean || p.covariance != z.covariance)
@@ -44,7 +61,9 @@ pub fn belief_of(path: &Path, log: &RunLog) -> Result<bool, Error> {
             changes.push((t.time, z));
         }
     }
-    let prior = changes[0].1;
+    let Some(&(_, prior)) = changes.first() else {
+        return Ok(());
+    };
     let step = changes.len().div_ceil(MAX_ELLIPSES).max(1);
     let drawn: Vec<(f64, ZoneRecord)> = changes
         .iter()
@@ -66,24 +85,15 @@ pub fn belief_of(path: &Path, log: &RunLog) -> Result<bool, Error> {
     }
     let half = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / 2.0 * 1.15).max(0.1);
     let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
-    register_font();
-    let root = BitMapBackend::new(path, (800, 800)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let kind = if prior.comm { "comm" } else { "sensing" };
-    let mut chart = ChartBuilder::on(&root)
+    let kind = if prior.comm { "jammer" } else { "sensing zone" };
+    let mut chart = ChartBuilder::on(panel)
         .caption(
-            format!(
-                "{} · seed {} · {kind} zone {}: 2σ belief, {} updates",
-                log.scenario,
-                log.seed,
-                prior.index,
-                changes.len() - 1
-            ),
-            ("sans-serif", 22),
+            format!("{kind} {} · {} updates", prior.index, changes.len() - 1),
+            ("sans-serif", 18),
         )
-        .margin(16)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
         .build_cartesian_2d(
             centre[0] - half..centre[0] + half,
             centre[1] - half..centre[1] + half,
@@ -92,13 +102,13 @@ pub fn belief_of(path: &Path, log: &RunLog) -> Result<bool, Error> {
         .configure_mesh()
         .x_desc("x (m)")
         .y_desc("y (m)")
-        .label_style(("sans-serif", 16))
+        .label_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
     let n = shapes.len();
     for (i, (shape, (time, _))) in shapes.into_iter().zip(&drawn).enumerate() {
-        let style = if i == 0 {
-            RGBColor(150, 150, 150).stroke_width(3)
+        let (colour, label) = if i == 0 {
+            (RGBColor(150, 150, 150), "prior".to_string())
         } else {
             let f = i as f64 / (n - 1).max(1) as f64;
             #[allow(
@@ -106,16 +116,13 @@ pub fn belief_of(path: &Path, log: &RunLog) -> Result<bool, Error> {
                 reason = "a value between two u8 channel values"
             )]
             let lerp = |a: f64, b: f64| (a + (b - a) * f) as u8;
-            RGBColor(lerp(150.0, 10.0), lerp(190.0, 40.0), lerp(240.0, 120.0)).stroke_width(2)
+            (
+                RGBColor(lerp(150.0, 10.0), lerp(190.0, 40.0), lerp(240.0, 120.0)),
+                format!("t = {time:.1} s"),
+            )
         };
-        let label = if i == 0 {
-            "prior".to_string()
-        } else {
-            format!("t = {time:.1} s")
-        };
-        let colour = style.color;
         chart
-            .draw_series(LineSeries::new(shape, style))?
+            .draw_series(LineSeries::new(shape, colour.stroke_width(2)))?
             .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
     }
@@ -130,10 +137,9 @@ pub fn belief_of(path: &Path, log: &RunLog) -> Result<bool, Error> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
+        .label_font(("sans-serif", 13))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()?;
-    root.present()?;
-    Ok(true)
+    Ok(())
 }

@@ -6,7 +6,7 @@
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the PNGs;
-//! - [`belief_plot`]: `belief.png`, one zone's belief ellipse over the run;
+//! - [`belief_plot`]: `belief.png`, each zone's belief ellipse over the run;
 //! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
