@@ -45,10 +45,13 @@
 //!   smooth and periodic in θ, so the midpoint rule converges geometrically.
 //! - **μ outside** (C > 0): the rays that meet the disc fill the sector where
 //!   `D = uᵀMu ≥ 0`, `M = (Lᵀd)(Lᵀd)ᵀ − C·LᵀL`, indefinite (det M = −det Σ·ρ²·C < 0). With
-//!   M's eigenpairs (λ₊ > 0, e₊) and (λ₋ < 0, e₋), e₊·Lᵀd > 0, the rays are the directions of
-//!   `w(τ) = e₊ + τ·e₋`, |τ| ≤ τₘ = √(λ₊/−λ₋), and dθ = dτ/(1 + τ²). With τ = τₘ·cos t,
-//!   t ∈ (0, π), `√D = √λ₊·sin t/‖w‖`; every Rₖ is an odd function of √D (swapping s₊ and s₋
-//!   negates it), so the integrand times dτ/dt = τₘ·sin t is smooth and even in t, and the
+//!   M's eigenpairs (λ₊ > 0, e₊) and (λ₋ < 0, e₋), e₊·Lᵀd > 0, the rays are the directions
+//!   at an angle |θ| ≤ β from e₊, tan β = √(λ₊/−λ₋). In the half-angle variable τ = tan(θ/2),
+//!   `u = ((1 − τ²)·e₊ + 2τ·e₋)/(1 + τ²)`, dθ = 2dτ/(1 + τ²), |τ| ≤ T = tan(β/2) =
+//!   1/(ρ + √(ρ² + 1)), ρ = √(−λ₋/λ₊) (T ≤ 1, so the nodes stay spread in θ even as μ nears
+//!   the disc's edge and β → π/2). With τ = T·cos t, t ∈ (0, π), D has a simple zero in τ at
+//!   the ends, so √D ∝ sin t there; every Rₖ is an odd function of √D (swapping s₊ and s₋
+//!   negates it), so the integrand times dτ/dt = T·sin t is smooth and even in t, and the
 //!   midpoint rule in t converges geometrically too, however narrow the sector (no trig is
 //!   evaluated: the nodes' cosines come by rotation from one constant).
 //!
@@ -152,7 +155,10 @@ pub fn disc_moments<F: Real>(
             ep = -ep;
         }
         let em = Vector2::new(-ep.y, ep.x);
-        let tau_max = (lp / -lm).root();
+        // T = tan(β/2) with tan β = √(λ₊/−λ₋), as 1/(ρ + √(ρ² + 1)), ρ = √(−λ₋/λ₊): finite
+        // as μ nears the disc's edge (λ₋ → 0⁻, β → π/2).
+        let rho = (-lm / lp).fmax(zero).root();
+        let t_half = F::one() / (rho + (rho * rho + F::one()).root());
         // Midpoint nodes: (k + ½)·2π/N around the circle, or (k + ½)·π/N in t.
         let (c0, s0) = (F::lit(HALF_STEP.0), F::lit(HALF_STEP.1));
         let (mut cs, mut sn) = if full {
@@ -168,10 +174,12 @@ pub fn disc_moments<F: Real>(
             let (u, weight) = if full {
                 (Vector2::new(cs, sn), F::one() / n)
             } else {
-                let tau = tau_max * cs;
-                let w = ep + em * tau;
+                let tau = t_half * cs;
                 let w2 = F::one() + tau * tau;
-                (w / w2.root(), tau_max * sn / (two * n * w2))
+                (
+                    (ep * (F::one() - tau * tau) + em * (two * tau)) / w2,
+                    t_half * sn / (n * w2),
+                )
             };
             let a = u.dot(&(gram * u));
             let b = u.dot(&v);

@@ -22,6 +22,8 @@
 //! - [`ekf`]: one extended Kalman filter per target;
 //! - [`estimate`]: the filter bank of a tick (predict to the input's time, apply the
 //!   measurements that pass the entry checks), shared by the planner and the host's mirror;
+//! - [`belief`]: each zone's centre conditioned on the reported attacks (`belief =
+//!   "posterior"`, feature `belief`), which [`risk`] plans with beside the prior;
 //! - [`erfinv`] and [`risk`]: the chance constraints (eqs. 8–13);
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
