@@ -6,6 +6,11 @@
 //! the planner's rule does not): the bounds below are what it measured, with a margin
 //! (docs/EXPERIMENTS.md, "Attack-informed zone belief").
 
+#![allow(
+    clippy::cast_possible_truncation,
+    reason = "test data: f64 inputs rounded to f32 on purpose, a quantile's index"
+)]
+
 use hil_sim::risk::exact::DiscProbability;
 use nalgebra::{Matrix2, Vector2};
 use planner::belief::{disc_moments, Gaussian};
