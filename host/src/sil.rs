@@ -63,7 +63,7 @@ pub struct ScenarioArgs {
     /// plus 3·σ_max).
     #[arg(long, value_name = "KIND", default_value_t = PlannerKind::RiskAware)]
     pub planner: PlannerKind,
-    /// Skip `trajectories.png` and `trace.png` (every other output is written).
+    /// Skip `trajectories.png`, `trace.png` and `belief.png` (every other output is written).
     #[arg(long)]
     pub no_plots: bool,
     /// Skip `run.mcap` (about 1.8 KB per fig3 tick; every other output is written).

@@ -96,6 +96,8 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
         ticks - 1
     );
     assert_eq!(rows(&dir.join("targets.csv")).len() as u64, 2 * ticks);
+    // One row per zone per tick (fig3: one jammer).
+    assert_eq!(rows(&dir.join("zones.csv")).len() as u64, ticks);
     let events = rows(&dir.join("events.csv"));
     let counted: u64 = summary["events"]
         .as_object()
@@ -104,7 +106,7 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
         .map(|v| v.as_u64().unwrap())
         .sum();
     assert_eq!(events.len() as u64, counted);
-    for png in ["trajectories.png", "trace.png"] {
+    for png in ["trajectories.png", "trace.png", "belief.png"] {
         let bytes = std::fs::read(dir.join(png)).unwrap();
         assert!(bytes.starts_with(&[0x89, b'P', b'N', b'G']), "{png}");
     }
@@ -215,6 +217,7 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     assert_eq!(o.status.code(), Some(0), "{o:?}");
     assert!(bare.join("summary.json").is_file() && bare.join("run.mcap").is_file());
     assert!(!bare.join("trajectories.png").exists() && !bare.join("trace.png").exists());
+    assert!(!bare.join("belief.png").exists());
 }
 
 /// Runs `host sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and

@@ -110,7 +110,7 @@ impl Snapshots {
 /// What [`RunWriter`] writes besides the CSVs and summary.
 #[derive(Debug, Clone)]
 pub struct WriterOptions {
-    /// Draw `trajectories.png` and `trace.png` (`--no-plots`: not).
+    /// Draw `trajectories.png`, `trace.png` and `belief.png` (`--no-plots`: not).
     pub plots: bool,
     /// Write `run.mcap`.
     pub mcap: bool,
