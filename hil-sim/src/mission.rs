@@ -30,15 +30,16 @@
 //! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
 //! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
+//! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode, MotionModel,
-    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
-    Workspace,
+    defaults, BeliefMode, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode,
+    MotionModel, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff,
+    TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -97,7 +98,27 @@ pub struct MissionFile {
     /// Communication danger zones (jammers).
     #[serde(default)]
     pub comm_zones: Vec<CommZoneFile>,
+    /// `"prior"` (the paper) or `"posterior"`: whether the attacks inform the zones' belief
+    /// (`planner::belief`); default the formulation's (module docs).
+    #[serde(default)]
+    pub belief: Option<BeliefKind>,
 }
+
+/// The `belief` setting as written.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BeliefKind {
+    /// The Config's prior on every tick.
+    Prior,
+    /// The prior and the attack-informed posterior.
+    Posterior,
+}
+
+/// The flyable formulation's `belief`: the posterior, on the measurements of
+/// docs/EXPERIMENTS.md, "Attack-informed zone belief" (200-seed sweeps of fig3 and two-jammers:
+/// far fewer jammed and attacked ticks, the mean trace no worse, the exact risk under the
+/// prior within its bound at every Solved tick).
+pub const FLYABLE_BELIEF: BeliefKind = BeliefKind::Posterior;
 
 /// Which defaults a mission's robot limits take (module docs).
 #[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
@@ -435,6 +456,17 @@ impl MissionFile {
         })
     }
 
+    /// The `belief` setting: the file's, or the formulation's default.
+    pub fn belief(&self) -> BeliefMode {
+        match self.belief.unwrap_or(match self.formulation {
+            Formulation::Flyable => FLYABLE_BELIEF,
+            Formulation::Paper => BeliefKind::Prior,
+        }) {
+            BeliefKind::Prior => BeliefMode::Prior,
+            BeliefKind::Posterior => BeliefMode::Posterior,
+        }
+    }
+
     /// The planner's Config for `n_robots` robots with the given target priors, validated.
     /// `process_noise` is the file kind's default q when the file sets none.
     pub fn config(
@@ -481,6 +513,7 @@ impl MissionFile {
         }
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
+        c.belief = self.belief();
         c.solver = SolverSettings {
             tolerance: self.tolerance,
             max_iterations: self
@@ -759,6 +792,20 @@ mod tests {
                 max: [1.0, 2.0]
             })
         );
+    }
+
+    #[test]
+    fn the_paper_plans_with_the_prior_and_flyable_with_the_posterior_unless_told() {
+        let belief = |text: &str| toml_doc(text).unwrap().0.config(2, [], 0.0).unwrap().belief;
+        assert_eq!(belief("formulation = \"paper\"\n"), BeliefMode::Prior);
+        assert_eq!(belief(""), BeliefMode::Posterior);
+        assert_eq!(belief("belief = \"prior\"\n"), BeliefMode::Prior);
+        assert_eq!(
+            belief("formulation = \"paper\"\nbelief = \"posterior\"\n"),
+            BeliefMode::Posterior
+        );
+        let e = toml_doc("belief = \"learned\"\n").unwrap_err();
+        assert!(e.to_string().starts_with("belief:"), "{e}");
     }
 
     #[test]

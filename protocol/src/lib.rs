@@ -81,9 +81,9 @@ pub use frame::{
     MAX_FRAME_LEN,
 };
 pub use message::{
-    Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost,
-    Failsafe, FailsafeMode, Hello, HelloAck, Kind, Measurement, Message, MotionModel, Nack,
-    NackCode, RobotInput, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit,
+    BeliefMode, Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk,
+    ControlCost, Failsafe, FailsafeMode, Hello, HelloAck, Kind, Measurement, Message, MotionModel,
+    Nack, NackCode, RobotInput, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit,
     Standoff, Status, TargetPrior, Telemetry, TickInput, TickInputError, TickOutput,
 };
 pub use transport::{RecvError, SendError, Transport};

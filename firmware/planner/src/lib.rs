@@ -24,6 +24,8 @@
 //! - [`ekf`]: one extended Kalman filter per target;
 //! - [`estimate`]: the filter bank of a tick (predict to the input's time, apply the
 //!   measurements that pass the entry checks), shared by the planner and the host's mirror;
+//! - [`belief`]: each zone's centre conditioned on the reported attacks (`belief =
+//!   "posterior"`, feature `belief`), which [`risk`] plans with beside the prior;
 //! - [`erfinv`] and [`risk`]: the chance constraints (eqs. 8–13);
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
@@ -49,6 +51,7 @@
 // `!(x > 0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod belief;
 pub mod capacity;
 pub mod ekf;
 pub mod erfinv;

@@ -8,8 +8,10 @@
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
 //! - [`plot`]: the figures (PNG and SVG) and the animated GIF;
 //! - [`run_folder`]: a run folder read back for its figures (`vigil plot`);
+//! - [`belief_plot`]: `belief.png`, each zone's belief ellipse over the run;
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
+pub mod belief_plot;
 pub mod foxglove;
 pub mod live;
 pub mod metrics;

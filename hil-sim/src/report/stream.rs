@@ -2,14 +2,15 @@
 //! [`crate::session::run_observed`]): memory stays flat whatever the number of ticks, and a run
 //! that dies leaves a valid prefix of every file.
 //!
-//! - `ticks.csv`, `targets.csv`, `events.csv`: a tick's rows are formatted into the writer's
+//! - `ticks.csv`, `targets.csv`, `events.csv`, `zones.csv` (each zone's belief, the host
+//!   mirror's, beside its true centre): a tick's rows are formatted into the writer's
 //!   buffer (1 MiB) and the buffer goes to the file, whole rows only, every
 //!   [`FLUSH_TICKS`] ticks or [`FLUSH_AFTER`] of wall time, whichever comes first, and at the
 //!   end. A crash loses at most those last ticks and never leaves half a row.
 //! - `run.mcap` ([`crate::report::foxglove`]): compressed chunks, closed at least every second.
 //! - `summary.json`: from [`SummaryAcc`], the running figures, at the end (also after Ctrl-C or
 //!   a failed tick: the figures of the ticks that ran).
-//! - `trajectories.png`, `trace.png` (and `.svg`): from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
+//! - `trajectories.png`, `trace.png` (and `.svg`), `belief.png` ([`crate::report::belief_plot`]): from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
 //!   (every tick of a run up to that long; beyond, every k-th, k doubling), at the end.
 
 use std::collections::BTreeMap;
@@ -20,12 +21,13 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::link::LinkKind;
+use crate::report::belief_plot;
 use crate::report::foxglove::McapOut;
 use crate::report::live::LiveServer;
 use crate::report::output::{instructions, Summary, SummaryAcc};
 use crate::report::plot::{self, PlotRun, PlotTick};
 use crate::scenario::Scenario;
-use crate::session::{Event, Exchange, Observer, RunLog, RunStart, TickRecord};
+use crate::session::{Event, Exchange, Observer, RunLog, RunStart, TickRecord, ZoneRecord};
 
 /// The CSV buffers go to their files at least every this many ticks.
 pub const FLUSH_TICKS: u32 = 64;
@@ -96,7 +98,7 @@ impl Snapshots {
 /// What [`RunWriter`] writes besides the CSVs and summary.
 #[derive(Debug, Clone)]
 pub struct WriterOptions {
-    /// Draw `trajectories.png` and `trace.png` (`--no-plots`: not).
+    /// Draw `trajectories.png`, `trace.png` and `belief.png` (`--no-plots`: not).
     pub plots: bool,
     /// Write `run.mcap`.
     pub mcap: bool,
@@ -122,9 +124,13 @@ struct Open {
     ticks: csv::Writer<File>,
     targets: csv::Writer<File>,
     events: csv::Writer<File>,
+    zones: csv::Writer<File>,
     mcap: Option<McapOut<BufWriter<File>>>,
     summary: SummaryAcc,
     snapshots: Snapshots,
+    /// Each tick whose zone beliefs differ from the tick before (the first tick's too), for
+    /// `belief.png`: one per attack that moved a belief, so a handful per run.
+    beliefs: Vec<(f64, Vec<ZoneRecord>)>,
     link: LinkKind,
     n_sensing: usize,
     n_comm: usize,
@@ -174,7 +180,7 @@ impl<'a> RunWriter<'a> {
         let Some(mut o) = self.open else {
             return Err(io::Error::other("the run never started"));
         };
-        for w in [&mut o.ticks, &mut o.targets, &mut o.events] {
+        for w in [&mut o.ticks, &mut o.targets, &mut o.events, &mut o.zones] {
             w.flush()?;
         }
         if let Some(m) = o.mcap.take() {
@@ -191,6 +197,13 @@ impl<'a> RunWriter<'a> {
             let plot_err = |e: Box<dyn std::error::Error>| io::Error::other(e.to_string());
             plot::trajectories_of(&self.dir.join("trajectories.png"), &run).map_err(plot_err)?;
             plot::traces_of(&self.dir.join("trace.png"), &run).map_err(plot_err)?;
+            belief_plot::belief_of(
+                &self.dir.join("belief.png"),
+                &end.scenario,
+                end.seed,
+                &o.beliefs,
+            )
+            .map_err(plot_err)?;
         }
         Ok(summary)
     }
@@ -232,6 +245,24 @@ impl<'a> RunWriter<'a> {
                 } else {
                     String::new()
                 },
+            ])?;
+        }
+        if o.beliefs.last().is_none_or(|(_, last)| last != &t.zones) {
+            o.beliefs.push((t.time, t.zones.clone()));
+        }
+        for z in &t.zones {
+            let c = z.covariance;
+            o.zones.write_record([
+                t.tick.to_string(),
+                (if z.comm { "comm" } else { "sensing" }).to_string(),
+                z.index.to_string(),
+                format!("{:.4}", z.mean.x),
+                format!("{:.4}", z.mean.y),
+                format!("{:.4e}", c[0][0]),
+                format!("{:.4e}", c[0][1]),
+                format!("{:.4e}", c[1][1]),
+                format!("{:.4}", z.truth.x),
+                format!("{:.4}", z.truth.y),
             ])?;
         }
         for e in events {
@@ -287,7 +318,14 @@ impl Observer for RunWriter<'_> {
         events
             .write_record(["tick", "robot", "event", "detail"])
             .map_err(csv_err)?;
-        for w in [&mut ticks, &mut targets, &mut events] {
+        let mut zones = writer(&dir.join("zones.csv"))?;
+        zones
+            .write_record([
+                "tick", "kind", "zone", "x_mean", "y_mean", "cov_xx", "cov_xy", "cov_yy", "x_true",
+                "y_true",
+            ])
+            .map_err(csv_err)?;
+        for w in [&mut ticks, &mut targets, &mut events, &mut zones] {
             w.flush().map_err(|e| e.to_string())?;
         }
         let mcap = if self.options.mcap {
@@ -307,9 +345,11 @@ impl Observer for RunWriter<'_> {
             ticks,
             targets,
             events,
+            zones,
             mcap,
             summary: SummaryAcc::new(self.s, start),
             snapshots: Snapshots::new(),
+            beliefs: Vec::new(),
             link: start.link,
             n_sensing,
             n_comm,
@@ -333,7 +373,7 @@ impl RunWriter<'_> {
         Self::write_rows(o, t, events).map_err(csv_err)?;
         o.since_flush += 1;
         if o.since_flush >= FLUSH_TICKS || o.last_flush.elapsed() >= FLUSH_AFTER {
-            for w in [&mut o.ticks, &mut o.targets, &mut o.events] {
+            for w in [&mut o.ticks, &mut o.targets, &mut o.events, &mut o.zones] {
                 w.flush().map_err(|e| e.to_string())?;
             }
             o.since_flush = 0;

@@ -30,7 +30,7 @@ mod world;
 
 pub use figures::{snapshot_grid, traces, traces_of, trajectories, trajectories_of};
 pub use frames::{PlotRobot, PlotRun, PlotTarget, PlotTick};
-pub(crate) use geometry::keep_out_points;
+pub(crate) use geometry::{ellipse, keep_out_points};
 
 static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
