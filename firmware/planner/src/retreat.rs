@@ -3,8 +3,8 @@
 //! wire Config). The simulated robots run this code, and so can a robot's board.
 //!
 //! # The retreat law
-//! A robot at x without a command for k ≥ [`Failsafe::after_ticks`] ticks in a row under
-//! [`FailsafeMode::Retreat`] moves away from the zones whose reach it is in. Zone j, with mean
+//! A robot at x without a command for k ≥ [`crate::model::Failsafe::after_ticks`] ticks in a row under
+//! [`crate::model::FailsafeMode::Retreat`] moves away from the zones whose reach it is in. Zone j, with mean
 //! μ_j, covariance Σ_j and σ_j = √λ_max(Σ_j), reaches
 //!
 //! ```text
@@ -36,7 +36,7 @@
 
 use nalgebra::Vector2;
 
-use crate::model::{Config, Failsafe, FailsafeMode, RobotLimits, SpeedLimit};
+use crate::model::{Config, RobotLimits, SpeedLimit};
 use crate::Real;
 
 /// κ: a zone's reach is widened by κσ of its mean's uncertainty (3σ holds 98.9 % of a 2-D
@@ -123,15 +123,14 @@ pub fn within_limits<F: Real>(
 
 /// The velocity a robot applies on a tick without a valid command, its `ticks`-th in a row
 /// (≥ 1), at `x` moving at `v`: the retreat ([`retreat_velocity`] within its limits) when its
-/// failsafe says so ([`Failsafe::retreats`]), else it stops (0).
+/// failsafe says so ([`crate::model::Failsafe::retreats`]), else it stops (0).
 pub fn failsafe_velocity<F: Real>(
     config: &Config<F>,
     x: &Vector2<F>,
     v: &Vector2<F>,
     ticks: u32,
 ) -> Vector2<F> {
-    let f: Failsafe = config.limits.failsafe;
-    if f.mode == FailsafeMode::Hold || !f.retreats(ticks) {
+    if !config.limits.failsafe.retreats(ticks) {
         return Vector2::zeros();
     }
     within_limits(retreat_velocity(config, x), *v, &config.limits, config.dt)
@@ -141,7 +140,7 @@ pub fn failsafe_velocity<F: Real>(
 #[allow(clippy::float_cmp, reason = "zeros and clamps are exact")]
 mod tests {
     use super::*;
-    use crate::model::{CommZone, SensingZone, Workspace};
+    use crate::model::{CommZone, FailsafeMode, SensingZone, Workspace};
     use nalgebra::Matrix2;
 
     fn config() -> Config<f64> {
