@@ -29,14 +29,15 @@
 //! | `limits.accel` | 2 m/s² | `"none"` |
 //! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
+//! | `jammed` | `"rescue"` | `"ignore"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, MotionModel, RobotLimits, SensingZone,
-    SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
+    defaults, CommZone, Config, ConfigError, ControlCost, Jammed, MotionModel, RobotLimits,
+    SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -95,6 +96,21 @@ pub struct MissionFile {
     /// Communication danger zones (jammers).
     #[serde(default)]
     pub comm_zones: Vec<CommZoneFile>,
+    /// How the planner treats a robot reported jammed: `"ignore"` (the paper's) or
+    /// `"rescue"` (plan it standing still, pull its neighbours in: `planner::problem`, "A
+    /// jammed robot"); default by the formulation (module docs).
+    #[serde(default)]
+    pub jammed: Option<JammedKind>,
+}
+
+/// `jammed`: how the planner treats a robot reported jammed.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum JammedKind {
+    /// As every other robot (the paper's).
+    Ignore,
+    /// Standing still, with its neighbours pulled in.
+    Rescue,
 }
 
 /// Which defaults a mission's robot limits take (module docs).
@@ -455,6 +471,13 @@ impl MissionFile {
         }
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
+        c.jammed = match self.jammed.unwrap_or(match self.formulation {
+            Formulation::Flyable => JammedKind::Rescue,
+            Formulation::Paper => JammedKind::Ignore,
+        }) {
+            JammedKind::Ignore => Jammed::Ignore,
+            JammedKind::Rescue => Jammed::Rescue,
+        };
         c.solver = SolverSettings {
             tolerance: self.tolerance,
             max_iterations: self

@@ -424,14 +424,16 @@ pub fn table(s: &Summary, out: &Path) -> String {
     let _ = writeln!(
         t,
         "run-level risk: robot-ticks attacked {:.2} %, jammed {:.2} % · ticks with a robot jammed \
-         {:.2} % · P(jammed again next tick) {} · longest jammed spell {} ticks ({} over {})",
+         {:.2} % · P(jammed again next tick) {} · longest jammed spell {} ticks ({} over {}) · \
+         stuck events {}",
         100.0 * rr.attacked_share,
         100.0 * rr.jammed_share,
         100.0 * rr.ticks_any_jammed_share,
         rr.jammed_again.map_or("-".into(), |p| format!("{p:.3}")),
         rr.longest_jammed_spell,
         rr.long_jammed_spells,
-        hil_sim::report::run_risk::LONG_SPELL
+        hil_sim::report::run_risk::LONG_SPELL,
+        rr.stuck_events
     );
     let status: Vec<String> = s
         .solver

@@ -82,15 +82,15 @@ pub use frame::{
 };
 pub use message::{
     Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost, Hello,
-    HelloAck, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput, RobotLimits,
-    SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, Status, TargetPrior, Telemetry,
-    TickInput, TickInputError, TickOutput,
+    HelloAck, JammedPolicy, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput,
+    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, Status,
+    TargetPrior, Telemetry, TickInput, TickInputError, TickOutput,
 };
 pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;
 
 /// The protocol version in every frame header (4 bits, 1..=15) and in Hello / HelloAck.
-pub const PROTOCOL_VERSION: u8 = 4;
+pub const PROTOCOL_VERSION: u8 = 5;
 
 /// Most robots in a Config or a TickInput (≤ 255: counts and indices are u8 on the wire).
 pub const MAX_ROBOTS: usize = 16;

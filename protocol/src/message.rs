@@ -337,6 +337,19 @@ pub struct Config {
     pub min_separation_m: f32,
     /// Solver limits.
     pub solver: SolverSettings,
+    /// How the planner treats a robot whose link was jammed (`link_ok = false` in its
+    /// [`RobotInput`]).
+    pub jammed: JammedPolicy,
+}
+
+/// How the planner treats a robot reported jammed (`link_ok = false`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum JammedPolicy {
+    /// Plan it as every other robot (the paper's).
+    Ignore,
+    /// Plan it as standing still, out of the objective's measurements, and pull its
+    /// neighbours in to shrink its c* (eq. 6).
+    Rescue,
 }
 
 /// A robot's limits, the same for every robot of the team.

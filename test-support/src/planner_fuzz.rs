@@ -97,6 +97,7 @@ pub fn preset(i: u8) -> protocol::Config {
             max_iterations: 50,
             tolerance: Some(1e-6),
         },
+        jammed: protocol::JammedPolicy::Ignore,
     };
     let _ = c.targets.push(target(2.0, 0.0));
     let sensing = SensingZone {

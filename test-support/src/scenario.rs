@@ -115,6 +115,7 @@ pub fn record(size: Size, seed: u64, ticks: usize) -> (Config<f64>, Vec<TickInpu
                     position: *r,
                     velocity: Vector2::zeros(),
                     sensor_ok: true,
+                    link_ok: true,
                 })
                 .unwrap();
             for (j, tr) in truth.iter().enumerate() {
@@ -157,6 +158,7 @@ pub fn cast_inputs<G: Real>(inputs: &[TickInput<f64>]) -> Vec<TickInput<G>> {
                     position: r.position.map(G::lit),
                     velocity: r.velocity.map(G::lit),
                     sensor_ok: r.sensor_ok,
+                    link_ok: r.link_ok,
                 })
                 .collect(),
             measurements: i

@@ -167,6 +167,17 @@ pub enum MotionModel {
     RandomWalk,
 }
 
+/// How the planner treats a robot reported jammed (`link_ok = false` in its
+/// [`crate::tick::RobotInput`]); [`crate::problem`], "A jammed robot".
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Jammed {
+    /// Plan it as every other robot (the paper's).
+    Ignore,
+    /// Plan it as standing still, without its measurement, and pull its neighbours in so
+    /// that its c* shrinks.
+    Rescue,
+}
+
 /// An axis-aligned workspace box the robots' next positions must stay in (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Workspace<F> {
@@ -276,6 +287,8 @@ pub struct Config<F> {
     pub min_separation: F,
     /// The solver's tolerance and iteration cap.
     pub solver: SolverSettings<F>,
+    /// How a robot reported jammed is planned.
+    pub jammed: Jammed,
 }
 
 impl<F: Real> Config<F> {
@@ -301,6 +314,7 @@ impl<F: Real> Config<F> {
             comm_range: F::lit(defaults::COMM_RANGE),
             min_separation: F::lit(defaults::MIN_SEPARATION),
             solver: SolverSettings::default(),
+            jammed: Jammed::Ignore,
         }
     }
 
@@ -376,6 +390,7 @@ impl<F: Real> Config<F> {
                 tolerance: self.solver.tolerance.map(c),
                 max_iterations: self.solver.max_iterations,
             },
+            jammed: self.jammed,
         }
     }
 

@@ -144,6 +144,47 @@
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
 //! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
 //! the other constraints whatever dt is, and their feasible sets are convex.
+//!
+//! # A jammed robot (`jammed = "rescue"`, issue #13 item 2)
+//! The world jams robot i when `a_i/c*_i < δ₂` (eqs. 3, 6; a_i its distance to the true
+//! jammer, c*_i to its farthest neighbour) and reports it the tick after (`link_ok = false`).
+//! A jammed robot loses its command and stops, so on the next tick it will most likely be where
+//! it is and lose that command too. Under `Jammed::Rescue` ([`Problem::fix_jammed`]):
+//!
+//! - **It is planned as standing still**: its box is the point u_i = 0 (the solver fixes
+//!   variables whose box is a point), so y_i = x_i; its own constraints (eq. 11, the standoff,
+//!   the speed and acceleration discs, its eq. 13 with each neighbour) are then numbers the
+//!   plan cannot change and are left out (one violated there would make every robot's plan a
+//!   least-violation one); its measurement is lost while it is jammed, so it leaves the
+//!   objective's sum over sensing robots (eq. 14a). The separations with it and its
+//!   neighbours' eq. 13 with it (their c* still includes it: the world's does) stay.
+//! - **Its neighbours are pulled in**: it is freed when c*_i, a function of its neighbours'
+//!   next positions, shrinks below a_i/δ₂. That it is jammed now says a_i < δ₂·c*_i with c*_i at
+//!   the current positions, so what frees it is a c* below the current one; eq. 13 at x_i says
+//!   neighbours within m_k(x_i)/δ₂ keep P(jammed) ≤ 1 − ε₂ under the prior (Lemma 1, eq. 8).
+//!   The rescue radius is the smaller of the two:
+//!
+//!   ```text
+//!   ρ_i = max(0, min(½·c*_i, min_k m_k(x_i)/δ₂,k))         (c*_i at the current positions)
+//!   ```
+//!
+//!   and the objective (eq. 14a) gains, per neighbour j of i (`‖x_i − x_j‖ ≤ comm_range`),
+//!
+//!   ```text
+//!   f_r = ½·w_r·Σ_j (d_ij − ρ_i)₊²,   d_ij = ‖y_j − x_i‖,   w_r = W_RESCUE·(w1 + w2)
+//!   ∇_{y_j} f_r  = w_r·(d − ρ)₊·ŵ,    ŵ = (y_j − x_i)/d
+//!   ∇²_{y_j} f_r = w_r·[(d − ρ)₊/d·I + 1{d > ρ}·(ρ/d)·ŵŵᵀ]      (positive semidefinite)
+//!   ```
+//!
+//!   and in u, `∂/∂u_j = dt·∂/∂y_j`, `∂²/∂u_j² = dt²·∂²/∂y_j²`. The pull is a term rather
+//!   than a constraint on the jammed robot's eq. 13 because that constraint is infeasible
+//!   whenever m_k(x_i) < δ₂·d_min (a robot jammed deep inside the keep-out), which would hand
+//!   the whole team phase 1's least-violation command every tick of the jam. Each jammed tick
+//!   asks for the farthest neighbour at half the current c*, so c* shrinks geometrically (at
+//!   the neighbours' speed and acceleration) down to d_min, until the robot is freed; the
+//!   neighbours' own eq. 11 and 13 constraints keep holding while they come.
+//!
+//! Under `Jammed::Ignore` (the paper's) none of this happens: the mask is 0.
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
@@ -314,7 +355,18 @@ pub struct Problem<F: Real> {
     /// 1 − γ of the barrier form of the sensing-zone and eq. 13 constraints under an
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
+    /// Bit i: robot i is reported jammed and planned standing still (module docs, "A jammed
+    /// robot"); 0 unless set ([`Self::fix_jammed`]).
+    pub jammed: u32,
+    /// ρ_i, the rescue radius of each jammed robot (m).
+    pub rescue_radius: [F; MAX_ROBOTS],
 }
+
+/// W_RESCUE, the rescue pull's weight relative to w1 + w2 (module docs, "A jammed robot"):
+/// 1 m beyond the rescue radius pulls with a gradient of w1 + w2 per metre, an order of
+/// magnitude above the trace's own gradient on fig3 (docs/EXPERIMENTS.md, "Freeing a jammed
+/// robot").
+const W_RESCUE: f64 = 1.0;
 
 /// κ, the share of the full escape `a_max·dt` (away from the target) at which the braking-aware
 /// standoff's recovery floor is evaluated (module docs, "The braking-aware standoff"): the floor
@@ -400,6 +452,8 @@ impl<F: Real> Problem<F> {
             accel_step: F::zero(),
             standoff: zones.standoff,
             barrier_keep: F::zero(),
+            jammed: 0,
+            rescue_radius: [F::zero(); MAX_ROBOTS],
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
@@ -441,6 +495,78 @@ impl<F: Real> Problem<F> {
             }
         }
         p
+    }
+
+    /// Plans the robots of `mask` (bit i: robot i reported jammed) as standing still, out of
+    /// the objective's measurements, with their neighbours pulled toward them (module docs,
+    /// "A jammed robot").
+    pub fn fix_jammed(&mut self, mask: u32) {
+        let half = F::lit(0.5);
+        let mask = mask & ((1u32 << self.n_robots) - 1);
+        self.jammed = mask;
+        self.sensing_mask &= !mask;
+        for i in 0..self.n_robots {
+            if mask & (1 << i) == 0 {
+                continue;
+            }
+            for k in 2 * i..2 * i + 2 {
+                self.lower[k] = F::zero();
+                self.upper[k] = F::zero();
+            }
+            let x = self.positions[i];
+            let mut c_star = F::zero();
+            for j in 0..self.n_robots {
+                if self.neighbours[i] & (1 << j) != 0 {
+                    c_star = c_star.fmax(guarded_distance(&(x - self.positions[j])));
+                }
+            }
+            let mut r = half * c_star;
+            for z in self.comm.iter() {
+                r = r.fmin(z.term(&x) / z.delta);
+            }
+            self.rescue_radius[i] = r.fmax(F::zero());
+        }
+    }
+
+    /// The rescue pull f_r (module docs, "A jammed robot") at `u`; with `d`, its gradient and
+    /// Hessian in u are added to `d`'s. 0 without a jammed robot.
+    fn rescue_pull(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> F {
+        let mut f = F::zero();
+        if self.jammed == 0 {
+            return f;
+        }
+        let (half, dt) = (F::lit(0.5), self.dt);
+        let w_r = F::lit(W_RESCUE) * (self.w_trace + self.w_control);
+        for i in 0..self.n_robots {
+            if self.jammed & (1 << i) == 0 {
+                continue;
+            }
+            let rho = self.rescue_radius[i];
+            for j in 0..self.n_robots {
+                if self.neighbours[i] & (1 << j) == 0 {
+                    continue;
+                }
+                let w = self.next_position(u, j) - self.positions[i];
+                let dist = guarded_distance(&w);
+                let e = dist - rho;
+                if !(e > F::zero()) {
+                    continue;
+                }
+                f += half * w_r * e * e;
+                if let Some((grad, hess)) = d.as_mut() {
+                    let g = w * (w_r * e / dist * dt);
+                    let a = w_r * e / dist * dt * dt;
+                    let b = w_r * rho / (dist * dist * dist) * dt * dt;
+                    let (c0, c1) = (2 * j, 2 * j + 1);
+                    grad[c0] += g.x;
+                    grad[c1] += g.y;
+                    hess.add(c0, c0, a + b * w.x * w.x);
+                    hess.add(c1, c0, b * w.x * w.y);
+                    hess.add(c1, c1, a + b * w.y * w.y);
+                }
+            }
+        }
+        f
     }
 
     /// Sets u⁻_i, the velocity each robot reported (the first `n_robots` entries of `v`).
@@ -676,7 +802,7 @@ impl<F: Real> Problem<F> {
         for i in 0..self.n_robots {
             effort += self.control_cost(u[2 * i], u[2 * i + 1]);
         }
-        self.w_trace * trace + self.w_control * effort
+        self.w_trace * trace + self.w_control * effort + self.rescue_pull(u, None)
     }
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
@@ -769,7 +895,7 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
-        self.w_trace * trace + w2 * effort
+        self.w_trace * trace + w2 * effort + self.rescue_pull(u, Some((grad, hess)))
     }
 
     /// η of the smoothed norm, or `None` for the squared norm: inside ‖u‖ < η the control
@@ -820,6 +946,11 @@ impl<F: Real> Problem<F> {
                 0
             };
         for i in 0..n {
+            // A robot planned standing still has constraints of its own that are numbers
+            // (module docs, "A jammed robot").
+            if self.jammed & (1 << i) != 0 {
+                continue;
+            }
             let y = ys[i];
             let x = self.positions[i];
             // The sensing zones then the standoffs, through one call of the visitor's

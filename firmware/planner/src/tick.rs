@@ -10,6 +10,8 @@
 //!    accepted measurements;
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
+//!    under `jammed = "rescue"` a robot reported jammed is planned standing still and its
+//!    neighbours are pulled in ([`Problem::fix_jammed`]);
 //! 5. solve, warm-started from the previous tick's commands; a Solved answer that misses a
 //!    standoff's own bound (in recovery, [`Problem::keeps_standoff`]) is reported `Infeasible`;
 //! 6. report commands, status and traces; every zone's margin and probability bound at the
@@ -28,7 +30,7 @@ use crate::capacity::{
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
-use crate::model::{Config, ConfigError, MotionModel};
+use crate::model::{Config, ConfigError, Jammed, MotionModel};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
@@ -47,6 +49,10 @@ pub struct RobotInput<F> {
     /// The robot's sensor works (it is not damaged). A damaged robot's measurements are
     /// rejected, but it still plans as if it will measure next tick (see [`Planner::tick`]).
     pub sensor_ok: bool,
+    /// The robot's link worked last tick: false when it was jammed then. Under
+    /// [`Jammed::Rescue`] a robot reported jammed is planned as standing still
+    /// ([`Problem::fix_jammed`]).
+    pub link_ok: bool,
 }
 
 /// What arrives each tick.
@@ -342,6 +348,7 @@ impl<F: Kernel> Planner<F> {
         let mut positions = [Vector2::zeros(); MAX_ROBOTS];
         let mut velocities = [Vector2::zeros(); MAX_ROBOTS];
         let mut sensing_mask = 0u32;
+        let mut jammed_mask = 0u32;
         for (i, r) in robots.enumerate() {
             let pos = if r.position.iter().all(|v| v.finite()) {
                 Some(r.position)
@@ -359,6 +366,9 @@ impl<F: Kernel> Planner<F> {
             positions[i] = pos.ok_or(TickError::NoPosition { robot: index_u8(i) })?;
             if r.sensor_ok {
                 sensing_mask |= 1 << i;
+            }
+            if !r.link_ok {
+                jammed_mask |= 1 << i;
             }
         }
         // The tick is accepted from here on.
@@ -415,6 +425,9 @@ impl<F: Kernel> Planner<F> {
             &terms,
         );
         problem.set_velocities(&velocities[..n]);
+        if self.config.jammed == Jammed::Rescue {
+            problem.fix_jammed(jammed_mask);
+        }
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,

@@ -23,7 +23,7 @@ use protocol::units::{m_from_cm, m_from_range_cm, mps_from_mm_s};
 
 use crate::capacity::MAX_ROBOTS;
 use crate::model::{
-    check_count, CommZone, Config, ConfigError, ControlCost, Field, MotionModel, Reason,
+    check_count, CommZone, Config, ConfigError, ControlCost, Field, Jammed, MotionModel, Reason,
     RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
     Workspace,
 };
@@ -114,6 +114,10 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
     cfg.solver = SolverSettings {
         tolerance: c.solver.tolerance.map(d),
         max_iterations: c.solver.max_iterations,
+    };
+    cfg.jammed = match c.jammed {
+        protocol::JammedPolicy::Ignore => Jammed::Ignore,
+        protocol::JammedPolicy::Rescue => Jammed::Rescue,
     };
     cfg.validate()?;
     Ok(cfg)
@@ -212,6 +216,10 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
             max_iterations: c.solver.max_iterations,
             tolerance: c.solver.tolerance.map(f),
         },
+        jammed: match c.jammed {
+            Jammed::Ignore => protocol::JammedPolicy::Ignore,
+            Jammed::Rescue => protocol::JammedPolicy::Rescue,
+        },
     })
 }
 
@@ -253,6 +261,7 @@ pub fn parse_robot<F: Real>(r: &protocol::RobotInput) -> RobotInput<F> {
             c(mps_from_mm_s(r.vel_mm_s[1])),
         ),
         sensor_ok: r.sensor_ok,
+        link_ok: r.link_ok,
     }
 }
 
@@ -321,6 +330,7 @@ mod tests {
         squared.solver.tolerance = None;
         let mut flyable = mission();
         flyable.limits = RobotLimits::flyable();
+        flyable.jammed = Jammed::Rescue;
         for c in [mission(), squared, flyable] {
             let wire = emit_config(&c).unwrap();
             assert_eq!(parse_config::<f32>(&wire), Ok(c));

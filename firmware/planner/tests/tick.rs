@@ -14,6 +14,7 @@ fn input(seq: u32, time: f64, positions: &[Vector2<f64>]) -> TickInput<f64> {
                 position: *p,
                 velocity: Vector2::zeros(),
                 sensor_ok: true,
+                link_ok: true,
             })
             .collect(),
         measurements: Default::default(),

@@ -345,6 +345,7 @@ mod tests {
             attacked: false,
             jammed: false,
             c_star: 0.0,
+            stuck: false,
         }
     }
 

@@ -11,7 +11,8 @@
 //! - P(jammed at k + 1 | jammed at k), over every robot and pair of consecutive ticks: about
 //!   the per-tick share for independent events, near 1 when jam spells persist;
 //! - the longest jammed spell (consecutive ticks of one robot), and how many spells were longer
-//!   than [`LONG_SPELL`] ticks.
+//!   than [`LONG_SPELL`] ticks;
+//! - the `stuck` events (issue #13, item 4; [`crate::session::stuck`]).
 //!
 //! [`RunRiskCounter`] takes one tick at a time, in memory that does not grow with the run.
 
@@ -44,6 +45,9 @@ pub struct RunRisk {
     pub longest_jammed_spell: u32,
     /// Jammed spells longer than [`LONG_SPELL`] ticks.
     pub long_jammed_spells: u32,
+    /// `stuck` events ([`crate::session::stuck`]).
+    #[serde(default)]
+    pub stuck_events: u32,
 }
 
 /// Counts [`RunRisk`] tick by tick.
@@ -61,6 +65,7 @@ pub struct RunRiskCounter {
     spell: Vec<u32>,
     longest: u32,
     long_spells: u32,
+    stuck: u32,
 }
 
 impl RunRiskCounter {
@@ -75,6 +80,7 @@ impl RunRiskCounter {
             self.robot_ticks += 1;
             self.attacked += u64::from(r.attacked);
             self.jammed += u64::from(r.jammed);
+            self.stuck += u32::from(r.stuck);
             any |= r.jammed;
             if *spell > 0 {
                 self.jammed_with_next += 1;
@@ -113,6 +119,7 @@ impl RunRiskCounter {
                     .filter(|&&s| s > LONG_SPELL)
                     .map(|_| 1)
                     .sum::<u32>(),
+            stuck_events: self.stuck,
         }
     }
 
@@ -133,7 +140,7 @@ mod tests {
     use crate::session::{Answer, RobotRecord};
     use nalgebra::Vector2;
 
-    /// Ticks from per-robot jam patterns ('J' jammed, 'A' attacked, '.' neither).
+    /// Ticks from per-robot jam patterns ('J' jammed, 'A' attacked, 'S' found stuck, '.' none).
     fn ticks(patterns: &[&str]) -> Vec<TickRecord> {
         let len = patterns[0].len();
         (0..len)
@@ -151,6 +158,7 @@ mod tests {
                             attacked: c == b'A',
                             jammed: c == b'J',
                             c_star: 0.0,
+                            stuck: c == b'S',
                         }
                     })
                     .collect(),
@@ -178,6 +186,13 @@ mod tests {
         assert_eq!(r.longest_jammed_spell, 3);
         assert_eq!(r.long_jammed_spells, 0);
         assert_eq!(RunRiskCounter::of(&ticks(&["...."])).jammed_again, None);
+    }
+
+    #[test]
+    fn stuck_events_are_counted_over_the_robots() {
+        let r = RunRiskCounter::of(&ticks(&["..S...S", ".S....."]));
+        assert_eq!(r.stuck_events, 3);
+        assert_eq!(r.jammed_share, 0.0);
     }
 
     #[test]

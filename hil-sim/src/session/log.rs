@@ -29,6 +29,9 @@ pub enum EventKind {
     /// The planner refused [`crate::session::RESYNC_AFTER`] ticks in a row: Hello and the
     /// Config were sent again, which restarts its sequence and time checks.
     SessionResync,
+    /// No progress toward its nearest target for a while, as that target moved away
+    /// ([`crate::session::stuck`]).
+    Stuck,
 }
 
 impl EventKind {
@@ -43,6 +46,7 @@ impl EventKind {
             EventKind::FailsafeResumed => "failsafe_resumed",
             EventKind::PlannerRestartFailsafe => "planner_restart_failsafe",
             EventKind::SessionResync => "session_resync",
+            EventKind::Stuck => "stuck",
         }
     }
 }
@@ -75,6 +79,8 @@ pub struct RobotRecord {
     pub jammed: bool,
     /// c*, the farthest neighbour within comm range (m), 0 without.
     pub c_star: f64,
+    /// Found stuck on this tick (the `stuck` event, [`crate::session::stuck`]).
+    pub stuck: bool,
 }
 
 /// One target at one tick.

@@ -51,6 +51,7 @@ mod log;
 mod mirror;
 pub mod pace;
 pub mod setup;
+pub mod stuck;
 mod tick;
 
 use std::fmt;

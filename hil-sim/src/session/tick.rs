@@ -19,6 +19,7 @@ use super::log::{
 use super::mirror::Mirror;
 use super::pace::{Pacer, Slot};
 use super::setup::{handshake, send_config, Seq};
+use super::stuck::StuckDetector;
 use super::{RunError, RunOptions, RESYNC_AFTER};
 use crate::link::{Link, LinkError};
 use crate::risk::exact::{DiscProbability, KnownZones};
@@ -72,6 +73,8 @@ pub(super) struct Session<'a> {
     mirror: Mirror,
     failsafe: Failsafe,
     sensor_was_ok: Vec<bool>,
+    /// The `stuck` event's detector, on the world's truth.
+    stuck: StuckDetector,
     planner_restarts: u32,
     /// Ticks in a row the planner refused (Nack).
     refused_in_a_row: u32,
@@ -144,6 +147,7 @@ impl<'a> Session<'a> {
             dt_ms: (s.mission.dt * 1000.0).round() as u32,
             failsafe: Failsafe::new(opts.max_consecutive_timeouts),
             sensor_was_ok: vec![true; s.robots.len()],
+            stuck: StuckDetector::default(),
             planner_restarts: 0,
             refused_in_a_row: 0,
             session_resyncs: 0,
@@ -425,17 +429,32 @@ impl<'a> Session<'a> {
             .map(|(r, u)| r.position + Vector2::from(u.unwrap_or([0.0; 2])) * self.s.mission.dt)
             .collect();
         let risk = self.zones.risk(&self.quadrature, &sent.positions, &next);
+        let positions: Vec<Vector2<f64>> = obs.robots.iter().map(|r| r.position).collect();
+        let stuck = self.stuck.push(&positions, &targets);
+        for s in &stuck {
+            self.events.push(Event {
+                tick: obs.tick,
+                robot: s.robot,
+                kind: EventKind::Stuck,
+                detail: format!(
+                    "{} ticks without progress, its nearest target {:.2} m farther",
+                    s.ticks, s.farther_m
+                ),
+            });
+        }
         let robots = obs
             .robots
             .iter()
             .zip(applied)
-            .map(|(r, applied)| RobotRecord {
+            .enumerate()
+            .map(|(i, (r, applied))| RobotRecord {
                 position: r.position,
                 applied,
                 sensor_ok: r.sensor_ok,
                 attacked: r.inside_sensing,
                 jammed: r.jammed,
                 c_star: r.c_star,
+                stuck: stuck.iter().any(|s| s.robot == i),
             })
             .collect();
         let (answer, iterations, cost, traces) = telemetry(&exchanged.reply);

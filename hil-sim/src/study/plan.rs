@@ -327,6 +327,7 @@ pub fn write_runs_csv<'a>(
         "jammed_robot_share",
         "jammed_again",
         "longest_jammed_spell",
+        "stuck_events",
         "error",
     ]);
     w.write_record(&head)?;
@@ -363,6 +364,7 @@ pub fn write_runs_csv<'a>(
             num(&|m| format!("{:.6}", m.run_risk.jammed_share)),
             num(&|m| opt(m.run_risk.jammed_again)),
             num(&|m| m.run_risk.longest_jammed_spell.to_string()),
+            num(&|m| m.run_risk.stuck_events.to_string()),
             r.error.clone().unwrap_or_default(),
         ]);
         w.write_record(&record)?;

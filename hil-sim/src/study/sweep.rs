@@ -156,6 +156,10 @@ pub struct VariantSummary {
     /// Run-level risk: runs with a jammed spell longer than
     /// [`crate::report::run_risk::LONG_SPELL`] ticks.
     pub runs_with_long_jammed_spell: usize,
+    /// Run-level risk: `stuck` events summed over the runs.
+    pub stuck_events: u64,
+    /// Run-level risk: runs with at least one `stuck` event.
+    pub runs_with_stuck: usize,
     /// Solver answers summed over every run and tick.
     pub status: BTreeMap<String, u64>,
     /// Paired with risk-aware, seed by seed: this variant's mean trace minus risk-aware's
@@ -393,6 +397,8 @@ pub fn summarize(
                     .iter()
                     .filter(|m| m.run_risk.long_jammed_spells > 0)
                     .count(),
+                stuck_events: ms.iter().map(|m| u64::from(m.run_risk.stuck_events)).sum(),
+                runs_with_stuck: ms.iter().filter(|m| m.run_risk.stuck_events > 0).count(),
                 status,
                 mean_trace_minus_risk_aware: paired(&|m| m.mean_trace),
                 rmse_m_minus_risk_aware: paired(&|m| m.rmse_m),
@@ -472,20 +478,22 @@ impl SweepResult {
             );
         }
         t += &format!(
-            "\nRun-level risk (the world's truth; per-tick bounds hold tick by tick, these are over the run): share of robot-ticks jammed, mean ± 95 % CI over the runs; P(jammed at the next tick | jammed now), pooled over the runs; the longest jammed spell over the runs; runs with a spell over {} ticks:\n\n\
-              | planner | jammed robot-ticks | P(jammed again) | longest jammed spell (ticks) | runs with a spell > {} |\n|---|---|---|---|---|\n",
+            "\nRun-level risk (the world's truth; per-tick bounds hold tick by tick, these are over the run): share of robot-ticks jammed, mean ± 95 % CI over the runs; P(jammed at the next tick | jammed now), pooled over the runs; the longest jammed spell over the runs; runs with a spell over {} ticks; `stuck` events (a robot parked while its nearest target moves away) over the runs, and runs with one:\n\n\
+              | planner | jammed robot-ticks | P(jammed again) | longest jammed spell (ticks) | runs with a spell > {} | stuck events (runs) |\n|---|---|---|---|---|---|\n",
             crate::report::run_risk::LONG_SPELL,
             crate::report::run_risk::LONG_SPELL
         );
         for v in &self.variants {
             t += &format!(
-                "| {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} ({}) |\n",
                 v.planner,
                 ci(&v.jammed_robot_share, 4),
                 v.jammed_again_pooled
                     .map_or("-".into(), |p| format!("{p:.3}")),
                 v.longest_jammed_spell_max,
-                v.runs_with_long_jammed_spell
+                v.runs_with_long_jammed_spell,
+                v.stuck_events,
+                v.runs_with_stuck
             );
         }
         let paired: Vec<&VariantSummary> = self

@@ -193,6 +193,7 @@ pub fn sample_config() -> Config {
             max_iterations: 200,
             tolerance: Some(1e-4),
         },
+        jammed: JammedPolicy::Rescue,
     }
 }
 
@@ -506,6 +507,11 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 solver: SolverSettings {
                     max_iterations,
                     tolerance: (f[0] & 1 == 1).then(|| finite(f[0] ^ f[11])),
+                },
+                jammed: if f[1] & 1 == 1 {
+                    JammedPolicy::Rescue
+                } else {
+                    JammedPolicy::Ignore
                 },
             },
         )
