@@ -30,13 +30,14 @@
 //! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
 //! | `jammed` | `"rescue"` | `"ignore"` |
+//! | `parked` | `"pull"` | `"stay"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, Jammed, MotionModel, RobotLimits,
+    defaults, CommZone, Config, ConfigError, ControlCost, Jammed, MotionModel, Parked, RobotLimits,
     SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
@@ -101,6 +102,21 @@ pub struct MissionFile {
     /// jammed robot"); default by the formulation (module docs).
     #[serde(default)]
     pub jammed: Option<JammedKind>,
+    /// How the planner treats a robot that came to rest: `"stay"` (the paper's) or `"pull"`
+    /// (leash it to its nearest target: `planner::problem`, "A parked robot"); default by the
+    /// formulation (module docs).
+    #[serde(default)]
+    pub parked: Option<ParkedKind>,
+}
+
+/// `parked`: how the planner treats a robot that came to rest.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ParkedKind {
+    /// As every other robot (the paper's).
+    Stay,
+    /// Leashed to its nearest target.
+    Pull,
 }
 
 /// `jammed`: how the planner treats a robot reported jammed.
@@ -477,6 +493,13 @@ impl MissionFile {
         }) {
             JammedKind::Ignore => Jammed::Ignore,
             JammedKind::Rescue => Jammed::Rescue,
+        };
+        c.parked = match self.parked.unwrap_or(match self.formulation {
+            Formulation::Flyable => ParkedKind::Pull,
+            Formulation::Paper => ParkedKind::Stay,
+        }) {
+            ParkedKind::Stay => Parked::Stay,
+            ParkedKind::Pull => Parked::Pull,
         };
         c.solver = SolverSettings {
             tolerance: self.tolerance,

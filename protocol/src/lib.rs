@@ -82,9 +82,9 @@ pub use frame::{
 };
 pub use message::{
     Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk, ControlCost, Hello,
-    HelloAck, JammedPolicy, Kind, Measurement, Message, MotionModel, Nack, NackCode, RobotInput,
-    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, Status,
-    TargetPrior, Telemetry, TickInput, TickInputError, TickOutput,
+    HelloAck, JammedPolicy, Kind, Measurement, Message, MotionModel, Nack, NackCode, ParkedPolicy,
+    RobotInput, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff,
+    Status, TargetPrior, Telemetry, TickInput, TickInputError, TickOutput,
 };
 pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;

@@ -340,6 +340,17 @@ pub struct Config {
     /// How the planner treats a robot whose link was jammed (`link_ok = false` in its
     /// [`RobotInput`]).
     pub jammed: JammedPolicy,
+    /// How the planner treats a robot that came to rest.
+    pub parked: ParkedPolicy,
+}
+
+/// How the planner treats a robot that came to rest (its reported speed below 0.05 m/s).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum ParkedPolicy {
+    /// As every other robot (the paper's).
+    Stay,
+    /// Leash it to its nearest target's estimate at the distance it had when it came to rest.
+    Pull,
 }
 
 /// How the planner treats a robot reported jammed (`link_ok = false`).

@@ -98,6 +98,7 @@ pub fn preset(i: u8) -> protocol::Config {
             tolerance: Some(1e-6),
         },
         jammed: protocol::JammedPolicy::Ignore,
+        parked: protocol::ParkedPolicy::Stay,
     };
     let _ = c.targets.push(target(2.0, 0.0));
     let sensing = SensingZone {

@@ -178,6 +178,15 @@ pub enum Jammed {
     Rescue,
 }
 
+/// How the planner treats a robot that came to rest; [`crate::problem`], "A parked robot".
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Parked {
+    /// Plan it as every other robot (the paper's).
+    Stay,
+    /// Leash it to its nearest target's estimate at the distance it had when it came to rest.
+    Pull,
+}
+
 /// An axis-aligned workspace box the robots' next positions must stay in (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Workspace<F> {
@@ -289,6 +298,8 @@ pub struct Config<F> {
     pub solver: SolverSettings<F>,
     /// How a robot reported jammed is planned.
     pub jammed: Jammed,
+    /// How a robot that came to rest is planned.
+    pub parked: Parked,
 }
 
 impl<F: Real> Config<F> {
@@ -315,6 +326,7 @@ impl<F: Real> Config<F> {
             min_separation: F::lit(defaults::MIN_SEPARATION),
             solver: SolverSettings::default(),
             jammed: Jammed::Ignore,
+            parked: Parked::Stay,
         }
     }
 
@@ -391,6 +403,7 @@ impl<F: Real> Config<F> {
                 max_iterations: self.solver.max_iterations,
             },
             jammed: self.jammed,
+            parked: self.parked,
         }
     }
 

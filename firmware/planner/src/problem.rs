@@ -157,7 +157,9 @@
 //!   plan cannot change and are left out (one violated there would make every robot's plan a
 //!   least-violation one); its measurement is lost while it is jammed, so it leaves the
 //!   objective's sum over sensing robots (eq. 14a). The separations with it and its
-//!   neighbours' eq. 13 with it (their c* still includes it: the world's does) stay.
+//!   neighbours' eq. 13 with it (their c* still includes it: the world's does) stay; a
+//!   separation between two jammed robots is a number too and is left out (kept, one below
+//!   d_min made a fig3 run Infeasible for 180 ticks, both robots jammed to the end).
 //! - **Its neighbours are pulled in**: it is freed when c*_i, a function of its neighbours'
 //!   next positions, shrinks below a_i/δ₂. That it is jammed now says a_i < δ₂·c*_i with c*_i at
 //!   the current positions, so what frees it is a c* below the current one; eq. 13 at x_i says
@@ -185,6 +187,22 @@
 //!   neighbours' own eq. 11 and 13 constraints keep holding while they come.
 //!
 //! Under `Jammed::Ignore` (the paper's) none of this happens: the mask is 0.
+//!
+//! # A parked robot (`parked = "pull"`, issue #13 item 4)
+//! The smoothed norm `w2·√(‖u‖² + η²)` has a cone tip at rest: a robot at rest moves only when
+//! the trace's gradient (eq. 14a) beats w2, and a robot whose teammate already measures its
+//! target gains too little from its own measurement to beat it. So it parks while the target
+//! leaves (the host's `stuck` event; fig3, 200 seeds: a robot parked in 189 runs). Under
+//! `Parked::Pull` the planner ([`crate::tick::Planner`]) leashes a robot that came to rest
+//! (reported speed below 0.05 m/s) to the nearest target's predicted estimate μ_j, with the
+//! radius its distance d₀ to it then plus 0.25 m, until it is nearer than d₀ again:
+//!
+//! ```text
+//! f_p = ½·w_r·(‖y_i − μ_j‖ − d₀ − 0.25)₊²
+//! ```
+//!
+//! the same term as the rescue pull, with the same gradient and Hessian ([`Problem::leash`]).
+//! Off under `Parked::Stay` (the paper's).
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
@@ -360,6 +378,9 @@ pub struct Problem<F: Real> {
     pub jammed: u32,
     /// ρ_i, the rescue radius of each jammed robot (m).
     pub rescue_radius: [F; MAX_ROBOTS],
+    /// Per robot, a leash (anchor, radius in m): the parked robot's pull (module docs, "A
+    /// parked robot"); `None` unless set ([`Self::leash`]).
+    pub leashes: [Option<(Vector2<F>, F)>; MAX_ROBOTS],
 }
 
 /// W_RESCUE, the rescue pull's weight relative to w1 + w2 (module docs, "A jammed robot"):
@@ -454,6 +475,7 @@ impl<F: Real> Problem<F> {
             barrier_keep: F::zero(),
             jammed: 0,
             rescue_radius: [F::zero(); MAX_ROBOTS],
+            leashes: [None; MAX_ROBOTS],
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
@@ -528,45 +550,62 @@ impl<F: Real> Problem<F> {
         }
     }
 
-    /// The rescue pull f_r (module docs, "A jammed robot") at `u`; with `d`, its gradient and
-    /// Hessian in u are added to `d`'s. 0 without a jammed robot.
-    fn rescue_pull(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> F {
-        let mut f = F::zero();
-        if self.jammed == 0 {
-            return f;
+    /// Leashes robot `i` to `anchor`: the objective gains `½·w_r·(‖y_i − anchor‖ − radius)₊²`
+    /// (module docs, "A parked robot").
+    pub fn leash(&mut self, i: usize, anchor: Vector2<F>, radius: F) {
+        if i < self.n_robots {
+            self.leashes[i] = Some((anchor, radius));
         }
-        let (half, dt) = (F::lit(0.5), self.dt);
+    }
+
+    /// The pulls at `u` (module docs, "A jammed robot" and "A parked robot"): per robot j,
+    /// toward each jammed neighbour and toward its leash's anchor; with `d`, their gradient
+    /// and Hessian in u are added to `d`'s. 0 without a jammed robot or a leash.
+    fn pulls(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> F {
+        let mut f = F::zero();
         let w_r = F::lit(W_RESCUE) * (self.w_trace + self.w_control);
-        for i in 0..self.n_robots {
-            if self.jammed & (1 << i) == 0 {
-                continue;
+        for j in 0..self.n_robots {
+            let y = self.next_position(u, j);
+            for i in 0..self.n_robots {
+                if self.jammed & (1 << i) != 0 && self.neighbours[i] & (1 << j) != 0 {
+                    f += self.pull(j, y - self.positions[i], self.rescue_radius[i], w_r, &mut d);
+                }
             }
-            let rho = self.rescue_radius[i];
-            for j in 0..self.n_robots {
-                if self.neighbours[i] & (1 << j) == 0 {
-                    continue;
-                }
-                let w = self.next_position(u, j) - self.positions[i];
-                let dist = guarded_distance(&w);
-                let e = dist - rho;
-                if !(e > F::zero()) {
-                    continue;
-                }
-                f += half * w_r * e * e;
-                if let Some((grad, hess)) = d.as_mut() {
-                    let g = w * (w_r * e / dist * dt);
-                    let a = w_r * e / dist * dt * dt;
-                    let b = w_r * rho / (dist * dist * dist) * dt * dt;
-                    let (c0, c1) = (2 * j, 2 * j + 1);
-                    grad[c0] += g.x;
-                    grad[c1] += g.y;
-                    hess.add(c0, c0, a + b * w.x * w.x);
-                    hess.add(c1, c0, b * w.x * w.y);
-                    hess.add(c1, c1, a + b * w.y * w.y);
-                }
+            if let Some((anchor, radius)) = self.leashes[j] {
+                f += self.pull(j, y - anchor, radius, w_r, &mut d);
             }
         }
         f
+    }
+
+    /// One pull on robot j, `½·w_r·(‖w‖ − ρ)₊²` with `w = y_j − anchor`, and its derivatives
+    /// in u_j added to `d` (module docs, "A jammed robot").
+    fn pull(
+        &self,
+        j: usize,
+        w: Vector2<F>,
+        rho: F,
+        w_r: F,
+        d: &mut Option<(&mut [F], &mut SymMatrix<F>)>,
+    ) -> F {
+        let dist = guarded_distance(&w);
+        let e = dist - rho;
+        if !(e > F::zero()) {
+            return F::zero();
+        }
+        if let Some((grad, hess)) = d.as_mut() {
+            let dt = self.dt;
+            let g = w * (w_r * e / dist * dt);
+            let a = w_r * e / dist * dt * dt;
+            let b = w_r * rho / (dist * dist * dist) * dt * dt;
+            let (c0, c1) = (2 * j, 2 * j + 1);
+            grad[c0] += g.x;
+            grad[c1] += g.y;
+            hess.add(c0, c0, a + b * w.x * w.x);
+            hess.add(c1, c0, b * w.x * w.y);
+            hess.add(c1, c1, a + b * w.y * w.y);
+        }
+        F::lit(0.5) * w_r * e * e
     }
 
     /// Sets u⁻_i, the velocity each robot reported (the first `n_robots` entries of `v`).
@@ -735,6 +774,30 @@ impl<F: Real> Problem<F> {
         })
     }
 
+    /// Whether every jammed robot keeps eq. 13 at the plan: `m_k(x_i) − δ₂·c*_i(y) ≥ 0` for every
+    /// communication zone k, with `c*_i(y) = max_j ‖x_i − y_j‖` over its neighbours (module
+    /// docs, "A jammed robot": its own eq. 13 is left out of the solve, so a Solved answer
+    /// need not keep it). The planner reports a Solved answer that misses it `Infeasible`
+    /// ([`crate::tick::reported_status`]): Solved keeps its meaning, every chance constraint
+    /// holds at the planned positions.
+    #[inline(never)]
+    pub fn keeps_jammed_links(&self, u: &[F]) -> bool {
+        (0..self.n_robots)
+            .filter(|&i| self.jammed & (1 << i) != 0)
+            .all(|i| {
+                let x = self.positions[i];
+                let mut c_star = F::zero();
+                for j in 0..self.n_robots {
+                    if self.neighbours[i] & (1 << j) != 0 {
+                        c_star = c_star.fmax(guarded_distance(&(self.next_position(u, j) - x)));
+                    }
+                }
+                self.comm
+                    .iter()
+                    .all(|z| !(z.term(&x) - z.delta * c_star < F::zero()))
+            })
+    }
+
     /// Number of decision variables, 2·n_robots.
     #[inline]
     pub fn n_vars(&self) -> usize {
@@ -802,7 +865,7 @@ impl<F: Real> Problem<F> {
         for i in 0..self.n_robots {
             effort += self.control_cost(u[2 * i], u[2 * i + 1]);
         }
-        self.w_trace * trace + self.w_control * effort + self.rescue_pull(u, None)
+        self.w_trace * trace + self.w_control * effort + self.pulls(u, None)
     }
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
@@ -895,7 +958,7 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
-        self.w_trace * trace + w2 * effort + self.rescue_pull(u, Some((grad, hess)))
+        self.w_trace * trace + w2 * effort + self.pulls(u, Some((grad, hess)))
     }
 
     /// η of the smoothed norm, or `None` for the squared norm: inside ‖u‖ < η the control
@@ -1002,6 +1065,11 @@ impl<F: Real> Problem<F> {
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
+                // Between two robots planned standing still: a number (module docs, "A jammed
+                // robot").
+                if self.jammed & (1 << a) != 0 && self.jammed & (1 << b) != 0 {
+                    continue;
+                }
                 let id = ConstraintId::Separation {
                     a: index_u8(a),
                     b: index_u8(b),

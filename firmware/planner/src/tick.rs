@@ -30,7 +30,7 @@ use crate::capacity::{
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
-use crate::model::{Config, ConfigError, Jammed, MotionModel};
+use crate::model::{Config, ConfigError, Jammed, MotionModel, Parked};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
@@ -208,6 +208,9 @@ pub struct Planner<F: Real> {
     stats: PlannerStats,
     /// The board's instruction rate, from which each tick's work budget follows.
     instructions_per_s: u32,
+    /// Per robot, under `Parked::Pull`: its distance to its nearest target's estimate when it
+    /// came to rest, until it is nearer again (`crate::problem`, "A parked robot").
+    rest_distance: [Option<F>; MAX_ROBOTS],
 }
 
 impl<F: Kernel> Planner<F> {
@@ -224,6 +227,7 @@ impl<F: Kernel> Planner<F> {
             solver: Solver::new(),
             stats: PlannerStats::default(),
             instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
+            rest_distance: [None; MAX_ROBOTS],
         })
     }
 
@@ -243,6 +247,7 @@ impl<F: Kernel> Planner<F> {
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
         self.solver.reset();
+        self.rest_distance = [None; MAX_ROBOTS];
         Ok(())
     }
 
@@ -428,6 +433,14 @@ impl<F: Kernel> Planner<F> {
         if self.config.jammed == Jammed::Rescue {
             problem.fix_jammed(jammed_mask);
         }
+        if self.config.parked == Parked::Pull {
+            leash_parked(
+                &mut self.rest_distance,
+                &mut problem,
+                &velocities[..n],
+                jammed_mask,
+            );
+        }
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
@@ -474,13 +487,56 @@ impl<F: Kernel> Planner<F> {
     }
 }
 
+/// Leashes each robot that came to rest to its nearest target's predicted estimate, at the
+/// distance it had then plus [`PARK_SLACK_M`], until it is nearer again (`crate::problem`,
+/// "A parked robot"). A robot reported jammed is left alone (it is fixed, or planned as any
+/// other).
+#[inline(never)]
+fn leash_parked<F: Real>(
+    rest_distance: &mut [Option<F>; MAX_ROBOTS],
+    problem: &mut Problem<F>,
+    velocities: &[Vector2<F>],
+    jammed: u32,
+) {
+    let rest2 = F::lit(REST_SPEED_MPS * REST_SPEED_MPS);
+    for (i, v) in velocities.iter().enumerate() {
+        let x = problem.positions[i];
+        let nearest = problem
+            .targets
+            .iter()
+            .map(|t| (t.mean, guarded_distance(&(t.mean - x))))
+            .reduce(|a, b| if b.1 < a.1 { b } else { a });
+        let Some((mean, d)) = nearest else {
+            rest_distance[i] = None;
+            continue;
+        };
+        if jammed & (1 << i) != 0 {
+            continue;
+        }
+        rest_distance[i] = match rest_distance[i] {
+            Some(d0) if d < d0 => None,
+            None if v.norm_squared() < rest2 => Some(d),
+            kept => kept,
+        };
+        if let Some(d0) = rest_distance[i] {
+            problem.leash(i, mean, d0 + F::lit(PARK_SLACK_M));
+        }
+    }
+}
+
+/// A robot reporting a speed below this has come to rest (m/s; `Parked::Pull`).
+const REST_SPEED_MPS: f64 = 0.05;
+/// How much farther than at rest its nearest target may go before the leash pulls (m).
+const PARK_SLACK_M: f64 = 0.25;
+
 /// The status a planner reports for the solver's answer `u` to `problem`: the solver's own,
 /// except that a Solved answer which misses a standoff's own bound ([`Problem::keeps_standoff`]:
 /// the braking-aware standoff's recovery floor below d_s) is `Infeasible`, the command being
-/// the recovery path rather than a solution of eq. 11's bound. The tick and `host solve` both
+/// the recovery path rather than a solution of eq. 11's bound; and so is one that leaves a
+/// jammed robot's eq. 13 unmet ([`Problem::keeps_jammed_links`], `jammed = "rescue"`). The tick and `host solve` both
 /// report through it.
 pub fn reported_status<F: Real>(problem: &Problem<F>, status: Status, u: &[F]) -> Status {
-    if status == Status::Solved && !problem.keeps_standoff(u) {
+    if status == Status::Solved && !(problem.keeps_standoff(u) && problem.keeps_jammed_links(u)) {
         Status::Infeasible
     } else {
         status

@@ -23,9 +23,9 @@ use protocol::units::{m_from_cm, m_from_range_cm, mps_from_mm_s};
 
 use crate::capacity::MAX_ROBOTS;
 use crate::model::{
-    check_count, CommZone, Config, ConfigError, ControlCost, Field, Jammed, MotionModel, Reason,
-    RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior,
-    Workspace,
+    check_count, CommZone, Config, ConfigError, ControlCost, Field, Jammed, MotionModel, Parked,
+    Reason, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff,
+    TargetPrior, Workspace,
 };
 use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickOutput};
 use crate::{Kernel, Real};
@@ -118,6 +118,10 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
     cfg.jammed = match c.jammed {
         protocol::JammedPolicy::Ignore => Jammed::Ignore,
         protocol::JammedPolicy::Rescue => Jammed::Rescue,
+    };
+    cfg.parked = match c.parked {
+        protocol::ParkedPolicy::Stay => Parked::Stay,
+        protocol::ParkedPolicy::Pull => Parked::Pull,
     };
     cfg.validate()?;
     Ok(cfg)
@@ -219,6 +223,10 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
         jammed: match c.jammed {
             Jammed::Ignore => protocol::JammedPolicy::Ignore,
             Jammed::Rescue => protocol::JammedPolicy::Rescue,
+        },
+        parked: match c.parked {
+            Parked::Stay => protocol::ParkedPolicy::Stay,
+            Parked::Pull => protocol::ParkedPolicy::Pull,
         },
     })
 }
@@ -331,6 +339,7 @@ mod tests {
         let mut flyable = mission();
         flyable.limits = RobotLimits::flyable();
         flyable.jammed = Jammed::Rescue;
+        flyable.parked = Parked::Pull;
         for c in [mission(), squared, flyable] {
             let wire = emit_config(&c).unwrap();
             assert_eq!(parse_config::<f32>(&wire), Ok(c));

@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::Vector2;
-use planner::model::{Config, Jammed};
+use planner::model::{Config, Jammed, Parked};
 use planner::problem::{Problem, SymMatrix};
 use planner::tick::{Planner, RobotInput, TickInput, TickStatus};
 use rand::{RngExt, SeedableRng};
@@ -166,4 +166,31 @@ fn under_ignore_a_jammed_report_changes_nothing() {
     assert_eq!(jammed, free);
     assert_eq!(s1, s2);
     assert_ne!(jammed[0], [0.0, 0.0]);
+}
+
+/// Two robots at rest for ten ticks (the same positions, zero velocity, no measurement) while
+/// their target's estimate moves on at 0.6 m/s: at the tenth tick, the planned distance of the
+/// robot farther from the target's estimate, under `parked`.
+fn parked_distance(parked: Parked) -> f64 {
+    let (mut cfg, _, _): (Config<f64>, _, _) = mission(Size(2, 1, 0, 0), 5);
+    cfg.parked = parked;
+    let robots = [Vector2::new(5.5, 1.0), Vector2::new(7.0, -2.0)];
+    let mut p = Planner::new(cfg.clone()).unwrap();
+    let mut far = 0.0;
+    for k in 1..=10 {
+        let out = p
+            .tick(&input(k, 0.1 * f64::from(k), &robots, usize::MAX))
+            .unwrap();
+        let mean = p.filters()[0].position();
+        far = (0..2)
+            .map(|i| (robots[i] + Vector2::from(out.commands[i]) * cfg.dt - mean).norm())
+            .fold(0.0, f64::max);
+    }
+    far
+}
+
+#[test]
+fn a_parked_robot_whose_target_leaves_is_pulled_after_it() {
+    let (stay, pull) = (parked_distance(Parked::Stay), parked_distance(Parked::Pull));
+    assert!(pull < stay - 0.02, "pull {pull} vs stay {stay}");
 }

@@ -194,6 +194,7 @@ pub fn sample_config() -> Config {
             tolerance: Some(1e-4),
         },
         jammed: JammedPolicy::Rescue,
+        parked: ParkedPolicy::Pull,
     }
 }
 
@@ -512,6 +513,11 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                     JammedPolicy::Rescue
                 } else {
                     JammedPolicy::Ignore
+                },
+                parked: if f[1] & 2 == 2 {
+                    ParkedPolicy::Pull
+                } else {
+                    ParkedPolicy::Stay
                 },
             },
         )
