@@ -446,8 +446,8 @@ mod tests {
         let mut out = [0u8; MAX_FRAME_LEN];
         // A heartbeat with its tag rewritten and its CRC recomputed.
         for (tag, want) in [
-            (0x57u8, DecodeError::BadVersion(5)),
-            (0x4F, DecodeError::UnknownKind(15)),
+            (0x67u8, DecodeError::BadVersion(6)),
+            (0x5F, DecodeError::UnknownKind(15)),
         ] {
             let mut raw = [0u8; 1 + 1 + MIN_TRAILER_LEN + CRC_LEN];
             raw[0] = tag;
