@@ -112,4 +112,3 @@ fn every_status_has_its_pinned_code() {
         assert_eq!(bytes, [code], "{status:?}");
     }
 }
-

@@ -378,9 +378,16 @@ pub struct Problem<F: Real> {
     pub jammed: u32,
     /// ρ_i, the rescue radius of each jammed robot (m).
     pub rescue_radius: [F; MAX_ROBOTS],
-    /// Per robot, a leash (anchor, radius in m): the parked robot's pull (module docs, "A
-    /// parked robot"); `None` unless set ([`Self::leash`]).
-    pub leashes: [Option<(Vector2<F>, F)>; MAX_ROBOTS],
+    /// `min_k m_k(x_i)/δ₂,k` of each jammed robot (m; +∞ without a communication zone): the
+    /// c* below which its eq. 13 holds ([`Self::keeps_jammed_links`]).
+    pub link_radius: [F; MAX_ROBOTS],
+    /// Per robot, its leash's anchor (m; [`Self::leash`]), the parked robot's pull (module
+    /// docs, "A parked robot").
+    pub leash_anchor: [Vector2<F>; MAX_ROBOTS],
+    /// Per robot, its leash's radius (m).
+    pub leash_radius: [F; MAX_ROBOTS],
+    /// Bit i: robot i is leashed.
+    pub leashed: u32,
 }
 
 /// W_RESCUE, the rescue pull's weight relative to w1 + w2 (module docs, "A jammed robot"):
@@ -475,7 +482,10 @@ impl<F: Real> Problem<F> {
             barrier_keep: F::zero(),
             jammed: 0,
             rescue_radius: [F::zero(); MAX_ROBOTS],
-            leashes: [None; MAX_ROBOTS],
+            link_radius: [F::zero(); MAX_ROBOTS],
+            leash_anchor: [Vector2::zeros(); MAX_ROBOTS],
+            leash_radius: [F::zero(); MAX_ROBOTS],
+            leashed: 0,
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
@@ -536,76 +546,76 @@ impl<F: Real> Problem<F> {
                 self.upper[k] = F::zero();
             }
             let x = self.positions[i];
+            let mut r = F::lit(f64::INFINITY);
+            for z in self.comm.iter() {
+                r = r.fmin(z.term(&x) / z.delta);
+            }
+            self.link_radius[i] = r;
             let mut c_star = F::zero();
             for j in 0..self.n_robots {
                 if self.neighbours[i] & (1 << j) != 0 {
                     c_star = c_star.fmax(guarded_distance(&(x - self.positions[j])));
                 }
             }
-            let mut r = half * c_star;
-            for z in self.comm.iter() {
-                r = r.fmin(z.term(&x) / z.delta);
-            }
-            self.rescue_radius[i] = r.fmax(F::zero());
+            self.rescue_radius[i] = (half * c_star).fmin(r).fmax(F::zero());
         }
     }
 
     /// Leashes robot `i` to `anchor`: the objective gains `½·w_r·(‖y_i − anchor‖ − radius)₊²`
     /// (module docs, "A parked robot").
     pub fn leash(&mut self, i: usize, anchor: Vector2<F>, radius: F) {
-        if i < self.n_robots {
-            self.leashes[i] = Some((anchor, radius));
-        }
+        self.leashed |= 1 << i;
+        self.leash_anchor[i] = anchor;
+        self.leash_radius[i] = radius;
     }
 
     /// The pulls at `u` (module docs, "A jammed robot" and "A parked robot"): per robot j,
-    /// toward each jammed neighbour and toward its leash's anchor; with `d`, their gradient
-    /// and Hessian in u are added to `d`'s. 0 without a jammed robot or a leash.
-    fn pulls(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> F {
-        let mut f = F::zero();
+    /// `½·w_r·(‖y_j − a‖ − ρ)₊²` toward each jammed neighbour (a = x_i, ρ = ρ_i) and toward its
+    /// leash (ρ = +∞ without one); with `d`, their gradient and Hessian in u are added to
+    /// `d`'s. Also whether every jammed robot keeps eq. 13, `‖y_j − x_i‖ ≤ min_k m_k(x_i)/δ₂,k`
+    /// for each neighbour j ([`Self::keeps_jammed_links`]).
+    #[inline(never)]
+    fn pulls(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> (F, bool) {
+        let (mut f, mut links) = (F::zero(), true);
         let w_r = F::lit(W_RESCUE) * (self.w_trace + self.w_control);
-        for j in 0..self.n_robots {
+        let n = self.n_robots;
+        for j in 0..n {
             let y = self.next_position(u, j);
-            for i in 0..self.n_robots {
-                if self.jammed & (1 << i) != 0 && self.neighbours[i] & (1 << j) != 0 {
-                    f += self.pull(j, y - self.positions[i], self.rescue_radius[i], w_r, &mut d);
+            // i < n: jammed robot i's pull on its neighbour j; i = n: j's leash.
+            for i in 0..=n {
+                let (anchor, rho) = if i == n && self.leashed & (1 << j) != 0 {
+                    (self.leash_anchor[j], self.leash_radius[j])
+                } else if i < n && self.jammed & (1 << i) != 0 && self.neighbours[i] & (1 << j) != 0
+                {
+                    (self.positions[i], self.rescue_radius[i])
+                } else {
+                    continue;
+                };
+                let w = y - anchor;
+                let dist = guarded_distance(&w);
+                if i < n && dist > self.link_radius[i] {
+                    links = false;
+                }
+                let e = dist - rho;
+                if !(e > F::zero()) {
+                    continue;
+                }
+                f += F::lit(0.5) * w_r * e * e;
+                if let Some((grad, hess)) = d.as_mut() {
+                    let dt = self.dt;
+                    let g = w * (w_r * e / dist * dt);
+                    let a = w_r * e / dist * dt * dt;
+                    let b = w_r * rho / (dist * dist * dist) * dt * dt;
+                    let (c0, c1) = (2 * j, 2 * j + 1);
+                    grad[c0] += g.x;
+                    grad[c1] += g.y;
+                    hess.add(c0, c0, a + b * w.x * w.x);
+                    hess.add(c1, c0, b * w.x * w.y);
+                    hess.add(c1, c1, a + b * w.y * w.y);
                 }
             }
-            if let Some((anchor, radius)) = self.leashes[j] {
-                f += self.pull(j, y - anchor, radius, w_r, &mut d);
-            }
         }
-        f
-    }
-
-    /// One pull on robot j, `½·w_r·(‖w‖ − ρ)₊²` with `w = y_j − anchor`, and its derivatives
-    /// in u_j added to `d` (module docs, "A jammed robot").
-    fn pull(
-        &self,
-        j: usize,
-        w: Vector2<F>,
-        rho: F,
-        w_r: F,
-        d: &mut Option<(&mut [F], &mut SymMatrix<F>)>,
-    ) -> F {
-        let dist = guarded_distance(&w);
-        let e = dist - rho;
-        if !(e > F::zero()) {
-            return F::zero();
-        }
-        if let Some((grad, hess)) = d.as_mut() {
-            let dt = self.dt;
-            let g = w * (w_r * e / dist * dt);
-            let a = w_r * e / dist * dt * dt;
-            let b = w_r * rho / (dist * dist * dist) * dt * dt;
-            let (c0, c1) = (2 * j, 2 * j + 1);
-            grad[c0] += g.x;
-            grad[c1] += g.y;
-            hess.add(c0, c0, a + b * w.x * w.x);
-            hess.add(c1, c0, b * w.x * w.y);
-            hess.add(c1, c1, a + b * w.y * w.y);
-        }
-        F::lit(0.5) * w_r * e * e
+        (f, links)
     }
 
     /// Sets u⁻_i, the velocity each robot reported (the first `n_robots` entries of `v`).
@@ -775,27 +785,14 @@ impl<F: Real> Problem<F> {
     }
 
     /// Whether every jammed robot keeps eq. 13 at the plan: `m_k(x_i) − δ₂·c*_i(y) ≥ 0` for every
-    /// communication zone k, with `c*_i(y) = max_j ‖x_i − y_j‖` over its neighbours (module
-    /// docs, "A jammed robot": its own eq. 13 is left out of the solve, so a Solved answer
-    /// need not keep it). The planner reports a Solved answer that misses it `Infeasible`
+    /// communication zone k, with `c*_i(y) = max_j ‖x_i − y_j‖` over its neighbours, i.e.
+    /// `c*_i(y) ≤ min_k m_k(x_i)/δ₂,k` (δ₂ > 0), the link radius [`Self::fix_jammed`] keeps
+    /// (module docs, "A jammed robot": its own eq. 13 is left out of the solve, so a Solved
+    /// answer need not keep it). The planner reports a Solved answer that misses it `Infeasible`
     /// ([`crate::tick::reported_status`]): Solved keeps its meaning, every chance constraint
     /// holds at the planned positions.
-    #[inline(never)]
     pub fn keeps_jammed_links(&self, u: &[F]) -> bool {
-        (0..self.n_robots)
-            .filter(|&i| self.jammed & (1 << i) != 0)
-            .all(|i| {
-                let x = self.positions[i];
-                let mut c_star = F::zero();
-                for j in 0..self.n_robots {
-                    if self.neighbours[i] & (1 << j) != 0 {
-                        c_star = c_star.fmax(guarded_distance(&(self.next_position(u, j) - x)));
-                    }
-                }
-                self.comm
-                    .iter()
-                    .all(|z| !(z.term(&x) - z.delta * c_star < F::zero()))
-            })
+        self.pulls(u, None).1
     }
 
     /// Number of decision variables, 2·n_robots.
@@ -865,7 +862,7 @@ impl<F: Real> Problem<F> {
         for i in 0..self.n_robots {
             effort += self.control_cost(u[2 * i], u[2 * i + 1]);
         }
-        self.w_trace * trace + self.w_control * effort + self.pulls(u, None)
+        self.w_trace * trace + self.w_control * effort + self.pulls(u, None).0
     }
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
@@ -958,7 +955,7 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
-        self.w_trace * trace + w2 * effort + self.pulls(u, Some((grad, hess)))
+        self.w_trace * trace + w2 * effort + self.pulls(u, Some((grad, hess))).0
     }
 
     /// η of the smoothed norm, or `None` for the squared norm: inside ‖u‖ < η the control

@@ -11,7 +11,8 @@
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
 //!    under `jammed = "rescue"` a robot reported jammed is planned standing still and its
-//!    neighbours are pulled in ([`Problem::fix_jammed`]);
+//!    neighbours are pulled in ([`Problem::fix_jammed`]); under `parked = "pull"` a robot that
+//!    came to rest is leashed to its nearest target ([`Problem::leash`]);
 //! 5. solve, warm-started from the previous tick's commands; a Solved answer that misses a
 //!    standoff's own bound (in recovery, [`Problem::keeps_standoff`]) is reported `Infeasible`;
 //! 6. report commands, status and traces; every zone's margin and probability bound at the
@@ -209,8 +210,9 @@ pub struct Planner<F: Real> {
     /// The board's instruction rate, from which each tick's work budget follows.
     instructions_per_s: u32,
     /// Per robot, under `Parked::Pull`: its distance to its nearest target's estimate when it
-    /// came to rest, until it is nearer again (`crate::problem`, "A parked robot").
-    rest_distance: [Option<F>; MAX_ROBOTS],
+    /// came to rest, until it is nearer again (`crate::problem`, "A parked robot"); +∞ while
+    /// it is not parked.
+    rest_distance: [F; MAX_ROBOTS],
 }
 
 impl<F: Kernel> Planner<F> {
@@ -227,7 +229,7 @@ impl<F: Kernel> Planner<F> {
             solver: Solver::new(),
             stats: PlannerStats::default(),
             instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
-            rest_distance: [None; MAX_ROBOTS],
+            rest_distance: [F::lit(f64::INFINITY); MAX_ROBOTS],
         })
     }
 
@@ -247,7 +249,7 @@ impl<F: Kernel> Planner<F> {
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
         self.solver.reset();
-        self.rest_distance = [None; MAX_ROBOTS];
+        self.rest_distance = [F::lit(f64::INFINITY); MAX_ROBOTS];
         Ok(())
     }
 
@@ -493,33 +495,36 @@ impl<F: Kernel> Planner<F> {
 /// other).
 #[inline(never)]
 fn leash_parked<F: Real>(
-    rest_distance: &mut [Option<F>; MAX_ROBOTS],
+    rest_distance: &mut [F; MAX_ROBOTS],
     problem: &mut Problem<F>,
     velocities: &[Vector2<F>],
     jammed: u32,
 ) {
-    let rest2 = F::lit(REST_SPEED_MPS * REST_SPEED_MPS);
+    let (rest2, none) = (
+        F::lit(REST_SPEED_MPS * REST_SPEED_MPS),
+        F::lit(f64::INFINITY),
+    );
     for (i, v) in velocities.iter().enumerate() {
         let x = problem.positions[i];
-        let nearest = problem
-            .targets
-            .iter()
-            .map(|t| (t.mean, guarded_distance(&(t.mean - x))))
-            .reduce(|a, b| if b.1 < a.1 { b } else { a });
-        let Some((mean, d)) = nearest else {
-            rest_distance[i] = None;
-            continue;
-        };
+        let (mut mean, mut d) = (x, none);
+        for t in problem.targets.iter() {
+            let dt = guarded_distance(&(t.mean - x));
+            if dt < d {
+                (mean, d) = (t.mean, dt);
+            }
+        }
         if jammed & (1 << i) != 0 {
             continue;
         }
-        rest_distance[i] = match rest_distance[i] {
-            Some(d0) if d < d0 => None,
-            None if v.norm_squared() < rest2 => Some(d),
-            kept => kept,
-        };
-        if let Some(d0) = rest_distance[i] {
-            problem.leash(i, mean, d0 + F::lit(PARK_SLACK_M));
+        let r = &mut rest_distance[i];
+        if *r < none && d < *r {
+            // Nearer than when it parked: progress, the leash is let go.
+            *r = none;
+        } else if *r == none && v.norm_squared() < rest2 {
+            *r = d;
+        }
+        if *r < none {
+            problem.leash(i, mean, *r + F::lit(PARK_SLACK_M));
         }
     }
 }
@@ -533,8 +538,8 @@ const PARK_SLACK_M: f64 = 0.25;
 /// except that a Solved answer which misses a standoff's own bound ([`Problem::keeps_standoff`]:
 /// the braking-aware standoff's recovery floor below d_s) is `Infeasible`, the command being
 /// the recovery path rather than a solution of eq. 11's bound; and so is one that leaves a
-/// jammed robot's eq. 13 unmet ([`Problem::keeps_jammed_links`], `jammed = "rescue"`). The tick and `host solve` both
-/// report through it.
+/// jammed robot's eq. 13 unmet ([`Problem::keeps_jammed_links`], `jammed = "rescue"`). The
+/// tick and `host solve` both report through it.
 pub fn reported_status<F: Real>(problem: &Problem<F>, status: Status, u: &[F]) -> Status {
     if status == Status::Solved && !(problem.keeps_standoff(u) && problem.keeps_jammed_links(u)) {
         Status::Infeasible
