@@ -165,6 +165,12 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
         accel_step: c(p.accel_step),
         standoff: p.standoff.as_ref().map(zone32),
         barrier_keep: c(p.barrier_keep),
+        jammed: p.jammed,
+        rescue_radius: p.rescue_radius.map(c),
+        link_radius: p.link_radius.map(c),
+        leash_anchor: p.leash_anchor.map(|v| v.map(c)),
+        leash_radius: p.leash_radius.map(c),
+        leashed: p.leashed,
     }
 }
 

@@ -2,6 +2,11 @@
 //! "A jammed robot"): planned standing still, its neighbours pulled in; the rescue pull's
 //! derivatives are exact; nothing changes under `jammed = "ignore"`.
 #![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::float_cmp,
+    reason = "a fixed robot's box and command are exactly 0, and two runs of the same input are \
+              bit for bit equal"
+)]
 
 use nalgebra::Vector2;
 use planner::model::{Config, Jammed, Parked};
