@@ -563,15 +563,18 @@ impl<F: Real> Problem<F> {
 
     /// Leashes robot `i` to `anchor`: the objective gains `½·w_r·(‖y_i − anchor‖ − radius)₊²`
     /// (module docs, "A parked robot").
+    /// A robot index beyond the team is ignored.
     pub fn leash(&mut self, i: usize, anchor: Vector2<F>, radius: F) {
-        self.leashed |= 1 << i;
-        self.leash_anchor[i] = anchor;
-        self.leash_radius[i] = radius;
+        if i < self.n_robots {
+            self.leashed |= 1 << i;
+            self.leash_anchor[i] = anchor;
+            self.leash_radius[i] = radius;
+        }
     }
 
     /// The pulls at `u` (module docs, "A jammed robot" and "A parked robot"): per robot j,
     /// `½·w_r·(‖y_j − a‖ − ρ)₊²` toward each jammed neighbour (a = x_i, ρ = ρ_i) and toward its
-    /// leash (ρ = +∞ without one); with `d`, their gradient and Hessian in u are added to
+    /// leash, if it has one; with `d`, their gradient and Hessian in u are added to
     /// `d`'s. Also whether every jammed robot keeps eq. 13, `‖y_j − x_i‖ ≤ min_k m_k(x_i)/δ₂,k`
     /// for each neighbour j ([`Self::keeps_jammed_links`]).
     #[inline(never)]
