@@ -151,21 +151,21 @@ mod tests {
 
     #[test]
     fn a_robot_that_makes_progress_again_is_armed_again() {
-        // Parked while the target leaves (ticks 0–59), then the target comes back to the
-        // robot (progress: re-armed), then leaves again.
+        // Parked while the target leaves (ticks 0–59), then the target comes back nearer than
+        // it ever was (progress below the best 1 m: re-armed), then leaves again.
         let target = |k: f64| {
             let x = if k < 60.0 {
                 1.0 + 0.1 * k
-            } else if k < 119.0 {
+            } else if k < 122.0 {
                 7.0 - 0.1 * (k - 60.0)
             } else {
-                1.1 + 0.1 * (k - 119.0)
+                0.8 + 0.1 * (k - 122.0)
             };
             Vector2::new(x, 0.0)
         };
         let ticks = run(240, |_| Vector2::zeros(), target);
         assert_eq!(ticks.len(), 2, "{ticks:?}");
         assert_eq!(ticks[0], STUCK_TICKS);
-        assert!(ticks[1] > 119, "{ticks:?}");
+        assert!(ticks[1] > 122, "{ticks:?}");
     }
 }
