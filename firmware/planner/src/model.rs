@@ -226,6 +226,26 @@ pub enum BeliefMode {
     Posterior,
 }
 
+/// How the planner treats a robot reported jammed (`link_ok = false` in its
+/// [`crate::tick::RobotInput`]); [`crate::problem`], "A jammed robot".
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Jammed {
+    /// Plan it as every other robot (the paper's).
+    Ignore,
+    /// Plan it as standing still, without its measurement, and pull its neighbours in so
+    /// that its c* shrinks.
+    Rescue,
+}
+
+/// How the planner treats a robot that came to rest; [`crate::problem`], "A parked robot".
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Parked {
+    /// Plan it as every other robot (the paper's).
+    Stay,
+    /// Leash it to its nearest target's estimate at the distance it had when it came to rest.
+    Pull,
+}
+
 /// An axis-aligned workspace box the robots' next positions must stay in (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Workspace<F> {
@@ -337,6 +357,10 @@ pub struct Config<F> {
     pub solver: SolverSettings<F>,
     /// Whether the attacks inform the zones' belief ([`BeliefMode`]).
     pub belief: BeliefMode,
+    /// How a robot reported jammed is planned.
+    pub jammed: Jammed,
+    /// How a robot that came to rest is planned.
+    pub parked: Parked,
 }
 
 impl<F: Real> Config<F> {
@@ -363,6 +387,8 @@ impl<F: Real> Config<F> {
             min_separation: F::lit(defaults::MIN_SEPARATION),
             solver: SolverSettings::default(),
             belief: BeliefMode::Prior,
+            jammed: Jammed::Ignore,
+            parked: Parked::Stay,
         }
     }
 
@@ -440,6 +466,8 @@ impl<F: Real> Config<F> {
                 max_iterations: self.solver.max_iterations,
             },
             belief: self.belief,
+            jammed: self.jammed,
+            parked: self.parked,
         }
     }
 

@@ -24,8 +24,8 @@ use protocol::units::{m_from_cm, m_from_range_cm, mps_from_mm_s};
 use crate::capacity::MAX_ROBOTS;
 use crate::model::{
     check_count, BeliefMode, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode,
-    Field, MotionModel, Reason, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit,
-    Standoff, TargetPrior, Workspace,
+    Field, Jammed, MotionModel, Parked, Reason, RobotLimits, SensingZone, SensorModel,
+    SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
 };
 use crate::tick::{MeasurementInput, Planner, RobotInput, TickError, TickInput, TickOutput};
 use crate::{Kernel, Real};
@@ -125,6 +125,14 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
     cfg.solver = SolverSettings {
         tolerance: c.solver.tolerance.map(d),
         max_iterations: c.solver.max_iterations,
+    };
+    cfg.jammed = match c.jammed {
+        protocol::JammedPolicy::Ignore => Jammed::Ignore,
+        protocol::JammedPolicy::Rescue => Jammed::Rescue,
+    };
+    cfg.parked = match c.parked {
+        protocol::ParkedPolicy::Stay => Parked::Stay,
+        protocol::ParkedPolicy::Pull => Parked::Pull,
     };
     cfg.validate()?;
     Ok(cfg)
@@ -233,6 +241,14 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
         belief: match c.belief {
             BeliefMode::Prior => protocol::BeliefMode::Prior,
             BeliefMode::Posterior => protocol::BeliefMode::Posterior,
+        },
+        jammed: match c.jammed {
+            Jammed::Ignore => protocol::JammedPolicy::Ignore,
+            Jammed::Rescue => protocol::JammedPolicy::Rescue,
+        },
+        parked: match c.parked {
+            Parked::Stay => protocol::ParkedPolicy::Stay,
+            Parked::Pull => protocol::ParkedPolicy::Pull,
         },
     })
 }
@@ -344,6 +360,8 @@ mod tests {
         squared.solver.tolerance = None;
         let mut flyable = mission();
         flyable.limits = RobotLimits::flyable();
+        flyable.jammed = Jammed::Rescue;
+        flyable.parked = Parked::Pull;
         for c in [mission(), squared, flyable] {
             let wire = emit_config(&c).unwrap();
             assert_eq!(parse_config::<f32>(&wire), Ok(c));
