@@ -105,7 +105,7 @@ pub struct MissionFile {
     #[serde(default)]
     pub belief: Option<BeliefKind>,
     /// How the planner treats a robot reported jammed: `"ignore"` (the paper's) or
-    /// `"rescue"` (plan it standing still, pull its neighbours in: `planner::problem`, "A
+    /// `"rescue"` (plan it moving as its failsafe does, pull its neighbours in: `planner::problem`, "A
     /// jammed robot"); default by the formulation (module docs).
     #[serde(default)]
     pub jammed: Option<JammedKind>,

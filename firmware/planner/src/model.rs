@@ -232,7 +232,8 @@ pub enum BeliefMode {
 pub enum Jammed {
     /// Plan it as every other robot (the paper's).
     Ignore,
-    /// Plan it as standing still, without its measurement, and pull its neighbours in so
+    /// Plan it as its failsafe moves it (standing still, or retreating), without its
+    /// measurement, and pull its neighbours in so
     /// that its c* shrinks.
     Rescue,
 }

@@ -148,11 +148,14 @@
 //! # A jammed robot (`jammed = "rescue"`, issue #13 item 2)
 //! The world jams robot i when `a_i/c*_i < δ₂` (eqs. 3, 6; a_i its distance to the true
 //! jammer, c*_i to its farthest neighbour) and reports it the tick after (`link_ok = false`).
-//! A jammed robot loses its command and stops, so on the next tick it will most likely be where
-//! it is and lose that command too. Under `Jammed::Rescue` ([`Problem::fix_jammed`]):
+//! A jammed robot loses its command and falls back on its failsafe (it stops, or retreats:
+//! [`crate::retreat`]), so on the next tick it will most likely lose that command too and move
+//! as its failsafe says. Under `Jammed::Rescue` ([`Problem::fix_jammed`]):
 //!
-//! - **It is planned as standing still**: its box is the point u_i = 0 (the solver fixes
-//!   variables whose box is a point), so y_i = x_i; its own constraints (eq. 11, the standoff,
+//! - **It is planned as its failsafe moves it**: its box is the point u_i = u_f, the failsafe's
+//!   velocity ([`crate::retreat::failsafe_velocity`] at its reported position and velocity, on
+//!   its next tick without a command; 0 for a robot that holds). The solver fixes variables
+//!   whose box is a point, so y_i = x_i + dt·u_f, written x̂_i below; its own constraints (eq. 11, the standoff,
 //!   the speed and acceleration discs, its eq. 13 with each neighbour) are then numbers the
 //!   plan cannot change and are left out (one violated there would make every robot's plan a
 //!   least-violation one); its measurement is lost while it is jammed, so it leaves the
@@ -162,25 +165,25 @@
 //!   d_min made a fig3 run Infeasible for 180 ticks, both robots jammed to the end).
 //! - **Its neighbours are pulled in**: it is freed when c*_i, a function of its neighbours'
 //!   next positions, shrinks below a_i/δ₂. That it is jammed now says a_i < δ₂·c*_i with c*_i at
-//!   the current positions, so what frees it is a c* below the current one; eq. 13 at x_i says
-//!   neighbours within m_k(x_i)/δ₂ keep P(jammed) ≤ 1 − ε₂ under the prior (Lemma 1, eq. 8).
+//!   the current positions, so what frees it is a c* below the current one; eq. 13 at x̂_i says
+//!   neighbours within m_k(x̂_i)/δ₂ keep P(jammed) ≤ 1 − ε₂ under the prior (Lemma 1, eq. 8).
 //!   The rescue radius is the smaller of the two:
 //!
 //!   ```text
-//!   ρ_i = max(0, min(½·c*_i, min_k m_k(x_i)/δ₂,k))         (c*_i at the current positions)
+//!   ρ_i = max(0, min(½·c*_i, min_k m_k(x̂_i)/δ₂,k))         (c*_i from x̂_i to the current positions)
 //!   ```
 //!
-//!   and the objective (eq. 14a) gains, per neighbour j of i (`‖x_i − x_j‖ ≤ comm_range`),
+//!   and the objective (eq. 14a) gains, per neighbour j of i (`‖x̂_i − x_j‖ ≤ comm_range`),
 //!
 //!   ```text
-//!   f_r = ½·w_r·Σ_j (d_ij − ρ_i)₊²,   d_ij = ‖y_j − x_i‖,   w_r = W_RESCUE·(w1 + w2)
-//!   ∇_{y_j} f_r  = w_r·(d − ρ)₊·ŵ,    ŵ = (y_j − x_i)/d
+//!   f_r = ½·w_r·Σ_j (d_ij − ρ_i)₊²,   d_ij = ‖y_j − x̂_i‖,   w_r = W_RESCUE·(w1 + w2)
+//!   ∇_{y_j} f_r  = w_r·(d − ρ)₊·ŵ,    ŵ = (y_j − x̂_i)/d
 //!   ∇²_{y_j} f_r = w_r·[(d − ρ)₊/d·I + 1{d > ρ}·(ρ/d)·ŵŵᵀ]      (positive semidefinite)
 //!   ```
 //!
 //!   and in u, `∂/∂u_j = dt·∂/∂y_j`, `∂²/∂u_j² = dt²·∂²/∂y_j²`. The pull is a term rather
 //!   than a constraint on the jammed robot's eq. 13 because that constraint is infeasible
-//!   whenever m_k(x_i) < δ₂·d_min (a robot jammed deep inside the keep-out), which would hand
+//!   whenever m_k(x̂_i) < δ₂·d_min (a robot jammed deep inside the keep-out), which would hand
 //!   the whole team phase 1's least-violation command every tick of the jam. Each jammed tick
 //!   asks for the farthest neighbour at half the current c*, so c* shrinks geometrically (at
 //!   the neighbours' speed and acceleration) down to d_min, until the robot is freed; the
@@ -373,17 +376,19 @@ pub struct Problem<F: Real> {
     /// 1 − γ of the barrier form of the sensing-zone and eq. 13 constraints under an
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
-    /// Bit i: robot i is reported jammed and planned standing still (module docs, "A jammed
+    /// Bit i: robot i is reported jammed and planned at its failsafe's fixed command (module docs, "A jammed
     /// robot"); 0 unless set ([`Self::fix_jammed`]).
     pub jammed: u32,
     /// ρ_i, the rescue radius of each jammed robot (m).
     pub rescue_radius: [F; MAX_ROBOTS],
-    /// `min_k m_k(x_i)/δ₂,k` of each jammed robot (m; +∞ without a communication zone): the
+    /// `min_k m_k(x̂_i)/δ₂,k` of each jammed robot at its planned position x̂_i (m; +∞ without a communication zone): the
     /// c* below which its eq. 13 holds ([`Self::keeps_jammed_links`]).
     pub link_radius: [F; MAX_ROBOTS],
-    /// Per robot, its leash's anchor (m; [`Self::leash`]), the parked robot's pull (module
-    /// docs, "A parked robot").
-    pub leash_anchor: [Vector2<F>; MAX_ROBOTS],
+    /// Per robot, the point a pull draws toward (m): a parked robot's leash anchor
+    /// ([`Self::leash`], module docs, "A parked robot"), or a jammed robot's planned next
+    /// position, toward which its neighbours are pulled ([`Self::fix_jammed`]). A jammed robot
+    /// is never leashed, so one entry serves both.
+    pub anchor: [Vector2<F>; MAX_ROBOTS],
     /// Per robot, its leash's radius (m).
     pub leash_radius: [F; MAX_ROBOTS],
     /// Bit i: robot i is leashed.
@@ -483,7 +488,7 @@ impl<F: Real> Problem<F> {
             jammed: 0,
             rescue_radius: [F::zero(); MAX_ROBOTS],
             link_radius: [F::zero(); MAX_ROBOTS],
-            leash_anchor: [Vector2::zeros(); MAX_ROBOTS],
+            anchor: [Vector2::zeros(); MAX_ROBOTS],
             leash_radius: [F::zero(); MAX_ROBOTS],
             leashed: 0,
         };
@@ -529,10 +534,12 @@ impl<F: Real> Problem<F> {
         p
     }
 
-    /// Plans the robots of `mask` (bit i: robot i reported jammed) as standing still, out of
-    /// the objective's measurements, with their neighbours pulled toward them (module docs,
-    /// "A jammed robot").
-    pub fn fix_jammed(&mut self, mask: u32) {
+    /// Plans the robots of `mask` (bit i: robot i reported jammed) as moving at the fixed
+    /// command `commands[i]` (zero for a robot that holds; its failsafe's retreat for one that
+    /// retreats, [`crate::retreat::failsafe_velocity`]), out of the objective's measurements,
+    /// with their neighbours pulled toward the point it will reach (module docs, "A jammed
+    /// robot"). `commands` has an entry per robot of the team; one that is missing is zero.
+    pub fn fix_jammed(&mut self, mask: u32, commands: &[Vector2<F>]) {
         let half = F::lit(0.5);
         let mask = mask & ((1u32 << self.n_robots) - 1);
         self.jammed = mask;
@@ -541,11 +548,13 @@ impl<F: Real> Problem<F> {
             if mask & (1 << i) == 0 {
                 continue;
             }
-            for k in 2 * i..2 * i + 2 {
-                self.lower[k] = F::zero();
-                self.upper[k] = F::zero();
+            let u = commands.get(i).copied().unwrap_or_else(Vector2::zeros);
+            for k in 0..2 {
+                self.lower[2 * i + k] = u[k];
+                self.upper[2 * i + k] = u[k];
             }
-            let x = self.positions[i];
+            let x = self.positions[i] + u * self.dt;
+            self.anchor[i] = x;
             let mut r = F::lit(f64::INFINITY);
             for z in self.comm.iter() {
                 r = r.fmin(z.term(&x) / z.delta);
@@ -567,7 +576,7 @@ impl<F: Real> Problem<F> {
     pub fn leash(&mut self, i: usize, anchor: Vector2<F>, radius: F) {
         if i < self.n_robots {
             self.leashed |= 1 << i;
-            self.leash_anchor[i] = anchor;
+            self.anchor[i] = anchor;
             self.leash_radius[i] = radius;
         }
     }
@@ -575,7 +584,7 @@ impl<F: Real> Problem<F> {
     /// The pulls at `u` (module docs, "A jammed robot" and "A parked robot"): per robot j,
     /// `½·w_r·(‖y_j − a‖ − ρ)₊²` toward each jammed neighbour (a = x_i, ρ = ρ_i) and toward its
     /// leash, if it has one; with `d`, their gradient and Hessian in u are added to
-    /// `d`'s. Also whether every jammed robot keeps eq. 13, `‖y_j − x_i‖ ≤ min_k m_k(x_i)/δ₂,k`
+    /// `d`'s. Also whether every jammed robot keeps eq. 13, `‖y_j − x̂_i‖ ≤ min_k m_k(x̂_i)/δ₂,k`
     /// for each neighbour j ([`Self::keeps_jammed_links`]).
     #[inline(never)]
     fn pulls(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> (F, bool) {
@@ -587,10 +596,10 @@ impl<F: Real> Problem<F> {
             // i < n: jammed robot i's pull on its neighbour j; i = n: j's leash.
             for i in 0..=n {
                 let (anchor, rho) = if i == n && self.leashed & (1 << j) != 0 {
-                    (self.leash_anchor[j], self.leash_radius[j])
+                    (self.anchor[j], self.leash_radius[j])
                 } else if i < n && self.jammed & (1 << i) != 0 && self.neighbours[i] & (1 << j) != 0
                 {
-                    (self.positions[i], self.rescue_radius[i])
+                    (self.anchor[i], self.rescue_radius[i])
                 } else {
                     continue;
                 };
@@ -787,9 +796,9 @@ impl<F: Real> Problem<F> {
         })
     }
 
-    /// Whether every jammed robot keeps eq. 13 at the plan: `m_k(x_i) − δ₂·c*_i(y) ≥ 0` for every
-    /// communication zone k, with `c*_i(y) = max_j ‖x_i − y_j‖` over its neighbours, i.e.
-    /// `c*_i(y) ≤ min_k m_k(x_i)/δ₂,k` (δ₂ > 0), the link radius [`Self::fix_jammed`] keeps
+    /// Whether every jammed robot keeps eq. 13 at the plan: `m_k(x̂_i) − δ₂·c*_i(y) ≥ 0` for
+    /// every communication zone k, with x̂_i its planned position and `c*_i(y) = max_j ‖x̂_i −
+    /// y_j‖` over its neighbours, i.e. `c*_i(y) ≤ min_k m_k(x̂_i)/δ₂,k` (δ₂ > 0), the link radius [`Self::fix_jammed`] keeps
     /// (module docs, "A jammed robot": its own eq. 13 is left out of the solve, so a Solved
     /// answer need not keep it). The planner reports a Solved answer that misses it `Infeasible`
     /// ([`crate::tick::reported_status`]): Solved keeps its meaning, every chance constraint
@@ -1009,7 +1018,7 @@ impl<F: Real> Problem<F> {
                 0
             };
         for i in 0..n {
-            // A robot planned standing still has constraints of its own that are numbers
+            // A robot planned at a fixed command has constraints of its own that are numbers
             // (module docs, "A jammed robot").
             if self.jammed & (1 << i) != 0 {
                 continue;
@@ -1065,7 +1074,7 @@ impl<F: Real> Problem<F> {
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
-                // Between two robots planned standing still: a number (module docs, "A jammed
+                // Between two robots planned at fixed commands: a number (module docs, "A jammed
                 // robot").
                 if self.jammed & (1 << a) != 0 && self.jammed & (1 << b) != 0 {
                     continue;

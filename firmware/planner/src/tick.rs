@@ -10,8 +10,8 @@
 //!    accepted measurements;
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
-//!    under `jammed = "rescue"` a robot reported jammed is planned standing still and its
-//!    neighbours are pulled in ([`Problem::fix_jammed`]); under `parked = "pull"` a robot that
+//!    under `jammed = "rescue"` a robot reported jammed is planned moving as its failsafe
+//!    moves it (standing still, or retreating) and its neighbours are pulled in ([`Problem::fix_jammed`]); under `parked = "pull"` a robot that
 //!    came to rest is leashed to its nearest target ([`Problem::leash`]);
 //! 5. solve, warm-started from the previous tick's commands; a Solved answer that misses a
 //!    standoff's own bound (in recovery, [`Problem::keeps_standoff`]) is reported `Infeasible`;
@@ -37,6 +37,7 @@ pub use crate::estimate::MeasurementInput;
 use crate::model::BeliefMode;
 use crate::model::{Config, ConfigError, Jammed, MotionModel, Parked};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
+use crate::retreat::failsafe_velocity;
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
 use crate::{Kernel, Real};
@@ -56,7 +57,7 @@ pub struct RobotInput<F> {
     pub sensor_ok: bool,
     /// The robot's link worked last tick: false when it was jammed then. It is evidence for
     /// the zone belief ([`crate::belief`]), and under
-    /// [`Jammed::Rescue`] a robot reported jammed is planned as standing still
+    /// [`Jammed::Rescue`] a robot reported jammed is planned as its failsafe moves it
     /// ([`Problem::fix_jammed`]).
     pub link_ok: bool,
 }
@@ -221,6 +222,9 @@ pub struct Planner<F: Real> {
     /// came to rest, until it is nearer again (`crate::problem`, "A parked robot"); +∞ while
     /// it is not parked.
     rest_distance: [F; MAX_ROBOTS],
+    /// Per robot, how many TickInputs in a row reported it jammed (`link_ok = false`): the
+    /// ticks it has gone without a command, for its failsafe ([`Jammed::Rescue`]).
+    jammed_ticks: [u8; MAX_ROBOTS],
 }
 
 impl<F: Kernel> Planner<F> {
@@ -240,6 +244,7 @@ impl<F: Kernel> Planner<F> {
             stats: PlannerStats::default(),
             instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
             rest_distance: [F::lit(f64::INFINITY); MAX_ROBOTS],
+            jammed_ticks: [0; MAX_ROBOTS],
         })
     }
 
@@ -262,6 +267,7 @@ impl<F: Kernel> Planner<F> {
         self.warm = [F::zero(); MAX_VARS];
         self.solver.reset();
         self.rest_distance = [F::lit(f64::INFINITY); MAX_ROBOTS];
+        self.jammed_ticks = [0; MAX_ROBOTS];
         Ok(())
     }
 
@@ -458,7 +464,26 @@ impl<F: Kernel> Planner<F> {
         );
         problem.set_velocities(&velocities[..n]);
         if self.config.jammed == Jammed::Rescue {
-            problem.fix_jammed(jammed_mask);
+            // A robot reported jammed missed the last tick's command and will likely miss this
+            // one too: it moves as its failsafe does on its next tick without a command.
+            let mut fixed = [Vector2::zeros(); MAX_ROBOTS];
+            for i in 0..n {
+                let t = &mut self.jammed_ticks[i];
+                *t = if jammed_mask & (1 << i) != 0 {
+                    t.saturating_add(1)
+                } else {
+                    0
+                };
+                if *t > 0 {
+                    fixed[i] = failsafe_velocity(
+                        &self.config,
+                        &positions[i],
+                        &velocities[i],
+                        u32::from(*t) + 1,
+                    );
+                }
+            }
+            problem.fix_jammed(jammed_mask, &fixed[..n]);
         }
         if self.config.parked == Parked::Pull {
             leash_parked(

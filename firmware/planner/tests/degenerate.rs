@@ -168,7 +168,7 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
         jammed: p.jammed,
         rescue_radius: p.rescue_radius.map(c),
         link_radius: p.link_radius.map(c),
-        leash_anchor: p.leash_anchor.map(|v| v.map(c)),
+        anchor: p.anchor.map(|v| v.map(c)),
         leash_radius: p.leash_radius.map(c),
         leashed: p.leashed,
     }

@@ -1,6 +1,7 @@
 //! A robot reported jammed (`link_ok = false`) under `jammed = "rescue"` (planner::problem,
-//! "A jammed robot"): planned standing still, its neighbours pulled in; the rescue pull's
-//! derivatives are exact; nothing changes under `jammed = "ignore"`.
+//! "A jammed robot"): planned moving as its failsafe does (standing still, or retreating), its
+//! neighbours pulled in; the rescue pull's derivatives are exact; nothing changes under
+//! `jammed = "ignore"`.
 #![allow(clippy::needless_range_loop)]
 #![allow(
     clippy::float_cmp,
@@ -9,7 +10,8 @@
 )]
 
 use nalgebra::Vector2;
-use planner::model::{Config, Jammed, Parked};
+use planner::model::{Config, Failsafe, FailsafeMode, Jammed, Parked};
+use planner::retreat::failsafe_velocity;
 use planner::problem::{Problem, SymMatrix};
 use planner::tick::{Planner, RobotInput, TickInput, TickStatus};
 use rand::{RngExt, SeedableRng};
@@ -50,7 +52,7 @@ fn the_rescue_pulls_derivatives_match_central_differences() {
         if rng.random_bool(0.3) {
             mask |= 1 << rng.random_range(0..n);
         }
-        p.fix_jammed(mask);
+        p.fix_jammed(mask, &[]);
         let nv = p.n_vars();
         let u: Vec<f64> = (0..nv)
             .map(|k| {
@@ -161,6 +163,47 @@ fn a_jammed_robot_is_planned_standing_still_and_its_neighbours_come_closer() {
     assert!(sum(&rescued) < sum(&free) - 0.3, "{rescued:?} vs {free:?}");
     for c in &u {
         assert!(c.iter().all(|v| v.is_finite() && v.abs() <= 1.0));
+    }
+}
+
+/// A jammed robot whose failsafe retreats is planned at its retreat, on the tick it is
+/// reported jammed and on the next (its failsafe's second and third ticks without a command),
+/// and planned standing still when it holds.
+#[test]
+fn a_jammed_robot_is_planned_at_its_failsafe_retreat() {
+    let (mut cfg, _, _): (Config<f64>, _, _) = mission(Size(4, 2, 0, 1), 3);
+    cfg.jammed = Jammed::Rescue;
+    let jammer = cfg.comm_zones[0].mean;
+    let robots = [
+        jammer + Vector2::new(0.3, 0.1),
+        jammer + Vector2::new(4.0, 0.0),
+        jammer + Vector2::new(0.0, 4.5),
+        jammer + Vector2::new(-4.0, -3.0),
+    ];
+    for (mode, after) in [(FailsafeMode::Retreat, 1), (FailsafeMode::Retreat, 3)] {
+        cfg.limits.failsafe = Failsafe {
+            mode,
+            after_ticks: after,
+        };
+        let mut p = Planner::new(cfg.clone()).unwrap();
+        for (k, ticks) in [(1u32, 2u32), (2, 3)] {
+            let out = p
+                .tick(&input(k, 0.1 * f64::from(k), &robots, 0))
+                .unwrap();
+            let want = failsafe_velocity(&cfg, &robots[0], &Vector2::zeros(), ticks);
+            assert_eq!(
+                Vector2::from(out.commands[0]),
+                want,
+                "after {after}, its {ticks}-th tick without a command"
+            );
+            // It retreats from its `after`-th tick without a command, away from the jammer.
+            if ticks >= u32::from(after) {
+                assert!(want.norm() > 0.1, "{want:?}");
+                assert!(want.dot(&(robots[0] - jammer)) > 0.0, "{want:?}");
+            } else {
+                assert_eq!(want, Vector2::zeros());
+            }
+        }
     }
 }
 
