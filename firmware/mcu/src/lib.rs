@@ -38,6 +38,15 @@ macro_rules! info {
     }};
 }
 
+/// What a second call of something called once does (`main`'s statics, `Board::init`'s
+/// peripherals): panic, which prints the caller's location. Not `expect`, whose message goes
+/// through `<&str as Display>` (640 bytes of `core::fmt` in the image).
+#[cold]
+#[track_caller]
+pub fn twice() -> ! {
+    panic!("called twice")
+}
+
 /// Per-tick cost budget in [`board::CostClock`] counts (SysTick under QEMU: one count is 40
 /// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
 /// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: its measured maximum

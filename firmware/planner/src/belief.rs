@@ -76,6 +76,7 @@ use nalgebra::{Matrix2, Vector2};
 
 use crate::capacity::{MAX_COMM_ZONES, MAX_SENSING_ZONES};
 use crate::model::Config;
+use crate::real::norm;
 use crate::Real;
 
 /// Angular nodes of the disc quadrature (module docs).
@@ -150,7 +151,7 @@ pub fn disc_moments<F: Real>(
         } else {
             Vector2::new(m[(0, 1)], lp - m[(0, 0)])
         };
-        ep /= ep.norm();
+        ep /= norm(&ep);
         if ep.dot(&v) < zero {
             ep = -ep;
         }
@@ -341,7 +342,7 @@ fn product_fallback<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector
 fn c_star<F: Real>(positions: &[Vector2<F>], i: usize, range: F) -> F {
     let mut c = F::zero();
     for (j, x) in positions.iter().enumerate() {
-        let d = (x - positions[i]).norm();
+        let d = norm(&(x - positions[i]));
         if j != i && d <= range {
             c = c.fmax(d);
         }

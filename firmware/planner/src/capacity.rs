@@ -42,6 +42,17 @@ pub(crate) fn index_u8(i: usize) -> u8 {
     debug_assert!(i <= u8::MAX as usize);
     i as u8
 }
+/// The items in a `heapless::Vec` of capacity `N`, those past `N` dropped. For a source that
+/// holds at most `N` (one of this module's capacities, shared with its destination), the same
+/// as `collect()`, which panics on overflow (an `expect` whose message keeps `core::fmt`'s
+/// string formatting, 640 bytes, in the MCU image).
+pub fn gather<T, const N: usize>(items: impl IntoIterator<Item = T>) -> heapless::Vec<T, N> {
+    let mut v = heapless::Vec::new();
+    for x in items {
+        let _ = v.push(x);
+    }
+    v
+}
 /// Decision variables: a 2-D command per robot.
 pub const MAX_VARS: usize = 2 * MAX_ROBOTS;
 /// Decision variables plus the phase-1 slack.

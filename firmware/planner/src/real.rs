@@ -207,35 +207,40 @@ impl Real for f32 {
     }
 }
 
-/// `vsqrt.f32` on an ARM core with an FPU (thumbv7em-none-eabihf): a few instructions, where
-/// libm's `sqrtf` (which `RealField::sqrt` calls without std) runs about a hundred and takes
+/// ‖v‖ by [`Real::root`]. nalgebra's `norm` is `norm_squared()` and `RealField::sqrt`, which
+/// without std is libm's software `sqrtf` on the MCU (480 bytes of flash for its code and
+/// table): the same value (both square roots are correctly rounded), from the FPU.
+#[inline(always)]
+pub(crate) fn norm<F: Real>(v: &nalgebra::Vector2<F>) -> F {
+    v.norm_squared().root()
+}
+
+/// `vsqrt.f32` on an ARM core with an FPU (thumbv7em-none-eabihf), where libm's `sqrtf`
+/// (which `RealField::sqrt` calls without std) runs about a hundred instructions and takes
 /// 480 bytes of flash. Both are correctly rounded, so the results are the same.
 ///
 /// Rust exposes the FPU's register class to `asm!` only with the `vfp2` target feature, which
-/// would also enable f64 instructions the M4F lacks; so the operands travel in core registers
-/// and `s0` is saved and restored around the instruction.
+/// would also enable f64 instructions the M4F lacks. So the instruction is a function of its
+/// own ([`vsqrt`], two instructions), called with the hard-float ABI, which passes and returns
+/// an f32 in `s0`: a call site is a `bl` and at most a move in and out. Inline, with the
+/// operands through core registers and `s0` saved and restored, each of the planner's ~60
+/// square roots took 28 bytes (1.1 KB more flash in all) and 7 instructions instead of 4
+/// (docs/PERFORMANCE.md, "The zone belief (issue #13)").
 #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
 #[inline(always)]
-#[allow(unsafe_code)]
 fn sqrt_f32(x: f32) -> f32 {
-    let r: u32;
-    // SAFETY: register-only FPU instructions; s0 is restored before the block ends, and no
-    // memory, stack or flags are touched (FPSCR's cumulative exception bits aside, which
-    // nothing here reads).
-    unsafe {
-        core::arch::asm!(
-            "vmov {save}, s0",
-            "vmov s0, {x}",
-            "vsqrt.f32 s0, s0",
-            "vmov {r}, s0",
-            "vmov s0, {save}",
-            x = in(reg) x.to_bits(),
-            r = lateout(reg) r,
-            save = out(reg) _,
-            options(pure, nomem, nostack, preserves_flags),
-        );
-    }
-    f32::from_bits(r)
+    vsqrt(x)
+}
+
+/// `√x`, correctly rounded, by the FPU ([`sqrt_f32`]): `s0` in, `s0` out (AAPCS-VFP).
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[unsafe(naked)]
+#[allow(unsafe_code)]
+extern "C" fn vsqrt(x: f32) -> f32 {
+    // No prologue: the argument and the result are s0, and nothing else is touched. A naked
+    // function's body is assembled without the target's FPU, hence the directive (the
+    // Cortex-M4F's single-precision FPU, what the target has).
+    core::arch::naked_asm!(".fpu fpv4-sp-d16", "vsqrt.f32 s0, s0", "bx lr")
 }
 
 #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]

@@ -37,6 +37,7 @@
 use nalgebra::Vector2;
 
 use crate::model::{Config, RobotLimits, SpeedLimit};
+use crate::real::norm;
 use crate::Real;
 
 /// κ: a zone's reach is widened by κσ of its mean's uncertainty (3σ holds 98.9 % of a 2-D
@@ -56,7 +57,7 @@ fn sigma_max<F: Real>(a: F, b: F, c: F) -> F {
 /// reach ρ.
 fn push<F: Real>(x: &Vector2<F>, mean: &Vector2<F>, reach: F) -> Vector2<F> {
     let away = x - mean;
-    let d = away.norm();
+    let d = norm(&away);
     if !(d < reach) {
         return Vector2::zeros();
     }
@@ -81,7 +82,7 @@ pub fn retreat_velocity<F: Real>(config: &Config<F>, x: &Vector2<F>) -> Vector2<
         let s = sigma_max(z.cov[(0, 0)], z.cov[(0, 1)], z.cov[(1, 1)]);
         p += push(x, &z.mean, z.delta * config.comm_range + kappa * s);
     }
-    let n = p.norm();
+    let n = norm(&p);
     if !(n > F::lit(1e-9)) {
         return Vector2::zeros();
     }
@@ -108,14 +109,14 @@ pub fn within_limits<F: Real>(
 ) -> Vector2<F> {
     let mut u = match limits.speed {
         SpeedLimit::Box(m) => u.map(|c| c.fmax(-m).fmin(m)),
-        SpeedLimit::Norm(m) if u.norm() > m => u * (m / u.norm()),
+        SpeedLimit::Norm(m) if norm(&u) > m => u * (m / norm(&u)),
         SpeedLimit::Norm(_) => u,
     };
     if let Some(a) = limits.accel {
         let step = u - v;
         let max = a * dt;
-        if step.norm() > max {
-            u = v + step * (max / step.norm());
+        if norm(&step) > max {
+            u = v + step * (max / norm(&step));
         }
     }
     u

@@ -30,6 +30,7 @@ use protocol::{
     RecvError, SendError, Telemetry, TickOutput as WireTickOutput, Transport, PROTOCOL_VERSION,
 };
 
+use crate::capacity::gather;
 use crate::model::{Config, ConfigError, Reason};
 use crate::solver::Status;
 use crate::tick::{Planner, TickError, TickStatus};
@@ -242,23 +243,20 @@ impl<F: Kernel> Server<F> {
                         protocol::Status::NumericalFault
                     }
                 };
-                let commands: Vec<Command, { protocol::MAX_ROBOTS }> = out
-                    .commands
-                    .iter()
-                    .map(|c| Command {
+                let commands: Vec<Command, { protocol::MAX_ROBOTS }> =
+                    gather(out.commands.iter().map(|c| Command {
                         vel_mm_s: [
                             mm_s_from_mps(c[0].to_single()),
                             mm_s_from_mps(c[1].to_single()),
                         ],
-                    })
-                    .collect();
+                    }));
                 Message::TickOutput(WireTickOutput {
                     commands,
                     telemetry: Telemetry {
                         status,
                         iterations: out.iterations,
                         objective: out.objective.to_single(),
-                        trace: out.traces.iter().map(|v| v.to_single()).collect(),
+                        trace: gather(out.traces.iter().map(|v| v.to_single())),
                         cost,
                     },
                 })

@@ -27,7 +27,7 @@ use protocol::describe::{self, Describe, Sink};
 #[cfg(feature = "belief")]
 use crate::belief::ZoneBelief;
 use crate::capacity::{
-    index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
+    gather, index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
     MAX_VARS,
 };
 use crate::ekf::TargetFilter;
@@ -508,7 +508,7 @@ impl<F: Kernel> Planner<F> {
             work: 0,
             objective: F::zero(),
             kkt_residual: F::zero(),
-            traces: filters.iter().map(|f| f.position_trace()).collect(),
+            traces: gather(filters.iter().map(|f| f.position_trace())),
             rejected_entries: rejected,
         };
         let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)

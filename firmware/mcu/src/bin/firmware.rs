@@ -29,10 +29,10 @@ fn main() -> ! {
     // The server (planner workspace) and the transport (frame buffers) live in statics, not
     // on the stack: `singleton!` places them in .bss and hands out the only `&'static mut`.
     let server: &'static mut Server<f32> =
-        cortex_m::singleton!(: Server<f32> = Server::new()).expect("main runs once");
+        cortex_m::singleton!(: Server<f32> = Server::new()).unwrap_or_else(|| firmware::twice());
     let link: &'static mut Link =
         cortex_m::singleton!(: Link = Transport::new(Watched::new(uart), auth))
-            .expect("main runs once");
+            .unwrap_or_else(|| firmware::twice());
     info!(
         "vigil firmware ",
         env!("CARGO_PKG_VERSION"),

@@ -46,7 +46,7 @@ fn main() -> ! {
     stack::paint();
     let Board { uart, clock } = Board::init();
     let server: &'static mut Server<f32> =
-        cortex_m::singleton!(: Server<f32> = Server::new()).expect("main runs once");
+        cortex_m::singleton!(: Server<f32> = Server::new()).unwrap_or_else(|| firmware::twice());
     // Booted without a key record: the insecure all-zero key, as the firmware would serve.
     let mut link = Transport::new(
         Watched::new(uart),

@@ -218,7 +218,7 @@ pub struct Board {
 impl Board {
     /// Takes the core peripherals and sets up UART0 and SysTick. Call once.
     pub fn init() -> Self {
-        let cp = cortex_m::Peripherals::take().expect("Board::init is called once");
+        let cp = cortex_m::Peripherals::take().unwrap_or_else(|| crate::twice());
         let uart = Uart { base: UART0 };
         // SAFETY: UART0's and the watchdog's registers; nothing else drives them.
         unsafe {
