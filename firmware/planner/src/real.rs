@@ -168,20 +168,11 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn fmax(self, other: Self) -> Self {
-        // maxNum as libm's fmaxf computes it (NaN only if both are).
-        if self.is_nan() || self < other {
-            other
-        } else {
-            self
-        }
+        max_num_f32(self, other)
     }
     #[inline(always)]
     fn fmin(self, other: Self) -> Self {
-        if self.is_nan() || other < self {
-            other
-        } else {
-            self
-        }
+        min_num_f32(self, other)
     }
     #[inline(always)]
     fn from_single(x: f32) -> Self {
@@ -241,6 +232,71 @@ extern "C" fn vsqrt(x: f32) -> f32 {
     // function's body is assembled without the target's FPU, hence the directive (the
     // Cortex-M4F's single-precision FPU, what the target has).
     core::arch::naked_asm!(".fpu fpv4-sp-d16", "vsqrt.f32 s0, s0", "bx lr")
+}
+
+/// IEEE maxNum as libm's `fmaxf` computes it (NaN only if both are): `self` unless it is NaN
+/// or below `other`.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[inline(always)]
+fn max_num_f32(a: f32, b: f32) -> f32 {
+    if a.is_nan() || a < b {
+        b
+    } else {
+        a
+    }
+}
+
+/// IEEE minNum, as [`max_num_f32`].
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[inline(always)]
+fn min_num_f32(a: f32, b: f32) -> f32 {
+    if a.is_nan() || b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// IEEE maxNum on the FPU, a function of its own like [`vsqrt`]: inline, the two compares
+/// that maxNum needs (the M4F has no `vmaxnm`) took 28 bytes at each of the planner's ~70
+/// call sites. `b` NaN: `a`; else `b` if `a < b` or `a` is NaN (`lt` after `vcmp` is "less
+/// or unordered"); else `a`.
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[unsafe(naked)]
+#[allow(unsafe_code)]
+extern "C" fn max_num_f32(a: f32, b: f32) -> f32 {
+    core::arch::naked_asm!(
+        ".fpu fpv4-sp-d16",
+        "vcmp.f32 s1, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it vs",
+        "bxvs lr",
+        "vcmp.f32 s0, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it lt",
+        "vmovlt.f32 s0, s1",
+        "bx lr",
+    )
+}
+
+/// IEEE minNum, as [`max_num_f32`]: `b` if `a > b` or `a` is NaN (`hi`: "greater or
+/// unordered").
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[unsafe(naked)]
+#[allow(unsafe_code)]
+extern "C" fn min_num_f32(a: f32, b: f32) -> f32 {
+    core::arch::naked_asm!(
+        ".fpu fpv4-sp-d16",
+        "vcmp.f32 s1, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it vs",
+        "bxvs lr",
+        "vcmp.f32 s0, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it hi",
+        "vmovhi.f32 s0, s1",
+        "bx lr",
+    )
 }
 
 #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
