@@ -158,7 +158,7 @@ pub fn disc_moments<F: Real>(
         let em = Vector2::new(-ep.y, ep.x);
         // T = tan(β/2) with tan β = √(λ₊/−λ₋), as 1/(ρ + √(ρ² + 1)), ρ = √(−λ₋/λ₊): finite
         // as μ nears the disc's edge (λ₋ → 0⁻, β → π/2).
-        let rho = (-lm / lp).fmax(zero).root();
+        let rho = (-lm / lp).fmax_outlined(zero).root();
         let t_half = F::one() / (rho + (rho * rho + F::one()).root());
         // Midpoint nodes: (k + ½)·2π/N around the circle, or (k + ½)·π/N in t.
         let (c0, s0) = (F::lit(HALF_STEP.0), F::lit(HALF_STEP.1));
@@ -184,7 +184,7 @@ pub fn disc_moments<F: Real>(
             };
             let a = u.dot(&(gram * u));
             let b = u.dot(&v);
-            let root = (b * b - a * c).fmax(zero).root();
+            let root = (b * b - a * c).fmax_outlined(zero).root();
             let hi = (b + root) / a;
             let lo = if full { zero } else { (b - root) / a };
             let (e_lo, e_hi) = ((-lo * lo / two).exp(), (-hi * hi / two).exp());
@@ -217,17 +217,21 @@ fn guarded_cov<F: Real>(post: &Matrix2<F>, prior: &Matrix2<F>) -> Matrix2<F> {
             - F::lit(2.0) * s[(0, 1)] * prior[(0, 1)],
         s.determinant(),
     );
-    let lambda = (b - (b * b - F::lit(4.0) * a * c).fmax(F::zero()).root()) / (F::lit(2.0) * a);
+    let lambda = (b
+        - (b * b - F::lit(4.0) * a * c)
+            .fmax_outlined(F::zero())
+            .root())
+        / (F::lit(2.0) * a);
     let kappa = F::lit(MAX_SHRINK);
     if !(lambda >= kappa) {
-        s += prior * (kappa - lambda.fmin(kappa).fmax(F::zero()));
+        s += prior * (kappa - lambda.fmin_outlined(kappa).fmax_outlined(F::zero()));
     }
     let half = (s[(0, 0)] + s[(1, 1)]) / F::lit(2.0);
     let h = (s[(0, 0)] - s[(1, 1)]) / F::lit(2.0);
     let lmin = half - (h * h + s[(0, 1)] * s[(0, 1)]).root();
     let floor = F::lit(MIN_VARIANCE);
     if !(lmin >= floor) {
-        s += Matrix2::identity() * (floor - lmin.fmin(floor));
+        s += Matrix2::identity() * (floor - lmin.fmin_outlined(floor));
     }
     s
 }
@@ -252,19 +256,19 @@ pub fn condition<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector2<F
     for k in 0..n {
         moments[k] = disc_moments(&zones[k], at, radii[k]);
         if let Some(m) = moments[k] {
-            miss *= F::one() - m.mass.fmax(F::zero()).fmin(F::one());
+            miss *= F::one() - m.mass.fmax_outlined(F::zero()).fmin_outlined(F::one());
         }
     }
     let evidence = F::one() - miss;
     if evidence >= F::lit(MIN_EVIDENCE_MASS) {
         for k in 0..n {
             let Some(m) = moments[k] else { continue };
-            let p = m.mass.fmax(F::zero()).fmin(F::one());
+            let p = m.mass.fmax_outlined(F::zero()).fmin_outlined(F::one());
             // Q_k = 1 − Π_{j≠k}(1 − P_j), without dividing by 1 − P_k.
             let mut others = F::one();
             for j in (0..n).filter(|&j| j != k) {
                 if let Some(o) = moments[j] {
-                    others *= F::one() - o.mass.fmax(F::zero()).fmin(F::one());
+                    others *= F::one() - o.mass.fmax_outlined(F::zero()).fmin_outlined(F::one());
                 }
             }
             let q = F::one() - others;
@@ -305,7 +309,7 @@ fn product_fallback<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector
         if let (true, Some(inv)) = (radii[k] > F::zero(), inverse(&s)) {
             // −2·ln N(y; μ, S) up to a constant, split: the quadratic form and det S.
             fit[k] = (d.dot(&(inv * d)), s.determinant());
-            best = Some(best.map_or(fit[k].0, |b: F| b.fmin(fit[k].0)));
+            best = Some(best.map_or(fit[k].0, |b: F| b.fmin_outlined(fit[k].0)));
         }
     }
     let Some(best) = best else { return };
@@ -344,7 +348,7 @@ fn c_star<F: Real>(positions: &[Vector2<F>], i: usize, range: F) -> F {
     for (j, x) in positions.iter().enumerate() {
         let d = norm(&(x - positions[i]));
         if j != i && d <= range {
-            c = c.fmax(d);
+            c = c.fmax_outlined(d);
         }
     }
     c

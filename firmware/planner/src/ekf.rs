@@ -66,7 +66,7 @@
 //! 0.02 %; the test
 //! `update_is_consistent_a_few_centimetres_from_the_target` replays the failing geometry.
 
-use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, Matrix4x2, Vector2, Vector4};
 
 use crate::measurement::{information, jacobian, predict, wrap_angle, GEOMETRY_EPS};
 use crate::model::{MotionModel, SensorModel, TargetPrior};
@@ -174,8 +174,7 @@ impl<F: Real> TargetFilter<F> {
         let Some(step) = last else {
             return false;
         };
-        let ikh = Matrix4::identity() - step.gain * step.h;
-        let cov = ikh * self.cov * ikh.transpose() + step.gain * step.r * step.gain.transpose();
+        let cov = self.joseph(&step);
         if !(x.iter().all(|v| v.finite()) && cov.iter().all(|v| v.finite())) {
             return false;
         }
@@ -186,6 +185,13 @@ impl<F: Real> TargetFilter<F> {
 
     /// One Gauss–Newton step of the update, linearised at `x`: the Jacobian H and the noise
     /// R at x's position, and the new mean `x̂ + K (z − h(x) − H (x̂ − x))`.
+    ///
+    /// H = [H₂ 0] (the measurement sees the position only) and R is diagonal, so the products
+    /// are written on H₂ and R's diagonal: each sum is nalgebra's dense one, in its order
+    /// (k ascending), without the terms that are exactly zero, so the values are the dense
+    /// products' (a zero's sign aside); about 40 % of the multiplies and of the update's code
+    /// on the MCU are gone (docs/PERFORMANCE.md, "The zone belief (issue #13)"). The test
+    /// `the_structured_update_is_the_dense_one` holds it to the dense formulas.
     fn linearised_at(
         &self,
         sensor: &SensorModel<F>,
@@ -197,32 +203,60 @@ impl<F: Real> TargetFilter<F> {
         let target = Vector2::new(x[0], x[1]);
         let p = robot - target;
         let (hr, hb) = jacobian(&p);
-        let mut h = Matrix2x4::zeros();
-        h[(0, 0)] = hr.x;
-        h[(0, 1)] = hr.y;
-        h[(1, 0)] = hb.x;
-        h[(1, 1)] = hb.y;
+        let h = Matrix2::new(hr.x, hr.y, hb.x, hb.y);
         let d = (p.norm_squared() + F::lit(GEOMETRY_EPS)).root();
         let (a, b) = information(sensor, d);
         // The radial variance of the target about the robot, the range's information
         // included: σ_a² = (1/(nᵀPn) + a)⁻¹, n = (x − r)/d.
         let radial_prior = hr.dot(&(self.position_cov() * hr));
         let radial = radial_prior / (F::one() + a * radial_prior);
-        let r = Matrix2::new(
-            F::one() / a,
-            F::zero(),
-            F::zero(),
-            (F::one() + radial / (d * d)) / b,
-        );
+        let r = Vector2::new(F::one() / a, (F::one() + radial / (d * d)) / b);
         let zhat = predict(robot, &target);
         let innovation = Vector2::new(range - zhat.x, wrap_angle(bearing - zhat.y));
-        let pht: Matrix4x2<F> = self.cov * h.transpose();
-        let s_inv = inverse2(&(h * pht + r))?;
+        // P Hᵀ = P's first two columns times H₂ᵀ; H P Hᵀ + R.
+        let pc = &self.cov;
+        let pht = Matrix4x2::from_fn(|i, j| pc[(i, 0)] * h[(j, 0)] + pc[(i, 1)] * h[(j, 1)]);
+        let mut s = Matrix2::from_fn(|i, j| h[(i, 0)] * pht[(0, j)] + h[(i, 1)] * pht[(1, j)]);
+        s[(0, 0)] += r.x;
+        s[(1, 1)] += r.y;
+        let s_inv = inverse2(&s)?;
         let gain = pht * s_inv;
-        let mean = self.mean + gain * (innovation + h * (x - self.mean));
+        let dx = x - self.mean;
+        let h_dx = Vector2::new(
+            h[(0, 0)] * dx[0] + h[(0, 1)] * dx[1],
+            h[(1, 0)] * dx[0] + h[(1, 1)] * dx[1],
+        );
+        let mean = self.mean + gain * (innovation + h_dx);
         mean.iter()
             .all(|v| v.finite())
             .then_some(LinearisedStep { mean, gain, h, r })
+    }
+
+    /// The Joseph form `(I − KH) P (I − KH)ᵀ + K R Kᵀ` of `step` on this covariance, with
+    /// H = [H₂ 0] and R diagonal ([`Self::linearised_at`]): `I − KH` is `A = I₄ₓ₂ − K H₂` in
+    /// its first two columns and e₂, e₃ in its last two.
+    fn joseph(&self, step: &LinearisedStep<F>) -> Matrix4<F> {
+        let (k, p) = (&step.gain, &self.cov);
+        let kh = k * step.h;
+        let a = Matrix4x2::from_fn(|i, j| {
+            let id = if i == j { F::one() } else { F::zero() };
+            id - kh[(i, j)]
+        });
+        // T = (I − KH) P, then T (I − KH)ᵀ.
+        let t = Matrix4::from_fn(|i, j| {
+            let v = a[(i, 0)] * p[(0, j)] + a[(i, 1)] * p[(1, j)];
+            if i >= 2 {
+                v + p[(i, j)]
+            } else {
+                v
+            }
+        });
+        let kr = Matrix4x2::from_fn(|i, j| k[(i, j)] * step.r[j]);
+        Matrix4::from_fn(|i, j| {
+            let v = t[(i, 0)] * a[(j, 0)] + t[(i, 1)] * a[(j, 1)];
+            let v = if j >= 2 { v + t[(i, j)] } else { v };
+            v + (kr[(i, 0)] * k[(j, 0)] + kr[(i, 1)] * k[(j, 1)])
+        })
     }
 }
 
@@ -236,8 +270,10 @@ pub const UPDATE_STEP_TOL: f64 = 1e-4;
 struct LinearisedStep<F: Real> {
     mean: Vector4<F>,
     gain: Matrix4x2<F>,
-    h: Matrix2x4<F>,
-    r: Matrix2<F>,
+    /// H's position block H₂ (rows: range, bearing); H = [H₂ 0].
+    h: Matrix2<F>,
+    /// R's diagonal (range, bearing); R is diagonal.
+    r: Vector2<F>,
 }
 
 #[cfg(test)]
@@ -253,6 +289,51 @@ mod tests {
 
     fn min_eigenvalue(m: &Matrix4<f64>) -> f64 {
         m.symmetric_eigenvalues().min()
+    }
+
+    /// The structured products of `linearised_at` and `joseph` against the dense formulas
+    /// they replace (H as a 2×4 matrix, R as a 2×2 one), on random filters and measurements:
+    /// equal value for value, in f64 and in f32.
+    #[test]
+    fn the_structured_update_is_the_dense_one() {
+        fn check<F: Real>(rng: &mut ChaCha8Rng) {
+            let mut u = |lo: f64, hi: f64| F::lit(rng.random_range(lo..hi));
+            let l = Matrix4::from_fn(|i, j| if j <= i { u(-1.0, 1.0) } else { F::zero() });
+            let cov = l * l.transpose() + Matrix4::identity() * u(0.01, 0.1);
+            let f = TargetFilter {
+                mean: Vector4::from_fn(|_, _| u(-3.0, 3.0)),
+                cov,
+            };
+            let robot = Vector2::new(u(-3.0, 3.0), u(-3.0, 3.0));
+            let x = f.mean + Vector4::from_fn(|_, _| u(-0.2, 0.2));
+            let (range, bearing) = (u(0.1, 5.0), u(-3.0, 3.0));
+            let sensor = SensorModel::<F>::default();
+            let step = f
+                .linearised_at(&sensor, &robot, range, bearing, &x)
+                .unwrap();
+            // The dense forms.
+            let (hr, hb) = jacobian(&(robot - Vector2::new(x[0], x[1])));
+            let mut h = nalgebra::Matrix2x4::zeros();
+            h[(0, 0)] = hr.x;
+            h[(0, 1)] = hr.y;
+            h[(1, 0)] = hb.x;
+            h[(1, 1)] = hb.y;
+            let r = Matrix2::new(step.r.x, F::zero(), F::zero(), step.r.y);
+            let pht: Matrix4x2<F> = f.cov * h.transpose();
+            let gain = pht * inverse2(&(h * pht + r)).unwrap();
+            assert_eq!(gain, step.gain);
+            let zhat = predict(&robot, &Vector2::new(x[0], x[1]));
+            let innovation = Vector2::new(range - zhat.x, wrap_angle(bearing - zhat.y));
+            assert_eq!(f.mean + gain * (innovation + h * (x - f.mean)), step.mean);
+            let ikh = Matrix4::identity() - gain * h;
+            let dense = ikh * f.cov * ikh.transpose() + gain * r * gain.transpose();
+            assert_eq!(dense, f.joseph(&step));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for _ in 0..2000 {
+            check::<f64>(&mut rng);
+            check::<f32>(&mut rng);
+        }
     }
 
     /// 10⁴ random predict/update steps, including robots on top of the target and absurd

@@ -308,7 +308,7 @@ impl<F: Real> SolverSettings<F> {
     pub fn effective_tolerance(&self) -> F {
         self.tolerance
             .unwrap_or_else(F::default_tolerance)
-            .fmax(F::min_tolerance())
+            .fmax_outlined(F::min_tolerance())
     }
 }
 

@@ -507,7 +507,7 @@ impl<F: Real> Problem<F> {
             let r = a * dt * dt;
             p.accel_inv_r2 = Some(F::one() / (r * r));
             p.accel_step = a * dt;
-            let gamma = (a * dt / config.limits.speed.per_axis()).fmin(F::one());
+            let gamma = (a * dt / config.limits.speed.per_axis()).fmin_outlined(F::one());
             p.barrier_keep = F::one() - gamma;
         }
         let u_max = config.limits.speed.per_axis();
@@ -516,8 +516,12 @@ impl<F: Real> Problem<F> {
                 let (mut lo, mut hi) = (-u_max, u_max);
                 if let Some(ws) = &config.workspace {
                     let x = positions[i][k];
-                    lo = ((ws.min[k] - x) / config.dt).fmax(-u_max).fmin(u_max);
-                    hi = ((ws.max[k] - x) / config.dt).fmax(-u_max).fmin(u_max);
+                    lo = ((ws.min[k] - x) / config.dt)
+                        .fmax_outlined(-u_max)
+                        .fmin_outlined(u_max);
+                    hi = ((ws.max[k] - x) / config.dt)
+                        .fmax_outlined(-u_max)
+                        .fmin_outlined(u_max);
                 }
                 p.lower[2 * i + k] = lo;
                 p.upper[2 * i + k] = hi;
@@ -557,16 +561,16 @@ impl<F: Real> Problem<F> {
             self.anchor[i] = x;
             let mut r = F::lit(f64::INFINITY);
             for z in self.comm.iter() {
-                r = r.fmin(z.term(&x) / z.delta);
+                r = r.fmin_outlined(z.term(&x) / z.delta);
             }
             self.link_radius[i] = r;
             let mut c_star = F::zero();
             for j in 0..self.n_robots {
                 if self.neighbours[i] & (1 << j) != 0 {
-                    c_star = c_star.fmax(guarded_distance(&(x - self.positions[j])));
+                    c_star = c_star.fmax_outlined(guarded_distance(&(x - self.positions[j])));
                 }
             }
-            self.rescue_radius[i] = (half * c_star).fmin(r).fmax(F::zero());
+            self.rescue_radius[i] = (half * c_star).fmin_outlined(r).fmax_outlined(F::zero());
         }
     }
 
@@ -652,7 +656,9 @@ impl<F: Real> Problem<F> {
     /// bound, scaled into the disc ‖u_i‖ ≤ v_max (a feasible iterate is already inside both).
     pub fn project_command(&self, u: &mut [F]) {
         for k in 0..self.n_vars() {
-            u[k] = u[k].fmax(self.lower[k]).fmin(self.upper[k]);
+            u[k] = u[k]
+                .fmax_outlined(self.lower[k])
+                .fmin_outlined(self.upper[k]);
         }
         if let Some(v) = self.speed_norm {
             for i in 0..self.n_robots {

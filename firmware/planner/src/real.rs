@@ -40,6 +40,19 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn fmax(self, other: Self) -> Self;
     /// The smaller of the two; if one is NaN, the other (IEEE 754 `minNum`).
     fn fmin(self, other: Self) -> Self;
+    /// [`Real::fmax`], the same value, compiled for flash: on the MCU a call to one shared
+    /// copy (a `bl`, where the inline compares take 28 bytes), a few instructions more per
+    /// use. For code that runs a few times a tick (the belief, the retreat, the tick's
+    /// set-up), not inside the solver's iterations.
+    #[inline(always)]
+    fn fmax_outlined(self, other: Self) -> Self {
+        self.fmax(other)
+    }
+    /// [`Real::fmin`] as [`Real::fmax_outlined`] is [`Real::fmax`].
+    #[inline(always)]
+    fn fmin_outlined(self, other: Self) -> Self {
+        self.fmin(other)
+    }
     /// An `f32` (exact for both types).
     fn from_single(x: f32) -> Self;
     /// Rounded to `f32` (to nearest).
@@ -168,10 +181,27 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn fmax(self, other: Self) -> Self {
-        max_num_f32(self, other)
+        // maxNum as libm's fmaxf computes it (NaN only if both are).
+        if self.is_nan() || self < other {
+            other
+        } else {
+            self
+        }
     }
     #[inline(always)]
     fn fmin(self, other: Self) -> Self {
+        if self.is_nan() || other < self {
+            other
+        } else {
+            self
+        }
+    }
+    #[inline(always)]
+    fn fmax_outlined(self, other: Self) -> Self {
+        max_num_f32(self, other)
+    }
+    #[inline(always)]
+    fn fmin_outlined(self, other: Self) -> Self {
         min_num_f32(self, other)
     }
     #[inline(always)]
@@ -234,33 +264,25 @@ extern "C" fn vsqrt(x: f32) -> f32 {
     core::arch::naked_asm!(".fpu fpv4-sp-d16", "vsqrt.f32 s0, s0", "bx lr")
 }
 
-/// IEEE maxNum as libm's `fmaxf` computes it (NaN only if both are): `self` unless it is NaN
-/// or below `other`.
+/// [`Real::fmax_outlined`] off the MCU: [`Real::fmax`].
 #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 #[inline(always)]
 fn max_num_f32(a: f32, b: f32) -> f32 {
-    if a.is_nan() || a < b {
-        b
-    } else {
-        a
-    }
+    a.fmax(b)
 }
 
-/// IEEE minNum, as [`max_num_f32`].
+/// [`Real::fmin_outlined`] off the MCU: [`Real::fmin`].
 #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 #[inline(always)]
 fn min_num_f32(a: f32, b: f32) -> f32 {
-    if a.is_nan() || b < a {
-        b
-    } else {
-        a
-    }
+    a.fmin(b)
 }
 
-/// IEEE maxNum on the FPU, a function of its own like [`vsqrt`]: inline, the two compares
-/// that maxNum needs (the M4F has no `vmaxnm`) took 28 bytes at each of the planner's ~70
-/// call sites. `b` NaN: `a`; else `b` if `a < b` or `a` is NaN (`lt` after `vcmp` is "less
-/// or unordered"); else `a`.
+/// [`Real::fmax_outlined`] on the FPU, a function of its own like [`vsqrt`]: [`Real::fmax`]'s
+/// value (IEEE maxNum; the M4F has no `vmaxnm`, so it takes two compares, 28 bytes inline).
+/// `b` NaN: `a`; else `b` if `a < b` or `a` is NaN (`lt` after `vcmp` is "less or
+/// unordered"); else `a`. All of the planner's ~70 uses as calls: −1.3 KB of flash but +3.3 %
+/// instructions per fig3 tick (the solver's), so only the cold ones call it.
 #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
 #[unsafe(naked)]
 #[allow(unsafe_code)]

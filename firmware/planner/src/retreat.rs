@@ -50,7 +50,7 @@ fn sigma_max<F: Real>(a: F, b: F, c: F) -> F {
     let half = F::lit(0.5);
     let m = (a + c) * half;
     let d = (a - c) * half;
-    (m + (d * d + b * b).root()).fmax(F::zero()).root()
+    (m + (d * d + b * b).root()).fmax_outlined(F::zero()).root()
 }
 
 /// The push of one zone on a robot at `x`: w·(x − μ)/‖x − μ‖ (module docs), zero outside the
@@ -90,7 +90,9 @@ pub fn retreat_velocity<F: Real>(config: &Config<F>, x: &Vector2<F>) -> Vector2<
     if let Some(ws) = &config.workspace {
         let dt = config.dt;
         for k in 0..2 {
-            let next = (x[k] + dt * u[k]).fmax(ws.min[k]).fmin(ws.max[k]);
+            let next = (x[k] + dt * u[k])
+                .fmax_outlined(ws.min[k])
+                .fmin_outlined(ws.max[k]);
             u[k] = (next - x[k]) / dt;
         }
     }
@@ -108,7 +110,7 @@ pub fn within_limits<F: Real>(
     dt: F,
 ) -> Vector2<F> {
     let mut u = match limits.speed {
-        SpeedLimit::Box(m) => u.map(|c| c.fmax(-m).fmin(m)),
+        SpeedLimit::Box(m) => u.map(|c| c.fmax_outlined(-m).fmin_outlined(m)),
         SpeedLimit::Norm(m) if norm(&u) > m => u * (m / norm(&u)),
         SpeedLimit::Norm(_) => u,
     };

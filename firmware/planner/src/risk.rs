@@ -317,7 +317,9 @@ impl<F: Real> RiskZone<F> {
     /// m(y) = D − c·σ, less the stopping term k(y) of a braking-aware standoff
     /// ([`Self::stopping`]; zero for every other zone).
     /// Out of line: one copy for every caller (flash on the MCU).
-    /// With a posterior, the smooth minimum of the prior's and its (module docs).
+    /// With a posterior, the smooth minimum of the prior's and its (module docs); the
+    /// posterior's term is this function's, called again on the zone under the posterior (which
+    /// has none), so its code is not inlined twice.
     #[inline(never)]
     pub fn term(&self, y: &Vector2<F>) -> F {
         let m = self.prior_term(y);
@@ -325,7 +327,7 @@ impl<F: Real> RiskZone<F> {
             #[cfg(feature = "belief")]
             Some(g) => {
                 let z = (Vector2::zeros(), Matrix2::zeros());
-                Self::soft_min((m, z.0, z.1), (self.under(g).prior_term(y), z.0, z.1)).0
+                Self::soft_min((m, z.0, z.1), (self.under(g).term(y), z.0, z.1)).0
             }
             _ => m,
         }
@@ -376,10 +378,21 @@ impl<F: Real> RiskZone<F> {
     #[inline(never)]
     #[cfg_attr(not(feature = "belief"), allow(dead_code))]
     fn posterior_gradient(&self, g: &Gaussian<F>, y: &Vector2<F>) -> (F, Vector2<F>) {
-        let (a, b) = (self.prior_gradient(y), self.under(g).prior_gradient(y));
+        let (a, b) = (
+            self.outlined_prior_gradient(y),
+            self.under(g).outlined_prior_gradient(y),
+        );
         let h = Matrix2::zeros();
         let (m, grad, _) = Self::soft_min((a.0, a.1, h), (b.0, b.1, h));
         (m, grad)
+    }
+
+    /// [`Self::prior_gradient`] in one out-of-line copy, for [`Self::posterior_gradient`]'s
+    /// two calls (flash on the MCU; the prior-only path keeps it inline).
+    #[inline(never)]
+    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    fn outlined_prior_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
+        self.prior_gradient(y)
     }
 
     /// m(y) of the prior alone with its gradient.
@@ -447,7 +460,7 @@ impl<F: Real> RiskZone<F> {
         let p = half + half * ((b - d) / (F::lit(core::f64::consts::SQRT_2) * sigma)).erf();
         match &self.posterior {
             #[cfg(feature = "belief")]
-            Some(g) => p.fmax(self.under(g).probability_bound(y, b)),
+            Some(g) => p.fmax_outlined(self.under(g).probability_bound(y, b)),
             _ => p,
         }
     }

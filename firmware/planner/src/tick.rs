@@ -660,7 +660,7 @@ pub fn zone_reports<F: Real>(
             _: &(),
             w: Vector2<F>,
         ) {
-            self.c_star[i] = self.c_star[i].fmax(guarded_distance(&w));
+            self.c_star[i] = self.c_star[i].fmax_outlined(guarded_distance(&w));
         }
         fn disc(&mut self, _: ConstraintId, _: usize, _: Vector2<F>, _: F) {}
         fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {}
