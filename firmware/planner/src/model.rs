@@ -650,6 +650,7 @@ pub fn check_count(count: usize, capacity: usize, field: Field) -> Result<(), Co
     }
 }
 
+#[inline(never)]
 fn finite(v: f32, field: Field) -> Result<(), ConfigError> {
     if v.is_finite() {
         Ok(())
@@ -658,7 +659,10 @@ fn finite(v: f32, field: Field) -> Result<(), ConfigError> {
     }
 }
 
-/// Finite and ≤ `max`.
+/// Finite and ≤ `max`. These checks are out of line (`inline(never)`, here and below): the
+/// planner crate is compiled for speed (opt-level 2) and `Config::validate` calls them about 40
+/// times, once per field; inline, they took 460 bytes more of the MCU's flash.
+#[inline(never)]
 fn at_most(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
     if v <= max {
@@ -669,10 +673,12 @@ fn at_most(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
 }
 
 /// A coordinate: finite and |v| ≤ `max`.
+#[inline(never)]
 fn coordinate(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     at_most(v.abs(), max, field)
 }
 
+#[inline(never)]
 fn positive(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     at_most(v, max, field)?;
     if v > 0.0 {
@@ -682,6 +688,7 @@ fn positive(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     }
 }
 
+#[inline(never)]
 fn non_negative(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     at_most(v, max, field)?;
     if v >= 0.0 {
@@ -691,6 +698,7 @@ fn non_negative(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     }
 }
 
+#[inline(never)]
 fn open_interval(v: f32, lo: f32, hi: f32, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
     if v > lo && v < hi {

@@ -69,6 +69,7 @@
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
 
+#[cfg(feature = "belief")]
 use crate::belief::{Gaussian, ZoneBelief};
 use crate::capacity::{MAX_COMM_ZONES, MAX_SENSING_ZONES};
 use crate::erfinv::erfinv_tail;
@@ -135,6 +136,7 @@ impl<F: Real> ZoneSet<F> {
 
     /// Gives each zone whose belief has moved from its prior that belief as its posterior
     /// (module docs, "The posterior"); a zone still at its prior has none.
+    #[cfg(feature = "belief")]
     pub fn inform(&mut self, belief: &ZoneBelief<F>) {
         let pairs = self
             .sensing
@@ -170,7 +172,10 @@ pub struct RiskZone<F> {
     /// e of the smoothed positive part `s̃ = (s + √(s² + e))/2` (m); 0: no stopping term.
     pub closing_core: F,
     /// The attack-informed belief of the centre, when it has moved from the prior
-    /// (module docs, "The posterior"); `None`: the prior alone (the paper).
+    /// (module docs, "The posterior"); `None`: the prior alone (the paper). Only with the
+    /// `belief` feature: without it a zone is its prior, and 28 bytes smaller in f32 (every
+    /// copy of a zone in the tick and the solve is shorter: flash on the MCU).
+    #[cfg(feature = "belief")]
     pub posterior: Option<Gaussian<F>>,
 }
 
@@ -225,13 +230,14 @@ impl<F: Real> RiskZone<F> {
             closing: Vector2::zeros(),
             closing_at: F::zero(),
             closing_core: F::zero(),
+            #[cfg(feature = "belief")]
             posterior: None,
         }
     }
 
     /// This zone with the prior replaced by `g` and no posterior: the posterior's own term.
     #[inline]
-    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    #[cfg(feature = "belief")]
     fn under(&self, g: &Gaussian<F>) -> Self {
         Self {
             mean: g.mean,
@@ -244,7 +250,7 @@ impl<F: Real> RiskZone<F> {
     /// The smooth minimum of two terms with their gradients and Hessians (module docs, "The
     /// posterior"); the prior's first. Out of line (flash).
     #[inline(never)]
-    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    #[cfg(feature = "belief")]
     fn soft_min(
         (m1, g1, h1): (F, Vector2<F>, Matrix2<F>),
         (m2, g2, h2): (F, Vector2<F>, Matrix2<F>),
@@ -323,14 +329,12 @@ impl<F: Real> RiskZone<F> {
     #[inline(never)]
     pub fn term(&self, y: &Vector2<F>) -> F {
         let m = self.prior_term(y);
-        match &self.posterior {
-            #[cfg(feature = "belief")]
-            Some(g) => {
-                let z = (Vector2::zeros(), Matrix2::zeros());
-                Self::soft_min((m, z.0, z.1), (self.under(g).term(y), z.0, z.1)).0
-            }
-            _ => m,
+        #[cfg(feature = "belief")]
+        if let Some(g) = &self.posterior {
+            let z = (Vector2::zeros(), Matrix2::zeros());
+            return Self::soft_min((m, z.0, z.1), (self.under(g).term(y), z.0, z.1)).0;
         }
+        m
     }
 
     /// m(y) of the prior alone.
@@ -366,17 +370,17 @@ impl<F: Real> RiskZone<F> {
     /// m(y) with its gradient with respect to y.
     #[inline]
     pub fn term_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
-        match &self.posterior {
-            #[cfg(feature = "belief")]
-            Some(g) => self.posterior_gradient(g, y),
-            _ => self.prior_gradient(y),
+        #[cfg(feature = "belief")]
+        if let Some(g) = &self.posterior {
+            return self.posterior_gradient(g, y);
         }
+        self.prior_gradient(y)
     }
 
     /// [`Self::term_gradient`] with a posterior `g`. Out of line: one copy for every caller
     /// (flash on the MCU), and the paper's formulation never calls it.
     #[inline(never)]
-    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    #[cfg(feature = "belief")]
     fn posterior_gradient(&self, g: &Gaussian<F>, y: &Vector2<F>) -> (F, Vector2<F>) {
         let (a, b) = (
             self.outlined_prior_gradient(y),
@@ -390,7 +394,7 @@ impl<F: Real> RiskZone<F> {
     /// [`Self::prior_gradient`] in one out-of-line copy, for [`Self::posterior_gradient`]'s
     /// two calls (flash on the MCU; the prior-only path keeps it inline).
     #[inline(never)]
-    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    #[cfg(feature = "belief")]
     fn outlined_prior_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
         self.prior_gradient(y)
     }
@@ -409,17 +413,17 @@ impl<F: Real> RiskZone<F> {
 
     /// m(y) with its gradient and Hessian with respect to y.
     pub fn term_derivatives(&self, y: &Vector2<F>) -> (F, Vector2<F>, Matrix2<F>) {
-        match &self.posterior {
-            #[cfg(feature = "belief")]
-            Some(g) => self.posterior_derivatives(g, y),
-            _ => self.prior_derivatives(y),
+        #[cfg(feature = "belief")]
+        if let Some(g) = &self.posterior {
+            return self.posterior_derivatives(g, y);
         }
+        self.prior_derivatives(y)
     }
 
     /// [`Self::term_derivatives`] with a posterior `g`. Out of line, as
     /// [`Self::posterior_gradient`].
     #[inline(never)]
-    #[cfg_attr(not(feature = "belief"), allow(dead_code))]
+    #[cfg(feature = "belief")]
     fn posterior_derivatives(
         &self,
         g: &Gaussian<F>,
@@ -458,11 +462,11 @@ impl<F: Real> RiskZone<F> {
         let (d, sigma) = self.distance_and_sigma(y);
         let half = F::lit(0.5);
         let p = half + half * ((b - d) / (F::lit(core::f64::consts::SQRT_2) * sigma)).erf();
-        match &self.posterior {
-            #[cfg(feature = "belief")]
-            Some(g) => p.fmax_outlined(self.under(g).probability_bound(y, b)),
-            _ => p,
+        #[cfg(feature = "belief")]
+        if let Some(g) = &self.posterior {
+            return p.fmax_outlined(self.under(g).probability_bound(y, b));
         }
+        p
     }
 }
 
