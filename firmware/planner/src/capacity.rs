@@ -65,3 +65,16 @@ pub const MAX_CONSTRAINTS: usize = MAX_ROBOTS * MAX_SENSING_ZONES
     + 2 * MAX_ROBOTS
     + MAX_ROBOTS * (MAX_ROBOTS - 1) * MAX_COMM_ZONES
     + MAX_ROBOTS * (MAX_ROBOTS - 1) / 2;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gather_is_collect_within_the_capacity_and_drops_past_it() {
+        let v: heapless::Vec<u32, 4> = gather(0..3);
+        assert_eq!(v, (0..3).collect::<heapless::Vec<u32, 4>>());
+        let cut: heapless::Vec<u32, 4> = gather(0..9);
+        assert_eq!(cut.as_slice(), &[0, 1, 2, 3]);
+    }
+}

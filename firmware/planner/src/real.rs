@@ -349,6 +349,8 @@ mod tests {
         ] {
             assert_eq!(a.fmax(b), a.max(b), "max {a} {b}");
             assert_eq!(a.fmin(b), a.min(b), "min {a} {b}");
+            assert_eq!(a.fmax_outlined(b), a.max(b), "outlined max {a} {b}");
+            assert_eq!(a.fmin_outlined(b), a.min(b), "outlined min {a} {b}");
         }
         assert!(nan.fmax(nan).is_nan() && nan.fmin(nan).is_nan());
     }
