@@ -32,7 +32,7 @@
 //! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
 //! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
 //! | `jammed` | `"rescue"` | `"ignore"` |
-//! | `parked` | `"pull"` | `"stay"` |
+//! | `parked` | `"stay"` (`"pull"` on request: docs/EXPERIMENTS.md, "Resilience over whole runs") | `"stay"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
@@ -109,9 +109,9 @@ pub struct MissionFile {
     /// jammed robot"); default by the formulation (module docs).
     #[serde(default)]
     pub jammed: Option<JammedKind>,
-    /// How the planner treats a robot that came to rest: `"stay"` (the paper's) or `"pull"`
-    /// (leash it to its nearest target: `planner::problem`, "A parked robot"); default by the
-    /// formulation (module docs).
+    /// How the planner treats a robot that came to rest: `"stay"` (the paper's, and the
+    /// default under both formulations) or `"pull"` (leash it to its nearest target:
+    /// `planner::problem`, "A parked robot"; module docs).
     #[serde(default)]
     pub parked: Option<ParkedKind>,
 }
@@ -553,10 +553,9 @@ impl MissionFile {
             JammedKind::Ignore => Jammed::Ignore,
             JammedKind::Rescue => Jammed::Rescue,
         };
-        c.parked = match self.parked.unwrap_or(match self.formulation {
-            Formulation::Flyable => ParkedKind::Pull,
-            Formulation::Paper => ParkedKind::Stay,
-        }) {
+        // "stay" under both formulations: "pull" doubled the jammed robot-ticks on two-jammers
+        // with the retreat and the belief on (docs/EXPERIMENTS.md, "Resilience over whole runs").
+        c.parked = match self.parked.unwrap_or(ParkedKind::Stay) {
             ParkedKind::Stay => Parked::Stay,
             ParkedKind::Pull => Parked::Pull,
         };
