@@ -31,7 +31,7 @@
 //! | `sensor.min_range` | 0.2 m | 0 |
 //! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
 //! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
-//! | `jammed` | `"rescue"` | `"ignore"` |
+//! | `jammed` | `"ignore"` (`"rescue"` on request: docs/EXPERIMENTS.md, "Resilience over whole runs") | `"ignore"` |
 //! | `parked` | `"stay"` (`"pull"` on request: docs/EXPERIMENTS.md, "Resilience over whole runs") | `"stay"` |
 
 use std::collections::BTreeSet;
@@ -104,9 +104,9 @@ pub struct MissionFile {
     /// (`planner::belief`); default the formulation's (module docs).
     #[serde(default)]
     pub belief: Option<BeliefKind>,
-    /// How the planner treats a robot reported jammed: `"ignore"` (the paper's) or
-    /// `"rescue"` (plan it moving as its failsafe does, pull its neighbours in: `planner::problem`, "A
-    /// jammed robot"); default by the formulation (module docs).
+    /// How the planner treats a robot reported jammed: `"ignore"` (the paper's, and the
+    /// default under both formulations) or `"rescue"` (plan it moving as its failsafe does,
+    /// pull its neighbours in: `planner::problem`, "A jammed robot"; module docs).
     #[serde(default)]
     pub jammed: Option<JammedKind>,
     /// How the planner treats a robot that came to rest: `"stay"` (the paper's, and the
@@ -546,10 +546,10 @@ impl MissionFile {
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
         c.belief = self.belief();
-        c.jammed = match self.jammed.unwrap_or(match self.formulation {
-            Formulation::Flyable => JammedKind::Rescue,
-            Formulation::Paper => JammedKind::Ignore,
-        }) {
+        // "ignore" under both formulations: with the retreat and the belief on, "rescue" freed
+        // no more robots (docs/EXPERIMENTS.md, "All four together"), and the MCU images leave it
+        // out (planner feature `rescue`).
+        c.jammed = match self.jammed.unwrap_or(JammedKind::Ignore) {
             JammedKind::Ignore => Jammed::Ignore,
             JammedKind::Rescue => Jammed::Rescue,
         };

@@ -62,6 +62,8 @@ pub mod measurement;
 pub mod model;
 pub mod problem;
 mod real;
+#[cfg(feature = "rescue")]
+pub mod rescue;
 pub mod retreat;
 pub mod risk;
 pub mod serve;

@@ -399,6 +399,7 @@ pub struct Problem<F: Real> {
 /// 1 m beyond the rescue radius pulls with a gradient of w1 + w2 per metre, an order of
 /// magnitude above the trace's own gradient on fig3 (docs/EXPERIMENTS.md, "Freeing a jammed
 /// robot").
+#[cfg(feature = "rescue")]
 const W_RESCUE: f64 = 1.0;
 
 /// κ, the share of the full escape `a_max·dt` (away from the target) at which the braking-aware
@@ -585,11 +586,20 @@ impl<F: Real> Problem<F> {
         }
     }
 
+    /// Without the `rescue` feature no robot is fixed or leashed ([`crate::rescue`]): no pull,
+    /// and no jammed robot whose links to check.
+    #[cfg(not(feature = "rescue"))]
+    #[inline(always)]
+    fn pulls(&self, _u: &[F], _d: Option<(&mut [F], &mut SymMatrix<F>)>) -> (F, bool) {
+        (F::zero(), true)
+    }
+
     /// The pulls at `u` (module docs, "A jammed robot" and "A parked robot"): per robot j,
     /// `½·w_r·(‖y_j − a‖ − ρ)₊²` toward each jammed neighbour (a = x_i, ρ = ρ_i) and toward its
     /// leash, if it has one; with `d`, their gradient and Hessian in u are added to
     /// `d`'s. Also whether every jammed robot keeps eq. 13, `‖y_j − x̂_i‖ ≤ min_k m_k(x̂_i)/δ₂,k`
     /// for each neighbour j ([`Self::keeps_jammed_links`]).
+    #[cfg(feature = "rescue")]
     #[inline(never)]
     fn pulls(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> (F, bool) {
         let (mut f, mut links) = (F::zero(), true);

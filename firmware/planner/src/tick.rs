@@ -35,9 +35,10 @@ use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
 #[cfg(feature = "belief")]
 use crate::model::BeliefMode;
-use crate::model::{Config, ConfigError, Jammed, MotionModel, Parked};
+use crate::model::{Config, ConfigError, MotionModel};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
-use crate::retreat::failsafe_velocity;
+#[cfg(feature = "rescue")]
+use crate::rescue::RescueState;
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
 use crate::{Kernel, Real};
@@ -57,7 +58,7 @@ pub struct RobotInput<F> {
     pub sensor_ok: bool,
     /// The robot's link worked last tick: false when it was jammed then. It is evidence for
     /// the zone belief ([`crate::belief`]), and under
-    /// [`Jammed::Rescue`] a robot reported jammed is planned as its failsafe moves it
+    /// [`crate::model::Jammed::Rescue`] a robot reported jammed is planned as its failsafe moves it
     /// ([`Problem::fix_jammed`]).
     pub link_ok: bool,
 }
@@ -218,13 +219,9 @@ pub struct Planner<F: Real> {
     stats: PlannerStats,
     /// The board's instruction rate, from which each tick's work budget follows.
     instructions_per_s: u32,
-    /// Per robot, under `Parked::Pull`: its distance to its nearest target's estimate when it
-    /// came to rest, until it is nearer again (`crate::problem`, "A parked robot"); +∞ while
-    /// it is not parked.
-    rest_distance: [F; MAX_ROBOTS],
-    /// Per robot, how many TickInputs in a row reported it jammed (`link_ok = false`): the
-    /// ticks it has gone without a command, for its failsafe ([`Jammed::Rescue`]).
-    jammed_ticks: [u8; MAX_ROBOTS],
+    /// The rescue's and the leash's memory ([`crate::rescue`]).
+    #[cfg(feature = "rescue")]
+    rescue: RescueState<F>,
 }
 
 impl<F: Kernel> Planner<F> {
@@ -243,8 +240,8 @@ impl<F: Kernel> Planner<F> {
             solver: Solver::new(),
             stats: PlannerStats::default(),
             instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
-            rest_distance: [F::lit(f64::INFINITY); MAX_ROBOTS],
-            jammed_ticks: [0; MAX_ROBOTS],
+            #[cfg(feature = "rescue")]
+            rescue: RescueState::default(),
         })
     }
 
@@ -266,8 +263,10 @@ impl<F: Kernel> Planner<F> {
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
         self.solver.reset();
-        self.rest_distance = [F::lit(f64::INFINITY); MAX_ROBOTS];
-        self.jammed_ticks = [0; MAX_ROBOTS];
+        #[cfg(feature = "rescue")]
+        {
+            self.rescue = RescueState::default();
+        }
         Ok(())
     }
 
@@ -463,36 +462,16 @@ impl<F: Kernel> Planner<F> {
             &terms,
         );
         problem.set_velocities(&velocities[..n]);
-        if self.config.jammed == Jammed::Rescue {
-            // A robot reported jammed missed the last tick's command and will likely miss this
-            // one too: it moves as its failsafe does on its next tick without a command.
-            let mut fixed = [Vector2::zeros(); MAX_ROBOTS];
-            for i in 0..n {
-                let t = &mut self.jammed_ticks[i];
-                *t = if jammed_mask & (1 << i) != 0 {
-                    t.saturating_add(1)
-                } else {
-                    0
-                };
-                if *t > 0 {
-                    fixed[i] = failsafe_velocity(
-                        &self.config,
-                        &positions[i],
-                        &velocities[i],
-                        u32::from(*t) + 1,
-                    );
-                }
-            }
-            problem.fix_jammed(jammed_mask, &fixed[..n]);
-        }
-        if self.config.parked == Parked::Pull {
-            leash_parked(
-                &mut self.rest_distance,
-                &mut problem,
-                &velocities[..n],
-                jammed_mask,
-            );
-        }
+        #[cfg(feature = "rescue")]
+        self.rescue.apply(
+            &self.config,
+            &mut problem,
+            &positions[..n],
+            &velocities[..n],
+            jammed_mask,
+        );
+        #[cfg(not(feature = "rescue"))]
+        let _ = jammed_mask;
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
@@ -560,51 +539,6 @@ impl<F: Kernel> Planner<F> {
         self.zones.inform(&self.belief);
     }
 }
-
-/// Leashes each robot that came to rest to its nearest target's predicted estimate, at the
-/// distance it had then plus [`PARK_SLACK_M`], until it is nearer again (`crate::problem`,
-/// "A parked robot"). A robot reported jammed is left alone (it is fixed, or planned as any
-/// other).
-#[inline(never)]
-fn leash_parked<F: Real>(
-    rest_distance: &mut [F; MAX_ROBOTS],
-    problem: &mut Problem<F>,
-    velocities: &[Vector2<F>],
-    jammed: u32,
-) {
-    let (rest2, none) = (
-        F::lit(REST_SPEED_MPS * REST_SPEED_MPS),
-        F::lit(f64::INFINITY),
-    );
-    for (i, v) in velocities.iter().enumerate() {
-        let x = problem.positions[i];
-        let (mut mean, mut d) = (x, none);
-        for t in problem.targets.iter() {
-            let dt = guarded_distance(&(t.mean - x));
-            if dt < d {
-                (mean, d) = (t.mean, dt);
-            }
-        }
-        if jammed & (1 << i) != 0 {
-            continue;
-        }
-        let r = &mut rest_distance[i];
-        if *r < none && d < *r {
-            // Nearer than when it parked: progress, the leash is let go.
-            *r = none;
-        } else if *r == none && v.norm_squared() < rest2 {
-            *r = d;
-        }
-        if *r < none {
-            problem.leash(i, mean, *r + F::lit(PARK_SLACK_M));
-        }
-    }
-}
-
-/// A robot reporting a speed below this has come to rest (m/s; `Parked::Pull`).
-const REST_SPEED_MPS: f64 = 0.05;
-/// How much farther than at rest its nearest target may go before the leash pulls (m).
-const PARK_SLACK_M: f64 = 0.25;
 
 /// The status a planner reports for the solver's answer `u` to `problem`: the solver's own,
 /// except that a Solved answer which misses a standoff's own bound ([`Problem::keeps_standoff`]:
