@@ -31,6 +31,7 @@
 //! | `sensor.min_range` | 0.2 m | 0 |
 //! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
 //! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
+//! | `w_smooth`, `w_reverse` | [`defaults::W_SMOOTH`], [`defaults::W_REVERSE`] | 0, 0 |
 
 use std::collections::BTreeSet;
 use std::fmt;
@@ -63,6 +64,14 @@ pub struct MissionFile {
     pub w_trace: f64,
     /// w2, weight of the control effort (eq. 14a).
     pub w_control: f64,
+    /// w3, weight of the velocity change ‖u − u_prev‖² (`planner::problem`, "The smoothing
+    /// terms"); default the formulation's (module docs).
+    #[serde(default)]
+    pub w_smooth: Option<f64>,
+    /// w4, weight of a reversal of the direction of travel (`planner::problem`, "The
+    /// smoothing terms"); default the formulation's (module docs).
+    #[serde(default)]
+    pub w_reverse: Option<f64>,
     /// `"norm"` (the paper's ‖u‖, smoothed by `eta`) or `"squared"`.
     #[serde(default)]
     pub control: ControlKind,
@@ -486,6 +495,13 @@ impl MissionFile {
         });
         c.w_trace = self.w_trace;
         c.w_control = self.w_control;
+        let flyable = self.formulation == Formulation::Flyable;
+        c.w_smooth = self
+            .w_smooth
+            .unwrap_or(if flyable { defaults::W_SMOOTH } else { 0.0 });
+        c.w_reverse = self
+            .w_reverse
+            .unwrap_or(if flyable { defaults::W_REVERSE } else { 0.0 });
         c.control = match self.control {
             ControlKind::Norm => ControlCost::Norm {
                 eta: self.eta.unwrap_or(defaults::ETA),

@@ -312,6 +312,10 @@ pub struct Config {
     pub w_trace: f32,
     /// Weight of the control effort in the objective (w2, eq. 14a).
     pub w_control: f32,
+    /// Weight of the velocity change ‖u − u_prev‖² in the objective (w3; 0 for none).
+    pub w_smooth: f32,
+    /// Weight of a reversal of the direction of travel in the objective (w4; 0 for none).
+    pub w_reverse: f32,
     /// How control effort is measured (with the norm's smoothing η).
     pub control: ControlCost,
     /// Range/bearing sensor noise model.

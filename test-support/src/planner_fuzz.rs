@@ -82,6 +82,8 @@ pub fn preset(i: u8) -> protocol::Config {
         workspace: None,
         w_trace: 1.0,
         w_control: 1e-3,
+        w_smooth: 0.0,
+        w_reverse: 0.0,
         control: ControlCost::Norm { eta: 1e-4 },
         sensor: SensorModel {
             range_peak: 15.0,
@@ -629,6 +631,8 @@ fn field_values(w: &protocol::Config, field: Field) -> Values {
         Field::Workspace => s(&w.workspace.unwrap_or([0.0, 0.0, 1.0, 1.0])),
         Field::WTrace => s(&[w.w_trace]),
         Field::WControl => s(&[w.w_control]),
+        Field::WSmooth => s(&[w.w_smooth]),
+        Field::WReverse => s(&[w.w_reverse]),
         Field::ControlEta => match w.control {
             protocol::ControlCost::Norm { eta } => s(&[eta]),
             protocol::ControlCost::Squared => Scalars(Vec::new()),

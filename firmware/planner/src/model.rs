@@ -47,6 +47,12 @@ pub mod defaults {
     pub const STANDOFF: f64 = 0.5;
     /// ε_s, the allowed probability of coming within a standoff's d_s of a target.
     pub const STANDOFF_EPS: f64 = 0.05;
+    /// w3 of the flyable formulation, the weight of ‖u − u_prev‖² (`crate::problem`, "The
+    /// smoothing terms"; docs/EXPERIMENTS.md, "Robot limits" says why this value).
+    pub const W_SMOOTH: f64 = 0.02;
+    /// w4 of the flyable formulation, the weight of a reversal (`crate::problem`, "The
+    /// smoothing terms").
+    pub const W_REVERSE: f64 = 10.0;
     /// The sensor's minimum range (m): no measurement is taken nearer (the world's sensor).
     pub const MIN_RANGE: f64 = 0.2;
     /// Ticks without a valid command before a robot's failsafe retreats
@@ -313,6 +319,12 @@ pub struct Config<F> {
     pub w_trace: F,
     /// w2, weight of the control effort.
     pub w_control: F,
+    /// w3, weight of the velocity change `Σ_i ‖u_i − u⁻_i‖²` in the objective (s²/m², in the
+    /// objective's units; `crate::problem`, "The smoothing terms"); 0 (the paper) for none.
+    pub w_smooth: F,
+    /// w4, weight of the reversal `Σ_i (−u_i·n_i)₊²`, n_i robot i's direction of travel
+    /// (`crate::problem`, "The smoothing terms"); 0 (the paper) for none.
+    pub w_reverse: F,
     /// The control-effort term of the objective (smoothed norm or squared norm).
     pub control: ControlCost<F>,
     /// The range–bearing sensor's information model.
@@ -349,6 +361,8 @@ impl<F: Real> Config<F> {
             workspace: None,
             w_trace: F::lit(defaults::W_TRACE),
             w_control: F::lit(defaults::W_CONTROL),
+            w_smooth: F::zero(),
+            w_reverse: F::zero(),
             control: ControlCost::Norm {
                 eta: F::lit(defaults::ETA),
             },
@@ -392,6 +406,8 @@ impl<F: Real> Config<F> {
             }),
             w_trace: c(self.w_trace),
             w_control: c(self.w_control),
+            w_smooth: c(self.w_smooth),
+            w_reverse: c(self.w_reverse),
             control: match self.control {
                 ControlCost::Norm { eta } => ControlCost::Norm { eta: c(eta) },
                 ControlCost::Squared => ControlCost::Squared,
@@ -483,6 +499,8 @@ impl<F: Real> Config<F> {
         }
         non_negative(s(self.w_trace), B::WEIGHT, Fd::WTrace)?;
         non_negative(s(self.w_control), B::WEIGHT, Fd::WControl)?;
+        non_negative(s(self.w_smooth), B::WEIGHT, Fd::WSmooth)?;
+        non_negative(s(self.w_reverse), B::WEIGHT, Fd::WReverse)?;
         if let ControlCost::Norm { eta } = self.control {
             positive(s(eta), B::ETA_MPS, Fd::ControlEta)?;
         }
@@ -756,6 +774,10 @@ pub enum Field {
     WTrace,
     /// `w_control`, the control weight w2.
     WControl,
+    /// `w_smooth`, the velocity-change weight w3.
+    WSmooth,
+    /// `w_reverse`, the reversal weight w4.
+    WReverse,
     /// `eta`, the smoothing of the norm control cost.
     ControlEta,
     /// `sensor.range_peak`.
@@ -820,6 +842,8 @@ impl Describe for Field {
             Workspace => ("workspace", None, ""),
             WTrace => ("w_trace", None, ""),
             WControl => ("w_control", None, ""),
+            WSmooth => ("w_smooth", None, ""),
+            WReverse => ("w_reverse", None, ""),
             ControlEta => ("eta", None, ""),
             SensorRangePeak => ("sensor.range_peak", None, ""),
             SensorRangeShape => ("sensor.range_shape", None, ""),
@@ -872,7 +896,7 @@ impl Field {
             CommDelta(_) => B::COMM_DELTA,
             ControlEta => B::ETA_MPS,
             ProcessNoise => B::PROCESS_NOISE,
-            WTrace | WControl => B::WEIGHT,
+            WTrace | WControl | WSmooth | WReverse => B::WEIGHT,
             SensorRangePeak | SensorBearingPeak => B::SENSOR_PEAK,
             SensorRangeShape | SensorBearingShape => B::SENSOR_SHAPE,
             SolverTolerance => B::TOLERANCE,

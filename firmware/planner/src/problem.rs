@@ -29,6 +29,29 @@
 //! (from `dP = −P dJ P`), and `∂/∂u = dt·∂/∂y`, `∂²/∂u² = dt²·∂²/∂y²`. The first term couples
 //! every pair of robots that see the same target, so the Hessian is dense.
 //!
+//! ## The smoothing terms (flyable only; issue #12)
+//! The flyable formulation adds, per robot, with u⁻_i the velocity it reported:
+//!
+//! ```text
+//! w3·‖u_i − u⁻_i‖² + w4·b_i²,   b_i = (−u_i·n_i)₊,   n_i = u⁻_i/√(‖u⁻_i‖² + v_r²)
+//! ∇ = 2·w3·(u_i − u⁻_i) − 2·w4·b_i·n_i,   ∇² = 2·w3·I + [b_i > 0]·2·w4·n_i·n_iᵀ
+//! ```
+//!
+//! (v_r = 1 cm/s: n_i is the unit direction of travel for a moving robot and shrinks to 0 at
+//! rest; b_i is the part of the command that points back against it, so (b₊)² is C¹, its
+//! second derivative jumps at b = 0.) Why: the one-step objective's optimum and the standoff's
+//! edge are both pinned to the target's estimate, which jumps by 0.18 m per tick (median, fig3
+//! seed 1; the target itself moves 0.03 m), six times the target's own motion. A robot parked
+//! at the standoff's edge chases those jumps radially within its acceleration bound: it is
+//! pushed out when the estimate jumps toward it and follows it back in when it jumps away, and
+//! a slow robot so reverses (93 % of the reversals' Δu is radial to the nearest estimate;
+//! docs/EXPERIMENTS.md, "Robot limits"). The w4 term takes the voluntary reversals: a robot
+//! moving at more than v_r comes to rest before it turns back, which costs it one tick of the
+//! chase and no measurable trace. The w3 term slows the chase itself (a velocity-change
+//! penalty), which also takes the forced reversals but keeps the robot farther out on average:
+//! it is the one that costs trace. Both are convex in u (w3's strictly), both are 0 at
+//! u_i = u⁻_i when the robot keeps going, and w3 = w4 = 0 is the paper's objective.
+//!
 //! # Constraints (eqs. 14c, 14d, the team's own and the robots' limits)
 //! Enumerated in this order, which is the order of [`ConstraintId`] everywhere: for each robot
 //! i:
@@ -286,6 +309,10 @@ pub struct Problem<F: Real> {
     pub w_control: F,
     /// The control-effort term.
     pub control: ControlCost<F>,
+    /// w3, weight of the velocity change (module docs, "The smoothing terms"); 0 for none.
+    pub w_smooth: F,
+    /// w4, weight of the reversal (module docs, "The smoothing terms"); 0 for none.
+    pub w_reverse: F,
     /// The sensing zones as the constraints see them (eq. 11).
     pub sensing: Vec<RiskZone<F>, MAX_SENSING_ZONES>,
     /// The communication zones as the constraints see them (eq. 13).
@@ -324,6 +351,11 @@ pub struct Problem<F: Real> {
 /// standoff by 2 cm (tests/standoff.rs); ¾ and above do not, and 0.9 doubles fig3's
 /// Infeasible ticks (thinner recovery sets).
 const ESCAPE_SHARE: f64 = 0.75;
+
+/// v_r (m/s): below about this reported speed a robot is at rest for the reversal term, whose
+/// direction of travel `u⁻/√(‖u⁻‖² + v_r²)` shrinks to 0 there (module docs, "The smoothing
+/// terms"); 10× the 1 mm/s below which summary.json counts a robot as at rest.
+const REVERSE_REST_MPS: f64 = 0.01;
 
 /// Inverse of a 2×2 matrix, `None` when singular or not finite.
 #[inline]
@@ -389,6 +421,8 @@ impl<F: Real> Problem<F> {
             w_trace: config.w_trace,
             w_control: config.w_control,
             control: config.control,
+            w_smooth: config.w_smooth,
+            w_reverse: config.w_reverse,
             sensing: zones.sensing.clone(),
             comm: zones.comm.clone(),
             neighbours: [0; MAX_ROBOTS],
@@ -447,6 +481,38 @@ impl<F: Real> Problem<F> {
     pub fn set_velocities(&mut self, v: &[Vector2<F>]) {
         let n = self.n_robots.min(v.len());
         self.velocities[..n].copy_from_slice(&v[..n]);
+    }
+
+    /// n_i = u⁻_i/√(‖u⁻_i‖² + v_r²), robot i's direction of travel for the reversal term,
+    /// shrunk to 0 at rest (module docs, "The smoothing terms").
+    #[inline]
+    fn travel_direction(&self, i: usize) -> Vector2<F> {
+        let v = self.velocities[i];
+        let vr = F::lit(REVERSE_REST_MPS);
+        v / (v.norm_squared() + vr * vr).root()
+    }
+
+    /// Robot i's smoothing terms at its command `ui`: the value
+    /// `w3·‖u_i − u⁻_i‖² + w4·b_i²`, b_i = (−u_i·n_i)₊, and with `grad`, the gradient into
+    /// `grad[..2]` and the Hessian's lower triangle `[h00, h10, h11]` (added).
+    #[inline]
+    fn smoothing(&self, i: usize, ui: Vector2<F>, grad: Option<(&mut [F], &mut [F; 3])>) -> F {
+        let two = F::lit(2.0);
+        let du = ui - self.velocities[i];
+        let n = self.travel_direction(i);
+        let b = (-ui.dot(&n)).fmax(F::zero());
+        let (w3, w4) = (self.w_smooth, self.w_reverse);
+        if let Some((g, h)) = grad {
+            g[0] += two * (w3 * du.x - w4 * b * n.x);
+            g[1] += two * (w3 * du.y - w4 * b * n.y);
+            // (b₊)² is C¹ with a jump in its second derivative at b = 0: the Hessian of the
+            // side the point is on.
+            let c = if b > F::zero() { two * w4 } else { F::zero() };
+            h[0] += two * w3 + c * n.x * n.x;
+            h[1] += c * n.x * n.y;
+            h[2] += two * w3 + c * n.y * n.y;
+        }
+        w3 * du.norm_squared() + w4 * b * b
     }
 
     /// The command the solver's start blends toward, entry k: with an acceleration bound,
@@ -673,10 +739,12 @@ impl<F: Real> Problem<F> {
             trace += trace_of_inverse(&self.posterior_information(u, j));
         }
         let mut effort = F::zero();
+        let mut smooth = F::zero();
         for i in 0..self.n_robots {
             effort += self.control_cost(u[2 * i], u[2 * i + 1]);
+            smooth += self.smoothing(i, Vector2::new(u[2 * i], u[2 * i + 1]), None);
         }
-        self.w_trace * trace + self.w_control * effort
+        self.w_trace * trace + self.w_control * effort + smooth
     }
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
@@ -745,9 +813,19 @@ impl<F: Real> Problem<F> {
             }
         }
         let mut effort = F::zero();
+        let mut smooth = F::zero();
         let w2 = self.w_control;
         for i in 0..self.n_robots {
             let (ux, uy) = (u[2 * i], u[2 * i + 1]);
+            let mut h = [F::zero(); 3];
+            smooth += self.smoothing(
+                i,
+                Vector2::new(ux, uy),
+                Some((&mut grad[2 * i..2 * i + 2], &mut h)),
+            );
+            hess.add(2 * i, 2 * i, h[0]);
+            hess.add(2 * i + 1, 2 * i, h[1]);
+            hess.add(2 * i + 1, 2 * i + 1, h[2]);
             match self.control {
                 ControlCost::Norm { eta } => {
                     let nrm = (ux * ux + uy * uy + eta * eta).root();
@@ -769,7 +847,7 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
-        self.w_trace * trace + w2 * effort
+        self.w_trace * trace + w2 * effort + smooth
     }
 
     /// η of the smoothed norm, or `None` for the squared norm: inside ‖u‖ < η the control

@@ -64,6 +64,8 @@ pub fn parse_config<F: Real>(c: &protocol::Config) -> Result<Config<F>, ConfigEr
     });
     cfg.w_trace = d(c.w_trace);
     cfg.w_control = d(c.w_control);
+    cfg.w_smooth = d(c.w_smooth);
+    cfg.w_reverse = d(c.w_reverse);
     cfg.control = match c.control {
         protocol::ControlCost::Norm { eta } => ControlCost::Norm { eta: d(eta) },
         protocol::ControlCost::Squared => ControlCost::Squared,
@@ -204,6 +206,8 @@ pub fn emit_config<F: Real>(c: &Config<F>) -> Result<protocol::Config, ConfigErr
             .map(|w| [f(w.min.x), f(w.min.y), f(w.max.x), f(w.max.y)]),
         w_trace: f(c.w_trace),
         w_control: f(c.w_control),
+        w_smooth: f(c.w_smooth),
+        w_reverse: f(c.w_reverse),
         control: match c.control {
             ControlCost::Norm { eta } => protocol::ControlCost::Norm { eta: f(eta) },
             ControlCost::Squared => protocol::ControlCost::Squared,

@@ -148,6 +148,8 @@ fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
         },
         w_trace: c(p.w_trace),
         w_control: c(p.w_control),
+        w_smooth: c(p.w_smooth),
+        w_reverse: c(p.w_reverse),
         control: match p.control {
             planner::model::ControlCost::Norm { eta } => {
                 planner::model::ControlCost::Norm { eta: c(eta) }

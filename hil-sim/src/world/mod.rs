@@ -29,7 +29,11 @@
 //!    applied is what it reports next tick.
 //!
 //! The sensor takes no measurement of a target nearer than its minimum range
-//! (`sensor.min_range`), as real range–bearing sensors do not.
+//! (`sensor.min_range`), as real range–bearing sensors do not, and none whose measured range
+//! (truth plus the Gaussian noise) falls below it, or below 0 when there is no minimum: the
+//! range is never clamped, so every range reported is an unaltered draw of N(d, 1/a(d)). (It
+//! used to be clamped at 0: a quarter of the paper formulation's close-range measurements were
+//! then exactly 0.)
 //!
 //! Randomness: one seed fixes the run. Separate ChaCha8 streams of that seed draw the zones'
 //! true centres (once, from N(μ, Σ)), the planner's prior means, the sensor noise and the
@@ -291,10 +295,16 @@ impl World {
                 let d = ((t.position - obs.position).norm_squared() + GEOMETRY_EPS).sqrt();
                 let (a, b) = information(&self.sensor, d);
                 let z = predict(&obs.position, &t.position);
+                let range = z.x + noise.x / a.sqrt();
+                // A return the sensor measures inside its minimum range (or at a negative
+                // range) is no measurement: the Gaussian is not clamped onto the edge.
+                if range < self.min_range.max(0.0) {
+                    continue;
+                }
                 measurements.push(WorldMeasurement {
                     robot: i as u8,
                     target: j as u8,
-                    range: (z.x + noise.x / a.sqrt()).max(0.0),
+                    range,
                     bearing: wrap_angle(z.y + noise.y / b.sqrt()),
                 });
             }
@@ -397,11 +407,44 @@ mod tests {
         assert_eq!(s.mission.min_range(), 0.2);
         let mut w = World::new(&s, 1);
         w.robots[0].position = w.targets[0].position + Vector2::new(0.15, 0.0);
-        w.robots[1].position = w.targets[0].position + Vector2::new(0.25, 0.0);
+        w.robots[1].position = w.targets[0].position + Vector2::new(1.5, 0.0);
         let o = w.observe();
         let seen = |r: u8| o.measurements.iter().any(|m| m.robot == r && m.target == 0);
         assert!(!seen(0), "measured inside the minimum range");
         assert!(seen(1), "not measured outside it");
+    }
+
+    /// The range is not clamped: near the target (the paper formulation, no minimum range) a
+    /// draw that falls below 0 is no measurement, so no range is exactly 0 and the share
+    /// measured is P(N(d, σ²) ≥ 0) = Φ(d/σ); the same with a minimum range r: Φ((d − r)/σ).
+    #[test]
+    fn a_range_below_the_minimum_is_no_measurement_and_none_is_clamped() {
+        let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
+        for (min_range, d0) in [(0.0, 0.1), (0.2, 0.35)] {
+            let s = Scenario::from_toml(&format!(
+                "formulation = \"paper\"\n{}",
+                text.replace("[sensor]\n", &format!("[sensor]\nmin_range = {min_range}\n"))
+            ))
+            .unwrap();
+            assert_eq!(s.mission.min_range(), min_range);
+            let mut w = World::new(&s, 3);
+            let (mut taken, n) = (0_usize, 4000_usize);
+            for _ in 0..n {
+                w.robots[0].position = w.targets[0].position + Vector2::new(d0, 0.0);
+                let o = w.observe();
+                for m in o.measurements.iter().filter(|m| m.robot == 0 && m.target == 0) {
+                    assert!(m.range >= min_range && m.range > 0.0, "range {}", m.range);
+                    taken += 1;
+                }
+            }
+            let d = (d0 * d0 + GEOMETRY_EPS).sqrt();
+            let sigma = 1.0 / information(&s.mission.sensor.model(), d).0.sqrt();
+            let want = 0.5 * (1.0 + libm::erf((d - min_range) / (sigma * 2f64.sqrt())));
+            let share = taken as f64 / n as f64;
+            // 4000 Bernoulli draws: σ of the share ≤ 0.008.
+            assert!((share - want).abs() < 0.03, "r = {min_range}: {share} vs {want}");
+            assert!(share < 0.95, "r = {min_range}: the test must reach the edge ({share})");
+        }
     }
 
     #[test]

@@ -156,6 +156,8 @@ pub fn sample_config() -> Config {
         workspace: Some([-20.0, -20.0, 20.0, 20.0]),
         w_trace: 1.0,
         w_control: 0.1,
+        w_smooth: 0.02,
+        w_reverse: 10.0,
         control: ControlCost::Norm { eta: 1e-4 },
         sensor: SensorModel {
             range_peak: 15.0,
@@ -495,6 +497,8 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 workspace: ws.map(|w| w.map(finite)),
                 w_trace: finite(f[2]),
                 w_control: finite(f[3]),
+                w_smooth: finite(f[2]),
+                w_reverse: finite(f[4]),
                 control: if norm {
                     ControlCost::Norm { eta: finite(f[4]) }
                 } else {
