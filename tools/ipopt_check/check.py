@@ -353,6 +353,14 @@ def limits_of(prob):
     }
 
 
+def smoothing_weights(prob):
+    """(w_smooth, w_reverse) as the problem file states them, with the formulation's defaults
+    (scenarios/README.md): 0.02 and 10 flyable, 0 and 0 paper."""
+    paper = prob.get("formulation", "flyable") == "paper"
+    return (float(prob.get("w_smooth", 0.0 if paper else 0.02)),
+            float(prob.get("w_reverse", 0.0 if paper else 10.0)))
+
+
 def rest_command(prob):
     """The command the solver's start blends toward (problem.rs, `rest_command`): the reported
     velocity under an acceleration bound, else 0; clamped 1 % of the box width inside the box
@@ -441,6 +449,15 @@ class Model:
         cr2 = prob["comm_range"] ** 2
         lim = limits_of(prob)
         vel = np.asarray(prob.get("velocities", [[0.0, 0.0]] * m), dtype=float)
+
+        # The smoothing terms (problem.rs "The smoothing terms"): w3 ||u_i - v_i||^2 and
+        # w4 max(0, -u_i . n_i)^2, n_i = v_i / sqrt(|v_i|^2 + v_r^2), v_r = 0.01 m/s.
+        w3, w4 = smoothing_weights(prob)
+        for i in range(m):
+            dux, duy = u[2 * i] - vel[i, 0], u[2 * i + 1] - vel[i, 1]
+            n = vel[i] / math.sqrt(float(vel[i] @ vel[i]) + 0.01 ** 2)
+            back = ca.fmax(0, -(u[2 * i] * n[0] + u[2 * i + 1] * n[1]))
+            f = f + w3 * (dux * dux + duy * duy) + w4 * back * back
         # The barrier form under an acceleration bound (problem.rs "The barrier form"): each
         # zone's margin h may shrink by at most the fraction gamma per tick.
         keep = 0.0

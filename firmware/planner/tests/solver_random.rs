@@ -520,3 +520,60 @@ fn iteration_cap_is_respected_and_the_iterate_is_feasible() {
         "cap of 2 should stop most solves, stopped {limited}"
     );
 }
+
+/// The smoothing terms' gradient and Hessian (problem.rs, "The smoothing terms") agree with
+/// central differences, on both sides of the reversal term's kink (b > 0 and b < 0; points
+/// within 1e-4 of it are skipped, where a difference straddles the jump of its second
+/// derivative).
+#[test]
+fn the_smoothing_terms_derivatives_match_central_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let h = 1e-6;
+    let (mut reversing, mut checked) = (0, 0);
+    for _ in 0..300 {
+        let mut p = {
+            let size = random_size(&mut rng);
+            random_instance(&mut rng, size).problem
+        };
+        p.w_smooth = rng.random_range(0.0..0.1);
+        p.w_reverse = rng.random_range(0.0..20.0);
+        let v: Vec<Vector2<f64>> = (0..p.n_robots)
+            .map(|_| Vector2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)))
+            .collect();
+        p.set_velocities(&v);
+        let n = p.n_vars();
+        let u = random_point_in_box(&mut rng, &p);
+        let near_kink = (0..p.n_robots).any(|i| {
+            let d = u[2 * i] * v[i].x + u[2 * i + 1] * v[i].y;
+            d.abs() < 1e-4
+        });
+        if near_kink {
+            continue;
+        }
+        reversing += (0..p.n_robots)
+            .filter(|&i| u[2 * i] * v[i].x + u[2 * i + 1] * v[i].y < 0.0)
+            .count();
+        checked += 1;
+        let mut grad = [0.0; 40];
+        let mut hess = SymMatrix::<f64>::zeros();
+        let f = p.objective_derivatives(&u, &mut grad, &mut hess);
+        assert!((f - p.objective(&u)).abs() <= 1e-12 * f.abs().max(1.0));
+        for k in 0..n {
+            let (mut up, mut um) = (u.clone(), u.clone());
+            up[k] += h;
+            um[k] -= h;
+            let fd = (p.objective(&up) - p.objective(&um)) / (2.0 * h);
+            let e = (fd - grad[k]).abs() / grad[k].abs().max(1e-6);
+            assert!(e <= 1e-6, "gradient {k}: {fd} vs {}", grad[k]);
+            let (mut gp, mut gm) = ([0.0; 40], [0.0; 40]);
+            let mut scratch = SymMatrix::<f64>::zeros();
+            p.objective_derivatives(&up, &mut gp, &mut scratch);
+            p.objective_derivatives(&um, &mut gm, &mut scratch);
+            let col: Vec<f64> = (0..n).map(|r| (gp[r] - gm[r]) / (2.0 * h)).collect();
+            let exact: Vec<f64> = (0..n).map(|r| hess.get(r, k)).collect();
+            let e = rel_err(&col, &exact, 1e-3);
+            assert!(e <= 1e-5, "Hessian column {k}: relative error {e:e}");
+        }
+    }
+    assert!(checked > 250 && reversing > 100, "{checked} points, {reversing} reversing");
+}

@@ -128,6 +128,7 @@ impl RunMetrics {
             .sensing
             .iter()
             .chain(&summary.exact_risk.comm)
+            .chain(&summary.exact_risk.standoff)
             .map(|z| z.max_solved / z.bound)
             .fold(0.0, f64::max);
         let motion = &summary.motion;

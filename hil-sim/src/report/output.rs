@@ -145,6 +145,9 @@ pub struct RiskSummary {
     pub sensing: Vec<ZoneRisk>,
     /// Per comm zone: P(jammed), bounded by 1 − ε₂.
     pub comm: Vec<ZoneRisk>,
+    /// With a standoff: P(‖y − x_target‖ ≤ d_s) under the filter's predicted Gaussian, the
+    /// largest over the targets, bounded by ε_s; `null` without one.
+    pub standoff: Option<ZoneRisk>,
 }
 
 /// One zone's exact risk.
@@ -403,6 +406,7 @@ pub struct SummaryAcc {
     robots: Vec<RobotAcc>,
     risk_sensing: Vec<ZoneRiskAcc>,
     risk_comm: Vec<ZoneRiskAcc>,
+    risk_standoff: Option<ZoneRiskAcc>,
     status: BTreeMap<String, u32>,
     iterations: Quantiles,
     cost: Quantiles,
@@ -499,6 +503,11 @@ impl SummaryAcc {
                 .iter()
                 .map(|z| ZoneRiskAcc::new(1.0 - z.eps))
                 .collect(),
+            risk_standoff: s
+                .mission
+                .limits()
+                .standoff
+                .map(|z| ZoneRiskAcc::new(z.eps)),
             status: BTreeMap::new(),
             iterations: Quantiles::new(),
             cost: Quantiles::new(),
@@ -549,6 +558,9 @@ impl SummaryAcc {
                 acc.push(p, solved);
             }
             for (acc, &p) in self.risk_comm.iter_mut().zip(&r.comm) {
+                acc.push(p, solved);
+            }
+            if let (Some(acc), Some(p)) = (self.risk_standoff.as_mut(), r.standoff) {
                 acc.push(p, solved);
             }
         }
@@ -634,6 +646,7 @@ impl SummaryAcc {
             exact_risk: RiskSummary {
                 sensing: self.risk_sensing.iter().map(ZoneRiskAcc::finish).collect(),
                 comm: self.risk_comm.iter().map(ZoneRiskAcc::finish).collect(),
+                standoff: self.risk_standoff.as_ref().map(ZoneRiskAcc::finish),
             },
             solver: SolverSummary {
                 status: self.status.clone(),

@@ -209,6 +209,24 @@ pub struct RobotRisk {
     pub sensing: Vec<f64>,
     /// Per comm zone: P(jammed) = P(a < δ₂·c*), to compare with 1 − ε₂; 0 without neighbours.
     pub comm: Vec<f64>,
+    /// With a standoff: max over the targets of P(‖y − x_j‖ ≤ d_s), x_j ~ the filter's
+    /// prediction N(μ_j, A_j) one period ahead (the planner's standoff centre), to compare
+    /// with ε_s ([`standoff_risk`]); `None` without one.
+    pub standoff: Option<f64>,
+}
+
+/// The standoff's exact risk at `y`: max over the targets' predicted position Gaussians
+/// (μ_j, A_j) of P(‖y − x_j‖ ≤ d_s); 0 without targets.
+pub fn standoff_risk(
+    q: &DiscProbability,
+    targets: &[(Vector2<f64>, Matrix2<f64>)],
+    y: &Vector2<f64>,
+    d_s: f64,
+) -> f64 {
+    targets
+        .iter()
+        .map(|(mu, cov)| q.probability(mu, cov, y, d_s))
+        .fold(0.0, f64::max)
 }
 
 /// The zones as the planner knows them: N(μ, Σ) and the disc's size.
@@ -275,6 +293,7 @@ impl KnownZones {
                             None => 0.0,
                         })
                         .collect(),
+                    standoff: None,
                 }
             })
             .collect()

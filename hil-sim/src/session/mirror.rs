@@ -11,7 +11,7 @@
 //! ([`planner::belief::ZoneBelief::observe`]) on the same reports and positions, so the
 //! belief needs no telemetry: `zones.csv` and the belief figure take it from here.
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
 use planner::belief::ZoneBelief;
 use planner::ekf::TargetFilter;
 use planner::estimate::Estimator;
@@ -87,5 +87,23 @@ impl Mirror {
     /// One filter per target.
     pub(super) fn filters(&self) -> &[TargetFilter<f64>] {
         self.estimator.filters()
+    }
+
+    /// Each target's position mean and covariance predicted one period ahead, as the planner
+    /// plans with them (its standoff's centres, `planner::tick`).
+    pub(super) fn predicted_positions(&self) -> Vec<(Vector2<f64>, Matrix2<f64>)> {
+        let c = &self.config;
+        self.filters()
+            .iter()
+            .map(|f| {
+                let ahead = f.predicted(c.dt, c.dt, c.motion, c.process_noise);
+                (ahead.position(), ahead.position_cov())
+            })
+            .collect()
+    }
+
+    /// d_s of the Config's standoff, if it has one.
+    pub(super) fn standoff_distance(&self) -> Option<f64> {
+        self.config.limits.standoff.map(|s| s.distance)
     }
 }

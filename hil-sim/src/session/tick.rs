@@ -21,7 +21,7 @@ use super::pace::{Pacer, Slot};
 use super::setup::{handshake, send_config, Seq};
 use super::{RunError, RunOptions, RESYNC_AFTER};
 use crate::link::{Link, LinkError};
-use crate::risk::exact::{DiscProbability, KnownZones};
+use crate::risk::exact::{standoff_risk, DiscProbability, KnownZones};
 use crate::scenario::Scenario;
 use crate::world::{Observation, World};
 
@@ -450,7 +450,13 @@ impl<'a> Session<'a> {
             .zip(&commands.planned)
             .map(|(r, u)| r.position + Vector2::from(u.unwrap_or([0.0; 2])) * self.s.mission.dt)
             .collect();
-        let risk = self.zones.risk(&self.quadrature, &sent.positions, &next);
+        let mut risk = self.zones.risk(&self.quadrature, &sent.positions, &next);
+        if let Some(d_s) = self.mirror.standoff_distance() {
+            let targets = self.mirror.predicted_positions();
+            for (r, y) in risk.iter_mut().zip(&next) {
+                r.standoff = Some(standoff_risk(&self.quadrature, &targets, y, d_s));
+            }
+        }
         let robots = obs
             .robots
             .iter()

@@ -30,10 +30,11 @@
 //!
 //! The sensor takes no measurement of a target nearer than its minimum range
 //! (`sensor.min_range`), as real range–bearing sensors do not, and none whose measured range
-//! (truth plus the Gaussian noise) falls below it, or below 0 when there is no minimum: the
-//! range is never clamped, so every range reported is an unaltered draw of N(d, 1/a(d)). (It
-//! used to be clamped at 0: a quarter of the paper formulation's close-range measurements were
-//! then exactly 0.)
+//! (truth plus the Gaussian noise) falls below it: a range reported is an unaltered draw of
+//! N(d, 1/a(d)) above the minimum. Without a minimum range (the paper formulation) the range
+//! reported is the distance of the noisy return, |d + n|, which is never negative. The range is
+//! never clamped onto an edge (it used to be clamped at 0: a quarter of the paper formulation's
+//! close-range measurements were then exactly 0; `measured_range`).
 //!
 //! Randomness: one seed fixes the run. Separate ChaCha8 streams of that seed draw the zones'
 //! true centres (once, from N(μ, Σ)), the planner's prior means, the sensor noise and the
@@ -295,12 +296,9 @@ impl World {
                 let d = ((t.position - obs.position).norm_squared() + GEOMETRY_EPS).sqrt();
                 let (a, b) = information(&self.sensor, d);
                 let z = predict(&obs.position, &t.position);
-                let range = z.x + noise.x / a.sqrt();
-                // A return the sensor measures inside its minimum range (or at a negative
-                // range) is no measurement: the Gaussian is not clamped onto the edge.
-                if range < self.min_range.max(0.0) {
+                let Some(range) = measured_range(z.x + noise.x / a.sqrt(), self.min_range) else {
                     continue;
-                }
+                };
                 measurements.push(WorldMeasurement {
                     robot: i as u8,
                     target: j as u8,
@@ -353,6 +351,18 @@ impl World {
         }
         self.tick += 1;
         applied
+    }
+}
+
+/// The range the sensor reports for a draw `drawn` = d + noise (module docs): with a minimum
+/// range r > 0, none below it (a return inside the sensor's minimum range is no measurement);
+/// without one, the distance of the noisy return, |drawn| (a folded Gaussian: a distance is
+/// never negative), never a clamp onto 0.
+fn measured_range(drawn: f64, min_range: f64) -> Option<f64> {
+    if min_range > 0.0 {
+        (drawn >= min_range).then_some(drawn)
+    } else {
+        Some(drawn.abs())
     }
 }
 
@@ -414,36 +424,52 @@ mod tests {
         assert!(seen(1), "not measured outside it");
     }
 
-    /// The range is not clamped: near the target (the paper formulation, no minimum range) a
-    /// draw that falls below 0 is no measurement, so no range is exactly 0 and the share
-    /// measured is P(N(d, σ²) ≥ 0) = Φ(d/σ); the same with a minimum range r: Φ((d − r)/σ).
+    /// The range is not clamped onto an edge (it used to be clamped at 0). With a minimum range
+    /// r, a draw below it is no measurement: the share measured is Φ((d − r)/σ) and every range
+    /// reported is ≥ r. Without one (the paper formulation), every draw is reported as the
+    /// distance |d + n|: none is exactly 0, and the share below a is that of a folded Gaussian,
+    /// Φ((a − d)/σ) − Φ((−a − d)/σ).
     #[test]
     fn a_range_below_the_minimum_is_no_measurement_and_none_is_clamped() {
+        let phi = |x: f64| 0.5 * (1.0 + libm::erf(x / 2f64.sqrt()));
         let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
-        for (min_range, d0) in [(0.0, 0.1), (0.2, 0.35)] {
+        for (min_range, d0) in [(0.0, 0.05), (0.2, 0.35)] {
             let s = Scenario::from_toml(&format!(
                 "formulation = \"paper\"\n{}",
                 text.replace("[sensor]\n", &format!("[sensor]\nmin_range = {min_range}\n"))
             ))
             .unwrap();
             assert_eq!(s.mission.min_range(), min_range);
+            let d = (d0 * d0 + GEOMETRY_EPS).sqrt();
+            let sigma = 1.0 / information(&s.mission.sensor.model(), d).0.sqrt();
             let mut w = World::new(&s, 3);
-            let (mut taken, n) = (0_usize, 4000_usize);
+            let n = 4000_usize;
+            let mut ranges = Vec::new();
             for _ in 0..n {
                 w.robots[0].position = w.targets[0].position + Vector2::new(d0, 0.0);
                 let o = w.observe();
-                for m in o.measurements.iter().filter(|m| m.robot == 0 && m.target == 0) {
-                    assert!(m.range >= min_range && m.range > 0.0, "range {}", m.range);
-                    taken += 1;
-                }
+                ranges.extend(
+                    o.measurements
+                        .iter()
+                        .filter(|m| m.robot == 0 && m.target == 0)
+                        .map(|m| m.range),
+                );
             }
-            let d = (d0 * d0 + GEOMETRY_EPS).sqrt();
-            let sigma = 1.0 / information(&s.mission.sensor.model(), d).0.sqrt();
-            let want = 0.5 * (1.0 + libm::erf((d - min_range) / (sigma * 2f64.sqrt())));
-            let share = taken as f64 / n as f64;
-            // 4000 Bernoulli draws: σ of the share ≤ 0.008.
-            assert!((share - want).abs() < 0.03, "r = {min_range}: {share} vs {want}");
-            assert!(share < 0.95, "r = {min_range}: the test must reach the edge ({share})");
+            assert!(ranges.iter().all(|&r| r >= min_range && r > 0.0));
+            let share = |k: usize| k as f64 / n as f64;
+            // 4000 Bernoulli draws: σ of a share ≤ 0.008.
+            if min_range > 0.0 {
+                let want = phi((d - min_range) / sigma);
+                let got = share(ranges.len());
+                assert!((got - want).abs() < 0.03, "measured {got}, want {want}");
+                assert!(got < 0.9, "the test must reach the edge ({got})");
+            } else {
+                assert_eq!(ranges.len(), n, "every draw is reported");
+                let a = sigma / 2.0;
+                let want = phi((a - d) / sigma) - phi((-a - d) / sigma);
+                let got = share(ranges.iter().filter(|&&r| r < a).count());
+                assert!((got - want).abs() < 0.03, "below σ/2: {got}, want {want}");
+            }
         }
     }
 
