@@ -32,6 +32,8 @@
 //! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
 //! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
 //! | `w_smooth`, `w_reverse` | [`defaults::W_SMOOTH`], [`defaults::W_REVERSE`] | 0, 0 |
+//! | `jammed` | `"rescue"` | `"ignore"` |
+//! | `parked` | `"pull"` | `"stay"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
@@ -39,8 +41,8 @@ use std::fmt;
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
     defaults, BeliefMode, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode,
-    MotionModel, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff,
-    TargetPrior, Workspace,
+    Jammed, MotionModel, Parked, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit,
+    Standoff, TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -111,6 +113,36 @@ pub struct MissionFile {
     /// (`planner::belief`); default the formulation's (module docs).
     #[serde(default)]
     pub belief: Option<BeliefKind>,
+    /// How the planner treats a robot reported jammed: `"ignore"` (the paper's) or
+    /// `"rescue"` (plan it moving as its failsafe does, pull its neighbours in: `planner::problem`, "A
+    /// jammed robot"); default by the formulation (module docs).
+    #[serde(default)]
+    pub jammed: Option<JammedKind>,
+    /// How the planner treats a robot that came to rest: `"stay"` (the paper's) or `"pull"`
+    /// (leash it to its nearest target: `planner::problem`, "A parked robot"); default by the
+    /// formulation (module docs).
+    #[serde(default)]
+    pub parked: Option<ParkedKind>,
+}
+
+/// `parked`: how the planner treats a robot that came to rest.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ParkedKind {
+    /// As every other robot (the paper's).
+    Stay,
+    /// Leashed to its nearest target.
+    Pull,
+}
+
+/// `jammed`: how the planner treats a robot reported jammed.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum JammedKind {
+    /// As every other robot (the paper's).
+    Ignore,
+    /// Standing still, with its neighbours pulled in.
+    Rescue,
 }
 
 /// The `belief` setting as written.
@@ -530,6 +562,20 @@ impl MissionFile {
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
         c.belief = self.belief();
+        c.jammed = match self.jammed.unwrap_or(match self.formulation {
+            Formulation::Flyable => JammedKind::Rescue,
+            Formulation::Paper => JammedKind::Ignore,
+        }) {
+            JammedKind::Ignore => Jammed::Ignore,
+            JammedKind::Rescue => Jammed::Rescue,
+        };
+        c.parked = match self.parked.unwrap_or(match self.formulation {
+            Formulation::Flyable => ParkedKind::Pull,
+            Formulation::Paper => ParkedKind::Stay,
+        }) {
+            ParkedKind::Stay => Parked::Stay,
+            ParkedKind::Pull => Parked::Pull,
+        };
         c.solver = SolverSettings {
             tolerance: self.tolerance,
             max_iterations: self

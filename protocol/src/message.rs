@@ -343,6 +343,30 @@ pub struct Config {
     pub solver: SolverSettings,
     /// Which zone centre the chance constraints plan with (protocol version 5).
     pub belief: BeliefMode,
+    /// How the planner treats a robot whose link was jammed (`link_ok = false` in its
+    /// [`RobotInput`]).
+    pub jammed: JammedPolicy,
+    /// How the planner treats a robot that came to rest.
+    pub parked: ParkedPolicy,
+}
+
+/// How the planner treats a robot that came to rest (its reported speed below 0.05 m/s).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum ParkedPolicy {
+    /// As every other robot (the paper's).
+    Stay,
+    /// Leash it to its nearest target's estimate at the distance it had when it came to rest.
+    Pull,
+}
+
+/// How the planner treats a robot reported jammed (`link_ok = false`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum JammedPolicy {
+    /// Plan it as every other robot (the paper's).
+    Ignore,
+    /// Plan it as standing still, out of the objective's measurements, and pull its
+    /// neighbours in to shrink its c* (eq. 6).
+    Rescue,
 }
 
 /// A robot's limits, the same for every robot of the team.

@@ -10,6 +10,9 @@
 //!    accepted measurements;
 //! 4. predict one period ahead and build the tick's [`Problem`]: the objective sees every
 //!    robot, one whose sensor is damaged too (it plans to measure again once out of the disc);
+//!    under `jammed = "rescue"` a robot reported jammed is planned moving as its failsafe
+//!    moves it (standing still, or retreating) and its neighbours are pulled in ([`Problem::fix_jammed`]); under `parked = "pull"` a robot that
+//!    came to rest is leashed to its nearest target ([`Problem::leash`]);
 //! 5. solve, warm-started from the previous tick's commands; a Solved answer that misses a
 //!    standoff's own bound (in recovery, [`Problem::keeps_standoff`]) is reported `Infeasible`;
 //! 6. report commands, status and traces; every zone's margin and probability bound at the
@@ -32,8 +35,9 @@ use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
 #[cfg(feature = "belief")]
 use crate::model::BeliefMode;
-use crate::model::{Config, ConfigError, MotionModel};
+use crate::model::{Config, ConfigError, Jammed, MotionModel, Parked};
 use crate::problem::{guarded_distance, ConstraintId, ConstraintVisitor, Problem, TargetTerm};
+use crate::retreat::failsafe_velocity;
 use crate::risk::{RiskZone, ZoneSet};
 use crate::solver::{Settings, Solver, Status, WorkBudget, REFERENCE_INSTRUCTIONS_PER_S};
 use crate::{Kernel, Real};
@@ -51,8 +55,10 @@ pub struct RobotInput<F> {
     /// The robot's sensor works (it is not damaged). A damaged robot's measurements are
     /// rejected, but it still plans as if it will measure next tick (see [`Planner::tick`]).
     pub sensor_ok: bool,
-    /// The robot's link worked last tick (it was not jammed then): evidence for the zone
-    /// belief ([`crate::belief`]).
+    /// The robot's link worked last tick: false when it was jammed then. It is evidence for
+    /// the zone belief ([`crate::belief`]), and under
+    /// [`Jammed::Rescue`] a robot reported jammed is planned as its failsafe moves it
+    /// ([`Problem::fix_jammed`]).
     pub link_ok: bool,
 }
 
@@ -212,6 +218,13 @@ pub struct Planner<F: Real> {
     stats: PlannerStats,
     /// The board's instruction rate, from which each tick's work budget follows.
     instructions_per_s: u32,
+    /// Per robot, under `Parked::Pull`: its distance to its nearest target's estimate when it
+    /// came to rest, until it is nearer again (`crate::problem`, "A parked robot"); +∞ while
+    /// it is not parked.
+    rest_distance: [F; MAX_ROBOTS],
+    /// Per robot, how many TickInputs in a row reported it jammed (`link_ok = false`): the
+    /// ticks it has gone without a command, for its failsafe ([`Jammed::Rescue`]).
+    jammed_ticks: [u8; MAX_ROBOTS],
 }
 
 impl<F: Kernel> Planner<F> {
@@ -230,6 +243,8 @@ impl<F: Kernel> Planner<F> {
             solver: Solver::new(),
             stats: PlannerStats::default(),
             instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
+            rest_distance: [F::lit(f64::INFINITY); MAX_ROBOTS],
+            jammed_ticks: [0; MAX_ROBOTS],
         })
     }
 
@@ -251,6 +266,8 @@ impl<F: Kernel> Planner<F> {
         self.positions = [None; MAX_ROBOTS];
         self.warm = [F::zero(); MAX_VARS];
         self.solver.reset();
+        self.rest_distance = [F::lit(f64::INFINITY); MAX_ROBOTS];
+        self.jammed_ticks = [0; MAX_ROBOTS];
         Ok(())
     }
 
@@ -392,8 +409,8 @@ impl<F: Kernel> Planner<F> {
         if self.config.belief == BeliefMode::Posterior {
             self.inform(&positions[..n], sensing_mask, link_mask);
         }
-        #[cfg(not(feature = "belief"))]
-        let _ = link_mask;
+        // The robots reported jammed: every robot of the team whose link did not work.
+        let jammed_mask = !link_mask & ((1u32 << n) - 1);
         for i in 0..n {
             self.positions[i] = Some(positions[i]);
         }
@@ -446,6 +463,36 @@ impl<F: Kernel> Planner<F> {
             &terms,
         );
         problem.set_velocities(&velocities[..n]);
+        if self.config.jammed == Jammed::Rescue {
+            // A robot reported jammed missed the last tick's command and will likely miss this
+            // one too: it moves as its failsafe does on its next tick without a command.
+            let mut fixed = [Vector2::zeros(); MAX_ROBOTS];
+            for i in 0..n {
+                let t = &mut self.jammed_ticks[i];
+                *t = if jammed_mask & (1 << i) != 0 {
+                    t.saturating_add(1)
+                } else {
+                    0
+                };
+                if *t > 0 {
+                    fixed[i] = failsafe_velocity(
+                        &self.config,
+                        &positions[i],
+                        &velocities[i],
+                        u32::from(*t) + 1,
+                    );
+                }
+            }
+            problem.fix_jammed(jammed_mask, &fixed[..n]);
+        }
+        if self.config.parked == Parked::Pull {
+            leash_parked(
+                &mut self.rest_distance,
+                &mut problem,
+                &velocities[..n],
+                jammed_mask,
+            );
+        }
         let settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
@@ -514,13 +561,59 @@ impl<F: Kernel> Planner<F> {
     }
 }
 
+/// Leashes each robot that came to rest to its nearest target's predicted estimate, at the
+/// distance it had then plus [`PARK_SLACK_M`], until it is nearer again (`crate::problem`,
+/// "A parked robot"). A robot reported jammed is left alone (it is fixed, or planned as any
+/// other).
+#[inline(never)]
+fn leash_parked<F: Real>(
+    rest_distance: &mut [F; MAX_ROBOTS],
+    problem: &mut Problem<F>,
+    velocities: &[Vector2<F>],
+    jammed: u32,
+) {
+    let (rest2, none) = (
+        F::lit(REST_SPEED_MPS * REST_SPEED_MPS),
+        F::lit(f64::INFINITY),
+    );
+    for (i, v) in velocities.iter().enumerate() {
+        let x = problem.positions[i];
+        let (mut mean, mut d) = (x, none);
+        for t in problem.targets.iter() {
+            let dt = guarded_distance(&(t.mean - x));
+            if dt < d {
+                (mean, d) = (t.mean, dt);
+            }
+        }
+        if jammed & (1 << i) != 0 {
+            continue;
+        }
+        let r = &mut rest_distance[i];
+        if *r < none && d < *r {
+            // Nearer than when it parked: progress, the leash is let go.
+            *r = none;
+        } else if *r == none && v.norm_squared() < rest2 {
+            *r = d;
+        }
+        if *r < none {
+            problem.leash(i, mean, *r + F::lit(PARK_SLACK_M));
+        }
+    }
+}
+
+/// A robot reporting a speed below this has come to rest (m/s; `Parked::Pull`).
+const REST_SPEED_MPS: f64 = 0.05;
+/// How much farther than at rest its nearest target may go before the leash pulls (m).
+const PARK_SLACK_M: f64 = 0.25;
+
 /// The status a planner reports for the solver's answer `u` to `problem`: the solver's own,
 /// except that a Solved answer which misses a standoff's own bound ([`Problem::keeps_standoff`]:
 /// the braking-aware standoff's recovery floor below d_s) is `Infeasible`, the command being
-/// the recovery path rather than a solution of eq. 11's bound. The tick and `host solve` both
-/// report through it.
+/// the recovery path rather than a solution of eq. 11's bound; and so is one that leaves a
+/// jammed robot's eq. 13 unmet ([`Problem::keeps_jammed_links`], `jammed = "rescue"`). The
+/// tick and `host solve` both report through it.
 pub fn reported_status<F: Real>(problem: &Problem<F>, status: Status, u: &[F]) -> Status {
-    if status == Status::Solved && !problem.keeps_standoff(u) {
+    if status == Status::Solved && !(problem.keeps_standoff(u) && problem.keeps_jammed_links(u)) {
         Status::Infeasible
     } else {
         status

@@ -53,6 +53,7 @@ mod log;
 mod mirror;
 pub mod pace;
 pub mod setup;
+pub mod stuck;
 mod tick;
 
 use std::fmt;

@@ -200,6 +200,8 @@ pub fn sample_config() -> Config {
             tolerance: Some(1e-4),
         },
         belief: BeliefMode::Posterior,
+        jammed: JammedPolicy::Rescue,
+        parked: ParkedPolicy::Pull,
     }
 }
 
@@ -526,10 +528,20 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                     max_iterations,
                     tolerance: (f[0] & 1 == 1).then(|| finite(f[0] ^ f[11])),
                 },
-                belief: if f[1] & 1 == 1 {
+                belief: if f[1] & 4 == 4 {
                     BeliefMode::Posterior
                 } else {
                     BeliefMode::Prior
+                },
+                jammed: if f[1] & 1 == 1 {
+                    JammedPolicy::Rescue
+                } else {
+                    JammedPolicy::Ignore
+                },
+                parked: if f[1] & 2 == 2 {
+                    ParkedPolicy::Pull
+                } else {
+                    ParkedPolicy::Stay
                 },
             },
         )
