@@ -355,9 +355,9 @@ def limits_of(prob):
 
 def smoothing_weights(prob):
     """(w_smooth, w_reverse) as the problem file states them, with the formulation's defaults
-    (scenarios/README.md): 0.02 and 10 flyable, 0 and 0 paper."""
+    (scenarios/README.md): 0.015 and 10 flyable, 0 and 0 paper."""
     paper = prob.get("formulation", "flyable") == "paper"
-    return (float(prob.get("w_smooth", 0.0 if paper else 0.02)),
+    return (float(prob.get("w_smooth", 0.0 if paper else 0.015)),
             float(prob.get("w_reverse", 0.0 if paper else 10.0)))
 
 

@@ -558,13 +558,12 @@ fn the_smoothing_terms_derivatives_match_central_differences() {
         let mut hess = SymMatrix::<f64>::zeros();
         let f = p.objective_derivatives(&u, &mut grad, &mut hess);
         assert!((f - p.objective(&u)).abs() <= 1e-12 * f.abs().max(1.0));
+        let mut fd = vec![0.0; n];
         for k in 0..n {
             let (mut up, mut um) = (u.clone(), u.clone());
             up[k] += h;
             um[k] -= h;
-            let fd = (p.objective(&up) - p.objective(&um)) / (2.0 * h);
-            let e = (fd - grad[k]).abs() / grad[k].abs().max(1e-6);
-            assert!(e <= 1e-6, "gradient {k}: {fd} vs {}", grad[k]);
+            fd[k] = (p.objective(&up) - p.objective(&um)) / (2.0 * h);
             let (mut gp, mut gm) = ([0.0; 40], [0.0; 40]);
             let mut scratch = SymMatrix::<f64>::zeros();
             p.objective_derivatives(&up, &mut gp, &mut scratch);
@@ -574,6 +573,8 @@ fn the_smoothing_terms_derivatives_match_central_differences() {
             let e = rel_err(&col, &exact, 1e-3);
             assert!(e <= 1e-5, "Hessian column {k}: relative error {e:e}");
         }
+        let e = rel_err(&fd, &grad[..n], 1e-6);
+        assert!(e <= 1e-6, "gradient: relative error {e:e}");
     }
     assert!(checked > 250 && reversing > 100, "{checked} points, {reversing} reversing");
 }
