@@ -576,5 +576,8 @@ fn the_smoothing_terms_derivatives_match_central_differences() {
         let e = rel_err(&fd, &grad[..n], 1e-6);
         assert!(e <= 1e-6, "gradient: relative error {e:e}");
     }
-    assert!(checked > 250 && reversing > 100, "{checked} points, {reversing} reversing");
+    assert!(
+        checked > 250 && reversing > 100,
+        "{checked} points, {reversing} reversing"
+    );
 }

@@ -503,11 +503,7 @@ impl SummaryAcc {
                 .iter()
                 .map(|z| ZoneRiskAcc::new(1.0 - z.eps))
                 .collect(),
-            risk_standoff: s
-                .mission
-                .limits()
-                .standoff
-                .map(|z| ZoneRiskAcc::new(z.eps)),
+            risk_standoff: s.mission.limits().standoff.map(|z| ZoneRiskAcc::new(z.eps)),
             status: BTreeMap::new(),
             iterations: Quantiles::new(),
             cost: Quantiles::new(),

@@ -436,7 +436,10 @@ mod tests {
         for (min_range, d0) in [(0.0, 0.05), (0.2, 0.35)] {
             let s = Scenario::from_toml(&format!(
                 "formulation = \"paper\"\n{}",
-                text.replace("[sensor]\n", &format!("[sensor]\nmin_range = {min_range}\n"))
+                text.replace(
+                    "[sensor]\n",
+                    &format!("[sensor]\nmin_range = {min_range}\n")
+                )
             ))
             .unwrap();
             assert_eq!(s.mission.min_range(), min_range);
