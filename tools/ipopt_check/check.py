@@ -361,6 +361,19 @@ def smoothing_weights(prob):
             float(prob.get("w_reverse", 0.0 if paper else 10.0)))
 
 
+def set_smoothing(prob, n, seed):
+    """The smoothing weights of a robot-limits instance, written out: none on even instances
+    (the flyable planner without them, whose optima reach the standoff and the speed bound),
+    on odd ones w_smooth log-uniform in [1e-3, 0.05] and w_reverse uniform in [0, 20], drawn
+    from a stream of their own so that the instances themselves stay those of the seed."""
+    if n % 2 == 0:
+        prob["w_smooth"], prob["w_reverse"] = 0.0, 0.0
+    else:
+        r = np.random.default_rng([seed, n])
+        prob["w_smooth"] = float(10 ** r.uniform(-3.0, math.log10(0.05)))
+        prob["w_reverse"] = float(r.uniform(0.0, 20.0))
+
+
 def rest_command(prob):
     """The command the solver's start blends toward (problem.rs, `rest_command`): the reported
     velocity under an acceleration bound, else 0; clamped 1 % of the box width inside the box
@@ -783,6 +796,7 @@ def main():
         for n in range(args.n):
             if args.limits:
                 prob = generate_limits(rng, args.wc[0], args.wc[1])
+                set_smoothing(prob, n, args.seed)
             else:
                 prob = generate(rng, args.wc[0], args.wc[1], args.extras)
             path = os.path.join(inst_dir, f"{n:04d}.json")
