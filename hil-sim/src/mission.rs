@@ -33,7 +33,7 @@
 //! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
 //! | `w_smooth`, `w_reverse` | [`defaults::W_SMOOTH`], [`defaults::W_REVERSE`] | 0, 0 |
 //! | `jammed` | `"rescue"` | `"ignore"` |
-//! | `parked` | `"pull"` | `"stay"` |
+//! | `parked` | `"stay"` (`"pull"` on request: docs/EXPERIMENTS.md, "Resilience over whole runs") | `"stay"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
@@ -118,9 +118,9 @@ pub struct MissionFile {
     /// jammed robot"); default by the formulation (module docs).
     #[serde(default)]
     pub jammed: Option<JammedKind>,
-    /// How the planner treats a robot that came to rest: `"stay"` (the paper's) or `"pull"`
-    /// (leash it to its nearest target: `planner::problem`, "A parked robot"); default by the
-    /// formulation (module docs).
+    /// How the planner treats a robot that came to rest: `"stay"` (the paper's, and the
+    /// default under both formulations) or `"pull"` (leash it to its nearest target:
+    /// `planner::problem`, "A parked robot"; module docs).
     #[serde(default)]
     pub parked: Option<ParkedKind>,
 }
@@ -569,10 +569,9 @@ impl MissionFile {
             JammedKind::Ignore => Jammed::Ignore,
             JammedKind::Rescue => Jammed::Rescue,
         };
-        c.parked = match self.parked.unwrap_or(match self.formulation {
-            Formulation::Flyable => ParkedKind::Pull,
-            Formulation::Paper => ParkedKind::Stay,
-        }) {
+        // "stay" under both formulations: "pull" doubled the jammed robot-ticks on two-jammers
+        // with the retreat and the belief on (docs/EXPERIMENTS.md, "Resilience over whole runs").
+        c.parked = match self.parked.unwrap_or(ParkedKind::Stay) {
             ParkedKind::Stay => Parked::Stay,
             ParkedKind::Pull => Parked::Pull,
         };
