@@ -355,18 +355,18 @@ def limits_of(prob):
 
 def smoothing_weights(prob):
     """(w_smooth, w_reverse) as the problem file states them, with the formulation's defaults
-    (scenarios/README.md): 0.015 and 10 flyable, 0 and 0 paper."""
+    (scenarios/README.md): 0.02 and 10 flyable, 0 and 0 paper."""
     paper = prob.get("formulation", "flyable") == "paper"
-    return (float(prob.get("w_smooth", 0.0 if paper else 0.015)),
+    return (float(prob.get("w_smooth", 0.0 if paper else 0.02)),
             float(prob.get("w_reverse", 0.0 if paper else 10.0)))
 
 
 def set_smoothing(prob, n, seed):
-    """The smoothing weights of a robot-limits instance, written out: none on even instances
+    """The smoothing weights of a robot-limits instance, written out: none on odd instances
     (the flyable planner without them, whose optima reach the standoff and the speed bound),
-    on odd ones w_smooth log-uniform in [1e-3, 0.05] and w_reverse uniform in [0, 20], drawn
+    on even ones w_smooth log-uniform in [1e-3, 0.05] and w_reverse uniform in [0, 20], drawn
     from a stream of their own so that the instances themselves stay those of the seed."""
-    if n % 2 == 0:
+    if n % 2 == 1:
         prob["w_smooth"], prob["w_reverse"] = 0.0, 0.0
     else:
         r = np.random.default_rng([seed, n])

@@ -49,7 +49,7 @@ pub mod defaults {
     pub const STANDOFF_EPS: f64 = 0.05;
     /// w3 of the flyable formulation, the weight of ‖u − u_prev‖² (`crate::problem`, "The
     /// smoothing terms"; docs/EXPERIMENTS.md, "Robot limits" says why this value).
-    pub const W_SMOOTH: f64 = 0.015;
+    pub const W_SMOOTH: f64 = 0.02;
     /// w4 of the flyable formulation, the weight of a reversal (`crate::problem`, "The
     /// smoothing terms").
     pub const W_REVERSE: f64 = 10.0;
