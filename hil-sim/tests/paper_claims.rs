@@ -4,7 +4,8 @@
 //! - Fig. 2: a larger Σ and a smaller ε₁ each keep the robots farther from the sensing zone.
 //! - Fig. 3: a larger Σ and a larger ε₂ each keep a larger gap to the jammer's disc; the four
 //!   robots split into two pairs, one per target.
-//! - The guarantee: the exact risk (quadrature) is ≤ ε₁ and ≤ 1 − ε₂ at every Solved tick.
+//! - The guarantee: the exact risk (quadrature) is ≤ ε₁ and ≤ 1 − ε₂ at every Solved tick, and
+//!   the standoff's ≤ ε_s.
 //! - The baselines (sweep over 200 seeds): risk-aware is attacked less than risk-neutral, and
 //!   tracks better than worst-case.
 //!
@@ -159,11 +160,20 @@ fn the_exact_risk_is_within_the_bound_at_every_solved_tick_of_every_builtin_scen
         let opts = RunOptions::for_scenario(s);
         let log = run_inproc(s, &opts).unwrap_or_else(|e| panic!("{}: {e}", s.name));
         let summary = Summary::of(&log, s);
+        // The standoff's exact risk (P(‖y − x_target‖ ≤ d_s) under the filter's prediction) is
+        // reported exactly when the scenario has a standoff, and checked as the zones' is.
+        assert_eq!(
+            summary.exact_risk.standoff.is_some(),
+            s.mission.limits().standoff.is_some(),
+            "{}",
+            s.name
+        );
         let zones = summary
             .exact_risk
             .sensing
             .iter()
-            .chain(&summary.exact_risk.comm);
+            .chain(&summary.exact_risk.comm)
+            .chain(&summary.exact_risk.standoff);
         for (k, z) in zones.enumerate() {
             assert!(
                 z.max_solved <= z.bound,
