@@ -47,10 +47,12 @@ fn assert_flies(name: &str) {
         100.0 * turns
     );
     for (seed, m) in default.iter().enumerate() {
-        assert_eq!(m.accel_within_limit_share, Some(1.0), "{name} seed {seed}");
+        let within = m.accel_within_limit_share.expect("an acceleration bound");
+        assert!(within >= 1.0, "{name} seed {seed}: {within} within a_max");
         let beyond = m.share_beyond_standoff.expect("a standoff");
         assert!(beyond >= 0.95, "{name} seed {seed}: {beyond} beyond d_s");
-        assert_eq!(m.share_below_half_standoff, Some(0.0), "{name} seed {seed}");
+        let below = m.share_below_half_standoff.expect("a standoff");
+        assert!(below <= 0.0, "{name} seed {seed}: {below} within d_s/2");
     }
     let unsmoothed = runs(&scenario(name, "w_smooth = 0.0\nw_reverse = 0.0\n"));
     let before = mean_turns(&unsmoothed);
