@@ -314,7 +314,7 @@ impl<F: Real> SolverSettings<F> {
     pub fn effective_tolerance(&self) -> F {
         self.tolerance
             .unwrap_or_else(F::default_tolerance)
-            .fmax(F::min_tolerance())
+            .fmax_outlined(F::min_tolerance())
     }
 }
 
@@ -668,6 +668,7 @@ pub fn check_count(count: usize, capacity: usize, field: Field) -> Result<(), Co
     }
 }
 
+#[inline(never)]
 fn finite(v: f32, field: Field) -> Result<(), ConfigError> {
     if v.is_finite() {
         Ok(())
@@ -676,7 +677,10 @@ fn finite(v: f32, field: Field) -> Result<(), ConfigError> {
     }
 }
 
-/// Finite and ≤ `max`.
+/// Finite and ≤ `max`. These checks are out of line (`inline(never)`, here and below): the
+/// planner crate is compiled for speed (opt-level 2) and `Config::validate` calls them about 40
+/// times, once per field; inline, they took 460 bytes more of the MCU's flash.
+#[inline(never)]
 fn at_most(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
     if v <= max {
@@ -687,10 +691,12 @@ fn at_most(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
 }
 
 /// A coordinate: finite and |v| ≤ `max`.
+#[inline(never)]
 fn coordinate(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     at_most(v.abs(), max, field)
 }
 
+#[inline(never)]
 fn positive(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     at_most(v, max, field)?;
     if v > 0.0 {
@@ -700,6 +706,7 @@ fn positive(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     }
 }
 
+#[inline(never)]
 fn non_negative(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     at_most(v, max, field)?;
     if v >= 0.0 {
@@ -709,6 +716,7 @@ fn non_negative(v: f32, max: f32, field: Field) -> Result<(), ConfigError> {
     }
 }
 
+#[inline(never)]
 fn open_interval(v: f32, lo: f32, hi: f32, field: Field) -> Result<(), ConfigError> {
     finite(v, field)?;
     if v > lo && v < hi {

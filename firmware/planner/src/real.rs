@@ -40,6 +40,19 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn fmax(self, other: Self) -> Self;
     /// The smaller of the two; if one is NaN, the other (IEEE 754 `minNum`).
     fn fmin(self, other: Self) -> Self;
+    /// [`Real::fmax`], the same value, compiled for flash: on the MCU a call to one shared
+    /// copy (a `bl`, where the inline compares take 28 bytes), a few instructions more per
+    /// use. For code that runs a few times a tick (the belief, the retreat, the tick's
+    /// set-up), not inside the solver's iterations.
+    #[inline(always)]
+    fn fmax_outlined(self, other: Self) -> Self {
+        self.fmax(other)
+    }
+    /// [`Real::fmin`] as [`Real::fmax_outlined`] is [`Real::fmax`].
+    #[inline(always)]
+    fn fmin_outlined(self, other: Self) -> Self {
+        self.fmin(other)
+    }
     /// An `f32` (exact for both types).
     fn from_single(x: f32) -> Self;
     /// Rounded to `f32` (to nearest).
@@ -184,6 +197,14 @@ impl Real for f32 {
         }
     }
     #[inline(always)]
+    fn fmax_outlined(self, other: Self) -> Self {
+        max_num_f32(self, other)
+    }
+    #[inline(always)]
+    fn fmin_outlined(self, other: Self) -> Self {
+        min_num_f32(self, other)
+    }
+    #[inline(always)]
     fn from_single(x: f32) -> Self {
         x
     }
@@ -207,35 +228,97 @@ impl Real for f32 {
     }
 }
 
-/// `vsqrt.f32` on an ARM core with an FPU (thumbv7em-none-eabihf): a few instructions, where
-/// libm's `sqrtf` (which `RealField::sqrt` calls without std) runs about a hundred and takes
+/// ‖v‖ by [`Real::root`]. nalgebra's `norm` is `norm_squared()` and `RealField::sqrt`, which
+/// without std is libm's software `sqrtf` on the MCU (480 bytes of flash for its code and
+/// table): the same value (both square roots are correctly rounded), from the FPU.
+#[inline(always)]
+pub(crate) fn norm<F: Real>(v: &nalgebra::Vector2<F>) -> F {
+    v.norm_squared().root()
+}
+
+/// `vsqrt.f32` on an ARM core with an FPU (thumbv7em-none-eabihf), where libm's `sqrtf`
+/// (which `RealField::sqrt` calls without std) runs about a hundred instructions and takes
 /// 480 bytes of flash. Both are correctly rounded, so the results are the same.
 ///
 /// Rust exposes the FPU's register class to `asm!` only with the `vfp2` target feature, which
-/// would also enable f64 instructions the M4F lacks; so the operands travel in core registers
-/// and `s0` is saved and restored around the instruction.
+/// would also enable f64 instructions the M4F lacks. So the instruction is a function of its
+/// own ([`vsqrt`], two instructions), called with the hard-float ABI, which passes and returns
+/// an f32 in `s0`: a call site is a `bl` and at most a move in and out. Inline, with the
+/// operands through core registers and `s0` saved and restored, each of the planner's ~60
+/// square roots took 28 bytes (1.1 KB more flash in all) and 7 instructions instead of 4
+/// (docs/PERFORMANCE.md, "The zone belief (issue #13)").
 #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
 #[inline(always)]
-#[allow(unsafe_code)]
 fn sqrt_f32(x: f32) -> f32 {
-    let r: u32;
-    // SAFETY: register-only FPU instructions; s0 is restored before the block ends, and no
-    // memory, stack or flags are touched (FPSCR's cumulative exception bits aside, which
-    // nothing here reads).
-    unsafe {
-        core::arch::asm!(
-            "vmov {save}, s0",
-            "vmov s0, {x}",
-            "vsqrt.f32 s0, s0",
-            "vmov {r}, s0",
-            "vmov s0, {save}",
-            x = in(reg) x.to_bits(),
-            r = lateout(reg) r,
-            save = out(reg) _,
-            options(pure, nomem, nostack, preserves_flags),
-        );
-    }
-    f32::from_bits(r)
+    vsqrt(x)
+}
+
+/// `√x`, correctly rounded, by the FPU ([`sqrt_f32`]): `s0` in, `s0` out (AAPCS-VFP).
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[unsafe(naked)]
+#[allow(unsafe_code)]
+extern "C" fn vsqrt(x: f32) -> f32 {
+    // No prologue: the argument and the result are s0, and nothing else is touched. A naked
+    // function's body is assembled without the target's FPU, hence the directive (the
+    // Cortex-M4F's single-precision FPU, what the target has).
+    core::arch::naked_asm!(".fpu fpv4-sp-d16", "vsqrt.f32 s0, s0", "bx lr")
+}
+
+/// [`Real::fmax_outlined`] off the MCU: [`Real::fmax`].
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[inline(always)]
+fn max_num_f32(a: f32, b: f32) -> f32 {
+    a.fmax(b)
+}
+
+/// [`Real::fmin_outlined`] off the MCU: [`Real::fmin`].
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+#[inline(always)]
+fn min_num_f32(a: f32, b: f32) -> f32 {
+    a.fmin(b)
+}
+
+/// [`Real::fmax_outlined`] on the FPU, a function of its own like [`vsqrt`]: [`Real::fmax`]'s
+/// value (IEEE maxNum; the M4F has no `vmaxnm`, so it takes two compares, 28 bytes inline).
+/// `b` NaN: `a`; else `b` if `a < b` or `a` is NaN (`lt` after `vcmp` is "less or
+/// unordered"); else `a`. All of the planner's ~70 uses as calls: −1.3 KB of flash but +3.3 %
+/// instructions per fig3 tick (the solver's), so only the cold ones call it.
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[unsafe(naked)]
+#[allow(unsafe_code)]
+extern "C" fn max_num_f32(a: f32, b: f32) -> f32 {
+    core::arch::naked_asm!(
+        ".fpu fpv4-sp-d16",
+        "vcmp.f32 s1, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it vs",
+        "bxvs lr",
+        "vcmp.f32 s0, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it lt",
+        "vmovlt.f32 s0, s1",
+        "bx lr",
+    )
+}
+
+/// IEEE minNum, as [`max_num_f32`]: `b` if `a > b` or `a` is NaN (`hi`: "greater or
+/// unordered").
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[unsafe(naked)]
+#[allow(unsafe_code)]
+extern "C" fn min_num_f32(a: f32, b: f32) -> f32 {
+    core::arch::naked_asm!(
+        ".fpu fpv4-sp-d16",
+        "vcmp.f32 s1, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it vs",
+        "bxvs lr",
+        "vcmp.f32 s0, s1",
+        "vmrs APSR_nzcv, fpscr",
+        "it hi",
+        "vmovhi.f32 s0, s1",
+        "bx lr",
+    )
 }
 
 #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
@@ -266,6 +349,8 @@ mod tests {
         ] {
             assert_eq!(a.fmax(b), a.max(b), "max {a} {b}");
             assert_eq!(a.fmin(b), a.min(b), "min {a} {b}");
+            assert_eq!(a.fmax_outlined(b), a.max(b), "outlined max {a} {b}");
+            assert_eq!(a.fmin_outlined(b), a.min(b), "outlined min {a} {b}");
         }
         assert!(nan.fmax(nan).is_nan() && nan.fmin(nan).is_nan());
     }

@@ -27,7 +27,7 @@ use protocol::describe::{self, Describe, Sink};
 #[cfg(feature = "belief")]
 use crate::belief::ZoneBelief;
 use crate::capacity::{
-    index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
+    gather, index_u8, MAX_COMM_ZONES, MAX_MEASUREMENTS, MAX_ROBOTS, MAX_SENSING_ZONES, MAX_TARGETS,
     MAX_VARS,
 };
 use crate::ekf::TargetFilter;
@@ -508,7 +508,7 @@ impl<F: Kernel> Planner<F> {
             work: 0,
             objective: F::zero(),
             kkt_residual: F::zero(),
-            traces: filters.iter().map(|f| f.position_trace()).collect(),
+            traces: gather(filters.iter().map(|f| f.position_trace())),
             rejected_entries: rejected,
         };
         let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)
@@ -660,7 +660,7 @@ pub fn zone_reports<F: Real>(
             _: &(),
             w: Vector2<F>,
         ) {
-            self.c_star[i] = self.c_star[i].fmax(guarded_distance(&w));
+            self.c_star[i] = self.c_star[i].fmax_outlined(guarded_distance(&w));
         }
         fn disc(&mut self, _: ConstraintId, _: usize, _: Vector2<F>, _: F) {}
         fn separation(&mut self, _: ConstraintId, _: usize, _: usize, _: Vector2<F>) {}
