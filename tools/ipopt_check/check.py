@@ -353,6 +353,27 @@ def limits_of(prob):
     }
 
 
+def smoothing_weights(prob):
+    """(w_smooth, w_reverse) as the problem file states them, with the formulation's defaults
+    (scenarios/README.md): 0.02 and 10 flyable, 0 and 0 paper."""
+    paper = prob.get("formulation", "flyable") == "paper"
+    return (float(prob.get("w_smooth", 0.0 if paper else 0.02)),
+            float(prob.get("w_reverse", 0.0 if paper else 10.0)))
+
+
+def set_smoothing(prob, n, seed):
+    """The smoothing weights of a robot-limits instance, written out: none on odd instances
+    (the flyable planner without them, whose optima reach the standoff and the speed bound),
+    on even ones w_smooth log-uniform in [1e-3, 0.05] and w_reverse uniform in [0, 20], drawn
+    from a stream of their own so that the instances themselves stay those of the seed."""
+    if n % 2 == 1:
+        prob["w_smooth"], prob["w_reverse"] = 0.0, 0.0
+    else:
+        r = np.random.default_rng([seed, n])
+        prob["w_smooth"] = float(10 ** r.uniform(-3.0, math.log10(0.05)))
+        prob["w_reverse"] = float(r.uniform(0.0, 20.0))
+
+
 def rest_command(prob):
     """The command the solver's start blends toward (problem.rs, `rest_command`): the reported
     velocity under an acceleration bound, else 0; clamped 1 % of the box width inside the box
@@ -441,6 +462,15 @@ class Model:
         cr2 = prob["comm_range"] ** 2
         lim = limits_of(prob)
         vel = np.asarray(prob.get("velocities", [[0.0, 0.0]] * m), dtype=float)
+
+        # The smoothing terms (problem.rs "The smoothing terms"): w3 ||u_i - v_i||^2 and
+        # w4 max(0, -u_i . n_i)^2, n_i = v_i / sqrt(|v_i|^2 + v_r^2), v_r = 0.01 m/s.
+        w3, w4 = smoothing_weights(prob)
+        for i in range(m):
+            dux, duy = u[2 * i] - vel[i, 0], u[2 * i + 1] - vel[i, 1]
+            n = vel[i] / math.sqrt(float(vel[i] @ vel[i]) + 0.01 ** 2)
+            back = ca.fmax(0, -(u[2 * i] * n[0] + u[2 * i + 1] * n[1]))
+            f = f + w3 * (dux * dux + duy * duy) + w4 * back * back
         # The barrier form under an acceleration bound (problem.rs "The barrier form"): each
         # zone's margin h may shrink by at most the fraction gamma per tick.
         keep = 0.0
@@ -766,6 +796,7 @@ def main():
         for n in range(args.n):
             if args.limits:
                 prob = generate_limits(rng, args.wc[0], args.wc[1])
+                set_smoothing(prob, n, args.seed)
             else:
                 prob = generate(rng, args.wc[0], args.wc[1], args.extras)
             path = os.path.join(inst_dir, f"{n:04d}.json")
