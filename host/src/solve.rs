@@ -242,6 +242,7 @@ impl ProblemFile {
             work_budget: t
                 .work_budget
                 .map_or(WorkBudget::UNLIMITED, |units| WorkBudget { units }),
+            screening: !cfg.limits.is_paper(),
             ..Settings::default()
         };
         Ok(Validated {

@@ -24,6 +24,7 @@
 //!   measurements that pass the entry checks), shared by the planner and the host's mirror;
 //! - [`erfinv`] and [`risk`]: the chance constraints (eqs. 8–13);
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
+//! - [`screening`]: the constraints a solve can leave out (they cannot become active);
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
 //!   the command box);
 //! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
@@ -58,6 +59,7 @@ pub mod model;
 pub mod problem;
 mod real;
 pub mod risk;
+pub mod screening;
 pub mod serve;
 pub mod solver;
 pub mod tick;

@@ -106,6 +106,13 @@ impl<F: Real> RobotLimits<F> {
         }
     }
 
+    /// Whether these are the paper's limits (a per-axis box and nothing else): the planner's
+    /// speed-ups that change the solver's iterates (the constraint screening) are off under
+    /// them, so that `formulation = "paper"` reproduces the paper's solver path.
+    pub fn is_paper(&self) -> bool {
+        matches!(self.speed, SpeedLimit::Box(_)) && self.accel.is_none() && self.standoff.is_none()
+    }
+
     /// The flyable robot's defaults: the norm bound [`defaults::SPEED`], the acceleration
     /// bound [`defaults::ACCEL`] and the braking-aware standoff [`defaults::STANDOFF`] with
     /// ε_s = [`defaults::STANDOFF_EPS`] (docs/EXPERIMENTS.md, "Robot limits").

@@ -154,6 +154,7 @@ use crate::capacity::{
 use crate::measurement::{information_coefficients, information_matrix, InformationCoefficients};
 use crate::model::{Config, ControlCost, SensorModel, SpeedLimit};
 use crate::risk::{RiskZone, ZoneSet};
+use crate::screening::Screen;
 use crate::Real;
 
 pub use crate::linalg::SymMatrix;
@@ -485,14 +486,14 @@ impl<F: Real> Problem<F> {
     /// The disc bounds on a robot's next position: the norm speed bound, then the
     /// acceleration bound, those that are set.
     #[inline(always)]
-    fn n_discs(&self) -> usize {
+    pub(crate) fn n_discs(&self) -> usize {
         usize::from(self.speed_inv_r2.is_some()) + usize::from(self.accel_inv_r2.is_some())
     }
 
     /// Disc `k` of robot `i` (see [`Self::n_discs`]): its id, centre and ρ = 1/R², so the
     /// constraint is `1 − ρ·‖y_i − centre‖² ≥ 0`. Out of line (one copy for every visitor).
     #[inline(never)]
-    fn disc(&self, i: usize, k: usize) -> (ConstraintId, Vector2<F>, F) {
+    pub(crate) fn disc(&self, i: usize, k: usize) -> (ConstraintId, Vector2<F>, F) {
         let robot = index_u8(i);
         let x = self.positions[i];
         match (k, self.speed_inv_r2, self.accel_inv_r2) {
@@ -529,7 +530,12 @@ impl<F: Real> Problem<F> {
     /// braking-aware standoff"). Out of line: the paper's formulation never calls it, and its
     /// callers are every constraint visitor.
     #[inline(never)]
-    fn shaped_zone(&self, i: usize, l: usize, x: &Vector2<F>) -> (RiskZone<F>, ConstraintId) {
+    pub(crate) fn shaped_zone(
+        &self,
+        i: usize,
+        l: usize,
+        x: &Vector2<F>,
+    ) -> (RiskZone<F>, ConstraintId) {
         let n_sensing = self.sensing.len();
         let robot = index_u8(i);
         let (mut z, id, at) = match (l.checked_sub(n_sensing), &self.standoff) {
@@ -809,6 +815,20 @@ impl<F: Real> Problem<F> {
         ys: &[Vector2<F>; MAX_ROBOTS],
         v: &mut V,
     ) {
+        self.visit_kept(ys, &Screen::NONE, v);
+    }
+
+    /// [`Self::visit_constraints`] without the constraints `screen` drops: for each of those
+    /// the visitor's [`ConstraintVisitor::skip`] instead (and a zone's term is not evaluated
+    /// when every constraint that shares it is dropped).
+    #[inline(always)]
+    pub(crate) fn visit_kept<V: ConstraintVisitor<F>>(
+        &self,
+        ys: &[Vector2<F>; MAX_ROBOTS],
+        screen: &Screen,
+        v: &mut V,
+    ) {
+        let mut k = 0;
         let n = self.n_robots;
         let keep = self.barrier_keep;
         let barrier = keep > F::zero();
@@ -825,6 +845,11 @@ impl<F: Real> Problem<F> {
             // The sensing zones then the standoffs, through one call of the visitor's
             // `sensing` (one inlined copy of it per visitor, not two).
             for l in 0..n_zones {
+                k += 1;
+                if screen.drops(k - 1) {
+                    v.skip();
+                    continue;
+                }
                 let shaped;
                 let (z, id) = if l < n_sensing && !barrier {
                     let id = ConstraintId::Sensing {
@@ -840,30 +865,42 @@ impl<F: Real> Problem<F> {
                 v.sensing(id, i, z, &term);
             }
             // The speed and acceleration discs through one call of the visitor's `disc`.
-            for k in 0..self.n_discs() {
-                let (id, centre, rho) = self.disc(i, k);
+            for d in 0..self.n_discs() {
+                k += 1;
+                if screen.drops(k - 1) {
+                    v.skip();
+                    continue;
+                }
+                let (id, centre, rho) = self.disc(i, d);
                 v.disc(id, i, y - centre, rho);
             }
             if self.neighbours[i] == 0 {
                 continue;
             }
-            for (k, z) in self.comm.iter().enumerate() {
-                // m_k(y_i) once, shared by the robot's constraint with each neighbour.
-                let term = v.term(z, &y);
+            for (zk, z) in self.comm.iter().enumerate() {
+                // m_k(y_i) once, shared by the robot's constraint with each neighbour (and
+                // not at all when the screen drops all of them).
+                let mut term = None;
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;
                     }
+                    k += 1;
+                    if screen.drops(k - 1) {
+                        v.skip();
+                        continue;
+                    }
+                    let term = &*term.get_or_insert_with(|| v.term(z, &y));
                     let id = ConstraintId::Comm {
                         robot: index_u8(i),
-                        zone: index_u8(k),
+                        zone: index_u8(zk),
                         neighbour: index_u8(j),
                     };
                     if barrier {
                         let z = &self.comm_barrier(z, i, j);
-                        v.comm(id, i, j, z, &term, y - ys[j]);
+                        v.comm(id, i, j, z, term, y - ys[j]);
                     } else {
-                        v.comm(id, i, j, z, &term, y - ys[j]);
+                        v.comm(id, i, j, z, term, y - ys[j]);
                     }
                 }
             }
@@ -871,6 +908,11 @@ impl<F: Real> Problem<F> {
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
+                k += 1;
+                if screen.drops(k - 1) {
+                    v.skip();
+                    continue;
+                }
                 let id = ConstraintId::Separation {
                     a: index_u8(a),
                     b: index_u8(b),
@@ -915,21 +957,29 @@ impl<F: Real> Problem<F> {
     /// Calls `f(id, value)` for every constraint, in the documented order.
     #[inline(always)]
     pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
-        self.for_each_constraint_value(u, &mut f);
+        self.for_each_constraint_value(u, &Screen::NONE, &mut |_, id, v| f(id, v));
     }
 
-    /// [`Self::for_each_constraint`] through one out-of-line pass: the value passes (the
-    /// merit, the central multipliers, the smallest constraint) share one copy of the
-    /// enumeration instead of one inlined copy each (flash on the MCU: docs/PERFORMANCE.md),
-    /// for an indirect call per constraint.
+    /// Calls `f(k, id, value)` for every constraint k (its index in the documented order) that
+    /// `screen` keeps. Out of line: every value pass (the merit, the central multipliers, the
+    /// smallest constraint, the screening) shares one copy of the enumeration instead of one
+    /// inlined copy each (flash on the MCU: docs/PERFORMANCE.md), for an indirect call per
+    /// constraint.
     #[inline(never)]
-    fn for_each_constraint_value(&self, u: &[F], f: &mut dyn FnMut(ConstraintId, F)) {
+    pub(crate) fn for_each_constraint_value(
+        &self,
+        u: &[F],
+        screen: &Screen,
+        f: &mut dyn FnMut(usize, ConstraintId, F),
+    ) {
         let ys = self.next_positions(u);
-        self.visit_constraints(
+        self.visit_kept(
             &ys,
+            screen,
             &mut Values {
                 f,
                 min_separation: self.min_separation,
+                k: 0,
             },
         );
     }
@@ -938,7 +988,9 @@ impl<F: Real> Problem<F> {
     pub fn min_constraint(&self, u: &[F]) -> F {
         let inf = F::lit(f64::INFINITY);
         let mut m = inf;
-        self.for_each_constraint(u, |_, v| m = if v.finite() { m.fmin(v) } else { -inf });
+        self.for_each_constraint_value(u, &Screen::NONE, &mut |_, _, v| {
+            m = if v.finite() { m.fmin(v) } else { -inf }
+        });
         m
     }
 
@@ -947,13 +999,9 @@ impl<F: Real> Problem<F> {
     pub fn for_each_constraint_derivative(
         &self,
         u: &[F],
-        f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+        mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
     ) {
-        let ys = self.next_positions(u);
-        self.visit_constraints(
-            &ys,
-            &mut Derivatives::<F, _, true>::new(f, self.min_separation),
-        );
+        self.for_each_kept_derivative::<true>(u, &Screen::NONE, |_, id, lc| f(id, lc));
     }
 
     /// As [`Self::for_each_constraint_derivative`] without the Hessians (left zero): for the
@@ -961,12 +1009,25 @@ impl<F: Real> Problem<F> {
     pub fn for_each_constraint_gradient(
         &self,
         u: &[F],
-        f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+        mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+    ) {
+        self.for_each_kept_derivative::<false>(u, &Screen::NONE, |_, id, lc| f(id, lc));
+    }
+
+    /// `f(k, id, local)` for every constraint k that `screen` keeps, with its gradient and,
+    /// when `HESS`, its Hessian (otherwise left zero): the solver's derivative passes.
+    #[inline(always)]
+    pub(crate) fn for_each_kept_derivative<const HESS: bool>(
+        &self,
+        u: &[F],
+        screen: &Screen,
+        f: impl FnMut(usize, ConstraintId, &LocalConstraint<F>),
     ) {
         let ys = self.next_positions(u);
-        self.visit_constraints(
+        self.visit_kept(
             &ys,
-            &mut Derivatives::<F, _, false>::new(f, self.min_separation),
+            screen,
+            &mut Derivatives::<F, _, HESS>::new(f, self.min_separation),
         );
     }
 }
@@ -1005,6 +1066,9 @@ pub trait ConstraintVisitor<F: Real> {
     fn disc(&mut self, id: ConstraintId, robot: usize, w: Vector2<F>, rho: F);
     /// The separation of robots `a < b`; `w = y_a − y_b`.
     fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>);
+    /// A constraint that a [`Screen`] drops, in its place in the order (by default nothing).
+    #[inline(always)]
+    fn skip(&mut self) {}
 }
 
 /// ‖w‖ guarded so that coincident robots stay finite: √(‖w‖² + γ).
@@ -1013,13 +1077,22 @@ pub fn guarded_distance<F: Real>(w: &Vector2<F>) -> F {
     (w.norm_squared() + F::lit(crate::risk::CENTRE_GUARD)).root()
 }
 
-/// The constraint values.
+/// The constraint values, with each constraint's index in the order.
 struct Values<F, G> {
     f: G,
     min_separation: F,
+    k: usize,
 }
 
-impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
+impl<F: Real, G: FnMut(usize, ConstraintId, F)> Values<F, G> {
+    #[inline(always)]
+    fn put(&mut self, id: ConstraintId, value: F) {
+        (self.f)(self.k, id, value);
+        self.k += 1;
+    }
+}
+
+impl<F: Real, G: FnMut(usize, ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
     type Term = F;
     #[inline(always)]
     fn term(&mut self, zone: &RiskZone<F>, y: &Vector2<F>) -> F {
@@ -1027,7 +1100,7 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
     }
     #[inline(always)]
     fn sensing(&mut self, id: ConstraintId, _: usize, zone: &RiskZone<F>, m: &F) {
-        (self.f)(id, *m - zone.radius);
+        self.put(id, *m - zone.radius);
     }
     #[inline(always)]
     fn comm(
@@ -1039,16 +1112,20 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
         m: &F,
         w: Vector2<F>,
     ) {
-        (self.f)(id, *m - z.delta * guarded_distance(&w) - z.radius);
+        self.put(id, *m - z.delta * guarded_distance(&w) - z.radius);
     }
     #[inline(always)]
     fn disc(&mut self, id: ConstraintId, _: usize, w: Vector2<F>, rho: F) {
-        (self.f)(id, F::one() - rho * w.norm_squared());
+        self.put(id, F::one() - rho * w.norm_squared());
     }
     #[inline(always)]
     fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>) {
         let d2 = self.min_separation * self.min_separation;
-        (self.f)(id, w.norm_squared() - d2);
+        self.put(id, w.norm_squared() - d2);
+    }
+    #[inline(always)]
+    fn skip(&mut self) {
+        self.k += 1;
     }
 }
 
@@ -1057,6 +1134,8 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
 struct Derivatives<F: Real, G, const HESS: bool> {
     f: G,
     min_separation: F,
+    /// The next constraint's index in the order.
+    k: usize,
     /// Without Hessians, one constraint record reused (its Hessian stays zero), instead of a
     /// new one with a zeroed 4×4 Hessian per constraint.
     grad_only: LocalConstraint<F>,
@@ -1068,6 +1147,7 @@ impl<F: Real, G, const HESS: bool> Derivatives<F, G, HESS> {
         Self {
             f,
             min_separation,
+            k: 0,
             grad_only: LocalConstraint {
                 value: zero,
                 robots: [0, 0],
@@ -1079,7 +1159,7 @@ impl<F: Real, G, const HESS: bool> Derivatives<F, G, HESS> {
     }
 }
 
-impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool>
+impl<F: Real, G: FnMut(usize, ConstraintId, &LocalConstraint<F>), const HESS: bool>
     Derivatives<F, G, HESS>
 {
     /// Hands on a constraint without its Hessian, in the one reused record.
@@ -1097,12 +1177,20 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool>
         g.robots = robots;
         g.n_robots = n_robots;
         g.grad = grad;
-        (self.f)(id, g);
+        (self.f)(self.k, id, g);
+        self.k += 1;
+    }
+
+    /// Hands on a constraint with its Hessian.
+    #[inline(always)]
+    fn put(&mut self, id: ConstraintId, local: &LocalConstraint<F>) {
+        (self.f)(self.k, id, local);
+        self.k += 1;
     }
 }
 
-impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> ConstraintVisitor<F>
-    for Derivatives<F, G, HESS>
+impl<F: Real, G: FnMut(usize, ConstraintId, &LocalConstraint<F>), const HESS: bool>
+    ConstraintVisitor<F> for Derivatives<F, G, HESS>
 {
     /// m, ∇m and ∇²m (zero without HESS) with respect to y.
     type Term = (F, Vector2<F>, Matrix2<F>);
@@ -1134,7 +1222,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
                     [zero; 4],
                 ],
             };
-            (self.f)(id, &local);
+            self.put(id, &local);
         } else {
             self.gradient_only(id, m - z.radius, [i, i], 1, [g.x, g.y, zero, zero]);
         }
@@ -1181,7 +1269,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
                 local.hess[r + 2][s + 2] = -q;
             }
         }
-        (self.f)(id, &local);
+        self.put(id, &local);
     }
 
     #[inline(always)]
@@ -1206,7 +1294,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
                 [zero; 4],
             ],
         };
-        (self.f)(id, &local);
+        self.put(id, &local);
     }
 
     #[inline(always)]
@@ -1233,6 +1321,11 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
             local.hess[r][r + 2] = -two;
             local.hess[r + 2][r] = -two;
         }
-        (self.f)(id, &local);
+        self.put(id, &local);
+    }
+
+    #[inline(always)]
+    fn skip(&mut self) {
+        self.k += 1;
     }
 }

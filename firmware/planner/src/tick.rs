@@ -419,6 +419,7 @@ impl<F: Kernel> Planner<F> {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
             work_budget: self.tick_budget(),
+            screening: !self.config.limits.is_paper(),
             ..Settings::default()
         };
         let nv = problem.n_vars();

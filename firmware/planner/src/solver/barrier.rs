@@ -101,7 +101,7 @@ pub(super) fn merit<F: Real>(
     };
     let mut barrier = NegLnSum::new();
     let mut ok = true;
-    p.for_each_constraint(&z[..n], |_, g| {
+    p.for_each_constraint_value(&z[..n], bounds.kept(phase), &mut |_, _, g| {
         let g = g + s;
         if g > F::zero() {
             barrier.add(g);

@@ -2,17 +2,20 @@
 
 use crate::capacity::{MAX_CONSTRAINTS, MAX_VARS_PHASE1 as NP};
 use crate::problem::Problem;
+use crate::screening::Screen;
 use crate::Real;
 
 use super::phase::Phase;
 
 /// The command box of one solve, with the phase-1 slack's (unbounded) entry after the
-/// commands.
+/// commands, and the constraints phase 2 leaves out ([`crate::screening`]).
 #[derive(Clone)]
 #[repr(C)]
 pub(super) struct Bounds<F> {
     pub lo: [F; NP],
     pub hi: [F; NP],
+    /// The constraints that cannot become active at a phase-2 iterate of this solve.
+    screen: Screen,
 }
 
 impl<F: Real> Bounds<F> {
@@ -20,16 +23,35 @@ impl<F: Real> Bounds<F> {
         Self {
             lo: [F::zero(); NP],
             hi: [F::zero(); NP],
+            screen: Screen::NONE,
         }
     }
 
     pub fn reset(&mut self) {
         self.lo.fill(F::zero());
         self.hi.fill(F::zero());
+        self.screen.clear();
     }
 
-    /// The problem's box for the commands; the slack (entry n) is unbounded.
-    pub fn set(&mut self, p: &Problem<F>) {
+    /// The constraints `phase`'s passes visit: phase 2 leaves out the screened ones; phase 1,
+    /// whose iterates need not keep the discs the screening's reachable set rests on, none.
+    #[inline(always)]
+    pub fn kept(&self, phase: Phase) -> &Screen {
+        match phase {
+            Phase::Optimality => &self.screen,
+            Phase::Feasibility => &Screen::NONE,
+        }
+    }
+
+    /// The problem's box for the commands; the slack (entry n) is unbounded. With
+    /// `screening`, the constraints of `p` that cannot become active in phase 2
+    /// ([`Screen::set`]); otherwise none are left out.
+    pub fn set(&mut self, p: &Problem<F>, screening: bool) {
+        if screening {
+            self.screen.set(p);
+        } else {
+            self.screen.clear();
+        }
         let n = p.n_vars();
         let inf = F::lit(f64::INFINITY);
         for k in 0..n {
@@ -87,10 +109,8 @@ impl<F: Real> Iterate<F> {
         let n = p.n_vars();
         let s = phase.slack(&self.z, n);
         let lam = &mut self.lam;
-        let mut k = 0;
-        p.for_each_constraint(&self.z[..n], |_, g| {
+        p.for_each_constraint_value(&self.z[..n], bounds.kept(phase), &mut |k, _, g| {
             lam[k] = mu / (g + s);
-            k += 1;
         });
         for i in 0..n {
             if bounds.is_free(i) {
@@ -126,8 +146,7 @@ impl<F: Real> Iterate<F> {
         let dt = p.dt;
         let floor = F::one() - tau;
         let lam = &mut self.lam;
-        let mut k = 0;
-        p.for_each_constraint_gradient(&self.z[..n], |_, lc| {
+        p.for_each_kept_derivative::<false>(&self.z[..n], bounds.kept(phase), |k, _, lc| {
             let g = lc.value + s;
             let mut jd = ds;
             for r in 0..lc.n_robots {
@@ -137,7 +156,6 @@ impl<F: Real> Iterate<F> {
             let l = lam[k];
             let dl = mu / g - l - l / g * jd;
             lam[k] = (l + alpha * dl).fmax(floor * l);
-            k += 1;
         });
         for i in 0..n {
             if !bounds.is_free(i) {

@@ -149,7 +149,7 @@ impl<F: Real> KktSystem<F> {
             sum: F::zero(),
             count: 0,
         };
-        self.constraint_part(p, phase, mu, &it.z, &mut it.lam, &mut acc);
+        self.constraint_part(p, phase, mu, &it.z, &mut it.lam, bounds, &mut acc);
         self.box_part(p.n_vars(), mu, it, bounds, &mut acc);
         self.residuals(nn, bounds, acc)
     }
@@ -195,6 +195,7 @@ impl<F: Real> KktSystem<F> {
         mu: F,
         z: &[F; NP],
         lam: &mut [F; MAX_CONSTRAINTS],
+        bounds: &Bounds<F>,
         acc: &mut Complementarity<F>,
     ) {
         let n = p.n_vars();
@@ -204,11 +205,11 @@ impl<F: Real> KktSystem<F> {
         let dt2 = dt * dt;
         let ks = F::lit(KAPPA_SIGMA);
         let (grad_b, grad, hess) = (&mut self.grad_b, &mut self.grad, &mut self.hess);
-        p.for_each_constraint_derivative(&z[..n], |_, lc| {
+        p.for_each_kept_derivative::<true>(&z[..n], bounds.kept(phase), |k, _, lc| {
             let g = lc.value + s;
-            let l = lam[acc.count];
+            let l = lam[k];
             let l = clamp(l, mu / (ks * g), ks * mu / g);
-            lam[acc.count] = l;
+            lam[k] = l;
             acc.count += 1;
             acc.sum += l;
             let c = l * g;

@@ -61,7 +61,7 @@ impl<F: Real> Solver<F> {
     ) -> Result<Solution<F>, SolveError> {
         debug_assert!(settings.validate().is_ok(), "{settings:?}");
         let n = p.n_vars();
-        self.work.bounds.set(p);
+        self.work.bounds.set(p, settings.screening);
         let best_min = self.choose_start(p, warm, start.push)?;
         self.damping = Damping::new();
         let mut iterations = 0u16;

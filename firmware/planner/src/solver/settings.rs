@@ -24,6 +24,12 @@ pub struct Settings<F> {
     /// (see there). Off by default; `host solve` turns it on. At most triples the work of a
     /// cold solve.
     pub second_start: bool,
+    /// Safe constraint screening ([`crate::screening`]): phase 2 leaves out every constraint
+    /// that cannot become active anywhere in the tick's reachable set. The solution of the
+    /// problem is unchanged (the dropped constraints' multipliers are 0 at every KKT point);
+    /// the iterates move by the dropped barrier terms. On by default; the planner turns it off
+    /// under the paper's robot limits ([`crate::model::RobotLimits::is_paper`]).
+    pub screening: bool,
     /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
     /// second start gives each of its solves this budget). Default: unlimited.
     pub work_budget: WorkBudget,
@@ -37,6 +43,7 @@ impl<F: Real> Default for Settings<F> {
             mu_init: F::lit(1e-1),
             mu_warm: F::lit(1e-3),
             second_start: false,
+            screening: true,
             work_budget: WorkBudget::UNLIMITED,
         }
     }
