@@ -878,9 +878,13 @@ impl<F: Real> Problem<F> {
                 continue;
             }
             for (zk, z) in self.comm.iter().enumerate() {
-                // m_k(y_i) once, shared by the robot's constraint with each neighbour (and
-                // not at all when the screen drops all of them).
-                let mut term = None;
+                // m_k(y_i) once, shared by the robot's constraint with each neighbour (with the
+                // screening, only once one of them is kept).
+                let mut term = if cfg!(feature = "screening") {
+                    None
+                } else {
+                    Some(v.term(z, &y))
+                };
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;

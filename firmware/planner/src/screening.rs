@@ -71,8 +71,13 @@ use crate::Real;
 pub const MARGIN: f64 = 1e-3;
 
 /// Words of the bit set: a power of two ≥ the capacity's, so that an index is masked into
-/// range instead of checked.
-const WORDS: usize = MAX_CONSTRAINTS.div_ceil(32).next_power_of_two();
+/// range instead of checked; one without the feature (nothing is dropped, and the solver's
+/// workspace keeps its layout on the MCU).
+const WORDS: usize = if cfg!(feature = "screening") {
+    MAX_CONSTRAINTS.div_ceil(32).next_power_of_two()
+} else {
+    1
+};
 
 /// The dropped constraints of one problem, one bit per constraint in the problem's order.
 #[derive(Clone, Debug, PartialEq, Eq)]
