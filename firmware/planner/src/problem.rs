@@ -880,11 +880,10 @@ impl<F: Real> Problem<F> {
             for (zk, z) in self.comm.iter().enumerate() {
                 // m_k(y_i) once, shared by the robot's constraint with each neighbour (with the
                 // screening, only once one of them is kept).
-                let mut term = if cfg!(feature = "screening") {
-                    None
-                } else {
-                    Some(v.term(z, &y))
-                };
+                #[cfg(feature = "screening")]
+                let mut lazy = None;
+                #[cfg(not(feature = "screening"))]
+                let term = v.term(z, &y);
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;
@@ -894,7 +893,10 @@ impl<F: Real> Problem<F> {
                         v.skip();
                         continue;
                     }
-                    let term = &*term.get_or_insert_with(|| v.term(z, &y));
+                    #[cfg(feature = "screening")]
+                    let term = &*lazy.get_or_insert_with(|| v.term(z, &y));
+                    #[cfg(not(feature = "screening"))]
+                    let term = &term;
                     let id = ConstraintId::Comm {
                         robot: index_u8(i),
                         zone: index_u8(zk),

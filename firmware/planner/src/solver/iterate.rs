@@ -14,7 +14,9 @@ use super::phase::Phase;
 pub(super) struct Bounds<F> {
     pub lo: [F; NP],
     pub hi: [F; NP],
-    /// The constraints that cannot become active at a phase-2 iterate of this solve.
+    /// The constraints that cannot become active at a phase-2 iterate of this solve (not
+    /// there without the feature, so that the MCU's workspace keeps its layout).
+    #[cfg(feature = "screening")]
     screen: Screen,
 }
 
@@ -23,6 +25,7 @@ impl<F: Real> Bounds<F> {
         Self {
             lo: [F::zero(); NP],
             hi: [F::zero(); NP],
+            #[cfg(feature = "screening")]
             screen: Screen::NONE,
         }
     }
@@ -30,6 +33,7 @@ impl<F: Real> Bounds<F> {
     pub fn reset(&mut self) {
         self.lo.fill(F::zero());
         self.hi.fill(F::zero());
+        #[cfg(feature = "screening")]
         self.screen.clear();
     }
 
@@ -38,8 +42,9 @@ impl<F: Real> Bounds<F> {
     #[inline(always)]
     pub fn kept(&self, phase: Phase) -> &Screen {
         match phase {
+            #[cfg(feature = "screening")]
             Phase::Optimality => &self.screen,
-            Phase::Feasibility => &Screen::NONE,
+            _ => &Screen::NONE,
         }
     }
 
@@ -47,11 +52,14 @@ impl<F: Real> Bounds<F> {
     /// `screening`, the constraints of `p` that cannot become active in phase 2
     /// ([`Screen::set`]); otherwise none are left out.
     pub fn set(&mut self, p: &Problem<F>, screening: bool) {
+        #[cfg(feature = "screening")]
         if screening {
             self.screen.set(p);
         } else {
             self.screen.clear();
         }
+        #[cfg(not(feature = "screening"))]
+        let _ = screening;
         let n = p.n_vars();
         let inf = F::lit(f64::INFINITY);
         for k in 0..n {
