@@ -687,11 +687,31 @@ impl<F: Real> Problem<F> {
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
     pub fn objective_derivatives(&self, u: &[F], grad: &mut [F], hess: &mut SymMatrix<F>) -> F {
+        self.objective_parts::<true>(u, grad, hess)
+    }
+
+    /// f(u) with ∇f into `grad[..n]` only (the first-order solvers of the peer bench,
+    /// bench/open-peer): [`Self::objective_derivatives`] without the Hessian.
+    pub fn objective_gradient(&self, u: &[F], grad: &mut [F]) -> F {
+        let mut unused = SymMatrix::zeros();
+        self.objective_parts::<false>(u, grad, &mut unused)
+    }
+
+    /// f(u), ∇f and, when `HESS`, ∇²f into `hess` (otherwise `hess` is left as it was).
+    #[inline(always)]
+    fn objective_parts<const HESS: bool>(
+        &self,
+        u: &[F],
+        grad: &mut [F],
+        hess: &mut SymMatrix<F>,
+    ) -> F {
         let n = self.n_vars();
         let dt = self.dt;
         let two = F::lit(2.0);
         grad[..n].fill(F::zero());
-        hess.clear(n);
+        if HESS {
+            hess.clear(n);
+        }
         let mut trace = F::zero();
         // Per sensing robot, for the current target: (index, ∂S/∂y_x, ∂S/∂y_y), its
         // information coefficients, then Z_a = M·∂_a S·P. Not initialised past the robots in
@@ -725,6 +745,9 @@ impl<F: Real> Problem<F> {
                 let i = *i;
                 for k in 0..2 {
                     grad[2 * i + k] -= gw * trace_product(&m, &d[k]);
+                }
+                if !HESS {
+                    continue;
                 }
                 let _ = zs.push([m * d[0] * p, m * d[1] * p]);
                 // Same-robot curvature of S: −tr(M ∂_k∂_l S_i).
@@ -760,6 +783,9 @@ impl<F: Real> Problem<F> {
                     effort += nrm;
                     grad[2 * i] += w2 * ux / nrm;
                     grad[2 * i + 1] += w2 * uy / nrm;
+                    if !HESS {
+                        continue;
+                    }
                     let n3 = nrm * nrm * nrm;
                     hess.add(2 * i, 2 * i, w2 * (F::one() / nrm - ux * ux / n3));
                     hess.add(2 * i + 1, 2 * i + 1, w2 * (F::one() / nrm - uy * uy / n3));
@@ -770,6 +796,9 @@ impl<F: Real> Problem<F> {
                     effort += ux * ux + uy * uy;
                     grad[2 * i] += two * w2 * ux;
                     grad[2 * i + 1] += two * w2 * uy;
+                    if !HESS {
+                        continue;
+                    }
                     hess.add(2 * i, 2 * i, two * w2);
                     hess.add(2 * i + 1, 2 * i + 1, two * w2);
                 }
