@@ -63,8 +63,8 @@ fn values(p: &Problem<f64>, u: &[f64], out: &mut [f64]) {
 fn violation(p: &Problem<f64>, u: &[f64]) -> f64 {
     let mut v: f64 = 0.0;
     p.for_each_constraint(u, |_, g| v = v.max(-g));
-    for k in 0..p.n_vars() {
-        v = v.max(p.lower[k] - u[k]).max(u[k] - p.upper[k]);
+    for (k, &uk) in u.iter().enumerate().take(p.n_vars()) {
+        v = v.max(p.lower[k] - uk).max(uk - p.upper[k]);
     }
     v
 }
@@ -113,7 +113,7 @@ impl Peer {
             Some(jf1t),
             NO_MAPPING,
             NO_JACOBIAN_MAPPING,
-            Some(set_c.clone()),
+            Some(set_c),
             0,
         );
         let problem = AlmProblem::new(

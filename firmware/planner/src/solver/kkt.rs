@@ -188,6 +188,7 @@ impl<F: Real> KktSystem<F> {
     /// Each constraint g_k + s (eqs. 11, 13, separation, workspace): its multiplier pulled
     /// toward the central path, its terms of ∇B and ∇L, and its `σ_k ∇g_k∇g_kᵀ − λ_k ∇²g_k`
     /// in the Newton matrix (phase 1: also the slack's row, ∂g/∂s = 1).
+    #[allow(clippy::too_many_arguments)]
     fn constraint_part(
         &mut self,
         p: &Problem<F>,
