@@ -1,6 +1,6 @@
-//! SIL end to end: `host sil` runs the world and spawns `host planner` in its own process on a
+//! SIL end to end: `vigil sil` runs the world and spawns `vigil planner` in its own process on a
 //! real pseudo-terminal pair. The planner-kill tests run the same loop in this process
-//! (`hil_sim::session::run`, the planner still `host planner` on a pty) and kill the planner
+//! (`hil_sim::session::run`, the planner still `vigil planner` on a pty) and kill the planner
 //! at a chosen tick from the loop's progress callback.
 #![allow(
     clippy::cast_possible_truncation,
@@ -14,18 +14,19 @@ use std::thread::sleep;
 use std::time::{Duration, Instant};
 
 use hil_sim::link::serial::PtyLink;
+use hil_sim::mission::FailsafeKind;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, Event, EventKind, RunError, RunLog, RunOptions};
 use protocol::Status;
 
-/// The `host` binary, beside this test's executable (target/<profile>/deps/sil-… → ../host).
+/// The `vigil` binary, beside this test's executable (target/<profile>/deps/sil-… → ../vigil).
 fn host() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     let dir = exe
         .parent()
         .and_then(Path::parent)
         .expect("target/<profile>/deps");
-    let host = dir.join("host");
+    let host = dir.join("vigil");
     assert!(
         host.is_file(),
         "{} is missing: build it first (cargo test --workspace does, or cargo build -p host)",
@@ -39,13 +40,13 @@ fn sil(args: &[&str]) -> Output {
         .arg("sil")
         .args(args)
         .output()
-        .expect("run host sil")
+        .expect("run vigil sil")
 }
 
 fn ok(out: &Output) {
     assert!(
         out.status.success(),
-        "host sil failed: {}\nstdout:\n{}\nstderr:\n{}",
+        "vigil sil failed: {}\nstdout:\n{}\nstderr:\n{}",
         out.status,
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
@@ -88,7 +89,7 @@ fn default_scenario_over_a_real_pty_tracks_and_writes_every_output() {
     assert_eq!(link["timeouts"], 0);
     assert_eq!(link["crc_errors"], 0, "a clean link has no CRC errors");
     assert_eq!(link["decode_errors"], 0);
-    // The default run is authenticated: a fresh key for the run, handed to `host planner`.
+    // The default run is authenticated: a fresh key for the run, handed to `vigil planner`.
     assert_eq!(link["link_auth"], "hmac-sha256-64");
     assert_eq!(link["auth_failed"], 0);
     assert_eq!(link["replayed"], 0);
@@ -181,7 +182,7 @@ fn inproc_and_pty_links_give_identical_ticks() {
     }
 }
 
-/// Starts `host planner` on a pseudo-terminal pair as `host sil` does, runs fig3 for `ticks`
+/// Starts `vigil planner` on a pseudo-terminal pair as `vigil sil` does, runs fig3 for `ticks`
 /// ticks over it, and from the progress callback, once `kill_at` ticks are done, kills the
 /// planner process with SIGKILL and waits until it is dead: tick `kill_at` is the first to find
 /// the link closed, whatever the machine's speed.
@@ -190,7 +191,9 @@ fn run_killing_the_planner_at(
     ticks: u32,
     max_planner_restarts: u32,
 ) -> Result<RunLog, RunError> {
-    let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    let mut s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    // Robots that hold without a command: "that tick every robot stood still" below.
+    s.mission.limits.failsafe = Some(FailsafeKind::Hold);
     let key = hil_sim::link::keys::random_key().unwrap();
     let mut link = PtyLink::spawn(&host(), &["planner".to_string()], &key).unwrap();
     let planner = link.child_id().expect("a spawned planner");
@@ -260,6 +263,15 @@ fn a_run_that_fails_exits_1_with_the_error_on_stderr() {
     );
 }
 
+/// fig3 with `[limits] failsafe = "hold"` written to `dir`: robots that stop without a
+/// command (the default retreats: hil-sim/tests/faults.rs checks that).
+fn fig3_holding(dir: &Path) -> PathBuf {
+    let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
+    let path = dir.join("fig3-hold.toml");
+    fs::write(&path, format!("{text}\n[limits]\nfailsafe = \"hold\"\n")).unwrap();
+    path
+}
+
 fn summary_of(out: &Path) -> serde_json::Value {
     serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
@@ -318,7 +330,10 @@ fn faults_over_a_real_pty_are_counted_detected_and_survived() {
 fn an_outage_stops_the_robots_and_the_run_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("outage");
+    let scenario = fig3_holding(dir.path());
     let o = sil(&[
+        "--scenario",
+        scenario.to_str().unwrap(),
         "--link",
         "inproc",
         "--ticks",
@@ -388,8 +403,11 @@ fn a_realtime_run_over_a_real_pty_keeps_every_deadline() {
 fn a_realtime_answer_later_than_dt_is_a_counted_deadline_miss_and_the_robots_stop() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("late");
+    let scenario = fig3_holding(dir.path());
     // Replies held 250 ms, 2.5 dt: each one misses its tick's deadline.
     let o = sil(&[
+        "--scenario",
+        scenario.to_str().unwrap(),
         "--realtime",
         "--ticks",
         "60",

@@ -1,5 +1,5 @@
 //! The mission as written in a file: one serde type, [`MissionFile`], for the planner's fields
-//! of a scenario (TOML, [`crate::scenario`]) and of a one-tick problem (JSON, `host solve`).
+//! of a scenario (TOML, [`crate::scenario`]) and of a one-tick problem (JSON, `vigil solve`).
 //!
 //! Both files keep the mission's fields at their top level, beside fields of their own (a
 //! scenario's robots, targets and how they move; a problem's robot positions, target
@@ -29,14 +29,17 @@
 //! | `limits.accel` | 2 m/s² | `"none"` |
 //! | `limits.standoff`, `standoff_eps` | 0.5 m, 0.05 (braking-aware) | `"none"` |
 //! | `sensor.min_range` | 0.2 m | 0 |
+//! | `limits.failsafe` | `"retreat"` after `failsafe_after` = 1 tick | `"hold"` |
+//! | `belief` | [`FLYABLE_BELIEF`] | `"prior"` |
 
 use std::collections::BTreeSet;
 use std::fmt;
 
 use nalgebra::{Matrix2, Vector2};
 use planner::model::{
-    defaults, CommZone, Config, ConfigError, ControlCost, MotionModel, RobotLimits, SensingZone,
-    SensorModel, SolverSettings, SpeedLimit, Standoff, TargetPrior, Workspace,
+    defaults, BeliefMode, CommZone, Config, ConfigError, ControlCost, Failsafe, FailsafeMode,
+    MotionModel, RobotLimits, SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff,
+    TargetPrior, Workspace,
 };
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use serde::Deserialize;
@@ -95,7 +98,27 @@ pub struct MissionFile {
     /// Communication danger zones (jammers).
     #[serde(default)]
     pub comm_zones: Vec<CommZoneFile>,
+    /// `"prior"` (the paper) or `"posterior"`: whether the attacks inform the zones' belief
+    /// (`planner::belief`); default the formulation's (module docs).
+    #[serde(default)]
+    pub belief: Option<BeliefKind>,
 }
+
+/// The `belief` setting as written.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum BeliefKind {
+    /// The Config's prior on every tick.
+    Prior,
+    /// The prior and the attack-informed posterior.
+    Posterior,
+}
+
+/// The flyable formulation's `belief`: the posterior, on the measurements of
+/// docs/EXPERIMENTS.md, "Attack-informed zone belief" (200-seed sweeps of fig3 and two-jammers:
+/// far fewer jammed and attacked ticks, the mean trace no worse, the exact risk under the
+/// prior within its bound at every Solved tick).
+pub const FLYABLE_BELIEF: BeliefKind = BeliefKind::Posterior;
 
 /// Which defaults a mission's robot limits take (module docs).
 #[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
@@ -195,6 +218,21 @@ pub struct LimitsFile {
     /// ε_s ∈ (0, 0.5), the allowed probability of coming within d_s; default
     /// [`defaults::STANDOFF_EPS`].
     pub standoff_eps: Option<f64>,
+    /// What a robot does without a valid command: `"hold"` (paper) or `"retreat"` (flyable).
+    pub failsafe: Option<FailsafeKind>,
+    /// k ≥ 1: a robot retreats from its k-th tick in a row without a command; default
+    /// [`defaults::FAILSAFE_AFTER`].
+    pub failsafe_after: Option<u8>,
+}
+
+/// `limits.failsafe`: what a robot does on a tick without a valid command.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FailsafeKind {
+    /// Stop and hold position.
+    Hold,
+    /// Move away from the zone means it knows, within its limits ([`planner::retreat`]).
+    Retreat,
 }
 
 /// Control-effort term of eq. 14a.
@@ -398,6 +436,15 @@ impl MissionFile {
                 distance,
                 eps: l.standoff_eps.unwrap_or(defaults::STANDOFF_EPS),
             }),
+            failsafe: Failsafe {
+                mode: match l.failsafe {
+                    Some(FailsafeKind::Hold) => FailsafeMode::Hold,
+                    Some(FailsafeKind::Retreat) => FailsafeMode::Retreat,
+                    None if paper => FailsafeMode::Hold,
+                    None => RobotLimits::<f64>::flyable().failsafe.mode,
+                },
+                after_ticks: l.failsafe_after.unwrap_or(defaults::FAILSAFE_AFTER),
+            },
         }
     }
 
@@ -407,6 +454,17 @@ impl MissionFile {
             Formulation::Flyable => defaults::MIN_RANGE,
             Formulation::Paper => 0.0,
         })
+    }
+
+    /// The `belief` setting: the file's, or the formulation's default.
+    pub fn belief(&self) -> BeliefMode {
+        match self.belief.unwrap_or(match self.formulation {
+            Formulation::Flyable => FLYABLE_BELIEF,
+            Formulation::Paper => BeliefKind::Prior,
+        }) {
+            BeliefKind::Prior => BeliefMode::Prior,
+            BeliefKind::Posterior => BeliefMode::Posterior,
+        }
     }
 
     /// The planner's Config for `n_robots` robots with the given target priors, validated.
@@ -455,6 +513,7 @@ impl MissionFile {
         }
         c.comm_range = self.comm_range;
         c.min_separation = self.min_separation;
+        c.belief = self.belief();
         c.solver = SolverSettings {
             tolerance: self.tolerance,
             max_iterations: self
@@ -733,6 +792,20 @@ mod tests {
                 max: [1.0, 2.0]
             })
         );
+    }
+
+    #[test]
+    fn the_paper_plans_with_the_prior_and_flyable_with_the_posterior_unless_told() {
+        let belief = |text: &str| toml_doc(text).unwrap().0.config(2, [], 0.0).unwrap().belief;
+        assert_eq!(belief("formulation = \"paper\"\n"), BeliefMode::Prior);
+        assert_eq!(belief(""), BeliefMode::Posterior);
+        assert_eq!(belief("belief = \"prior\"\n"), BeliefMode::Prior);
+        assert_eq!(
+            belief("formulation = \"paper\"\nbelief = \"posterior\"\n"),
+            BeliefMode::Posterior
+        );
+        let e = toml_doc("belief = \"learned\"\n").unwrap_err();
+        assert!(e.to_string().starts_with("belief:"), "{e}");
     }
 
     #[test]

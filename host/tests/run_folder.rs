@@ -96,6 +96,8 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
         ticks - 1
     );
     assert_eq!(rows(&dir.join("targets.csv")).len() as u64, 2 * ticks);
+    // One row per zone per tick (fig3: one jammer).
+    assert_eq!(rows(&dir.join("zones.csv")).len() as u64, ticks);
     let events = rows(&dir.join("events.csv"));
     let counted: u64 = summary["events"]
         .as_object()
@@ -104,7 +106,7 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
         .map(|v| v.as_u64().unwrap())
         .sum();
     assert_eq!(events.len() as u64, counted);
-    for png in ["trajectories.png", "trace.png"] {
+    for png in ["trajectories.png", "trace.png", "belief.png"] {
         let bytes = std::fs::read(dir.join(png)).unwrap();
         assert!(bytes.starts_with(&[0x89, b'P', b'N', b'G']), "{png}");
     }
@@ -179,14 +181,14 @@ fn check_folder(dir: &Path, ticks: u64, interrupted: bool) {
 fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = Command::new(env!("CARGO_BIN_EXE_host"))
+    let o = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["sil", "--link", "inproc", "--ticks", "60", "--out"])
         .arg(&out)
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{o:?}");
     check_folder(&out, 60, false);
-    let shown = Command::new(env!("CARGO_BIN_EXE_host"))
+    let shown = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["scenarios", "show", "fig3"])
         .output()
         .unwrap();
@@ -199,7 +201,7 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
 
     // --no-plots: everything but the figures.
     let bare = dir.path().join("bare");
-    let o = Command::new(env!("CARGO_BIN_EXE_host"))
+    let o = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args([
             "sil",
             "--link",
@@ -215,14 +217,16 @@ fn a_run_folder_has_the_mcap_channels_and_what_reproduces_the_run() {
     assert_eq!(o.status.code(), Some(0), "{o:?}");
     assert!(bare.join("summary.json").is_file() && bare.join("run.mcap").is_file());
     assert!(!bare.join("trajectories.png").exists() && !bare.join("trace.png").exists());
+    assert!(!bare.join("trajectories.svg").exists() && !bare.join("trace.svg").exists());
+    assert!(!bare.join("belief.png").exists());
 }
 
-/// Runs `host sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and
+/// Runs `vigil sil ARGS… --ticks 20000`, sends it SIGINT once 2000 ticks are on disk, and
 /// checks the folder of the ticks that ran and the exit code; returns the summary.
 fn interrupted_run(link: &str) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_host"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vigil"))
         .args(["sil", "--link", link, "--ticks", "20000", "--out"])
         .arg(&out)
         .stdout(Stdio::piped())

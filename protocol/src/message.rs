@@ -337,6 +337,8 @@ pub struct Config {
     pub min_separation_m: f32,
     /// Solver limits.
     pub solver: SolverSettings,
+    /// Which zone centre the chance constraints plan with (protocol version 5).
+    pub belief: BeliefMode,
 }
 
 /// A robot's limits, the same for every robot of the team.
@@ -349,6 +351,26 @@ pub struct RobotLimits {
     pub accel_mps2: Option<f32>,
     /// The chance-constrained standoff from every target; `None` for none (the paper's).
     pub standoff: Option<Standoff>,
+    /// What a robot does on a tick without a valid command (jammed, or no answer).
+    pub failsafe: Failsafe,
+}
+
+/// A robot's failsafe: what it does on board on a tick without a valid command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Failsafe {
+    /// Hold, or retreat from the zone means.
+    pub mode: FailsafeMode,
+    /// k ≥ 1: a robot retreats from its k-th tick in a row without a command.
+    pub after_ticks: u8,
+}
+
+/// Hold or retreat (SPEC.md §5.2, "The robot's failsafe").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum FailsafeMode {
+    /// Stop and hold position (the paper's).
+    Hold,
+    /// Move away from the Config's zone means, within the speed and acceleration bounds.
+    Retreat,
 }
 
 /// The bound on a robot's velocity command.
@@ -395,6 +417,16 @@ pub enum MotionModel {
     ConstantVelocity,
     /// Position random walk; the velocity part of the state is unused.
     RandomWalk,
+}
+
+/// Which zone centre the chance constraints plan with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum BeliefMode {
+    /// The Config's prior N(μ, Σ) (the paper).
+    Prior,
+    /// The prior and the belief conditioned on the reported attacks: each zone's constraint
+    /// implies both.
+    Posterior,
 }
 
 /// Range/bearing sensor noise model parameters.
@@ -491,7 +523,7 @@ pub struct RobotInput {
     /// The robot's sensor works this tick.
     pub sensor_ok: bool,
     /// The robot's link worked last tick (it was not jammed). Carried for the planner's
-    /// attack-informed zone belief (issue #13); today's planner does not read it.
+    /// attack-informed zone belief ([`BeliefMode::Posterior`]).
     pub link_ok: bool,
 }
 

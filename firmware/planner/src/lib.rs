@@ -18,10 +18,14 @@
 //! - [`capacity`] and the scalar trait [`Real`]: the ground floor, depending on nothing;
 //! - [`linalg`]: packed symmetric matrices and their Cholesky factorisation;
 //! - [`model`]: the configuration (robots, sensor, targets, zones, weights) and its validation;
+//! - [`retreat`]: a robot's own failsafe without a command (hold, or retreat from the zones),
+//!   and how a robot applies a command within its limits;
 //! - [`measurement`]: the range–bearing sensor, its information and derivatives;
 //! - [`ekf`]: one extended Kalman filter per target;
 //! - [`estimate`]: the filter bank of a tick (predict to the input's time, apply the
 //!   measurements that pass the entry checks), shared by the planner and the host's mirror;
+//! - [`belief`]: each zone's centre conditioned on the reported attacks (`belief =
+//!   "posterior"`, feature `belief`), which [`risk`] plans with beside the prior;
 //! - [`erfinv`] and [`risk`]: the chance constraints (eqs. 8–13);
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
 //! - [`screening`]: the constraints a solve can leave out (they cannot become active);
@@ -48,6 +52,7 @@
 // `!(x > 0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod belief;
 pub mod capacity;
 pub mod ekf;
 pub mod erfinv;
@@ -58,6 +63,7 @@ pub mod measurement;
 pub mod model;
 pub mod problem;
 mod real;
+pub mod retreat;
 pub mod risk;
 pub mod screening;
 pub mod serve;

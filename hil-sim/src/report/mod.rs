@@ -2,20 +2,24 @@
 //!
 //! - [`output`]: summary.json, ticks.csv, targets.csv, events.csv;
 //! - [`stream`]: every output written as the run goes, in flat memory;
-//! - [`foxglove`]: run.mcap, for Foxglove;
+//! - [`foxglove`]: run.mcap, for Foxglove; [`live`]: its channels served over Foxglove's
+//!   WebSocket protocol while the run goes on (`--live`);
 //! - [`metrics`]: the figures that compare runs (clearances, in-zone fractions, traces);
 //! - [`motion`]: motion quality (turns, accelerations, distances to targets, path lengths);
-//! - [`plot`]: the PNGs;
-//! - [`stats`]: streaming statistics in bounded memory (percentiles, means).
+//! - [`plot`]: the figures (PNG and SVG) and the animated GIF;
+//! - [`run_folder`]: a run folder read back for its figures (`vigil plot`);
+//! - [`belief_plot`]: `belief.png`, each zone's belief ellipse over the run;
 //! - [`run_risk`]: run-level risk (jam spells, the chance of being jammed again).
 
+pub mod belief_plot;
 pub mod foxglove;
+pub mod live;
 pub mod metrics;
 pub mod motion;
 pub mod output;
 pub mod plot;
+pub mod run_folder;
 pub mod run_risk;
-pub mod stats;
 pub mod stream;
 
 /// A count (ticks, robots, panels) as the `u32` the reports carry, saturating at `u32::MAX`

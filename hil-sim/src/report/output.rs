@@ -1,6 +1,6 @@
 //! A run's output files: `summary.json`, `ticks.csv`, `targets.csv`, `events.csv`,
 //! `trajectories.png`, `trace.png`, `run.mcap`. Every format is documented in README.md
-//! ("host sil"). They are written as the run goes by [`crate::report::stream::RunWriter`];
+//! ("vigil sil"). They are written as the run goes by [`crate::report::stream::RunWriter`];
 //! the summary's figures come from [`SummaryAcc`], tick by tick.
 
 use std::collections::BTreeMap;
@@ -15,10 +15,10 @@ use crate::link::LinkKind;
 use crate::report::count_u32;
 use crate::report::motion::{MotionAcc, MotionLimits, MotionSummary};
 use crate::report::run_risk::{RunRisk, RunRiskCounter};
-use crate::report::stats::{LastHalfMean, Mean, Quantiles};
 use crate::scenario::Scenario;
 use crate::session::pace::PacingSummary;
 use crate::session::{Answer, Event, RunLog, RunStart, TickRecord};
+use crate::stats::{LastHalfMean, Mean, Quantiles};
 
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -270,20 +270,6 @@ pub fn instructions(link: LinkKind, t: &TickRecord) -> Option<u64> {
         .then(|| u64::from(t.cost) * qemu_link::INSTRUCTIONS_PER_COST_COUNT)
 }
 
-/// Nearest-rank percentile of `v` (sorted in place); NaN for an empty slice.
-#[allow(
-    clippy::cast_possible_truncation,
-    reason = "the rank saturates (NaN to 0) and is clamped to 1..=len right after"
-)]
-pub fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let rank = ((p / 100.0) * v.len() as f64).ceil() as usize;
-    v[rank.clamp(1, v.len()) - 1]
-}
-
 /// The planner's estimate (the host mirror's, see `targets.csv`) against the true target
 /// positions, over the target-ticks with a trace from tick [`TRACKING_FROM_TICK`] on (from 0 in
 /// a shorter run): the prior's transient is left out.
@@ -394,7 +380,7 @@ struct RobotAcc {
 /// [`Summary`] computed tick by tick as the run goes, in memory that does not grow with the
 /// ticks (the percentiles from [`Quantiles`]: exact up to 8192 samples and for whole numbers below 2048, within 0.1 % above
 /// beyond; the last half's mean from [`LastHalfMean`]). [`Summary::of`] a whole log is this
-/// accumulator fed every tick, so `host sil`, the experiments and the sweeps share one code.
+/// accumulator fed every tick, so `vigil sil`, the experiments and the sweeps share one code.
 #[derive(Debug, Clone)]
 pub struct SummaryAcc {
     scenario: String,
@@ -732,7 +718,9 @@ pub const FILES: &[&str] = &[
     "targets.csv",
     "events.csv",
     "trajectories.png",
+    "trajectories.svg",
     "trace.png",
+    "trace.svg",
     "run.mcap",
 ];
 
@@ -750,16 +738,6 @@ pub fn write_all(dir: &Path, log: &RunLog, s: &Scenario) -> io::Result<Summary> 
 mod tests {
     use super::*;
 
-    #[test]
-    fn nearest_rank_percentiles() {
-        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
-        assert_eq!(percentile(&mut v, 50.0), 50.0);
-        assert_eq!(percentile(&mut v, 99.0), 99.0);
-        assert_eq!(percentile(&mut v, 100.0), 100.0);
-        assert_eq!(percentile(&mut [3.0], 99.0), 3.0);
-        assert!(percentile(&mut [], 50.0).is_nan());
-    }
-
     fn record(answer: Answer, cost: u32) -> TickRecord {
         TickRecord {
             tick: 0,
@@ -771,6 +749,7 @@ mod tests {
             cost,
             round_trip_us: 0,
             risk: Vec::new(),
+            zones: Vec::new(),
         }
     }
 

@@ -2,28 +2,32 @@
 //! [`crate::session::run_observed`]): memory stays flat whatever the number of ticks, and a run
 //! that dies leaves a valid prefix of every file.
 //!
-//! - `ticks.csv`, `targets.csv`, `events.csv`: a tick's rows are formatted into the writer's
+//! - `ticks.csv`, `targets.csv`, `events.csv`, `zones.csv` (each zone's belief, the host
+//!   mirror's, beside its true centre): a tick's rows are formatted into the writer's
 //!   buffer (1 MiB) and the buffer goes to the file, whole rows only, every
 //!   [`FLUSH_TICKS`] ticks or [`FLUSH_AFTER`] of wall time, whichever comes first, and at the
 //!   end. A crash loses at most those last ticks and never leaves half a row.
 //! - `run.mcap` ([`crate::report::foxglove`]): compressed chunks, closed at least every second.
 //! - `summary.json`: from [`SummaryAcc`], the running figures, at the end (also after Ctrl-C or
 //!   a failed tick: the figures of the ticks that ran).
-//! - `trajectories.png`, `trace.png`: from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
+//! - `trajectories.png`, `trace.png` (and `.svg`), `belief.png` ([`crate::report::belief_plot`]): from [`Snapshots`], at most [`Snapshots::CAP`] (4096) ticks
 //!   (every tick of a run up to that long; beyond, every k-th, k doubling), at the end.
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io::{self, BufWriter};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::link::LinkKind;
+use crate::report::belief_plot;
 use crate::report::foxglove::McapOut;
+use crate::report::live::LiveServer;
 use crate::report::output::{instructions, Summary, SummaryAcc};
-use crate::report::plot::{self, Drawn};
+use crate::report::plot::{self, PlotRun, PlotTick};
 use crate::scenario::Scenario;
-use crate::session::{Event, Exchange, Observer, RunLog, RunStart, TickRecord};
+use crate::session::{Event, Exchange, Observer, RunLog, RunStart, TickRecord, ZoneRecord};
 
 /// The CSV buffers go to their files at least every this many ticks.
 pub const FLUSH_TICKS: u32 = 64;
@@ -35,15 +39,14 @@ pub const FLUSH_AFTER: Duration = Duration::from_millis(50);
 /// tick is always drawn (the robots' final positions).
 #[derive(Debug, Clone, Default)]
 pub struct Snapshots {
-    kept: Vec<TickRecord>,
+    kept: Vec<PlotTick>,
     every: u32,
-    last: Option<TickRecord>,
-    c_star_sum: f64,
-    robot_ticks: u64,
+    last: Option<PlotTick>,
 }
 
 impl Snapshots {
-    /// Ticks kept at most (a 4-robot tick without its risk is about 600 bytes: ≈ 2.5 MiB).
+    /// Ticks kept at most (a 4-robot, 2-target [`PlotTick`] is 64 + 4·32 + 2·24 = 240 bytes by
+    /// `size_of`, plus two allocations: under 1.5 MiB).
     pub const CAP: usize = 4096;
 
     /// None yet.
@@ -54,17 +57,14 @@ impl Snapshots {
         }
     }
 
-    /// Sees a tick; keeps it if it falls on the current stride.
+    /// Sees a tick; keeps what the figures draw of it if it falls on the current stride.
     pub fn push(&mut self, t: &TickRecord) {
-        for r in &t.robots {
-            self.c_star_sum += r.c_star;
-            self.robot_ticks += 1;
-        }
-        // The figures do not draw the risk: not kept.
-        let slim = || TickRecord {
-            risk: Vec::new(),
-            ..t.clone()
-        };
+        self.push_drawn(PlotTick::from(t));
+    }
+
+    /// Sees a drawn tick (ticks in increasing order); keeps it if it falls on the current
+    /// stride.
+    pub fn push_drawn(&mut self, t: PlotTick) {
         if t.tick.is_multiple_of(self.every) {
             if self.kept.len() == Self::CAP {
                 self.every *= 2;
@@ -72,10 +72,10 @@ impl Snapshots {
                 self.kept.retain(|k| k.tick.is_multiple_of(every));
             }
             if t.tick.is_multiple_of(self.every) {
-                self.kept.push(slim());
+                self.kept.push(t.clone());
             }
         }
-        self.last = Some(slim());
+        self.last = Some(t);
     }
 
     /// The stride: every how many ticks one is kept.
@@ -84,7 +84,7 @@ impl Snapshots {
     }
 
     /// The ticks to draw (the kept ones and the last one), in order.
-    pub fn ticks(&self) -> Vec<TickRecord> {
+    pub fn ticks(&self) -> Vec<PlotTick> {
         let mut v = self.kept.clone();
         if let Some(l) = &self.last {
             if v.last().is_none_or(|k| k.tick != l.tick) {
@@ -93,27 +93,19 @@ impl Snapshots {
         }
         v
     }
-
-    /// The mean c* over every robot-tick seen (m); 0 without any.
-    #[allow(clippy::cast_precision_loss, reason = "robot-ticks below 2^53")]
-    pub fn mean_c_star(&self) -> f64 {
-        if self.robot_ticks == 0 {
-            0.0
-        } else {
-            self.c_star_sum / self.robot_ticks as f64
-        }
-    }
 }
 
 /// What [`RunWriter`] writes besides the CSVs and summary.
 #[derive(Debug, Clone)]
 pub struct WriterOptions {
-    /// Draw `trajectories.png` and `trace.png` (`--no-plots`: not).
+    /// Draw `trajectories.png`, `trace.png` and `belief.png` (`--no-plots`: not).
     pub plots: bool,
     /// Write `run.mcap`.
     pub mcap: bool,
     /// The run's identity, stored in `run.mcap`'s `vigil` metadata record.
     pub metadata: BTreeMap<String, String>,
+    /// `run.mcap`'s messages also served live (`--live`; needs `mcap`).
+    pub live: Option<Arc<LiveServer>>,
 }
 
 impl Default for WriterOptions {
@@ -122,6 +114,7 @@ impl Default for WriterOptions {
             plots: true,
             mcap: true,
             metadata: BTreeMap::new(),
+            live: None,
         }
     }
 }
@@ -131,9 +124,13 @@ struct Open {
     ticks: csv::Writer<File>,
     targets: csv::Writer<File>,
     events: csv::Writer<File>,
+    zones: csv::Writer<File>,
     mcap: Option<McapOut<BufWriter<File>>>,
     summary: SummaryAcc,
     snapshots: Snapshots,
+    /// Each tick whose zone beliefs differ from the tick before (the first tick's too), for
+    /// `belief.png`: one per attack that moved a belief, so a handful per run.
+    beliefs: Vec<(f64, Vec<ZoneRecord>)>,
     link: LinkKind,
     n_sensing: usize,
     n_comm: usize,
@@ -183,7 +180,7 @@ impl<'a> RunWriter<'a> {
         let Some(mut o) = self.open else {
             return Err(io::Error::other("the run never started"));
         };
-        for w in [&mut o.ticks, &mut o.targets, &mut o.events] {
+        for w in [&mut o.ticks, &mut o.targets, &mut o.events, &mut o.zones] {
             w.flush()?;
         }
         if let Some(m) = o.mcap.take() {
@@ -192,21 +189,21 @@ impl<'a> RunWriter<'a> {
         let summary = o.summary.finish(end);
         fs::write(self.dir.join("summary.json"), summary.to_json() + "\n")?;
         if self.options.plots {
-            let log = RunLog {
+            let run = PlotRun {
                 ticks: o.snapshots.ticks(),
-                exchanges: Vec::new(),
-                events: Vec::new(),
-                ..end.clone()
-            };
-            let drawn = Drawn {
-                log: &log,
                 ticks_run: o.summary.ticks(),
-                mean_c_star: o.snapshots.mean_c_star(),
+                ..PlotRun::head(end, self.s)
             };
             let plot_err = |e: Box<dyn std::error::Error>| io::Error::other(e.to_string());
-            plot::trajectories_of(&self.dir.join("trajectories.png"), drawn, self.s)
-                .map_err(plot_err)?;
-            plot::traces_of(&self.dir.join("trace.png"), drawn).map_err(plot_err)?;
+            plot::trajectories_of(&self.dir.join("trajectories.png"), &run).map_err(plot_err)?;
+            plot::traces_of(&self.dir.join("trace.png"), &run).map_err(plot_err)?;
+            belief_plot::belief_of(
+                &self.dir.join("belief.png"),
+                &end.scenario,
+                end.seed,
+                &o.beliefs,
+            )
+            .map_err(plot_err)?;
         }
         Ok(summary)
     }
@@ -248,6 +245,24 @@ impl<'a> RunWriter<'a> {
                 } else {
                     String::new()
                 },
+            ])?;
+        }
+        if o.beliefs.last().is_none_or(|(_, last)| last != &t.zones) {
+            o.beliefs.push((t.time, t.zones.clone()));
+        }
+        for z in &t.zones {
+            let c = z.covariance;
+            o.zones.write_record([
+                t.tick.to_string(),
+                (if z.comm { "comm" } else { "sensing" }).to_string(),
+                z.index.to_string(),
+                format!("{:.4}", z.mean.x),
+                format!("{:.4}", z.mean.y),
+                format!("{:.4e}", c[0][0]),
+                format!("{:.4e}", c[0][1]),
+                format!("{:.4e}", c[1][1]),
+                format!("{:.4}", z.truth.x),
+                format!("{:.4}", z.truth.y),
             ])?;
         }
         for e in events {
@@ -303,17 +318,25 @@ impl Observer for RunWriter<'_> {
         events
             .write_record(["tick", "robot", "event", "detail"])
             .map_err(csv_err)?;
-        for w in [&mut ticks, &mut targets, &mut events] {
+        let mut zones = writer(&dir.join("zones.csv"))?;
+        zones
+            .write_record([
+                "tick", "kind", "zone", "x_mean", "y_mean", "cov_xx", "cov_xy", "cov_yy", "x_true",
+                "y_true",
+            ])
+            .map_err(csv_err)?;
+        for w in [&mut ticks, &mut targets, &mut events, &mut zones] {
             w.flush().map_err(|e| e.to_string())?;
         }
         let mcap = if self.options.mcap {
             let path = dir.join("run.mcap");
             let file = File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-            Some(McapOut::new(
+            Some(McapOut::with_live(
                 BufWriter::with_capacity(1 << 16, file),
                 self.s,
                 start,
                 &self.options.metadata,
+                self.options.live.clone(),
             )?)
         } else {
             None
@@ -322,9 +345,11 @@ impl Observer for RunWriter<'_> {
             ticks,
             targets,
             events,
+            zones,
             mcap,
             summary: SummaryAcc::new(self.s, start),
             snapshots: Snapshots::new(),
+            beliefs: Vec::new(),
             link: start.link,
             n_sensing,
             n_comm,
@@ -348,7 +373,7 @@ impl RunWriter<'_> {
         Self::write_rows(o, t, events).map_err(csv_err)?;
         o.since_flush += 1;
         if o.since_flush >= FLUSH_TICKS || o.last_flush.elapsed() >= FLUSH_AFTER {
-            for w in [&mut o.ticks, &mut o.targets, &mut o.events] {
+            for w in [&mut o.ticks, &mut o.targets, &mut o.events, &mut o.zones] {
                 w.flush().map_err(|e| e.to_string())?;
             }
             o.since_flush = 0;
@@ -493,6 +518,5 @@ mod tests {
             .all(|t| t.tick % snaps.every() == 0));
         assert_eq!(kept.last().unwrap().tick, n - 1);
         assert!(kept.windows(2).all(|w| w[0].tick < w[1].tick));
-        assert!(kept.iter().all(|t| t.risk.is_empty()));
     }
 }

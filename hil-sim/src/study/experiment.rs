@@ -4,7 +4,7 @@
 //! ```toml
 //! name = "fig2"
 //! title = "Fig. 2: …"
-//! scenario = "fig2"            # a built-in scenario (`host scenarios`), or a scenario file
+//! scenario = "fig2"            # a built-in scenario (`vigil scenarios`), or a scenario file
 //!                              # relative to this one (`my-scenario.toml`)
 //! snapshots = [10.0, 20.0, 30.0] # the figure's columns (s)
 //! set = { formulation = "paper" } # optional: changes for every row, before the row's own
@@ -339,10 +339,10 @@ pub fn markdown_table(exp: &Experiment, runs: &[RowRun]) -> String {
 }
 
 /// The files `write` puts into the experiment's folder.
-pub const FILES: &[&str] = &["figure.png", "table.md", "table.csv"];
+pub const FILES: &[&str] = &["figure.png", "figure.svg", "table.md", "table.csv"];
 
-/// Writes the figure (`figure.png`, rows × snapshots), the table (`table.md`, `table.csv`)
-/// and every row's own run outputs (`row<i>/`, as `host sil` writes them) into `dir`.
+/// Writes the figure (`figure.png` and `figure.svg`, rows × snapshots), the table (`table.md`, `table.csv`)
+/// and every row's own run outputs (`row<i>/`, as `vigil sil` writes them) into `dir`.
 pub fn write(dir: &Path, exp: &Experiment, runs: &[RowRun]) -> io::Result<()> {
     fs::create_dir_all(dir)?;
     let rows: Vec<(&str, &RunLog, &Scenario)> = runs
@@ -444,7 +444,11 @@ mod tests {
         let e = with_row("\"nonsense\" = 1").unwrap_err();
         assert!(e.to_string().contains("nonsense: unknown field"), "{e}");
         let e = with_row("\"nonsense.deeper\" = 1").unwrap_err();
-        assert!(e.reason.contains("no field"), "{e}");
+        assert!(e.to_string().contains("nonsense: unknown field"), "{e}");
+        // A table the scenario does not have is added: fig2 has no `[limits]`.
+        assert!(with_row("\"limits.accel\" = 1.0").is_ok());
+        let e = with_row("\"limits.nonsense\" = 1").unwrap_err();
+        assert!(e.to_string().contains("nonsense"), "{e}");
         let e = with_row("\"dt\" = \"fast\"").unwrap_err();
         assert!(e.to_string().contains("dt"), "{e}");
         assert!(with_row("\"sensing_zones.0.eps\" = 0.01").is_ok());

@@ -148,6 +148,10 @@ pub fn sample_config() -> Config {
                 distance_m: 0.5,
                 eps: 0.05,
             }),
+            failsafe: Failsafe {
+                mode: FailsafeMode::Retreat,
+                after_ticks: 1,
+            },
         },
         workspace: Some([-20.0, -20.0, 20.0, 20.0]),
         w_trace: 1.0,
@@ -193,6 +197,7 @@ pub fn sample_config() -> Config {
             max_iterations: 200,
             tolerance: Some(1e-4),
         },
+        belief: BeliefMode::Posterior,
     }
 }
 
@@ -449,6 +454,7 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
         vec(target, 0..=MAX_TARGETS),
         vec(szone, 0..=MAX_SENSING_ZONES),
         vec(czone, 0..=MAX_COMM_ZONES),
+        any::<(bool, u8)>(),
     )
         .prop_map(
             |(
@@ -459,6 +465,7 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 t,
                 s,
                 c,
+                (retreat, after_ticks),
             )| Config {
                 dt_s: finite(f[0]),
                 limits: RobotLimits {
@@ -476,6 +483,14 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                         distance_m: finite(d),
                         eps: finite(e),
                     }),
+                    failsafe: Failsafe {
+                        mode: if retreat {
+                            FailsafeMode::Retreat
+                        } else {
+                            FailsafeMode::Hold
+                        },
+                        after_ticks,
+                    },
                 },
                 workspace: ws.map(|w| w.map(finite)),
                 w_trace: finite(f[2]),
@@ -506,6 +521,11 @@ pub fn arb_config() -> impl Strategy<Value = Config> {
                 solver: SolverSettings {
                     max_iterations,
                     tolerance: (f[0] & 1 == 1).then(|| finite(f[0] ^ f[11])),
+                },
+                belief: if f[1] & 1 == 1 {
+                    BeliefMode::Posterior
+                } else {
+                    BeliefMode::Prior
                 },
             },
         )
