@@ -315,7 +315,28 @@ pub struct Problem<F: Real> {
     /// 1 − γ of the barrier form of the sensing-zone and eq. 13 constraints under an
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
+    /// The tick's constants of the shaped constraints, derived from the fields above
+    /// ([`Shapes`]; recomputed by [`Self::set_velocities`]).
+    shapes: Shapes<F>,
 }
+
+/// The per-tick constants of the shaped constraints (module docs, "The barrier form", "The
+/// braking-aware standoff"): what depends on the current positions, the targets' predictions
+/// and the reported velocities only, so it is the same at every point the solver evaluates.
+/// Computed once per problem instead of at every evaluation: at full capacity (128
+/// braking-aware standoffs, 960 eq. 13 constraints in the barrier form) rebuilding the
+/// recovery floor and the barrier's `h(x)` at each evaluation cost more than the constraints'
+/// own terms (docs/PERFORMANCE.md, "Standoffs built once per tick").
+#[derive(Clone, Debug)]
+struct Shapes<F> {
+    /// Robot i, then the sensing zones, the standoffs in target order and the communication
+    /// zones: each zone constraint's radius for the tick, then each communication zone's
+    /// `m(x_i)` ([`Problem::shape`]).
+    at: [[F; ZONES_PER_ROBOT]; MAX_ROBOTS],
+}
+
+/// The most zones a robot's constraints are on: sensing zones, standoffs, communication zones.
+const ZONES_PER_ROBOT: usize = MAX_SENSING_ZONES + MAX_TARGETS + MAX_COMM_ZONES;
 
 /// κ, the share of the full escape `a_max·dt` (away from the target) at which the braking-aware
 /// standoff's recovery floor is evaluated (module docs, "The braking-aware standoff"): the floor
@@ -401,6 +422,9 @@ impl<F: Real> Problem<F> {
             accel_step: F::zero(),
             standoff: zones.standoff,
             barrier_keep: F::zero(),
+            shapes: Shapes {
+                at: [[F::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
+            },
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
@@ -441,6 +465,62 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
+        p.shape();
+        p
+    }
+
+    /// The same problem in another precision (each number rounded to nearest), its tick's
+    /// constants ([`Shapes`]) computed anew in `G`, as the solver of that precision would
+    /// compute them (the tests compare f32 and f64 solves of one problem this way).
+    pub fn cast<G: Real>(&self) -> Problem<G> {
+        let c = |x: F| G::lit(x.to_f64());
+        let v2 = |v: &Vector2<F>| Vector2::new(c(v.x), c(v.y));
+        let mut p = Problem {
+            n_robots: self.n_robots,
+            dt: c(self.dt),
+            positions: self.positions.map(|v| v2(&v)),
+            lower: self.lower.map(c),
+            upper: self.upper.map(c),
+            sensing_mask: self.sensing_mask,
+            targets: self
+                .targets
+                .iter()
+                .map(|t| TargetTerm {
+                    mean: v2(&t.mean),
+                    position_cov: t.position_cov.map(c),
+                    prior_info: t.prior_info.map(c),
+                    velocity: v2(&t.velocity),
+                    velocity_var: c(t.velocity_var),
+                })
+                .collect(),
+            sensor: SensorModel {
+                range_peak: c(self.sensor.range_peak),
+                range_shape: c(self.sensor.range_shape),
+                bearing_peak: c(self.sensor.bearing_peak),
+                bearing_shape: c(self.sensor.bearing_shape),
+            },
+            w_trace: c(self.w_trace),
+            w_control: c(self.w_control),
+            control: match self.control {
+                ControlCost::Norm { eta } => ControlCost::Norm { eta: c(eta) },
+                ControlCost::Squared => ControlCost::Squared,
+            },
+            sensing: self.sensing.iter().map(RiskZone::cast).collect(),
+            comm: self.comm.iter().map(RiskZone::cast).collect(),
+            neighbours: self.neighbours,
+            min_separation: c(self.min_separation),
+            velocities: self.velocities.map(|v| v2(&v)),
+            speed_inv_r2: self.speed_inv_r2.map(c),
+            speed_norm: self.speed_norm.map(c),
+            accel_inv_r2: self.accel_inv_r2.map(c),
+            accel_step: c(self.accel_step),
+            standoff: self.standoff.as_ref().map(RiskZone::cast),
+            barrier_keep: c(self.barrier_keep),
+            shapes: Shapes {
+                at: [[G::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
+            },
+        };
+        p.shape();
         p
     }
 
@@ -448,6 +528,8 @@ impl<F: Real> Problem<F> {
     pub fn set_velocities(&mut self, v: &[Vector2<F>]) {
         let n = self.n_robots.min(v.len());
         self.velocities[..n].copy_from_slice(&v[..n]);
+        // The standoffs' recovery floors start from the reported velocity.
+        self.shape();
     }
 
     /// The command the solver's start blends toward, entry k: with an acceleration bound,
@@ -508,36 +590,80 @@ impl<F: Real> Problem<F> {
         }
     }
 
-    /// Communication zone `z` for robot i's eq. 13 constraint with neighbour j in the barrier
-    /// form: its `radius` (0 otherwise) carries the floor `(1 − γ)·max(h(x), 0)`, with
-    /// `h(x) = m(x_i) − δ₂·‖x_i − x_j‖` at the current positions, which the constraint's value
-    /// subtracts. Out of line: only the barrier form calls it.
+    /// Communication zone `z` (index `zk`) for robot i's eq. 13 constraint with neighbour j in
+    /// the barrier form: its `radius` (0 otherwise) carries the floor `(1 − γ)·max(h(x), 0)`,
+    /// with `h(x) = m(x_i) − δ₂·‖x_i − x_j‖` at the current positions, which the constraint's
+    /// value subtracts; `m(x_i)` comes from the tick's [`Shapes`]. Out of line: only the
+    /// barrier form calls it.
     #[inline(never)]
-    fn comm_barrier(&self, z: &RiskZone<F>, i: usize, j: usize) -> RiskZone<F> {
+    fn comm_barrier(&self, z: &RiskZone<F>, zk: usize, i: usize, j: usize) -> RiskZone<F> {
         let x = self.positions[i];
-        let h = z.term(&x) - z.delta * guarded_distance(&(x - self.positions[j]));
+        let h = self.shapes.at[i][self.n_zones() + zk]
+            - z.delta * guarded_distance(&(x - self.positions[j]));
         RiskZone {
             radius: self.barrier_keep * h.fmax(F::zero()),
             ..*z
         }
     }
 
-    /// Zone `l` of robot `i`, now at `x`, as its constraint sees it, with the constraint's id:
-    /// a sensing zone (`l` < the number of sensing zones), under an acceleration bound in the
-    /// barrier form, its radius grown by `(1 − γ)·max(h(x), 0)` (module docs, "The barrier
-    /// form"); or the standoff on target `l − n_sensing`, centred on its predicted estimate,
-    /// under an acceleration bound braking-aware, with its recovery floor (module docs, "The
-    /// braking-aware standoff"). Out of line: the paper's formulation never calls it, and its
-    /// callers are every constraint visitor.
+    /// Recomputes the tick's [`Shapes`] from the positions, targets, velocities and zones
+    /// (the problem's constructor and [`Self::set_velocities`] call it): each zone
+    /// constraint's radius ([`Self::shaped_zone`] with `fresh`), and in the barrier form each
+    /// communication zone's `m(x_i)`, the barrier's `h(x)` before the neighbour's term
+    /// ([`Self::comm_barrier`]).
+    fn shape(&mut self) {
+        let n_zones = self.n_zones();
+        let n_comm = if self.barrier_keep > F::zero() {
+            self.comm.len()
+        } else {
+            0
+        };
+        for i in 0..self.n_robots {
+            for l in 0..n_zones + n_comm {
+                let v = match l.checked_sub(n_zones) {
+                    None => self.shaped_zone(i, l, true).0.radius,
+                    Some(k) => self.comm[k].term(&self.positions[i]),
+                };
+                // In range: i < MAX_ROBOTS, l < ZONES_PER_ROBOT.
+                if let Some(slot) = self.shapes.at.get_mut(i).and_then(|row| row.get_mut(l)) {
+                    *slot = v;
+                }
+            }
+        }
+    }
+
+    /// The sensing zones and, with a standoff, one standoff per target: the zones each robot's
+    /// eq. 11-form constraints are on.
+    #[inline(always)]
+    fn n_zones(&self) -> usize {
+        self.sensing.len()
+            + if self.standoff.is_some() {
+                self.targets.len()
+            } else {
+                0
+            }
+    }
+
+    /// Zone `l` of robot `i` as its constraint sees it, with the constraint's id: a sensing
+    /// zone (`l` < the number of sensing zones), under an acceleration bound in the barrier
+    /// form, its radius grown by `(1 − γ)·max(h(x_i), 0)` (module docs, "The barrier form"); or
+    /// the standoff on target `l − n_sensing`, centred on its predicted estimate, under an
+    /// acceleration bound braking-aware, with its recovery floor `min(d_s, m̃(x + dt·u_esc))`
+    /// (module docs, "The braking-aware standoff"). The radius depends on the current
+    /// positions, the targets and the reported velocities only: it is the tick's, from
+    /// [`Shapes`], unless `fresh` (then computed, as [`Self::shape`] does once per problem).
+    /// Out of line: the paper's formulation never calls it, and its callers are every
+    /// constraint visitor.
     #[inline(never)]
     pub(crate) fn shaped_zone(
         &self,
         i: usize,
         l: usize,
-        x: &Vector2<F>,
+        fresh: bool,
     ) -> (RiskZone<F>, ConstraintId) {
         let n_sensing = self.sensing.len();
         let robot = index_u8(i);
+        let x = self.positions[i];
         let (mut z, id, at) = match (l.checked_sub(n_sensing), &self.standoff) {
             (Some(j), Some(s)) => {
                 let id = ConstraintId::Standoff {
@@ -564,15 +690,19 @@ impl<F: Real> Problem<F> {
                     closing_core: half * a_dt * dt,
                     ..z
                 };
-                // The recovery floor's point: ¾ of the full escape, inside the speed disc.
-                let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * a_dt);
-                if let Some(v) = self.speed_norm {
-                    let n = esc.norm_squared().root();
-                    if n > v {
-                        esc *= v / n;
+                if !fresh {
+                    (z, id, x)
+                } else {
+                    // The recovery floor's point: ¾ of the full escape, inside the speed disc.
+                    let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * a_dt);
+                    if let Some(v) = self.speed_norm {
+                        let n = esc.norm_squared().root();
+                        if n > v {
+                            esc *= v / n;
+                        }
                     }
+                    (z, id, x + esc * dt)
                 }
-                (z, id, x + esc * dt)
             }
             _ => {
                 let id = ConstraintId::Sensing {
@@ -583,15 +713,19 @@ impl<F: Real> Problem<F> {
                 if !(self.barrier_keep > F::zero()) {
                     return (z, id);
                 }
-                (z, id, *x)
+                (z, id, x)
             }
         };
-        let m = z.term(&at);
-        z.radius = if matches!(id, ConstraintId::Standoff { .. }) {
-            // The floor: min(d_s, m̃(x + dt·u_esc)).
-            z.radius.fmin(m)
+        z.radius = if !fresh {
+            self.shapes.at[i][l]
         } else {
-            z.radius + self.barrier_keep * (m - z.radius).fmax(F::zero())
+            let m = z.term(&at);
+            if matches!(id, ConstraintId::Standoff { .. }) {
+                // The floor: min(d_s, m̃(x + dt·u_esc)).
+                z.radius.fmin(m)
+            } else {
+                z.radius + self.barrier_keep * (m - z.radius).fmax(F::zero())
+            }
         };
         (z, id)
     }
@@ -862,15 +996,9 @@ impl<F: Real> Problem<F> {
         let keep = self.barrier_keep;
         let barrier = keep > F::zero();
         let n_sensing = self.sensing.len();
-        let n_zones = n_sensing
-            + if self.standoff.is_some() {
-                self.targets.len()
-            } else {
-                0
-            };
+        let n_zones = self.n_zones();
         for i in 0..n {
             let y = ys[i];
-            let x = self.positions[i];
             // The sensing zones then the standoffs, through one call of the visitor's
             // `sensing` (one inlined copy of it per visitor, not two).
             for l in 0..n_zones {
@@ -887,7 +1015,7 @@ impl<F: Real> Problem<F> {
                     };
                     (&self.sensing[l], id)
                 } else {
-                    shaped = self.shaped_zone(i, l, &x);
+                    shaped = self.shaped_zone(i, l, false);
                     (&shaped.0, shaped.1)
                 };
                 let term = v.term(z, &y);
@@ -932,7 +1060,7 @@ impl<F: Real> Problem<F> {
                         neighbour: index_u8(j),
                     };
                     if barrier {
-                        let z = &self.comm_barrier(z, i, j);
+                        let z = &self.comm_barrier(z, zk, i, j);
                         v.comm(id, i, j, z, term, y - ys[j]);
                     } else {
                         v.comm(id, i, j, z, term, y - ys[j]);

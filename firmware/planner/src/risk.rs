@@ -214,6 +214,25 @@ impl<F: Real> RiskZone<F> {
         }
     }
 
+    /// The same zone in another precision (each number rounded to nearest).
+    pub fn cast<G: Real>(&self) -> RiskZone<G> {
+        let c = |x: F| G::lit(x.to_f64());
+        RiskZone {
+            mean: self.mean.map(c),
+            cov: self.cov.map(c),
+            c: c(self.c),
+            radius: c(self.radius),
+            delta: c(self.delta),
+            closing: self.closing.map(c),
+            closing_at: c(self.closing_at),
+            closing_core: c(self.closing_core),
+            posterior: self.posterior.map(|g| Gaussian {
+                mean: g.mean.map(c),
+                cov: g.cov.map(c),
+            }),
+        }
+    }
+
     /// A zone at the origin with every field zero (the constructors' base).
     fn plain() -> Self {
         Self {

@@ -121,69 +121,7 @@ fn every_solve_returns_finite_commands_inside_the_box() {
 
 /// The same problem in f32 (positions, zones and targets rounded).
 fn inst_f32(p: &Problem<f64>) -> Problem<f32> {
-    let c = |x: f64| x as f32;
-    Problem {
-        n_robots: p.n_robots,
-        dt: c(p.dt),
-        positions: p.positions.map(|v| v.map(c)),
-        lower: p.lower.map(c),
-        upper: p.upper.map(c),
-        sensing_mask: p.sensing_mask,
-        targets: p
-            .targets
-            .iter()
-            .map(|t| planner::problem::TargetTerm {
-                mean: t.mean.map(c),
-                position_cov: t.position_cov.map(c),
-                prior_info: t.prior_info.map(c),
-                velocity: t.velocity.map(c),
-                velocity_var: c(t.velocity_var),
-            })
-            .collect(),
-        sensor: planner::model::SensorModel {
-            range_peak: c(p.sensor.range_peak),
-            range_shape: c(p.sensor.range_shape),
-            bearing_peak: c(p.sensor.bearing_peak),
-            bearing_shape: c(p.sensor.bearing_shape),
-        },
-        w_trace: c(p.w_trace),
-        w_control: c(p.w_control),
-        control: match p.control {
-            planner::model::ControlCost::Norm { eta } => {
-                planner::model::ControlCost::Norm { eta: c(eta) }
-            }
-            planner::model::ControlCost::Squared => planner::model::ControlCost::Squared,
-        },
-        sensing: p.sensing.iter().map(zone32).collect(),
-        comm: p.comm.iter().map(zone32).collect(),
-        neighbours: p.neighbours,
-        min_separation: c(p.min_separation),
-        velocities: p.velocities.map(|v| v.map(c)),
-        speed_inv_r2: p.speed_inv_r2.map(c),
-        speed_norm: p.speed_norm.map(c),
-        accel_inv_r2: p.accel_inv_r2.map(c),
-        accel_step: c(p.accel_step),
-        standoff: p.standoff.as_ref().map(zone32),
-        barrier_keep: c(p.barrier_keep),
-    }
-}
-
-fn zone32(z: &planner::risk::RiskZone<f64>) -> planner::risk::RiskZone<f32> {
-    let c = |x: f64| x as f32;
-    planner::risk::RiskZone {
-        mean: z.mean.map(c),
-        cov: z.cov.map(c),
-        c: c(z.c),
-        radius: c(z.radius),
-        delta: c(z.delta),
-        closing: z.closing.map(c),
-        closing_at: c(z.closing_at),
-        closing_core: c(z.closing_core),
-        posterior: z.posterior.map(|g| planner::belief::Gaussian {
-            mean: g.mean.map(c),
-            cov: g.cov.map(c),
-        }),
-    }
+    p.cast()
 }
 
 #[test]

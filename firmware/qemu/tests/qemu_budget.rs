@@ -17,7 +17,7 @@
 
 use embedded_io_adapters::std::FromStd;
 use nalgebra::Vector2;
-use planner::model::Config;
+use planner::model::{Config, RobotLimits};
 use planner::serve::{NoClock, Server};
 use planner::solver::{WorkBudget, INSTRUCTIONS_PER_UNIT};
 use planner::wire::emit_config;
@@ -108,17 +108,19 @@ fn step(robots: &mut [Vector2<f64>], out: &TickOutput, dt: f64) {
     }
 }
 
-#[test]
-#[cfg_attr(
-    qemu_missing,
-    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
-)]
-fn full_capacity_ticks_stay_within_their_work_budget_in_instructions() {
+/// The full-capacity mission (`mission(Size(16, 8, 4, 4), 1)`) with `limits`, on the firmware
+/// and the host's f32 planner: cold ticks (a Config before each), then a closed loop, each
+/// robot reporting the velocity it was last commanded. Asserts that every tick keeps to its
+/// budget's units, that at least two thirds of the ticks solved alike on the host, and that
+/// the worst instructions per unit of those is ≤ `INSTRUCTIONS_PER_UNIT`, so that every tick is
+/// within `INSTRUCTIONS_PER_UNIT` × its budget.
+fn full_capacity_keeps_its_bound(what: &str, limits: RobotLimits<f64>) {
     let Some(elf) = qemu_link::firmware_for_test("the work-budget test") else {
         return;
     };
-    let (cfg, robots0, circles): (Config<f64>, Vec<Vector2<f64>>, Vec<Circle>) =
+    let (mut cfg, robots0, circles): (Config<f64>, Vec<Vector2<f64>>, Vec<Circle>) =
         mission(Size(16, 8, 4, 4), 1);
+    cfg.limits = limits;
     let budget = WorkBudget::for_tick(cfg.dt as f32, planner::solver::REFERENCE_INSTRUCTIONS_PER_S);
     let mut link = QemuLink::boot(&elf).expect("boot QEMU");
     link.set_read_timeout(std::time::Duration::from_secs(60));
@@ -134,19 +136,33 @@ fn full_capacity_ticks_stay_within_their_work_budget_in_instructions() {
     assert!(matches!(pair.send(&hello), Some(Message::HelloAck(_))));
     assert!(matches!(pair.recv(), Message::HelloAck(_)));
 
+    // The robots report the velocity they were last commanded (zero at first).
+    let input = |k: u32, robots: &[Vector2<f64>], last: Option<&TickOutput>| {
+        let mut input = wire_input(k, cfg.dt, robots, &circles);
+        if let Some(out) = last {
+            for (r, c) in input.robots.iter_mut().zip(&out.commands) {
+                r.vel_mm_s = c.vel_mm_s;
+            }
+        }
+        input
+    };
     let mut rows = Vec::new();
     let mut robots = robots0.clone();
+    let mut last: Option<TickOutput> = None;
     for k in 0..COLD_TICKS {
         pair.configure(&cfg);
-        let (out, instructions, work, same) = pair.tick(wire_input(k, cfg.dt, &robots, &circles));
+        let (out, instructions, work, same) = pair.tick(input(k, &robots, last.as_ref()));
         step(&mut robots, &out, cfg.dt);
+        last = Some(out.clone());
         rows.push(("cold", k, out, instructions, work, same));
     }
     pair.configure(&cfg);
     let mut robots = robots0;
+    let mut last: Option<TickOutput> = None;
     for k in 0..WARM_TICKS {
-        let (out, instructions, work, same) = pair.tick(wire_input(k, cfg.dt, &robots, &circles));
+        let (out, instructions, work, same) = pair.tick(input(k, &robots, last.as_ref()));
         step(&mut robots, &out, cfg.dt);
+        last = Some(out.clone());
         rows.push(("warm", k, out, instructions, work, same));
     }
 
@@ -156,8 +172,8 @@ fn full_capacity_ticks_stay_within_their_work_budget_in_instructions() {
     for (kind, k, out, instructions, work, same) in &rows {
         let ratio = *instructions as f64 / f64::from(*work);
         println!(
-            "{kind} tick {k}: {:?}, {} iterations, {work} units (budget {}), {instructions} \
-             instructions, {ratio:.1} per unit{}",
+            "{what}, {kind} tick {k}: {:?}, {} iterations, {work} units (budget {}), \
+             {instructions} instructions, {ratio:.1} per unit{}",
             out.telemetry.status,
             out.telemetry.iterations,
             budget.units,
@@ -184,16 +200,38 @@ fn full_capacity_ticks_stay_within_their_work_budget_in_instructions() {
     );
     let bound = u64::from(budget.units) * u64::from(INSTRUCTIONS_PER_UNIT);
     println!(
-        "full capacity, dt {} s at {} instructions/s: budget {} units; worst {worst_ratio:.1} \
-         instructions per unit (INSTRUCTIONS_PER_UNIT {INSTRUCTIONS_PER_UNIT}); max \
-         {max_instructions} instructions per tick, bound {bound}",
+        "{what}: full capacity, dt {} s at {} instructions/s: budget {} units; worst \
+         {worst_ratio:.1} instructions per unit (INSTRUCTIONS_PER_UNIT {INSTRUCTIONS_PER_UNIT}); \
+         max {max_instructions} instructions per tick, bound {bound}",
         cfg.dt,
         planner::solver::REFERENCE_INSTRUCTIONS_PER_S,
         budget.units
     );
     assert!(
         worst_ratio <= f64::from(INSTRUCTIONS_PER_UNIT),
-        "{worst_ratio:.1} instructions per unit, over INSTRUCTIONS_PER_UNIT"
+        "{what}: {worst_ratio:.1} instructions per unit, over INSTRUCTIONS_PER_UNIT"
     );
     assert!(max_instructions <= bound);
+}
+
+/// Under the paper's limits (the box, no acceleration bound, no standoff).
+#[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
+fn full_capacity_ticks_stay_within_their_work_budget_in_instructions() {
+    full_capacity_keeps_its_bound("paper limits", RobotLimits::paper(1.0));
+}
+
+/// Under the flyable limits: the norm speed bound, the acceleration bound, 128 braking-aware
+/// standoffs and the barrier form of every zone constraint (docs/PERFORMANCE.md, "The work
+/// budget").
+#[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
+fn full_capacity_ticks_with_the_flyable_limits_stay_within_their_work_budget() {
+    full_capacity_keeps_its_bound("flyable limits", RobotLimits::flyable());
 }

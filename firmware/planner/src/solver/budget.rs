@@ -9,7 +9,10 @@
 //! f32 and f64):
 //!
 //! - a **value pass** (φ_μ of a trial point, the smallest constraint of a start, the central
-//!   multipliers) costs [`value_pass`] = constraints + robots × targets + variables + 1;
+//!   multipliers) costs [`value_pass`] = constraints + robots × targets + variables + 1, plus,
+//!   under an acceleration bound (the shaped constraints of `crate::problem`), one unit per
+//!   braking-aware standoff and a third of a unit per eq. 13 constraint in the barrier form
+//!   ([`shaped_extra`]);
 //! - a **derivative pass** (`assemble`: every constraint's gradient and Hessian, the
 //!   objective's, the condensed Newton matrix) costs [`DERIVATIVE_WEIGHT`] value passes;
 //! - a **factorisation** attempt of the n × n Newton matrix (and its solve) costs
@@ -19,8 +22,10 @@
 //! what returning the answer costs, which is reserved); when it does not, the solve stops with
 //! [`Status::BudgetExhausted`](super::Status::BudgetExhausted) and the best feasible iterate.
 //! So the units used never exceed the budget, except that the start (at most four value passes
-//! to blend the warm start toward rest, one to check phase 1's point) is always paid: a budget
-//! of at least [`WorkBudget::MIN_UNITS`] covers it at full capacity.
+//! to blend the warm start toward rest) is always paid: a budget of at least
+//! [`WorkBudget::MIN_UNITS`] covers it at full capacity. (The check of phase 1's last point
+//! was paid unconditionally too, which let a solve stopped in phase 1 end one value pass over
+//! its budget: seen on the flyable full-capacity ticks of `qemu_budget.rs`.)
 //!
 //! # From units to instructions
 //! [`INSTRUCTIONS_PER_UNIT`] is the measured worst ratio of Cortex-M4F instructions to units of
@@ -35,7 +40,7 @@
               in f32 saturates on purpose (`as`)"
 )]
 
-use crate::capacity::{MAX_CONSTRAINTS, MAX_ROBOTS, MAX_TARGETS, MAX_VARS_PHASE1};
+use crate::capacity::{MAX_COMM_ZONES, MAX_CONSTRAINTS, MAX_ROBOTS, MAX_TARGETS, MAX_VARS_PHASE1};
 use crate::problem::Problem;
 use crate::Real;
 
@@ -48,12 +53,15 @@ pub const DERIVATIVE_WEIGHT: u32 = 4;
 pub const MULADDS_PER_UNIT: u32 = 32;
 /// The measured worst Cortex-M4F instructions per work unit of a tick (the whole tick's
 /// SysTick cost × 40, its EKF update and problem set-up included, over the solver's units),
-/// under QEMU `mps2-an386` with `-icount shift=0`: 150.9 over the full-capacity ticks of
-/// `firmware/qemu/tests/qemu_budget.rs` (cold and warm, at the 100 ms tick's budget), rounded
-/// up; the test fails above it. A tick also spends about 1.3·10⁶ instructions outside its
-/// solve at full capacity, so at budgets much smaller than the 100 ms tick's the ratio of the
-/// whole tick is higher. docs/PERFORMANCE.md, "The work budget", has the measurement.
-pub const INSTRUCTIONS_PER_UNIT: u32 = 160;
+/// under QEMU `mps2-an386` with `-icount shift=0`, over the full-capacity ticks of
+/// `firmware/qemu/tests/qemu_budget.rs` (cold and warm, at the 100 ms tick's budget), under
+/// the paper's limits (156.1) and the flyable ones (168.0, with [`shaped_extra`]), rounded
+/// up; the test fails above it. (It was 160 from the paper's limits alone, which the flyable
+/// limits' ticks broke at 191.8 to 227 before their standoffs were built once per tick and
+/// counted.) A tick also spends about 1.3·10⁶ instructions outside its solve at full
+/// capacity, so at budgets much smaller than the 100 ms tick's the ratio of the whole tick is
+/// higher. docs/PERFORMANCE.md, "The work budget", has the measurement.
+pub const INSTRUCTIONS_PER_UNIT: u32 = 170;
 /// The instruction rate the planner's tick budget assumes unless told otherwise
 /// ([`crate::tick::Planner::set_instruction_rate`]): the reference Cortex-M4F at 168 MHz,
 /// at one instruction per cycle (the M4F issues at most one). The host planner (`host
@@ -64,15 +72,48 @@ pub const REFERENCE_INSTRUCTIONS_PER_S: u32 = 168_000_000;
 /// wire input, the UART and a margin for the instructions-per-unit spread.
 pub const SOLVE_SHARE: f32 = 0.5;
 
-/// A value pass at full capacity.
-const FULL_VALUE_PASS: u32 =
-    (MAX_CONSTRAINTS + MAX_ROBOTS * MAX_TARGETS + MAX_VARS_PHASE1 + 1) as u32;
+/// The eq. 13 constraints at full capacity: every robot, every comm zone, every other robot.
+const FULL_COMM_ROWS: usize = MAX_ROBOTS * (MAX_ROBOTS - 1) * MAX_COMM_ZONES;
+
+/// A value pass at full capacity, the shaped constraints' extra units included.
+const FULL_VALUE_PASS: u32 = (MAX_CONSTRAINTS
+    + MAX_ROBOTS * MAX_TARGETS
+    + MAX_VARS_PHASE1
+    + 1
+    + MAX_ROBOTS * MAX_TARGETS
+    + FULL_COMM_ROWS.div_ceil(3)) as u32;
 
 /// The units of one value pass over `p`, which has `m` constraints: its constraints, its
-/// robot–target trace terms, its box terms, and one for the pass itself.
+/// robot–target trace terms, its box terms, one for the pass itself, and [`shaped_extra`].
 pub fn value_pass<F: Real>(p: &Problem<F>, m: usize) -> u32 {
-    // All are below the capacities (≤ 1 304 + 128 + 33), so the sum cannot overflow.
-    (m + p.n_robots * p.targets.len() + p.n_vars() + 1) as u32
+    // All are below the capacities (≤ 1 304 + 128 + 33 + 128 + 320), so the sum cannot
+    // overflow.
+    (m + p.n_robots * p.targets.len() + p.n_vars() + 1 + shaped_extra(p, m)) as u32
+}
+
+/// The extra units of the shaped constraints in a value pass over `p`, which has `m`
+/// constraints (`crate::problem`, "The barrier
+/// form", "The braking-aware standoff"): under an acceleration bound, each standoff builds its
+/// zone at every evaluation (its centre, the stopping term's direction and a square root, then
+/// the stopping term inside the zone term), about one plain row's work more, and each eq. 13
+/// constraint builds its barrier floor (a copy of the zone and the neighbour's distance),
+/// about a third of one. Measured under QEMU at full capacity (`qemu_budget.rs`): without
+/// these, the flyable limits' ticks took 191.8 instructions per unit against the paper's
+/// 150.9; with them, the two are alike (docs/PERFORMANCE.md, "The work budget"). 0 without
+/// an acceleration bound.
+pub fn shaped_extra<F: Real>(p: &Problem<F>, m: usize) -> usize {
+    if p.accel_inv_r2.is_none() {
+        return 0;
+    }
+    let n = p.n_robots;
+    let standoffs = if p.standoff.is_some() {
+        n * p.targets.len()
+    } else {
+        0
+    };
+    // The eq. 13 constraints are what the rest of the order leaves of m.
+    let others = n * (p.sensing.len() + p.n_discs()) + standoffs + n * n.saturating_sub(1) / 2;
+    standoffs + m.saturating_sub(others).div_ceil(3)
 }
 
 /// The units of one factorisation attempt of an `n` × `n` Newton matrix and its solve.
@@ -95,8 +136,9 @@ impl WorkBudget {
 
     /// The smallest budget [`WorkBudget::for_tick`] gives, so that every tick gets at least
     /// one Newton step at full capacity (`MAX_CONSTRAINTS` = 1 304 constraints, 16 × 8 trace
-    /// terms, 33 variables with phase 1's slack: 1 466 units a value pass; 21 187 units in
-    /// all): the start's forced value passes (four
+    /// terms, 33 variables with phase 1's slack, 128 standoffs and 960 eq. 13 constraints'
+    /// extra units: 1 914 units a value pass; 27 459 units in all): the start's forced value
+    /// passes (four
     /// blends, the check of phase 1's point), the reserve for the answer (one), a loop's start
     /// (φ_μ and the central multipliers: two), one iteration (a derivative pass, three
     /// factorisations, two trial points).
@@ -209,10 +251,10 @@ mod tests {
 
     #[test]
     fn a_tick_budget_is_half_the_period_at_the_rate_and_never_below_the_floor() {
-        // 0.1 s × ½ × 168·10⁶ / 160.
+        // 0.1 s × ½ × 168·10⁶ / 170 = 49 411.8.
         let b = WorkBudget::for_tick(0.1, REFERENCE_INSTRUCTIONS_PER_S);
-        assert_eq!(b.units, 52_500);
-        assert_eq!(WorkBudget::MIN_UNITS, 21_187);
+        assert_eq!(b.units, 49_411);
+        assert_eq!(WorkBudget::MIN_UNITS, 27_459);
         // A slow board, a tiny or a non-finite period: the floor.
         assert_eq!(WorkBudget::for_tick(0.1, 1).units, WorkBudget::MIN_UNITS);
         assert_eq!(
@@ -220,7 +262,8 @@ mod tests {
             WorkBudget::MIN_UNITS
         );
         // The longest tick on the fastest rate saturates, without wrapping.
-        assert!(WorkBudget::for_tick(1.0, u32::MAX).units > 13_000_000);
+        // 1 s × ½ × 4.29·10⁹ / 170 = 12.6·10⁶.
+        assert!(WorkBudget::for_tick(1.0, u32::MAX).units > 12_000_000);
     }
 
     #[test]

@@ -168,7 +168,12 @@ impl<F: Real> Solver<F> {
             cap,
         );
         let feasible = end == LoopEnd::Feasible || {
-            self.meter.charge(self.costs.value);
+            // The check of phase 1's last point is a value pass like any other: a budget that
+            // has no room for it ends the solve there (phase 1 stopped by the budget leaves
+            // only the answer's reserved pass).
+            if !self.meter.try_charge(self.costs.value) {
+                return Some(Status::BudgetExhausted);
+            }
             self.it.z[n] < F::zero() && p.min_constraint(&self.it.z[..n]) > F::zero()
         };
         if feasible {
