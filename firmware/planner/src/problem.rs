@@ -331,7 +331,7 @@ pub struct Problem<F: Real> {
 struct Shapes<F> {
     /// Robot i, then the sensing zones, the standoffs in target order and the communication
     /// zones: each zone constraint's radius for the tick, then each communication zone's
-    /// `m(x_i)` ([`Problem::shape`]).
+    /// `m(x_i)` ([`Problem::constant_for_tick`]).
     at: [[F; ZONES_PER_ROBOT]; MAX_ROBOTS],
 }
 
@@ -620,15 +620,51 @@ impl<F: Real> Problem<F> {
         };
         for i in 0..self.n_robots {
             for l in 0..n_zones + n_comm {
-                let v = match l.checked_sub(n_zones) {
-                    None => self.shaped_zone(i, l, true).0.radius,
-                    Some(k) => self.comm[k].term(&self.positions[i]),
-                };
+                let v = self.constant_for_tick(i, l, n_zones);
                 // In range: i < MAX_ROBOTS, l < ZONES_PER_ROBOT.
                 if let Some(slot) = self.shapes.at.get_mut(i).and_then(|row| row.get_mut(l)) {
                     *slot = v;
                 }
             }
+        }
+    }
+
+    /// Robot `i`'s constant for the tick on zone `l` ([`Shapes`]; `n_zones` =
+    /// [`Self::n_zones`]): below `n_zones`, the radius its constraint subtracts (a sensing
+    /// zone's in the barrier form, `r + (1 − γ)·max(h(x_i), 0)`; a braking-aware standoff's
+    /// recovery floor `min(d_s, m̃(x + dt·u_esc))`, module docs; otherwise the zone's own);
+    /// from `n_zones` on, communication zone `l − n_zones`'s `m(x_i)`. Out of line: the
+    /// paper's formulation never calls it.
+    #[inline(never)]
+    fn constant_for_tick(&self, i: usize, l: usize, n_zones: usize) -> F {
+        let x = self.positions[i];
+        if let Some(k) = l.checked_sub(n_zones) {
+            return self.comm[k].term(&x);
+        }
+        let keep = self.barrier_keep;
+        let (z, id) = self.shaped_zone(i, l);
+        let r = match (id, &self.standoff) {
+            (ConstraintId::Standoff { .. }, Some(s)) => s.radius,
+            _ => self.sensing[l].radius,
+        };
+        if !(keep > F::zero()) {
+            return r;
+        }
+        if matches!(id, ConstraintId::Standoff { .. }) {
+            // The recovery floor's point: ¾ of the full escape, inside the speed disc; â is
+            // the stopping term's direction (`closing` = â·q/dt, q = √(dt/(2·a_max·dt))).
+            let q = (self.dt * F::lit(0.5) / self.accel_step).root();
+            let dir = z.closing * (self.dt / q);
+            let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * self.accel_step);
+            if let Some(v) = self.speed_norm {
+                let n = esc.norm_squared().root();
+                if n > v {
+                    esc *= v / n;
+                }
+            }
+            r.fmin(z.term(&(x + esc * self.dt)))
+        } else {
+            r + keep * (z.term(&x) - r).fmax(F::zero())
         }
     }
 
@@ -645,26 +681,16 @@ impl<F: Real> Problem<F> {
     }
 
     /// Zone `l` of robot `i` as its constraint sees it, with the constraint's id: a sensing
-    /// zone (`l` < the number of sensing zones), under an acceleration bound in the barrier
-    /// form, its radius grown by `(1 − γ)·max(h(x_i), 0)` (module docs, "The barrier form"); or
-    /// the standoff on target `l − n_sensing`, centred on its predicted estimate, under an
-    /// acceleration bound braking-aware, with its recovery floor `min(d_s, m̃(x + dt·u_esc))`
-    /// (module docs, "The braking-aware standoff"). The radius depends on the current
-    /// positions, the targets and the reported velocities only: it is the tick's, from
-    /// [`Shapes`], unless `fresh` (then computed, as [`Self::shape`] does once per problem).
-    /// Out of line: the paper's formulation never calls it, and its callers are every
-    /// constraint visitor.
+    /// zone (`l` < the number of sensing zones) or the standoff on target `l − n_sensing`,
+    /// centred on its predicted estimate, under an acceleration bound with its stopping term
+    /// (module docs, "The braking-aware standoff"); with the tick's radius from [`Shapes`]
+    /// ([`Self::constant_for_tick`]: the barrier form's, the recovery floor). Out of line: the
+    /// paper's formulation never calls it, and its callers are every constraint visitor.
     #[inline(never)]
-    pub(crate) fn shaped_zone(
-        &self,
-        i: usize,
-        l: usize,
-        fresh: bool,
-    ) -> (RiskZone<F>, ConstraintId) {
+    pub(crate) fn shaped_zone(&self, i: usize, l: usize) -> (RiskZone<F>, ConstraintId) {
         let n_sensing = self.sensing.len();
         let robot = index_u8(i);
-        let x = self.positions[i];
-        let (mut z, id, at) = match (l.checked_sub(n_sensing), &self.standoff) {
+        let (mut z, id) = match (l.checked_sub(n_sensing), &self.standoff) {
             (Some(j), Some(s)) => {
                 let id = ConstraintId::Standoff {
                     robot,
@@ -673,60 +699,38 @@ impl<F: Real> Problem<F> {
                 let t = &self.targets[j];
                 let z = s.centred(t.mean, t.position_cov);
                 let (a_dt, dt) = (self.accel_step, self.dt);
-                if !(a_dt > F::zero()) {
-                    return (z, id);
-                }
-                let half = F::lit(0.5);
-                // â, toward the target's current estimate μ_j − dt·v_j.
-                let d = t.mean - t.velocity * dt - x;
-                let dir = d / guarded_distance(&d);
-                // σ_v ≤ √(tr V) along any direction.
-                let sigma_v = t.velocity_var.fmax(F::zero()).root();
-                // 1/√(2·a_max) = √(dt/(2·a_max·dt)).
-                let q = (dt * half / a_dt).root();
-                let z = RiskZone {
-                    closing: dir * (q / dt),
-                    closing_at: q * (z.c * sigma_v - dir.dot(&(x / dt + t.velocity))),
-                    closing_core: half * a_dt * dt,
-                    ..z
-                };
-                if !fresh {
-                    (z, id, x)
+                if a_dt > F::zero() {
+                    let x = self.positions[i];
+                    let half = F::lit(0.5);
+                    // â, toward the target's current estimate μ_j − dt·v_j.
+                    let d = t.mean - t.velocity * dt - x;
+                    let dir = d / guarded_distance(&d);
+                    // σ_v ≤ √(tr V) along any direction.
+                    let sigma_v = t.velocity_var.fmax(F::zero()).root();
+                    // 1/√(2·a_max) = √(dt/(2·a_max·dt)).
+                    let q = (dt * half / a_dt).root();
+                    let z = RiskZone {
+                        closing: dir * (q / dt),
+                        closing_at: q * (z.c * sigma_v - dir.dot(&(x / dt + t.velocity))),
+                        closing_core: half * a_dt * dt,
+                        ..z
+                    };
+                    (z, id)
                 } else {
-                    // The recovery floor's point: ¾ of the full escape, inside the speed disc.
-                    let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * a_dt);
-                    if let Some(v) = self.speed_norm {
-                        let n = esc.norm_squared().root();
-                        if n > v {
-                            esc *= v / n;
-                        }
-                    }
-                    (z, id, x + esc * dt)
+                    (z, id)
                 }
             }
-            _ => {
-                let id = ConstraintId::Sensing {
+            _ => (
+                self.sensing[l.min(n_sensing.saturating_sub(1))],
+                ConstraintId::Sensing {
                     robot,
                     zone: index_u8(l),
-                };
-                let z = self.sensing[l.min(n_sensing.saturating_sub(1))];
-                if !(self.barrier_keep > F::zero()) {
-                    return (z, id);
-                }
-                (z, id, x)
-            }
+                },
+            ),
         };
-        z.radius = if !fresh {
-            self.shapes.at[i][l]
-        } else {
-            let m = z.term(&at);
-            if matches!(id, ConstraintId::Standoff { .. }) {
-                // The floor: min(d_s, m̃(x + dt·u_esc)).
-                z.radius.fmin(m)
-            } else {
-                z.radius + self.barrier_keep * (m - z.radius).fmax(F::zero())
-            }
-        };
+        if let Some(r) = self.shapes.at.get(i).and_then(|row| row.get(l)) {
+            z.radius = *r;
+        }
         (z, id)
     }
 
@@ -1015,7 +1019,7 @@ impl<F: Real> Problem<F> {
                     };
                     (&self.sensing[l], id)
                 } else {
-                    shaped = self.shaped_zone(i, l, false);
+                    shaped = self.shaped_zone(i, l);
                     (&shaped.0, shaped.1)
                 };
                 let term = v.term(z, &y);

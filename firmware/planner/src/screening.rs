@@ -183,7 +183,7 @@ fn lower_bound<F: Real>(
             let (c, r) = ball(robot);
             let i = usize::from(robot);
             let l = p.sensing.len() + usize::from(target);
-            let (z, _) = p.shaped_zone(i, l, false);
+            let (z, _) = p.shaped_zone(i, l);
             // k is largest where s is: at y* = c + r·closing/‖closing‖.
             let cn = z.closing.norm_squared().root();
             let y_star = if cn > F::zero() {

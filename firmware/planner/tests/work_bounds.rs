@@ -142,7 +142,9 @@ fn full_capacity_cold_solves_keep_to_their_work_budget() {
         check::<f32>(&inst.problem_f32(), &budgets, &mut stopped, &mut improved);
     }
     println!("full capacity: {stopped} solves stopped by the budget, {improved} below the start");
-    // Not vacuous: the small budgets stop solves, and the stopped answers moved.
-    assert!(stopped >= 24, "{stopped}");
+    // Not vacuous: the small budgets stop solves, and the stopped answers moved. (16 of the
+    // 120 solves stop since MIN_UNITS counts the shaped rows' extra units, 27 459; 33 did at
+    // 21 187.)
+    assert!(stopped >= 12, "{stopped}");
     assert!(improved >= stopped / 2, "{improved} of {stopped}");
 }
