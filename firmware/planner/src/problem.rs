@@ -144,6 +144,68 @@
 //! Items 3 and 4 are discs in y, `1 − ‖y − c‖²·ρ ≥ 0` with `ρ = 1/R²`: gradient `−2ρ(y − c)`,
 //! Hessian `−2ρI`. Written relative to the disc (value 1 at the centre), they are scaled like
 //! the other constraints whatever dt is, and their feasible sets are convex.
+//!
+//! # A jammed robot (`jammed = "rescue"`, issue #13 item 2)
+//! The world jams robot i when `a_i/c*_i < δ₂` (eqs. 3, 6; a_i its distance to the true
+//! jammer, c*_i to its farthest neighbour) and reports it the tick after (`link_ok = false`).
+//! A jammed robot loses its command and falls back on its failsafe (it stops, or retreats:
+//! [`crate::retreat`]), so on the next tick it will most likely lose that command too and move
+//! as its failsafe says. Under `Jammed::Rescue` ([`Problem::fix_jammed`]):
+//!
+//! - **It is planned as its failsafe moves it**: its box is the point u_i = u_f, the failsafe's
+//!   velocity ([`crate::retreat::failsafe_velocity`] at its reported position and velocity, on
+//!   its next tick without a command; 0 for a robot that holds). The solver fixes variables
+//!   whose box is a point, so y_i = x_i + dt·u_f, written x̂_i below; its own constraints (eq. 11, the standoff,
+//!   the speed and acceleration discs, its eq. 13 with each neighbour) are then numbers the
+//!   plan cannot change and are left out (one violated there would make every robot's plan a
+//!   least-violation one); its measurement is lost while it is jammed, so it leaves the
+//!   objective's sum over sensing robots (eq. 14a). The separations with it and its
+//!   neighbours' eq. 13 with it (their c* still includes it: the world's does) stay; a
+//!   separation between two jammed robots is a number too and is left out (kept, one below
+//!   d_min made a fig3 run Infeasible for 180 ticks, both robots jammed to the end).
+//! - **Its neighbours are pulled in**: it is freed when c*_i, a function of its neighbours'
+//!   next positions, shrinks below a_i/δ₂. That it is jammed now says a_i < δ₂·c*_i with c*_i at
+//!   the current positions, so what frees it is a c* below the current one; eq. 13 at x̂_i says
+//!   neighbours within m_k(x̂_i)/δ₂ keep P(jammed) ≤ 1 − ε₂ under the prior (Lemma 1, eq. 8).
+//!   The rescue radius is the smaller of the two:
+//!
+//!   ```text
+//!   ρ_i = max(0, min(½·c*_i, min_k m_k(x̂_i)/δ₂,k))         (c*_i from x̂_i to the current positions)
+//!   ```
+//!
+//!   and the objective (eq. 14a) gains, per neighbour j of i (`‖x̂_i − x_j‖ ≤ comm_range`),
+//!
+//!   ```text
+//!   f_r = ½·w_r·Σ_j (d_ij − ρ_i)₊²,   d_ij = ‖y_j − x̂_i‖,   w_r = W_RESCUE·(w1 + w2)
+//!   ∇_{y_j} f_r  = w_r·(d − ρ)₊·ŵ,    ŵ = (y_j − x̂_i)/d
+//!   ∇²_{y_j} f_r = w_r·[(d − ρ)₊/d·I + 1{d > ρ}·(ρ/d)·ŵŵᵀ]      (positive semidefinite)
+//!   ```
+//!
+//!   and in u, `∂/∂u_j = dt·∂/∂y_j`, `∂²/∂u_j² = dt²·∂²/∂y_j²`. The pull is a term rather
+//!   than a constraint on the jammed robot's eq. 13 because that constraint is infeasible
+//!   whenever m_k(x̂_i) < δ₂·d_min (a robot jammed deep inside the keep-out), which would hand
+//!   the whole team phase 1's least-violation command every tick of the jam. Each jammed tick
+//!   asks for the farthest neighbour at half the current c*, so c* shrinks geometrically (at
+//!   the neighbours' speed and acceleration) down to d_min, until the robot is freed; the
+//!   neighbours' own eq. 11 and 13 constraints keep holding while they come.
+//!
+//! Under `Jammed::Ignore` (the paper's) none of this happens: the mask is 0.
+//!
+//! # A parked robot (`parked = "pull"`, issue #13 item 4)
+//! The smoothed norm `w2·√(‖u‖² + η²)` has a cone tip at rest: a robot at rest moves only when
+//! the trace's gradient (eq. 14a) beats w2, and a robot whose teammate already measures its
+//! target gains too little from its own measurement to beat it. So it parks while the target
+//! leaves (the host's `stuck` event; fig3, 200 seeds: a robot parked in 189 runs). Under
+//! `Parked::Pull` the planner ([`crate::tick::Planner`]) leashes a robot that came to rest
+//! (reported speed below 0.05 m/s) to the nearest target's predicted estimate μ_j, with the
+//! radius its distance d₀ to it then plus 0.25 m, until it is nearer than d₀ again:
+//!
+//! ```text
+//! f_p = ½·w_r·(‖y_i − μ_j‖ − d₀ − 0.25)₊²
+//! ```
+//!
+//! the same term as the rescue pull, with the same gradient and Hessian ([`Problem::leash`]).
+//! Off under `Parked::Stay` (the paper's).
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Vector2};
@@ -315,6 +377,23 @@ pub struct Problem<F: Real> {
     /// 1 − γ of the barrier form of the sensing-zone and eq. 13 constraints under an
     /// acceleration bound (module docs, "The barrier form"); 0 without one.
     pub barrier_keep: F,
+    /// Bit i: robot i is reported jammed and planned at its failsafe's fixed command (module docs, "A jammed
+    /// robot"); 0 unless set ([`Self::fix_jammed`]).
+    pub jammed: u32,
+    /// ρ_i, the rescue radius of each jammed robot (m).
+    pub rescue_radius: [F; MAX_ROBOTS],
+    /// `min_k m_k(x̂_i)/δ₂,k` of each jammed robot at its planned position x̂_i (m; +∞ without a communication zone): the
+    /// c* below which its eq. 13 holds ([`Self::keeps_jammed_links`]).
+    pub link_radius: [F; MAX_ROBOTS],
+    /// Per robot, the point a pull draws toward (m): a parked robot's leash anchor
+    /// ([`Self::leash`], module docs, "A parked robot"), or a jammed robot's planned next
+    /// position, toward which its neighbours are pulled ([`Self::fix_jammed`]). A jammed robot
+    /// is never leashed, so one entry serves both.
+    pub anchor: [Vector2<F>; MAX_ROBOTS],
+    /// Per robot, its leash's radius (m).
+    pub leash_radius: [F; MAX_ROBOTS],
+    /// Bit i: robot i is leashed.
+    pub leashed: u32,
     /// The tick's constants of the shaped constraints, derived from the fields above
     /// ([`Shapes`]; recomputed by [`Self::set_velocities`]).
     shapes: Shapes<F>,
@@ -337,6 +416,12 @@ struct Shapes<F> {
 
 /// The most zones a robot's constraints are on: sensing zones, standoffs, communication zones.
 const ZONES_PER_ROBOT: usize = MAX_SENSING_ZONES + MAX_TARGETS + MAX_COMM_ZONES;
+
+/// W_RESCUE, the rescue pull's weight relative to w1 + w2 (module docs, "A jammed robot"):
+/// 1 m beyond the rescue radius pulls with a gradient of w1 + w2 per metre, an order of
+/// magnitude above the trace's own gradient on fig3 (docs/EXPERIMENTS.md, "Freeing a jammed
+/// robot").
+const W_RESCUE: f64 = 1.0;
 
 /// κ, the share of the full escape `a_max·dt` (away from the target) at which the braking-aware
 /// standoff's recovery floor is evaluated (module docs, "The braking-aware standoff"): the floor
@@ -422,6 +507,12 @@ impl<F: Real> Problem<F> {
             accel_step: F::zero(),
             standoff: zones.standoff,
             barrier_keep: F::zero(),
+            jammed: 0,
+            rescue_radius: [F::zero(); MAX_ROBOTS],
+            link_radius: [F::zero(); MAX_ROBOTS],
+            anchor: [Vector2::zeros(); MAX_ROBOTS],
+            leash_radius: [F::zero(); MAX_ROBOTS],
+            leashed: 0,
             shapes: Shapes {
                 at: [[F::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
             },
@@ -516,12 +607,114 @@ impl<F: Real> Problem<F> {
             accel_step: c(self.accel_step),
             standoff: self.standoff.as_ref().map(RiskZone::cast),
             barrier_keep: c(self.barrier_keep),
+            jammed: self.jammed,
+            rescue_radius: self.rescue_radius.map(c),
+            link_radius: self.link_radius.map(c),
+            anchor: self.anchor.map(|v| v2(&v)),
+            leash_radius: self.leash_radius.map(c),
+            leashed: self.leashed,
             shapes: Shapes {
                 at: [[G::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
             },
         };
         p.shape();
         p
+    }
+
+    /// Plans the robots of `mask` (bit i: robot i reported jammed) as moving at the fixed
+    /// command `commands[i]` (zero for a robot that holds; its failsafe's retreat for one that
+    /// retreats, [`crate::retreat::failsafe_velocity`]), out of the objective's measurements,
+    /// with their neighbours pulled toward the point it will reach (module docs, "A jammed
+    /// robot"). `commands` has an entry per robot of the team; one that is missing is zero.
+    pub fn fix_jammed(&mut self, mask: u32, commands: &[Vector2<F>]) {
+        let half = F::lit(0.5);
+        let mask = mask & ((1u32 << self.n_robots) - 1);
+        self.jammed = mask;
+        self.sensing_mask &= !mask;
+        for i in 0..self.n_robots {
+            if mask & (1 << i) == 0 {
+                continue;
+            }
+            let u = commands.get(i).copied().unwrap_or_else(Vector2::zeros);
+            for k in 0..2 {
+                self.lower[2 * i + k] = u[k];
+                self.upper[2 * i + k] = u[k];
+            }
+            let x = self.positions[i] + u * self.dt;
+            self.anchor[i] = x;
+            let mut r = F::lit(f64::INFINITY);
+            for z in self.comm.iter() {
+                r = r.fmin(z.term(&x) / z.delta);
+            }
+            self.link_radius[i] = r;
+            let mut c_star = F::zero();
+            for j in 0..self.n_robots {
+                if self.neighbours[i] & (1 << j) != 0 {
+                    c_star = c_star.fmax(guarded_distance(&(x - self.positions[j])));
+                }
+            }
+            self.rescue_radius[i] = (half * c_star).fmin(r).fmax(F::zero());
+        }
+    }
+
+    /// Leashes robot `i` to `anchor`: the objective gains `½·w_r·(‖y_i − anchor‖ − radius)₊²`
+    /// (module docs, "A parked robot").
+    /// A robot index beyond the team is ignored.
+    pub fn leash(&mut self, i: usize, anchor: Vector2<F>, radius: F) {
+        if i < self.n_robots {
+            self.leashed |= 1 << i;
+            self.anchor[i] = anchor;
+            self.leash_radius[i] = radius;
+        }
+    }
+
+    /// The pulls at `u` (module docs, "A jammed robot" and "A parked robot"): per robot j,
+    /// `½·w_r·(‖y_j − a‖ − ρ)₊²` toward each jammed neighbour (a = x_i, ρ = ρ_i) and toward its
+    /// leash, if it has one; with `d`, their gradient and Hessian in u are added to
+    /// `d`'s. Also whether every jammed robot keeps eq. 13, `‖y_j − x̂_i‖ ≤ min_k m_k(x̂_i)/δ₂,k`
+    /// for each neighbour j ([`Self::keeps_jammed_links`]).
+    #[inline(never)]
+    fn pulls(&self, u: &[F], mut d: Option<(&mut [F], &mut SymMatrix<F>)>) -> (F, bool) {
+        let (mut f, mut links) = (F::zero(), true);
+        let w_r = F::lit(W_RESCUE) * (self.w_trace + self.w_control);
+        let n = self.n_robots;
+        for j in 0..n {
+            let y = self.next_position(u, j);
+            // i < n: jammed robot i's pull on its neighbour j; i = n: j's leash.
+            for i in 0..=n {
+                let (anchor, rho) = if i == n && self.leashed & (1 << j) != 0 {
+                    (self.anchor[j], self.leash_radius[j])
+                } else if i < n && self.jammed & (1 << i) != 0 && self.neighbours[i] & (1 << j) != 0
+                {
+                    (self.anchor[i], self.rescue_radius[i])
+                } else {
+                    continue;
+                };
+                let w = y - anchor;
+                let dist = guarded_distance(&w);
+                if i < n && dist > self.link_radius[i] {
+                    links = false;
+                }
+                let e = dist - rho;
+                if !(e > F::zero()) {
+                    continue;
+                }
+                f += F::lit(0.5) * w_r * e * e;
+                if let Some((grad, hess)) = d.as_mut() {
+                    let dt = self.dt;
+                    let g = w * (w_r * e / dist * dt);
+                    let a = w_r * e / dist * dt * dt;
+                    let b = w_r * rho / (dist * dist * dist) * dt * dt;
+                    let (c0, c1) = (2 * j, 2 * j + 1);
+                    grad[c0] += g.x;
+                    grad[c1] += g.y;
+                    hess.add(c0, c0, a + b * w.x * w.x);
+                    hess.add(c1, c0, b * w.x * w.y);
+                    hess.add(c1, c1, a + b * w.y * w.y);
+                }
+            }
+        }
+        (f, links)
     }
 
     /// Sets u⁻_i, the velocity each robot reported (the first `n_robots` entries of `v`).
@@ -753,6 +946,17 @@ impl<F: Real> Problem<F> {
         })
     }
 
+    /// Whether every jammed robot keeps eq. 13 at the plan: `m_k(x̂_i) − δ₂·c*_i(y) ≥ 0` for
+    /// every communication zone k, with x̂_i its planned position and `c*_i(y) = max_j ‖x̂_i −
+    /// y_j‖` over its neighbours, i.e. `c*_i(y) ≤ min_k m_k(x̂_i)/δ₂,k` (δ₂ > 0), the link radius [`Self::fix_jammed`] keeps
+    /// (module docs, "A jammed robot": its own eq. 13 is left out of the solve, so a Solved
+    /// answer need not keep it). The planner reports a Solved answer that misses it `Infeasible`
+    /// ([`crate::tick::reported_status`]): Solved keeps its meaning, every chance constraint
+    /// holds at the planned positions.
+    pub fn keeps_jammed_links(&self, u: &[F]) -> bool {
+        self.pulls(u, None).1
+    }
+
     /// Number of decision variables, 2·n_robots.
     #[inline]
     pub fn n_vars(&self) -> usize {
@@ -820,7 +1024,7 @@ impl<F: Real> Problem<F> {
         for i in 0..self.n_robots {
             effort += self.control_cost(u[2 * i], u[2 * i + 1]);
         }
-        self.w_trace * trace + self.w_control * effort
+        self.w_trace * trace + self.w_control * effort + self.pulls(u, None).0
     }
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
@@ -942,7 +1146,7 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
-        self.w_trace * trace + w2 * effort
+        self.w_trace * trace + w2 * effort + self.pulls(u, Some((grad, hess))).0
     }
 
     /// η of the smoothed norm, or `None` for the squared norm: inside ‖u‖ < η the control
@@ -1002,6 +1206,11 @@ impl<F: Real> Problem<F> {
         let n_sensing = self.sensing.len();
         let n_zones = self.n_zones();
         for i in 0..n {
+            // A robot planned at a fixed command has constraints of its own that are numbers
+            // (module docs, "A jammed robot").
+            if self.jammed & (1 << i) != 0 {
+                continue;
+            }
             let y = ys[i];
             // The sensing zones then the standoffs, through one call of the visitor's
             // `sensing` (one inlined copy of it per visitor, not two).
@@ -1075,6 +1284,11 @@ impl<F: Real> Problem<F> {
         for a in 0..n {
             let ya = ys[a];
             for b in a + 1..n {
+                // Between two robots planned at fixed commands: a number (module docs, "A jammed
+                // robot").
+                if self.jammed & (1 << a) != 0 && self.jammed & (1 << b) != 0 {
+                    continue;
+                }
                 k += 1;
                 if screen.drops(k - 1) {
                     v.skip();
