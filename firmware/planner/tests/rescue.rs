@@ -11,8 +11,8 @@
 
 use nalgebra::Vector2;
 use planner::model::{Config, Failsafe, FailsafeMode, Jammed, Parked};
-use planner::retreat::failsafe_velocity;
 use planner::problem::{Problem, SymMatrix};
+use planner::retreat::failsafe_velocity;
 use planner::tick::{Planner, RobotInput, TickInput, TickStatus};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -187,9 +187,7 @@ fn a_jammed_robot_is_planned_at_its_failsafe_retreat() {
         };
         let mut p = Planner::new(cfg.clone()).unwrap();
         for (k, ticks) in [(1u32, 2u32), (2, 3)] {
-            let out = p
-                .tick(&input(k, 0.1 * f64::from(k), &robots, 0))
-                .unwrap();
+            let out = p.tick(&input(k, 0.1 * f64::from(k), &robots, 0)).unwrap();
             let want = failsafe_velocity(&cfg, &robots[0], &Vector2::zeros(), ticks);
             assert_eq!(
                 Vector2::from(out.commands[0]),

@@ -92,15 +92,16 @@ pub fn value_pass<F: Real>(p: &Problem<F>, m: usize) -> u32 {
 }
 
 /// The extra units of the shaped constraints in a value pass over `p`, which has `m`
-/// constraints (`crate::problem`, "The barrier
-/// form", "The braking-aware standoff"): under an acceleration bound, each standoff builds its
-/// zone at every evaluation (its centre, the stopping term's direction and a square root, then
-/// the stopping term inside the zone term), about one plain row's work more, and each eq. 13
-/// constraint builds its barrier floor (a copy of the zone and the neighbour's distance),
-/// about a third of one. Measured under QEMU at full capacity (`qemu_budget.rs`): without
-/// these, the flyable limits' ticks took 191.8 instructions per unit against the paper's
-/// 150.9; with them, the two are alike (docs/PERFORMANCE.md, "The work budget"). 0 without
-/// an acceleration bound.
+/// constraints (`crate::problem`, "The barrier form", "The braking-aware standoff"): under an
+/// acceleration bound, each standoff builds its zone at every evaluation (its centre, the
+/// stopping term's direction and a square root, then the stopping term inside the zone term),
+/// about one plain row's work more, and each eq. 13 constraint builds its barrier floor (a
+/// copy of the zone and the neighbour's distance), about a third of one. Measured under QEMU
+/// at full capacity (`qemu_budget.rs`): without these, the flyable limits' ticks took 191.8
+/// instructions per unit against the paper's 150.9 (docs/PERFORMANCE.md, "Standoffs built once
+/// per tick"). 0 without an acceleration bound. The eq. 13 constraints are counted as what m
+/// leaves after the other rows of every robot (a jammed robot's rows, which are not
+/// evaluated, are counted as standoffs and left out of the rest: a few units either way).
 pub fn shaped_extra<F: Real>(p: &Problem<F>, m: usize) -> usize {
     if p.accel_inv_r2.is_none() {
         return 0;
