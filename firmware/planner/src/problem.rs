@@ -561,7 +561,7 @@ impl<F: Real> Problem<F> {
     }
 
     /// The same problem in another precision (each number rounded to nearest), its tick's
-    /// constants ([`Shapes`]) computed anew in `G`, as the solver of that precision would
+    /// constants (`Shapes`) computed anew in `G`, as the solver of that precision would
     /// compute them (the tests compare f32 and f64 solves of one problem this way).
     pub fn cast<G: Real>(&self) -> Problem<G> {
         let c = |x: F| G::lit(x.to_f64());

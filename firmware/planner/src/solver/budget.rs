@@ -55,7 +55,7 @@ pub const MULADDS_PER_UNIT: u32 = 32;
 /// SysTick cost × 40, its EKF update and problem set-up included, over the solver's units),
 /// under QEMU `mps2-an386` with `-icount shift=0`, over the full-capacity ticks of
 /// `firmware/qemu/tests/qemu_budget.rs` (cold and warm, at the 100 ms tick's budget), under
-/// the paper's limits (156.1) and the flyable ones (168.0, with [`shaped_extra`]), rounded
+/// the paper's limits (156.1) and the flyable ones (168.0, with `shaped_extra`), rounded
 /// up; the test fails above it. (It was 160 from the paper's limits alone, which the flyable
 /// limits' ticks broke at 191.8 to 227 before their standoffs were built once per tick and
 /// counted.) A tick also spends about 1.3·10⁶ instructions outside its solve at full
