@@ -28,6 +28,7 @@
 //!   "posterior"`, feature `belief`), which [`risk`] plans with beside the prior;
 //! - [`erfinv`] and [`risk`]: the chance constraints (eqs. 8–13);
 //! - [`problem`]: one tick's problem: objective, constraints, exact derivatives;
+//! - [`screening`]: the constraints a solve can leave out (they cannot become active);
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
 //!   the command box);
 //! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
@@ -66,6 +67,7 @@ mod real;
 pub mod rescue;
 pub mod retreat;
 pub mod risk;
+pub mod screening;
 pub mod serve;
 pub mod solver;
 pub mod tick;

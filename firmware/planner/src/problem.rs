@@ -239,6 +239,7 @@ use crate::capacity::{
 use crate::measurement::{information_coefficients, information_matrix, InformationCoefficients};
 use crate::model::{Config, ControlCost, SensorModel, SpeedLimit};
 use crate::risk::{RiskZone, ZoneSet};
+use crate::screening::Screen;
 use crate::Real;
 
 pub use crate::linalg::SymMatrix;
@@ -420,7 +421,28 @@ pub struct Problem<F: Real> {
     pub leash_radius: [F; MAX_ROBOTS],
     /// Bit i: robot i is leashed.
     pub leashed: u32,
+    /// The tick's constants of the shaped constraints, derived from the fields above
+    /// ([`Shapes`]; recomputed by [`Self::set_velocities`]).
+    shapes: Shapes<F>,
 }
+
+/// The per-tick constants of the shaped constraints (module docs, "The barrier form", "The
+/// braking-aware standoff"): what depends on the current positions, the targets' predictions
+/// and the reported velocities only, so it is the same at every point the solver evaluates.
+/// Computed once per problem instead of at every evaluation: at full capacity (128
+/// braking-aware standoffs, 960 eq. 13 constraints in the barrier form) rebuilding the
+/// recovery floor and the barrier's `h(x)` at each evaluation cost more than the constraints'
+/// own terms (docs/PERFORMANCE.md, "Standoffs built once per tick").
+#[derive(Clone, Debug)]
+struct Shapes<F> {
+    /// Robot i, then the sensing zones, the standoffs in target order and the communication
+    /// zones: each zone constraint's radius for the tick, then each communication zone's
+    /// `m(x_i)` ([`Problem::constant_for_tick`]).
+    at: [[F; ZONES_PER_ROBOT]; MAX_ROBOTS],
+}
+
+/// The most zones a robot's constraints are on: sensing zones, standoffs, communication zones.
+const ZONES_PER_ROBOT: usize = MAX_SENSING_ZONES + MAX_TARGETS + MAX_COMM_ZONES;
 
 /// W_RESCUE, the rescue pull's weight relative to w1 + w2 (module docs, "A jammed robot"):
 /// 1 m beyond the rescue radius pulls with a gradient of w1 + w2 per metre, an order of
@@ -526,6 +548,9 @@ impl<F: Real> Problem<F> {
             anchor: [Vector2::zeros(); MAX_ROBOTS],
             leash_radius: [F::zero(); MAX_ROBOTS],
             leashed: 0,
+            shapes: Shapes {
+                at: [[F::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
+            },
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         for t in targets.iter().take(MAX_TARGETS) {
@@ -570,6 +595,70 @@ impl<F: Real> Problem<F> {
                 }
             }
         }
+        p.shape();
+        p
+    }
+
+    /// The same problem in another precision (each number rounded to nearest), its tick's
+    /// constants (`Shapes`) computed anew in `G`, as the solver of that precision would
+    /// compute them (the tests compare f32 and f64 solves of one problem this way).
+    pub fn cast<G: Real>(&self) -> Problem<G> {
+        let c = |x: F| G::lit(x.to_f64());
+        let v2 = |v: &Vector2<F>| Vector2::new(c(v.x), c(v.y));
+        let mut p = Problem {
+            n_robots: self.n_robots,
+            dt: c(self.dt),
+            positions: self.positions.map(|v| v2(&v)),
+            lower: self.lower.map(c),
+            upper: self.upper.map(c),
+            sensing_mask: self.sensing_mask,
+            targets: self
+                .targets
+                .iter()
+                .map(|t| TargetTerm {
+                    mean: v2(&t.mean),
+                    position_cov: t.position_cov.map(c),
+                    prior_info: t.prior_info.map(c),
+                    velocity: v2(&t.velocity),
+                    velocity_var: c(t.velocity_var),
+                })
+                .collect(),
+            sensor: SensorModel {
+                range_peak: c(self.sensor.range_peak),
+                range_shape: c(self.sensor.range_shape),
+                bearing_peak: c(self.sensor.bearing_peak),
+                bearing_shape: c(self.sensor.bearing_shape),
+            },
+            w_trace: c(self.w_trace),
+            w_control: c(self.w_control),
+            w_smooth: c(self.w_smooth),
+            w_reverse: c(self.w_reverse),
+            control: match self.control {
+                ControlCost::Norm { eta } => ControlCost::Norm { eta: c(eta) },
+                ControlCost::Squared => ControlCost::Squared,
+            },
+            sensing: self.sensing.iter().map(RiskZone::cast).collect(),
+            comm: self.comm.iter().map(RiskZone::cast).collect(),
+            neighbours: self.neighbours,
+            min_separation: c(self.min_separation),
+            velocities: self.velocities.map(|v| v2(&v)),
+            speed_inv_r2: self.speed_inv_r2.map(c),
+            speed_norm: self.speed_norm.map(c),
+            accel_inv_r2: self.accel_inv_r2.map(c),
+            accel_step: c(self.accel_step),
+            standoff: self.standoff.as_ref().map(RiskZone::cast),
+            barrier_keep: c(self.barrier_keep),
+            jammed: self.jammed,
+            rescue_radius: self.rescue_radius.map(c),
+            link_radius: self.link_radius.map(c),
+            anchor: self.anchor.map(|v| v2(&v)),
+            leash_radius: self.leash_radius.map(c),
+            leashed: self.leashed,
+            shapes: Shapes {
+                at: [[G::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
+            },
+        };
+        p.shape();
         p
     }
 
@@ -682,6 +771,8 @@ impl<F: Real> Problem<F> {
     pub fn set_velocities(&mut self, v: &[Vector2<F>]) {
         let n = self.n_robots.min(v.len());
         self.velocities[..n].copy_from_slice(&v[..n]);
+        // The standoffs' recovery floors start from the reported velocity.
+        self.shape();
     }
 
     /// n_i = u⁻_i/√(‖u⁻_i‖² + v_r²), robot i's direction of travel for the reversal term,
@@ -754,14 +845,14 @@ impl<F: Real> Problem<F> {
     /// The disc bounds on a robot's next position: the norm speed bound, then the
     /// acceleration bound, those that are set.
     #[inline(always)]
-    fn n_discs(&self) -> usize {
+    pub(crate) fn n_discs(&self) -> usize {
         usize::from(self.speed_inv_r2.is_some()) + usize::from(self.accel_inv_r2.is_some())
     }
 
     /// Disc `k` of robot `i` (see [`Self::n_discs`]): its id, centre and ρ = 1/R², so the
     /// constraint is `1 − ρ·‖y_i − centre‖² ≥ 0`. Out of line (one copy for every visitor).
     #[inline(never)]
-    fn disc(&self, i: usize, k: usize) -> (ConstraintId, Vector2<F>, F) {
+    pub(crate) fn disc(&self, i: usize, k: usize) -> (ConstraintId, Vector2<F>, F) {
         let robot = index_u8(i);
         let x = self.positions[i];
         match (k, self.speed_inv_r2, self.accel_inv_r2) {
@@ -776,32 +867,107 @@ impl<F: Real> Problem<F> {
         }
     }
 
-    /// Communication zone `z` for robot i's eq. 13 constraint with neighbour j in the barrier
-    /// form: its `radius` (0 otherwise) carries the floor `(1 − γ)·max(h(x), 0)`, with
-    /// `h(x) = m(x_i) − δ₂·‖x_i − x_j‖` at the current positions, which the constraint's value
-    /// subtracts. Out of line: only the barrier form calls it.
+    /// Communication zone `z` (index `zk`) for robot i's eq. 13 constraint with neighbour j in
+    /// the barrier form: its `radius` (0 otherwise) carries the floor `(1 − γ)·max(h(x), 0)`,
+    /// with `h(x) = m(x_i) − δ₂·‖x_i − x_j‖` at the current positions, which the constraint's
+    /// value subtracts; `m(x_i)` comes from the tick's [`Shapes`]. Out of line: only the
+    /// barrier form calls it.
     #[inline(never)]
-    fn comm_barrier(&self, z: &RiskZone<F>, i: usize, j: usize) -> RiskZone<F> {
+    fn comm_barrier(&self, z: &RiskZone<F>, zk: usize, i: usize, j: usize) -> RiskZone<F> {
         let x = self.positions[i];
-        let h = z.term(&x) - z.delta * guarded_distance(&(x - self.positions[j]));
+        let h = self.shapes.at[i][self.n_zones() + zk]
+            - z.delta * guarded_distance(&(x - self.positions[j]));
         RiskZone {
             radius: self.barrier_keep * h.fmax(F::zero()),
             ..*z
         }
     }
 
-    /// Zone `l` of robot `i`, now at `x`, as its constraint sees it, with the constraint's id:
-    /// a sensing zone (`l` < the number of sensing zones), under an acceleration bound in the
-    /// barrier form, its radius grown by `(1 − γ)·max(h(x), 0)` (module docs, "The barrier
-    /// form"); or the standoff on target `l − n_sensing`, centred on its predicted estimate,
-    /// under an acceleration bound braking-aware, with its recovery floor (module docs, "The
-    /// braking-aware standoff"). Out of line: the paper's formulation never calls it, and its
-    /// callers are every constraint visitor.
+    /// Recomputes the tick's [`Shapes`] from the positions, targets, velocities and zones
+    /// (the problem's constructor and [`Self::set_velocities`] call it): each zone
+    /// constraint's radius ([`Self::shaped_zone`] with `fresh`), and in the barrier form each
+    /// communication zone's `m(x_i)`, the barrier's `h(x)` before the neighbour's term
+    /// ([`Self::comm_barrier`]).
+    fn shape(&mut self) {
+        let n_zones = self.n_zones();
+        let n_comm = if self.barrier_keep > F::zero() {
+            self.comm.len()
+        } else {
+            0
+        };
+        for i in 0..self.n_robots {
+            for l in 0..n_zones + n_comm {
+                let v = self.constant_for_tick(i, l, n_zones);
+                // In range: i < MAX_ROBOTS, l < ZONES_PER_ROBOT.
+                if let Some(slot) = self.shapes.at.get_mut(i).and_then(|row| row.get_mut(l)) {
+                    *slot = v;
+                }
+            }
+        }
+    }
+
+    /// Robot `i`'s constant for the tick on zone `l` ([`Shapes`]; `n_zones` =
+    /// [`Self::n_zones`]): below `n_zones`, the radius its constraint subtracts (a sensing
+    /// zone's in the barrier form, `r + (1 − γ)·max(h(x_i), 0)`; a braking-aware standoff's
+    /// recovery floor `min(d_s, m̃(x + dt·u_esc))`, module docs; otherwise the zone's own);
+    /// from `n_zones` on, communication zone `l − n_zones`'s `m(x_i)`. Out of line: the
+    /// paper's formulation never calls it.
     #[inline(never)]
-    fn shaped_zone(&self, i: usize, l: usize, x: &Vector2<F>) -> (RiskZone<F>, ConstraintId) {
+    fn constant_for_tick(&self, i: usize, l: usize, n_zones: usize) -> F {
+        let x = self.positions[i];
+        if let Some(k) = l.checked_sub(n_zones) {
+            return self.comm[k].term(&x);
+        }
+        let keep = self.barrier_keep;
+        let (z, id) = self.shaped_zone(i, l);
+        let r = match (id, &self.standoff) {
+            (ConstraintId::Standoff { .. }, Some(s)) => s.radius,
+            _ => self.sensing[l].radius,
+        };
+        if !(keep > F::zero()) {
+            return r;
+        }
+        if matches!(id, ConstraintId::Standoff { .. }) {
+            // The recovery floor's point: ¾ of the full escape, inside the speed disc; â is
+            // the stopping term's direction (`closing` = â·q/dt, q = √(dt/(2·a_max·dt))).
+            let q = (self.dt * F::lit(0.5) / self.accel_step).root();
+            let dir = z.closing * (self.dt / q);
+            let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * self.accel_step);
+            if let Some(v) = self.speed_norm {
+                let n = esc.norm_squared().root();
+                if n > v {
+                    esc *= v / n;
+                }
+            }
+            r.fmin(z.term(&(x + esc * self.dt)))
+        } else {
+            r + keep * (z.term(&x) - r).fmax(F::zero())
+        }
+    }
+
+    /// The sensing zones and, with a standoff, one standoff per target: the zones each robot's
+    /// eq. 11-form constraints are on.
+    #[inline(always)]
+    fn n_zones(&self) -> usize {
+        self.sensing.len()
+            + if self.standoff.is_some() {
+                self.targets.len()
+            } else {
+                0
+            }
+    }
+
+    /// Zone `l` of robot `i` as its constraint sees it, with the constraint's id: a sensing
+    /// zone (`l` < the number of sensing zones) or the standoff on target `l − n_sensing`,
+    /// centred on its predicted estimate, under an acceleration bound with its stopping term
+    /// (module docs, "The braking-aware standoff"); with the tick's radius from [`Shapes`]
+    /// ([`Self::constant_for_tick`]: the barrier form's, the recovery floor). Out of line: the
+    /// paper's formulation never calls it, and its callers are every constraint visitor.
+    #[inline(never)]
+    pub(crate) fn shaped_zone(&self, i: usize, l: usize) -> (RiskZone<F>, ConstraintId) {
         let n_sensing = self.sensing.len();
         let robot = index_u8(i);
-        let (mut z, id, at) = match (l.checked_sub(n_sensing), &self.standoff) {
+        let (mut z, id) = match (l.checked_sub(n_sensing), &self.standoff) {
             (Some(j), Some(s)) => {
                 let id = ConstraintId::Standoff {
                     robot,
@@ -810,52 +976,38 @@ impl<F: Real> Problem<F> {
                 let t = &self.targets[j];
                 let z = s.centred(t.mean, t.position_cov);
                 let (a_dt, dt) = (self.accel_step, self.dt);
-                if !(a_dt > F::zero()) {
-                    return (z, id);
+                if a_dt > F::zero() {
+                    let x = self.positions[i];
+                    let half = F::lit(0.5);
+                    // â, toward the target's current estimate μ_j − dt·v_j.
+                    let d = t.mean - t.velocity * dt - x;
+                    let dir = d / guarded_distance(&d);
+                    // σ_v ≤ √(tr V) along any direction.
+                    let sigma_v = t.velocity_var.fmax(F::zero()).root();
+                    // 1/√(2·a_max) = √(dt/(2·a_max·dt)).
+                    let q = (dt * half / a_dt).root();
+                    let z = RiskZone {
+                        closing: dir * (q / dt),
+                        closing_at: q * (z.c * sigma_v - dir.dot(&(x / dt + t.velocity))),
+                        closing_core: half * a_dt * dt,
+                        ..z
+                    };
+                    (z, id)
+                } else {
+                    (z, id)
                 }
-                let half = F::lit(0.5);
-                // â, toward the target's current estimate μ_j − dt·v_j.
-                let d = t.mean - t.velocity * dt - x;
-                let dir = d / guarded_distance(&d);
-                // σ_v ≤ √(tr V) along any direction.
-                let sigma_v = t.velocity_var.fmax(F::zero()).root();
-                // 1/√(2·a_max) = √(dt/(2·a_max·dt)).
-                let q = (dt * half / a_dt).root();
-                let z = RiskZone {
-                    closing: dir * (q / dt),
-                    closing_at: q * (z.c * sigma_v - dir.dot(&(x / dt + t.velocity))),
-                    closing_core: half * a_dt * dt,
-                    ..z
-                };
-                // The recovery floor's point: ¾ of the full escape, inside the speed disc.
-                let mut esc = self.velocities[i] - dir * (F::lit(ESCAPE_SHARE) * a_dt);
-                if let Some(v) = self.speed_norm {
-                    let n = esc.norm_squared().root();
-                    if n > v {
-                        esc *= v / n;
-                    }
-                }
-                (z, id, x + esc * dt)
             }
-            _ => {
-                let id = ConstraintId::Sensing {
+            _ => (
+                self.sensing[l.min(n_sensing.saturating_sub(1))],
+                ConstraintId::Sensing {
                     robot,
                     zone: index_u8(l),
-                };
-                let z = self.sensing[l.min(n_sensing.saturating_sub(1))];
-                if !(self.barrier_keep > F::zero()) {
-                    return (z, id);
-                }
-                (z, id, *x)
-            }
+                },
+            ),
         };
-        let m = z.term(&at);
-        z.radius = if matches!(id, ConstraintId::Standoff { .. }) {
-            // The floor: min(d_s, m̃(x + dt·u_esc)).
-            z.radius.fmin(m)
-        } else {
-            z.radius + self.barrier_keep * (m - z.radius).fmax(F::zero())
-        };
+        if let Some(r) = self.shapes.at.get(i).and_then(|row| row.get(l)) {
+            z.radius = *r;
+        }
         (z, id)
     }
 
@@ -963,11 +1115,31 @@ impl<F: Real> Problem<F> {
 
     /// f(u), with ∇f into `grad[..n]` and ∇²f into `hess[..n, ..n]` (both overwritten).
     pub fn objective_derivatives(&self, u: &[F], grad: &mut [F], hess: &mut SymMatrix<F>) -> F {
+        self.objective_parts::<true>(u, grad, hess)
+    }
+
+    /// f(u) with ∇f into `grad[..n]` only (the first-order solvers of the peer bench,
+    /// bench/open-peer): [`Self::objective_derivatives`] without the Hessian.
+    pub fn objective_gradient(&self, u: &[F], grad: &mut [F]) -> F {
+        let mut unused = SymMatrix::zeros();
+        self.objective_parts::<false>(u, grad, &mut unused)
+    }
+
+    /// f(u), ∇f and, when `HESS`, ∇²f into `hess` (otherwise `hess` is left as it was).
+    #[inline(always)]
+    fn objective_parts<const HESS: bool>(
+        &self,
+        u: &[F],
+        grad: &mut [F],
+        hess: &mut SymMatrix<F>,
+    ) -> F {
         let n = self.n_vars();
         let dt = self.dt;
         let two = F::lit(2.0);
         grad[..n].fill(F::zero());
-        hess.clear(n);
+        if HESS {
+            hess.clear(n);
+        }
         let mut trace = F::zero();
         // Per sensing robot, for the current target: (index, ∂S/∂y_x, ∂S/∂y_y), its
         // information coefficients, then Z_a = M·∂_a S·P. Not initialised past the robots in
@@ -1001,6 +1173,9 @@ impl<F: Real> Problem<F> {
                 let i = *i;
                 for k in 0..2 {
                     grad[2 * i + k] -= gw * trace_product(&m, &d[k]);
+                }
+                if !HESS {
+                    continue;
                 }
                 let _ = zs.push([m * d[0] * p, m * d[1] * p]);
                 // Same-robot curvature of S: −tr(M ∂_k∂_l S_i).
@@ -1046,6 +1221,9 @@ impl<F: Real> Problem<F> {
                     effort += nrm;
                     grad[2 * i] += w2 * ux / nrm;
                     grad[2 * i + 1] += w2 * uy / nrm;
+                    if !HESS {
+                        continue;
+                    }
                     let n3 = nrm * nrm * nrm;
                     hess.add(2 * i, 2 * i, w2 * (F::one() / nrm - ux * ux / n3));
                     hess.add(2 * i + 1, 2 * i + 1, w2 * (F::one() / nrm - uy * uy / n3));
@@ -1056,6 +1234,9 @@ impl<F: Real> Problem<F> {
                     effort += ux * ux + uy * uy;
                     grad[2 * i] += two * w2 * ux;
                     grad[2 * i + 1] += two * w2 * uy;
+                    if !HESS {
+                        continue;
+                    }
                     hess.add(2 * i, 2 * i, two * w2);
                     hess.add(2 * i + 1, 2 * i + 1, two * w2);
                 }
@@ -1101,16 +1282,25 @@ impl<F: Real> Problem<F> {
         ys: &[Vector2<F>; MAX_ROBOTS],
         v: &mut V,
     ) {
+        self.visit_kept(ys, &Screen::NONE, v);
+    }
+
+    /// [`Self::visit_constraints`] without the constraints `screen` drops: for each of those
+    /// the visitor's [`ConstraintVisitor::skip`] instead (and a zone's term is not evaluated
+    /// when every constraint that shares it is dropped).
+    #[inline(always)]
+    pub(crate) fn visit_kept<V: ConstraintVisitor<F>>(
+        &self,
+        ys: &[Vector2<F>; MAX_ROBOTS],
+        screen: &Screen,
+        v: &mut V,
+    ) {
+        let mut k = 0;
         let n = self.n_robots;
         let keep = self.barrier_keep;
         let barrier = keep > F::zero();
         let n_sensing = self.sensing.len();
-        let n_zones = n_sensing
-            + if self.standoff.is_some() {
-                self.targets.len()
-            } else {
-                0
-            };
+        let n_zones = self.n_zones();
         for i in 0..n {
             // A robot planned at a fixed command has constraints of its own that are numbers
             // (module docs, "A jammed robot").
@@ -1118,10 +1308,14 @@ impl<F: Real> Problem<F> {
                 continue;
             }
             let y = ys[i];
-            let x = self.positions[i];
             // The sensing zones then the standoffs, through one call of the visitor's
             // `sensing` (one inlined copy of it per visitor, not two).
             for l in 0..n_zones {
+                k += 1;
+                if screen.drops(k - 1) {
+                    v.skip();
+                    continue;
+                }
                 let shaped;
                 let (z, id) = if l < n_sensing && !barrier {
                     let id = ConstraintId::Sensing {
@@ -1130,37 +1324,55 @@ impl<F: Real> Problem<F> {
                     };
                     (&self.sensing[l], id)
                 } else {
-                    shaped = self.shaped_zone(i, l, &x);
+                    shaped = self.shaped_zone(i, l);
                     (&shaped.0, shaped.1)
                 };
                 let term = v.term(z, &y);
                 v.sensing(id, i, z, &term);
             }
             // The speed and acceleration discs through one call of the visitor's `disc`.
-            for k in 0..self.n_discs() {
-                let (id, centre, rho) = self.disc(i, k);
+            for d in 0..self.n_discs() {
+                k += 1;
+                if screen.drops(k - 1) {
+                    v.skip();
+                    continue;
+                }
+                let (id, centre, rho) = self.disc(i, d);
                 v.disc(id, i, y - centre, rho);
             }
             if self.neighbours[i] == 0 {
                 continue;
             }
-            for (k, z) in self.comm.iter().enumerate() {
-                // m_k(y_i) once, shared by the robot's constraint with each neighbour.
+            for (zk, z) in self.comm.iter().enumerate() {
+                // m_k(y_i) once, shared by the robot's constraint with each neighbour (with the
+                // screening, only once one of them is kept).
+                #[cfg(feature = "screening")]
+                let mut lazy = None;
+                #[cfg(not(feature = "screening"))]
                 let term = v.term(z, &y);
                 for j in 0..n {
                     if self.neighbours[i] & (1 << j) == 0 {
                         continue;
                     }
+                    k += 1;
+                    if screen.drops(k - 1) {
+                        v.skip();
+                        continue;
+                    }
+                    #[cfg(feature = "screening")]
+                    let term = &*lazy.get_or_insert_with(|| v.term(z, &y));
+                    #[cfg(not(feature = "screening"))]
+                    let term = &term;
                     let id = ConstraintId::Comm {
                         robot: index_u8(i),
-                        zone: index_u8(k),
+                        zone: index_u8(zk),
                         neighbour: index_u8(j),
                     };
                     if barrier {
-                        let z = &self.comm_barrier(z, i, j);
-                        v.comm(id, i, j, z, &term, y - ys[j]);
+                        let z = &self.comm_barrier(z, zk, i, j);
+                        v.comm(id, i, j, z, term, y - ys[j]);
                     } else {
-                        v.comm(id, i, j, z, &term, y - ys[j]);
+                        v.comm(id, i, j, z, term, y - ys[j]);
                     }
                 }
             }
@@ -1171,6 +1383,11 @@ impl<F: Real> Problem<F> {
                 // Between two robots planned at fixed commands: a number (module docs, "A jammed
                 // robot").
                 if self.jammed & (1 << a) != 0 && self.jammed & (1 << b) != 0 {
+                    continue;
+                }
+                k += 1;
+                if screen.drops(k - 1) {
+                    v.skip();
                     continue;
                 }
                 let id = ConstraintId::Separation {
@@ -1217,21 +1434,29 @@ impl<F: Real> Problem<F> {
     /// Calls `f(id, value)` for every constraint, in the documented order.
     #[inline(always)]
     pub fn for_each_constraint(&self, u: &[F], mut f: impl FnMut(ConstraintId, F)) {
-        self.for_each_constraint_value(u, &mut f);
+        self.for_each_constraint_value(u, &Screen::NONE, &mut |_, id, v| f(id, v));
     }
 
-    /// [`Self::for_each_constraint`] through one out-of-line pass: the value passes (the
-    /// merit, the central multipliers, the smallest constraint) share one copy of the
-    /// enumeration instead of one inlined copy each (flash on the MCU: docs/PERFORMANCE.md),
-    /// for an indirect call per constraint.
+    /// Calls `f(k, id, value)` for every constraint k (its index in the documented order) that
+    /// `screen` keeps. Out of line: every value pass (the merit, the central multipliers, the
+    /// smallest constraint, the screening) shares one copy of the enumeration instead of one
+    /// inlined copy each (flash on the MCU: docs/PERFORMANCE.md), for an indirect call per
+    /// constraint.
     #[inline(never)]
-    fn for_each_constraint_value(&self, u: &[F], f: &mut dyn FnMut(ConstraintId, F)) {
+    pub(crate) fn for_each_constraint_value(
+        &self,
+        u: &[F],
+        screen: &Screen,
+        f: &mut dyn FnMut(usize, ConstraintId, F),
+    ) {
         let ys = self.next_positions(u);
-        self.visit_constraints(
+        self.visit_kept(
             &ys,
+            screen,
             &mut Values {
                 f,
                 min_separation: self.min_separation,
+                k: 0,
             },
         );
     }
@@ -1240,7 +1465,9 @@ impl<F: Real> Problem<F> {
     pub fn min_constraint(&self, u: &[F]) -> F {
         let inf = F::lit(f64::INFINITY);
         let mut m = inf;
-        self.for_each_constraint(u, |_, v| m = if v.finite() { m.fmin(v) } else { -inf });
+        self.for_each_constraint_value(u, &Screen::NONE, &mut |_, _, v| {
+            m = if v.finite() { m.fmin(v) } else { -inf }
+        });
         m
     }
 
@@ -1249,13 +1476,9 @@ impl<F: Real> Problem<F> {
     pub fn for_each_constraint_derivative(
         &self,
         u: &[F],
-        f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+        mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
     ) {
-        let ys = self.next_positions(u);
-        self.visit_constraints(
-            &ys,
-            &mut Derivatives::<F, _, true>::new(f, self.min_separation),
-        );
+        self.for_each_kept_derivative::<true>(u, &Screen::NONE, |_, id, lc| f(id, lc));
     }
 
     /// As [`Self::for_each_constraint_derivative`] without the Hessians (left zero): for the
@@ -1263,12 +1486,25 @@ impl<F: Real> Problem<F> {
     pub fn for_each_constraint_gradient(
         &self,
         u: &[F],
-        f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+        mut f: impl FnMut(ConstraintId, &LocalConstraint<F>),
+    ) {
+        self.for_each_kept_derivative::<false>(u, &Screen::NONE, |_, id, lc| f(id, lc));
+    }
+
+    /// `f(k, id, local)` for every constraint k that `screen` keeps, with its gradient and,
+    /// when `HESS`, its Hessian (otherwise left zero): the solver's derivative passes.
+    #[inline(always)]
+    pub(crate) fn for_each_kept_derivative<const HESS: bool>(
+        &self,
+        u: &[F],
+        screen: &Screen,
+        f: impl FnMut(usize, ConstraintId, &LocalConstraint<F>),
     ) {
         let ys = self.next_positions(u);
-        self.visit_constraints(
+        self.visit_kept(
             &ys,
-            &mut Derivatives::<F, _, false>::new(f, self.min_separation),
+            screen,
+            &mut Derivatives::<F, _, HESS>::new(f, self.min_separation),
         );
     }
 }
@@ -1307,6 +1543,9 @@ pub trait ConstraintVisitor<F: Real> {
     fn disc(&mut self, id: ConstraintId, robot: usize, w: Vector2<F>, rho: F);
     /// The separation of robots `a < b`; `w = y_a − y_b`.
     fn separation(&mut self, id: ConstraintId, a: usize, b: usize, w: Vector2<F>);
+    /// A constraint that a [`Screen`] drops, in its place in the order (by default nothing).
+    #[inline(always)]
+    fn skip(&mut self) {}
 }
 
 /// ‖w‖ guarded so that coincident robots stay finite: √(‖w‖² + γ).
@@ -1315,13 +1554,22 @@ pub fn guarded_distance<F: Real>(w: &Vector2<F>) -> F {
     (w.norm_squared() + F::lit(crate::risk::CENTRE_GUARD)).root()
 }
 
-/// The constraint values.
+/// The constraint values, with each constraint's index in the order.
 struct Values<F, G> {
     f: G,
     min_separation: F,
+    k: usize,
 }
 
-impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
+impl<F: Real, G: FnMut(usize, ConstraintId, F)> Values<F, G> {
+    #[inline(always)]
+    fn put(&mut self, id: ConstraintId, value: F) {
+        (self.f)(self.k, id, value);
+        self.k += 1;
+    }
+}
+
+impl<F: Real, G: FnMut(usize, ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
     type Term = F;
     #[inline(always)]
     fn term(&mut self, zone: &RiskZone<F>, y: &Vector2<F>) -> F {
@@ -1329,7 +1577,7 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
     }
     #[inline(always)]
     fn sensing(&mut self, id: ConstraintId, _: usize, zone: &RiskZone<F>, m: &F) {
-        (self.f)(id, *m - zone.radius);
+        self.put(id, *m - zone.radius);
     }
     #[inline(always)]
     fn comm(
@@ -1341,16 +1589,20 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
         m: &F,
         w: Vector2<F>,
     ) {
-        (self.f)(id, *m - z.delta * guarded_distance(&w) - z.radius);
+        self.put(id, *m - z.delta * guarded_distance(&w) - z.radius);
     }
     #[inline(always)]
     fn disc(&mut self, id: ConstraintId, _: usize, w: Vector2<F>, rho: F) {
-        (self.f)(id, F::one() - rho * w.norm_squared());
+        self.put(id, F::one() - rho * w.norm_squared());
     }
     #[inline(always)]
     fn separation(&mut self, id: ConstraintId, _: usize, _: usize, w: Vector2<F>) {
         let d2 = self.min_separation * self.min_separation;
-        (self.f)(id, w.norm_squared() - d2);
+        self.put(id, w.norm_squared() - d2);
+    }
+    #[inline(always)]
+    fn skip(&mut self) {
+        self.k += 1;
     }
 }
 
@@ -1359,6 +1611,8 @@ impl<F: Real, G: FnMut(ConstraintId, F)> ConstraintVisitor<F> for Values<F, G> {
 struct Derivatives<F: Real, G, const HESS: bool> {
     f: G,
     min_separation: F,
+    /// The next constraint's index in the order.
+    k: usize,
     /// Without Hessians, one constraint record reused (its Hessian stays zero), instead of a
     /// new one with a zeroed 4×4 Hessian per constraint.
     grad_only: LocalConstraint<F>,
@@ -1370,6 +1624,7 @@ impl<F: Real, G, const HESS: bool> Derivatives<F, G, HESS> {
         Self {
             f,
             min_separation,
+            k: 0,
             grad_only: LocalConstraint {
                 value: zero,
                 robots: [0, 0],
@@ -1381,7 +1636,7 @@ impl<F: Real, G, const HESS: bool> Derivatives<F, G, HESS> {
     }
 }
 
-impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool>
+impl<F: Real, G: FnMut(usize, ConstraintId, &LocalConstraint<F>), const HESS: bool>
     Derivatives<F, G, HESS>
 {
     /// Hands on a constraint without its Hessian, in the one reused record.
@@ -1399,12 +1654,20 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool>
         g.robots = robots;
         g.n_robots = n_robots;
         g.grad = grad;
-        (self.f)(id, g);
+        (self.f)(self.k, id, g);
+        self.k += 1;
+    }
+
+    /// Hands on a constraint with its Hessian.
+    #[inline(always)]
+    fn put(&mut self, id: ConstraintId, local: &LocalConstraint<F>) {
+        (self.f)(self.k, id, local);
+        self.k += 1;
     }
 }
 
-impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> ConstraintVisitor<F>
-    for Derivatives<F, G, HESS>
+impl<F: Real, G: FnMut(usize, ConstraintId, &LocalConstraint<F>), const HESS: bool>
+    ConstraintVisitor<F> for Derivatives<F, G, HESS>
 {
     /// m, ∇m and ∇²m (zero without HESS) with respect to y.
     type Term = (F, Vector2<F>, Matrix2<F>);
@@ -1436,7 +1699,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
                     [zero; 4],
                 ],
             };
-            (self.f)(id, &local);
+            self.put(id, &local);
         } else {
             self.gradient_only(id, m - z.radius, [i, i], 1, [g.x, g.y, zero, zero]);
         }
@@ -1483,7 +1746,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
                 local.hess[r + 2][s + 2] = -q;
             }
         }
-        (self.f)(id, &local);
+        self.put(id, &local);
     }
 
     #[inline(always)]
@@ -1508,7 +1771,7 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
                 [zero; 4],
             ],
         };
-        (self.f)(id, &local);
+        self.put(id, &local);
     }
 
     #[inline(always)]
@@ -1535,6 +1798,11 @@ impl<F: Real, G: FnMut(ConstraintId, &LocalConstraint<F>), const HESS: bool> Con
             local.hess[r][r + 2] = -two;
             local.hess[r + 2][r] = -two;
         }
-        (self.f)(id, &local);
+        self.put(id, &local);
+    }
+
+    #[inline(always)]
+    fn skip(&mut self) {
+        self.k += 1;
     }
 }
