@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 use hil_sim::link::serial::SerialLink;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, RunOptions};
+use planner::model::BeliefMode;
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
 use planner::wire::{parse_config, parse_tick};
@@ -111,7 +112,13 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     assert_eq!(log.link_stats.decoder.errors(), 0, "decode errors");
     assert_eq!(log.link_stats.frames_received, u64::from(TICKS) + 2);
 
-    let mut host = Planner::<f64>::new(parse_config::<f64>(&log.wire_config).unwrap()).unwrap();
+    // The host planner as the firmware is built: the MCU image leaves out the zone belief (the
+    // planner's feature `belief`, docs/PERFORMANCE.md "The zone belief (issue #13)"), so it
+    // plans with the Config's prior under `belief = "posterior"`; the host's planner, with the
+    // feature, would plan with the posterior after the first attack.
+    let mut config = parse_config::<f64>(&log.wire_config).unwrap();
+    config.belief = BeliefMode::Prior;
+    let mut host = Planner::<f64>::new(config).unwrap();
     let mut worst = 0.0f64;
     let mut flat_ticks = Vec::new();
     let mut statuses = std::collections::BTreeMap::<String, u32>::new();
