@@ -243,6 +243,7 @@ impl ProblemFile {
                 .work_budget
                 .map_or(WorkBudget::UNLIMITED, |units| WorkBudget { units }),
             screening: !cfg.limits.is_paper(),
+            fast_warm: !cfg.limits.is_paper(),
             ..Settings::default()
         };
         Ok(Validated {

@@ -52,6 +52,10 @@
 // `!(x > 0)` is deliberate throughout: it is also true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+// The solver's step record (feature `trace`, host only) keeps its events in a std Vec.
+#[cfg(feature = "trace")]
+extern crate std;
+
 pub mod belief;
 pub mod capacity;
 pub mod ekf;

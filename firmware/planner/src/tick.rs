@@ -222,6 +222,10 @@ pub struct Planner<F: Real> {
     /// The rescue's and the leash's memory ([`crate::rescue`]).
     #[cfg(feature = "rescue")]
     rescue: RescueState<F>,
+    /// Plan without the constraint screening whatever the limits, as the MCU image (built
+    /// without the feature `screening`) does: for the solve replay of the feature `trace`.
+    #[cfg(feature = "trace")]
+    pub without_screening: bool,
 }
 
 impl<F: Kernel> Planner<F> {
@@ -242,6 +246,8 @@ impl<F: Kernel> Planner<F> {
             instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
             #[cfg(feature = "rescue")]
             rescue: RescueState::default(),
+            #[cfg(feature = "trace")]
+            without_screening: false,
         })
     }
 
@@ -472,13 +478,19 @@ impl<F: Kernel> Planner<F> {
         );
         #[cfg(not(feature = "rescue"))]
         let _ = jammed_mask;
-        let settings = Settings {
+        #[cfg_attr(not(feature = "trace"), allow(unused_mut))]
+        let mut settings = Settings {
             tolerance: self.config.solver.effective_tolerance(),
             max_iterations: self.config.solver.max_iterations,
             work_budget: self.tick_budget(),
             screening: !self.config.limits.is_paper(),
+            fast_warm: !self.config.limits.is_paper(),
             ..Settings::default()
         };
+        #[cfg(feature = "trace")]
+        if self.without_screening {
+            settings.screening = false;
+        }
         let nv = problem.n_vars();
         let mut out = TickOutput {
             seq,

@@ -9,7 +9,17 @@ use super::kkt::Residuals;
 use super::line_search::fraction_to_boundary;
 use super::phase::{Phase, INTERIOR_MARGIN};
 use super::status::Status;
+#[cfg(feature = "trace")]
+use super::trace;
 use super::Solver;
+
+/// The floor stop ([`Settings::fast_warm`](super::Settings::fast_warm)): a step cut to at
+/// most this α at μ_end …
+const FLOOR_STEP: f64 = 1.0 / 16.0;
+/// … from an iterate whose KKT residual is at most this × tolerance ends the loop converged;
+const FLOOR_KKT: f64 = 10.0;
+/// … and this many such steps in a row, at any μ, end it `Stalled`.
+const FLOOR_SHORT_STEPS: u8 = 3;
 
 /// How the loop ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -26,6 +36,7 @@ impl<F: Real> Solver<F> {
     /// The interior-point loop of `phase` on the iterate, from μ₀ = `mu0`, counting into
     /// `iterations` up to `cap`. `reuse_duals`: the iterate's multipliers are the start
     /// (otherwise central ones). In phase 2 the workspace's `best` is the best iterate seen.
+    /// `fast_warm`: the floor stop of [`Settings::fast_warm`](super::Settings::fast_warm).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn run(
         &mut self,
@@ -36,6 +47,7 @@ impl<F: Real> Solver<F> {
         reuse_duals: bool,
         iterations: &mut u16,
         cap: u16,
+        fast_warm: bool,
     ) -> LoopEnd {
         let nn = phase.n_total(p.n_vars());
         let mut barrier = Barrier::new(mu0, tol);
@@ -54,6 +66,8 @@ impl<F: Real> Solver<F> {
             return LoopEnd::Stopped(Status::Stalled);
         };
         let mut best_f = at.f;
+        // Steps in a row cut to FLOOR_STEP or less (the floor stop).
+        let mut short_steps = 0u8;
         loop {
             if !self.meter.try_charge(self.costs.derivatives) {
                 return LoopEnd::Stopped(Status::BudgetExhausted);
@@ -72,6 +86,17 @@ impl<F: Real> Solver<F> {
                 return LoopEnd::Stopped(Status::IterationLimit);
             }
             *iterations += 1;
+            trace!(trace::Event::Iteration {
+                phase: if phase == Phase::Feasibility { 1 } else { 2 },
+                mu: mu.to_f64(),
+                kkt: self.kkt_of_last.to_f64(),
+                stationarity: res.stationarity.to_f64(),
+                comp_max: res.comp_max.to_f64(),
+                grad_f: self.work.kkt.grad_f_norm().to_f64(),
+                damping: self.damping.tau().to_f64(),
+                u: trace::commands(&self.it.z, p.n_vars()),
+                n: p.n_vars() as u8,
+            });
             let tau = fraction_to_boundary(mu);
             self.newton_direction(nn);
             let step = match self.line_search(p, phase, &at, tau) {
@@ -79,6 +104,20 @@ impl<F: Real> Solver<F> {
                 Some(step) => step,
                 None => return LoopEnd::Stopped(Status::Stalled),
             };
+            if fast_warm && step.alpha <= F::lit(FLOOR_STEP) {
+                // At the arithmetic's floor (`Settings::fast_warm`): at μ_end, an iterate whose
+                // residual is within 10·tol and whose Newton step can no longer be taken is
+                // converged; at any μ, the third such short step in a row is a stall.
+                short_steps += 1;
+                if barrier.at_end() && self.kkt_of_last <= F::lit(FLOOR_KKT) * tol {
+                    return LoopEnd::Converged;
+                }
+                if short_steps >= FLOOR_SHORT_STEPS {
+                    return LoopEnd::Stopped(Status::Stalled);
+                }
+            } else {
+                short_steps = 0;
+            }
             self.damping
                 .after_step(step.alpha, self.work.kkt.curvature_scale);
             self.step_to_trial(p, phase, mu, step.alpha, tau);

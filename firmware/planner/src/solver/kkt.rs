@@ -309,6 +309,12 @@ impl<F: Real> KktSystem<F> {
         }
     }
 
+    /// ‖∇f‖∞ at the iterate (the step record, feature `trace`).
+    #[cfg(feature = "trace")]
+    pub fn grad_f_norm(&self) -> F {
+        self.grad_f.iter().fold(F::zero(), |m, g| m.fmax(g.abs()))
+    }
+
     /// ∇φ_μ = ∇f + μ·∇B on the free variables (0 on the fixed ones) into `grad`.
     pub fn barrier_gradient(&mut self, nn: usize, mu: F, bounds: &Bounds<F>) {
         for k in 0..nn {

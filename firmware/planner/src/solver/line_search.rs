@@ -6,6 +6,8 @@ use crate::Real;
 use super::barrier::{merit, Merit};
 use super::phase::Phase;
 use super::safeguards::{aim_at_cone_tip, crosses_cone_tip, majorise_cone_tips, ConeTipStrategy};
+#[cfg(feature = "trace")]
+use super::trace;
 use super::Solver;
 
 /// Halvings of α before the line search gives up (`Stalled`).
@@ -49,6 +51,7 @@ impl<F: Real> Solver<F> {
     ) -> Option<Step<F>> {
         let mut trial = self.fraction_to_boundary_step(phase.n_total(p.n_vars()), tau);
         if phase == Phase::Optimality && crosses_cone_tip(p, &self.it.z, &self.work.kkt.dir) {
+            trace!(trace::Event::ConeTip);
             for strategy in ConeTipStrategy::CHAIN {
                 if let Some(step) = self.cone_tip_step(strategy, p, phase, merit, tau, &mut trial) {
                     return Some(step);
@@ -150,8 +153,12 @@ impl<F: Real> Solver<F> {
         let phi = at.phi;
         let eps_f = F::lit(10.0) * F::default_epsilon() * phi.abs();
         let w = &self.work;
-        let next = merit(p, phase, &w.trial, &w.z_ref, &w.bounds, at.mu)?;
-        (next.phi <= phi + F::lit(ARMIJO) * alpha * slope + eps_f)
-            .then_some(Step { alpha, merit: next })
+        let next = merit(p, phase, &w.trial, &w.z_ref, &w.bounds, at.mu)
+            .filter(|next| next.phi <= phi + F::lit(ARMIJO) * alpha * slope + eps_f);
+        trace!(trace::Event::Trial {
+            alpha: alpha.to_f64(),
+            accepted: next.is_some(),
+        });
+        next.map(|merit| Step { alpha, merit })
     }
 }

@@ -127,6 +127,15 @@
 //! `line_search` and `safeguards` choose the step, `engine` is the loop and `phase`
 //! the start and the two phases around it.
 
+/// Records a [`trace::Event`] (its expression is evaluated) with the planner's feature
+/// `trace`; without it, expands to nothing.
+macro_rules! trace {
+    ($e:expr) => {
+        #[cfg(feature = "trace")]
+        $crate::solver::trace::record($e);
+    };
+}
+
 mod barrier;
 mod budget;
 mod engine;
@@ -137,6 +146,8 @@ mod phase;
 mod safeguards;
 mod settings;
 mod status;
+#[cfg(feature = "trace")]
+pub mod trace;
 mod warm;
 mod workspace;
 

@@ -10,6 +10,8 @@ use super::iterate::clamp;
 use super::safeguards::Damping;
 use super::settings::Settings;
 use super::status::{Solution, SolveError, Status};
+#[cfg(feature = "trace")]
+use super::trace;
 use super::warm::Start;
 use super::Solver;
 
@@ -62,6 +64,10 @@ impl<F: Real> Solver<F> {
         debug_assert!(settings.validate().is_ok(), "{settings:?}");
         let n = p.n_vars();
         self.work.bounds.set(p, settings.screening);
+        trace!(trace::Event::Start {
+            warm: start.reuse_duals,
+            mu0: start.mu0.to_f64(),
+        });
         let best_min = self.choose_start(p, warm, start.push)?;
         self.damping = Damping::new();
         let mut iterations = 0u16;
@@ -72,8 +78,14 @@ impl<F: Real> Solver<F> {
                 let kkt = self.kkt_of_last;
                 return self.finish(p, status, iterations, kkt);
             }
-            // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀.
-            (mu0, reuse_duals) = (settings.mu_init, false);
+            // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀ (a warm tick
+            // under `fast_warm`: the warm μ₀, since the tick's optimum is near).
+            mu0 = if settings.fast_warm && start.reuse_duals {
+                settings.mu_warm
+            } else {
+                settings.mu_init
+            };
+            reuse_duals = false;
         }
 
         let (tol, cap) = (settings.tolerance, settings.max_iterations);
@@ -85,6 +97,7 @@ impl<F: Real> Solver<F> {
             reuse_duals,
             &mut iterations,
             cap,
+            settings.fast_warm,
         );
         let kkt = self.kkt_of_last;
         let status = match end {
@@ -135,6 +148,11 @@ impl<F: Real> Solver<F> {
             if m > best_min || b == 0 {
                 best_min = m;
                 self.it.z[..n].copy_from_slice(&trial[..n]);
+                trace!(trace::Event::Blend {
+                    blend: b as u8,
+                    min_g: m.to_f64(),
+                    worst: trace::worst_constraint(p, &trial[..n]),
+                });
             }
             if m >= margin {
                 break;
@@ -166,6 +184,7 @@ impl<F: Real> Solver<F> {
             false,
             iterations,
             cap,
+            false,
         );
         let feasible = end == LoopEnd::Feasible || {
             // The check of phase 1's last point is a value pass like any other: a budget that
@@ -206,6 +225,10 @@ impl<F: Real> Solver<F> {
             commands[k] = v;
         }
         p.project_command(&mut commands[..n]);
+        trace!(trace::Event::End {
+            iterations,
+            u: trace::commands(&commands, n),
+        });
         self.meter.charge(self.costs.value);
         Ok(Solution {
             commands,

@@ -30,6 +30,17 @@ pub struct Settings<F> {
     /// the iterates move by the dropped barrier terms. On by default; the planner turns it off
     /// under the paper's robot limits ([`crate::model::RobotLimits::is_paper`]).
     pub screening: bool,
+    /// The warm-tick rules of issue #15 (docs/PERFORMANCE.md, "Where a warm tick's iterations
+    /// go"): after phase 1 on a warm tick, phase 2 starts from μ₀ = `mu_warm` instead of
+    /// `mu_init`; and a solve at μ = μ_end whose line search has to cut the step below
+    /// α = 1/16 while the KKT residual is ≤ 10·`tolerance` ends `Solved` there, and three
+    /// such short steps in a row at any μ end it `Stalled` (the arithmetic's floor: in f32 a
+    /// complementarity product λ_k·g_k that the noise of g_k keeps at 1–2·10⁻⁶, or a
+    /// stationarity the ill-conditioned Newton system cannot resolve, otherwise run the
+    /// solve to its iteration cap, every iteration with a dozen rejected trial points). Off by default;
+    /// the planner and `host solve` turn it on under every limits but the paper's
+    /// ([`crate::model::RobotLimits::is_paper`]).
+    pub fast_warm: bool,
     /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
     /// second start gives each of its solves this budget). Default: unlimited.
     pub work_budget: WorkBudget,
@@ -44,6 +55,7 @@ impl<F: Real> Default for Settings<F> {
             mu_warm: F::lit(1e-3),
             second_start: false,
             screening: true,
+            fast_warm: false,
             work_budget: WorkBudget::UNLIMITED,
         }
     }

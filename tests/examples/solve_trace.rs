@@ -1,0 +1,329 @@
+//! Where a tick's Newton iterations go (docs/PERFORMANCE.md, "Where a warm tick's iterations
+//! go"): runs a scenario with the firmware image under QEMU, replays the TickInputs it sent on
+//! the host's f32 planner built as the image plans (no constraint screening, the Config's
+//! prior), with the solver's step record (the planner's feature `trace`), and prints what each
+//! tick's iterations did: the start (warm or cold, the blend toward rest, phase 1), the
+//! iterations per barrier parameter μ, the step lengths and rejected trial points, the
+//! cone-tip and damping events, and how many iterations ran after the commands had stopped
+//! moving at the wire's 1 mm/s.
+//!
+//! ```text
+//! cargo run --release -p system-tests --example solve_trace --features trace -- \
+//!     [SCENARIO.toml] [--ticks N] [--detail ITERATIONS]
+//! ```
+//!
+//! Without a scenario file, the default scenario (fig3). The image is `$VIGIL_FIRMWARE_ELF`
+//! or firmware/mcu's release build. `--detail K`: every step of the ticks with ≥ K iterations.
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use hil_sim::link::serial::SerialLink;
+use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use hil_sim::session::{run, RunOptions};
+use planner::model::BeliefMode;
+use planner::solver::trace::{self, Event};
+use planner::tick::{Planner, TickStatus};
+use planner::wire::{parse_config, parse_tick};
+use qemu_link::QemuLink;
+
+/// Half the wire's 1 mm/s: commands this close to the answer are the answer on the wire.
+const WIRE_HALF_STEP: f64 = 0.5e-3;
+
+/// What one tick's solve did.
+#[derive(Default, Debug)]
+struct TickTrace {
+    warm: bool,
+    blend: u8,
+    min_g: f64,
+    worst: Option<planner::problem::ConstraintId>,
+    iterations: u16,
+    phase1: u16,
+    /// Phase-2 iterations per μ (μ's bits, to group equal values).
+    per_mu: BTreeMap<u64, u16>,
+    /// Iterations whose accepted step was shorter than the first trial (backtracked).
+    backtracked: u16,
+    /// Rejected trial points.
+    rejected: u16,
+    /// Iterations whose accepted α < 1.
+    short: u16,
+    /// Iterations that entered the cone-tip chain.
+    cone: u16,
+    /// Iterations factorised from a damping τ > 0.
+    damped: u16,
+    /// Iterations after the commands stayed within half a wire step of the answer.
+    after_settled: u16,
+    /// (phase, μ, KKT, damping, trial α's with acceptance, ‖u − u_end‖∞) per iteration.
+    steps: Vec<(u8, f64, f64, f64, Vec<(f64, bool)>, f64)>,
+    /// (stationarity, largest complementarity, ‖∇f‖∞) per iteration.
+    parts: Vec<(f64, f64, f64)>,
+}
+
+fn analyse(events: &[Event]) -> TickTrace {
+    let mut t = TickTrace::default();
+    let mut iterates: Vec<[f64; 32]> = Vec::new();
+    let mut n = 0usize;
+    let mut end = [0.0; 32];
+    for e in events {
+        match *e {
+            Event::Start { warm, .. } => t.warm = warm,
+            Event::Blend {
+                blend,
+                min_g,
+                worst,
+            } => {
+                t.blend = blend;
+                t.min_g = min_g;
+                t.worst = worst;
+            }
+            Event::Iteration {
+                phase,
+                mu,
+                kkt,
+                stationarity,
+                comp_max,
+                grad_f,
+                damping,
+                u,
+                n: nv,
+            } => {
+                n = nv as usize;
+                if phase == 1 {
+                    t.phase1 += 1;
+                } else {
+                    *t.per_mu.entry(mu.to_bits()).or_default() += 1;
+                }
+                if damping > 0.0 {
+                    t.damped += 1;
+                }
+                iterates.push(u);
+                t.steps.push((phase, mu, kkt, damping, Vec::new(), 0.0));
+                t.parts.push((stationarity, comp_max, grad_f));
+            }
+            Event::ConeTip => t.cone += 1,
+            Event::Trial { alpha, accepted } => {
+                if let Some(s) = t.steps.last_mut() {
+                    s.4.push((alpha, accepted));
+                }
+            }
+            Event::End { iterations, u } => {
+                t.iterations = iterations;
+                end = u;
+            }
+        }
+    }
+    for s in &t.steps {
+        let rejected = s.4.iter().filter(|(_, ok)| !ok).count() as u16;
+        t.rejected += rejected;
+        if rejected > 0 {
+            t.backtracked += 1;
+        }
+        if s.4.iter().any(|&(a, ok)| ok && a < 1.0) {
+            t.short += 1;
+        }
+    }
+    // The distance of each iterate (before its step) to the answer; an iterate's step is
+    // "after settled" if this and every later iterate are within half a wire step.
+    let dist: Vec<f64> = iterates
+        .iter()
+        .map(|u| (0..n).map(|k| (u[k] - end[k]).abs()).fold(0.0, f64::max))
+        .collect();
+    for (s, d) in t.steps.iter_mut().zip(&dist) {
+        s.5 = *d;
+    }
+    let mut settled = 0u16;
+    for d in dist.iter().rev() {
+        if *d <= WIRE_HALF_STEP {
+            settled += 1;
+        } else {
+            break;
+        }
+    }
+    t.after_settled = settled;
+    t
+}
+
+fn percentile(sorted: &[u16], q: f64) -> u16 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    sorted[i]
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mut path = None;
+    let mut ticks = None;
+    let mut detail = u16::MAX;
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--ticks" => ticks = args.next().and_then(|v| v.parse().ok()),
+            "--detail" => detail = args.next().and_then(|v| v.parse().ok()).unwrap_or(30),
+            _ => path = Some(a),
+        }
+    }
+    let s = match &path {
+        Some(p) => Scenario::from_toml(&std::fs::read_to_string(p).expect("read the scenario"))
+            .expect("a valid scenario"),
+        None => Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap(),
+    };
+    let opts = RunOptions {
+        ticks: ticks.unwrap_or(s.ticks),
+        timeout: Duration::from_secs(5),
+        ..RunOptions::for_scenario(&s)
+    };
+    let elf = qemu_link::build_firmware().expect("the firmware image");
+    let key = hil_sim::link::keys::random_key().unwrap();
+    let record = protocol::auth::key_record(&key);
+    let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
+    let mut link = SerialLink::qemu(qemu, &key);
+    let log = run(&s, &mut link, &opts, &mut |_| {}).expect("the QEMU run");
+
+    let mut config = parse_config::<f32>(&log.wire_config).unwrap();
+    config.belief = BeliefMode::Prior;
+    let mut host = Planner::<f32>::new(config).unwrap();
+    host.without_screening = true;
+    let _ = trace::take();
+    let mut traces = Vec::new();
+    let (mut same_iterations, mut same_status) = (0, 0);
+    for (k, x) in log.exchanges.iter().enumerate() {
+        let out = host.tick(&parse_tick::<f32>(x.seq, &x.input)).unwrap();
+        let events = trace::take();
+        let starts = events
+            .iter()
+            .filter(|e| matches!(e, Event::Start { .. }))
+            .count();
+        assert_eq!(starts, 1, "tick {k}: one solve per tick");
+        let t = analyse(&events);
+        let fw = x.output.as_ref().expect("a TickOutput");
+        if fw.telemetry.iterations == out.iterations {
+            same_iterations += 1;
+        }
+        let status = match out.status {
+            TickStatus::Planned(s) => s.as_str(),
+            _ => "not planned",
+        };
+        if format!("{:?}", fw.telemetry.status) == status {
+            same_status += 1;
+        }
+        if t.iterations >= detail {
+            println!(
+                "tick {k}: {} iterations ({status}), {} start, blend {} (min g {:.2e} at {:?}), phase 1 {}",
+                t.iterations,
+                if t.warm { "warm" } else { "cold" },
+                t.blend,
+                t.min_g,
+                t.worst,
+                t.phase1
+            );
+            for (i, ((ph, mu, kkt, damp, trials, d), (st, cm, gf))) in
+                t.steps.iter().zip(&t.parts).enumerate()
+            {
+                let tr: Vec<String> = trials
+                    .iter()
+                    .map(|(a, ok)| format!("{a:.3}{}", if *ok { "" } else { "x" }))
+                    .collect();
+                println!(
+                    "  {i:2} ph{ph} mu {mu:.1e} kkt {kkt:.1e} (stat {st:.1e} comp {cm:.1e} |gf| {gf:.1e}) damp {damp:.1e} |u-u*| {d:.1e} trials {}",
+                    tr.join(" ")
+                );
+            }
+        }
+        traces.push((t, status));
+    }
+
+    let n = traces.len();
+    println!(
+        "{} ticks replayed; iterations equal to the firmware's on {same_iterations}, status on {same_status}",
+        n
+    );
+    let mut its: Vec<u16> = traces.iter().map(|(t, _)| t.iterations).collect();
+    its.sort_unstable();
+    let capped = traces
+        .iter()
+        .filter(|(_, s)| *s == "IterationLimit")
+        .count();
+    println!(
+        "iterations p50 {} p90 {} p99 {} max {}; at the cap: {capped}",
+        percentile(&its, 0.5),
+        percentile(&its, 0.9),
+        percentile(&its, 0.99),
+        its[n - 1]
+    );
+    let mut statuses = BTreeMap::<&str, u32>::new();
+    for (_, s) in &traces {
+        *statuses.entry(s).or_default() += 1;
+    }
+    println!("statuses {statuses:?}");
+    let mut why = BTreeMap::<String, (u32, f64)>::new();
+    for (t, _) in &traces {
+        if t.phase1 > 0 {
+            let name = format!("{:?}", t.worst);
+            let kind = name.split([' ', '{']).nth(0).unwrap_or("").to_string();
+            let kind = if kind.starts_with("Some(") {
+                name.split_whitespace().next().unwrap_or("").to_string()
+            } else {
+                kind
+            };
+            let e = why.entry(kind).or_default();
+            e.0 += 1;
+            e.1 = e.1.min(t.min_g);
+        }
+    }
+    println!("phase 1 ticks by the constraint smallest at the last blend (count, most negative): {why:?}");
+    let groups: [(&str, &dyn Fn(&TickTrace) -> bool); 4] = [
+        ("warm, taken as it is", &|t| {
+            t.warm && t.blend == 0 && t.phase1 == 0
+        }),
+        ("warm, blended toward rest", &|t| {
+            t.warm && t.blend > 0 && t.phase1 == 0
+        }),
+        ("cold, no phase 1", &|t| !t.warm && t.phase1 == 0),
+        ("phase 1 (any start)", &|t| t.phase1 > 0),
+    ];
+    println!(
+        "| start | ticks | iterations p50 / max | phase 1 | per μ (phase 2, mean) | α < 1 | backtracked (rejected trials) | cone tip | damped | after settled at 1 mm/s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (name, pick) in groups {
+        let sel: Vec<&TickTrace> = traces.iter().map(|(t, _)| t).filter(|t| pick(t)).collect();
+        if sel.is_empty() {
+            println!("| {name} | 0 | | | | | | | | |");
+            continue;
+        }
+        let m = sel.len() as f64;
+        let mean =
+            |f: &dyn Fn(&TickTrace) -> u16| sel.iter().map(|t| f64::from(f(t))).sum::<f64>() / m;
+        let mut it: Vec<u16> = sel.iter().map(|t| t.iterations).collect();
+        it.sort_unstable();
+        let mut mus = BTreeMap::<u64, u32>::new();
+        for t in &sel {
+            for (mu, c) in &t.per_mu {
+                *mus.entry(*mu).or_default() += u32::from(*c);
+            }
+        }
+        let mut mu_list: Vec<(f64, u32)> =
+            mus.iter().map(|(b, c)| (f64::from_bits(*b), *c)).collect();
+        mu_list.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let per_mu: Vec<String> = mu_list
+            .iter()
+            .filter(|(_, c)| f64::from(*c) / m >= 0.05)
+            .map(|(mu, c)| format!("{mu:.1e}: {:.1}", f64::from(*c) / m))
+            .collect();
+        println!(
+            "| {name} | {} | {} / {} | {:.1} | {} | {:.1} | {:.1} ({:.1}) | {:.2} | {:.1} | {:.1} |",
+            sel.len(),
+            percentile(&it, 0.5),
+            it[it.len() - 1],
+            mean(&|t| t.phase1),
+            per_mu.join(", "),
+            mean(&|t| t.short),
+            mean(&|t| t.backtracked),
+            mean(&|t| t.rejected),
+            mean(&|t| t.cone),
+            mean(&|t| t.damped),
+            mean(&|t| t.after_settled),
+        );
+    }
+}
