@@ -19,6 +19,8 @@ use super::Solver;
 pub(super) const INTERIOR_MARGIN: f64 = 1e-4;
 /// ρ of phase 1's proximal term ρ/2·‖u − u₀‖².
 pub(super) const PHASE1_PROX: f64 = 1e-3;
+/// A warm tick's phase 1 starts with every constraint at least this inside g + s ≥ 0.
+const WARM_PHASE1_SLACK: f64 = 1e-2;
 /// Phase 1's tolerance is never below this.
 const PHASE1_TOL: f64 = 1e-6;
 
@@ -74,7 +76,10 @@ impl<F: Real> Solver<F> {
         let (mut mu0, mut reuse_duals) = (start.mu0, start.reuse_duals);
 
         if !(best_min > F::zero()) {
-            if let Some(status) = self.feasibility_phase(p, settings, best_min, &mut iterations) {
+            let warm = settings.fast_warm && start.reuse_duals;
+            if let Some(status) =
+                self.feasibility_phase(p, settings, best_min, warm, &mut iterations)
+            {
                 let kkt = self.kkt_of_last;
                 return self.finish(p, status, iterations, kkt);
             }
@@ -162,24 +167,32 @@ impl<F: Real> Solver<F> {
     }
 
     /// Phase 1 from the start (whose smallest constraint is `best_min` ≤ 0), with
-    /// s = 1 − `best_min`. `None`: a strictly feasible point, on to phase 2. Otherwise the
-    /// status to return with phase 1's last iterate: `Infeasible` if phase 1 converged.
+    /// s = 1 − `best_min` and μ₀ = `mu_init`; `warm` (a warm tick under
+    /// [`Settings::fast_warm`]): s = 10⁻² − `best_min` and μ₀ = `mu_warm`, since the warm start
+    /// is near a feasible point. `None`: a strictly feasible point, on to phase 2. Otherwise
+    /// the status to return with phase 1's last iterate: `Infeasible` if phase 1 converged.
     fn feasibility_phase(
         &mut self,
         p: &Problem<F>,
         settings: &Settings<F>,
         best_min: F,
+        warm: bool,
         iterations: &mut u16,
     ) -> Option<Status> {
         let n = p.n_vars();
         self.work.z_ref[..n].copy_from_slice(&self.it.z[..n]);
-        self.it.z[n] = F::one() - best_min;
+        let (s0, mu0) = if warm {
+            (F::lit(WARM_PHASE1_SLACK), settings.mu_warm)
+        } else {
+            (F::one(), settings.mu_init)
+        };
+        self.it.z[n] = s0 - best_min;
         let tol1 = settings.tolerance.fmax(F::lit(PHASE1_TOL));
         let cap = settings.max_iterations;
         let end = self.run(
             p,
             Phase::Feasibility,
-            settings.mu_init,
+            mu0,
             tol1,
             false,
             iterations,
