@@ -36,12 +36,6 @@ impl<F: Real> Barrier<F> {
         self.mu
     }
 
-    /// Whether μ is at its end value μ_end.
-    #[inline(always)]
-    pub fn at_end(&self) -> bool {
-        self.mu <= self.end
-    }
-
     /// Lowers μ ← max(μ_end, min(0.2·μ, μ^1.5)) as often as the μ-subproblem is solved to
     /// within 10·μ at this iterate (several times in one iteration at no evaluation cost).
     pub fn update(&mut self, res: &Residuals<F>) {

@@ -14,12 +14,14 @@ use super::trace;
 use super::Solver;
 
 /// The floor stop ([`Settings::fast_warm`](super::Settings::fast_warm)): a step cut to at
-/// most this α at μ_end …
+/// most this α …
 const FLOOR_STEP: f64 = 1.0 / 16.0;
 /// … from an iterate whose KKT residual is at most this × tolerance ends the loop converged;
 const FLOOR_KKT: f64 = 10.0;
-/// … and this many such steps in a row, at any μ, end it `Stalled`.
+/// … and this many such steps in a row end it `Stalled`;
 const FLOOR_SHORT_STEPS: u8 = 3;
+/// … in an arithmetic whose machine epsilon exceeds this (f32's 1.2·10⁻⁷, not f64's).
+const FLOOR_EPSILON: f64 = 1e-10;
 
 /// How the loop ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -66,7 +68,9 @@ impl<F: Real> Solver<F> {
             return LoopEnd::Stopped(Status::Stalled);
         };
         let mut best_f = at.f;
-        // Steps in a row cut to FLOOR_STEP or less (the floor stop).
+        // The floor stop: in an arithmetic as coarse as f32's only (the host's f64 solves
+        // and the IPOPT check do not stop there); the steps in a row cut to FLOOR_STEP or less.
+        let floor_stop = fast_warm && F::default_epsilon() > F::lit(FLOOR_EPSILON);
         let mut short_steps = 0u8;
         loop {
             if !self.meter.try_charge(self.costs.derivatives) {
@@ -104,12 +108,12 @@ impl<F: Real> Solver<F> {
                 Some(step) => step,
                 None => return LoopEnd::Stopped(Status::Stalled),
             };
-            if fast_warm && step.alpha <= F::lit(FLOOR_STEP) {
-                // At the arithmetic's floor (`Settings::fast_warm`): at μ_end, an iterate whose
-                // residual is within 10·tol and whose Newton step can no longer be taken is
-                // converged; at any μ, the third such short step in a row is a stall.
+            if floor_stop && step.alpha <= F::lit(FLOOR_STEP) {
+                // At the arithmetic's floor (`Settings::fast_warm`): an iterate whose KKT
+                // residual (at μ = 0) is within 10·tol and whose Newton step can no longer be
+                // taken is converged; otherwise the third such short step in a row is a stall.
                 short_steps += 1;
-                if barrier.at_end() && self.kkt_of_last <= F::lit(FLOOR_KKT) * tol {
+                if self.kkt_of_last <= F::lit(FLOOR_KKT) * tol {
                     return LoopEnd::Converged;
                 }
                 if short_steps >= FLOOR_SHORT_STEPS {

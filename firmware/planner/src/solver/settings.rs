@@ -32,9 +32,10 @@ pub struct Settings<F> {
     pub screening: bool,
     /// The warm-tick rules of issue #15 (docs/PERFORMANCE.md, "Where a warm tick's iterations
     /// go"): after phase 1 on a warm tick, phase 2 starts from μ₀ = `mu_warm` instead of
-    /// `mu_init`; and a solve at μ = μ_end whose line search has to cut the step below
-    /// α = 1/16 while the KKT residual is ≤ 10·`tolerance` ends `Solved` there, and three
-    /// such short steps in a row at any μ end it `Stalled` (the arithmetic's floor: in f32 a
+    /// `mu_init`, and phase 1 itself starts nearer (s = 10⁻² − min g, μ₀ = `mu_warm`); and, in
+    /// f32 only (an f64 solve can still make progress there), a solve whose line search has to cut the step below α = 1/16 while the KKT residual
+    /// (at μ = 0) is ≤ 10·`tolerance` ends `Solved` there, and three such short steps in a
+    /// row otherwise end it `Stalled` (the arithmetic's floor: in f32 a
     /// complementarity product λ_k·g_k that the noise of g_k keeps at 1–2·10⁻⁶, or a
     /// stationarity the ill-conditioned Newton system cannot resolve, otherwise run the
     /// solve to its iteration cap, every iteration with a dozen rejected trial points). Off by default;
