@@ -179,6 +179,58 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     );
 }
 
+/// Issue #15's bounds on the default scenario's whole run (300 ticks) under QEMU, by the
+/// deterministic SysTick counts: no tick stops at the iteration cap (or stalls), and the
+/// worst tick costs at most 3× the median (main before the warm-tick rules of
+/// `Settings::fast_warm`: 4 ticks at the cap, the worst 5.8× the median; docs/PERFORMANCE.md,
+/// "Where a warm tick's iterations go").
+#[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
+fn fig3_under_qemu_has_no_tick_at_the_cap_and_a_worst_tick_within_3x_the_median() {
+    let Some(elf) = firmware() else { return };
+    let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+    let opts = RunOptions {
+        timeout: Duration::from_secs(2),
+        ..RunOptions::for_scenario(&s)
+    };
+    let key = hil_sim::link::keys::random_key().unwrap();
+    let record = protocol::auth::key_record(&key);
+    let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
+    let mut link = SerialLink::qemu(qemu, &key);
+    let log = run(&s, &mut link, &opts, &mut |_| {})
+        .unwrap_or_else(|e| panic!("{e}; console: {:#?}", link.qemu_link().console()));
+    assert_eq!(log.exchanges.len(), s.ticks as usize);
+    for (k, x) in log.exchanges.iter().enumerate() {
+        let fw = x.output.as_ref().expect("a TickOutput");
+        assert!(
+            !matches!(
+                fw.telemetry.status,
+                Status::IterationLimit | Status::Stalled
+            ),
+            "tick {k}: {:?} after {} iterations",
+            fw.telemetry.status,
+            fw.telemetry.iterations
+        );
+    }
+    let mut costs: Vec<u32> = log.ticks.iter().map(|t| t.cost).collect();
+    costs.sort_unstable();
+    let (p50, max) = (costs[costs.len().div_ceil(2) - 1], costs[costs.len() - 1]);
+    assert!(
+        u64::from(max) <= 3 * u64::from(p50),
+        "SysTick counts per tick: max {max} > 3 × p50 {p50}"
+    );
+    println!(
+        "fig3 under QEMU, {} ticks: none at the cap; SysTick counts p50 {p50} max {max} \
+         ({} / {} instructions)",
+        s.ticks,
+        u64::from(p50) * INSTRUCTIONS_PER_COST_COUNT,
+        u64::from(max) * INSTRUCTIONS_PER_COST_COUNT
+    );
+}
+
 #[test]
 #[cfg_attr(
     qemu_missing,

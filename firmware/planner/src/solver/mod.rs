@@ -89,6 +89,17 @@
 //! locally: the status is `Infeasible` and the command is the phase-1 solution, which
 //! minimises the largest violation.
 //!
+//! **The warm-tick rules** ([`Settings::fast_warm`], the planner's default under every limits
+//! but the paper's; docs/PERFORMANCE.md, "Where a warm tick's iterations go"). On a warm tick
+//! whose start is infeasible, phase 1 starts from `s = 10⁻² − min_k g_k` at μ₀ = `mu_warm`,
+//! and phase 2 after it from `mu_warm` (the warm start is near the tick's optimum, and the
+//! violated constraint is the one active there). In f32 only, the **floor stop**: a line
+//! search that cuts the step to α ≤ 1/16 from an iterate whose KKT residual is ≤ 10·tolerance
+//! ends the solve `Solved` there, and three such short steps in a row otherwise end it
+//! `Stalled`: in f32 a complementarity product that the rounding of g_k holds at 1–2·10⁻⁶, or
+//! a stationarity the ill-conditioned Newton system cannot resolve, otherwise cost every
+//! remaining iteration a dozen rejected trial points up to the cap.
+//!
 //! # Bounded work
 //! At most `max_iterations` Newton iterations in total (phase 1 + phase 2; default 50). Each
 //! does two passes over the constraints with derivatives, at most three Cholesky
