@@ -28,12 +28,12 @@ use planner::serve::{run, NoClock, Server, ServerStats};
 use planner::wire::emit_config;
 use protocol::auth::{AuthStats, FrameKey, HOST_TO_PLANNER};
 use protocol::frame::{cobs_decode_in_place, cobs_encode, cobs_max_len, FRAME_CRC};
-use protocol::units::{cm_from_m, range_cm_from_m};
 use protocol::{
-    encode_signed, Bearing, ConfigSplitter, DecoderStats, Hello, Key, LinkAuth, Measurement,
-    Message, RobotInput, Role, TickInput, Transport, MAX_FRAME_LEN,
+    encode_signed, ConfigSplitter, DecoderStats, Hello, Key, LinkAuth, Message, Role, TickInput,
+    Transport, MAX_FRAME_LEN,
 };
 use serialport::{SerialPort, TTYPort};
+use vigil_test_support::session::three_robots_measuring;
 use vigil_test_support::splitmix::SplitMix as Rng;
 
 /// Forged frames injected in all (the "at least 10⁵ attempts").
@@ -94,30 +94,7 @@ fn mission() -> Config<f64> {
 }
 
 fn tick(k: u32) -> TickInput {
-    let mut t = TickInput {
-        time_ms: 100 * k,
-        ..TickInput::default()
-    };
-    for (i, x) in [-1.0f32, 0.0, 1.0].iter().enumerate() {
-        t.robots
-            .push(RobotInput {
-                pos_cm: [cm_from_m(*x), cm_from_m(-0.5)],
-                vel_mm_s: [0, 0],
-                sensor_ok: true,
-                link_ok: true,
-            })
-            .unwrap();
-        let (dx, dy) = (2.0 + 0.01 * k as f32 - x, 0.5f32);
-        t.measurements
-            .push(Measurement {
-                robot: i as u8,
-                target: 0,
-                range_cm: range_cm_from_m((dx * dx + dy * dy).sqrt()),
-                bearing: Bearing::from_rad(dy.atan2(dx)),
-            })
-            .unwrap();
-    }
-    t
+    three_robots_measuring(k, [2.0 + 0.01 * k as f32, 0.0])
 }
 
 type HostTransport = Transport<FromStd<Tapped>>;

@@ -6,10 +6,12 @@
 //!   `firmware/planner/tests/fuzz_props.rs`) call the same functions (docs/FUZZING.md).
 //! - [`seeds`]: the fuzz seed corpora as a regression test.
 //! - [`splitmix`]: a tiny seeded generator for the corruption and forgery tests.
+//! - [`session`]: a TickInput for the wire-session tests.
 //! - [`scenario`]: closed-loop tick sequences (the planner's benches, example and tick tests,
 //!   the soak test, the firmware's QEMU session test).
 //! - [`instances`]: random solver instances (the planner's solver tests, hil-sim's exact-risk
 //!   test).
+//! - [`derivatives`]: the objective's derivatives against central differences.
 //!
 //! Features: `planner` (default) enables [`planner_fuzz`]; `random` (default) enables
 //! [`scenario`] and [`instances`]. The protocol fuzz crate takes neither, the planner fuzz crate
@@ -17,8 +19,11 @@
 
 pub mod protocol_fuzz;
 pub mod seeds;
+pub mod session;
 pub mod splitmix;
 
+#[cfg(feature = "planner")]
+pub mod derivatives;
 #[cfg(feature = "planner")]
 pub mod planner_fuzz;
 

@@ -207,6 +207,19 @@ impl<F: Real> Default for SensorModel<F> {
     }
 }
 
+impl<F: Real> SensorModel<F> {
+    /// The same model in another precision.
+    pub fn cast<G: Real>(&self) -> SensorModel<G> {
+        let c = |x: F| G::lit(x.to_f64());
+        SensorModel {
+            range_peak: c(self.range_peak),
+            range_shape: c(self.range_shape),
+            bearing_peak: c(self.bearing_peak),
+            bearing_shape: c(self.bearing_shape),
+        }
+    }
+}
+
 /// The control-effort term of eq. 14a.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ControlCost<F> {
@@ -217,6 +230,18 @@ pub enum ControlCost<F> {
     },
     /// `w2·‖u‖²`.
     Squared,
+}
+
+impl<F: Real> ControlCost<F> {
+    /// The same term in another precision.
+    pub fn cast<G: Real>(&self) -> ControlCost<G> {
+        match *self {
+            ControlCost::Norm { eta } => ControlCost::Norm {
+                eta: G::lit(eta.to_f64()),
+            },
+            ControlCost::Squared => ControlCost::Squared,
+        }
+    }
 }
 
 /// How targets move between ticks, for the EKF prediction.
@@ -442,16 +467,8 @@ impl<F: Real> Config<F> {
             w_control: c(self.w_control),
             w_smooth: c(self.w_smooth),
             w_reverse: c(self.w_reverse),
-            control: match self.control {
-                ControlCost::Norm { eta } => ControlCost::Norm { eta: c(eta) },
-                ControlCost::Squared => ControlCost::Squared,
-            },
-            sensor: SensorModel {
-                range_peak: c(self.sensor.range_peak),
-                range_shape: c(self.sensor.range_shape),
-                bearing_peak: c(self.sensor.bearing_peak),
-                bearing_shape: c(self.sensor.bearing_shape),
-            },
+            control: self.control.cast(),
+            sensor: self.sensor.cast(),
             motion: self.motion,
             process_noise: c(self.process_noise),
             n_robots: self.n_robots,

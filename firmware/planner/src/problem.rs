@@ -623,20 +623,12 @@ impl<F: Real> Problem<F> {
                     velocity_var: c(t.velocity_var),
                 })
                 .collect(),
-            sensor: SensorModel {
-                range_peak: c(self.sensor.range_peak),
-                range_shape: c(self.sensor.range_shape),
-                bearing_peak: c(self.sensor.bearing_peak),
-                bearing_shape: c(self.sensor.bearing_shape),
-            },
+            sensor: self.sensor.cast(),
             w_trace: c(self.w_trace),
             w_control: c(self.w_control),
             w_smooth: c(self.w_smooth),
             w_reverse: c(self.w_reverse),
-            control: match self.control {
-                ControlCost::Norm { eta } => ControlCost::Norm { eta: c(eta) },
-                ControlCost::Squared => ControlCost::Squared,
-            },
+            control: self.control.cast(),
             sensing: self.sensing.iter().map(RiskZone::cast).collect(),
             comm: self.comm.iter().map(RiskZone::cast).collect(),
             neighbours: self.neighbours,

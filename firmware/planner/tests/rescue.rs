@@ -11,23 +11,14 @@
 
 use nalgebra::Vector2;
 use planner::model::{Config, Failsafe, FailsafeMode, Jammed, Parked};
-use planner::problem::{Problem, SymMatrix};
+use planner::problem::Problem;
 use planner::retreat::failsafe_velocity;
 use planner::tick::{Planner, RobotInput, TickInput, TickStatus};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vigil_test_support::derivatives::objective_errors;
 use vigil_test_support::instances::{random_instance, random_size};
 use vigil_test_support::scenario::{mission, Size};
-
-/// ‖a − b‖∞ / max(‖b‖∞, floor)
-fn rel_err(a: &[f64], b: &[f64], floor: f64) -> f64 {
-    let num = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    num / b.iter().map(|x| x.abs()).fold(floor, f64::max)
-}
 
 /// With one or two robots fixed as jammed, the objective's gradient and Hessian (the rescue
 /// pull included) agree with central differences of its value, on 300 random instances, and
@@ -71,32 +62,22 @@ fn the_rescue_pulls_derivatives_match_central_differences() {
         if (p.objective(&u) - inst.problem.objective(&u)).abs() > 1e-9 {
             pulled += 1;
         }
-        let mut grad = [0.0; 40];
-        let mut hess = SymMatrix::<f64>::zeros();
-        let f = p.objective_derivatives(&u, &mut grad, &mut hess);
-        assert!((f - p.objective(&u)).abs() <= 1e-12 * f.abs().max(1.0));
-        let mut fd = vec![0.0; nv];
         // The fixed variables' entries are never used by the solver (and the smoothed norm's
         // tip at u = 0 is too sharp for differences of 1e-6).
         let free: Vec<usize> = (0..nv).filter(|&k| p.lower[k] < p.upper[k]).collect();
-        for &k in &free {
-            let (mut up, mut um) = (u.clone(), u.clone());
-            up[k] += h;
-            um[k] -= h;
-            fd[k] = (p.objective(&up) - p.objective(&um)) / (2.0 * h);
-            let (mut gp, mut gm) = ([0.0; 40], [0.0; 40]);
-            let mut scratch = SymMatrix::<f64>::zeros();
-            p.objective_derivatives(&up, &mut gp, &mut scratch);
-            p.objective_derivatives(&um, &mut gm, &mut scratch);
-            let col: Vec<f64> = free.iter().map(|&r| (gp[r] - gm[r]) / (2.0 * h)).collect();
-            let exact: Vec<f64> = free.iter().map(|&r| hess.get(r, k)).collect();
-            let e = rel_err(&col, &exact, 1e-3);
-            assert!(e <= 1e-5, "case {case}: Hessian column {k} error {e:e} mask {mask:b} fd {col:?} exact {exact:?}");
-        }
-        let fd: Vec<f64> = free.iter().map(|&k| fd[k]).collect();
-        let exact: Vec<f64> = free.iter().map(|&k| grad[k]).collect();
-        let e = rel_err(&fd, &exact, 1e-6);
-        assert!(e <= 1e-6, "case {case}: gradient error {e:e}");
+        let e = objective_errors(&p, &u, &free, &free, h);
+        assert!(e.value <= 1e-12, "case {case}: value {e:?}");
+        assert!(
+            e.hessian <= 1e-5,
+            "case {case}: Hessian column {} error {:e}, mask {mask:b}",
+            e.hessian_column,
+            e.hessian
+        );
+        assert!(
+            e.gradient <= 1e-6,
+            "case {case}: gradient error {:e}",
+            e.gradient
+        );
     }
     assert!(pulled >= 100, "the pull was active in only {pulled} cases");
 }

@@ -13,11 +13,11 @@ use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::model::{CommZone, Config, SensingZone, TargetPrior};
 use planner::serve::{run, NoClock, Server};
 use planner::wire::emit_config;
-use protocol::units::{cm_from_m, mps_from_mm_s, range_cm_from_m};
+use protocol::units::mps_from_mm_s;
 use protocol::{
-    Bearing, ConfigSplitter, Hello, Key, LinkAuth, Measurement, Message, NackCode, RecvError,
-    RobotInput, Role, TickInput, Transport,
+    ConfigSplitter, Hello, Key, LinkAuth, Message, NackCode, RecvError, Role, TickInput, Transport,
 };
+use vigil_test_support::session::three_robots_measuring;
 
 /// The team key of the session.
 const TEAM: Key = Key([0x42; 32]);
@@ -51,31 +51,7 @@ fn mission() -> Config<f64> {
 }
 
 fn tick(k: u32) -> TickInput {
-    let mut t = TickInput {
-        time_ms: 100 * k,
-        robots: Default::default(),
-        measurements: Default::default(),
-    };
-    for (i, x) in [-1.0f32, 0.0, 1.0].iter().enumerate() {
-        t.robots
-            .push(RobotInput {
-                pos_cm: [cm_from_m(*x), cm_from_m(-0.5)],
-                vel_mm_s: [0, 0],
-                sensor_ok: true,
-                link_ok: true,
-            })
-            .unwrap();
-        let (dx, dy) = (2.0 - x, 0.5f32);
-        t.measurements
-            .push(Measurement {
-                robot: i as u8,
-                target: 0,
-                range_cm: range_cm_from_m((dx * dx + dy * dy).sqrt()),
-                bearing: Bearing::from_rad(dy.atan2(dx)),
-            })
-            .unwrap();
-    }
-    t
+    three_robots_measuring(k, [2.0, 0.0])
 }
 
 fn send_config(

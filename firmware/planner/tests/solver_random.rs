@@ -3,10 +3,11 @@
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::Vector2;
-use planner::problem::{Problem, SymMatrix};
+use planner::problem::Problem;
 use planner::solver::{Settings, Solver, Status};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vigil_test_support::derivatives::{objective_errors, rel_err};
 use vigil_test_support::instances::{random_instance, random_size, Instance};
 
 fn random_point_in_box(rng: &mut ChaCha8Rng, p: &Problem<f64>) -> Vec<f64> {
@@ -19,17 +20,6 @@ fn constraint_values(p: &Problem<f64>, u: &[f64]) -> Vec<f64> {
     let mut v = Vec::new();
     p.for_each_constraint(u, |_, g| v.push(g));
     v
-}
-
-/// ‖a − b‖∞ / max(‖b‖∞, floor)
-fn rel_err(a: &[f64], b: &[f64], floor: f64) -> f64 {
-    let num = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
-    let den = b.iter().map(|x| x.abs()).fold(floor, f64::max);
-    num / den
 }
 
 /// Analytic gradients of the objective and of every constraint agree with central finite
@@ -49,12 +39,21 @@ fn analytic_gradients_match_central_differences() {
         let p = &inst.problem;
         let n = p.n_vars();
         let u = random_point_in_box(&mut rng, p);
-        let mut grad = [0.0; 40];
-        let mut hess = SymMatrix::<f64>::zeros();
-        let f = p.objective_derivatives(&u, &mut grad, &mut hess);
-        assert!((f - p.objective(&u)).abs() <= 1e-12 * f.abs().max(1.0));
-        let mut fd = vec![0.0; n];
-        let mut fd_hess_col = vec![0.0; n];
+        let all: Vec<usize> = (0..n).collect();
+        let e = objective_errors(p, &u, &all, &[case % n], h);
+        assert!(e.value <= 1e-12, "case {case}: value {e:?}");
+        assert!(
+            e.hessian <= 1e-5,
+            "case {case}: Hessian column {} relative error {:e}",
+            case % n,
+            e.hessian
+        );
+        worst_obj = worst_obj.max(e.gradient);
+        assert!(
+            e.gradient <= 1e-6,
+            "case {case}: objective gradient relative error {:e}",
+            e.gradient
+        );
         // Constraint Jacobian, densely, from the local derivatives.
         let m = p.n_constraints();
         let mut jac = vec![vec![0.0; n]; m];
@@ -73,34 +72,11 @@ fn analytic_gradients_match_central_differences() {
             let mut um = u.clone();
             up[k] += h;
             um[k] -= h;
-            fd[k] = (p.objective(&up) - p.objective(&um)) / (2.0 * h);
             let (cp, cm) = (constraint_values(p, &up), constraint_values(p, &um));
             for c in 0..m {
                 fd_jac[c][k] = (cp[c] - cm[c]) / (2.0 * h);
             }
-            if k == case % n {
-                let mut gp = [0.0; 40];
-                let mut gm = [0.0; 40];
-                let mut scratch = SymMatrix::<f64>::zeros();
-                p.objective_derivatives(&up, &mut gp, &mut scratch);
-                p.objective_derivatives(&um, &mut gm, &mut scratch);
-                for r in 0..n {
-                    fd_hess_col[r] = (gp[r] - gm[r]) / (2.0 * h);
-                }
-                let col: Vec<f64> = (0..n).map(|r| hess.get(r, k)).collect();
-                let e = rel_err(&fd_hess_col, &col, 1e-3);
-                assert!(
-                    e <= 1e-5,
-                    "case {case}: Hessian column {k} relative error {e:e}"
-                );
-            }
         }
-        let e = rel_err(&fd, &grad[..n], 1e-6);
-        worst_obj = worst_obj.max(e);
-        assert!(
-            e <= 1e-6,
-            "case {case}: objective gradient relative error {e:e}"
-        );
         for c in 0..m {
             let e = rel_err(&fd_jac[c], &jac[c], 1e-6);
             worst_con = worst_con.max(e);
@@ -554,27 +530,20 @@ fn the_smoothing_terms_derivatives_match_central_differences() {
             .filter(|&i| u[2 * i] * v[i].x + u[2 * i + 1] * v[i].y < 0.0)
             .count();
         checked += 1;
-        let mut grad = [0.0; 40];
-        let mut hess = SymMatrix::<f64>::zeros();
-        let f = p.objective_derivatives(&u, &mut grad, &mut hess);
-        assert!((f - p.objective(&u)).abs() <= 1e-12 * f.abs().max(1.0));
-        let mut fd = vec![0.0; n];
-        for k in 0..n {
-            let (mut up, mut um) = (u.clone(), u.clone());
-            up[k] += h;
-            um[k] -= h;
-            fd[k] = (p.objective(&up) - p.objective(&um)) / (2.0 * h);
-            let (mut gp, mut gm) = ([0.0; 40], [0.0; 40]);
-            let mut scratch = SymMatrix::<f64>::zeros();
-            p.objective_derivatives(&up, &mut gp, &mut scratch);
-            p.objective_derivatives(&um, &mut gm, &mut scratch);
-            let col: Vec<f64> = (0..n).map(|r| (gp[r] - gm[r]) / (2.0 * h)).collect();
-            let exact: Vec<f64> = (0..n).map(|r| hess.get(r, k)).collect();
-            let e = rel_err(&col, &exact, 1e-3);
-            assert!(e <= 1e-5, "Hessian column {k}: relative error {e:e}");
-        }
-        let e = rel_err(&fd, &grad[..n], 1e-6);
-        assert!(e <= 1e-6, "gradient: relative error {e:e}");
+        let all: Vec<usize> = (0..n).collect();
+        let e = objective_errors(&p, &u, &all, &all, h);
+        assert!(e.value <= 1e-12, "value {e:?}");
+        assert!(
+            e.hessian <= 1e-5,
+            "Hessian column {}: relative error {:e}",
+            e.hessian_column,
+            e.hessian
+        );
+        assert!(
+            e.gradient <= 1e-6,
+            "gradient: relative error {:e}",
+            e.gradient
+        );
     }
     assert!(
         checked > 250 && reversing > 100,
