@@ -31,6 +31,7 @@
 //! - [`screening`]: the constraints a solve can leave out (they cannot become active);
 //! - [`solver`]: the primal-dual interior-point solver (iterates strictly feasible and inside
 //!   the command box);
+//! - [`infeasible`]: an infeasible tick's least violation, refined robot by robot;
 //! - [`tick`]: the planner state and the tick (`inputs → commands + telemetry`);
 //! - [`wire`]: the Config and the tick input parsed from, and emitted to, the wire protocol;
 //! - [`kernel`]: the f32 entry points of the solve and the tick (compiled in this crate; the
@@ -57,6 +58,7 @@ pub mod capacity;
 pub mod ekf;
 pub mod erfinv;
 pub mod estimate;
+pub mod infeasible;
 pub mod kernel;
 pub mod linalg;
 pub mod measurement;

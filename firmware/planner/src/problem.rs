@@ -331,6 +331,23 @@ pub enum ConstraintId {
     },
 }
 
+impl ConstraintId {
+    /// The robots whose next positions the constraint involves (bit i: robot i): the robot,
+    /// and for eq. 13 its neighbour, for a separation both.
+    pub fn robots(&self) -> u32 {
+        match *self {
+            ConstraintId::Sensing { robot, .. }
+            | ConstraintId::Standoff { robot, .. }
+            | ConstraintId::Speed { robot }
+            | ConstraintId::Accel { robot } => 1 << robot,
+            ConstraintId::Comm {
+                robot, neighbour, ..
+            } => (1 << robot) | (1 << neighbour),
+            ConstraintId::Separation { a, b } => (1 << a) | (1 << b),
+        }
+    }
+}
+
 /// A constraint's value and its derivatives with respect to the next positions of the one or
 /// two robots it involves (`y_a` then `y_b`).
 #[derive(Clone, Copy, Debug)]
@@ -407,6 +424,11 @@ pub struct Problem<F: Real> {
     /// Bit i: robot i is reported jammed and planned at its failsafe's fixed command (module docs, "A jammed
     /// robot"); 0 unless set ([`Self::fix_jammed`]).
     pub jammed: u32,
+    /// Bit i: robot i's command is fixed (its box a point), so its own constraints and the
+    /// separations between two fixed robots are numbers, left out of the enumeration: the
+    /// jammed robots ([`Self::fix_jammed`]) and the robots an infeasible tick cannot bring
+    /// within their constraints ([`Self::fix_robots`]).
+    pub fixed: u32,
     /// ρ_i, the rescue radius of each jammed robot (m).
     pub rescue_radius: [F; MAX_ROBOTS],
     /// `min_k m_k(x̂_i)/δ₂,k` of each jammed robot at its planned position x̂_i (m; +∞ without a communication zone): the
@@ -543,6 +565,7 @@ impl<F: Real> Problem<F> {
             standoff: zones.standoff,
             barrier_keep: F::zero(),
             jammed: 0,
+            fixed: 0,
             rescue_radius: [F::zero(); MAX_ROBOTS],
             link_radius: [F::zero(); MAX_ROBOTS],
             anchor: [Vector2::zeros(); MAX_ROBOTS],
@@ -641,6 +664,7 @@ impl<F: Real> Problem<F> {
             standoff: self.standoff.as_ref().map(RiskZone::cast),
             barrier_keep: c(self.barrier_keep),
             jammed: self.jammed,
+            fixed: self.fixed,
             rescue_radius: self.rescue_radius.map(c),
             link_radius: self.link_radius.map(c),
             anchor: self.anchor.map(|v| v2(&v)),
@@ -664,15 +688,17 @@ impl<F: Real> Problem<F> {
         let mask = mask & ((1u32 << self.n_robots) - 1);
         self.jammed = mask;
         self.sensing_mask &= !mask;
+        let mut flat = [F::zero(); MAX_VARS];
+        for (i, c) in commands.iter().enumerate().take(self.n_robots) {
+            flat[2 * i] = c.x;
+            flat[2 * i + 1] = c.y;
+        }
+        self.fix_robots(mask, &flat);
         for i in 0..self.n_robots {
             if mask & (1 << i) == 0 {
                 continue;
             }
-            let u = commands.get(i).copied().unwrap_or_else(Vector2::zeros);
-            for k in 0..2 {
-                self.lower[2 * i + k] = u[k];
-                self.upper[2 * i + k] = u[k];
-            }
+            let u = Vector2::new(flat[2 * i], flat[2 * i + 1]);
             let x = self.positions[i] + u * self.dt;
             self.anchor[i] = x;
             let mut r = F::lit(f64::INFINITY);
@@ -688,6 +714,34 @@ impl<F: Real> Problem<F> {
             }
             self.rescue_radius[i] = (half * c_star).fmin_outlined(r).fmax_outlined(F::zero());
         }
+    }
+
+    /// Fixes the commands of the robots of `mask` (bit i: robot i) at their entries of `u`
+    /// (`[u_0x, u_0y, …]`, all robots): their boxes become points, and their own constraints
+    /// and the separations between two of them leave the enumeration, being numbers
+    /// ([`Self::fixed`]).
+    pub fn fix_robots(&mut self, mask: u32, u: &[F]) {
+        let mask = mask & ((1u32 << self.n_robots) - 1);
+        self.fixed |= mask;
+        for k in 0..self.n_vars().min(u.len()) {
+            if mask & (1 << (k / 2)) != 0 {
+                self.lower[k] = u[k];
+                self.upper[k] = u[k];
+            }
+        }
+    }
+
+    /// The robots (bit i: robot i) of every constraint below `margin` at the commands `u`:
+    /// the robots an infeasible tick leaves at their least-violation command
+    /// ([`crate::tick`], "An infeasible tick").
+    pub fn robots_below(&self, u: &[F], margin: F) -> u32 {
+        let mut mask = 0u32;
+        self.for_each_constraint(u, |id, g| {
+            if !(g >= margin) {
+                mask |= id.robots();
+            }
+        });
+        mask
     }
 
     /// Leashes robot `i` to `anchor`: the objective gains `½·w_r·(‖y_i − anchor‖ − radius)₊²`
@@ -1294,15 +1348,17 @@ impl<F: Real> Problem<F> {
         let n_sensing = self.sensing.len();
         let n_zones = self.n_zones();
         for i in 0..n {
-            // A robot planned at a fixed command has constraints of its own that are numbers
-            // (module docs, "A jammed robot").
+            // A jammed robot's constraints are left out (module docs, "A jammed robot"); a
+            // robot at a fixed command has constraints of its own that are numbers, and keeps
+            // eq. 13 with a neighbour that is not fixed, a constraint on that neighbour.
             if self.jammed & (1 << i) != 0 {
                 continue;
             }
+            let fixed = self.fixed & (1 << i) != 0;
             let y = ys[i];
             // The sensing zones then the standoffs, through one call of the visitor's
             // `sensing` (one inlined copy of it per visitor, not two).
-            for l in 0..n_zones {
+            for l in 0..if fixed { 0 } else { n_zones } {
                 k += 1;
                 if screen.drops(k - 1) {
                     v.skip();
@@ -1323,7 +1379,7 @@ impl<F: Real> Problem<F> {
                 v.sensing(id, i, z, &term);
             }
             // The speed and acceleration discs through one call of the visitor's `disc`.
-            for d in 0..self.n_discs() {
+            for d in 0..if fixed { 0 } else { self.n_discs() } {
                 k += 1;
                 if screen.drops(k - 1) {
                     v.skip();
@@ -1332,7 +1388,12 @@ impl<F: Real> Problem<F> {
                 let (id, centre, rho) = self.disc(i, d);
                 v.disc(id, i, y - centre, rho);
             }
-            if self.neighbours[i] == 0 {
+            let linked = if fixed {
+                self.neighbours[i] & !self.fixed
+            } else {
+                self.neighbours[i]
+            };
+            if linked == 0 {
                 continue;
             }
             for (zk, z) in self.comm.iter().enumerate() {
@@ -1343,7 +1404,7 @@ impl<F: Real> Problem<F> {
                 #[cfg(not(feature = "screening"))]
                 let term = v.term(z, &y);
                 for j in 0..n {
-                    if self.neighbours[i] & (1 << j) == 0 {
+                    if linked & (1 << j) == 0 {
                         continue;
                     }
                     k += 1;
@@ -1374,7 +1435,7 @@ impl<F: Real> Problem<F> {
             for b in a + 1..n {
                 // Between two robots planned at fixed commands: a number (module docs, "A jammed
                 // robot").
-                if self.jammed & (1 << a) != 0 && self.jammed & (1 << b) != 0 {
+                if self.fixed & (1 << a) != 0 && self.fixed & (1 << b) != 0 {
                     continue;
                 }
                 k += 1;

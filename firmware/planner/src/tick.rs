@@ -15,6 +15,7 @@
 //!    came to rest is leashed to its nearest target ([`Problem::leash`]);
 //! 5. solve, warm-started from the previous tick's commands; a Solved answer that misses a
 //!    standoff's own bound (in recovery, [`Problem::keeps_standoff`]) is reported `Infeasible`;
+//!    an infeasible tick's least violation is refined by rounds ([`crate::infeasible`]);
 //! 6. report commands, status and traces; every zone's margin and probability bound at the
 //!    planned positions is available from [`Planner::zone_reports`] until the next tick.
 //!
@@ -33,6 +34,7 @@ use crate::capacity::{
 use crate::ekf::TargetFilter;
 use crate::estimate::Estimator;
 pub use crate::estimate::MeasurementInput;
+use crate::infeasible;
 #[cfg(feature = "belief")]
 use crate::model::BeliefMode;
 use crate::model::{Config, ConfigError, MotionModel};
@@ -491,8 +493,15 @@ impl<F: Kernel> Planner<F> {
             traces: gather(filters.iter().map(|f| f.position_trace())),
             rejected_entries: rejected,
         };
-        let commands = match F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings)
-        {
+        let solved = F::solve_warm(&mut self.solver, &problem, &self.warm[..nv], &settings);
+        let solved = match solved {
+            // Not under the paper's limits: its formulation keeps phase 1's answer.
+            Ok(sol) if sol.status == Status::Infeasible && !self.config.limits.is_paper() => Ok(
+                infeasible::refine(&mut self.solver, &mut problem, sol, &settings),
+            ),
+            other => other,
+        };
+        let commands = match solved {
             Ok(sol) => {
                 out.status =
                     TickStatus::Planned(reported_status(&problem, sol.status, &sol.commands[..nv]));
