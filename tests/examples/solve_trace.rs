@@ -66,7 +66,11 @@ fn analyse(events: &[Event]) -> TickTrace {
     let mut end = [0.0; 32];
     for e in events {
         match *e {
-            Event::Start { warm, .. } => t.warm = warm,
+            Event::Start { warm, .. } => {
+                if t.steps.is_empty() {
+                    t.warm = warm;
+                }
+            }
             Event::Blend {
                 blend,
                 min_g,
@@ -106,10 +110,7 @@ fn analyse(events: &[Event]) -> TickTrace {
                     s.4.push((alpha, accepted));
                 }
             }
-            Event::End { iterations, u } => {
-                t.iterations = iterations;
-                end = u;
-            }
+            Event::End { u, .. } => end = u,
         }
     }
     for s in &t.steps {
@@ -185,17 +186,15 @@ fn main() {
     let mut host = Planner::<f32>::new(config).unwrap();
     host.without_screening = true;
     let _ = trace::take();
-    let mut traces = Vec::new();
+    let mut traces: Vec<(TickTrace, &str)> = Vec::new();
     let (mut same_iterations, mut same_status) = (0, 0);
     for (k, x) in log.exchanges.iter().enumerate() {
         let out = host.tick(&parse_tick::<f32>(x.seq, &x.input)).unwrap();
         let events = trace::take();
-        let starts = events
-            .iter()
-            .filter(|e| matches!(e, Event::Start { .. }))
-            .count();
-        assert_eq!(starts, 1, "tick {k}: one solve per tick");
-        let t = analyse(&events);
+        // An Infeasible tick may solve again (planner::infeasible): its rounds' iterations
+        // are the tick's too; the start is the first solve's.
+        let mut t = analyse(&events);
+        t.iterations = out.iterations;
         let fw = x.output.as_ref().expect("a TickOutput");
         if fw.telemetry.iterations == out.iterations {
             same_iterations += 1;
