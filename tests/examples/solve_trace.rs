@@ -75,7 +75,7 @@ fn analyse(events: &[Event]) -> TickTrace {
                 blend,
                 min_g,
                 worst,
-            } => {
+            } if t.steps.is_empty() => {
                 t.blend = blend;
                 t.min_g = min_g;
                 t.worst = worst;
@@ -111,6 +111,7 @@ fn analyse(events: &[Event]) -> TickTrace {
                 }
             }
             Event::End { u, .. } => end = u,
+            Event::Blend { .. } => {}
         }
     }
     for s in &t.steps {
