@@ -30,6 +30,22 @@ use qemu_link::QemuLink;
 /// Half the wire's 1 mm/s: commands this close to the answer are the answer on the wire.
 const WIRE_HALF_STEP: f64 = 0.5e-3;
 
+/// One Newton iteration of a tick.
+#[derive(Default, Debug)]
+struct Step {
+    phase: u8,
+    mu: f64,
+    kkt: f64,
+    damping: f64,
+    /// The line search's trial points: α, accepted.
+    trials: Vec<(f64, bool)>,
+    /// ‖u − u_end‖∞ at the iterate.
+    dist: f64,
+}
+
+/// A group of ticks of the summary table, and which ticks it takes.
+type Group<'a> = (&'a str, &'a dyn Fn(&TickTrace) -> bool);
+
 /// What one tick's solve did.
 #[derive(Default, Debug)]
 struct TickTrace {
@@ -53,8 +69,8 @@ struct TickTrace {
     damped: u16,
     /// Iterations after the commands stayed within half a wire step of the answer.
     after_settled: u16,
-    /// (phase, μ, KKT, damping, trial α's with acceptance, ‖u − u_end‖∞) per iteration.
-    steps: Vec<(u8, f64, f64, f64, Vec<(f64, bool)>, f64)>,
+    /// Per iteration.
+    steps: Vec<Step>,
     /// (stationarity, largest complementarity, ‖∇f‖∞) per iteration.
     parts: Vec<(f64, f64, f64)>,
 }
@@ -101,13 +117,19 @@ fn analyse(events: &[Event]) -> TickTrace {
                     t.damped += 1;
                 }
                 iterates.push(u);
-                t.steps.push((phase, mu, kkt, damping, Vec::new(), 0.0));
+                t.steps.push(Step {
+                    phase,
+                    mu,
+                    kkt,
+                    damping,
+                    ..Step::default()
+                });
                 t.parts.push((stationarity, comp_max, grad_f));
             }
             Event::ConeTip => t.cone += 1,
             Event::Trial { alpha, accepted } => {
                 if let Some(s) = t.steps.last_mut() {
-                    s.4.push((alpha, accepted));
+                    s.trials.push((alpha, accepted));
                 }
             }
             Event::End { u, .. } => end = u,
@@ -115,12 +137,13 @@ fn analyse(events: &[Event]) -> TickTrace {
         }
     }
     for s in &t.steps {
-        let rejected = s.4.iter().filter(|(_, ok)| !ok).count() as u16;
+        let rejected =
+            u16::try_from(s.trials.iter().filter(|(_, ok)| !ok).count()).unwrap_or(u16::MAX);
         t.rejected += rejected;
         if rejected > 0 {
             t.backtracked += 1;
         }
-        if s.4.iter().any(|&(a, ok)| ok && a < 1.0) {
+        if s.trials.iter().any(|&(a, ok)| ok && a < 1.0) {
             t.short += 1;
         }
     }
@@ -131,7 +154,7 @@ fn analyse(events: &[Event]) -> TickTrace {
         .map(|u| (0..n).map(|k| (u[k] - end[k]).abs()).fold(0.0, f64::max))
         .collect();
     for (s, d) in t.steps.iter_mut().zip(&dist) {
-        s.5 = *d;
+        s.dist = *d;
     }
     let mut settled = 0u16;
     for d in dist.iter().rev() {
@@ -145,11 +168,12 @@ fn analyse(events: &[Event]) -> TickTrace {
     t
 }
 
-fn percentile(sorted: &[u16], q: f64) -> u16 {
+/// The `pct` percentile of `sorted` (nearest rank).
+fn percentile(sorted: &[u16], pct: usize) -> u16 {
     if sorted.is_empty() {
         return 0;
     }
-    let i = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
+    let i = (pct * sorted.len()).div_ceil(100).clamp(1, sorted.len()) - 1;
     sorted[i]
 }
 
@@ -217,9 +241,15 @@ fn main() {
                 t.worst,
                 t.phase1
             );
-            for (i, ((ph, mu, kkt, damp, trials, d), (st, cm, gf))) in
-                t.steps.iter().zip(&t.parts).enumerate()
-            {
+            for (i, (step, (st, cm, gf))) in t.steps.iter().zip(&t.parts).enumerate() {
+                let Step {
+                    phase: ph,
+                    mu,
+                    kkt,
+                    damping: damp,
+                    trials,
+                    dist: d,
+                } = step;
                 let tr: Vec<String> = trials
                     .iter()
                     .map(|(a, ok)| format!("{a:.3}{}", if *ok { "" } else { "x" }))
@@ -246,9 +276,9 @@ fn main() {
         .count();
     println!(
         "iterations p50 {} p90 {} p99 {} max {}; at the cap: {capped}",
-        percentile(&its, 0.5),
-        percentile(&its, 0.9),
-        percentile(&its, 0.99),
+        percentile(&its, 50),
+        percentile(&its, 90),
+        percentile(&its, 99),
         its[n - 1]
     );
     let mut statuses = BTreeMap::<&str, u32>::new();
@@ -260,19 +290,15 @@ fn main() {
     for (t, _) in &traces {
         if t.phase1 > 0 {
             let name = format!("{:?}", t.worst);
-            let kind = name.split([' ', '{']).nth(0).unwrap_or("").to_string();
-            let kind = if kind.starts_with("Some(") {
-                name.split_whitespace().next().unwrap_or("").to_string()
-            } else {
-                kind
-            };
+            let name = name.trim_start_matches("Some(");
+            let kind = name.split([' ', '{', ')']).next().unwrap_or("").to_string();
             let e = why.entry(kind).or_default();
             e.0 += 1;
             e.1 = e.1.min(t.min_g);
         }
     }
     println!("phase 1 ticks by the constraint smallest at the last blend (count, most negative): {why:?}");
-    let groups: [(&str, &dyn Fn(&TickTrace) -> bool); 4] = [
+    let groups: [Group; 4] = [
         ("warm, taken as it is", &|t| {
             t.warm && t.blend == 0 && t.phase1 == 0
         }),
@@ -314,7 +340,7 @@ fn main() {
         println!(
             "| {name} | {} | {} / {} | {:.1} | {} | {:.1} | {:.1} ({:.1}) | {:.2} | {:.1} | {:.1} |",
             sel.len(),
-            percentile(&it, 0.5),
+            percentile(&it, 50),
             it[it.len() - 1],
             mean(&|t| t.phase1),
             per_mu.join(", "),

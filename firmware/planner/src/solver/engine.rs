@@ -99,7 +99,7 @@ impl<F: Real> Solver<F> {
                 grad_f: self.work.kkt.grad_f_norm().to_f64(),
                 damping: self.damping.tau().to_f64(),
                 u: trace::commands(&self.it.z, p.n_vars()),
-                n: p.n_vars() as u8,
+                n: crate::capacity::index_u8(p.n_vars()),
             });
             let tau = fraction_to_boundary(mu);
             self.newton_direction(nn);

@@ -154,7 +154,7 @@ impl<F: Real> Solver<F> {
                 best_min = m;
                 self.it.z[..n].copy_from_slice(&trial[..n]);
                 trace!(trace::Event::Blend {
-                    blend: b as u8,
+                    blend: crate::capacity::index_u8(b),
                     min_g: m.to_f64(),
                     worst: trace::worst_constraint(p, &trial[..n]),
                 });
