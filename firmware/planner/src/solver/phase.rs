@@ -19,6 +19,9 @@ use super::Solver;
 pub(super) const INTERIOR_MARGIN: f64 = 1e-4;
 /// ρ of phase 1's proximal term ρ/2·‖u − u₀‖².
 pub(super) const PHASE1_PROX: f64 = 1e-3;
+/// Phase 2 after a warm tick's phase 1 starts from this × `mu_warm` (measured on fig3 under
+/// QEMU against 1 and 0.01: docs/PERFORMANCE.md, "Where a warm tick's iterations go").
+const AFTER_WARM_PHASE1: f64 = 0.1;
 /// A warm tick's phase 1 starts with every constraint at least this inside g + s ≥ 0.
 const WARM_PHASE1_SLACK: f64 = 1e-2;
 /// Phase 1's tolerance is never below this.
@@ -84,9 +87,9 @@ impl<F: Real> Solver<F> {
                 return self.finish(p, status, iterations, kkt);
             }
             // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀ (a warm tick
-            // under `fast_warm`: the warm μ₀, since the tick's optimum is near).
+            // under `fast_warm`: a tenth of the warm μ₀, since the tick's optimum is near).
             mu0 = if settings.fast_warm && start.reuse_duals {
-                settings.mu_warm
+                settings.mu_warm * F::lit(AFTER_WARM_PHASE1)
             } else {
                 settings.mu_init
             };
