@@ -92,7 +92,7 @@
 //! **The warm-tick rules** ([`Settings::fast_warm`], the planner's default under every limits
 //! but the paper's; docs/PERFORMANCE.md, "Where a warm tick's iterations go"). On a warm tick
 //! whose start is infeasible, phase 1 starts from `s = 10⁻² − min_k g_k` at μ₀ = `mu_warm`,
-//! and phase 2 after it from `mu_warm` (the warm start is near the tick's optimum, and the
+//! and phase 2 after it from `mu_warm`/10 (the warm start is near the tick's optimum, and the
 //! violated constraint is the one active there). In f32 only, the **floor stop**: a line
 //! search that cuts the step to α ≤ 1/16 from an iterate whose KKT residual is ≤ 10·tolerance
 //! ends the solve `Solved` there, and three such short steps in a row otherwise end it

@@ -31,7 +31,7 @@ pub struct Settings<F> {
     /// under the paper's robot limits ([`crate::model::RobotLimits::is_paper`]).
     pub screening: bool,
     /// The warm-tick rules of issue #15 (docs/PERFORMANCE.md, "Where a warm tick's iterations
-    /// go"): after phase 1 on a warm tick, phase 2 starts from μ₀ = `mu_warm` instead of
+    /// go"): after phase 1 on a warm tick, phase 2 starts from μ₀ = `mu_warm`/10 instead of
     /// `mu_init`, and phase 1 itself starts nearer (s = 10⁻² − min g, μ₀ = `mu_warm`); and, in
     /// f32 only (an f64 solve can still make progress there), a solve whose line search has to cut the step below α = 1/16 while the KKT residual
     /// (at μ = 0) is ≤ 10·`tolerance` ends `Solved` there, and three such short steps in a
