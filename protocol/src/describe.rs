@@ -31,33 +31,55 @@ pub trait Sink {
 
     /// Appends `n` in decimal.
     fn number(&mut self, n: u32) {
-        let mut digits = [0u8; 10];
-        let mut i = digits.len();
-        let mut n = n;
-        loop {
-            i -= 1;
-            digits[i] = b'0' + (n % 10) as u8;
-            n /= 10;
-            if n == 0 {
-                break;
-            }
-        }
-        // ASCII digits are UTF-8.
-        if let Ok(s) = core::str::from_utf8(&digits[i..]) {
-            self.text(s);
-        }
+        self.text(Digits::decimal(n).as_str());
     }
 
     /// Appends `n` as `0x` and 8 hexadecimal digits.
     fn hex(&mut self, n: u32) {
-        let mut digits = *b"0x00000000";
+        self.text(Digits::hex(n).as_str());
+    }
+}
+
+/// A number's digits, written once for every [`Sink`] (each sink's `number` and `hex` only
+/// pass them on: one copy of the digit loops in an MCU image, not one per sink type).
+struct Digits {
+    buf: [u8; 10],
+    start: usize,
+}
+
+impl Digits {
+    /// `n` in decimal.
+    #[inline(never)]
+    fn decimal(mut n: u32) -> Self {
+        let mut d = Digits {
+            buf: [0u8; 10],
+            start: 10,
+        };
+        loop {
+            d.start -= 1;
+            d.buf[d.start] = b'0' + (n % 10) as u8;
+            n /= 10;
+            if n == 0 {
+                break d;
+            }
+        }
+    }
+
+    /// `n` as `0x` and 8 hexadecimal digits.
+    #[inline(never)]
+    fn hex(n: u32) -> Self {
+        let mut buf = *b"0x00000000";
         for k in 0..8 {
             let d = ((n >> (28 - 4 * k)) & 0xF) as u8;
-            digits[2 + k] = if d < 10 { b'0' + d } else { b'a' + d - 10 };
+            buf[2 + k] = if d < 10 { b'0' + d } else { b'a' + d - 10 };
         }
-        if let Ok(s) = core::str::from_utf8(&digits) {
-            self.text(s);
-        }
+        Digits { buf, start: 0 }
+    }
+
+    /// The digits (ASCII, so UTF-8; empty if they were not).
+    #[inline(never)]
+    fn as_str(&self) -> &str {
+        core::str::from_utf8(self.buf.get(self.start..).unwrap_or_default()).unwrap_or_default()
     }
 }
 
@@ -119,13 +141,20 @@ impl<const N: usize> Text<N> {
 
 impl<const N: usize> Sink for Text<N> {
     fn text(&mut self, s: &str) {
-        if self.0.push_str(s).is_ok() {
-            return;
-        }
-        for c in s.chars() {
-            if self.0.push(c).is_err() {
-                break;
-            }
+        append(self.0.as_mut_view(), s);
+    }
+}
+
+/// Appends `s` to `out`, cut at a character boundary where it stops fitting. On the string's
+/// view: one copy for every capacity `N`.
+#[inline(never)]
+fn append(out: &mut heapless::string::StringView, s: &str) {
+    if out.push_str(s).is_ok() {
+        return;
+    }
+    for c in s.chars() {
+        if out.push(c).is_err() {
+            break;
         }
     }
 }
