@@ -28,6 +28,7 @@ use std::time::Duration;
 use embedded_io_adapters::std::FromStd;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::model::{Config, SensingZone, TargetPrior};
+use planner::serve::Detail;
 use planner::wire::emit_config;
 use protocol::auth::key_record;
 use protocol::frame::{cobs_encode, FRAME_CRC};
@@ -92,7 +93,8 @@ impl<T: Read + Write> Peer<T> {
                 version: a.protocol_version,
                 capacities: a.capacities,
             },
-            Message::Nack(n) => Answer::Nack(n.code, n.detail.to_string()),
+            // The firmware sends an error's code, `vigil planner` its text: both read as the text.
+            Message::Nack(n) => Answer::Nack(n.code, Detail(&n.detail).to_string()),
             Message::ConfigAck(a) => Answer::ConfigAck(a.crc32),
             Message::TickOutput(out) => Answer::Tick {
                 commands: out.commands.len(),

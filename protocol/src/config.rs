@@ -171,6 +171,46 @@ impl crate::describe::Describe for ChunkError {
     }
 }
 
+impl crate::describe::Coded for ChunkError {
+    const KIND: &'static str = "K";
+
+    fn code(&self) -> [u32; 3] {
+        match *self {
+            ChunkError::BadTotalLength { total_len } => [0, u32::from(total_len), 0],
+            ChunkError::BadChunkCount { chunk_count } => [1, u32::from(chunk_count), 0],
+            ChunkError::NoTransfer => [2, 0, 0],
+            ChunkError::OutOfOrder { expected, got } => [3, u32::from(expected), u32::from(got)],
+            ChunkError::Duplicate { index } => [4, u32::from(index), 0],
+            ChunkError::BadLength { index } => [5, u32::from(index), 0],
+            ChunkError::CrcMismatch => [6, 0, 0],
+            ChunkError::Malformed => [7, 0, 0],
+        }
+    }
+
+    fn from_code([tag, a, b]: [u32; 3]) -> Option<Self> {
+        let byte = |n: u32| u8::try_from(n).ok();
+        let e = match (tag, b) {
+            (0, 0) => ChunkError::BadTotalLength {
+                total_len: u16::try_from(a).ok()?,
+            },
+            (1, 0) => ChunkError::BadChunkCount {
+                chunk_count: byte(a)?,
+            },
+            (2, 0) if a == 0 => ChunkError::NoTransfer,
+            (3, _) => ChunkError::OutOfOrder {
+                expected: byte(a)?,
+                got: byte(b)?,
+            },
+            (4, 0) => ChunkError::Duplicate { index: byte(a)? },
+            (5, 0) => ChunkError::BadLength { index: byte(a)? },
+            (6, 0) if a == 0 => ChunkError::CrcMismatch,
+            (7, 0) if a == 0 => ChunkError::Malformed,
+            _ => return None,
+        };
+        Some(e)
+    }
+}
+
 impl core::fmt::Display for ChunkError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         crate::describe::display(self, f)
@@ -284,5 +324,41 @@ impl ConfigAssembler {
             Message::ConfigChunk(c) => self.chunk(c),
             _ => Ok(None),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::describe::{Coded, Describe, Text};
+
+    /// Every ChunkError comes back from its code, and describes itself the same way.
+    #[test]
+    fn every_chunk_error_round_trips_through_its_code() {
+        let all = [
+            ChunkError::BadTotalLength { total_len: 65_535 },
+            ChunkError::BadChunkCount { chunk_count: 3 },
+            ChunkError::NoTransfer,
+            ChunkError::OutOfOrder {
+                expected: 2,
+                got: 5,
+            },
+            ChunkError::Duplicate { index: 1 },
+            ChunkError::BadLength { index: 255 },
+            ChunkError::CrcMismatch,
+            ChunkError::Malformed,
+        ];
+        for e in all {
+            let mut code = Text::<64>::new();
+            e.write_code(&mut code);
+            let back = ChunkError::parse_code(code.as_str());
+            assert_eq!(back, Some(e), "{}", code.as_str());
+            let (mut a, mut b) = (Text::<64>::new(), Text::<64>::new());
+            e.describe(&mut a);
+            back.unwrap().describe(&mut b);
+            assert_eq!(a, b);
+        }
+        assert_eq!(ChunkError::from_code([8, 0, 0]), None);
+        assert_eq!(ChunkError::from_code([4, 256, 0]), None);
     }
 }

@@ -113,6 +113,61 @@ impl<T: Describe + ?Sized> Describe for &T {
     }
 }
 
+/// An error that can travel as a short code instead of its text: a letter naming its type and
+/// three numbers. The receiving end rebuilds the value from the code ([`Coded::from_code`])
+/// and describes it, so the text is written once, beside the type, for both ends; an MCU
+/// image that sends codes carries none of the texts (docs/PERFORMANCE.md, "The zone belief
+/// (issue #13): what it costs on the MCU").
+///
+/// A code is written `#`, the letter, then the numbers separated by `.`: `#C23.1.5`.
+pub trait Coded: Describe + Sized {
+    /// The letter naming the type (one ASCII letter, unique among the coded types).
+    const KIND: &'static str;
+
+    /// The value as three numbers.
+    fn code(&self) -> [u32; 3];
+
+    /// The value whose [`Coded::code`] is `code`; `None` for numbers no value has.
+    fn from_code(code: [u32; 3]) -> Option<Self>;
+
+    /// Writes the code.
+    fn write_code(&self, out: &mut dyn Sink) {
+        write_code(Self::KIND, self.code(), out);
+    }
+
+    /// The value written as `text` by [`Coded::write_code`], if it is one of this type's.
+    fn parse_code(text: &str) -> Option<Self> {
+        let rest = text.strip_prefix('#')?.strip_prefix(Self::KIND)?;
+        let mut parts = rest.split('.');
+        let mut code = [0u32; 3];
+        for n in code.iter_mut() {
+            let part = parts.next()?;
+            // Plain decimal digits only, as `Sink::number` writes them.
+            if part.is_empty() || !part.bytes().all(|b| b.is_ascii_digit()) {
+                return None;
+            }
+            *n = part.parse().ok()?;
+        }
+        if parts.next().is_some() {
+            return None;
+        }
+        Self::from_code(code)
+    }
+}
+
+/// Writes the code `[a, b, c]` of the type with letter `kind` ([`Coded`]): `#`, the letter,
+/// `a.b.c`. One copy for every coded type.
+#[inline(never)]
+pub fn write_code(kind: &str, [a, b, c]: [u32; 3], out: &mut dyn Sink) {
+    out.text("#");
+    out.text(kind);
+    out.number(a);
+    out.text(".");
+    out.number(b);
+    out.text(".");
+    out.number(c);
+}
+
 /// A text of at most `N` bytes. What does not fit is dropped, cut at a character boundary.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Text<const N: usize>(String<N>);
@@ -198,6 +253,45 @@ mod tests {
                 s
             };
             assert_eq!(t.as_str(), want.as_str());
+        }
+    }
+
+    /// A coded value for the tests: the code is the value.
+    #[derive(Debug, PartialEq)]
+    struct Pair(u32, u32);
+    impl Describe for Pair {
+        fn describe(&self, out: &mut dyn Sink) {
+            out.text("pair ");
+            out.number(self.0);
+        }
+    }
+    impl Coded for Pair {
+        const KIND: &'static str = "P";
+        fn code(&self) -> [u32; 3] {
+            [self.0, self.1, 7]
+        }
+        fn from_code([a, b, c]: [u32; 3]) -> Option<Self> {
+            (c == 7).then_some(Pair(a, b))
+        }
+    }
+
+    #[test]
+    fn a_code_is_written_and_read_back() {
+        for p in [Pair(0, 0), Pair(23, 1), Pair(u32::MAX, 9)] {
+            let mut t = Text::<32>::new();
+            p.write_code(&mut t);
+            assert!(t.as_str().starts_with("#P"), "{}", t.as_str());
+            assert_eq!(Pair::parse_code(t.as_str()), Some(p));
+        }
+        let mut t = Text::<32>::new();
+        Pair(23, 1).write_code(&mut t);
+        assert_eq!(t.as_str(), "#P23.1.7");
+        // Not a code of this type, or not a code at all.
+        for bad in [
+            "#Q23.1.7", "#P23.1.8", "#P23.1", "#P23.1.7.0", "#P+3.1.7", "#P23..7", "P23.1.7",
+            "#P99999999999.1.7", "robots: got 3, config has 4",
+        ] {
+            assert_eq!(Pair::parse_code(bad), None, "{bad}");
         }
     }
 

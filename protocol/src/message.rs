@@ -895,6 +895,23 @@ impl Nack {
             detail: t.into_string(),
         }
     }
+
+    /// A Nack whose detail is `detail`'s code ([`crate::describe::Coded`]), which the
+    /// receiver turns back into the text.
+    pub fn coded<E: crate::describe::Coded>(code: NackCode, detail: &E) -> Nack {
+        Nack::with_code(code, E::KIND, detail.code())
+    }
+
+    /// [`Nack::coded`]'s work, one copy for every coded type.
+    #[inline(never)]
+    fn with_code(code: NackCode, kind: &str, numbers: [u32; 3]) -> Nack {
+        let mut t = crate::describe::Text::<NACK_DETAIL_LEN>::new();
+        crate::describe::write_code(kind, numbers, &mut t);
+        Nack {
+            code,
+            detail: t.into_string(),
+        }
+    }
 }
 
 impl core::fmt::Display for NackCode {

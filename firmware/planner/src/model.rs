@@ -7,7 +7,7 @@
 
 use core::fmt;
 
-use protocol::describe::{self, Describe, Sink};
+use protocol::describe::{self, Coded, Describe, Sink};
 
 use heapless::Vec;
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
@@ -757,14 +757,11 @@ fn spd4(m: &Matrix4<f32>, field: Field) -> Result<(), ConfigError> {
         coordinate(*v, bounds::COV, field)?;
     }
     let scale = m.amax();
-    for r in 0..4 {
-        for c in 0..r {
-            if (m[(r, c)] - m[(c, r)]).abs() > 1e-6 * scale {
-                return Err(ConfigError::new(field, Reason::NotSymmetric));
-            }
-        }
+    // The largest |m_rc − m_cr| (the entries are finite here).
+    if (m - m.transpose()).amax() > 1e-6 * scale {
+        return Err(ConfigError::new(field, Reason::NotSymmetric));
     }
-    if positive_definite4(&m.symmetric_part(), bounds::COV_CONDITION * scale) {
+    if positive_definite4(m.symmetric_part().into(), bounds::COV_CONDITION * scale) {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotPositiveDefinite))
@@ -773,11 +770,11 @@ fn spd4(m: &Matrix4<f32>, field: Field) -> Result<(), ConfigError> {
 
 /// Whether the Cholesky factorisation of the symmetric `a` succeeds with every pivot (the
 /// squared diagonal of the factor) > `floor`. (Not nalgebra's `cholesky()`: it links libm's
-/// software square root into the f32 image.)
-fn positive_definite4(a: &Matrix4<f32>, floor: f32) -> bool {
-    let mut l = [[0.0f32; 4]; 4];
+/// software square root into the f32 image.) In place, on a plain array: its indices are
+/// checked at compile time, not with a panic path per entry as a matrix's are (flash).
+fn positive_definite4(mut l: [[f32; 4]; 4], floor: f32) -> bool {
     for j in 0..4 {
-        let mut d = a[(j, j)];
+        let mut d = l[j][j];
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
@@ -787,7 +784,7 @@ fn positive_definite4(a: &Matrix4<f32>, floor: f32) -> bool {
         let ljj = d.root();
         l[j][j] = ljj;
         for i in j + 1..4 {
-            let mut s = a[(i, j)];
+            let mut s = l[i][j];
             for k in 0..j {
                 s -= l[i][k] * l[j][k];
             }
@@ -923,6 +920,71 @@ impl Describe for Field {
     }
 }
 
+/// Field ↔ its code (tag, list index), both from one list: a tag is the field's place in it.
+/// ConfigError's code ([`Coded`]) carries it.
+macro_rules! field_codes {
+    ($($tag:literal $variant:ident $(($i:ident))?,)*) => {
+        impl Field {
+            /// The field's code: its tag and its list index (0 for a field of no list).
+            pub fn code(self) -> (u8, u8) {
+                match self {
+                    $(Field::$variant $(($i))? => ($tag, field_codes!(@index $($i)?)),)*
+                }
+            }
+
+            /// The field whose code is `(tag, index)`; `None` for no field's.
+            pub fn from_code(tag: u8, index: u8) -> Option<Field> {
+                match tag {
+                    $($tag => field_codes!(@build index, $variant $(($i))?),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+    (@index $i:ident) => { $i };
+    (@index) => { 0 };
+    (@build $index:ident, $variant:ident ($i:ident)) => { Some(Field::$variant($index)) };
+    (@build $index:ident, $variant:ident) => { ($index == 0).then_some(Field::$variant) };
+}
+
+field_codes! {
+    0 Dt,
+    1 Speed,
+    2 Accel,
+    3 Standoff,
+    4 StandoffEps,
+    5 FailsafeAfter,
+    6 Workspace,
+    7 WTrace,
+    8 WControl,
+    9 WSmooth,
+    10 WReverse,
+    11 ControlEta,
+    12 SensorRangePeak,
+    13 SensorRangeShape,
+    14 SensorBearingPeak,
+    15 SensorBearingShape,
+    16 ProcessNoise,
+    17 Robots,
+    18 Targets,
+    19 TargetMean(i),
+    20 TargetCov(i),
+    21 SensingZones,
+    22 SensingMean(i),
+    23 SensingCov(i),
+    24 SensingRadius(i),
+    25 SensingEps(i),
+    26 CommZones,
+    27 CommMean(i),
+    28 CommCov(i),
+    29 CommDelta(i),
+    30 CommEps(i),
+    31 CommRange,
+    32 MinSeparation,
+    33 SolverTolerance,
+    34 SolverMaxIterations,
+}
+
 impl Field {
     /// The field's upper bound ([`bounds`]; for a coordinate, of its magnitude), as the
     /// integer it is; 0 for a field without one.
@@ -1005,6 +1067,21 @@ impl Describe for Reason {
     }
 }
 
+impl Reason {
+    /// Every reason, in code order (a reason's code is its place here).
+    pub const ALL: [Reason; 9] = [
+        Reason::NotFinite,
+        Reason::NotPositive,
+        Reason::Negative,
+        Reason::OutOfRange,
+        Reason::NotSymmetric,
+        Reason::NotPositiveDefinite,
+        Reason::OverCapacity,
+        Reason::Empty,
+        Reason::TooLarge,
+    ];
+}
+
 impl fmt::Display for Reason {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         describe::display(self, f)
@@ -1039,6 +1116,23 @@ impl Describe for ConfigError {
             (Reason::OutOfRange, Field::CommEps(_)) => out.text(", need 0.5 < eps < 1"),
             _ => {}
         }
+    }
+}
+
+/// On the MCU a Nack carries this code, not the text (`planner::serve`, feature `nack-text`):
+/// `[field tag, field index, reason]`.
+impl Coded for ConfigError {
+    const KIND: &'static str = "C";
+
+    fn code(&self) -> [u32; 3] {
+        let (tag, index) = self.field.code();
+        [u32::from(tag), u32::from(index), self.reason as u32]
+    }
+
+    fn from_code([tag, index, reason]: [u32; 3]) -> Option<Self> {
+        let field = Field::from_code(u8::try_from(tag).ok()?, u8::try_from(index).ok()?)?;
+        let reason = *Reason::ALL.get(usize::try_from(reason).ok()?)?;
+        Some(ConfigError::new(field, reason))
     }
 }
 
@@ -1079,6 +1173,38 @@ mod tests {
             })
             .unwrap();
         c
+    }
+
+    /// Every field and reason comes back from ConfigError's code, with the same text; the
+    /// codes are dense (tags 0..35, reasons 0..9) and nothing else decodes.
+    #[test]
+    fn every_config_error_round_trips_through_its_code() {
+        let mut fields = 0;
+        for tag in 0..=255u8 {
+            for index in [0u8, 3, 255] {
+                let Some(field) = Field::from_code(tag, index) else {
+                    continue;
+                };
+                assert_eq!(field.code(), (tag, index));
+                fields += usize::from(index == 0);
+                for (k, &reason) in Reason::ALL.iter().enumerate() {
+                    assert_eq!(reason as usize, k);
+                    let e = ConfigError::new(field, reason);
+                    let mut code = describe::Text::<64>::new();
+                    e.write_code(&mut code);
+                    let back = ConfigError::parse_code(code.as_str());
+                    assert_eq!(back, Some(e), "{}", code.as_str());
+                    let (mut a, mut b) = (describe::Text::<96>::new(), describe::Text::<96>::new());
+                    e.describe(&mut a);
+                    back.unwrap().describe(&mut b);
+                    assert_eq!(a, b);
+                }
+            }
+            assert_eq!(Field::from_code(tag, 0).is_some(), tag < 35, "tag {tag}");
+        }
+        assert_eq!(fields, 35);
+        assert_eq!(ConfigError::from_code([0, 0, 9]), None);
+        assert_eq!(ConfigError::from_code([0, 1, 0]), None, "dt is no list");
     }
 
     #[test]

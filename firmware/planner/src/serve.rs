@@ -23,7 +23,7 @@ use core::convert::Infallible;
 
 use heapless::Vec;
 use protocol::auth::NONCE_LEN;
-use protocol::describe::Describe;
+use protocol::describe::{Coded, Describe, Sink};
 use protocol::units::mm_s_from_mps;
 use protocol::{
     Capacities, Command, ConfigAck, ConfigAssembler, Header, HelloAck, Message, Nack, NackCode,
@@ -97,6 +97,31 @@ impl<F: Kernel> Default for Server<F> {
 /// the formatting machinery costs flash (measured in docs/PERFORMANCE.md, “Firmware under QEMU”).
 fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
     Message::Nack(Nack::describing(code, detail))
+}
+
+/// A Nack for the error `e`: its text with the feature `nack-text` (every host build), its
+/// code without (the MCU images: the texts of the Config, tick and chunk errors, 2.3 KB of
+/// flash, stay on the host, which reads the code back with [`describe_detail`]).
+fn nack_for(code: NackCode, e: &impl Coded) -> Message {
+    #[cfg(feature = "nack-text")]
+    return nack(code, e);
+    #[cfg(not(feature = "nack-text"))]
+    Message::Nack(Nack::coded(code, e))
+}
+
+/// Writes a Nack's detail as text: a coded error ([`Coded`]: a planner without `nack-text`,
+/// the MCU) described from its value, any other detail as it is. What a host shows of a
+/// Nack, whichever planner sent it.
+pub fn describe_detail(detail: &str, out: &mut dyn Sink) {
+    if let Some(e) = ConfigError::parse_code(detail) {
+        e.describe(out);
+    } else if let Some(e) = TickError::parse_code(detail) {
+        e.describe(out);
+    } else if let Some(e) = protocol::ChunkError::parse_code(detail) {
+        e.describe(out);
+    } else {
+        out.text(detail);
+    }
 }
 
 impl<F: Kernel> Server<F> {
@@ -181,7 +206,7 @@ impl<F: Kernel> Server<F> {
         match self.assembler.handle(msg) {
             Ok(None) => None,
             Err(protocol::ChunkError::Duplicate { .. }) => None,
-            Err(e) => Some(nack(NackCode::BadChunk, &e)),
+            Err(e) => Some(nack_for(NackCode::BadChunk, &e)),
             Ok(Some(config)) => {
                 let applied = self.apply(&config);
                 match applied {
@@ -192,9 +217,9 @@ impl<F: Kernel> Server<F> {
                         }))
                     }
                     Err(e) if e.reason == Reason::OverCapacity => {
-                        Some(nack(NackCode::CapacityExceeded, &e))
+                        Some(nack_for(NackCode::CapacityExceeded, &e))
                     }
-                    Err(e) => Some(nack(NackCode::InvalidConfig, &e)),
+                    Err(e) => Some(nack_for(NackCode::InvalidConfig, &e)),
                 }
             }
         }
@@ -261,8 +286,8 @@ impl<F: Kernel> Server<F> {
                     },
                 })
             }
-            Err(e @ TickError::Stale { .. }) => nack(NackCode::StaleSequence, &e),
-            Err(e) => nack(NackCode::InvalidInput, &e),
+            Err(e @ TickError::Stale { .. }) => nack_for(NackCode::StaleSequence, &e),
+            Err(e) => nack_for(NackCode::InvalidInput, &e),
         }
     }
 }
@@ -346,5 +371,84 @@ where
             Err(RecvError::Decode(_)) | Ok(_) => continue,
             Err(e) => return Err(ServeError::Recv(e)),
         }
+    }
+}
+
+/// A Nack's detail shown as text ([`describe_detail`]): `format!("{}", Detail(&nack.detail))`.
+pub struct Detail<'a>(pub &'a str);
+
+impl Describe for Detail<'_> {
+    fn describe(&self, out: &mut dyn Sink) {
+        describe_detail(self.0, out);
+    }
+}
+
+impl core::fmt::Display for Detail<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        protocol::describe::display(self, f)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::describe::Text;
+    use protocol::ChunkError;
+
+    /// A coded Nack detail reads as the error's own text; any other detail as it is.
+    fn read(detail: &str) -> Text<96> {
+        let mut t = Text::new();
+        describe_detail(detail, &mut t);
+        t
+    }
+
+    fn coded(e: &impl Coded) -> Text<64> {
+        let mut t = Text::new();
+        e.write_code(&mut t);
+        t
+    }
+
+    fn text(e: &impl Describe) -> Text<96> {
+        let mut t = Text::new();
+        e.describe(&mut t);
+        t
+    }
+
+    #[test]
+    fn a_coded_detail_reads_as_the_errors_text() {
+        let config = ConfigError::new(crate::model::Field::SensingCov(0), Reason::NotPositiveDefinite);
+        assert_eq!(
+            read(coded(&config).as_str()).as_str(),
+            "sensing_zones[0].cov: not positive definite"
+        );
+        let ticks = [
+            TickError::Stale {
+                seq: 7,
+                last: u32::MAX,
+            },
+            TickError::RobotCount {
+                got: 3,
+                expected: 4,
+            },
+            TickError::Time,
+            TickError::NoPosition { robot: 2 },
+        ];
+        for e in ticks {
+            assert_eq!(TickError::parse_code(coded(&e).as_str()), Some(e));
+            assert_eq!(read(coded(&e).as_str()), text(&e));
+        }
+        let chunk = ChunkError::OutOfOrder {
+            expected: 1,
+            got: 4,
+        };
+        assert_eq!(read(coded(&chunk).as_str()), text(&chunk));
+        assert_eq!(TickError::from_code([2, 1, 0]), None);
+        assert_eq!(TickError::from_code([1, 256, 0]), None);
+        for plain in ["send a Config first", "5", "#Z1.2.3", ""] {
+            assert_eq!(read(plain).as_str(), plain);
+        }
+        let mut shown = heapless::String::<96>::new();
+        core::fmt::write(&mut shown, format_args!("{}", Detail(coded(&config).as_str()))).unwrap();
+        assert_eq!(shown.as_str(), "sensing_zones[0].cov: not positive definite");
     }
 }

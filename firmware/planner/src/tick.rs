@@ -22,7 +22,7 @@
 
 use heapless::Vec;
 use nalgebra::Vector2;
-use protocol::describe::{self, Describe, Sink};
+use protocol::describe::{self, Coded, Describe, Sink};
 
 #[cfg(feature = "belief")]
 use crate::belief::ZoneBelief;
@@ -177,6 +177,34 @@ impl Describe for TickError {
                 out.text("].position: no valid position");
             }
         }
+    }
+}
+
+/// On the MCU a Nack carries this code, not the text (`planner::serve`, feature `nack-text`).
+impl Coded for TickError {
+    const KIND: &'static str = "T";
+
+    fn code(&self) -> [u32; 3] {
+        match *self {
+            TickError::Stale { seq, last } => [0, seq, last],
+            TickError::RobotCount { got, expected } => [1, u32::from(got), u32::from(expected)],
+            TickError::Time => [2, 0, 0],
+            TickError::NoPosition { robot } => [3, u32::from(robot), 0],
+        }
+    }
+
+    fn from_code([tag, a, b]: [u32; 3]) -> Option<Self> {
+        let byte = |n: u32| u8::try_from(n).ok();
+        Some(match (tag, a, b) {
+            (0, seq, last) => TickError::Stale { seq, last },
+            (1, got, expected) => TickError::RobotCount {
+                got: byte(got)?,
+                expected: byte(expected)?,
+            },
+            (2, 0, 0) => TickError::Time,
+            (3, robot, 0) => TickError::NoPosition { robot: byte(robot)? },
+            _ => return None,
+        })
     }
 }
 

@@ -4,6 +4,7 @@
 
 use std::time::Instant;
 
+use planner::serve::Detail;
 use protocol::{ConfigSplitter, Hello, Message, PROTOCOL_VERSION};
 
 use super::{RunError, RunOptions};
@@ -49,7 +50,7 @@ pub(super) fn handshake(
                     return Ok(());
                 }
                 Ok((h, Message::Nack(n))) if h.seq == s => {
-                    return Err(RunError::Handshake(format!("{}: {}", n.code, n.detail)))
+                    return Err(RunError::Handshake(format!("{}: {}", n.code, Detail(&n.detail))))
                 }
                 // An answer to an earlier Hello, or noise from a previous session.
                 Ok(_) => continue,
@@ -107,7 +108,9 @@ pub(super) fn send_config(
                 }
                 return Ok(());
             }
-            Ok((_, Message::Nack(n))) => return Err(refused(format!("{}: {}", n.code, n.detail))),
+            Ok((_, Message::Nack(n))) => {
+                return Err(refused(format!("{}: {}", n.code, Detail(&n.detail))))
+            }
             Ok(_) => continue,
             Err(e) => {
                 let peer = link.peer_status();

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use nalgebra::Vector2;
 use planner::model::Config;
+use planner::serve::Detail;
 use planner::wire;
 use protocol::units::mps_from_mm_s;
 use protocol::TickInput;
@@ -293,7 +294,7 @@ impl<'a> Session<'a> {
                 let (kind, detail) = match reply {
                     Reply::Refused(nack) => (
                         EventKind::NackFailsafe,
-                        format!("{}: {}", nack.code, nack.detail),
+                        format!("{}: {}", nack.code, Detail(&nack.detail)),
                     ),
                     Reply::Restarted(why) => (EventKind::PlannerRestartFailsafe, why.clone()),
                     // A TickOutput is never stopped.
@@ -331,7 +332,7 @@ impl<'a> Session<'a> {
         }
         let detail = format!(
             "after {} refused ticks ({}: {})",
-            self.refused_in_a_row, nack.code, nack.detail
+            self.refused_in_a_row, nack.code, Detail(&nack.detail)
         );
         handshake(link, &mut self.seq, self.opts)?;
         send_config(link, &mut self.seq, &self.wire_config, self.opts)?;
