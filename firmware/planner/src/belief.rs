@@ -299,38 +299,36 @@ fn set_guarded<F: Real>(g: &mut Gaussian<F>, mean: Vector2<F>, cov: &Matrix2<F>)
 /// the product posterior and the belief).
 #[inline(never)]
 fn product_fallback<F: Real>(zones: &mut [Gaussian<F>], radii: &[F], at: &Vector2<F>) {
-    let n = zones.len();
-    let mut fit = [(F::zero(), F::zero()); MAX_SENSING_ZONES + MAX_COMM_ZONES];
+    let n = zones.len().min(radii.len());
+    // Per zone: (quadratic form, det S, S⁻¹), S = Σ + ρ²/4·I (Σ is symmetric: the belief's
+    // covariances always are).
+    let mut fit = [None; MAX_SENSING_ZONES + MAX_COMM_ZONES];
     let mut best = None::<F>;
     for k in 0..n {
-        let lam = radii[k] * radii[k] / F::lit(4.0);
-        let s = zones[k].cov.symmetric_part() + Matrix2::identity() * lam;
+        let s = zones[k].cov + Matrix2::identity() * (radii[k] * radii[k] / F::lit(4.0));
         let d = at - zones[k].mean;
         if let (true, Some(inv)) = (radii[k] > F::zero(), inverse(&s)) {
             // −2·ln N(y; μ, S) up to a constant, split: the quadratic form and det S.
-            fit[k] = (d.dot(&(inv * d)), s.determinant());
-            best = Some(best.map_or(fit[k].0, |b: F| b.fmin_outlined(fit[k].0)));
+            let quad = d.dot(&(inv * d));
+            fit[k] = Some((quad, s.determinant(), inv));
+            best = Some(best.map_or(quad, |b: F| b.fmin_outlined(quad)));
         }
     }
     let Some(best) = best else { return };
     let mut weights = [F::zero(); MAX_SENSING_ZONES + MAX_COMM_ZONES];
     let mut total = F::zero();
     for k in 0..n {
-        if fit[k].1 > F::zero() {
-            weights[k] = (-(fit[k].0 - best) / F::lit(2.0)).exp() / fit[k].1.root();
+        if let Some((quad, det, _)) = fit[k].filter(|f| f.1 > F::zero()) {
+            weights[k] = (-(quad - best) / F::lit(2.0)).exp() / det.root();
             total += weights[k];
         }
     }
     for k in 0..n {
         let w = weights[k] / total;
-        if !(w > F::zero()) {
-            continue;
-        }
-        let g = zones[k];
-        let lam = Matrix2::identity() * (radii[k] * radii[k] / F::lit(4.0));
-        let Some(inv) = inverse(&(g.cov + lam)) else {
+        let (true, Some((_, _, inv))) = (w > F::zero(), fit[k]) else {
             continue;
         };
+        let g = zones[k];
         let gain = g.cov * inv;
         let shift = gain * (at - g.mean);
         let post = (Matrix2::identity() - gain) * g.cov;
@@ -352,6 +350,20 @@ fn c_star<F: Real>(positions: &[Vector2<F>], i: usize, range: F) -> F {
         }
     }
     c
+}
+
+/// Appends the prior N(`mean`, `cov`) (symmetrised) to `beliefs`. Out of line: one copy for
+/// both kinds of zone (flash).
+#[inline(never)]
+fn push_prior<F: Real, const N: usize>(
+    beliefs: &mut Vec<Gaussian<F>, N>,
+    mean: &Vector2<F>,
+    cov: &Matrix2<F>,
+) {
+    let _ = beliefs.push(Gaussian {
+        mean: *mean,
+        cov: cov.symmetric_part(),
+    });
 }
 
 /// Every zone's belief, and what the robots reported last tick (to see an attack's onset).
@@ -388,16 +400,10 @@ impl<F: Real> ZoneBelief<F> {
         self.sensing.clear();
         self.comm.clear();
         for z in config.sensing_zones.iter() {
-            let _ = self.sensing.push(Gaussian {
-                mean: z.mean,
-                cov: z.cov.symmetric_part(),
-            });
+            push_prior(&mut self.sensing, &z.mean, &z.cov);
         }
         for z in config.comm_zones.iter() {
-            let _ = self.comm.push(Gaussian {
-                mean: z.mean,
-                cov: z.cov.symmetric_part(),
-            });
+            push_prior(&mut self.comm, &z.mean, &z.cov);
         }
         self.sensor_ok = u32::MAX;
         self.link_ok = u32::MAX;

@@ -488,6 +488,13 @@ fn trace_product<F: Real>(a: &Matrix2<F>, b: &Matrix2<F>) -> F {
     a[(0, 0)] * b[(0, 0)] + a[(0, 1)] * b[(1, 0)] + a[(1, 0)] * b[(0, 1)] + a[(1, 1)] * b[(1, 1)]
 }
 
+/// A copy of a list of zones. Out of line: one loop for the sensing and the communication
+/// zones (inlined, each clone of a list of zones costs 370 bytes of the MCU's flash).
+#[inline(never)]
+fn copied<F: Real, const N: usize>(zones: &Vec<RiskZone<F>, N>) -> Vec<RiskZone<F>, N> {
+    zones.clone()
+}
+
 impl<F: Real> Problem<F> {
     /// The problem for one tick, from a validated config, the current positions, which robots'
     /// sensors work, and the targets' predicted means and position covariances. Zones and
@@ -531,8 +538,8 @@ impl<F: Real> Problem<F> {
             control: config.control,
             w_smooth: config.w_smooth,
             w_reverse: config.w_reverse,
-            sensing: zones.sensing.clone(),
-            comm: zones.comm.clone(),
+            sensing: copied(&zones.sensing),
+            comm: copied(&zones.comm),
             neighbours: [0; MAX_ROBOTS],
             min_separation: config.min_separation,
             velocities: [Vector2::zeros(); MAX_ROBOTS],

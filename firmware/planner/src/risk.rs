@@ -126,10 +126,10 @@ impl<F: Real> ZoneSet<F> {
         self.sensing.clear();
         self.comm.clear();
         for z in config.sensing_zones.iter() {
-            let _ = self.sensing.push(RiskZone::sensing(z));
+            push_zone(&mut self.sensing, &RiskZone::sensing(z));
         }
         for z in config.comm_zones.iter() {
-            let _ = self.comm.push(RiskZone::comm(z));
+            push_zone(&mut self.comm, &RiskZone::comm(z));
         }
         self.standoff = config.limits.standoff.as_ref().map(RiskZone::standoff);
     }
@@ -147,6 +147,12 @@ impl<F: Real> ZoneSet<F> {
             z.posterior = (g.mean != z.mean || g.cov != z.cov).then_some(*g);
         }
     }
+}
+
+/// Appends `zone` to `zones`. Out of line: one copy for both kinds of zone (flash).
+#[inline(never)]
+fn push_zone<F: Real, const N: usize>(zones: &mut Vec<RiskZone<F>, N>, zone: &RiskZone<F>) {
+    let _ = zones.push(*zone);
 }
 
 /// A danger zone as the constraints see it.
