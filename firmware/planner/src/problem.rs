@@ -492,7 +492,10 @@ fn trace_product<F: Real>(a: &Matrix2<F>, b: &Matrix2<F>) -> F {
 /// zones (inlined, each clone of a list of zones costs 370 bytes of the MCU's flash).
 #[inline(never)]
 fn copied<F: Real, const N: usize>(zones: &Vec<RiskZone<F>, N>) -> Vec<RiskZone<F>, N> {
-    zones.clone()
+    let mut copy = Vec::new();
+    // Of the same capacity: it fits.
+    let _ = copy.extend_from_slice(zones);
+    copy
 }
 
 impl<F: Real> Problem<F> {
@@ -560,10 +563,8 @@ impl<F: Real> Problem<F> {
             },
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
-        for t in targets.iter().take(MAX_TARGETS) {
-            // Capacity is MAX_TARGETS, so this push cannot fail.
-            let _ = p.targets.push(*t);
-        }
+        // Capacity is MAX_TARGETS, so this cannot fail.
+        let _ = p.targets.extend_from_slice(&targets[..targets.len().min(MAX_TARGETS)]);
         let dt = config.dt;
         if let SpeedLimit::Norm(v) = config.limits.speed {
             let r = v * dt;
@@ -1061,8 +1062,9 @@ impl<F: Real> Problem<F> {
     }
 
     /// Every robot's y_i (the first `n_robots` entries), computed once for a pass over the
-    /// constraints instead of once per constraint and neighbour.
-    #[inline]
+    /// constraints instead of once per constraint and neighbour. Out of line: once per pass,
+    /// one copy for every pass (flash on the MCU).
+    #[inline(never)]
     pub(crate) fn next_positions(&self, u: &[F]) -> [Vector2<F>; MAX_ROBOTS] {
         let mut ys = [Vector2::zeros(); MAX_ROBOTS];
         for (i, y) in ys.iter_mut().enumerate().take(self.n_robots) {

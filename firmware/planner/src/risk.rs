@@ -408,25 +408,15 @@ impl<F: Real> RiskZone<F> {
     #[inline(never)]
     #[cfg(feature = "belief")]
     fn posterior_gradient(&self, g: &Gaussian<F>, y: &Vector2<F>) -> (F, Vector2<F>) {
-        let (a, b) = (
-            self.outlined_prior_gradient(y),
-            self.under(g).outlined_prior_gradient(y),
-        );
+        let (a, b) = (self.prior_gradient(y), self.under(g).prior_gradient(y));
         let h = Matrix2::zeros();
         let (m, grad, _) = Self::soft_min((a.0, a.1, h), (b.0, b.1, h));
         (m, grad)
     }
 
-    /// [`Self::prior_gradient`] in one out-of-line copy, for [`Self::posterior_gradient`]'s
-    /// two calls (flash on the MCU; the prior-only path keeps it inline).
+    /// m(y) of the prior alone with its gradient. Out of line: one copy for the prior's path
+    /// and [`Self::posterior_gradient`]'s two calls (flash on the MCU).
     #[inline(never)]
-    #[cfg(feature = "belief")]
-    fn outlined_prior_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
-        self.prior_gradient(y)
-    }
-
-    /// m(y) of the prior alone with its gradient.
-    #[inline]
     fn prior_gradient(&self, y: &Vector2<F>) -> (F, Vector2<F>) {
         let t = self.parts(y);
         let (k, k1, _) = self.stopping(y);

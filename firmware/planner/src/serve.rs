@@ -226,7 +226,7 @@ impl<F: Kernel> Server<F> {
     }
 
     /// Validates a complete wire Config and, if it is valid, replaces the planner's, in place
-    /// (see `Planner::reconfigure`): the first Config turns the placeholder planner of
+    /// (see `Planner::reconfigure_from`): the first Config turns the placeholder planner of
     /// `Server::new` into the real one. A frame of its own, so that the planner-side copy of
     /// the Config does not sit on the stack beside the assembler's.
     #[inline(never)]
@@ -234,12 +234,12 @@ impl<F: Kernel> Server<F> {
         // The Config is read where parse_config put it: moving it out of the Result would
         // be one more copy on the Config path's stack, the firmware's peak
         // (docs/PERFORMANCE.md, “Firmware under QEMU”).
-        let converted = wire::parse_config::<F>(config);
-        let c = match &converted {
+        let mut converted = wire::parse_config::<F>(config);
+        let c = match &mut converted {
             Ok(c) => c,
             Err(e) => return Err(*e),
         };
-        self.planner.reconfigure(c)?;
+        self.planner.reconfigure_from(c)?;
         self.configured = true;
         Ok(())
     }

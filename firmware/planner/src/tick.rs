@@ -281,9 +281,27 @@ impl<F: Kernel> Planner<F> {
     /// docs/PERFORMANCE.md, “Firmware under QEMU”).
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
-        // In place, not through a collected temporary (stack on the MCU's Config path).
-        self.estimator.reset(config);
         self.config.clone_from(config);
+        self.restart();
+        Ok(())
+    }
+
+    /// [`Self::reconfigure`] with the Config taken from `config`, which is left holding the
+    /// previous one (swapped, not copied: on the MCU the copy of a Config is 600 bytes of
+    /// flash, and the swap needs no stack for a third Config). On an invalid Config nothing
+    /// changes.
+    pub fn reconfigure_from(&mut self, config: &mut Config<F>) -> Result<(), ConfigError> {
+        config.validate()?;
+        core::mem::swap(&mut self.config, config);
+        self.restart();
+        Ok(())
+    }
+
+    /// Restarts everything that depends on the Config for the one now in `self.config`.
+    fn restart(&mut self) {
+        // In place, not through a collected temporary (stack on the MCU's Config path).
+        let config = &self.config;
+        self.estimator.reset(config);
         self.zones.set(config);
         #[cfg(feature = "belief")]
         self.belief.reset(config);
@@ -295,7 +313,6 @@ impl<F: Kernel> Planner<F> {
         {
             self.rescue = RescueState::default();
         }
-        Ok(())
     }
 
     /// Every robot's margin and probability bound for every zone at the last tick's commands
