@@ -417,6 +417,8 @@ mod tests {
     #[test]
     fn a_coded_detail_reads_as_the_errors_text() {
         let config = ConfigError::new(crate::model::Field::SensingCov(0), Reason::NotPositiveDefinite);
+        // SPEC §5.6's example.
+        assert_eq!(coded(&config).as_str(), "#C23.0.5");
         assert_eq!(
             read(coded(&config).as_str()).as_str(),
             "sensing_zones[0].cov: not positive definite"
