@@ -116,7 +116,11 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     // "posterior"` on fig3): the MCU image has the belief too (the planner's feature `belief`,
     // docs/PERFORMANCE.md "The zone belief (issue #13): what it costs on the MCU").
     let config = parse_config::<f64>(&log.wire_config).unwrap();
-    assert_eq!(config.belief, BeliefMode::Posterior, "fig3 plans with the posterior");
+    assert_eq!(
+        config.belief,
+        BeliefMode::Posterior,
+        "fig3 plans with the posterior"
+    );
     let mut host = Planner::<f64>::new(config).unwrap();
     let mut worst = 0.0f64;
     let mut flat_ticks = Vec::new();

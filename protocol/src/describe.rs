@@ -288,8 +288,15 @@ mod tests {
         assert_eq!(t.as_str(), "#P23.1.7");
         // Not a code of this type, or not a code at all.
         for bad in [
-            "#Q23.1.7", "#P23.1.8", "#P23.1", "#P23.1.7.0", "#P+3.1.7", "#P23..7", "P23.1.7",
-            "#P99999999999.1.7", "robots: got 3, config has 4",
+            "#Q23.1.7",
+            "#P23.1.8",
+            "#P23.1",
+            "#P23.1.7.0",
+            "#P+3.1.7",
+            "#P23..7",
+            "P23.1.7",
+            "#P99999999999.1.7",
+            "robots: got 3, config has 4",
         ] {
             assert_eq!(Pair::parse_code(bad), None, "{bad}");
         }

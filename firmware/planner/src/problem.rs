@@ -564,7 +564,9 @@ impl<F: Real> Problem<F> {
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
         // Capacity is MAX_TARGETS, so this cannot fail.
-        let _ = p.targets.extend_from_slice(&targets[..targets.len().min(MAX_TARGETS)]);
+        let _ = p
+            .targets
+            .extend_from_slice(&targets[..targets.len().min(MAX_TARGETS)]);
         let dt = config.dt;
         if let SpeedLimit::Norm(v) = config.limits.speed {
             let r = v * dt;

@@ -416,7 +416,10 @@ mod tests {
 
     #[test]
     fn a_coded_detail_reads_as_the_errors_text() {
-        let config = ConfigError::new(crate::model::Field::SensingCov(0), Reason::NotPositiveDefinite);
+        let config = ConfigError::new(
+            crate::model::Field::SensingCov(0),
+            Reason::NotPositiveDefinite,
+        );
         // SPEC §5.6's example.
         assert_eq!(coded(&config).as_str(), "#C23.0.5");
         assert_eq!(
@@ -450,7 +453,14 @@ mod tests {
             assert_eq!(read(plain).as_str(), plain);
         }
         let mut shown = heapless::String::<96>::new();
-        core::fmt::write(&mut shown, format_args!("{}", Detail(coded(&config).as_str()))).unwrap();
-        assert_eq!(shown.as_str(), "sensing_zones[0].cov: not positive definite");
+        core::fmt::write(
+            &mut shown,
+            format_args!("{}", Detail(coded(&config).as_str())),
+        )
+        .unwrap();
+        assert_eq!(
+            shown.as_str(),
+            "sensing_zones[0].cov: not positive definite"
+        );
     }
 }

@@ -202,7 +202,9 @@ impl Coded for TickError {
                 expected: byte(expected)?,
             },
             (2, 0, 0) => TickError::Time,
-            (3, robot, 0) => TickError::NoPosition { robot: byte(robot)? },
+            (3, robot, 0) => TickError::NoPosition {
+                robot: byte(robot)?,
+            },
             _ => return None,
         })
     }

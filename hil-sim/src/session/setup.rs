@@ -50,7 +50,11 @@ pub(super) fn handshake(
                     return Ok(());
                 }
                 Ok((h, Message::Nack(n))) if h.seq == s => {
-                    return Err(RunError::Handshake(format!("{}: {}", n.code, Detail(&n.detail))))
+                    return Err(RunError::Handshake(format!(
+                        "{}: {}",
+                        n.code,
+                        Detail(&n.detail)
+                    )))
                 }
                 // An answer to an earlier Hello, or noise from a previous session.
                 Ok(_) => continue,

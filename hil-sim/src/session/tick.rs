@@ -332,7 +332,9 @@ impl<'a> Session<'a> {
         }
         let detail = format!(
             "after {} refused ticks ({}: {})",
-            self.refused_in_a_row, nack.code, Detail(&nack.detail)
+            self.refused_in_a_row,
+            nack.code,
+            Detail(&nack.detail)
         );
         handshake(link, &mut self.seq, self.opts)?;
         send_config(link, &mut self.seq, &self.wire_config, self.opts)?;
