@@ -112,15 +112,14 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     assert_eq!(log.link_stats.decoder.errors(), 0, "decode errors");
     assert_eq!(log.link_stats.frames_received, u64::from(TICKS) + 2);
 
-    // The host planner with the run's Config as it is, its zone belief included (`belief =
-    // "posterior"` on fig3): the MCU image has the belief too (the planner's feature `belief`,
-    // docs/PERFORMANCE.md "The zone belief (issue #13): what it costs on the MCU").
-    let config = parse_config::<f64>(&log.wire_config).unwrap();
-    assert_eq!(
-        config.belief,
-        BeliefMode::Posterior,
-        "fig3 plans with the posterior"
-    );
+    // The host planner as the firmware is built: the MCU image leaves out the zone belief (the
+    // planner's feature `belief`: it does not fit, docs/PERFORMANCE.md "The zone belief (issue
+    // #13): what it costs on the MCU"), so it plans with the Config's prior under `belief =
+    // "posterior"`; the host's planner, with the feature, would plan with the posterior after
+    // the first attack. (With the belief in the image, on 0e5ae10, the two agreed under the
+    // Config as it is: worst 0.0017 m/s over these 60 ticks, the last 5 after the belief moved.)
+    let mut config = parse_config::<f64>(&log.wire_config).unwrap();
+    config.belief = BeliefMode::Prior;
     let mut host = Planner::<f64>::new(config).unwrap();
     let mut worst = 0.0f64;
     let mut flat_ticks = Vec::new();

@@ -51,8 +51,10 @@ pub fn twice() -> ! {
 /// instructions, see `src/bin/calibrate.rs`), for the 4-robot, 2-target, 1-sensing-zone,
 /// 1-comm-zone closed loop of `firmware/qemu/tests/qemu_session.rs`: set at its measured
 /// maximum (14 005 counts, ≈ 560 000 instructions; p50 7 634) plus about 30 %, as 18 500; the
-/// maximum grew to 18 323 counts with the features since (main 0e5ae10), and the zone belief
-/// in the image (issue #13) takes it to 18 604 (p50 7 569 → 7 700): 19 000 keeps 2 % of room.
+/// maximum grew with the features since to 18 410 counts (main 8cfc195), the flash cuts of
+/// docs/PERFORMANCE.md "The zone belief (issue #13): what it costs on the MCU" take it to
+/// 18 524 (their out-of-line calls, +0.6 %) and the zone belief in the image to about 18 600
+/// (18 604 on 0e5ae10): 19 000 keeps 2 % of room.
 /// The test fails if a tick goes over it. The issue's aim, 150 000 instructions (3 750 counts)
 /// per tick, is not met: docs/PERFORMANCE.md, "Firmware under QEMU", has the gap and where
 /// the instructions go.
