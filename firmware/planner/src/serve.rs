@@ -100,7 +100,7 @@ fn nack(code: NackCode, detail: &(impl Describe + ?Sized)) -> Message {
 }
 
 /// A Nack for the error `e`: its text with the feature `nack-text` (every host build), its
-/// code without (the MCU images: the texts of the Config, tick and chunk errors, 2.3 KB of
+/// code without (the MCU images: the texts of the Config, tick and chunk errors, 1.9 KB of
 /// flash, stay on the host, which reads the code back with [`describe_detail`]).
 fn nack_for(code: NackCode, e: &impl Coded) -> Message {
     #[cfg(feature = "nack-text")]
