@@ -23,7 +23,7 @@
 
 use heapless::Vec;
 use nalgebra::Vector2;
-use protocol::describe::{self, Describe, Sink};
+use protocol::describe::{self, Coded, Describe, Sink};
 
 #[cfg(feature = "belief")]
 use crate::belief::ZoneBelief;
@@ -182,6 +182,36 @@ impl Describe for TickError {
     }
 }
 
+/// On the MCU a Nack carries this code, not the text (`planner::serve`, feature `nack-text`).
+impl Coded for TickError {
+    const KIND: &'static str = "T";
+
+    fn code(&self) -> [u32; 3] {
+        match *self {
+            TickError::Stale { seq, last } => [0, seq, last],
+            TickError::RobotCount { got, expected } => [1, u32::from(got), u32::from(expected)],
+            TickError::Time => [2, 0, 0],
+            TickError::NoPosition { robot } => [3, u32::from(robot), 0],
+        }
+    }
+
+    fn from_code([tag, a, b]: [u32; 3]) -> Option<Self> {
+        let byte = |n: u32| u8::try_from(n).ok();
+        Some(match (tag, a, b) {
+            (0, seq, last) => TickError::Stale { seq, last },
+            (1, got, expected) => TickError::RobotCount {
+                got: byte(got)?,
+                expected: byte(expected)?,
+            },
+            (2, 0, 0) => TickError::Time,
+            (3, robot, 0) => TickError::NoPosition {
+                robot: byte(robot)?,
+            },
+            _ => return None,
+        })
+    }
+}
+
 impl core::fmt::Display for TickError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         describe::display(self, f)
@@ -261,9 +291,27 @@ impl<F: Kernel> Planner<F> {
     /// docs/PERFORMANCE.md, “Firmware under QEMU”).
     pub fn reconfigure(&mut self, config: &Config<F>) -> Result<(), ConfigError> {
         config.validate()?;
-        // In place, not through a collected temporary (stack on the MCU's Config path).
-        self.estimator.reset(config);
         self.config.clone_from(config);
+        self.restart();
+        Ok(())
+    }
+
+    /// [`Self::reconfigure`] with the Config taken from `config`, which is left holding the
+    /// previous one (swapped, not copied: on the MCU the copy of a Config is 600 bytes of
+    /// flash, and the swap needs no stack for a third Config). On an invalid Config nothing
+    /// changes.
+    pub fn reconfigure_from(&mut self, config: &mut Config<F>) -> Result<(), ConfigError> {
+        config.validate()?;
+        core::mem::swap(&mut self.config, config);
+        self.restart();
+        Ok(())
+    }
+
+    /// Restarts everything that depends on the Config for the one now in `self.config`.
+    fn restart(&mut self) {
+        // In place, not through a collected temporary (stack on the MCU's Config path).
+        let config = &self.config;
+        self.estimator.reset(config);
         self.zones.set(config);
         #[cfg(feature = "belief")]
         self.belief.reset(config);
@@ -275,7 +323,6 @@ impl<F: Kernel> Planner<F> {
         {
             self.rescue = RescueState::default();
         }
-        Ok(())
     }
 
     /// Every robot's margin and probability bound for every zone at the last tick's commands
