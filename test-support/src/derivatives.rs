@@ -29,6 +29,25 @@ pub struct ObjectiveErrors {
     pub hessian_column: usize,
 }
 
+impl ObjectiveErrors {
+    /// Panics, naming `context`, unless the value agrees to 10⁻¹², the Hessian to 10⁻⁵ and the
+    /// gradient to 10⁻⁶ (the planner's derivative tests' thresholds).
+    pub fn assert_within_tolerances(&self, context: &str) {
+        assert!(self.value <= 1e-12, "{context}: value {self:?}");
+        assert!(
+            self.hessian <= 1e-5,
+            "{context}: Hessian column {} relative error {:e}",
+            self.hessian_column,
+            self.hessian
+        );
+        assert!(
+            self.gradient <= 1e-6,
+            "{context}: gradient relative error {:e}",
+            self.gradient
+        );
+    }
+}
+
 /// Checks the objective's value, gradient and Hessian at `u` by central differences of step
 /// `h`: the gradient's entries `vars` and the Hessian's columns `hess_cols` (both within the
 /// problem's variables; variables not in `vars` are left out of the comparison, as the solver

@@ -65,19 +65,8 @@ fn the_rescue_pulls_derivatives_match_central_differences() {
         // The fixed variables' entries are never used by the solver (and the smoothed norm's
         // tip at u = 0 is too sharp for differences of 1e-6).
         let free: Vec<usize> = (0..nv).filter(|&k| p.lower[k] < p.upper[k]).collect();
-        let e = objective_errors(&p, &u, &free, &free, h);
-        assert!(e.value <= 1e-12, "case {case}: value {e:?}");
-        assert!(
-            e.hessian <= 1e-5,
-            "case {case}: Hessian column {} error {:e}, mask {mask:b}",
-            e.hessian_column,
-            e.hessian
-        );
-        assert!(
-            e.gradient <= 1e-6,
-            "case {case}: gradient error {:e}",
-            e.gradient
-        );
+        objective_errors(&p, &u, &free, &free, h)
+            .assert_within_tolerances(&format!("case {case}, mask {mask:b}"));
     }
     assert!(pulled >= 100, "the pull was active in only {pulled} cases");
 }

@@ -531,19 +531,7 @@ fn the_smoothing_terms_derivatives_match_central_differences() {
             .count();
         checked += 1;
         let all: Vec<usize> = (0..n).collect();
-        let e = objective_errors(&p, &u, &all, &all, h);
-        assert!(e.value <= 1e-12, "value {e:?}");
-        assert!(
-            e.hessian <= 1e-5,
-            "Hessian column {}: relative error {:e}",
-            e.hessian_column,
-            e.hessian
-        );
-        assert!(
-            e.gradient <= 1e-6,
-            "gradient: relative error {:e}",
-            e.gradient
-        );
+        objective_errors(&p, &u, &all, &all, h).assert_within_tolerances("smoothing terms");
     }
     assert!(
         checked > 250 && reversing > 100,
