@@ -112,6 +112,15 @@ struct Writing<'a> {
 
 impl Observer for Writing<'_> {
     fn start(&mut self, start: &RunStart<'_>) -> Result<(), String> {
+        // Once per run, before its first tick (--allow-missing-features).
+        for m in start.planned_without {
+            eprintln!(
+                "warning: the planner's build lacks the feature `{}`: the config's `{} = \"{}\"` \
+                 is sent as `{} = \"{}\"`, what the robots are planned with \
+                 (summary.json: planned_without)",
+                m.feature, m.field, m.asked, m.field, m.planned
+            );
+        }
         self.writer.start(start)?;
         write_json(&self.out.dir, &self.run_json)?;
         if let Some(text) = &self.out.scenario_text {

@@ -83,6 +83,13 @@ pub struct ScenarioArgs {
     /// Do not pace the ticks, even with `--port`: each tick goes as soon as the last answer is in.
     #[arg(long, overrides_with = "realtime")]
     pub no_realtime: bool,
+    /// Run even when the scenario asks for a planner feature the planner's build lacks (its
+    /// HelloAck: `belief = "posterior"` without the zone belief, `jammed = "rescue"` or
+    /// `parked = "pull"` without the rescue): the Config is sent as the planner will plan it
+    /// (`belief = "prior"`, …), with a warning, and summary.json's `planned_without` lists the
+    /// fields. Without it such a run is refused.
+    #[arg(long)]
+    pub allow_missing_features: bool,
 }
 
 impl ScenarioArgs {
@@ -99,6 +106,7 @@ impl ScenarioArgs {
         opts.timeout = timeout;
         opts.planner = self.planner;
         opts.realtime = self.realtime;
+        opts.allow_missing_features = self.allow_missing_features;
         opts.max_consecutive_timeouts =
             self.max_missed
                 .unwrap_or(if self.faults.is_some() { 0 } else { 3 });

@@ -82,10 +82,10 @@ pub use frame::{
 };
 pub use message::{
     BeliefMode, Capacities, CommZone, Command, Config, ConfigAck, ConfigBegin, ConfigChunk,
-    ControlCost, Failsafe, FailsafeMode, Hello, HelloAck, JammedPolicy, Kind, Measurement, Message,
-    MotionModel, Nack, NackCode, ParkedPolicy, RobotInput, RobotLimits, SensingZone, SensorModel,
-    SolverSettings, SpeedLimit, Standoff, Status, TargetPrior, Telemetry, TickInput,
-    TickInputError, TickOutput,
+    ControlCost, Failsafe, FailsafeMode, Features, Hello, HelloAck, JammedPolicy, Kind,
+    Measurement, Message, MotionModel, Nack, NackCode, ParkedPolicy, RobotInput, RobotLimits,
+    SensingZone, SensorModel, SolverSettings, SpeedLimit, Standoff, Status, TargetPrior, Telemetry,
+    TickInput, TickInputError, TickOutput,
 };
 pub use transport::{RecvError, SendError, Transport};
 pub use units::Bearing;

@@ -247,6 +247,8 @@ pub struct HelloAck {
     pub protocol_version: u8,
     /// What the planner can hold.
     pub capacities: Capacities,
+    /// Which optional planner features its build has (protocol version 6).
+    pub features: Features,
     /// The planner's nonce for this session's key (SPEC.md §4.1).
     pub nonce_p: [u8; NONCE_LEN],
 }
@@ -281,6 +283,38 @@ impl Capacities {
         max_comm_zones: MAX_COMM_ZONES as u8,
         max_frame_len: crate::MAX_FRAME_LEN as u16,
         config_chunk_len: CONFIG_CHUNK_LEN as u16,
+    };
+}
+
+/// The optional planner features a build has, as announced in [`HelloAck`]: a planner built
+/// without one plans a Config that asks for it as if it had not (SPEC.md §5.1), so the host
+/// must know. One byte each on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub struct Features {
+    /// The attack-informed zone belief: without it, [`BeliefMode::Posterior`] plans as
+    /// [`BeliefMode::Prior`].
+    pub belief: bool,
+    /// The jammed robot's rescue and the parked robot's leash: without it,
+    /// [`JammedPolicy::Rescue`] plans as [`JammedPolicy::Ignore`] and [`ParkedPolicy::Pull`] as
+    /// [`ParkedPolicy::Stay`].
+    pub rescue: bool,
+    /// The safe constraint screening (a speed-up outside the paper's limits; it changes the
+    /// solver's path, not the problem).
+    pub screening: bool,
+}
+
+impl Features {
+    /// Every feature.
+    pub const ALL: Features = Features {
+        belief: true,
+        rescue: true,
+        screening: true,
+    };
+    /// None (the MCU images' before the zone belief fitted).
+    pub const NONE: Features = Features {
+        belief: false,
+        rescue: false,
+        screening: false,
     };
 }
 

@@ -146,6 +146,7 @@ fn answer_hello(p: &mut LinkAuth, hello: &[u8], entropy: u64) -> Vec<u8> {
     let ack = Message::HelloAck(HelloAck {
         protocol_version: PROTOCOL_VERSION,
         capacities: Capacities::THIS,
+        features: Features::ALL,
         nonce_p: p.planner_nonce(entropy, &hello.nonce_h),
     });
     let mut buf = [0u8; MAX_FRAME_LEN];
@@ -252,6 +253,7 @@ fn the_host_takes_one_hello_ack_per_hello_and_only_the_latest() {
     let ack = Message::HelloAck(HelloAck {
         protocol_version: PROTOCOL_VERSION,
         capacities: Capacities::THIS,
+        features: Features::ALL,
         nonce_p: [9; 16],
     });
     let forged = signed(&ack, 3, &FrameKey::new(&Key([1; 32])), PLANNER_TO_HOST, 0);

@@ -8,7 +8,7 @@
 //!
 //! | request | answer |
 //! |---|---|
-//! | Hello | HelloAck with the capacities and the planner's nonce ([`answer`]), or Nack{UnsupportedVersion} |
+//! | Hello | HelloAck with the capacities, this build's optional features ([`FEATURES`]) and the planner's nonce ([`answer`]), or Nack{UnsupportedVersion} |
 //! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`] and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
 //! | TickInput | TickOutput (commands + telemetry), or Nack{NotConfigured, StaleSequence, InvalidInput} |
 //! | Heartbeat | Heartbeat (a liveness probe; configured or not) |
@@ -26,11 +26,22 @@ use protocol::auth::NONCE_LEN;
 use protocol::describe::{Coded, Describe, Sink};
 use protocol::units::mm_s_from_mps;
 use protocol::{
-    Capacities, Command, ConfigAck, ConfigAssembler, Header, HelloAck, Message, Nack, NackCode,
-    RecvError, SendError, Telemetry, TickOutput as WireTickOutput, Transport, PROTOCOL_VERSION,
+    Capacities, Command, ConfigAck, ConfigAssembler, Features, Header, HelloAck, Message, Nack,
+    NackCode, RecvError, SendError, Telemetry, TickOutput as WireTickOutput, Transport,
+    PROTOCOL_VERSION,
 };
 
 use crate::capacity::gather;
+
+/// The optional features this build of the planner has (its crate features `belief`, `rescue`
+/// and `screening`), announced in every HelloAck: a build without one plans a Config that asks
+/// for it as if it had not, and the host must not take that for the Config's planner
+/// (hil-sim's session refuses it, or with an explicit opt-in records what was planned).
+pub const FEATURES: Features = Features {
+    belief: cfg!(feature = "belief"),
+    rescue: cfg!(feature = "rescue"),
+    screening: cfg!(feature = "screening"),
+};
 use crate::model::{Config, ConfigError, Reason};
 use crate::solver::Status;
 use crate::tick::{Planner, TickError, TickStatus};
@@ -177,6 +188,7 @@ impl<F: Kernel> Server<F> {
             Message::Hello(_) => Some(Message::HelloAck(HelloAck {
                 protocol_version: PROTOCOL_VERSION,
                 capacities: Capacities::THIS,
+                features: FEATURES,
                 nonce_p: [0; NONCE_LEN],
             })),
             Message::ConfigBegin(_) | Message::ConfigChunk(_) => self.config_part(msg),

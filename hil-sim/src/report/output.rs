@@ -38,6 +38,13 @@ pub struct Summary {
     pub link: String,
     /// `risk-aware`, `risk-neutral` or `worst-case` (`--planner`).
     pub planner: String,
+    /// The planner's optional features, as its HelloAck announced them (the MCU images are
+    /// built without some: docs/PERFORMANCE.md).
+    pub planner_features: FeaturesSummary,
+    /// The Config's fields that asked for a feature the planner lacks and were sent as what it
+    /// plans instead (`--allow-missing-features`: field, asked, planned, feature); empty when
+    /// the robots were planned as the scenario asks.
+    pub planned_without: Vec<crate::session::features::Missing>,
     /// Wall time of the tick loop (s).
     pub wall_s: f64,
     /// Ticks per second of wall time.
@@ -91,6 +98,27 @@ pub struct Summary {
     /// Run-level risk: attacked and jammed shares, the chance of being jammed again on the next
     /// tick, the longest jammed spell ([`crate::report::run_risk`]).
     pub run_risk: RunRisk,
+}
+
+/// [`protocol::Features`] in `summary.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct FeaturesSummary {
+    /// The attack-informed zone belief.
+    pub belief: bool,
+    /// The jammed robot's rescue and the parked robot's leash.
+    pub rescue: bool,
+    /// The safe constraint screening.
+    pub screening: bool,
+}
+
+impl From<protocol::Features> for FeaturesSummary {
+    fn from(f: protocol::Features) -> Self {
+        FeaturesSummary {
+            belief: f.belief,
+            rescue: f.rescue,
+            screening: f.screening,
+        }
+    }
 }
 
 /// One robot's figures.
@@ -628,6 +656,8 @@ impl SummaryAcc {
             dt_s: self.dt,
             link: self.link.to_string(),
             planner: self.planner.clone(),
+            planner_features: end.planner_features.into(),
+            planned_without: end.planned_without.clone(),
             wall_s: end.wall_s,
             ticks_per_s: n_ticks as f64 / end.wall_s,
             speed_vs_real_time: sim_s / end.wall_s,
@@ -707,6 +737,8 @@ impl Summary {
             dt: log.dt,
             ticks_planned: count_u32(log.ticks.len()),
             world: &log.world,
+            planner_features: log.planner_features,
+            planned_without: &log.planned_without,
         };
         let mut acc = SummaryAcc::new(s, &start);
         acc.push_events(&log.events);

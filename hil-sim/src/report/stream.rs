@@ -405,6 +405,8 @@ pub fn write_log(
         dt: log.dt,
         ticks_planned: crate::report::count_u32(log.ticks.len()),
         world: &log.world,
+        planner_features: log.planner_features,
+        planned_without: &log.planned_without,
     };
     w.start(&start).map_err(io::Error::other)?;
     // The events in tick order, handed out with their tick.

@@ -205,6 +205,11 @@ pub struct RunStart<'a> {
     pub ticks_planned: u32,
     /// The world's truth at the start (the zones' true centres, drawn once, never move).
     pub world: &'a World,
+    /// The planner's optional features, as its HelloAck announced them.
+    pub planner_features: protocol::Features,
+    /// The Config's fields that asked for a feature the planner lacks, sent as what it plans
+    /// instead (`--allow-missing-features`; [`super::features`]); empty otherwise.
+    pub planned_without: &'a [super::features::Missing],
 }
 
 /// Sees a run as it goes: [`crate::session::run_observed`] hands it every tick as soon as the
@@ -276,6 +281,11 @@ pub struct RunLog {
     pub exchanges: Vec<Exchange>,
     /// The Config as sent (wire form).
     pub wire_config: protocol::Config,
+    /// The planner's optional features, as its HelloAck announced them.
+    pub planner_features: protocol::Features,
+    /// The Config's fields that asked for a feature the planner lacks, sent as what it plans
+    /// instead ([`super::features`]); empty unless the run allowed it.
+    pub planned_without: Vec<super::features::Missing>,
     /// Events.
     pub events: Vec<Event>,
     /// The link's counters.

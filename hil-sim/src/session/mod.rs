@@ -49,6 +49,7 @@ pub const RESYNC_AFTER: u32 = 3;
 
 pub mod exchange;
 pub mod failsafe;
+pub mod features;
 mod log;
 mod mirror;
 pub mod pace;
@@ -95,6 +96,11 @@ pub struct RunOptions {
     /// Pace the ticks at dt, each answer due before the next tick ([`pace`], `--realtime`);
     /// otherwise the next tick goes as soon as the answer is in.
     pub realtime: bool,
+    /// Run a Config that asks for a feature the planner's build lacks (its HelloAck's
+    /// `features`), with each such field set to what the planner plans without it and recorded
+    /// (`summary.json` `planned_without`); otherwise such a run is refused
+    /// ([`RunError::MissingFeature`], [`features`]). `--allow-missing-features`.
+    pub allow_missing_features: bool,
 }
 
 impl RunOptions {
@@ -111,6 +117,7 @@ impl RunOptions {
             max_planner_restarts: 0,
             planner: PlannerKind::RiskAware,
             realtime: false,
+            allow_missing_features: false,
         }
     }
 }
@@ -122,6 +129,9 @@ pub enum RunError {
     Handshake(String),
     /// The planner refused the Config.
     ConfigRefused(String),
+    /// The Config asks for a feature the planner's build lacks (the first such field;
+    /// [`features`]), and the run did not allow it ([`RunOptions::allow_missing_features`]).
+    MissingFeature(features::Missing),
     /// The link failed at a tick.
     Link {
         /// The tick.
@@ -151,6 +161,14 @@ impl fmt::Display for RunError {
         match self {
             RunError::Handshake(why) => write!(f, "session: {why}"),
             RunError::ConfigRefused(why) => write!(f, "the planner refused the config: {why}"),
+            RunError::MissingFeature(m) => write!(
+                f,
+                "the config's `{} = \"{}\"` needs the planner feature `{}`, which the \
+                 planner's build lacks (its HelloAck): it would plan as `{} = \"{}\"`. Use a \
+                 planner built with it, or pass --allow-missing-features to run so (recorded \
+                 in summary.json, `planned_without`)",
+                m.field, m.asked, m.feature, m.field, m.planned
+            ),
             RunError::Link { tick, error, peer } => {
                 write!(f, "tick {tick}: {error}")?;
                 peer.iter().try_for_each(|p| write!(f, "; {p}"))
@@ -370,6 +388,101 @@ mod tests {
         assert!(e
             .to_string()
             .contains("no answer from the planner for 3 ticks"));
+    }
+
+    /// The in-process planner, announcing a build without any optional feature (as the MCU
+    /// images were built before the zone belief fitted).
+    struct WithoutFeatures {
+        inner: InProcLink<f64>,
+    }
+
+    impl Link for WithoutFeatures {
+        fn kind(&self) -> LinkKind {
+            LinkKind::Inproc
+        }
+        fn send(&mut self, seq: u32, msg: &Message) -> Result<(), LinkError> {
+            self.inner.send(seq, msg)
+        }
+        fn recv(&mut self, t: Duration) -> Result<(Header, Message), LinkError> {
+            let (h, m) = self.inner.recv(t)?;
+            Ok(match m {
+                Message::HelloAck(a) => (
+                    h,
+                    Message::HelloAck(protocol::HelloAck {
+                        features: protocol::Features::NONE,
+                        ..a
+                    }),
+                ),
+                m => (h, m),
+            })
+        }
+        fn stats(&self) -> LinkStats {
+            self.inner.stats()
+        }
+    }
+
+    /// The shipped default (flyable fig3): `belief = "posterior"`.
+    fn flyable_fig3() -> Scenario {
+        let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
+        let c = s.config_with_prior_means(None).unwrap();
+        assert_eq!(c.belief, planner::model::BeliefMode::Posterior);
+        s
+    }
+
+    #[test]
+    fn a_config_the_planners_build_cannot_plan_is_refused_naming_the_field() {
+        let s = flyable_fig3();
+        let mut link = WithoutFeatures {
+            inner: InProcLink::new(),
+        };
+        let e = run(&s, &mut link, &opts(&s, 5), &mut |_| {}).unwrap_err();
+        match &e {
+            RunError::MissingFeature(m) => {
+                assert_eq!(
+                    (m.field, m.asked, m.planned),
+                    ("belief", "posterior", "prior")
+                );
+            }
+            other => panic!("{other}"),
+        }
+        assert!(e.to_string().contains("`belief = \"posterior\"`"), "{e}");
+        // Refused before the Config went out: the planner never planned it.
+        assert!(link.inner.server().planner().is_none());
+    }
+
+    #[test]
+    fn with_the_opt_in_the_config_goes_as_the_planner_plans_it_and_says_so() {
+        let s = flyable_fig3();
+        let mut link = WithoutFeatures {
+            inner: InProcLink::new(),
+        };
+        let o = RunOptions {
+            allow_missing_features: true,
+            ..opts(&s, 5)
+        };
+        let log = run(&s, &mut link, &o, &mut |_| {}).unwrap();
+        assert_eq!(log.ticks.len(), 5);
+        assert_eq!(log.planner_features, protocol::Features::NONE);
+        let fields: Vec<_> = log.planned_without.iter().map(|m| m.field).collect();
+        assert_eq!(fields, ["belief"]);
+        // The Config on record and the one the planner holds both plan with the prior.
+        assert_eq!(log.wire_config.belief, protocol::BeliefMode::Prior);
+        let held = link.inner.server().planner().unwrap().config().belief;
+        assert_eq!(held, planner::model::BeliefMode::Prior);
+        let summary = crate::report::output::Summary::of(&log, &s);
+        let json = serde_json::to_value(&summary).unwrap();
+        assert_eq!(json["planned_without"][0]["field"], "belief");
+        assert_eq!(json["planner_features"]["belief"], false);
+    }
+
+    #[test]
+    fn a_planner_with_every_feature_gets_the_config_as_asked() {
+        let s = flyable_fig3();
+        let mut link = InProcLink::<f64>::new();
+        let log = run(&s, &mut link, &opts(&s, 3), &mut |_| {}).unwrap();
+        assert!(log.planned_without.is_empty());
+        assert_eq!(log.planner_features, protocol::Features::ALL);
+        assert_eq!(log.wire_config.belief, protocol::BeliefMode::Posterior);
     }
 
     /// Closes at the 10th TickInput; cannot restart its planner.

@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use planner::serve::Detail;
-use protocol::{ConfigSplitter, Hello, Message, PROTOCOL_VERSION};
+use protocol::{ConfigSplitter, Features, Hello, Message, PROTOCOL_VERSION};
 
 use super::{RunError, RunOptions};
 use crate::link::{Link, LinkError};
@@ -21,12 +21,12 @@ impl Seq {
 }
 
 /// Hello until a HelloAck of this protocol version answers it (`hello_attempts` tries, each
-/// waiting `timeout`).
+/// waiting `timeout`); the planner's optional features, as its HelloAck announces them.
 pub(super) fn handshake(
     link: &mut dyn Link,
     seq: &mut Seq,
     opts: &RunOptions,
-) -> Result<(), RunError> {
+) -> Result<Features, RunError> {
     // One fresh nonce per handshake, the same for its retries: a HelloAck that answers an
     // earlier attempt then verifies and is told apart by its seq (counted as a replay, not as
     // a forgery; protocol::auth).
@@ -47,7 +47,7 @@ pub(super) fn handshake(
                             ack.protocol_version, PROTOCOL_VERSION
                         )));
                     }
-                    return Ok(());
+                    return Ok(ack.features);
                 }
                 Ok((h, Message::Nack(n))) if h.seq == s => {
                     return Err(RunError::Handshake(format!(

@@ -9,10 +9,11 @@ use planner::model::Config;
 use planner::serve::Detail;
 use planner::wire;
 use protocol::units::mps_from_mm_s;
-use protocol::TickInput;
+use protocol::{Features, TickInput};
 
 use super::exchange::{exchange, tick_input, Reply};
 use super::failsafe::{Failsafe, Outcome, Verdict};
+use super::features::{self, Missing};
 use super::log::{
     Answer, Event, EventKind, Exchange, Observer, RobotRecord, RunLog, RunStart, TargetRecord,
     TickRecord, ZoneRecord,
@@ -66,6 +67,11 @@ pub(super) struct Session<'a> {
     world: World,
     zones: KnownZones,
     quadrature: DiscProbability,
+    /// The planner's optional features, as its HelloAck announced them.
+    planner_features: Features,
+    /// The Config's fields that asked for a feature the planner lacks, sent as what it plans
+    /// instead ([`RunOptions::allow_missing_features`]).
+    planned_without: Vec<Missing>,
     /// The Config as sent, and as the planner decodes it (f64).
     wire_config: protocol::Config,
     planner_config: Config<f64>,
@@ -125,12 +131,25 @@ impl<'a> Session<'a> {
         opts: &'a RunOptions,
     ) -> Result<Session<'a>, RunError> {
         let world = World::new(s, opts.seed);
-        let (wire_config, planner_config) = mission_config(s, opts, &world)?;
+        let (mut wire_config, mut planner_config) = mission_config(s, opts, &world)?;
         let mut seq = Seq(0);
-        handshake(link, &mut seq, opts)?;
+        let planner_features = handshake(link, &mut seq, opts)?;
+        // What the planner's build cannot plan is refused, or with the run's opt-in sent as
+        // what it will plan instead (super::features).
+        let planned_without = features::missing(&wire_config, &planner_features);
+        if let (Some(first), false) = (planned_without.first(), opts.allow_missing_features) {
+            return Err(RunError::MissingFeature(*first));
+        }
+        if !planned_without.is_empty() {
+            features::degrade(&mut wire_config, &planner_features);
+            planner_config = wire::parse_config::<f64>(&wire_config)
+                .map_err(|e| RunError::ConfigRefused(format!("as sent: {e}")))?;
+        }
         link.connected();
         send_config(link, &mut seq, &wire_config, opts)?;
         Ok(Session {
+            planner_features,
+            planned_without,
             s,
             opts,
             world,
@@ -244,7 +263,8 @@ impl<'a> Session<'a> {
             Ok(None) => return Err(link_error(tick, closed, link)),
             Err(again) => return Err(link_error(tick, again, link)),
         };
-        handshake(link, &mut self.seq, self.opts)?;
+        let features = handshake(link, &mut self.seq, self.opts)?;
+        self.check_features(&features)?;
         link.connected();
         send_config(link, &mut self.seq, &self.wire_config, self.opts)?;
         self.mirror = Mirror::new(self.planner_config.clone());
@@ -336,13 +356,23 @@ impl<'a> Session<'a> {
             nack.code,
             Detail(&nack.detail)
         );
-        handshake(link, &mut self.seq, self.opts)?;
+        let features = handshake(link, &mut self.seq, self.opts)?;
+        self.check_features(&features)?;
         send_config(link, &mut self.seq, &self.wire_config, self.opts)?;
         self.mirror = Mirror::new(self.planner_config.clone());
         self.refused_in_a_row = 0;
         self.session_resyncs += 1;
         self.every_robot(seen.obs.tick, EventKind::SessionResync, detail);
         Ok(())
+    }
+
+    /// A planner set up again (restarted, or after a resync) must still plan the Config as
+    /// sent: its features may not have changed to fewer.
+    fn check_features(&self, features: &Features) -> Result<(), RunError> {
+        match features::missing(&self.wire_config, features).first() {
+            Some(m) => Err(RunError::MissingFeature(*m)),
+            None => Ok(()),
+        }
     }
 
     /// The same event for every robot.
@@ -410,6 +440,8 @@ impl<'a> Session<'a> {
             dt: self.s.mission.dt,
             ticks_planned: self.opts.ticks,
             world: &self.world,
+            planner_features: self.planner_features,
+            planned_without: &self.planned_without,
         }
     }
 
@@ -543,6 +575,8 @@ impl<'a> Session<'a> {
             ticks: Vec::new(),
             exchanges: Vec::new(),
             wire_config: self.wire_config,
+            planner_features: self.planner_features,
+            planned_without: self.planned_without,
             events: Vec::new(),
             link_stats: link.stats(),
             timeouts: self.failsafe.missed_total(),

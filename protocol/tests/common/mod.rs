@@ -95,6 +95,7 @@ pub fn planner_in_session() -> LinkAuth {
     let ack = Message::HelloAck(HelloAck {
         protocol_version: PROTOCOL_VERSION,
         capacities: Capacities::THIS,
+        features: Features::ALL,
         nonce_p: NONCE_P,
     });
     let mut buf = [0u8; MAX_FRAME_LEN];
@@ -115,6 +116,7 @@ pub fn host_in_session() -> LinkAuth {
     let ack = Message::HelloAck(HelloAck {
         protocol_version: PROTOCOL_VERSION,
         capacities: Capacities::THIS,
+        features: Features::ALL,
         nonce_p: NONCE_P,
     });
     let n = encode_signed(&ack, 1, &session_key(), auth::PLANNER_TO_HOST, 0, &mut buf).unwrap();
@@ -307,6 +309,7 @@ pub fn sample_messages() -> [Message; 9] {
         Message::HelloAck(HelloAck {
             protocol_version: PROTOCOL_VERSION,
             capacities: Capacities::THIS,
+            features: Features::ALL,
             nonce_p: NONCE_P,
         }),
         begin,
@@ -570,12 +573,18 @@ pub fn arb_message() -> impl Strategy<Value = Message> {
             any::<u8>(),
             any::<[u8; 4]>(),
             any::<[u16; 2]>(),
-            any::<[u8; 16]>()
+            any::<[u8; 16]>(),
+            any::<[bool; 3]>()
         )
-            .prop_map(|(v, c, l, nonce_p)| {
+            .prop_map(|(v, c, l, nonce_p, f)| {
                 Message::HelloAck(HelloAck {
                     protocol_version: v,
                     nonce_p,
+                    features: Features {
+                        belief: f[0],
+                        rescue: f[1],
+                        screening: f[2],
+                    },
                     capacities: Capacities {
                         max_robots: c[0],
                         max_targets: c[1],
