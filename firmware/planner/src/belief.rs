@@ -384,15 +384,20 @@ pub struct ZoneBelief<F> {
 impl<F: Real> ZoneBelief<F> {
     /// The Config's priors.
     pub fn of(config: &Config<F>) -> Self {
-        let mut b = Self {
+        let mut b = Self::empty();
+        b.reset(config);
+        b
+    }
+
+    /// No zones, every robot taken as unattacked (until [`Self::reset`]).
+    pub const fn empty() -> Self {
+        Self {
             sensing: Vec::new(),
             comm: Vec::new(),
             sensor_ok: u32::MAX,
             link_ok: u32::MAX,
             events: 0,
-        };
-        b.reset(config);
-        b
+        }
     }
 
     /// Back to the Config's priors, every robot taken as unattacked.

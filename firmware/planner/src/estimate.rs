@@ -46,6 +46,14 @@ impl<F: Real> Estimator<F> {
         }
     }
 
+    /// No filters, at no time (until [`Self::reset`]).
+    pub const fn empty() -> Self {
+        Self {
+            filters: Vec::new(),
+            last_time: None,
+        }
+    }
+
     /// Back to the config's priors, in place (no temporary: the MCU's Config path is short
     /// of stack).
     pub fn reset(&mut self, config: &Config<F>) {

@@ -754,10 +754,11 @@ fn open_interval(v: f32, lo: f32, hi: f32, field: Field) -> Result<(), ConfigErr
 /// rounding on the wire), then positive definite with [`bounds::COV_CONDITION`]'s margin
 /// (leading minor > 0 and determinant > the margin × the largest entry²).
 fn spd2(m: &Matrix2<f32>, field: Field) -> Result<(), ConfigError> {
+    let mut scale = 0.0f32;
     for v in m.iter() {
         coordinate(*v, bounds::COV, field)?;
+        scale = scale.max(v.abs());
     }
-    let scale = m.amax();
     if (m[(0, 1)] - m[(1, 0)]).abs() > 1e-6 * scale {
         return Err(ConfigError::new(field, Reason::NotSymmetric));
     }
@@ -770,15 +771,27 @@ fn spd2(m: &Matrix2<f32>, field: Field) -> Result<(), ConfigError> {
 }
 
 fn spd4(m: &Matrix4<f32>, field: Field) -> Result<(), ConfigError> {
-    for v in m.iter() {
+    // On plain arrays and in loops, not with the matrix operations (`amax`, `m − mᵀ`,
+    // `symmetric_part`: each unrolled over the 16 entries, 856 B of flash on the MCU).
+    let a: [[f32; 4]; 4] = (*m).into();
+    let mut scale = 0.0f32;
+    for v in a.as_flattened() {
         coordinate(*v, bounds::COV, field)?;
+        scale = scale.max(v.abs());
     }
-    let scale = m.amax();
-    // The largest |m_rc − m_cr| (the entries are finite here).
-    if (m - m.transpose()).amax() > 1e-6 * scale {
+    // The largest |m_rc − m_cr| (the entries are finite here), and the symmetric part.
+    let mut asym = 0.0f32;
+    let mut sym = a;
+    for r in 0..4 {
+        for c in 0..4 {
+            asym = asym.max((a[r][c] - a[c][r]).abs());
+            sym[r][c] = (a[r][c] + a[c][r]) * 0.5;
+        }
+    }
+    if asym > 1e-6 * scale {
         return Err(ConfigError::new(field, Reason::NotSymmetric));
     }
-    if positive_definite4(m.symmetric_part().into(), bounds::COV_CONDITION * scale) {
+    if positive_definite4(sym, bounds::COV_CONDITION * scale) {
         Ok(())
     } else {
         Err(ConfigError::new(field, Reason::NotPositiveDefinite))

@@ -1103,10 +1103,12 @@ impl<F: Real> Problem<F> {
         2 * self.n_robots
     }
 
-    /// y_i = x_i + dt·u_i.
+    /// y_i = x_i + dt·u_i. (u_i as one slice: one bounds check, not two, so that it stays
+    /// cheap enough to inline on the MCU.)
     #[inline]
     pub fn next_position(&self, u: &[F], i: usize) -> Vector2<F> {
-        self.positions[i] + Vector2::new(u[2 * i], u[2 * i + 1]) * self.dt
+        let ui = &u[2 * i..2 * i + 2];
+        self.positions[i] + Vector2::new(ui[0], ui[1]) * self.dt
     }
 
     /// Every robot's y_i (the first `n_robots` entries), computed once for a pass over the

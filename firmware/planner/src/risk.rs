@@ -112,13 +112,18 @@ pub struct ZoneSet<F> {
 impl<F: Real> ZoneSet<F> {
     /// The zones of `config`.
     pub fn of(config: &Config<F>) -> Self {
-        let mut z = Self {
+        let mut z = Self::empty();
+        z.set(config);
+        z
+    }
+
+    /// No zones (until [`Self::set`]).
+    pub const fn empty() -> Self {
+        Self {
             sensing: Vec::new(),
             comm: Vec::new(),
             standoff: None,
-        };
-        z.set(config);
-        z
+        }
     }
 
     /// Replaces the zones by `config`'s, in place (the capacities are the Config's).

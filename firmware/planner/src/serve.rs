@@ -42,7 +42,7 @@ pub const FEATURES: Features = Features {
     rescue: cfg!(feature = "rescue"),
     screening: cfg!(feature = "screening"),
 };
-use crate::model::{Config, ConfigError, Reason};
+use crate::model::{ConfigError, Reason};
 use crate::solver::Status;
 use crate::tick::{Planner, TickError, TickStatus};
 use crate::wire;
@@ -137,18 +137,9 @@ pub fn describe_detail(detail: &str, out: &mut dyn Sink) {
 
 impl<F: Kernel> Server<F> {
     /// A server that has no Config yet: it answers Hello and Config transfers, and Nacks ticks.
-    #[allow(
-        clippy::panic,
-        reason = "unreachable: Config::new(1, 1, 1) is valid (one robot, positive dt and u_max, \
-                  the paper's defaults), so Planner::new cannot fail; every Server test builds one"
-    )]
     pub fn new() -> Self {
         Self {
-            // Not `expect`: its message would format the error with Debug (core::fmt on the MCU).
-            planner: match Planner::new(Config::new(1, F::one(), F::one())) {
-                Ok(p) => p,
-                Err(_) => panic!("the placeholder config is valid"),
-            },
+            planner: Planner::placeholder(),
             configured: false,
             assembler: ConfigAssembler::new(),
             pending_crc: 0,

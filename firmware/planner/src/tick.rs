@@ -283,6 +283,31 @@ impl<F: Kernel> Planner<F> {
         })
     }
 
+    /// A planner for [`Config::new`]`(1, 1, 1)` (no targets, no zones), not validated: the
+    /// placeholder a server holds until its first Config (`serve::Server::new`), which
+    /// [`Self::reconfigure_from`] replaces in place. Its parts are the empty ones that Config
+    /// gives; built without [`Self::new`]'s validation and zone and filter set-up, it is a few
+    /// stores and a clear of the workspace (on the MCU, `Server::new` was 788 B of flash).
+    pub fn placeholder() -> Self {
+        Self {
+            zones: ZoneSet::empty(),
+            #[cfg(feature = "belief")]
+            belief: ZoneBelief::empty(),
+            estimator: Estimator::empty(),
+            config: Config::new(1, F::one(), F::one()),
+            last_seq: None,
+            positions: [None; MAX_ROBOTS],
+            warm: [F::zero(); MAX_VARS],
+            solver: Solver::new(),
+            stats: PlannerStats::default(),
+            instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
+            #[cfg(feature = "rescue")]
+            rescue: RescueState::default(),
+            #[cfg(feature = "trace")]
+            without_screening: false,
+        }
+    }
+
     /// Replaces the config (and restarts the filters, the warm start and the solver) if it is
     /// valid; otherwise keeps the previous one and returns the error. The counters are kept.
     ///

@@ -174,3 +174,25 @@ fn a_closed_loop_run_tracks_the_targets_with_bounded_commands() {
     }
     assert!(last < prior / 20.0, "trace {last} vs prior {prior}");
 }
+
+/// The server's placeholder (`Planner::placeholder`, built without `Planner::new`'s set-up)
+/// is the planner of `Config::new(1, 1, 1)`, and a Config swapped into it plans as a planner
+/// built from that Config does.
+#[test]
+fn the_placeholder_is_the_trivial_configs_planner_and_reconfigures_like_a_new_one() {
+    let trivial = planner::model::Config::<f64>::new(1, 1.0, 1.0);
+    assert!(trivial.validate().is_ok());
+    let mut p = Planner::<f64>::placeholder();
+    assert_eq!(p.config(), &trivial);
+    assert!(p.filters().is_empty());
+    let (cfg, robots, _) = mission(Size(3, 2, 1, 1), 7);
+    let mut fresh = Planner::new(cfg.clone()).unwrap();
+    let mut swapped = cfg.clone();
+    p.reconfigure_from(&mut swapped).unwrap();
+    assert_eq!(p.config(), &cfg);
+    assert_eq!(p.filters(), fresh.filters());
+    for k in 0..5u32 {
+        let i = input(k + 1, f64::from(k) * 0.1, &robots);
+        assert_eq!(p.tick(&i), fresh.tick(&i), "tick {k}");
+    }
+}
