@@ -52,6 +52,9 @@ struct TickTrace {
     warm: bool,
     blend: u8,
     min_g: f64,
+    /// The warm start's repair ran (and left phase 1 out: `repaired_ok`).
+    repaired: bool,
+    repaired_ok: bool,
     worst: Option<planner::problem::ConstraintId>,
     iterations: u16,
     phase1: u16,
@@ -134,6 +137,10 @@ fn analyse(events: &[Event]) -> TickTrace {
             }
             Event::End { u, .. } => end = u,
             Event::Blend { .. } => {}
+            Event::Repair { min_g } => {
+                t.repaired = true;
+                t.repaired_ok = min_g >= 1e-4;
+            }
         }
     }
     for s in &t.steps {
@@ -298,13 +305,14 @@ fn main() {
         }
     }
     println!("phase 1 ticks by the constraint smallest at the last blend (count, most negative): {why:?}");
-    let groups: [Group; 4] = [
+    let groups: [Group; 5] = [
         ("warm, taken as it is", &|t| {
-            t.warm && t.blend == 0 && t.phase1 == 0
+            t.warm && t.blend == 0 && !t.repaired && t.phase1 == 0
         }),
         ("warm, blended toward rest", &|t| {
-            t.warm && t.blend > 0 && t.phase1 == 0
+            t.warm && t.blend > 0 && !t.repaired && t.phase1 == 0
         }),
+        ("warm, repaired", &|t| t.repaired_ok && t.phase1 == 0),
         ("cold, no phase 1", &|t| !t.warm && t.phase1 == 0),
         ("phase 1 (any start)", &|t| t.phase1 > 0),
     ];

@@ -1555,6 +1555,19 @@ impl<F: Real> Problem<F> {
         self.for_each_kept_derivative::<false>(u, &Screen::NONE, |_, id, lc| f(id, lc));
     }
 
+    /// [`Self::for_each_kept_derivative`] without Hessians, out of line: the multiplier step
+    /// and the warm start's repair ([`crate::solver`]) share one copy of the enumeration (flash
+    /// on the MCU), for an indirect call per constraint.
+    #[inline(never)]
+    pub(crate) fn for_each_kept_gradient(
+        &self,
+        u: &[F],
+        screen: &Screen,
+        f: &mut dyn FnMut(usize, ConstraintId, &LocalConstraint<F>),
+    ) {
+        self.for_each_kept_derivative::<false>(u, screen, f);
+    }
+
     /// `f(k, id, local)` for every constraint k that `screen` keeps, with its gradient and,
     /// when `HESS`, its Hessian (otherwise left zero): the solver's derivative passes.
     #[inline(always)]

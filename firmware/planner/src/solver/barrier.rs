@@ -88,17 +88,6 @@ pub(super) fn merit<F: Real>(
 ) -> Option<Merit<F>> {
     let n = p.n_vars();
     let s = phase.slack(z, n);
-    let f = match phase {
-        Phase::Feasibility => {
-            let mut q = F::zero();
-            for k in 0..n {
-                let d = z[k] - z_ref[k];
-                q += d * d;
-            }
-            s + F::lit(0.5 * PHASE1_PROX) * q
-        }
-        Phase::Optimality => p.objective(&z[..n]),
-    };
     let mut barrier = NegLnSum::new();
     let mut ok = true;
     p.for_each_constraint_value(&z[..n], bounds.kept(phase), &mut |_, _, g| {
@@ -119,9 +108,24 @@ pub(super) fn merit<F: Real>(
             }
         }
     }
+    // A point that is not strictly feasible has no φ_μ: its objective is not evaluated.
+    if !ok {
+        return None;
+    }
+    let f = match phase {
+        Phase::Feasibility => {
+            let mut q = F::zero();
+            for k in 0..n {
+                let d = z[k] - z_ref[k];
+                q += d * d;
+            }
+            s + F::lit(0.5 * PHASE1_PROX) * q
+        }
+        Phase::Optimality => p.objective(&z[..n]),
+    };
     let barrier = barrier.value();
     let phi = f + mu * barrier;
-    (ok && phi.finite()).then_some(Merit {
+    phi.finite().then_some(Merit {
         phi,
         f,
         barrier,

@@ -154,7 +154,7 @@ impl<F: Real> Iterate<F> {
         let dt = p.dt;
         let floor = F::one() - tau;
         let lam = &mut self.lam;
-        p.for_each_kept_derivative::<false>(&self.z[..n], bounds.kept(phase), |k, _, lc| {
+        p.for_each_kept_gradient(&self.z[..n], bounds.kept(phase), &mut |k, _, lc| {
             let g = lc.value + s;
             let mut jd = ds;
             for r in 0..lc.n_robots {

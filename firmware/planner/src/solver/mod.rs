@@ -154,6 +154,7 @@ mod iterate;
 mod kkt;
 mod line_search;
 mod phase;
+mod repair;
 mod safeguards;
 mod settings;
 mod status;

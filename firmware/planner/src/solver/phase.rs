@@ -73,10 +73,18 @@ impl<F: Real> Solver<F> {
             warm: start.reuse_duals,
             mu0: start.mu0.to_f64(),
         });
-        let best_min = self.choose_start(p, warm, start.push)?;
+        let mut best_min = self.choose_start(p, warm, start.push)?;
         self.damping = Damping::new();
         let mut iterations = 0u16;
         let (mut mu0, mut reuse_duals) = (start.mu0, start.reuse_duals);
+        // A warm start that violates a constraint is repaired, when it can be, instead of
+        // going through phase 1 (`repair`): phase 2 then keeps the previous multipliers.
+        if settings.fast_warm && start.reuse_duals && !(best_min > F::zero()) {
+            best_min = self.repair_start(p, best_min, start.push);
+            trace!(trace::Event::Repair {
+                min_g: best_min.to_f64(),
+            });
+        }
 
         if !(best_min > F::zero()) {
             let warm = settings.fast_warm && start.reuse_duals;

@@ -19,6 +19,11 @@ pub enum Event {
         /// μ₀.
         mu0: f64,
     },
+    /// The warm start's repair ran (`repair`): the smallest constraint it left.
+    Repair {
+        /// That constraint's value (≥ 10⁻⁴: repaired, phase 1 skipped).
+        min_g: f64,
+    },
     /// The start's blend toward rest: `blend` = 0 for θ = 1 (the warm command as it is), 1,
     /// 2, 3 for θ = ¾, ½, 0; `min_g` its smallest constraint (≤ 0: phase 1 follows).
     Blend {
