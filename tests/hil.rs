@@ -19,7 +19,6 @@ use std::time::{Duration, Instant};
 use hil_sim::link::serial::SerialLink;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, Answer, RunOptions};
-use planner::model::BeliefMode;
 use planner::solver::Status as SolverStatus;
 use planner::tick::{Planner, TickStatus};
 use planner::wire::{parse_config, parse_tick};
@@ -90,6 +89,9 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
         timeout: Duration::from_secs(2),
         // The firmware's own default (f32); the f64 replay below works to the same.
         tolerance: Some(1e-6),
+        // The Config goes as the image plans it (its HelloAck's features): the replay below
+        // uses the Config as sent.
+        allow_missing_features: true,
         ..RunOptions::for_scenario(&s)
     };
     // A fresh team key, its record loaded into the image's key address.
@@ -112,14 +114,20 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     assert_eq!(log.link_stats.decoder.errors(), 0, "decode errors");
     assert_eq!(log.link_stats.frames_received, u64::from(TICKS) + 2);
 
-    // The host planner as the firmware is built: the MCU image leaves out the zone belief (the
-    // planner's feature `belief`: it does not fit, docs/PERFORMANCE.md "The zone belief (issue
-    // #13): what it costs on the MCU"), so it plans with the Config's prior under `belief =
-    // "posterior"`; the host's planner, with the feature, would plan with the posterior after
-    // the first attack. (With the belief in the image, on 0e5ae10, the two agreed under the
-    // Config as it is: worst 0.0017 m/s over these 60 ticks, the last 5 after the belief moved.)
-    let mut config = parse_config::<f64>(&log.wire_config).unwrap();
-    config.belief = BeliefMode::Prior;
+    // The host planner under the Config as sent. fig3 asks for `belief = "posterior"`; an
+    // image built without the zone belief (the planner's feature `belief`: it does not fit,
+    // docs/PERFORMANCE.md "The zone belief (issue #13): what it costs on the MCU") says so in
+    // its HelloAck, and the session then sends `belief = "prior"`, what it plans with, and
+    // records it. (With the belief in the image, on 0e5ae10, the two agreed under the
+    // posterior: worst 0.0017 m/s over these 60 ticks, the last 5 after the belief moved.)
+    let expected: &[&str] = if log.planner_features.belief {
+        &[]
+    } else {
+        &["belief"]
+    };
+    let without: Vec<&str> = log.planned_without.iter().map(|m| m.field).collect();
+    assert_eq!(without, expected, "planned without what the image lacks");
+    let config = parse_config::<f64>(&log.wire_config).unwrap();
     let mut host = Planner::<f64>::new(config).unwrap();
     let mut worst = 0.0f64;
     let mut flat_ticks = Vec::new();
@@ -205,6 +213,8 @@ fn fig3_under_qemu_has_no_tick_at_the_cap_and_keeps_its_instruction_counts() {
     let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
     let opts = RunOptions {
         timeout: Duration::from_secs(2),
+        // As the image plans (its HelloAck's features): the figures are that image's.
+        allow_missing_features: true,
         ..RunOptions::for_scenario(&s)
     };
     let key = hil_sim::link::keys::random_key().unwrap();
@@ -258,8 +268,10 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     let Some(elf) = firmware() else { return };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
+    // As the image plans fig3 (it may lack the zone belief that fig3 asks for: its HelloAck
+    // says, and summary.json records it; checked below).
     let o = Command::new(host())
-        .args(["hil", "--qemu", "--elf"])
+        .args(["hil", "--qemu", "--allow-missing-features", "--elf"])
         .arg(&elf)
         .args(["--ticks", "50", "--out"])
         .arg(&out)
@@ -285,6 +297,40 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     assert_eq!(summary["link"], "qemu");
     assert_eq!(summary["scenario"], "fig3");
     assert_eq!(summary["ticks"], 50);
+    // What the image can plan, from its HelloAck, and what it was sent as: without the belief,
+    // fig3's `belief = "posterior"` went as "prior", and without the opt-in the run is refused
+    // before it starts, naming the field.
+    let has_belief = summary["planner_features"]["belief"]
+        .as_bool()
+        .expect("planner_features.belief");
+    let without: Vec<&str> = summary["planned_without"]
+        .as_array()
+        .expect("planned_without")
+        .iter()
+        .map(|m| m["field"].as_str().unwrap())
+        .collect();
+    if has_belief {
+        assert!(without.is_empty(), "{without:?}");
+    } else {
+        assert_eq!(without, ["belief"]);
+        assert_eq!(summary["planned_without"][0]["planned"], "prior");
+        let refused = Command::new(host())
+            .args(["hil", "--qemu", "--elf"])
+            .arg(&elf)
+            .args(["--ticks", "1", "--force", "--out"])
+            .arg(dir.path().join("refused"))
+            .output()
+            .expect("run vigil hil");
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert!(
+            !refused.status.success(),
+            "ran without the opt-in: {stderr}"
+        );
+        assert!(
+            stderr.contains("`belief = \"posterior\"` needs the planner feature `belief`"),
+            "{stderr}"
+        );
+    }
     let status = summary["solver"]["status"].as_object().unwrap();
     let planned: u64 = Answer::PLANNED
         .iter()

@@ -1,7 +1,7 @@
 //! Where a tick's Newton iterations go (docs/PERFORMANCE.md, "Where a warm tick's iterations
 //! go"): runs a scenario with the firmware image under QEMU, replays the TickInputs it sent on
-//! the host's f32 planner built as the image plans (no constraint screening, the Config's
-//! prior), with the solver's step record (the planner's feature `trace`), and prints what each
+//! the host's f32 planner built as the image plans (no constraint screening, the Config as
+//! the session sent it to the image's features), with the solver's step record (the planner's feature `trace`), and prints what each
 //! tick's iterations did: the start (warm or cold, the blend toward rest, phase 1), the
 //! iterations per barrier parameter μ, the step lengths and rejected trial points, the
 //! cone-tip and damping events, and how many iterations ran after the commands had stopped
@@ -21,7 +21,6 @@ use std::time::Duration;
 use hil_sim::link::serial::SerialLink;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, RunOptions};
-use planner::model::BeliefMode;
 use planner::solver::trace::{self, Event};
 use planner::tick::{Planner, TickStatus};
 use planner::wire::{parse_config, parse_tick};
@@ -204,6 +203,8 @@ fn main() {
     let opts = RunOptions {
         ticks: ticks.unwrap_or(s.ticks),
         timeout: Duration::from_secs(5),
+        // The Config as the image plans it (its HelloAck's features): replayed as sent.
+        allow_missing_features: true,
         ..RunOptions::for_scenario(&s)
     };
     let elf = qemu_link::build_firmware().expect("the firmware image");
@@ -213,8 +214,7 @@ fn main() {
     let mut link = SerialLink::qemu(qemu, &key);
     let log = run(&s, &mut link, &opts, &mut |_| {}).expect("the QEMU run");
 
-    let mut config = parse_config::<f32>(&log.wire_config).unwrap();
-    config.belief = BeliefMode::Prior;
+    let config = parse_config::<f32>(&log.wire_config).unwrap();
     let mut host = Planner::<f32>::new(config).unwrap();
     host.without_screening = true;
     let _ = trace::take();

@@ -1,5 +1,6 @@
 //! Replays a QEMU run's wire Config and TickInputs on the host's f32 planner, built as the image
-//! plans (no constraint screening, the Config's prior), for profiling the MCU's tick on the host
+//! plans (no constraint screening; the Config as the session sent it, which is what the image
+//! plans: its HelloAck's features), for profiling the MCU's tick on the host
 //! (`valgrind --tool=callgrind`): docs/PERFORMANCE.md, "Where an iteration's instructions go".
 //!
 //! ```text
@@ -17,7 +18,6 @@ use std::time::Duration;
 use hil_sim::link::serial::SerialLink;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
 use hil_sim::session::{run, RunOptions};
-use planner::model::BeliefMode;
 use planner::tick::Planner;
 use planner::wire::{parse_config, parse_tick};
 use protocol::auth::{FrameKey, Key};
@@ -43,6 +43,8 @@ fn record(path: &str, scenario: Option<&str>) {
     };
     let opts = RunOptions {
         timeout: Duration::from_secs(5),
+        // The Config as the image plans it (its HelloAck's features): recorded as sent.
+        allow_missing_features: true,
         ..RunOptions::for_scenario(&s)
     };
     let elf = qemu_link::build_firmware().expect("the firmware image");
@@ -79,8 +81,8 @@ fn replay(path: &str, repeat: usize) {
             }
         }
     }
-    let mut config = parse_config::<f32>(&config.expect("a Config")).unwrap();
-    config.belief = BeliefMode::Prior;
+    // The Config as the image got it (the session sends what the image plans).
+    let config = parse_config::<f32>(&config.expect("a Config")).unwrap();
     let mut iterations = Vec::new();
     for _ in 0..repeat {
         let mut host = Planner::<f32>::new(config.clone()).unwrap();

@@ -4,8 +4,12 @@ QEMU boot per seed, and pools each run's summary.json: the run-level risk (issue
 exact risk at Solved ticks, the mean trace and the instruction counts per tick.
 
     python3 tools/qemu_seeds/run.py --scenario fig3 --seeds 0..50 [--jobs 2] [--out DIR]
+        [--elf FILE] [--allow-missing-features]
 
-The scenario is a built-in name or a TOML file, as `vigil hil --scenario` takes. Needs
+The scenario is a built-in name or a TOML file, as `vigil hil --scenario` takes. The shipped
+image lacks the zone belief, which fig3 asks for (`belief = "posterior"`): without
+`--allow-missing-features` (the runs then plan with the prior, and pooled.json's
+`planned_without` says so) or an image built with it (`--elf`), every seed is refused. Needs
 target/release/vigil (`cargo build --release`) and qemu-system-arm. Prints a
 Markdown table row and writes DIR/pooled.json.
 """
@@ -38,9 +42,15 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--vigil", default="target/release/vigil")
     ap.add_argument("--elf", help="the QEMU image (default: vigil's)")
+    ap.add_argument("--allow-missing-features", action="store_true",
+                    help="run a scenario that asks for a planner feature the image lacks, as the "
+                         "image plans it (vigil hil --allow-missing-features; summary.json "
+                         "planned_without)")
     args = ap.parse_args()
     first, end = (int(v) for v in args.seeds.split(".."))
     extra = ["--elf", args.elf] if args.elf else []
+    if args.allow_missing_features:
+        extra.append("--allow-missing-features")
     os.makedirs(args.out, exist_ok=True)
     with ThreadPoolExecutor(args.jobs) as pool:
         runs = list(pool.map(lambda s: run_seed(args.vigil, args.scenario, s, args.out, extra),
@@ -52,8 +62,10 @@ def main():
               for z in r["exact_risk"][kind] if z.get("max_solved") is not None]
     p50 = [r["instructions_p50"] for r in runs if r.get("instructions_p50") is not None]
     mx = [r["instructions_max"] for r in runs if r.get("instructions_max") is not None]
+    without = sorted({m["field"] for r in runs for m in r.get("planned_without", [])})
     pooled = {
         "scenario": args.scenario,
+        "planned_without": without,
         "seeds": [first, end],
         "mean_trace": statistics.fmean(r["mean_trace"] for r in runs),
         "jammed_share": statistics.fmean(r["jammed_share"] for r in risk),
