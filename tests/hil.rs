@@ -329,3 +329,46 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     assert_eq!(seen.len(), 50 * 4, "one row per tick and robot");
     assert_eq!(seen.iter().copied().max(), Some(max));
 }
+
+/// Issue #15's "no tick of the built-in scenarios stops at the iteration cap", for the f32
+/// firmware under QEMU: every built-in scenario but fig3 (the test above), seed 1, its whole
+/// run. (Before the stagnation rule of `Settings::fast_warm`, with the warm start's repair,
+/// two-jammers had 5 ticks at the cap: docs/PERFORMANCE.md, "The stagnation rule".)
+#[test]
+#[cfg_attr(
+    qemu_missing,
+    ignore = "qemu-system-arm not found (apt-get install qemu-system-arm)"
+)]
+fn every_other_builtin_scenario_under_qemu_has_no_tick_at_the_cap() {
+    let Some(elf) = firmware() else { return };
+    for (name, _) in hil_sim::scenario::BUILTIN {
+        if *name == DEFAULT_SCENARIO {
+            continue;
+        }
+        let s = Scenario::builtin(name).unwrap().unwrap();
+        let opts = RunOptions {
+            timeout: Duration::from_secs(2),
+            ..RunOptions::for_scenario(&s)
+        };
+        let key = hil_sim::link::keys::random_key().unwrap();
+        let record = protocol::auth::key_record(&key);
+        let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
+        let mut link = SerialLink::qemu(qemu, &key);
+        let log = run(&s, &mut link, &opts, &mut |_| {})
+            .unwrap_or_else(|e| panic!("{name}: {e}; console: {:#?}", link.qemu_link().console()));
+        assert_eq!(log.exchanges.len(), s.ticks as usize, "{name}");
+        let capped: Vec<usize> = log
+            .exchanges
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| {
+                x.output
+                    .as_ref()
+                    .is_some_and(|o| o.telemetry.status == Status::IterationLimit)
+            })
+            .map(|(k, _)| k)
+            .collect();
+        println!("{name}: {} ticks, at the cap {capped:?}", s.ticks);
+        assert!(capped.is_empty(), "{name}: ticks at the cap {capped:?}");
+    }
+}

@@ -40,10 +40,21 @@ impl<F: Real> Barrier<F> {
     /// within 10·μ at this iterate (several times in one iteration at no evaluation cost).
     pub fn update(&mut self, res: &Residuals<F>) {
         while self.mu > self.end && res.at(self.mu) <= F::lit(KAPPA_EPS) * self.mu {
-            self.mu = self
-                .end
-                .fmax((F::lit(KAPPA_MU) * self.mu).fmin(self.mu * self.mu.root()));
+            self.lower();
         }
+    }
+
+    /// One step of the rule, μ ← max(μ_end, min(0.2·μ, μ^1.5)), whatever the residual (the
+    /// stagnation rule of [`Settings::fast_warm`](super::Settings::fast_warm)); `false` if μ
+    /// is already μ_end.
+    pub fn lower(&mut self) -> bool {
+        if !(self.mu > self.end) {
+            return false;
+        }
+        self.mu = self
+            .end
+            .fmax((F::lit(KAPPA_MU) * self.mu).fmin(self.mu * self.mu.root()));
+        true
     }
 }
 

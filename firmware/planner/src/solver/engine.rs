@@ -22,6 +22,13 @@ const FLOOR_KKT: f64 = 10.0;
 const FLOOR_SHORT_STEPS: u8 = 3;
 /// … in an arithmetic whose machine epsilon exceeds this (f32's 1.2·10⁻⁷, not f64's).
 const FLOOR_EPSILON: f64 = 1e-10;
+/// The stagnation rule (same settings and arithmetic as the floor stop): this many iterations
+/// in a row at one μ without the μ-subproblem's residual falling below
+/// [`STAGNATION_PROGRESS`] × its best at that μ lower μ by one step of the rule, or, at μ_end,
+/// end the loop (converged if the KKT residual is within the floor's 10·tol, else `Stalled`).
+const STAGNATION_ITERATIONS: u8 = 8;
+/// The progress that resets the stagnation count.
+const STAGNATION_PROGRESS: f64 = 0.5;
 
 /// How the loop ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -72,6 +79,9 @@ impl<F: Real> Solver<F> {
         // and the IPOPT check do not stop there); the steps in a row cut to FLOOR_STEP or less.
         let floor_stop = fast_warm && F::default_epsilon() > F::lit(FLOOR_EPSILON);
         let mut short_steps = 0u8;
+        // The stagnation rule: the μ of the last iteration, the best μ-subproblem residual at
+        // it, and the iterations since that residual last halved.
+        let (mut last_mu, mut best_sub, mut stagnant) = (F::zero(), F::zero(), 0u8);
         loop {
             if !self.meter.try_charge(self.costs.derivatives) {
                 return LoopEnd::Stopped(Status::BudgetExhausted);
@@ -81,6 +91,27 @@ impl<F: Real> Solver<F> {
                 return end;
             }
             barrier.update(&res);
+            if floor_stop {
+                // In f32 the μ-subproblem's residual can stop falling above 10·μ (the
+                // arithmetic's floor at that μ): then the subproblem is solved as well as it can
+                // be, and μ moves on (iterates stay strictly feasible: only μ changes).
+                let sub = res.at(barrier.mu());
+                if barrier.mu() != last_mu || sub < F::lit(STAGNATION_PROGRESS) * best_sub {
+                    (last_mu, best_sub, stagnant) = (barrier.mu(), sub, 0);
+                } else {
+                    stagnant += 1;
+                    if stagnant >= STAGNATION_ITERATIONS {
+                        if !barrier.lower() {
+                            return if self.kkt_of_last <= F::lit(FLOOR_KKT) * tol {
+                                LoopEnd::Converged
+                            } else {
+                                LoopEnd::Stopped(Status::Stalled)
+                            };
+                        }
+                        (last_mu, best_sub, stagnant) = (barrier.mu(), res.at(barrier.mu()), 0);
+                    }
+                }
+            }
             let mu = barrier.mu();
             self.work.kkt.barrier_gradient(nn, mu, &self.work.bounds);
             if !at.rebase(mu) {
