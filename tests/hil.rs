@@ -394,6 +394,8 @@ fn every_other_builtin_scenario_under_qemu_has_no_tick_at_the_cap() {
         let s = Scenario::builtin(name).unwrap().unwrap();
         let opts = RunOptions {
             timeout: Duration::from_secs(2),
+            // As the image plans (its HelloAck's features): the image's own ticks.
+            allow_missing_features: true,
             ..RunOptions::for_scenario(&s)
         };
         let key = hil_sim::link::keys::random_key().unwrap();
