@@ -207,10 +207,7 @@ fn fig3_under_qemu_has_no_tick_at_the_cap_and_keeps_its_instruction_counts() {
         timeout: Duration::from_secs(2),
         ..RunOptions::for_scenario(&s)
     };
-    let key = hil_sim::link::keys::random_key().unwrap();
-    let record = protocol::auth::key_record(&key);
-    let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
-    let mut link = SerialLink::qemu(qemu, &key);
+    let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
     let log = run(&s, &mut link, &opts, &mut |_| {})
         .unwrap_or_else(|e| panic!("{e}; console: {:#?}", link.qemu_link().console()));
     assert_eq!(log.exchanges.len(), s.ticks as usize);
@@ -350,10 +347,7 @@ fn every_other_builtin_scenario_under_qemu_has_no_tick_at_the_cap() {
             timeout: Duration::from_secs(2),
             ..RunOptions::for_scenario(&s)
         };
-        let key = hil_sim::link::keys::random_key().unwrap();
-        let record = protocol::auth::key_record(&key);
-        let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
-        let mut link = SerialLink::qemu(qemu, &key);
+        let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
         let log = run(&s, &mut link, &opts, &mut |_| {})
             .unwrap_or_else(|e| panic!("{name}: {e}; console: {:#?}", link.qemu_link().console()));
         assert_eq!(log.exchanges.len(), s.ticks as usize, "{name}");

@@ -25,7 +25,6 @@ use protocol::config::{ConfigAssembler, ConfigSplitter};
 use protocol::frame::{encode_signed, parse_frame};
 use protocol::message::Message;
 use protocol::MAX_FRAME_LEN;
-use qemu_link::QemuLink;
 
 fn frame(msg: &Message, seq: u32) -> Vec<u8> {
     let key = FrameKey::new(&Key([0; protocol::auth::KEY_LEN]));
@@ -46,10 +45,7 @@ fn record(path: &str, scenario: Option<&str>) {
         ..RunOptions::for_scenario(&s)
     };
     let elf = qemu_link::build_firmware().expect("the firmware image");
-    let key = hil_sim::link::keys::random_key().unwrap();
-    let rec = protocol::auth::key_record(&key);
-    let qemu = QemuLink::boot_keyed(&elf, Some(&rec)).expect("boot QEMU");
-    let mut link = SerialLink::qemu(qemu, &key);
+    let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
     let log = run(&s, &mut link, &opts, &mut |_| {}).expect("the QEMU run");
     let split = ConfigSplitter::new(&log.wire_config).expect("split the Config");
     let mut bytes = frame(&Message::ConfigBegin(split.begin()), 0);

@@ -50,6 +50,16 @@ impl SerialLink<QemuLink> {
         SerialLink::new(link, LinkKind::Qemu, None, None, key)
     }
 
+    /// Boots the firmware image `elf` under QEMU with a fresh random team key (its record
+    /// loaded beside the image) and returns its UART as a link keyed with it: what a test or
+    /// tool that runs a scenario under QEMU needs.
+    pub fn boot_qemu(elf: &Path) -> io::Result<QemuPortLink> {
+        let key = super::keys::random_key()?;
+        let record = protocol::auth::key_record(&key);
+        let qemu = QemuLink::boot_keyed(elf, Some(&record))?;
+        Ok(SerialLink::qemu(qemu, &key))
+    }
+
     /// The QEMU process and its console.
     pub fn qemu_link(&self) -> &QemuLink {
         self.transport.inner().inner().inner().inner()
