@@ -923,20 +923,17 @@ impl<F: Real> Problem<F> {
         }
     }
 
-    /// Communication zone `z` (index `zk`) for robot i's eq. 13 constraint with neighbour j in
-    /// the barrier form: its `radius` (0 otherwise) carries the floor `(1 − γ)·max(h(x), 0)`,
-    /// with `h(x) = m(x_i) − δ₂·‖x_i − x_j‖` at the current positions, which the constraint's
-    /// value subtracts; `m(x_i)` comes from the tick's [`Shapes`]. Out of line: only the
-    /// barrier form calls it.
+    /// The floor of robot i's eq. 13 constraint with neighbour j on communication zone `z`
+    /// (index `zk`) in the barrier form, `(1 − γ)·max(h(x), 0)` with `h(x) = m(x_i) −
+    /// δ₂·‖x_i − x_j‖` at the current positions, which the constraint's value subtracts (the
+    /// `radius` the visitor's [`ConstraintVisitor::comm`] gets; the zone's own, 0, otherwise);
+    /// `m(x_i)` comes from the tick's [`Shapes`]. Out of line: only the barrier form calls it.
     #[inline(never)]
-    fn comm_barrier(&self, z: &RiskZone<F>, zk: usize, i: usize, j: usize) -> RiskZone<F> {
+    fn comm_floor(&self, z: &RiskZone<F>, zk: usize, i: usize, j: usize) -> F {
         let x = self.positions[i];
         let h = self.shapes.at[i][self.n_zones() + zk]
             - z.delta * guarded_distance(&(x - self.positions[j]));
-        RiskZone {
-            radius: self.barrier_keep * h.fmax(F::zero()),
-            ..*z
-        }
+        self.barrier_keep * h.fmax(F::zero())
     }
 
     /// Recomputes the tick's [`Shapes`] from the positions, targets, velocities and zones
@@ -1432,12 +1429,12 @@ impl<F: Real> Problem<F> {
                         zone: index_u8(zk),
                         neighbour: index_u8(j),
                     };
-                    if barrier {
-                        let z = &self.comm_barrier(z, zk, i, j);
-                        v.comm(id, i, j, z, term, y - ys[j]);
+                    let radius = if barrier {
+                        self.comm_floor(z, zk, i, j)
                     } else {
-                        v.comm(id, i, j, z, term, y - ys[j]);
-                    }
+                        z.radius
+                    };
+                    v.comm(id, i, j, z, radius, term, y - ys[j]);
                 }
             }
         }
@@ -1478,6 +1475,7 @@ impl<F: Real> Problem<F> {
                 _: usize,
                 _: usize,
                 _: &RiskZone<F>,
+                _: F,
                 _: &(),
                 _: Vector2<F>,
             ) {
@@ -1606,13 +1604,16 @@ pub trait ConstraintVisitor<F: Real> {
     fn term(&mut self, zone: &RiskZone<F>, y: &Vector2<F>) -> Self::Term;
     /// Eq. 11 for `robot` and `zone`, whose term at the robot's next position is `term`.
     fn sensing(&mut self, id: ConstraintId, robot: usize, zone: &RiskZone<F>, term: &Self::Term);
-    /// Eq. 13 for `robot`, `zone` and `neighbour`; `w = y_robot − y_neighbour`.
+    /// Eq. 13 for `robot`, `zone` and `neighbour`, `m(y_robot) − δ₂·‖w‖ − radius ≥ 0` with
+    /// `w = y_robot − y_neighbour`; `radius` is the zone's (0), or the barrier form's floor.
+    #[allow(clippy::too_many_arguments)]
     fn comm(
         &mut self,
         id: ConstraintId,
         robot: usize,
         neighbour: usize,
         zone: &RiskZone<F>,
+        radius: F,
         term: &Self::Term,
         w: Vector2<F>,
     );
@@ -1663,10 +1664,11 @@ impl<F: Real, G: FnMut(usize, ConstraintId, F)> ConstraintVisitor<F> for Values<
         _: usize,
         _: usize,
         z: &RiskZone<F>,
+        radius: F,
         m: &F,
         w: Vector2<F>,
     ) {
-        self.put(id, *m - z.delta * guarded_distance(&w) - z.radius);
+        self.put(id, *m - z.delta * guarded_distance(&w) - radius);
     }
     #[inline(always)]
     fn disc(&mut self, id: ConstraintId, _: usize, w: Vector2<F>, rho: F) {
@@ -1789,6 +1791,7 @@ impl<F: Real, G: FnMut(usize, ConstraintId, &LocalConstraint<F>), const HESS: bo
         i: usize,
         j: usize,
         z: &RiskZone<F>,
+        radius: F,
         t: &Self::Term,
         w: Vector2<F>,
     ) {
@@ -1798,8 +1801,8 @@ impl<F: Real, G: FnMut(usize, ConstraintId, &LocalConstraint<F>), const HESS: bo
         let c = guarded_distance(&w);
         let gw = w / c;
         let d = z.delta;
-        // z.radius is 0, or the barrier form's floor (Problem::comm_barrier).
-        let value = m - d * c - z.radius;
+        // radius is 0, or the barrier form's floor (Problem::comm_floor).
+        let value = m - d * c - radius;
         let grad = [g.x - d * gw.x, g.y - d * gw.y, d * gw.x, d * gw.y];
         if !HESS {
             self.gradient_only(id, value, [i, j], 2, grad);

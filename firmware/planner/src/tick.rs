@@ -660,6 +660,7 @@ pub fn zone_reports<F: Real>(
             i: usize,
             _: usize,
             _: &RiskZone<F>,
+            _: F,
             _: &(),
             w: Vector2<F>,
         ) {
