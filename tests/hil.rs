@@ -211,16 +211,7 @@ const FIG3_MAX_INSTRUCTIONS: u64 = 1_300_000;
 fn fig3_under_qemu_has_no_tick_at_the_cap_and_keeps_its_instruction_counts() {
     let Some(elf) = firmware() else { return };
     let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
-    let opts = RunOptions {
-        timeout: Duration::from_secs(2),
-        // As the image plans (its HelloAck's features): the figures are that image's.
-        allow_missing_features: true,
-        ..RunOptions::for_scenario(&s)
-    };
-    let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
-    let log = run(&s, &mut link, &opts, &mut |_| {})
-        .unwrap_or_else(|e| panic!("{e}; console: {:#?}", link.qemu_link().console()));
-    assert_eq!(log.exchanges.len(), s.ticks as usize);
+    let log = run_as_the_image_plans(&elf, &s);
     for (k, x) in log.exchanges.iter().enumerate() {
         let fw = x.output.as_ref().expect("a TickOutput");
         assert!(
@@ -389,16 +380,7 @@ fn every_other_builtin_scenario_under_qemu_has_no_tick_at_the_cap() {
             continue;
         }
         let s = Scenario::builtin(name).unwrap().unwrap();
-        let opts = RunOptions {
-            timeout: Duration::from_secs(2),
-            // As the image plans (its HelloAck's features): the image's own ticks.
-            allow_missing_features: true,
-            ..RunOptions::for_scenario(&s)
-        };
-        let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
-        let log = run(&s, &mut link, &opts, &mut |_| {})
-            .unwrap_or_else(|e| panic!("{name}: {e}; console: {:#?}", link.qemu_link().console()));
-        assert_eq!(log.exchanges.len(), s.ticks as usize, "{name}");
+        let log = run_as_the_image_plans(&elf, &s);
         let capped: Vec<usize> = log
             .exchanges
             .iter()
@@ -413,4 +395,24 @@ fn every_other_builtin_scenario_under_qemu_has_no_tick_at_the_cap() {
         println!("{name}: {} ticks, at the cap {capped:?}", s.ticks);
         assert!(capped.is_empty(), "{name}: ticks at the cap {capped:?}");
     }
+}
+
+/// `s`'s whole run with the firmware image `elf` under QEMU, as the image plans it (its
+/// HelloAck's features: a field it lacks is sent as what it plans), every tick answered.
+fn run_as_the_image_plans(elf: &Path, s: &Scenario) -> hil_sim::session::RunLog {
+    let opts = RunOptions {
+        timeout: Duration::from_secs(2),
+        allow_missing_features: true,
+        ..RunOptions::for_scenario(s)
+    };
+    let mut link = SerialLink::boot_qemu(elf).expect("boot QEMU");
+    let log = run(s, &mut link, &opts, &mut |_| {}).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; console: {:#?}",
+            s.name,
+            link.qemu_link().console()
+        )
+    });
+    assert_eq!(log.exchanges.len(), s.ticks as usize, "{}", s.name);
+    log
 }

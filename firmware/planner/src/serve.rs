@@ -9,7 +9,7 @@
 //! | request | answer |
 //! |---|---|
 //! | Hello | HelloAck with the capacities, this build's optional features ([`FEATURES`]) and the planner's nonce ([`answer`]), or Nack{UnsupportedVersion} |
-//! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`] and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
+//! | ConfigBegin, ConfigChunk | nothing until the last chunk; then ConfigAck once the Config passed [`Config::validate`](crate::model::Config::validate) and replaced the previous one, or Nack{InvalidConfig, "field: reason"} (the previous Config stays) |
 //! | TickInput | TickOutput (commands + telemetry), or Nack{NotConfigured, StaleSequence, InvalidInput} |
 //! | Heartbeat | Heartbeat (a liveness probe; configured or not) |
 //! | anything else | Nack{UnexpectedMessage} |

@@ -264,11 +264,30 @@ impl<F: Kernel> Planner<F> {
     /// A planner for a validated config.
     pub fn new(config: Config<F>) -> Result<Self, ConfigError> {
         config.validate()?;
-        Ok(Self {
-            zones: ZoneSet::of(&config),
+        Ok(Self::from_parts(
+            ZoneSet::of(&config),
             #[cfg(feature = "belief")]
-            belief: ZoneBelief::of(&config),
-            estimator: Estimator::new(&config),
+            ZoneBelief::of(&config),
+            Estimator::new(&config),
+            config,
+        ))
+    }
+
+    /// A planner of `config` with these zones, belief and estimator, everything else fresh
+    /// (no tick seen, a cold solver, zero counters): [`Self::new`] and
+    /// [`Self::placeholder`].
+    #[inline(always)]
+    fn from_parts(
+        zones: ZoneSet<F>,
+        #[cfg(feature = "belief")] belief: ZoneBelief<F>,
+        estimator: Estimator<F>,
+        config: Config<F>,
+    ) -> Self {
+        Self {
+            zones,
+            #[cfg(feature = "belief")]
+            belief,
+            estimator,
             config,
             last_seq: None,
             positions: [None; MAX_ROBOTS],
@@ -280,7 +299,7 @@ impl<F: Kernel> Planner<F> {
             rescue: RescueState::default(),
             #[cfg(feature = "trace")]
             without_screening: false,
-        })
+        }
     }
 
     /// A planner for [`Config::new`]`(1, 1, 1)` (no targets, no zones), not validated: the
@@ -289,23 +308,13 @@ impl<F: Kernel> Planner<F> {
     /// gives; built without [`Self::new`]'s validation and zone and filter set-up, it is a few
     /// stores and a clear of the workspace (on the MCU, `Server::new` was 788 B of flash).
     pub fn placeholder() -> Self {
-        Self {
-            zones: ZoneSet::empty(),
+        Self::from_parts(
+            ZoneSet::empty(),
             #[cfg(feature = "belief")]
-            belief: ZoneBelief::empty(),
-            estimator: Estimator::empty(),
-            config: Config::new(1, F::one(), F::one()),
-            last_seq: None,
-            positions: [None; MAX_ROBOTS],
-            warm: [F::zero(); MAX_VARS],
-            solver: Solver::new(),
-            stats: PlannerStats::default(),
-            instructions_per_s: REFERENCE_INSTRUCTIONS_PER_S,
-            #[cfg(feature = "rescue")]
-            rescue: RescueState::default(),
-            #[cfg(feature = "trace")]
-            without_screening: false,
-        }
+            ZoneBelief::empty(),
+            Estimator::empty(),
+            Config::new(1, F::one(), F::one()),
+        )
     }
 
     /// Replaces the config (and restarts the filters, the warm start and the solver) if it is
