@@ -11,6 +11,9 @@
 //! Config on record, the host's mirror and `summary.json` (`planned_without`) say what the
 //! robots were planned with.
 //!
+//! A feature that has nothing to act on in the Config is not asked for: the belief without
+//! danger zones, the rescue of jammed robots without communication zones ([`missing`]).
+//!
 //! Why refuse by default: a field team that asked for the attack-informed belief and got the
 //! prior has robots that keep walking into the zone that just attacked them, with nothing in
 //! the logs to tell why. Flying an older image knowingly is a decision, made once on the
@@ -36,10 +39,14 @@ pub struct Missing {
     pub feature: &'static str,
 }
 
-/// Every field of `config` that asks for a feature `has` lacks, in wire order.
+/// Every field of `config` that asks for a feature `has` lacks, in wire order. A field whose
+/// feature has nothing to act on in `config` is not missing: the belief without danger zones
+/// (it conditions the zones' priors on their attacks: with none, the posterior is the prior),
+/// the rescue of jammed robots without communication zones (nothing jams).
 pub fn missing(config: &Config, has: &Features) -> Vec<Missing> {
     let mut out = Vec::new();
-    if config.belief == BeliefMode::Posterior && !has.belief {
+    let zones = !(config.sensing_zones.is_empty() && config.comm_zones.is_empty());
+    if config.belief == BeliefMode::Posterior && !has.belief && zones {
         out.push(Missing {
             field: "belief",
             asked: "posterior",
@@ -47,7 +54,7 @@ pub fn missing(config: &Config, has: &Features) -> Vec<Missing> {
             feature: "belief",
         });
     }
-    if config.jammed == JammedPolicy::Rescue && !has.rescue {
+    if config.jammed == JammedPolicy::Rescue && !has.rescue && !config.comm_zones.is_empty() {
         out.push(Missing {
             field: "jammed",
             asked: "rescue",
@@ -132,5 +139,30 @@ mod tests {
             (BeliefMode::Prior, JammedPolicy::Ignore, ParkedPolicy::Stay)
         );
         assert!(missing(&c, &Features::NONE).is_empty());
+    }
+
+    #[test]
+    fn a_feature_with_nothing_to_act_on_is_not_missing() {
+        let mut c = fig3_wire();
+        c.jammed = JammedPolicy::Rescue;
+        let none = Features {
+            belief: false,
+            rescue: false,
+            screening: false,
+        };
+        assert_eq!(
+            missing(&c, &none).len(),
+            2,
+            "fig3 has a jammer: belief and rescue"
+        );
+        c.comm_zones.clear();
+        let m = missing(&c, &none);
+        assert_eq!(m.len(), 0, "no zones left: {m:?}");
+        c.parked = ParkedPolicy::Pull;
+        assert_eq!(
+            missing(&c, &none)[0].field,
+            "parked",
+            "the pull needs no zone"
+        );
     }
 }
