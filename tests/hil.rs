@@ -24,7 +24,7 @@ use planner::tick::{Planner, TickStatus};
 use planner::wire::{parse_config, parse_tick};
 use protocol::units::mps_from_mm_s;
 use protocol::Status;
-use qemu_link::{QemuLink, INSTRUCTIONS_PER_COST_COUNT};
+use qemu_link::INSTRUCTIONS_PER_COST_COUNT;
 
 /// Ticks of the QEMU runs.
 const TICKS: u32 = 60;
@@ -95,10 +95,7 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
         ..RunOptions::for_scenario(&s)
     };
     // A fresh team key, its record loaded into the image's key address.
-    let key = hil_sim::link::keys::random_key().unwrap();
-    let record = protocol::auth::key_record(&key);
-    let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
-    let mut link = SerialLink::qemu(qemu, &key);
+    let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
     let started = Instant::now();
     let log = run(&s, &mut link, &opts, &mut |_| {})
         .unwrap_or_else(|e| panic!("{e}; console: {:#?}", link.qemu_link().console()));

@@ -24,7 +24,6 @@ use hil_sim::session::{run, RunOptions};
 use planner::solver::trace::{self, Event};
 use planner::tick::{Planner, TickStatus};
 use planner::wire::{parse_config, parse_tick};
-use qemu_link::QemuLink;
 
 /// Half the wire's 1 mm/s: commands this close to the answer are the answer on the wire.
 const WIRE_HALF_STEP: f64 = 0.5e-3;
@@ -208,10 +207,7 @@ fn main() {
         ..RunOptions::for_scenario(&s)
     };
     let elf = qemu_link::build_firmware().expect("the firmware image");
-    let key = hil_sim::link::keys::random_key().unwrap();
-    let record = protocol::auth::key_record(&key);
-    let qemu = QemuLink::boot_keyed(&elf, Some(&record)).expect("boot QEMU");
-    let mut link = SerialLink::qemu(qemu, &key);
+    let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
     let log = run(&s, &mut link, &opts, &mut |_| {}).expect("the QEMU run");
 
     let config = parse_config::<f32>(&log.wire_config).unwrap();

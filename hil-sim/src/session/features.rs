@@ -145,11 +145,7 @@ mod tests {
     fn a_feature_with_nothing_to_act_on_is_not_missing() {
         let mut c = fig3_wire();
         c.jammed = JammedPolicy::Rescue;
-        let none = Features {
-            belief: false,
-            rescue: false,
-            screening: false,
-        };
+        let none = Features::NONE;
         assert_eq!(
             missing(&c, &none).len(),
             2,
