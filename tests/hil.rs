@@ -199,7 +199,7 @@ const FIG3_MAX_INSTRUCTIONS: u64 = 1_300_000;
 /// [`FIG3_MAX_INSTRUCTIONS`] (main before the warm-tick rules of `Settings::fast_warm`: 4 ticks
 /// at the cap, 778 280 / 4 491 400; docs/PERFORMANCE.md, "Where a warm tick's iterations go").
 /// The "worst within 3× the median" is printed, not asserted: it held at 2.35× until
-/// the repair lowered the median and not the worst tick (3.48×).
+/// the repair lowered the median and not the worst tick (3.46× on the shipped image).
 #[test]
 #[cfg_attr(
     qemu_missing,

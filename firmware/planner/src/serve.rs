@@ -32,6 +32,11 @@ use protocol::{
 };
 
 use crate::capacity::gather;
+use crate::model::{ConfigError, Reason};
+use crate::solver::Status;
+use crate::tick::{Planner, TickError, TickStatus};
+use crate::wire;
+use crate::{Kernel, Real};
 
 /// The optional features this build of the planner has (its crate features `belief`, `rescue`
 /// and `screening`), announced in every HelloAck: a build without one plans a Config that asks
@@ -42,11 +47,6 @@ pub const FEATURES: Features = Features {
     rescue: cfg!(feature = "rescue"),
     screening: cfg!(feature = "screening"),
 };
-use crate::model::{ConfigError, Reason};
-use crate::solver::Status;
-use crate::tick::{Planner, TickError, TickStatus};
-use crate::wire;
-use crate::{Kernel, Real};
 
 /// Measures a tick's cost: CPU cycles on the MCU (SysTick), microseconds on the host.
 pub trait CostClock {
