@@ -187,19 +187,25 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
 }
 
 /// The median tick under QEMU may cost at most this many instructions (issue #15: 520 840
-/// before the warm start's repair, 325 880 with it, without the zone belief).
+/// before the warm start's repair, 325 880 with it, without the zone belief; 355 760 with the
+/// belief in the image).
 const FIG3_P50_INSTRUCTIONS: u64 = 420_000;
 /// The worst tick under QEMU may cost at most this many (1 223 040 before the repair,
-/// 1 134 680 with it).
-const FIG3_MAX_INSTRUCTIONS: u64 = 1_300_000;
+/// 1 134 680 with it; 1 400 040 with the belief, at a tick two after its first jamming onset,
+/// phase 1 and the refinement: docs/PERFORMANCE.md, "The zone belief in the image").
+const FIG3_MAX_INSTRUCTIONS: u64 = 1_500_000;
+/// At most this many of fig3's 300 ticks may end `Stalled` (the best strictly feasible iterate,
+/// at f32's floor: 0 without the belief, 2 with it).
+const FIG3_MAX_STALLED: usize = 3;
 
 /// Issue #15's bounds on the default scenario's whole run (300 ticks) under QEMU, by the
-/// deterministic SysTick counts: no tick stops at the iteration cap (or stalls), the median
-/// tick costs at most [`FIG3_P50_INSTRUCTIONS`] and the worst at most
-/// [`FIG3_MAX_INSTRUCTIONS`] (main before the warm-tick rules of `Settings::fast_warm`: 4 ticks
-/// at the cap, 778 280 / 4 491 400; docs/PERFORMANCE.md, "Where a warm tick's iterations go").
-/// The issue's "worst within 3× the median" is printed, not asserted: it held at 2.35× until
-/// the repair lowered the median and not the worst tick (3.46× on the shipped image).
+/// deterministic SysTick counts: no tick stops at the iteration cap (at most
+/// [`FIG3_MAX_STALLED`] stall), the median tick costs at most [`FIG3_P50_INSTRUCTIONS`] and the
+/// worst at most [`FIG3_MAX_INSTRUCTIONS`] (main before the warm-tick rules of
+/// `Settings::fast_warm`: 4 ticks at the cap, 778 280 / 4 491 400; docs/PERFORMANCE.md, "Where a
+/// warm tick's iterations go"). The issue's "worst within 3× the median" is printed, not
+/// asserted: it held at 2.35× until the repair lowered the median and not the worst tick
+/// (3.46× on the image without the belief, 3.94× with it).
 #[test]
 #[cfg_attr(
     qemu_missing,
@@ -209,18 +215,23 @@ fn fig3_under_qemu_has_no_tick_at_the_cap_and_keeps_its_instruction_counts() {
     let Some(elf) = firmware() else { return };
     let s = Scenario::builtin(DEFAULT_SCENARIO).unwrap().unwrap();
     let log = run_as_the_image_plans(&elf, &s);
+    assert!(log.planned_without.is_empty(), "{:?}", log.planned_without);
+    let mut stalled = Vec::new();
     for (k, x) in log.exchanges.iter().enumerate() {
         let fw = x.output.as_ref().expect("a TickOutput");
         assert!(
-            !matches!(
-                fw.telemetry.status,
-                Status::IterationLimit | Status::Stalled
-            ),
-            "tick {k}: {:?} after {} iterations",
-            fw.telemetry.status,
+            fw.telemetry.status != Status::IterationLimit,
+            "tick {k}: at the cap after {} iterations",
             fw.telemetry.iterations
         );
+        if fw.telemetry.status == Status::Stalled {
+            stalled.push(k);
+        }
     }
+    assert!(
+        stalled.len() <= FIG3_MAX_STALLED,
+        "Stalled ticks {stalled:?}"
+    );
     let mut costs: Vec<u64> = log
         .ticks
         .iter()
@@ -229,8 +240,8 @@ fn fig3_under_qemu_has_no_tick_at_the_cap_and_keeps_its_instruction_counts() {
     costs.sort_unstable();
     let (p50, max) = (costs[costs.len().div_ceil(2) - 1], costs[costs.len() - 1]);
     println!(
-        "fig3 under QEMU, {} ticks: none at the cap; instructions p50 {p50} max {max} \
-         (max {:.2}× p50)",
+        "fig3 under QEMU, {} ticks: none at the cap, Stalled {stalled:?}; instructions p50 \
+         {p50} max {max} (max {:.2}× p50)",
         s.ticks,
         max as f64 / p50 as f64
     );
@@ -253,10 +264,10 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     let Some(elf) = firmware() else { return };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    // As the image plans fig3 (it may lack the zone belief that fig3 asks for: its HelloAck
-    // says, and summary.json records it; checked below).
+    // fig3 as a user runs it: the image has the zone belief that fig3 asks for
+    // (`belief = "posterior"`), so nothing is missing and no opt-in is needed.
     let o = Command::new(host())
-        .args(["hil", "--qemu", "--allow-missing-features", "--elf"])
+        .args(["hil", "--qemu", "--elf"])
         .arg(&elf)
         .args(["--ticks", "50", "--out"])
         .arg(&out)
@@ -282,40 +293,65 @@ fn host_hil_qemu_writes_the_sil_outputs_with_instruction_counts() {
     assert_eq!(summary["link"], "qemu");
     assert_eq!(summary["scenario"], "fig3");
     assert_eq!(summary["ticks"], 50);
-    // What the image can plan, from its HelloAck, and what it was sent as: without the belief,
-    // fig3's `belief = "posterior"` went as "prior", and without the opt-in the run is refused
-    // before it starts, naming the field.
-    let has_belief = summary["planner_features"]["belief"]
-        .as_bool()
-        .expect("planner_features.belief");
-    let without: Vec<&str> = summary["planned_without"]
-        .as_array()
-        .expect("planned_without")
-        .iter()
-        .map(|m| m["field"].as_str().unwrap())
-        .collect();
-    if has_belief {
-        assert!(without.is_empty(), "{without:?}");
-    } else {
-        assert_eq!(without, ["belief"]);
-        assert_eq!(summary["planned_without"][0]["planned"], "prior");
-        let refused = Command::new(host())
+    // What the image can plan, from its HelloAck: the belief, not the rescue (flash:
+    // firmware/mcu/Cargo.toml). fig3 went as asked; a Config asking for the rescue is refused
+    // before it starts, naming the field, unless run as the image plans it (recorded).
+    assert_eq!(summary["planner_features"]["belief"], true, "{summary}");
+    assert_eq!(summary["planner_features"]["rescue"], false, "{summary}");
+    assert_eq!(summary["planned_without"], serde_json::json!([]));
+    let fig3 = Scenario::builtin_text(DEFAULT_SCENARIO).expect("fig3's TOML");
+    let rescue = dir.path().join("rescue.toml");
+    fs::write(
+        &rescue,
+        fig3.replacen("\nseed = ", "\njammed = \"rescue\"\nseed = ", 1),
+    )
+    .unwrap();
+    let hil = |extra: &[&str], out: &str| {
+        Command::new(host())
             .args(["hil", "--qemu", "--elf"])
             .arg(&elf)
-            .args(["--ticks", "1", "--force", "--out"])
-            .arg(dir.path().join("refused"))
+            .args([
+                "--ticks",
+                "1",
+                "--force",
+                "--no-plots",
+                "--no-mcap",
+                "--scenario",
+            ])
+            .arg(&rescue)
+            .args(extra)
+            .arg("--out")
+            .arg(dir.path().join(out))
             .output()
-            .expect("run vigil hil");
-        let stderr = String::from_utf8_lossy(&refused.stderr);
-        assert!(
-            !refused.status.success(),
-            "ran without the opt-in: {stderr}"
-        );
-        assert!(
-            stderr.contains("`belief = \"posterior\"` needs the planner feature `belief`"),
-            "{stderr}"
-        );
-    }
+            .expect("run vigil hil")
+    };
+    let refused = hil(&[], "refused");
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success(),
+        "ran without the opt-in: {stderr}"
+    );
+    assert!(
+        stderr.contains("`jammed = \"rescue\"` needs the planner feature `rescue`"),
+        "{stderr}"
+    );
+    let allowed = hil(&["--allow-missing-features"], "allowed");
+    assert!(
+        allowed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&allowed.stderr)
+    );
+    let allowed: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("allowed/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        allowed["planned_without"][0]["field"], "jammed",
+        "{allowed}"
+    );
+    assert_eq!(
+        allowed["planned_without"][0]["planned"], "ignore",
+        "{allowed}"
+    );
     let status = summary["solver"]["status"].as_object().unwrap();
     let planned: u64 = Answer::PLANNED
         .iter()

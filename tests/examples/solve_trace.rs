@@ -35,8 +35,8 @@ struct Step {
     mu: f64,
     kkt: f64,
     damping: f64,
-    /// The line search's trial points: α, accepted.
-    trials: Vec<(f64, bool)>,
+    /// The line search's trial points: α, accepted, strictly feasible.
+    trials: Vec<(f64, bool, bool)>,
     /// ‖u − u_end‖∞ at the iterate.
     dist: f64,
 }
@@ -128,9 +128,13 @@ fn analyse(events: &[Event]) -> TickTrace {
                 t.parts.push((stationarity, comp_max, grad_f));
             }
             Event::ConeTip => t.cone += 1,
-            Event::Trial { alpha, accepted } => {
+            Event::Trial {
+                alpha,
+                accepted,
+                feasible,
+            } => {
                 if let Some(s) = t.steps.last_mut() {
-                    s.trials.push((alpha, accepted));
+                    s.trials.push((alpha, accepted, feasible));
                 }
             }
             Event::End { u, .. } => end = u,
@@ -143,12 +147,12 @@ fn analyse(events: &[Event]) -> TickTrace {
     }
     for s in &t.steps {
         let rejected =
-            u16::try_from(s.trials.iter().filter(|(_, ok)| !ok).count()).unwrap_or(u16::MAX);
+            u16::try_from(s.trials.iter().filter(|(_, ok, _)| !ok).count()).unwrap_or(u16::MAX);
         t.rejected += rejected;
         if rejected > 0 {
             t.backtracked += 1;
         }
-        if s.trials.iter().any(|&(a, ok)| ok && a < 1.0) {
+        if s.trials.iter().any(|&(a, ok, _)| ok && a < 1.0) {
             t.short += 1;
         }
     }
@@ -255,7 +259,15 @@ fn main() {
                 } = step;
                 let tr: Vec<String> = trials
                     .iter()
-                    .map(|(a, ok)| format!("{a:.3}{}", if *ok { "" } else { "x" }))
+                    .map(|(a, ok, feasible)| {
+                        // x: failed Armijo; i: not strictly feasible.
+                        let mark = match (ok, feasible) {
+                            (true, _) => "",
+                            (false, true) => "x",
+                            (false, false) => "i",
+                        };
+                        format!("{a:.3}{mark}")
+                    })
                     .collect();
                 println!(
                     "  {i:2} ph{ph} mu {mu:.1e} kkt {kkt:.1e} (stat {st:.1e} comp {cm:.1e} |gf| {gf:.1e}) damp {damp:.1e} |u-u*| {d:.1e} trials {}",

@@ -24,7 +24,7 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn to_f64(self) -> f64;
     /// The error function, from `libm`.
     fn erf(self) -> Self;
-    /// The complementary error function 1 − erf, from `libm`.
+    /// The complementary error function 1 − erf: `libm`'s for f64, [`erfc_compact`] for f32.
     fn erfc(self) -> Self;
     /// The solver's default KKT tolerance for this type (see [`crate::solver`]).
     fn default_tolerance() -> Self;
@@ -137,6 +137,76 @@ impl Real for f64 {
     }
 }
 
+/// erfc for f32 from `expf` (already in the image) and two short polynomials, instead of
+/// libm's `erfcf` (908 B of flash on the M4F): the zone belief's disc quadrature and
+/// [`crate::erfinv::erfinv_tail`]'s Newton steps call it.
+///
+/// - |x| < ½: `1 − erf(x)`, erf by its Maclaurin series `2/√π·Σ (−1)ⁿx²ⁿ⁺¹/(n!(2n + 1))` to
+///   n = 6 (the first term left out is below 2·10⁻⁹ of erf there), so erfc is within about half
+///   an ulp of 1 of the truth: what erf⁻¹'s Newton steps near x = 0 (ε near ½) need, as libm's
+///   `1 − (x + x·P(x²))` does.
+/// - |x| ≥ ½: the Chebyshev fit of Press et al., *Numerical Recipes* (2nd ed., §6.2, `erfcc`),
+///   `erfc(z) ≈ t·exp(−z² − 1.26551223 + t·P(t))`, `t = 1/(1 + z/2)`, P of degree 8, whose
+///   fractional error is below 1.2·10⁻⁷ everywhere; `erfc(−z) = 2 − erfc(z)`. Evaluated in
+///   f32 the exponent's rounding dominates in the tail: its absolute error is an ulp of z², so
+///   the relative error grows with z² as in any f32 `exp(−z²)` (the quadrature's own
+///   E(s) = e^(−s²/2) has the same).
+///
+/// The test `erfc_compact_has_f32_relative_accuracy`, against f64 libm at the same input: below
+/// 2·10⁻⁶ on [−4, 4] (measured 1.8·10⁻⁶, at 3.96), below 10⁻⁵ on [4, 9] (9.2·10⁻⁶; erfc(9)
+/// ≈ 4·10⁻³⁷, near f32's normal floor); erfinv_tail's f32 test holds it to 3·10⁻⁷.
+pub fn erfc_compact(x: f32) -> f32 {
+    let z = x.abs();
+    if z < 0.5 {
+        // 2/√π·(1/9360, −1/1320, 1/216, −1/42, 1/10, −1/3, 1), the innermost first.
+        const S: [f32; 7] = [
+            1.205_533_8e-4,
+            -8.548_327e-4,
+            5.223_977_4e-3,
+            -2.686_617_1e-2,
+            1.128_379_2e-1,
+            -3.761_264e-1,
+            core::f32::consts::FRAC_2_SQRT_PI,
+        ];
+        let x2 = x * x;
+        let mut erf = 0.0f32;
+        for c in S {
+            erf = erf * x2 + c;
+        }
+        return 1.0 - erf * x;
+    }
+    #[allow(
+        clippy::excessive_precision,
+        reason = "the coefficients as published; the literal rounds them to f32"
+    )]
+    const P: [f32; 9] = [
+        0.170_872_77,
+        -0.822_152_23,
+        1.488_515_87,
+        -1.135_203_98,
+        0.278_868_07,
+        -0.186_288_06,
+        0.096_784_18,
+        0.374_091_96,
+        1.000_023_68,
+    ];
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let mut poly = 0.0f32;
+    for c in P {
+        poly = poly * t + c;
+    }
+    #[allow(
+        clippy::excessive_precision,
+        reason = "the coefficient as published; the literal rounds it to f32"
+    )]
+    let tail = t * libm::expf(-z * z - 1.265_512_23 + t * poly);
+    if x >= 0.0 {
+        tail
+    } else {
+        2.0 - tail
+    }
+}
+
 impl Real for f32 {
     const LN_OF_PRODUCT: bool = true;
     #[inline(always)]
@@ -161,7 +231,7 @@ impl Real for f32 {
     }
     #[inline(always)]
     fn erfc(self) -> Self {
-        libm::erfcf(self)
+        erfc_compact(self)
     }
     #[inline(always)]
     fn default_tolerance() -> Self {
@@ -335,6 +405,29 @@ fn sqrt_f32(x: f32) -> f32 {
 )]
 mod tests {
     use super::*;
+
+    #[test]
+    fn erfc_compact_has_f32_relative_accuracy() {
+        // (interval, bound): beyond 4 the bound is z²'s rounding in f32 (the function's doc).
+        for (from, to, bound) in [(-4.0f32, 4.0f32, 2e-6), (4.0, 9.0, 1e-5)] {
+            let mut worst = (0.0f64, 0.0f32);
+            for k in 0..=5_000u16 {
+                let x = from + (to - from) * f32::from(k) / 5_000.0;
+                // Against erfc at the f32 input itself: its rounding is not the function's.
+                let exact = libm::erfc(f64::from(x));
+                let error = ((f64::from(erfc_compact(x)) - exact) / exact).abs();
+                if !(error <= worst.0) {
+                    worst = (error, x);
+                }
+            }
+            assert!(
+                worst.0 <= bound,
+                "relative error {:e} at {}",
+                worst.0,
+                worst.1
+            );
+        }
+    }
 
     #[test]
     fn fmax_and_fmin_are_max_num_and_min_num() {

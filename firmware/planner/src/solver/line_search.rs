@@ -153,11 +153,14 @@ impl<F: Real> Solver<F> {
         let phi = at.phi;
         let eps_f = F::lit(10.0) * F::default_epsilon() * phi.abs();
         let w = &self.work;
-        let next = merit(p, phase, &w.trial, &w.z_ref, &w.bounds, at.mu)
-            .filter(|next| next.phi <= phi + F::lit(ARMIJO) * alpha * slope + eps_f);
+        let next = merit(p, phase, &w.trial, &w.z_ref, &w.bounds, at.mu);
+        #[cfg(feature = "trace")]
+        let feasible = next.is_some();
+        let next = next.filter(|next| next.phi <= phi + F::lit(ARMIJO) * alpha * slope + eps_f);
         trace!(trace::Event::Trial {
             alpha: alpha.to_f64(),
             accepted: next.is_some(),
+            feasible,
         });
         next.map(|merit| Step { alpha, merit })
     }

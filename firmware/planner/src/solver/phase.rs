@@ -26,6 +26,19 @@ const AFTER_WARM_PHASE1: f64 = 0.1;
 const WARM_PHASE1_SLACK: f64 = 1e-2;
 /// Phase 1's tolerance is never below this.
 const PHASE1_TOL: f64 = 1e-6;
+/// Phase 1's tolerance under [`Settings::fast_warm`] (never under `formulation = "paper"`):
+/// the least violation needs no more. Phase 1 ends on its own as soon as s ≤ −10⁻⁴ (a strictly
+/// feasible point, whatever the tolerance); it only converges when the tick is infeasible, and
+/// then its answer goes to [`crate::infeasible::refine`], whose rounds fix the robots of the
+/// constraints within 10⁻⁴ of the worst and solve the rest again. Near that answer the KKT
+/// residual falls by halves (the Newton step overshoots the worst constraints' boundary by
+/// about 2×, so α = ½ per iteration: the step's trial points are infeasible at α = 1), so
+/// 10⁻⁶ cost 4–7 iterations more than 10⁻⁴ per infeasible tick. On fig3 seed 1 under QEMU
+/// with the zone belief, the jamming onset's tick 55 went from the iteration cap (50) to 20
+/// iterations on the host's replay (docs/PERFORMANCE.md, "The zone belief in the image"). The
+/// cost: a tick whose least violation s* is in (−10⁻⁴, 0), barely feasible, can now end phase
+/// 1 at s > 0 and be answered `Infeasible` (refined) where 10⁻⁶ would have reached s < 0.
+const PHASE1_TOL_FAST: f64 = 1e-4;
 
 /// Which problem the loop solves.
 ///
@@ -198,7 +211,11 @@ impl<F: Real> Solver<F> {
             (F::one(), settings.mu_init)
         };
         self.it.z[n] = s0 - best_min;
-        let tol1 = settings.tolerance.fmax(F::lit(PHASE1_TOL));
+        let tol1 = settings.tolerance.fmax(F::lit(if settings.fast_warm {
+            PHASE1_TOL_FAST
+        } else {
+            PHASE1_TOL
+        }));
         let cap = settings.max_iterations;
         let end = self.run(
             p,

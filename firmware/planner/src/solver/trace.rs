@@ -66,6 +66,8 @@ pub enum Event {
         alpha: f64,
         /// Whether it was strictly feasible and passed Armijo.
         accepted: bool,
+        /// Whether it was strictly feasible (a rejected one failed Armijo if so).
+        feasible: bool,
     },
     /// The solve ended after `iterations` with the commands `u`.
     End {
