@@ -7,9 +7,10 @@ exact risk at Solved ticks, the mean trace and the instruction counts per tick.
         [--elf FILE] [--allow-missing-features]
 
 The scenario is a built-in name or a TOML file, as `vigil hil --scenario` takes. The shipped
-image lacks the zone belief, which fig3 asks for (`belief = "posterior"`): without
-`--allow-missing-features` (the runs then plan with the prior, and pooled.json's
-`planned_without` says so) or an image built with it (`--elf`), every seed is refused. Needs
+image has the zone belief and lacks the rescue: a scenario asking for `jammed = "rescue"` or
+`parked = "pull"` (or an image built without the belief, `--elf`, with a scenario asking for
+`belief = "posterior"`) is refused on every seed without `--allow-missing-features` (the runs
+then plan without it, and pooled.json's `planned_without` says so). Needs
 target/release/vigil (`cargo build --release`) and qemu-system-arm. Prints a
 Markdown table row and writes DIR/pooled.json.
 """

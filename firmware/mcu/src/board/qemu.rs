@@ -267,18 +267,18 @@ pub fn fail() -> ! {
     }
 }
 
-/// Prints `panic at FILE:LINE`, then exits failing. Not the message: reading it keeps the
-/// formatting of every panic's arguments (`core::fmt`, about 1.3 KB of flash) in the image.
+/// Prints `panic`, then exits failing. Neither the message nor the location: reading either
+/// keeps every panic site's location (the source file's absolute path, for the planner and the
+/// protocol, which are outside this workspace) and the formatting of its arguments (`core::fmt`)
+/// in the image: 4 696 B of flash with the zone belief (65 476 → 60 780 B), and an image whose
+/// size grew by 12 B per character of the checkout's path. A planner panic is a bug (the
+/// planner is written not to panic, and the host's fuzz and property tests look for one): find
+/// it on the host with the same inputs (`tests/examples/tick_replay.rs`), or under QEMU's gdb
+/// stub (`-s -S`, `break rust_begin_unwind`, `backtrace`).
 #[panic_handler]
-fn panic(info: &core::panic::PanicInfo) -> ! {
+fn panic(_info: &core::panic::PanicInfo) -> ! {
     let mut line = crate::log::Line::new();
     line.text("panic");
-    if let Some(l) = info.location() {
-        line.text(" at ");
-        line.text(l.file());
-        line.text(":");
-        line.number(l.line());
-    }
     line.emit();
     fail()
 }
