@@ -111,12 +111,11 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
     assert_eq!(log.link_stats.decoder.errors(), 0, "decode errors");
     assert_eq!(log.link_stats.frames_received, u64::from(TICKS) + 2);
 
-    // The host planner under the Config as sent. fig3 asks for `belief = "posterior"`; an
-    // image built without the zone belief (the planner's feature `belief`: it does not fit,
-    // docs/PERFORMANCE.md "The zone belief (issue #13): what it costs on the MCU") says so in
-    // its HelloAck, and the session then sends `belief = "prior"`, what it plans with, and
-    // records it. (With the belief in the image, on 0e5ae10, the two agreed under the
-    // posterior: worst 0.0017 m/s over these 60 ticks, the last 5 after the belief moved.)
+    // The host planner under the Config as sent. fig3 asks for `belief = "posterior"`, which
+    // the shipped image plans (docs/PERFORMANCE.md, "The zone belief in the image": worst
+    // 0.0010 m/s over these 60 ticks, 3 of them Infeasible after the belief moved); an image
+    // built without the zone belief says so in its HelloAck, and the session then sends
+    // `belief = "prior"`, what it plans with, and records it.
     let expected: &[&str] = if log.planner_features.belief {
         &[]
     } else {

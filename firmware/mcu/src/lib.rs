@@ -54,7 +54,8 @@ pub fn twice() -> ! {
 /// maximum grew with the features since to 18 410 counts (main 8cfc195), the flash cuts of
 /// docs/PERFORMANCE.md "The zone belief (issue #13): what it costs on the MCU" take it to
 /// 18 524 (their out-of-line calls, +0.6 %) and the zone belief in the image to about 18 600
-/// (18 604 on 0e5ae10): 19 000 keeps 2 % of room.
+/// (18 604 on 0e5ae10; 18 883 as shipped with it, main after session 11): 19 000 keeps 0.6 %
+/// of room.
 /// The test fails if a tick goes over it. The issue's aim, 150 000 instructions (3 750 counts)
 /// per tick, is not met: docs/PERFORMANCE.md, "Firmware under QEMU", has the gap and where
 /// the instructions go.
