@@ -93,7 +93,11 @@ fn draw_zone(
     let kind = if prior.comm { "jammer" } else { "sensing zone" };
     let mut chart = ChartBuilder::on(panel)
         .caption(
-            format!("{kind} {} · {} updates", prior.index, changes.len() - 1),
+            {
+                let updates = changes.len() - 1;
+                let noun = if updates == 1 { "update" } else { "updates" };
+                format!("{kind} {} · {updates} {noun}", prior.index)
+            },
             ("sans-serif", 18),
         )
         .margin(12)
