@@ -21,7 +21,7 @@ const FLOOR_KKT: f64 = 10.0;
 /// … and this many such steps in a row end it `Stalled`;
 const FLOOR_SHORT_STEPS: u8 = 3;
 /// … in an arithmetic whose machine epsilon exceeds this (f32's 1.2·10⁻⁷, not f64's).
-const FLOOR_EPSILON: f64 = 1e-10;
+pub(super) const FLOOR_EPSILON: f64 = 1e-10;
 /// The stagnation rule (same settings and arithmetic as the floor stop): this many iterations
 /// in a row at one μ without the μ-subproblem's residual falling below
 /// [`STAGNATION_PROGRESS`] × its best at that μ lower μ by one step of the rule, or, at μ_end,

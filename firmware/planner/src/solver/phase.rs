@@ -5,7 +5,7 @@ use crate::capacity::MAX_VARS;
 use crate::problem::Problem;
 use crate::Real;
 
-use super::engine::LoopEnd;
+use super::engine::{LoopEnd, FLOOR_EPSILON};
 use super::iterate::clamp;
 use super::safeguards::Damping;
 use super::settings::Settings;
@@ -26,8 +26,9 @@ const AFTER_WARM_PHASE1: f64 = 0.1;
 const WARM_PHASE1_SLACK: f64 = 1e-2;
 /// Phase 1's tolerance is never below this.
 const PHASE1_TOL: f64 = 1e-6;
-/// Phase 1's tolerance under [`Settings::fast_warm`] (never under `formulation = "paper"`):
-/// the least violation needs no more. Phase 1 ends on its own as soon as s ≤ −10⁻⁴ (a strictly
+/// Phase 1's tolerance under [`Settings::fast_warm`] (never under `formulation = "paper"`) in
+/// an arithmetic as coarse as f32's (the floor rules' test, `engine::FLOOR_EPSILON`; the
+/// host's f64 solves keep 10⁻⁶): the least violation needs no more. Phase 1 ends on its own as soon as s ≤ −10⁻⁴ (a strictly
 /// feasible point, whatever the tolerance); it only converges when the tick is infeasible, and
 /// then its answer goes to [`crate::infeasible::refine`], whose rounds fix the robots of the
 /// constraints within 10⁻⁴ of the worst and solve the rest again. Near that answer the KKT
@@ -37,7 +38,9 @@ const PHASE1_TOL: f64 = 1e-6;
 /// with the zone belief, the jamming onset's tick 55 went from the iteration cap (50) to 20
 /// iterations on the host's replay (docs/PERFORMANCE.md, "The zone belief in the image"). The
 /// cost: a tick whose least violation s* is in (−10⁻⁴, 0), barely feasible, can now end phase
-/// 1 at s > 0 and be answered `Infeasible` (refined) where 10⁻⁶ would have reached s < 0.
+/// 1 at s > 0 and be answered `Infeasible` (refined) where 10⁻⁶ would have reached s < 0. In
+/// f64 it is not worth it: on the host, fig3 seed 20's tick 272 (after an Infeasible tick)
+/// then went to the iteration cap, where 10⁻⁶ solves it.
 const PHASE1_TOL_FAST: f64 = 1e-4;
 
 /// Which problem the loop solves.
@@ -211,11 +214,10 @@ impl<F: Real> Solver<F> {
             (F::one(), settings.mu_init)
         };
         self.it.z[n] = s0 - best_min;
-        let tol1 = settings.tolerance.fmax(F::lit(if settings.fast_warm {
-            PHASE1_TOL_FAST
-        } else {
-            PHASE1_TOL
-        }));
+        let coarse = settings.fast_warm && F::default_epsilon() > F::lit(FLOOR_EPSILON);
+        let tol1 = settings
+            .tolerance
+            .fmax(F::lit(if coarse { PHASE1_TOL_FAST } else { PHASE1_TOL }));
         let cap = settings.max_iterations;
         let end = self.run(
             p,

@@ -32,10 +32,10 @@ pub struct Settings<F> {
     pub screening: bool,
     /// The warm-tick rules of issue #15 (docs/PERFORMANCE.md, "Where a warm tick's iterations
     /// go"): after phase 1 on a warm tick, phase 2 starts from μ₀ = `mu_warm`/10 instead of
-    /// `mu_init`, and phase 1 itself starts nearer (s = 10⁻² − min g, μ₀ = `mu_warm`) and
-    /// converges to 10⁻⁴ instead of 10⁻⁶ (the least violation of an infeasible tick, which
-    /// `crate::infeasible::refine` takes to 10⁻⁴ anyway); and, in
-    /// f32 only (an f64 solve can still make progress there), a solve whose line search has to cut the step below α = 1/16 while the KKT residual
+    /// `mu_init`, and phase 1 itself starts nearer (s = 10⁻² − min g, μ₀ = `mu_warm`); and, in
+    /// f32 only (an f64 solve can still make progress there), phase 1 converges to 10⁻⁴
+    /// instead of 10⁻⁶ (the least violation of an infeasible tick, which
+    /// `crate::infeasible::refine` takes to 10⁻⁴ anyway), and a solve whose line search has to cut the step below α = 1/16 while the KKT residual
     /// (at μ = 0) is ≤ 10·`tolerance` ends `Solved` there, and three such short steps in a
     /// row otherwise end it `Stalled` (the arithmetic's floor: in f32 a
     /// complementarity product λ_k·g_k that the noise of g_k keeps at 1–2·10⁻⁶, or a
