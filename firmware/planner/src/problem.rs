@@ -429,19 +429,26 @@ pub struct Problem<F: Real> {
     /// jammed robots ([`Self::fix_jammed`]) and the robots an infeasible tick cannot bring
     /// within their constraints ([`Self::fix_robots`]).
     pub fixed: u32,
-    /// ρ_i, the rescue radius of each jammed robot (m).
+    /// ρ_i, the rescue radius of each jammed robot (m). This field and the next four are the
+    /// pulls' ([`Self::fix_jammed`], [`Self::leash`]): only with the feature `rescue`, so that a
+    /// build without it (the MCU image) does not carry their 324 bytes (f32) on its tick's stack.
+    #[cfg(feature = "rescue")]
     pub rescue_radius: [F; MAX_ROBOTS],
     /// `min_k m_k(x̂_i)/δ₂,k` of each jammed robot at its planned position x̂_i (m; +∞ without a communication zone): the
     /// c* below which its eq. 13 holds ([`Self::keeps_jammed_links`]).
+    #[cfg(feature = "rescue")]
     pub link_radius: [F; MAX_ROBOTS],
     /// Per robot, the point a pull draws toward (m): a parked robot's leash anchor
     /// ([`Self::leash`], module docs, "A parked robot"), or a jammed robot's planned next
     /// position, toward which its neighbours are pulled ([`Self::fix_jammed`]). A jammed robot
     /// is never leashed, so one entry serves both.
+    #[cfg(feature = "rescue")]
     pub anchor: [Vector2<F>; MAX_ROBOTS],
     /// Per robot, its leash's radius (m).
+    #[cfg(feature = "rescue")]
     pub leash_radius: [F; MAX_ROBOTS],
     /// Bit i: robot i is leashed.
+    #[cfg(feature = "rescue")]
     pub leashed: u32,
     /// The tick's constants of the shaped constraints, derived from the fields above
     /// ([`Shapes`]; recomputed by [`Self::set_velocities`]).
@@ -535,18 +542,21 @@ impl<F: Real> Problem<F> {
             &ZoneSet::of(config),
             positions,
             sensing_mask,
-            targets,
+            targets.iter().copied(),
         )
     }
 
     /// As [`Self::new`] with the Config's zones already built ([`ZoneSet::of`]), as the
-    /// planner keeps them from one tick to the next.
+    /// planner keeps them from one tick to the next, and the targets' terms given one by one
+    /// (the first [`MAX_TARGETS`] are kept): the planner's tick builds each from its filter's
+    /// prediction straight into the problem, not into a list on its stack first (416 bytes
+    /// in f32: docs/PERFORMANCE.md, "Safe constraint screening in the image").
     pub fn with_zones(
         config: &Config<F>,
         zones: &ZoneSet<F>,
         positions: &[Vector2<F>],
         sensing_mask: u32,
-        targets: &[TargetTerm<F>],
+        targets: impl IntoIterator<Item = TargetTerm<F>>,
     ) -> Self {
         let n = positions.len().min(MAX_ROBOTS);
         let mut p = Self {
@@ -576,20 +586,25 @@ impl<F: Real> Problem<F> {
             barrier_keep: F::zero(),
             jammed: 0,
             fixed: 0,
+            #[cfg(feature = "rescue")]
             rescue_radius: [F::zero(); MAX_ROBOTS],
+            #[cfg(feature = "rescue")]
             link_radius: [F::zero(); MAX_ROBOTS],
+            #[cfg(feature = "rescue")]
             anchor: [Vector2::zeros(); MAX_ROBOTS],
+            #[cfg(feature = "rescue")]
             leash_radius: [F::zero(); MAX_ROBOTS],
+            #[cfg(feature = "rescue")]
             leashed: 0,
             shapes: Shapes {
                 at: [[F::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
             },
         };
         p.positions[..n].copy_from_slice(&positions[..n]);
-        // Capacity is MAX_TARGETS, so this cannot fail.
-        let _ = p
-            .targets
-            .extend_from_slice(&targets[..targets.len().min(MAX_TARGETS)]);
+        for t in targets.into_iter().take(MAX_TARGETS) {
+            // Capacity is MAX_TARGETS, so this cannot fail.
+            let _ = p.targets.push(t);
+        }
         let dt = config.dt;
         if let SpeedLimit::Norm(v) = config.limits.speed {
             let r = v * dt;
@@ -675,10 +690,15 @@ impl<F: Real> Problem<F> {
             barrier_keep: c(self.barrier_keep),
             jammed: self.jammed,
             fixed: self.fixed,
+            #[cfg(feature = "rescue")]
             rescue_radius: self.rescue_radius.map(c),
+            #[cfg(feature = "rescue")]
             link_radius: self.link_radius.map(c),
+            #[cfg(feature = "rescue")]
             anchor: self.anchor.map(|v| v2(&v)),
+            #[cfg(feature = "rescue")]
             leash_radius: self.leash_radius.map(c),
+            #[cfg(feature = "rescue")]
             leashed: self.leashed,
             shapes: Shapes {
                 at: [[G::zero(); ZONES_PER_ROBOT]; MAX_ROBOTS],
@@ -693,6 +713,7 @@ impl<F: Real> Problem<F> {
     /// retreats, [`crate::retreat::failsafe_velocity`]), out of the objective's measurements,
     /// with their neighbours pulled toward the point it will reach (module docs, "A jammed
     /// robot"). `commands` has an entry per robot of the team; one that is missing is zero.
+    #[cfg(feature = "rescue")]
     pub fn fix_jammed(&mut self, mask: u32, commands: &[Vector2<F>]) {
         let half = F::lit(0.5);
         let mask = mask & ((1u32 << self.n_robots) - 1);
@@ -757,6 +778,7 @@ impl<F: Real> Problem<F> {
     /// Leashes robot `i` to `anchor`: the objective gains `½·w_r·(‖y_i − anchor‖ − radius)₊²`
     /// (module docs, "A parked robot").
     /// A robot index beyond the team is ignored.
+    #[cfg(feature = "rescue")]
     pub fn leash(&mut self, i: usize, anchor: Vector2<F>, radius: F) {
         if i < self.n_robots {
             self.leashed |= 1 << i;

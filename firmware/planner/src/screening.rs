@@ -70,11 +70,13 @@ use crate::Real;
 /// margin far above the rounding of the bounds in f32.
 pub const MARGIN: f64 = 1e-3;
 
-/// Words of the bit set: a power of two ≥ the capacity's, so that an index is masked into
-/// range instead of checked; one without the feature (nothing is dropped, and the solver's
-/// workspace keeps its layout on the MCU).
+/// Words of the bit set: the fewest that hold [`MAX_CONSTRAINTS`] bits (41 for 1 304; an
+/// index past them reads as kept), one without the feature (nothing is dropped). Not rounded
+/// up to a power of two for a masked index: 64 words cost the MCU image 92 bytes of static
+/// RAM more, which its 32 KiB could not spare (docs/PERFORMANCE.md, "Safe constraint screening
+/// in the image").
 const WORDS: usize = if cfg!(feature = "screening") {
-    MAX_CONSTRAINTS.div_ceil(32).next_power_of_two()
+    MAX_CONSTRAINTS.div_ceil(32)
 } else {
     1
 };
@@ -100,7 +102,11 @@ impl Screen {
     /// Whether constraint `k` (in the problem's order) is dropped.
     #[inline(always)]
     pub fn drops(&self, k: usize) -> bool {
-        cfg!(feature = "screening") && self.dropped[(k / 32) & (WORDS - 1)] >> (k % 32) & 1 != 0
+        cfg!(feature = "screening")
+            && self
+                .dropped
+                .get(k / 32)
+                .is_some_and(|w| w >> (k % 32) & 1 != 0)
     }
 
     /// How many constraints are dropped.
@@ -137,7 +143,9 @@ impl Screen {
         let dropped = &mut self.dropped;
         p.for_each_constraint_value(&u[..p.n_vars()], &Screen::NONE, &mut |k, id, g| {
             if lower_bound(p, &centres, &radii, id, g) > margin {
-                dropped[(k / 32) & (WORDS - 1)] |= 1 << (k % 32);
+                if let Some(w) = dropped.get_mut(k / 32) {
+                    *w |= 1 << (k % 32);
+                }
             }
         });
     }

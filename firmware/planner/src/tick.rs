@@ -372,7 +372,13 @@ impl<F: Kernel> Planner<F> {
             }
         }
         // The zones, neighbours and box depend only on the config and the positions.
-        let problem = Problem::with_zones(&self.config, &self.zones, &positions[..n], 0, &[]);
+        let problem = Problem::with_zones(
+            &self.config,
+            &self.zones,
+            &positions[..n],
+            0,
+            core::iter::empty(),
+        );
         zone_reports(&problem, &self.warm[..problem.n_vars()])
     }
 
@@ -519,37 +525,30 @@ impl<F: Kernel> Planner<F> {
         self.stats.rejected_entries += rejected as u32;
         self.stats.ticks += 1;
 
-        // Plan one period ahead.
-        let mut terms: Vec<TargetTerm<F>, MAX_TARGETS> = Vec::new();
-        for f in filters.iter() {
+        // Plan one period ahead: each target's term from its filter's prediction, built into
+        // the problem as it is made (`Problem::with_zones`).
+        let terms = filters.iter().filter_map(|f| {
             let ahead = f.predicted(period, period, motion, q);
-            if let Some(t) = TargetTerm::new(ahead.position(), ahead.position_cov()) {
-                // The velocity, for the braking-aware standoff: the constant-velocity model's
-                // (a random walk has none).
-                let t = if motion == MotionModel::ConstantVelocity {
-                    t.with_velocity(
-                        Vector2::new(ahead.mean[2], ahead.mean[3]),
-                        ahead.cov[(2, 2)] + ahead.cov[(3, 3)],
-                    )
-                } else {
-                    t
-                };
-                let _ = terms.push(t);
-            }
-        }
+            let t = TargetTerm::new(ahead.position(), ahead.position_cov())?;
+            // The velocity, for the braking-aware standoff: the constant-velocity model's
+            // (a random walk has none).
+            Some(if motion == MotionModel::ConstantVelocity {
+                t.with_velocity(
+                    Vector2::new(ahead.mean[2], ahead.mean[3]),
+                    ahead.cov[(2, 2)] + ahead.cov[(3, 3)],
+                )
+            } else {
+                t
+            })
+        });
         // Every robot plans as if it will measure next tick, a damaged one too. A sensor is
         // damaged while its robot is inside a sensing disc. A damaged robot left out of the
         // objective has no reason to move, so it stays parked inside, blind (seen in the
         // fig2-aniso sweep: 3 of 200 seeds with a mean trace of 10 to 15 m²). Planning to
         // measure moves it on with its target and out of the disc.
         let all_sense = (1u32 << n) - 1;
-        let mut problem = Problem::with_zones(
-            &self.config,
-            &self.zones,
-            &positions[..n],
-            all_sense,
-            &terms,
-        );
+        let mut problem =
+            Problem::with_zones(&self.config, &self.zones, &positions[..n], all_sense, terms);
         problem.set_velocities(&velocities[..n]);
         #[cfg(feature = "rescue")]
         self.rescue.apply(
