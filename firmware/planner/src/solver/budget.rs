@@ -16,14 +16,21 @@
 //! - a **derivative pass** (`assemble`: every constraint's gradient and Hessian, the
 //!   objective's, the condensed Newton matrix) costs [`DERIVATIVE_WEIGHT`] value passes;
 //! - a **factorisation** attempt of the n × n Newton matrix (and its solve) costs
-//!   [`factorisation`] = ⌈n³ / 6⌉ multiply-adds at [`MULADDS_PER_UNIT`] per unit, plus n.
+//!   [`factorisation`] = ⌈n³ / 6⌉ multiply-adds at [`MULADDS_PER_UNIT`] per unit, plus n;
+//! - the **constraint screening** of a solve ([`crate::screening`], when the settings ask for
+//!   it) costs [`screening`] = a value pass plus one unit per constraint (each one's lower
+//!   bound over the reachable set). It is paid before the start, when it fits (at any budget
+//!   of at least [`WorkBudget::MIN_UNITS`] it does: it is below two value passes); a solve
+//!   that cannot pay for it screens nothing, which changes no answer (the screening is safe).
+//!   The passes after it are charged as if no constraint were dropped: what the screening
+//!   saves is margin under the budget, not units.
 //!
 //! Before each pass or factorisation the solver checks that it still fits the budget (less
 //! what returning the answer costs, which is reserved); when it does not, the solve stops with
 //! [`Status::BudgetExhausted`](super::Status::BudgetExhausted) and the best feasible iterate.
 //! So the units used never exceed the budget, except that the start (at most four value passes
 //! to blend the warm start toward rest) is always paid: a budget of at least
-//! [`WorkBudget::MIN_UNITS`] covers it at full capacity. (The check of phase 1's last point
+//! [`WorkBudget::MIN_UNITS`] covers it, and the screening, at full capacity. (The check of phase 1's last point
 //! was paid unconditionally too, which let a solve stopped in phase 1 end one value pass over
 //! its budget: seen on the flyable full-capacity ticks of `qemu_budget.rs`.)
 //!
@@ -117,6 +124,16 @@ pub fn shaped_extra<F: Real>(p: &Problem<F>, m: usize) -> usize {
     standoffs + m.saturating_sub(others).div_ceil(3)
 }
 
+/// The units of the constraint screening of a solve over `p`, which has `m` constraints
+/// ([`crate::screening::Screen::set`]): one value pass at the reachable balls' centres
+/// ([`value_pass`]) and one unit per constraint for its lower bound (a zone's distance to the
+/// ball's centre, a square root and a division; a standoff's stopping term at two points; a
+/// disc's or separation's few products), as a row's value costs one.
+pub fn screening<F: Real>(p: &Problem<F>, m: usize) -> u32 {
+    // ≤ 1 914 + 1 304: no overflow.
+    value_pass(p, m) + m as u32
+}
+
 /// The units of one factorisation attempt of an `n` × `n` Newton matrix and its solve.
 pub const fn factorisation(n: usize) -> u32 {
     let n = n as u32;
@@ -138,12 +155,13 @@ impl WorkBudget {
     /// The smallest budget [`WorkBudget::for_tick`] gives, so that every tick gets at least
     /// one Newton step at full capacity (`MAX_CONSTRAINTS` = 1 304 constraints, 16 × 8 trace
     /// terms, 33 variables with phase 1's slack, 128 standoffs and 960 eq. 13 constraints'
-    /// extra units: 1 914 units a value pass; 27 459 units in all): the start's forced value
-    /// passes (four
-    /// blends, the check of phase 1's point), the reserve for the answer (one), a loop's start
-    /// (φ_μ and the central multipliers: two), one iteration (a derivative pass, three
-    /// factorisations, two trial points).
-    pub const MIN_UNITS: u32 = FULL_VALUE_PASS * (4 + 1 + 1 + 2 + DERIVATIVE_WEIGHT + 2)
+    /// extra units: 1 914 units a value pass; 30 677 units in all): the screening (a value
+    /// pass and 1 304 bounds), the start's forced value passes (four blends, the check of
+    /// phase 1's point), the reserve for the answer (one), a loop's start (φ_μ and the central
+    /// multipliers: two), one iteration (a derivative pass, three factorisations, two trial
+    /// points). (27 459 before the screening was charged.)
+    pub const MIN_UNITS: u32 = FULL_VALUE_PASS * (1 + 4 + 1 + 1 + 2 + DERIVATIVE_WEIGHT + 2)
+        + MAX_CONSTRAINTS as u32
         + 3 * factorisation(MAX_VARS_PHASE1);
 
     /// The budget of a tick of `dt_s` seconds on a board that executes `instructions_per_s`
@@ -204,6 +222,19 @@ impl Meter {
         }
     }
 
+    /// Charges `units` of optional work (the screening) if they fit the limit, and says
+    /// whether they did; unlike [`Self::try_charge`], work that does not fit leaves the meter
+    /// as it was (not exhausted): the solve goes on without it.
+    pub fn try_charge_optional(&mut self, units: u32) -> bool {
+        match self.used.checked_add(units) {
+            Some(u) if u <= self.limit => {
+                self.used = u;
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// Charges `units` that must be paid whatever the budget (the start, the answer).
     #[inline]
     pub fn charge(&mut self, units: u32) {
@@ -225,6 +256,8 @@ pub(super) struct Costs {
     pub derivatives: u32,
     /// A factorisation attempt of phase 1's size (n + 1: the larger phase).
     pub factorisation: u32,
+    /// The constraint screening ([`screening`]).
+    pub screening: u32,
 }
 
 impl Costs {
@@ -233,6 +266,7 @@ impl Costs {
         value: 0,
         derivatives: 0,
         factorisation: 0,
+        screening: 0,
     };
 
     /// The costs of solving `p`, which has `m` constraints.
@@ -242,6 +276,7 @@ impl Costs {
             value,
             derivatives: DERIVATIVE_WEIGHT * value,
             factorisation: factorisation(p.n_vars() + 1),
+            screening: screening(p, m),
         }
     }
 }
@@ -255,7 +290,7 @@ mod tests {
         // 0.1 s × ½ × 168·10⁶ / 170 = 49 411.8.
         let b = WorkBudget::for_tick(0.1, REFERENCE_INSTRUCTIONS_PER_S);
         assert_eq!(b.units, 49_411);
-        assert_eq!(WorkBudget::MIN_UNITS, 27_459);
+        assert_eq!(WorkBudget::MIN_UNITS, 30_677);
         // A slow board, a tiny or a non-finite period: the floor.
         assert_eq!(WorkBudget::for_tick(0.1, 1).units, WorkBudget::MIN_UNITS);
         assert_eq!(
@@ -277,6 +312,14 @@ mod tests {
         assert!(m.try_charge(10));
         m.charge(30);
         assert_eq!(m.used(), 100);
+        // Optional work that does not fit is left out without exhausting the meter.
+        let mut m = Meter::new(WorkBudget { units: 100 }, 30);
+        assert!(!m.try_charge_optional(71));
+        assert!(!m.exhausted);
+        assert_eq!(m.used(), 0);
+        assert!(m.try_charge_optional(70));
+        assert_eq!(m.used(), 70);
+        assert!(!m.try_charge(1) && m.exhausted);
         let mut unlimited = Meter::new(WorkBudget::UNLIMITED, 30);
         assert!(unlimited.try_charge(u32::MAX - 30));
         assert!(!unlimited.try_charge(1));

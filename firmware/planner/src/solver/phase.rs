@@ -81,7 +81,10 @@ impl<F: Real> Solver<F> {
     ) -> Result<Solution<F>, SolveError> {
         debug_assert!(settings.validate().is_ok(), "{settings:?}");
         let n = p.n_vars();
-        self.work.bounds.set(p, settings.screening);
+        // The screening is paid from the work budget (`budget::screening`) when it fits.
+        let screening =
+            settings.screening && self.meter.try_charge_optional(self.costs.screening);
+        self.work.bounds.set(p, screening);
         trace!(trace::Event::Start {
             warm: start.reuse_duals,
             mu0: start.mu0.to_f64(),
