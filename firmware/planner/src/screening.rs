@@ -85,6 +85,9 @@ const WORDS: usize = if cfg!(feature = "screening") {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Screen {
     dropped: [u32; WORDS],
+    /// Whether any bit of `dropped` is set: a pass over a screen that drops nothing (the
+    /// paper's limits, phase 1) tests this flag, not a word per constraint.
+    any: bool,
 }
 
 impl Default for Screen {
@@ -97,12 +100,14 @@ impl Screen {
     /// Nothing dropped: every constraint is visited.
     pub const NONE: Screen = Screen {
         dropped: [0; WORDS],
+        any: false,
     };
 
     /// Whether constraint `k` (in the problem's order) is dropped.
     #[inline(always)]
     pub fn drops(&self, k: usize) -> bool {
         cfg!(feature = "screening")
+            && self.any
             && self
                 .dropped
                 .get(k / 32)
@@ -117,6 +122,7 @@ impl Screen {
     /// Drops nothing, in place.
     pub fn clear(&mut self) {
         self.dropped.fill(0);
+        self.any = false;
     }
 
     /// The constraints of `p` that cannot become active in the reachable set (module docs),
@@ -148,6 +154,7 @@ impl Screen {
                 }
             }
         });
+        self.any = self.dropped.iter().any(|&w| w != 0);
     }
 }
 
