@@ -82,8 +82,7 @@ impl<F: Real> Solver<F> {
         debug_assert!(settings.validate().is_ok(), "{settings:?}");
         let n = p.n_vars();
         // The screening is paid from the work budget (`budget::screening`) when it fits.
-        let screening =
-            settings.screening && self.meter.try_charge_optional(self.costs.screening);
+        let screening = settings.screening && self.meter.try_charge_optional(self.costs.screening);
         self.work.bounds.set(p, screening);
         trace!(trace::Event::Start {
             warm: start.reuse_duals,
