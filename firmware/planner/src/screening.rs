@@ -70,11 +70,13 @@ use crate::Real;
 /// margin far above the rounding of the bounds in f32.
 pub const MARGIN: f64 = 1e-3;
 
-/// Words of the bit set: a power of two ≥ the capacity's, so that an index is masked into
-/// range instead of checked; one without the feature (nothing is dropped, and the solver's
-/// workspace keeps its layout on the MCU).
+/// Words of the bit set: the fewest that hold [`MAX_CONSTRAINTS`] bits (41 for 1 304; an
+/// index past them reads as kept), one without the feature (nothing is dropped). Not rounded
+/// up to a power of two for a masked index: 64 words cost the MCU image 92 bytes of static
+/// RAM more, which its 32 KiB could not spare (docs/PERFORMANCE.md, "Safe constraint screening
+/// in the image").
 const WORDS: usize = if cfg!(feature = "screening") {
-    MAX_CONSTRAINTS.div_ceil(32).next_power_of_two()
+    MAX_CONSTRAINTS.div_ceil(32)
 } else {
     1
 };
@@ -83,6 +85,9 @@ const WORDS: usize = if cfg!(feature = "screening") {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Screen {
     dropped: [u32; WORDS],
+    /// Whether any bit of `dropped` is set: a pass over a screen that drops nothing (the
+    /// paper's limits, phase 1) tests this flag, not a word per constraint.
+    any: bool,
 }
 
 impl Default for Screen {
@@ -95,12 +100,18 @@ impl Screen {
     /// Nothing dropped: every constraint is visited.
     pub const NONE: Screen = Screen {
         dropped: [0; WORDS],
+        any: false,
     };
 
     /// Whether constraint `k` (in the problem's order) is dropped.
     #[inline(always)]
     pub fn drops(&self, k: usize) -> bool {
-        cfg!(feature = "screening") && self.dropped[(k / 32) & (WORDS - 1)] >> (k % 32) & 1 != 0
+        cfg!(feature = "screening")
+            && self.any
+            && self
+                .dropped
+                .get(k / 32)
+                .is_some_and(|w| w >> (k % 32) & 1 != 0)
     }
 
     /// How many constraints are dropped.
@@ -111,6 +122,7 @@ impl Screen {
     /// Drops nothing, in place.
     pub fn clear(&mut self) {
         self.dropped.fill(0);
+        self.any = false;
     }
 
     /// The constraints of `p` that cannot become active in the reachable set (module docs),
@@ -137,9 +149,12 @@ impl Screen {
         let dropped = &mut self.dropped;
         p.for_each_constraint_value(&u[..p.n_vars()], &Screen::NONE, &mut |k, id, g| {
             if lower_bound(p, &centres, &radii, id, g) > margin {
-                dropped[(k / 32) & (WORDS - 1)] |= 1 << (k % 32);
+                if let Some(w) = dropped.get_mut(k / 32) {
+                    *w |= 1 << (k % 32);
+                }
             }
         });
+        self.any = self.dropped.iter().any(|&w| w != 0);
     }
 }
 
