@@ -24,7 +24,8 @@ pub trait Real: RealField + Copy + Default + core::fmt::Debug + 'static {
     fn to_f64(self) -> f64;
     /// The error function, from `libm`.
     fn erf(self) -> Self;
-    /// The complementary error function 1 − erf: `libm`'s for f64, [`erfc_compact`] for f32.
+    /// The complementary error function 1 − erf: `libm`'s for f64, `erfc_compact` (this
+    /// module) for f32.
     fn erfc(self) -> Self;
     /// The solver's default KKT tolerance for this type (see [`crate::solver`]).
     fn default_tolerance() -> Self;

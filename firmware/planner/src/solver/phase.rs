@@ -217,9 +217,10 @@ impl<F: Real> Solver<F> {
         };
         self.it.z[n] = s0 - best_min;
         let coarse = settings.fast_warm && F::default_epsilon() > F::lit(FLOOR_EPSILON);
-        let tol1 = settings
-            .tolerance
-            .fmax(F::lit(if coarse { PHASE1_TOL_FAST } else { PHASE1_TOL }));
+        let tol1 =
+            settings
+                .tolerance
+                .fmax(F::lit(if coarse { PHASE1_TOL_FAST } else { PHASE1_TOL }));
         let cap = settings.max_iterations;
         let end = self.run(
             p,
