@@ -21,7 +21,14 @@ const FLOOR_KKT: f64 = 10.0;
 /// … and this many such steps in a row end it `Stalled`;
 const FLOOR_SHORT_STEPS: u8 = 3;
 /// … in an arithmetic whose machine epsilon exceeds this (f32's 1.2·10⁻⁷, not f64's).
-pub(super) const FLOOR_EPSILON: f64 = 1e-10;
+const FLOOR_EPSILON: f64 = 1e-10;
+
+/// Whether `F` is an arithmetic as coarse as f32's ([`FLOOR_EPSILON`]): where the floor rules
+/// and phase 1's looser tolerance of [`Settings::fast_warm`](super::Settings::fast_warm) apply.
+#[inline(always)]
+pub(super) fn coarse<F: Real>() -> bool {
+    F::default_epsilon() > F::lit(FLOOR_EPSILON)
+}
 /// The stagnation rule (same settings and arithmetic as the floor stop): this many iterations
 /// in a row at one μ without the μ-subproblem's residual falling below
 /// [`STAGNATION_PROGRESS`] × its best at that μ lower μ by one step of the rule, or, at μ_end,
@@ -77,7 +84,7 @@ impl<F: Real> Solver<F> {
         let mut best_f = at.f;
         // The floor stop: in an arithmetic as coarse as f32's only (the host's f64 solves
         // and the IPOPT check do not stop there); the steps in a row cut to FLOOR_STEP or less.
-        let floor_stop = fast_warm && F::default_epsilon() > F::lit(FLOOR_EPSILON);
+        let floor_stop = fast_warm && coarse::<F>();
         let mut short_steps = 0u8;
         // The stagnation rule: the μ of the last iteration, the best μ-subproblem residual at
         // it, and the iterations since that residual last halved.

@@ -5,7 +5,7 @@ use crate::capacity::MAX_VARS;
 use crate::problem::Problem;
 use crate::Real;
 
-use super::engine::{LoopEnd, FLOOR_EPSILON};
+use super::engine::{coarse, LoopEnd};
 use super::iterate::clamp;
 use super::safeguards::Damping;
 use super::settings::Settings;
@@ -27,7 +27,7 @@ const WARM_PHASE1_SLACK: f64 = 1e-2;
 /// Phase 1's tolerance is never below this.
 const PHASE1_TOL: f64 = 1e-6;
 /// Phase 1's tolerance under [`Settings::fast_warm`] (never under `formulation = "paper"`) in
-/// an arithmetic as coarse as f32's (the floor rules' test, `engine::FLOOR_EPSILON`; the
+/// an arithmetic as coarse as f32's (the floor rules' test, `engine::coarse`; the
 /// host's f64 solves keep 10⁻⁶): the least violation needs no more. Phase 1 ends on its own as soon as s ≤ −10⁻⁴ (a strictly
 /// feasible point, whatever the tolerance); it only converges when the tick is infeasible, and
 /// then its answer goes to [`crate::infeasible::refine`], whose rounds fix the robots of the
@@ -216,7 +216,7 @@ impl<F: Real> Solver<F> {
             (F::one(), settings.mu_init)
         };
         self.it.z[n] = s0 - best_min;
-        let coarse = settings.fast_warm && F::default_epsilon() > F::lit(FLOOR_EPSILON);
+        let coarse = settings.fast_warm && coarse::<F>();
         let tol1 =
             settings
                 .tolerance
