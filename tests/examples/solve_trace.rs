@@ -1,7 +1,7 @@
 //! Where a tick's Newton iterations go (docs/PERFORMANCE.md, "Where a warm tick's iterations
 //! go"): runs a scenario with the firmware image under QEMU, replays the TickInputs it sent on
-//! the host's f32 planner built as the image plans (no constraint screening, the Config as
-//! the session sent it to the image's features), with the solver's step record (the planner's feature `trace`), and prints what each
+//! the host's f32 planner built as the image plans (the constraint screening as its HelloAck
+//! says, the Config as the session sent it to the image's features), with the solver's step record (the planner's feature `trace`), and prints what each
 //! tick's iterations did: the start (warm or cold, the blend toward rest, phase 1), the
 //! iterations per barrier parameter μ, the step lengths and rejected trial points, the
 //! cone-tip and damping events, and how many iterations ran after the commands had stopped
@@ -216,7 +216,7 @@ fn main() {
 
     let config = parse_config::<f32>(&log.wire_config).unwrap();
     let mut host = Planner::<f32>::new(config).unwrap();
-    host.without_screening = true;
+    host.without_screening = !log.planner_features.screening;
     let _ = trace::take();
     let mut traces: Vec<(TickTrace, &str)> = Vec::new();
     let (mut same_iterations, mut same_status) = (0, 0);
@@ -283,6 +283,32 @@ fn main() {
         "{} ticks replayed; iterations equal to the firmware's on {same_iterations}, status on {same_status}",
         n
     );
+    // The image's own cost (its telemetry: SysTick counts, × 40 instructions under
+    // `-icount shift=0`) against its own iterations: a tick's fixed part and the part per
+    // iteration, by least squares.
+    let points: Vec<(f64, f64)> = log
+        .ticks
+        .iter()
+        .filter(|t| t.iterations > 0)
+        .map(|t| (f64::from(t.iterations), 40.0 * f64::from(t.cost)))
+        .collect();
+    if points.len() > 1 {
+        let k = points.len() as f64;
+        let (mx, my) = points
+            .iter()
+            .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / k, b + y / k));
+        let sxy: f64 = points.iter().map(|(x, y)| (x - mx) * (y - my)).sum();
+        let sxx: f64 = points.iter().map(|(x, _)| (x - mx) * (x - mx)).sum();
+        let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+        println!(
+            "the image's instructions per tick ≈ {:.0} + {:.0} × iterations (least squares over {} ticks; mean {:.1} iterations, {:.0} instructions)",
+            my - slope * mx,
+            slope,
+            points.len(),
+            mx,
+            my
+        );
+    }
     let mut its: Vec<u16> = traces.iter().map(|(t, _)| t.iterations).collect();
     its.sort_unstable();
     let capped = traces

@@ -1,11 +1,12 @@
 //! Replays a QEMU run's wire Config and TickInputs on the host's f32 planner, built as the image
-//! plans (no constraint screening; the Config as the session sent it, which is what the image
-//! plans: its HelloAck's features), for profiling the MCU's tick on the host
+//! plans (the Config as the session sent it, which is what the image plans: its HelloAck's
+//! features; the constraint screening on, as in the shipped image, or off with
+//! `--no-screening`, as in an image built without the feature `screening`), for profiling the MCU's tick on the host
 //! (`valgrind --tool=callgrind`): docs/PERFORMANCE.md, "Where an iteration's instructions go".
 //!
 //! ```text
 //! cargo run --release -p system-tests --features trace --example tick_replay -- --record FILE [SCENARIO.toml]
-//! valgrind --tool=callgrind target/release/examples/tick_replay --replay FILE [--repeat K]
+//! valgrind --tool=callgrind target/release/examples/tick_replay --replay FILE [--repeat K] [--no-screening]
 //! ```
 //!
 //! `--record` runs the scenario (the default, fig3, without a file) with the firmware image
@@ -61,7 +62,7 @@ fn record(path: &str, scenario: Option<&str>) {
     println!("{} ticks recorded to {path}", log.exchanges.len());
 }
 
-fn replay(path: &str, repeat: usize) {
+fn replay(path: &str, repeat: usize, no_screening: bool) {
     let mut bytes = std::fs::read(path).expect("read the record");
     let mut assembler = ConfigAssembler::default();
     let mut config = None;
@@ -82,7 +83,7 @@ fn replay(path: &str, repeat: usize) {
     let mut iterations = Vec::new();
     for _ in 0..repeat {
         let mut host = Planner::<f32>::new(config.clone()).unwrap();
-        host.without_screening = true;
+        host.without_screening = no_screening;
         for (seq, x) in &inputs {
             let out = host.tick(&parse_tick::<f32>(*seq, x)).unwrap();
             iterations.push(out.iterations);
@@ -114,9 +115,12 @@ fn main() {
         replay(
             &p,
             value("--repeat").and_then(|v| v.parse().ok()).unwrap_or(1),
+            args.iter().any(|a| a == "--no-screening"),
         );
     } else {
-        eprintln!("usage: tick_replay --record FILE [SCENARIO.toml] | --replay FILE [--repeat K]");
+        eprintln!(
+            "usage: tick_replay --record FILE [SCENARIO.toml] | --replay FILE [--repeat K] [--no-screening]"
+        );
         std::process::exit(2);
     }
 }

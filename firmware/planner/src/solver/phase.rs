@@ -105,16 +105,16 @@ impl<F: Real> Solver<F> {
         }
 
         if !(best_min > F::zero()) {
-            let warm = settings.fast_warm && start.reuse_duals;
+            let warm = settings.fast_warm && start.near;
             if let Some(status) =
                 self.feasibility_phase(p, settings, best_min, warm, &mut iterations)
             {
                 let kkt = self.kkt_of_last;
                 return self.finish(p, status, iterations, kkt);
             }
-            // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀ (a warm tick
-            // under `fast_warm`: a tenth of the warm μ₀, since the tick's optimum is near).
-            mu0 = if settings.fast_warm && start.reuse_duals {
+            // Phase 2 from phase 1's point: fresh multipliers, the cold-start μ₀ (a start near
+            // the optimum under `fast_warm`: a tenth of the warm μ₀).
+            mu0 = if settings.fast_warm && start.near {
                 settings.mu_warm * F::lit(AFTER_WARM_PHASE1)
             } else {
                 settings.mu_init

@@ -32,7 +32,12 @@ pub struct Settings<F> {
     pub screening: bool,
     /// The warm-tick rules of issue #15 (docs/PERFORMANCE.md, "Where a warm tick's iterations
     /// go"): after phase 1 on a warm tick, phase 2 starts from μ₀ = `mu_warm`/10 instead of
-    /// `mu_init`, and phase 1 itself starts nearer (s = 10⁻² − min g, μ₀ = `mu_warm`); and, in
+    /// `mu_init`, and phase 1 itself starts nearer (s = 10⁻² − min g, μ₀ = `mu_warm`); a
+    /// [`Solver::solve_warm`](super::Solver::solve_warm) whose previous solve did not end
+    /// `Solved` (the tick after an `Infeasible` one, a round of `crate::infeasible::refine`)
+    /// starts the same way from the previous commands, with central multipliers
+    /// (`warm::Start::near`; docs/PERFORMANCE.md, "A start near the optimum after an unsolved
+    /// tick"); and, in
     /// f32 only (an f64 solve can still make progress there), phase 1 converges to 10⁻⁴
     /// instead of 10⁻⁶ (the least violation of an infeasible tick, which
     /// `crate::infeasible::refine` takes to 10⁻⁴ anyway), and a solve whose line search has to cut the step below α = 1/16 while the KKT residual
