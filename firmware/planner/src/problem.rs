@@ -1549,9 +1549,14 @@ impl<F: Real> Problem<F> {
 
     /// The smallest constraint value (+∞ when there are none, −∞ if one is not finite).
     pub fn min_constraint(&self, u: &[F]) -> F {
+        self.min_kept_constraint(u, &Screen::NONE)
+    }
+
+    /// [`Self::min_constraint`] over the constraints `screen` keeps.
+    pub(crate) fn min_kept_constraint(&self, u: &[F], screen: &Screen) -> F {
         let inf = F::lit(f64::INFINITY);
         let mut m = inf;
-        self.for_each_constraint_value(u, &Screen::NONE, &mut |_, _, v| {
+        self.for_each_constraint_value(u, screen, &mut |_, _, v| {
             m = if v.finite() { m.fmin(v) } else { -inf }
         });
         m

@@ -114,6 +114,12 @@ impl Screen {
                 .is_some_and(|w| w >> (k % 32) & 1 != 0)
     }
 
+    /// Whether any constraint is dropped.
+    #[inline(always)]
+    pub fn any(&self) -> bool {
+        cfg!(feature = "screening") && self.any
+    }
+
     /// How many constraints are dropped.
     pub fn count(&self) -> usize {
         self.dropped.iter().map(|w| w.count_ones() as usize).sum()

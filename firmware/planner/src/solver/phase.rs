@@ -3,6 +3,7 @@
 
 use crate::capacity::MAX_VARS;
 use crate::problem::Problem;
+use crate::screening::Screen;
 use crate::Real;
 
 use super::engine::{coarse, LoopEnd};
@@ -22,6 +23,8 @@ pub(super) const PHASE1_PROX: f64 = 1e-3;
 /// Phase 2 after a warm tick's phase 1 starts from this × `mu_warm` (measured on fig3 under
 /// QEMU against 1 and 0.01: docs/PERFORMANCE.md, "Where a warm tick's iterations go").
 const AFTER_WARM_PHASE1: f64 = 0.1;
+/// The start's blends toward the rest command, θ (`Solver::choose_start`).
+const BLENDS: [f64; 4] = [1.0, 0.75, 0.5, 0.0];
 /// A warm tick's phase 1 starts with every constraint at least this inside g + s ≥ 0.
 const WARM_PHASE1_SLACK: f64 = 1e-2;
 /// Phase 1's tolerance is never below this.
@@ -91,17 +94,38 @@ impl<F: Real> Solver<F> {
             warm: start.reuse_duals,
             mu0: start.mu0.to_f64(),
         });
-        let mut best_min = self.choose_start(p, warm, start.push)?;
+        // Under the warm-tick rules a warm start is taken as it is, or repaired (`repair`),
+        // before any blend toward rest: phase 2 then keeps the previous multipliers, and the
+        // blends are tried only when the repair fails.
+        let warm_rules = settings.fast_warm && start.reuse_duals;
+        let blends = if warm_rules { 1 } else { BLENDS.len() };
+        let mut best_min = self.choose_start(p, warm, start.push, blends, settings.fast_warm)?;
         self.damping = Damping::new();
         let mut iterations = 0u16;
         let (mut mu0, mut reuse_duals) = (start.mu0, start.reuse_duals);
-        // A warm start that violates a constraint is repaired, when it can be, instead of
-        // going through phase 1 (`repair`): phase 2 then keeps the previous multipliers.
-        if settings.fast_warm && start.reuse_duals && !(best_min > F::zero()) {
+        if warm_rules && !(best_min > F::zero()) {
             best_min = self.repair_start(p, best_min, start.push);
             trace!(trace::Event::Repair {
                 min_g: best_min.to_f64(),
             });
+            if !(best_min > F::zero()) {
+                let repaired = self.it.z;
+                let blended = self.choose_start(p, warm, start.push, BLENDS.len(), true)?;
+                if blended > best_min {
+                    best_min = blended;
+                } else {
+                    self.it.z = repaired;
+                }
+            }
+        }
+        // Phase 1 starts from the smallest of every constraint: the kept ones' smallest
+        // (`choose_start`) is that only where it is positive.
+        if settings.fast_warm
+            && !(best_min > F::zero())
+            && self.work.bounds.kept(Phase::Optimality).any()
+        {
+            self.meter.charge(self.costs.value);
+            best_min = p.min_constraint(&self.it.z[..n]);
         }
 
         if !(best_min > F::zero()) {
@@ -146,20 +170,42 @@ impl<F: Real> Solver<F> {
     }
 
     /// The start into the iterate: `warm` (non-finite entries as 0) pushed `push` of the box
-    /// width inside the box, blended toward the rest command (θ = 1, ¾, ½, 0;
-    /// [`Problem::rest_command`]: 0, or the reported velocity under an acceleration bound)
-    /// until every constraint is ≥ 10⁻⁴; the blend with the largest smallest constraint.
-    /// Returns that constraint value.
-    fn choose_start(&mut self, p: &Problem<F>, warm: &[F], push: F) -> Result<F, SolveError> {
+    /// width inside the box, blended toward the rest command (the first `blends` of θ = 1, ¾,
+    /// ½, 0; [`Problem::rest_command`]: 0, or the reported velocity under an acceleration
+    /// bound) until every constraint is ≥ 10⁻⁴; the blend with the largest smallest
+    /// constraint. Returns that constraint value.
+    ///
+    /// `kept`: the smallest of the constraints phase 2 keeps ([`Bounds::kept`]), not of all of
+    /// them. Where it is positive it is the smallest of all, or every dropped one is above it:
+    /// the kept constraints include the discs of the screening's reachable set (the disc that
+    /// defines a robot's ball is never dropped, `crate::screening`), so a point where they are
+    /// all positive is inside the balls, where every dropped constraint is ≥ 10⁻³
+    /// (`screening::MARGIN`) > 10⁻⁴. So the start taken, and whether it is taken, are the same;
+    /// where it is not positive, the caller computes the smallest of all for phase 1.
+    ///
+    /// [`Bounds::kept`]: super::iterate::Bounds::kept
+    fn choose_start(
+        &mut self,
+        p: &Problem<F>,
+        warm: &[F],
+        push: F,
+        blends: usize,
+        kept: bool,
+    ) -> Result<F, SolveError> {
         let n = p.n_vars();
         let inf = F::lit(f64::INFINITY);
         let margin = F::lit(INTERIOR_MARGIN);
         let (bounds, trial) = (&self.work.bounds, &mut self.work.trial);
+        let screen = if kept {
+            bounds.kept(Phase::Optimality)
+        } else {
+            &Screen::NONE
+        };
         let mut best_min = -inf;
         // The blends in F before the loop: converting f64 literals inside it would be run-time
         // soft-float in f32 on the MCU.
-        let blends = [F::one(), F::lit(0.75), F::lit(0.5), F::zero()];
-        for (b, &th) in blends.iter().enumerate() {
+        let thetas = BLENDS.map(F::lit);
+        for (b, &th) in thetas.iter().enumerate().take(blends) {
             for k in 0..n {
                 let w = warm
                     .get(k)
@@ -174,7 +220,7 @@ impl<F: Real> Solver<F> {
                     bounds.hi[k] - inset,
                 );
             }
-            let m = p.min_constraint(&trial[..n]);
+            let m = p.min_kept_constraint(&trial[..n], screen);
             self.meter.charge(self.costs.value);
             if !m.finite() && m != inf {
                 return Err(SolveError::NonFinite);

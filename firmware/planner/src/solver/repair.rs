@@ -27,17 +27,23 @@
 //! 2 runs from it exactly as from a warm start taken as it is (the previous multipliers,
 //! μ₀ = `mu_warm`), so every iterate stays strictly feasible.
 //!
+//! # The constraints it sees
+//! Those phase 2 keeps (the constraint screening's, `crate::screening`): the dropped ones are
+//! ≥ 10⁻³ wherever the kept discs hold, so a repaired point whose kept constraints are all
+//! ≥ 10⁻⁴ satisfies every constraint by that margin (`Solver::choose_start`, `kept`). A round
+//! cannot lower a dropped constraint below its margin without leaving a kept disc, which the
+//! round's smallest kept constraint then shows.
+//!
 //! # Its work
 //! Each round is one gradient pass (charged as a derivative pass) and one value pass; a round
 //! that does not fit the work budget is not taken.
 
 use crate::capacity::MAX_VARS;
 use crate::problem::Problem;
-use crate::screening::Screen;
 use crate::Real;
 
 use super::iterate::clamp;
-use super::phase::INTERIOR_MARGIN;
+use super::phase::{Phase, INTERIOR_MARGIN};
 use super::Solver;
 
 /// Rounds of projection steps before the repair gives up.
@@ -62,7 +68,8 @@ impl<F: Real> Solver<F> {
                 break;
             }
             let mut delta = [F::zero(); MAX_VARS];
-            p.for_each_kept_gradient(&self.it.z[..n], &Screen::NONE, &mut |_, _, lc| {
+            let screen = self.work.bounds.kept(Phase::Optimality);
+            p.for_each_kept_gradient(&self.it.z[..n], screen, &mut |_, _, lc| {
                 if !(lc.value < eta) {
                     return;
                 }
@@ -91,7 +98,7 @@ impl<F: Real> Solver<F> {
                     bounds.hi[k] - inset,
                 );
             }
-            let m = p.min_constraint(&trial[..n]);
+            let m = p.min_kept_constraint(&trial[..n], bounds.kept(Phase::Optimality));
             if !(m > min_g) {
                 break;
             }
