@@ -244,6 +244,8 @@ impl ProblemFile {
                 .map_or(WorkBudget::UNLIMITED, |units| WorkBudget { units }),
             screening: !cfg.limits.is_paper(),
             fast_warm: !cfg.limits.is_paper(),
+            // The f32 floor rules under every formulation: they do nothing in f64.
+            floor_rules: true,
             ..Settings::default()
         };
         Ok(Validated {

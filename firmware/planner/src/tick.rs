@@ -567,6 +567,8 @@ impl<F: Kernel> Planner<F> {
             work_budget: self.tick_budget(),
             screening: !self.config.limits.is_paper(),
             fast_warm: !self.config.limits.is_paper(),
+            // The f32 floor rules under every formulation: they do nothing in f64.
+            floor_rules: true,
             ..Settings::default()
         };
         #[cfg(feature = "trace")]

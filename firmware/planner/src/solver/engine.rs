@@ -13,7 +13,7 @@ use super::status::Status;
 use super::trace;
 use super::Solver;
 
-/// The floor stop ([`Settings::fast_warm`](super::Settings::fast_warm)): a step cut to at
+/// The floor stop ([`Settings::floor_rules`](super::Settings::floor_rules)): a step cut to at
 /// most this α …
 const FLOOR_STEP: f64 = 1.0 / 16.0;
 /// … from an iterate whose KKT residual is at most this × tolerance ends the loop converged;
@@ -24,7 +24,8 @@ const FLOOR_SHORT_STEPS: u8 = 3;
 const FLOOR_EPSILON: f64 = 1e-10;
 
 /// Whether `F` is an arithmetic as coarse as f32's ([`FLOOR_EPSILON`]): where the floor rules
-/// and phase 1's looser tolerance of [`Settings::fast_warm`](super::Settings::fast_warm) apply.
+/// ([`Settings::floor_rules`](super::Settings::floor_rules)) and phase 1's looser tolerance of
+/// [`Settings::fast_warm`](super::Settings::fast_warm) apply.
 #[inline(always)]
 pub(super) fn coarse<F: Real>() -> bool {
     F::default_epsilon() > F::lit(FLOOR_EPSILON)
@@ -52,7 +53,8 @@ impl<F: Real> Solver<F> {
     /// The interior-point loop of `phase` on the iterate, from μ₀ = `mu0`, counting into
     /// `iterations` up to `cap`. `reuse_duals`: the iterate's multipliers are the start
     /// (otherwise central ones). In phase 2 the workspace's `best` is the best iterate seen.
-    /// `fast_warm`: the floor stop of [`Settings::fast_warm`](super::Settings::fast_warm).
+    /// `floor_rules`: the floor stop and the stagnation rule of
+    /// [`Settings::floor_rules`](super::Settings::floor_rules).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn run(
         &mut self,
@@ -63,7 +65,7 @@ impl<F: Real> Solver<F> {
         reuse_duals: bool,
         iterations: &mut u16,
         cap: u16,
-        fast_warm: bool,
+        floor_rules: bool,
     ) -> LoopEnd {
         let nn = phase.n_total(p.n_vars());
         let mut barrier = Barrier::new(mu0, tol);
@@ -84,7 +86,7 @@ impl<F: Real> Solver<F> {
         let mut best_f = at.f;
         // The floor stop: in an arithmetic as coarse as f32's only (the host's f64 solves
         // and the IPOPT check do not stop there); the steps in a row cut to FLOOR_STEP or less.
-        let floor_stop = fast_warm && coarse::<F>();
+        let floor_stop = floor_rules && coarse::<F>();
         let mut short_steps = 0u8;
         // The stagnation rule: the μ of the last iteration, the best μ-subproblem residual at
         // it, and the iterations since that residual last halved.
@@ -147,7 +149,7 @@ impl<F: Real> Solver<F> {
                 None => return LoopEnd::Stopped(Status::Stalled),
             };
             if floor_stop && step.alpha <= F::lit(FLOOR_STEP) {
-                // At the arithmetic's floor (`Settings::fast_warm`): an iterate whose KKT
+                // At the arithmetic's floor (`Settings::floor_rules`): an iterate whose KKT
                 // residual (at μ = 0) is within 10·tol and whose Newton step can no longer be
                 // taken is converged; otherwise the third such short step in a row is a stall.
                 short_steps += 1;

@@ -155,7 +155,7 @@ impl<F: Real> Solver<F> {
             reuse_duals,
             &mut iterations,
             cap,
-            settings.fast_warm,
+            settings.floor_rules,
         );
         let kkt = self.kkt_of_last;
         let status = match end {

@@ -40,15 +40,21 @@ pub struct Settings<F> {
     /// tick"); and, in
     /// f32 only (an f64 solve can still make progress there), phase 1 converges to 10⁻⁴
     /// instead of 10⁻⁶ (the least violation of an infeasible tick, which
-    /// `crate::infeasible::refine` takes to 10⁻⁴ anyway), and a solve whose line search has to cut the step below α = 1/16 while the KKT residual
-    /// (at μ = 0) is ≤ 10·`tolerance` ends `Solved` there, and three such short steps in a
-    /// row otherwise end it `Stalled` (the arithmetic's floor: in f32 a
-    /// complementarity product λ_k·g_k that the noise of g_k keeps at 1–2·10⁻⁶, or a
-    /// stationarity the ill-conditioned Newton system cannot resolve, otherwise run the
-    /// solve to its iteration cap, every iteration with a dozen rejected trial points). Off by default;
-    /// the planner and `host solve` turn it on under every limits but the paper's
+    /// `crate::infeasible::refine` takes to 10⁻⁴ anyway). Off by default; the planner and
+    /// `host solve` turn it on under every limits but the paper's
     /// ([`crate::model::RobotLimits::is_paper`]).
     pub fast_warm: bool,
+    /// The floor rules, in an arithmetic as coarse as f32's only (nothing changes in f64): a
+    /// solve whose line search has to cut the step below α = 1/16 while the KKT residual (at
+    /// μ = 0) is ≤ 10·`tolerance` ends `Solved` there, three such short steps in a row
+    /// otherwise end it `Stalled`, and μ-subproblems whose residual stops falling lower μ
+    /// (the stagnation rule). They meet the arithmetic's floor: in f32 a complementarity
+    /// product λ_k·g_k that the noise of g_k keeps at 1–2·10⁻⁶, or a stationarity the
+    /// ill-conditioned Newton system cannot resolve, otherwise run the solve to its iteration
+    /// cap, every iteration with a dozen rejected trial points. Off by default; the planner
+    /// turns them on under every formulation, the paper's included (its f64 path is
+    /// unchanged: docs/PERFORMANCE.md, "The floor rules under the paper's formulation").
+    pub floor_rules: bool,
     /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
     /// second start gives each of its solves this budget). Default: unlimited.
     pub work_budget: WorkBudget,
@@ -64,6 +70,7 @@ impl<F: Real> Default for Settings<F> {
             second_start: false,
             screening: true,
             fast_warm: false,
+            floor_rules: false,
             work_budget: WorkBudget::UNLIMITED,
         }
     }
