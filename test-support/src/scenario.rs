@@ -9,7 +9,7 @@
 
 use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 use planner::measurement::{information, predict, GEOMETRY_EPS};
-use planner::model::{CommZone, Config, SensingZone, TargetPrior};
+use planner::model::{CommZone, Config, RobotLimits, SensingZone, TargetPrior};
 use planner::tick::{MeasurementInput, Planner, RobotInput, TickInput};
 use planner::Real;
 use rand::{RngExt, SeedableRng};
@@ -90,9 +90,29 @@ pub fn mission(size: Size, seed: u64) -> (Config<f64>, Vec<Vector2<f64>>, Vec<Ci
     (cfg, robots, circles)
 }
 
-/// Runs the closed loop for `ticks` ticks with an f64 planner and returns the inputs it saw.
+/// Runs the closed loop for `ticks` ticks with an f64 planner and returns the inputs it saw:
+/// the mission under the paper's limits (a per-axis box of 1 m/s), every robot reporting
+/// zero velocity.
 pub fn record(size: Size, seed: u64, ticks: usize) -> (Config<f64>, Vec<TickInput<f64>>) {
-    let (cfg, mut robots, circles) = mission(size, seed);
+    record_with(size, seed, ticks, None)
+}
+
+/// [`record`] with the mission's robots under `limits` instead of the paper's (the flyable
+/// default: `RobotLimits::flyable()`); under any limits but the paper's each robot reports
+/// its last command as its velocity, as a robot that flies it does (the acceleration bound
+/// and the braking-aware standoff are centred on it).
+pub fn record_with(
+    size: Size,
+    seed: u64,
+    ticks: usize,
+    limits: Option<RobotLimits<f64>>,
+) -> (Config<f64>, Vec<TickInput<f64>>) {
+    let (mut cfg, mut robots, circles) = mission(size, seed);
+    if let Some(l) = limits {
+        cfg.limits = l;
+    }
+    let report_velocity = !cfg.limits.is_paper();
+    let mut velocities = vec![Vector2::zeros(); robots.len()];
     let mut planner = Planner::new(cfg.clone()).expect("valid mission");
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let mut inputs = Vec::with_capacity(ticks);
@@ -113,7 +133,7 @@ pub fn record(size: Size, seed: u64, ticks: usize) -> (Config<f64>, Vec<TickInpu
                 .robots
                 .push(RobotInput {
                     position: *r,
-                    velocity: Vector2::zeros(),
+                    velocity: velocities[i],
                     sensor_ok: true,
                     link_ok: true,
                 })
@@ -136,8 +156,16 @@ pub fn record(size: Size, seed: u64, ticks: usize) -> (Config<f64>, Vec<TickInpu
             }
         }
         let out = planner.tick(&input).expect("tick");
-        for (r, u) in robots.iter_mut().zip(out.commands.iter()) {
-            *r += Vector2::new(u[0], u[1]) * cfg.dt;
+        for ((r, v), u) in robots
+            .iter_mut()
+            .zip(velocities.iter_mut())
+            .zip(out.commands.iter())
+        {
+            let u = Vector2::new(u[0], u[1]);
+            *r += u * cfg.dt;
+            if report_velocity {
+                *v = u;
+            }
         }
         inputs.push(input);
     }

@@ -5,30 +5,51 @@
 //! ```sh
 //! cargo build --release -p planner --example tick_cost
 //! valgrind --tool=callgrind --toggle-collect='*replay*' target/release/examples/tick_cost 1 f64
+//! target/release/examples/tick_cost [SIZE] [f32] [flyable]
 //! ```
-use planner::tick::{Planner, TickInput};
+use planner::model::RobotLimits;
+use planner::solver::Status;
+use planner::tick::{Planner, TickInput, TickStatus};
 use planner::Kernel;
-use vigil_test_support::scenario::{cast_inputs, record, SIZES};
+use vigil_test_support::scenario::{cast_inputs, record_with, SIZES};
 
+/// Each tick's iterations, and the ticks (index, status) that did not end `Solved`.
 #[inline(never)]
-fn replay<F: Kernel>(cfg: &planner::model::Config<F>, inputs: &[TickInput<F>]) -> Vec<u16> {
+fn replay<F: Kernel>(
+    cfg: &planner::model::Config<F>,
+    inputs: &[TickInput<F>],
+) -> (Vec<u16>, Vec<(usize, String)>) {
     let mut planner = Planner::new(cfg.clone()).expect("valid mission");
-    inputs
+    let mut unsolved = Vec::new();
+    let its = inputs
         .iter()
-        .map(|i| planner.tick(i).expect("tick").iterations)
-        .collect()
+        .enumerate()
+        .map(|(k, i)| {
+            let out = planner.tick(i).expect("tick");
+            match out.status {
+                TickStatus::Planned(Status::Solved) => {}
+                s => unsolved.push((k, format!("{s:?}"))),
+            }
+            out.iterations
+        })
+        .collect();
+    (its, unsolved)
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let sizes: Vec<usize> = match args.get(1) {
-        Some(s) => vec![s.parse().expect("size index 0..=3")],
-        None => (0..SIZES.len()).collect(),
-    };
-    let f32_mode = args.get(2).is_some_and(|s| s == "f32");
+    // Arguments in any order: a size index (0..=3; default every size), `f32` (default f64),
+    // `flyable` (the missions under the flyable default's limits, not the paper's).
+    let mut sizes: Vec<usize> = args[1..].iter().filter_map(|s| s.parse().ok()).collect();
+    if sizes.is_empty() {
+        sizes = (0..SIZES.len()).collect();
+    }
+    let f32_mode = args.iter().any(|s| s == "f32");
+    let flyable = args.iter().any(|s| s == "flyable");
     for k in sizes {
-        let (cfg, inputs) = record(SIZES[k], 1, 200);
-        let mut its = if f32_mode {
+        let limits = flyable.then(RobotLimits::flyable);
+        let (cfg, inputs) = record_with(SIZES[k], 1, 200, limits);
+        let (mut its, unsolved) = if f32_mode {
             replay(&cfg.cast::<f32>(), &cast_inputs::<f32>(&inputs))
         } else {
             replay(&cfg, &inputs)
@@ -36,8 +57,9 @@ fn main() {
         its.sort_unstable();
         let total: u32 = its.iter().map(|&i| i as u32).sum();
         println!(
-            "{} {}: {} ticks, iterations p50 {} p90 {} max {} total {}",
+            "{}{} {}: {} ticks, iterations p50 {} p90 {} max {} total {}",
             SIZES[k],
+            if flyable { " flyable" } else { "" },
             if f32_mode { "f32" } else { "f64" },
             its.len(),
             its[its.len() / 2],
@@ -45,5 +67,8 @@ fn main() {
             its[its.len() - 1],
             total
         );
+        if !unsolved.is_empty() {
+            println!("  not Solved (tick, status): {unsolved:?}");
+        }
     }
 }
