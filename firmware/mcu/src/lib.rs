@@ -59,11 +59,16 @@ pub fn twice() -> ! {
 /// maximum from 18 870 to 19 049 counts, the same ticks and iterations: the mission plans under
 /// the paper's limits, where nothing is screened, and what it pays is the passes' tests of the
 /// screen (a flag per constraint, 1 %), not the screening; fig3's flyable ticks, where it
-/// drops most constraints, are 30 % cheaper at the median. 19 500 keeps 2.4 % of room.
-/// The test fails if a tick goes over it. The aim, 150 000 instructions (3 750 counts)
+/// drops most constraints, are 30 % cheaper at the median. 19 500 kept 2.4 % of room. The f32
+/// floor rules under the paper's limits too (`planner::solver::Settings::floor_rules`;
+/// docs/PERFORMANCE.md, "The floor rules under the paper's formulation") end this mission's
+/// tick 27 at the floor after 9 iterations instead of 17, and the closed loop goes another
+/// way from there: 412 iterations in 60 ticks instead of 446, p50 7 145 counts instead of
+/// 7 937, and its longest tick is now tick 28, 21 iterations and 21 869 counts (before: 17
+/// iterations, 19 049). 23 000 keeps 5 % of room. The test fails if a tick goes over it. The aim, 150 000 instructions (3 750 counts)
 /// per tick, is not met: docs/PERFORMANCE.md, "Firmware under QEMU", has the gap and where
 /// the instructions go.
-pub const TICK_BUDGET_CYCLES: u32 = 19_500;
+pub const TICK_BUDGET_CYCLES: u32 = 23_000;
 
 /// The footprint the planner must have on a small Cortex-M4F: flash (.vector_table + .text
 /// + .rodata + .data) …
