@@ -18,12 +18,15 @@ use super::Solver;
 const FLOOR_STEP: f64 = 1.0 / 16.0;
 /// … from an iterate whose KKT residual is at most this × tolerance ends the loop converged;
 const FLOOR_KKT: f64 = 10.0;
-/// … and this many such steps in a row end it `Stalled`;
+/// … and, in an arithmetic whose machine epsilon exceeds [`FLOOR_EPSILON`], this many such
+/// steps in a row end it `Stalled`.
 const FLOOR_SHORT_STEPS: u8 = 3;
-/// … in an arithmetic whose machine epsilon exceeds this (f32's 1.2·10⁻⁷, not f64's).
+/// The stall and the stagnation rule act only in an arithmetic whose machine epsilon exceeds
+/// this (f32's 1.2·10⁻⁷, not f64's).
 const FLOOR_EPSILON: f64 = 1e-10;
 
-/// Whether `F` is an arithmetic as coarse as f32's ([`FLOOR_EPSILON`]): where the floor rules
+/// Whether `F` is an arithmetic as coarse as f32's ([`FLOOR_EPSILON`]): where the floor
+/// rules' stall and stagnation rule
 /// ([`Settings::floor_rules`](super::Settings::floor_rules)) and phase 1's looser tolerance of
 /// [`Settings::fast_warm`](super::Settings::fast_warm) apply.
 #[inline(always)]
@@ -84,8 +87,10 @@ impl<F: Real> Solver<F> {
             return LoopEnd::Stopped(Status::Stalled);
         };
         let mut best_f = at.f;
-        // The floor stop: in an arithmetic as coarse as f32's only (the host's f64 solves
-        // and the IPOPT check do not stop there); the steps in a row cut to FLOOR_STEP or less.
+        // The floor stop: its converged end in any arithmetic, its stall and the stagnation
+        // rule in one as coarse as f32's only (in f64 they stopped an instance of the IPOPT
+        // check early); the steps in a row cut to FLOOR_STEP or less.
+        let floor_converged = floor_rules;
         let floor_stop = floor_rules && coarse::<F>();
         let mut short_steps = 0u8;
         // The stagnation rule: the μ of the last iteration, the best μ-subproblem residual at
@@ -148,15 +153,16 @@ impl<F: Real> Solver<F> {
                 Some(step) => step,
                 None => return LoopEnd::Stopped(Status::Stalled),
             };
-            if floor_stop && step.alpha <= F::lit(FLOOR_STEP) {
+            if floor_converged && step.alpha <= F::lit(FLOOR_STEP) {
                 // At the arithmetic's floor (`Settings::floor_rules`): an iterate whose KKT
                 // residual (at μ = 0) is within 10·tol and whose Newton step can no longer be
-                // taken is converged; otherwise the third such short step in a row is a stall.
+                // taken is converged; otherwise (in f32) the third such short step in a row is
+                // a stall.
                 short_steps += 1;
                 if self.kkt_of_last <= F::lit(FLOOR_KKT) * tol {
                     return LoopEnd::Converged;
                 }
-                if short_steps >= FLOOR_SHORT_STEPS {
+                if floor_stop && short_steps >= FLOOR_SHORT_STEPS {
                     return LoopEnd::Stopped(Status::Stalled);
                 }
             } else {

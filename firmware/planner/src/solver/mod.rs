@@ -93,11 +93,15 @@
 //! but the paper's; docs/PERFORMANCE.md, "Where a warm tick's iterations go"). On a warm tick
 //! whose start is infeasible, phase 1 starts from `s = 10⁻² − min_k g_k` at μ₀ = `mu_warm`,
 //! and phase 2 after it from `mu_warm`/10 (the warm start is near the tick's optimum, and the
-//! violated constraint is the one active there). In f32 only, the **floor stop**: a line
-//! search that cuts the step to α ≤ 1/16 from an iterate whose KKT residual is ≤ 10·tolerance
-//! ends the solve `Solved` there, and three such short steps in a row otherwise end it
-//! `Stalled`: in f32 a complementarity product that the rounding of g_k holds at 1–2·10⁻⁶, or
-//! a stationarity the ill-conditioned Newton system cannot resolve, otherwise cost every
+//! violated constraint is the one active there).
+//!
+//! **The floor rules** ([`Settings::floor_rules`], the planner's default under every
+//! formulation): the **floor stop**, a line search that cuts the step to α ≤ 1/16 from an
+//! iterate whose KKT residual is ≤ 10·tolerance, ends the solve `Solved` there; in f32 only,
+//! three such short steps in a row otherwise end it `Stalled`, and the stagnation rule lowers
+//! μ when a μ-subproblem's residual stops falling. In f32 a complementarity product that the
+//! rounding of g_k holds at 1–2·10⁻⁶, or a stationarity the ill-conditioned Newton system
+//! cannot resolve, and in f64 a residual held just above its 10⁻⁸, otherwise cost every
 //! remaining iteration a dozen rejected trial points up to the cap.
 //!
 //! # Bounded work

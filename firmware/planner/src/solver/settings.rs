@@ -44,16 +44,19 @@ pub struct Settings<F> {
     /// `host solve` turn it on under every limits but the paper's
     /// ([`crate::model::RobotLimits::is_paper`]).
     pub fast_warm: bool,
-    /// The floor rules, in an arithmetic as coarse as f32's only (nothing changes in f64): a
-    /// solve whose line search has to cut the step below α = 1/16 while the KKT residual (at
-    /// μ = 0) is ≤ 10·`tolerance` ends `Solved` there, three such short steps in a row
-    /// otherwise end it `Stalled`, and μ-subproblems whose residual stops falling lower μ
-    /// (the stagnation rule). They meet the arithmetic's floor: in f32 a complementarity
-    /// product λ_k·g_k that the noise of g_k keeps at 1–2·10⁻⁶, or a stationarity the
-    /// ill-conditioned Newton system cannot resolve, otherwise run the solve to its iteration
-    /// cap, every iteration with a dozen rejected trial points. Off by default; the planner
-    /// turns them on under every formulation, the paper's included (its f64 path is
-    /// unchanged: docs/PERFORMANCE.md, "The floor rules under the paper's formulation").
+    /// The floor rules. In any arithmetic: a solve whose line search has to cut the step
+    /// below α = 1/16 while the KKT residual (at μ = 0) is ≤ 10·`tolerance` ends `Solved`
+    /// there (its `kkt_residual` reported as it is). In an arithmetic as coarse as f32's
+    /// only: three such short steps in a row otherwise end it `Stalled`, and μ-subproblems
+    /// whose residual stops falling lower μ (the stagnation rule). They meet the arithmetic's
+    /// floor: in f32 a complementarity product λ_k·g_k that the noise of g_k keeps at
+    /// 1–2·10⁻⁶, or a stationarity the ill-conditioned Newton system cannot resolve, and in
+    /// f64 a KKT residual held at 1.04–1.27·10⁻⁸ against a tolerance of 10⁻⁸, otherwise run
+    /// the solve to its iteration cap (or its work budget), every iteration with a dozen
+    /// rejected trial points. (The stall in f64 stopped an instance of the IPOPT check 4.7·10⁻⁶
+    /// above IPOPT: f32 only.) Off by default; the planner and `host solve` turn them on under
+    /// every formulation, the paper's included (docs/PERFORMANCE.md, "The floor rules under
+    /// every formulation").
     pub floor_rules: bool,
     /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
     /// second start gives each of its solves this budget). Default: unlimited.
