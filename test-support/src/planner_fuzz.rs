@@ -478,7 +478,12 @@ fn spd4<F: Real>(m: &Matrix4<F>) -> bool {
 fn not_clearly_spd(n: usize, (lambda, scale): (f64, f64)) -> bool {
     let eps = f64::from(f32::EPSILON);
     let margin = f64::from(planner::model::bounds::COV_CONDITION);
-    lambda <= margin * scale + 64.0 * eps * scale * n as f64
+    // Entries so small that their products (the f32 check's determinant, its Cholesky's
+    // squares) fall below f32's normal range: the check cannot tell such a matrix from a
+    // singular one, and refusing it is right (a covariance of 10⁻⁴⁵ m² is no uncertainty an
+    // f32 filter can carry). Found by the fuzz: diag(1.4·10⁻⁴⁵, 1.4·10⁻⁴⁵), refused.
+    let underflows = scale * scale < f64::from(f32::MIN_POSITIVE);
+    underflows || lambda <= margin * scale + 64.0 * eps * scale * n as f64
 }
 
 /// Whether a finite wire value of `field` is above its upper bound (`planner::model::bounds`;
