@@ -61,7 +61,7 @@ pub fn twice() -> ! {
 /// screen (a flag per constraint, 1 %), not the screening; fig3's flyable ticks, where it
 /// drops most constraints, are 30 % cheaper at the median. 19 500 kept 2.4 % of room. The f32
 /// floor rules under the paper's limits too (`planner::solver::Settings::floor_rules`;
-/// docs/PERFORMANCE.md, "The floor rules under the paper's formulation") end this mission's
+/// docs/PERFORMANCE.md, "The start of a tick, and the floor rules under every formulation") end this mission's
 /// tick 27 at the floor after 9 iterations instead of 17, and the closed loop goes another
 /// way from there: 412 iterations in 60 ticks instead of 446, p50 7 145 counts instead of
 /// 7 937, and its longest tick is now tick 28, 21 iterations and 21 869 counts (before: 17

@@ -36,8 +36,8 @@ pub struct Settings<F> {
     /// [`Solver::solve_warm`](super::Solver::solve_warm) whose previous solve did not end
     /// `Solved` (the tick after an `Infeasible` one, a round of `crate::infeasible::refine`)
     /// starts the same way from the previous commands, with central multipliers
-    /// (`warm::Start::near`; docs/PERFORMANCE.md, "A start near the optimum after an unsolved
-    /// tick"); and, in
+    /// (`warm::Start::near`; docs/PERFORMANCE.md, "The start of a tick, and the floor rules under
+    /// every formulation"); and, in
     /// f32 only (an f64 solve can still make progress there), phase 1 converges to 10⁻⁴
     /// instead of 10⁻⁶ (the least violation of an infeasible tick, which
     /// `crate::infeasible::refine` takes to 10⁻⁴ anyway). Off by default; the planner and
@@ -55,8 +55,8 @@ pub struct Settings<F> {
     /// the solve to its iteration cap (or its work budget), every iteration with a dozen
     /// rejected trial points. (The stall in f64 stopped an instance of the IPOPT check 4.7·10⁻⁶
     /// above IPOPT: f32 only.) Off by default; the planner and `host solve` turn them on under
-    /// every formulation, the paper's included (docs/PERFORMANCE.md, "The floor rules under
-    /// every formulation").
+    /// every formulation, the paper's included (docs/PERFORMANCE.md, "The start of a tick, and the floor rules
+    /// under every formulation").
     pub floor_rules: bool,
     /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
     /// second start gives each of its solves this budget). Default: unlimited.

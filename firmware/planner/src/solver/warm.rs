@@ -46,7 +46,7 @@ impl<F: Real> Start<F> {
     /// multipliers and the cold inset, but μ₀ = `mu_warm`, since those commands are near the
     /// optimum. From μ₀ = `mu_init` = 10⁻¹ the barrier walks down through two more stages
     /// (10⁻¹ → 2·10⁻² → 3·10⁻³) before it reaches the warm start's (docs/PERFORMANCE.md,
-    /// "A start near the optimum after an unsolved tick").
+    /// "The start of a tick, and the floor rules under every formulation").
     fn near(settings: &Settings<F>) -> Self {
         Self {
             mu0: settings.mu_warm,
