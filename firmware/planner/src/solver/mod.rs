@@ -90,10 +90,15 @@
 //! minimises the largest violation.
 //!
 //! **The warm-tick rules** ([`Settings::fast_warm`], the planner's default under every limits
-//! but the paper's; docs/PERFORMANCE.md, "Where a warm tick's iterations go"). On a warm tick
-//! whose start is infeasible, phase 1 starts from `s = 10⁻² − min_k g_k` at μ₀ = `mu_warm`,
-//! and phase 2 after it from `mu_warm`/10 (the warm start is near the tick's optimum, and the
-//! violated constraint is the one active there).
+//! but the paper's; docs/PERFORMANCE.md, "Where a warm tick's iterations go" and "The start of
+//! a tick, and the floor rules under every formulation"). A warm start that violates a
+//! constraint is repaired by projection steps (`repair`) before any blend toward rest, which
+//! runs only when the repair fails; the start's and the repair's passes see only the
+//! constraints phase 2 keeps (the screening's), with the smallest of all computed for phase 1.
+//! A solve whose previous one did not end `Solved` starts near: from the previous commands at
+//! μ₀ = `mu_warm`, central multipliers. On such a start, when it is infeasible, phase 1 starts
+//! from `s = 10⁻² − min_k g_k` at μ₀ = `mu_warm`, and phase 2 after it from `mu_warm`/10 (the
+//! start is near the tick's optimum, and the violated constraint is the one active there).
 //!
 //! **The floor rules** ([`Settings::floor_rules`], the planner's default under every
 //! formulation): the **floor stop**, a line search that cuts the step to α ≤ 1/16 from an
