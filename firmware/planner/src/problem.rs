@@ -1136,10 +1136,18 @@ impl<F: Real> Problem<F> {
     #[inline(never)]
     pub(crate) fn next_positions(&self, u: &[F]) -> [Vector2<F>; MAX_ROBOTS] {
         let mut ys = [Vector2::zeros(); MAX_ROBOTS];
+        self.fill_next_positions(u, &mut ys);
+        ys
+    }
+
+    /// [`Self::next_positions`] into `ys` (its first `n_robots` entries; the rest as they
+    /// were): the solver's passes fill a table of their own frame, without the 128-byte copy
+    /// of a returned one (about 70 instructions a pass in the MCU's f32 tick).
+    #[inline(never)]
+    fn fill_next_positions(&self, u: &[F], ys: &mut [Vector2<F>; MAX_ROBOTS]) {
         for (i, y) in ys.iter_mut().enumerate().take(self.n_robots) {
             *y = self.next_position(u, i);
         }
-        ys
     }
 
     #[inline]
@@ -1535,7 +1543,8 @@ impl<F: Real> Problem<F> {
         screen: &Screen,
         f: &mut dyn FnMut(usize, ConstraintId, F),
     ) {
-        let ys = self.next_positions(u);
+        let mut ys = [Vector2::zeros(); MAX_ROBOTS];
+        self.fill_next_positions(u, &mut ys);
         self.visit_kept(
             &ys,
             screen,
@@ -1604,7 +1613,8 @@ impl<F: Real> Problem<F> {
         screen: &Screen,
         f: impl FnMut(usize, ConstraintId, &LocalConstraint<F>),
     ) {
-        let ys = self.next_positions(u);
+        let mut ys = [Vector2::zeros(); MAX_ROBOTS];
+        self.fill_next_positions(u, &mut ys);
         self.visit_kept(
             &ys,
             screen,
