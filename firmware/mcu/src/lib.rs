@@ -65,7 +65,8 @@ pub fn twice() -> ! {
 /// tick 27 at the floor after 9 iterations instead of 17, and the closed loop goes another
 /// way from there: 412 iterations in 60 ticks instead of 446, p50 7 145 counts instead of
 /// 7 937, and its longest tick is now tick 28, 21 iterations and 21 869 counts (before: 17
-/// iterations, 19 049). 23 000 keeps 5 % of room. The test fails if a tick goes over it. The aim, 150 000 instructions (3 750 counts)
+/// iterations, 19 049); with the passes' table of next positions, 7 065 and 21 581. 23 000
+/// keeps 6 % of room. The test fails if a tick goes over it. The aim, 150 000 instructions (3 750 counts)
 /// per tick, is not met: docs/PERFORMANCE.md, "Firmware under QEMU", has the gap and where
 /// the instructions go.
 pub const TICK_BUDGET_CYCLES: u32 = 23_000;
