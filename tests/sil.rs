@@ -497,3 +497,38 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
         .filter(|&t| t != k)
         .all(|t| matches!(at(t).answer, Answer::Planned(_))));
 }
+
+/// two-jammers seeds 63 and 188 each had one host tick (f64) that ran to the iteration cap: its
+/// KKT residual held at 1.045·10⁻⁸ against the tolerance's 10⁻⁸ for 25 iterations of cut
+/// steps. The floor stop's converged end (`planner::solver::Settings::floor_rules`, in f64 too)
+/// ends such a tick `Solved` (docs/PERFORMANCE.md, "The start of a tick, and the floor rules
+/// under every formulation"); every tick of both runs ends Solved or Infeasible.
+#[test]
+fn two_jammers_runs_that_stalled_at_the_floor_end_every_tick_solved_or_infeasible() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in ["63", "188"] {
+        let out = dir.path().join(seed);
+        ok(&sil(&[
+            "--link",
+            "inproc",
+            "--scenario",
+            "two-jammers",
+            "--seed",
+            seed,
+            "--no-plots",
+            "--no-mcap",
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        let summary = summary_of(&out);
+        let status = summary["solver"]["status"]
+            .as_object()
+            .expect("solver.status");
+        for (kind, n) in status {
+            assert!(
+                kind == "solved" || kind == "infeasible",
+                "seed {seed}: {n} ticks {kind} ({status:?})"
+            );
+        }
+    }
+}
