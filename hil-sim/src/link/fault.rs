@@ -194,13 +194,17 @@ impl Direction {
             return;
         }
         // The draws are made in a fixed order whatever the outcome, so that one fault's
-        // probability does not shift another's draws.
-        let (d, u, c0, c1, l) = (
+        // probability does not shift another's draws; a corruption's bits come from a stream
+        // of their own, seeded by the sixth draw, so that what it draws (which depends on the
+        // frame's length and bytes, and so on the telemetry's wall-time cost) never shifts
+        // the next frame's draws: the same seed injects the same faults into the same frames.
+        let (d, u, c0, c1, l, bits) = (
             self.rng.random::<f64>(),
             self.rng.random::<f64>(),
             self.rng.random::<f64>(),
             self.rng.random::<f64>(),
             self.rng.random::<f64>(),
+            self.rng.random::<u64>(),
         );
         if in_outage || d < cfg.drop {
             self.counts.dropped += 1;
@@ -218,10 +222,11 @@ impl Direction {
         } else {
             now
         };
-        for draw in [c0, c1].into_iter().take(copies) {
+        for (k, draw) in [c0, c1].into_iter().take(copies).enumerate() {
             let mut copy = frame.clone();
             if draw < cfg.corrupt {
-                corrupt(&mut self.rng, &mut copy);
+                let mut own = ChaCha8Rng::seed_from_u64(bits.wrapping_add(k as u64));
+                corrupt(&mut own, &mut copy);
                 self.counts.corrupted += 1;
             }
             self.held.push_back((release, copy));
