@@ -98,7 +98,7 @@ impl<F: Real> Solver<F> {
         // before any blend toward rest: phase 2 then keeps the previous multipliers, and the
         // blends are tried only when the repair fails.
         let warm_rules = settings.fast_warm && start.reuse_duals;
-        let blends = if warm_rules { 1 } else { BLENDS.len() };
+        let blends = if warm_rules { 0..1 } else { 0..BLENDS.len() };
         let mut best_min = self.choose_start(p, warm, start.push, blends, settings.fast_warm)?;
         self.damping = Damping::new();
         let mut iterations = 0u16;
@@ -109,8 +109,10 @@ impl<F: Real> Solver<F> {
                 min_g: best_min.to_f64(),
             });
             if !(best_min > F::zero()) {
+                // The other blends (θ = 1, the repair's start, cannot beat the repaired point):
+                // with θ = 1 before, the start's four value passes, which are always paid.
                 let repaired = self.it.z;
-                let blended = self.choose_start(p, warm, start.push, BLENDS.len(), true)?;
+                let blended = self.choose_start(p, warm, start.push, 1..BLENDS.len(), true)?;
                 if blended > best_min {
                     best_min = blended;
                 } else {
@@ -124,7 +126,12 @@ impl<F: Real> Solver<F> {
             && !(best_min > F::zero())
             && self.work.bounds.kept(Phase::Optimality).any()
         {
-            self.meter.charge(self.costs.value);
+            // A pass beyond the start's four: charged as the loop's are (the answer's pass is
+            // reserved), so that a budget of at least `WorkBudget::MIN_UNITS` still holds.
+            if !self.meter.try_charge(self.costs.value) {
+                let kkt = self.kkt_of_last;
+                return self.finish(p, Status::BudgetExhausted, iterations, kkt);
+            }
             best_min = p.min_constraint(&self.it.z[..n]);
         }
 
@@ -170,10 +177,10 @@ impl<F: Real> Solver<F> {
     }
 
     /// The start into the iterate: `warm` (non-finite entries as 0) pushed `push` of the box
-    /// width inside the box, blended toward the rest command (the first `blends` of θ = 1, ¾,
-    /// ½, 0; [`Problem::rest_command`]: 0, or the reported velocity under an acceleration
-    /// bound) until every constraint is ≥ 10⁻⁴; the blend with the largest smallest
-    /// constraint. Returns that constraint value.
+    /// width inside the box, blended toward the rest command (the `blends` of θ = 1, ¾, ½, 0;
+    /// [`Problem::rest_command`]: 0, or the reported velocity under an acceleration bound)
+    /// until every constraint is ≥ 10⁻⁴; the blend with the largest smallest constraint (the
+    /// first one tried if none is larger). Returns that constraint value.
     ///
     /// `kept`: the smallest of the constraints phase 2 keeps ([`Bounds::kept`]), not of all of
     /// them. Where it is positive it is the smallest of all, or every dropped one is above it:
@@ -189,7 +196,7 @@ impl<F: Real> Solver<F> {
         p: &Problem<F>,
         warm: &[F],
         push: F,
-        blends: usize,
+        blends: core::ops::Range<usize>,
         kept: bool,
     ) -> Result<F, SolveError> {
         let n = p.n_vars();
@@ -205,7 +212,8 @@ impl<F: Real> Solver<F> {
         // The blends in F before the loop: converting f64 literals inside it would be run-time
         // soft-float in f32 on the MCU.
         let thetas = BLENDS.map(F::lit);
-        for (b, &th) in thetas.iter().enumerate().take(blends) {
+        let first = blends.start;
+        for (b, &th) in thetas.iter().enumerate().take(blends.end).skip(first) {
             for k in 0..n {
                 let w = warm
                     .get(k)
@@ -225,7 +233,7 @@ impl<F: Real> Solver<F> {
             if !m.finite() && m != inf {
                 return Err(SolveError::NonFinite);
             }
-            if m > best_min || b == 0 {
+            if m > best_min || b == first {
                 best_min = m;
                 self.it.z[..n].copy_from_slice(&trial[..n]);
                 trace!(trace::Event::Blend {
