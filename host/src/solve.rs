@@ -244,8 +244,8 @@ impl ProblemFile {
                 .map_or(WorkBudget::UNLIMITED, |units| WorkBudget { units }),
             screening: !cfg.limits.is_paper(),
             fast_warm: !cfg.limits.is_paper(),
-            // The f32 floor rules under every formulation: they do nothing in f64.
-            floor_rules: true,
+            // The floor rules as the planner has them in f64: under every limits but the paper's.
+            floor_rules: !cfg.limits.is_paper(),
             ..Settings::default()
         };
         Ok(Validated {

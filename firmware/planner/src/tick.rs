@@ -567,8 +567,9 @@ impl<F: Kernel> Planner<F> {
             work_budget: self.tick_budget(),
             screening: !self.config.limits.is_paper(),
             fast_warm: !self.config.limits.is_paper(),
-            // The f32 floor rules under every formulation: they do nothing in f64.
-            floor_rules: true,
+            // The floor rules under every formulation in f32 (the MCU), and in f64 under every
+            // limits but the paper's, whose f64 path the experiments reproduce.
+            floor_rules: !self.config.limits.is_paper() || crate::solver::coarse::<F>(),
             ..Settings::default()
         };
         #[cfg(feature = "trace")]

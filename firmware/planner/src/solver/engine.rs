@@ -30,7 +30,7 @@ const FLOOR_EPSILON: f64 = 1e-10;
 /// ([`Settings::floor_rules`](super::Settings::floor_rules)) and phase 1's looser tolerance of
 /// [`Settings::fast_warm`](super::Settings::fast_warm) apply.
 #[inline(always)]
-pub(super) fn coarse<F: Real>() -> bool {
+pub(crate) fn coarse<F: Real>() -> bool {
     F::default_epsilon() > F::lit(FLOOR_EPSILON)
 }
 /// The stagnation rule (same settings and arithmetic as the floor stop): this many iterations

@@ -159,6 +159,7 @@ macro_rules! trace {
 mod barrier;
 mod budget;
 mod engine;
+pub(crate) use engine::coarse;
 mod iterate;
 mod kkt;
 mod line_search;

@@ -54,9 +54,10 @@ pub struct Settings<F> {
     /// f64 a KKT residual held at 1.04–1.27·10⁻⁸ against a tolerance of 10⁻⁸, otherwise run
     /// the solve to its iteration cap (or its work budget), every iteration with a dozen
     /// rejected trial points. (The stall in f64 stopped an instance of the IPOPT check 4.7·10⁻⁶
-    /// above IPOPT: f32 only.) Off by default; the planner and `host solve` turn them on under
-    /// every formulation, the paper's included (docs/PERFORMANCE.md, "The start of a tick, and the floor rules
-    /// under every formulation").
+    /// above IPOPT: f32 only.) Off by default; the planner turns them on under every
+    /// formulation in f32 (the MCU), and in f64 (and `host solve`) under every limits but the
+    /// paper's, whose f64 path the experiments reproduce (docs/PERFORMANCE.md, "The start of a
+    /// tick, and the floor rules under every formulation").
     pub floor_rules: bool,
     /// The work budget of each solve ([`WorkBudget`]; [`Solver::solve`](super::Solver::solve)'s
     /// second start gives each of its solves this budget). Default: unlimited.
