@@ -101,7 +101,8 @@
 //! start is near the tick's optimum, and the violated constraint is the one active there).
 //!
 //! **The floor rules** ([`Settings::floor_rules`], the planner's default under every
-//! formulation): the **floor stop**, a line search that cuts the step to α ≤ 1/16 from an
+//! formulation in f32, and in f64 under every limits but the paper's): the **floor stop**, a
+//! line search that cuts the step to α ≤ 1/16 from an
 //! iterate whose KKT residual is ≤ 10·tolerance, ends the solve `Solved` there; in f32 only,
 //! three such short steps in a row otherwise end it `Stalled`, and the stagnation rule lowers
 //! μ when a μ-subproblem's residual stops falling. In f32 a complementarity product that the
