@@ -500,9 +500,10 @@ fn a_planner_killed_mid_run_is_restarted_and_the_run_completes() {
 
 /// two-jammers seeds 63 and 188 each had one host tick (f64) that ran to the iteration cap: its
 /// KKT residual held at 1.045·10⁻⁸ against the tolerance's 10⁻⁸ for 25 iterations of cut
-/// steps. The floor stop's converged end (`planner::solver::Settings::floor_rules`, in f64 too)
-/// ends such a tick `Solved` (docs/PERFORMANCE.md, "The start of a tick, and the floor rules
-/// under every formulation"); every tick of both runs ends Solved or Infeasible.
+/// steps. The floor stop's converged end (`planner::solver::Settings::floor_rules`, in f64
+/// under every limits but the paper's) ends such a tick `Solved` (docs/PERFORMANCE.md, "The
+/// start of a tick, and the floor rules under every formulation"); every tick of both runs
+/// ends Solved or Infeasible.
 #[test]
 fn two_jammers_runs_that_stalled_at_the_floor_end_every_tick_solved_or_infeasible() {
     let dir = tempfile::tempdir().unwrap();

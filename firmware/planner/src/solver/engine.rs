@@ -90,7 +90,6 @@ impl<F: Real> Solver<F> {
         // The floor stop: its converged end in any arithmetic, its stall and the stagnation
         // rule in one as coarse as f32's only (in f64 they stopped an instance of the IPOPT
         // check early); the steps in a row cut to FLOOR_STEP or less.
-        let floor_converged = floor_rules;
         let floor_stop = floor_rules && coarse::<F>();
         let mut short_steps = 0u8;
         // The stagnation rule: the μ of the last iteration, the best μ-subproblem residual at
@@ -153,7 +152,7 @@ impl<F: Real> Solver<F> {
                 Some(step) => step,
                 None => return LoopEnd::Stopped(Status::Stalled),
             };
-            if floor_converged && step.alpha <= F::lit(FLOOR_STEP) {
+            if floor_rules && step.alpha <= F::lit(FLOOR_STEP) {
                 // At the arithmetic's floor (`Settings::floor_rules`): an iterate whose KKT
                 // residual (at μ = 0) is within 10·tol and whose Newton step can no longer be
                 // taken is converged; otherwise (in f32) the third such short step in a row is

@@ -112,7 +112,8 @@ impl<F: Real> Solver<F> {
                 // The other blends (θ = 1, the repair's start, cannot beat the repaired point):
                 // with θ = 1 before, the start's four value passes, which are always paid.
                 let repaired = self.it.z;
-                let blended = self.choose_start(p, warm, start.push, 1..BLENDS.len(), true)?;
+                let blended =
+                    self.choose_start(p, warm, start.push, 1..BLENDS.len(), settings.fast_warm)?;
                 if blended > best_min {
                     best_min = blended;
                 } else {
