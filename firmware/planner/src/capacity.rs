@@ -42,6 +42,19 @@ pub(crate) fn index_u8(i: usize) -> u8 {
     debug_assert!(i <= u8::MAX as usize);
     i as u8
 }
+const _: () = assert!(MAX_CONSTRAINTS <= u16::MAX as usize);
+
+/// A constraint's index in the order as a `u16`: below [`MAX_CONSTRAINTS`], which is at most
+/// `u16::MAX` (asserted at compile time above), so the cast is exact.
+#[inline(always)]
+#[allow(
+    clippy::cast_possible_truncation,
+    reason = "k < MAX_CONSTRAINTS ≤ u16::MAX (const-asserted above)"
+)]
+pub(crate) fn index_u16(k: usize) -> u16 {
+    debug_assert!(k <= u16::MAX as usize);
+    k as u16
+}
 /// The items in a `heapless::Vec` of capacity `N`, those past `N` dropped. For a source that
 /// holds at most `N` (one of this module's capacities, shared with its destination), the same
 /// as `collect()`, which panics on overflow (an `expect` whose message keeps `core::fmt`'s

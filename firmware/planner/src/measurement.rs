@@ -54,10 +54,22 @@ pub const INFORMATION_FLOOR: f64 = 1e-4;
 #[inline]
 pub fn information<F: Real>(model: &SensorModel<F>, d: F) -> (F, F) {
     let floor = F::lit(INFORMATION_FLOOR);
-    (
-        model.range_peak * (-model.range_shape * d).exp() + floor,
-        model.bearing_peak * (-model.bearing_shape * d).exp() + floor,
-    )
+    let (a, b) = decays(model, d);
+    (model.range_peak * a + floor, model.bearing_peak * b + floor)
+}
+
+/// `(e^(−range_shape·d), e^(−bearing_shape·d))`: one exponential when the two shapes are equal
+/// (the default sensor's and every built-in scenario's), the same values bit for bit, half the
+/// `exp` calls of the objective's passes (fig3 under QEMU: docs/PERFORMANCE.md).
+#[inline(always)]
+fn decays<F: Real>(model: &SensorModel<F>, d: F) -> (F, F) {
+    let a = (-model.range_shape * d).exp();
+    let b = if model.bearing_shape == model.range_shape {
+        a
+    } else {
+        (-model.bearing_shape * d).exp()
+    };
+    (a, b)
 }
 
 /// Predicted measurement [range (m), bearing (rad)] of a target at `target` from `robot`.
@@ -134,8 +146,8 @@ pub fn information_coefficients<F: Real>(
     let rho = s.root();
     let floor = F::lit(INFORMATION_FLOOR);
     let (sr, sb) = (model.range_shape, model.bearing_shape);
-    let e_a = model.range_peak * (-sr * rho).exp();
-    let e_b = model.bearing_peak * (-sb * rho).exp();
+    let (decay_a, decay_b) = decays(model, rho);
+    let (e_a, e_b) = (model.range_peak * decay_a, model.bearing_peak * decay_b);
     let (a, b) = (e_a + floor, e_b + floor);
     let s_inv = F::one() / s;
     let s2 = s_inv * s_inv; // s^(-2)

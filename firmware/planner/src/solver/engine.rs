@@ -216,7 +216,7 @@ impl<F: Real> Solver<F> {
     fn step_to_trial(&mut self, p: &Problem<F>, phase: Phase, mu: F, alpha: F, tau: F) {
         let w = &self.work;
         self.it
-            .step_duals(p, phase, mu, alpha, tau, &w.kkt.dir, &w.bounds);
+            .step_duals(p, phase, mu, alpha, tau, &w.kkt.dir, &w.kkt.kept, &w.bounds);
         self.it.accept(&w.trial, phase.n_total(p.n_vars()));
     }
 

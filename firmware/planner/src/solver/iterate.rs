@@ -5,6 +5,7 @@ use crate::problem::Problem;
 use crate::screening::Screen;
 use crate::Real;
 
+use super::kkt::KeptRows;
 use super::phase::Phase;
 
 /// The command box of one solve, with the phase-1 slack's (unbounded) entry after the
@@ -146,6 +147,7 @@ impl<F: Real> Iterate<F> {
         alpha: F,
         tau: F,
         dir: &[F; NP],
+        kept: &KeptRows<F>,
         bounds: &Bounds<F>,
     ) {
         let n = p.n_vars();
@@ -154,17 +156,27 @@ impl<F: Real> Iterate<F> {
         let dt = p.dt;
         let floor = F::one() - tau;
         let lam = &mut self.lam;
-        p.for_each_kept_gradient(&self.z[..n], bounds.kept(phase), &mut |k, _, lc| {
-            let g = lc.value + s;
-            let mut jd = ds;
-            for r in 0..lc.n_robots {
-                let i = lc.robots[r];
-                jd += dt * (lc.grad[2 * r] * dir[2 * i] + lc.grad[2 * r + 1] * dir[2 * i + 1]);
+        let at = MultiplierStep {
+            s,
+            ds,
+            dt,
+            mu,
+            alpha,
+            floor,
+            dir,
+        };
+        if kept.complete {
+            // The assembly's values and gradients at this point (`KeptRows`).
+            for r in 0..kept.len {
+                let (robots, n_robots) = kept.robots(r);
+                let lam = &mut lam[usize::from(kept.k[r])];
+                at.step(lam, kept.values[r], &kept.grads[r], robots, n_robots);
             }
-            let l = lam[k];
-            let dl = mu / g - l - l / g * jd;
-            lam[k] = (l + alpha * dl).fmax(floor * l);
-        });
+        } else {
+            p.for_each_kept_gradient(&self.z[..n], bounds.kept(phase), &mut |k, _, lc| {
+                at.step(&mut lam[k], lc.value, &lc.grad, lc.robots, lc.n_robots);
+            });
+        }
         for i in 0..n {
             if !bounds.is_free(i) {
                 continue;
@@ -187,4 +199,35 @@ impl<F: Real> Iterate<F> {
 #[inline]
 pub(super) fn clamp<F: Real>(x: F, lo: F, hi: F) -> F {
     x.fmax(lo).fmin(hi)
+}
+
+/// What one constraint's multiplier step needs besides the constraint itself
+/// ([`Iterate::step_duals`]).
+struct MultiplierStep<'a, F> {
+    s: F,
+    ds: F,
+    dt: F,
+    mu: F,
+    alpha: F,
+    floor: F,
+    dir: &'a [F; NP],
+}
+
+impl<F: Real> MultiplierStep<'_, F> {
+    /// `λ ← max(λ + α·dλ, (1 − τ)·λ)`, `dλ = μ/g − λ − (λ/g)·∇gᵀd`, for the constraint of
+    /// value `value` (g = value + s) and gradient `grad` with respect to its robots' next
+    /// positions. Out of line: the assembly's rows and the pass share one copy.
+    #[inline(never)]
+    fn step(&self, lam: &mut F, value: F, grad: &[F; 4], robots: [usize; 2], n_robots: usize) {
+        let (dir, dt) = (self.dir, self.dt);
+        let g = value + self.s;
+        let mut jd = self.ds;
+        for r in 0..n_robots {
+            let i = robots[r];
+            jd += dt * (grad[2 * r] * dir[2 * i] + grad[2 * r + 1] * dir[2 * i + 1]);
+        }
+        let l = *lam;
+        let dl = self.mu / g - l - l / g * jd;
+        *lam = (l + self.alpha * dl).fmax(self.floor * l);
+    }
 }

@@ -12,9 +12,9 @@
 //! The constraints of the problem are functions of the next positions y = x + dt·u (eq. 14b),
 //! so ∇_u g = dt·∇_y g and ∇²_u g = dt²·∇²_y g.
 
-use crate::capacity::{index_u8, MAX_CONSTRAINTS, MAX_VARS_PHASE1 as NP};
+use crate::capacity::{index_u16, index_u8, MAX_CONSTRAINTS, MAX_VARS_PHASE1 as NP};
 use crate::linalg::{cholesky_in_place, cholesky_solve, SymMatrix};
-use crate::problem::Problem;
+use crate::problem::{LocalConstraint, Problem};
 use crate::Real;
 
 use super::budget::Meter;
@@ -25,6 +25,84 @@ use super::phase::{Phase, PHASE1_PROX};
 const KAPPA_SIGMA: f64 = 1e10;
 /// Attempts at a factorisation, τ raised ×8 after each failure.
 const MAX_FACTORISATIONS: usize = 40;
+/// The kept constraints whose values and gradients the assembly keeps for the multiplier step
+/// ([`KeptRows`]): fig3's phase 2 keeps about 7 of its 34.
+pub(super) const KEPT_ROWS: usize = 12;
+
+/// `robots[1]` of a kept constraint on one robot ([`KeptRows`]).
+const ONE_ROBOT: u8 = u8::MAX;
+
+/// The kept constraints' values and gradients at the iterate, saved by the assembly for the
+/// multiplier step ([`Iterate::step_duals`]), which needs `g_k` and `∇g_kᵀd` at the same point
+/// for the same constraints: so its derivative pass (6.5 % of fig3's median tick under QEMU)
+/// is not run again. Only when the phase keeps at most [`KEPT_ROWS`] constraints; otherwise
+/// `complete` is false and the multiplier step runs its own pass, as before. The arithmetic is
+/// the pass's own, so every multiplier is the same bit for bit.
+///
+/// Row r is constraint `k[r]` (its index in the order), its value (without the phase-1
+/// slack) and its gradient with respect to its robots' next positions `robots[r]` (robot b
+/// [`ONE_ROBOT`] for a constraint on one robot). Arrays of plain numbers, not of a row
+/// struct: so the firmware's Server is still built in its static at boot, not on the stack
+/// and moved (an array of rows took Hello's stack from 14 188 to 25 564 bytes).
+#[derive(Clone)]
+pub(super) struct KeptRows<F> {
+    pub values: [F; KEPT_ROWS],
+    pub grads: [[F; 4]; KEPT_ROWS],
+    pub k: [u16; KEPT_ROWS],
+    pub robots: [[u8; 2]; KEPT_ROWS],
+    pub len: usize,
+    /// Every kept constraint of the last assembly is in the rows.
+    pub complete: bool,
+}
+
+impl<F: Real> KeptRows<F> {
+    fn new() -> Self {
+        let zero = F::zero();
+        Self {
+            values: [zero; KEPT_ROWS],
+            grads: [[zero; 4]; KEPT_ROWS],
+            k: [0; KEPT_ROWS],
+            robots: [[0; 2]; KEPT_ROWS],
+            len: 0,
+            complete: false,
+        }
+    }
+
+    /// Row r's robots, `a` then `b`, and how many there are (as [`LocalConstraint`] has
+    /// them).
+    #[inline(always)]
+    pub fn robots(&self, r: usize) -> ([usize; 2], usize) {
+        let [a, b] = self.robots[r];
+        if b == ONE_ROBOT {
+            ([usize::from(a), 0], 1)
+        } else {
+            ([usize::from(a), usize::from(b)], 2)
+        }
+    }
+
+    /// Saves constraint `k` as the derivative pass gave it; past the capacity, marks the rows
+    /// incomplete.
+    #[inline(always)]
+    fn push(&mut self, k: usize, lc: &LocalConstraint<F>) {
+        let r = self.len;
+        if r >= KEPT_ROWS {
+            self.complete = false;
+            return;
+        }
+        self.values[r] = lc.value;
+        self.grads[r] = lc.grad;
+        self.k[r] = index_u16(k);
+        self.robots[r] = [
+            index_u8(lc.robots[0]),
+            if lc.n_robots == 2 {
+                index_u8(lc.robots[1])
+            } else {
+                ONE_ROBOT
+            },
+        ];
+        self.len = r + 1;
+    }
+}
 
 /// Residuals of the optimality conditions at the current iterate.
 #[derive(Clone, Copy)]
@@ -76,6 +154,8 @@ pub(super) struct KktSystem<F: Real> {
     /// Largest diagonal entry of the objective's Hessian at the iterate: the scale of the
     /// damping.
     pub curvature_scale: F,
+    /// The kept constraints of the last assembly, for the multiplier step.
+    pub kept: KeptRows<F>,
 }
 
 /// Adds one constraint's `σ·∇g∇gᵀ − λ·dt²·∇²g` to the Newton matrix over its `M` variables
@@ -109,6 +189,7 @@ impl<F: Real> KktSystem<F> {
             grad: z,
             dir: z,
             free: [0; NP],
+            kept: KeptRows::new(),
             curvature_scale: F::one(),
         }
     }
@@ -126,6 +207,7 @@ impl<F: Real> KktSystem<F> {
             v.fill(F::zero());
         }
         self.free.fill(0);
+        self.kept = KeptRows::new();
         self.curvature_scale = F::one();
     }
 
@@ -206,7 +288,10 @@ impl<F: Real> KktSystem<F> {
         let dt2 = dt * dt;
         let ks = F::lit(KAPPA_SIGMA);
         let (grad_b, grad, hess) = (&mut self.grad_b, &mut self.grad, &mut self.hess);
+        let kept = &mut self.kept;
+        (kept.len, kept.complete) = (0, true);
         p.for_each_kept_derivative::<true>(&z[..n], bounds.kept(phase), |k, _, lc| {
+            kept.push(k, lc);
             let g = lc.value + s;
             let l = lam[k];
             let l = clamp(l, mu / (ks * g), ks * mu / g);
@@ -347,6 +432,21 @@ impl<F: Real> KktSystem<F> {
             return;
         };
         *reg = tau;
+        self.solve_direction(m);
+    }
+
+    /// The last factorisation's Newton direction into `dir` again, after a strategy of the
+    /// line search overwrote it ([`ConeTipStrategy::Rest`](super::safeguards::ConeTipStrategy)):
+    /// one solve with the factor, no factorisation.
+    pub fn resolve_direction(&mut self, nn: usize, bounds: &Bounds<F>) {
+        let m = self.select_free(nn, bounds);
+        if m > 0 {
+            self.solve_direction(m);
+        }
+    }
+
+    /// `dir` on the `m` free variables from the factor: L·Lᵀ d = −∇φ_μ.
+    fn solve_direction(&mut self, m: usize) {
         let mut rhs = [F::zero(); NP];
         for a in 0..m {
             rhs[a] = -self.grad[self.free[a] as usize];

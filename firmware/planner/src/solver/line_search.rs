@@ -52,7 +52,12 @@ impl<F: Real> Solver<F> {
         let mut trial = self.fraction_to_boundary_step(phase.n_total(p.n_vars()), tau);
         if phase == Phase::Optimality && crosses_cone_tip(p, &self.it.z, &self.work.kkt.dir) {
             trace!(trace::Event::ConeTip);
-            for strategy in ConeTipStrategy::CHAIN {
+            let chain = if self.work.rest_first {
+                ConeTipStrategy::REST_FIRST
+            } else {
+                ConeTipStrategy::CHAIN
+            };
+            for strategy in chain {
                 if let Some(step) = self.cone_tip_step(strategy, p, phase, merit, tau, &mut trial) {
                     return Some(step);
                 }
@@ -73,7 +78,14 @@ impl<F: Real> Solver<F> {
     ) -> Option<Step<F>> {
         let nn = phase.n_total(p.n_vars());
         match strategy {
-            ConeTipStrategy::Newton => self.try_step(p, phase, merit, *trial),
+            ConeTipStrategy::Newton => {
+                if self.work.rest_first {
+                    // After Rest (first in this chain), which overwrote the direction.
+                    self.work.kkt.resolve_direction(nn, &self.work.bounds);
+                    *trial = self.fraction_to_boundary_step(nn, tau);
+                }
+                self.try_step(p, phase, merit, *trial)
+            }
             ConeTipStrategy::Rest => {
                 aim_at_cone_tip(p, &self.it.z, &mut self.work.kkt.dir);
                 *trial = self.fraction_to_boundary_step(nn, tau);

@@ -90,6 +90,7 @@ impl<F: Real> Solver<F> {
         // The screening is paid from the work budget (`budget::screening`) when it fits.
         let screening = settings.screening && self.meter.try_charge_optional(self.costs.screening);
         self.work.bounds.set(p, screening);
+        self.work.rest_first = settings.fast_warm;
         trace!(trace::Event::Start {
             warm: start.reuse_duals,
             mu0: start.mu0.to_f64(),

@@ -34,6 +34,21 @@ impl ConeTipStrategy {
         ConeTipStrategy::Rest,
         ConeTipStrategy::Majorise,
     ];
+    /// The chain under [`Settings::fast_warm`](super::Settings::fast_warm): rest first.
+    ///
+    /// A robot whose optimum is at rest and whose command is just outside the core (phase 1
+    /// or the last step left it a few η out) sees almost no curvature along its command, so
+    /// its exact Newton step jumps across the tip. The whole step may still pass Armijo,
+    /// carried by the other robots' progress: then the robot swings from side to side, one
+    /// iteration each, until a step fails Armijo and `Rest` lands it at the tip (fig3 under
+    /// QEMU, tick 58: two such iterations, the stationarity held at 1.9·10⁻³). Rest first
+    /// lands it at once, inside the core, where its Newton step is exact again; a robot whose
+    /// optimum is on the far side leaves the tip by that exact step at the next iteration.
+    pub const REST_FIRST: [ConeTipStrategy; 3] = [
+        ConeTipStrategy::Rest,
+        ConeTipStrategy::Newton,
+        ConeTipStrategy::Majorise,
+    ];
 }
 
 /// Whether robot i's step reverses its command from outside the smoothed norm's quadratic

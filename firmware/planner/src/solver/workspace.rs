@@ -28,6 +28,10 @@ pub(super) struct Workspace<F: Real> {
     pub best: [F; NP],
     /// Phase 1's proximal centre u₀ (the start).
     pub z_ref: [F; NP],
+    /// The cone-tip chain of this solve starts with `Rest`
+    /// ([`ConeTipStrategy::REST_FIRST`](super::safeguards::ConeTipStrategy::REST_FIRST), under
+    /// [`Settings::fast_warm`](super::Settings::fast_warm)).
+    pub rest_first: bool,
 }
 
 impl<F: Real> Workspace<F> {
@@ -39,6 +43,7 @@ impl<F: Real> Workspace<F> {
             trial: z,
             best: z,
             z_ref: z,
+            rest_first: false,
         }
     }
 
@@ -49,5 +54,6 @@ impl<F: Real> Workspace<F> {
         self.trial.fill(F::zero());
         self.best.fill(F::zero());
         self.z_ref.fill(F::zero());
+        self.rest_first = false;
     }
 }
