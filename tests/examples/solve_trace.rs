@@ -37,6 +37,7 @@ struct Step {
     damping: f64,
     /// The line search's trial points: α, accepted, strictly feasible.
     trials: Vec<(f64, bool, bool)>,
+    uu: Vec<f64>,
     /// ‖u − u_end‖∞ at the iterate.
     dist: f64,
 }
@@ -123,6 +124,7 @@ fn analyse(events: &[Event]) -> TickTrace {
                     mu,
                     kkt,
                     damping,
+                    uu: u[..nv as usize].to_vec(),
                     ..Step::default()
                 });
                 t.parts.push((stationarity, comp_max, grad_f));
@@ -256,7 +258,12 @@ fn main() {
                     damping: damp,
                     trials,
                     dist: d,
+                    uu,
                 } = step;
+                println!(
+                    "      u {:?}",
+                    uu.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>()
+                );
                 let tr: Vec<String> = trials
                     .iter()
                     .map(|(a, ok, feasible)| {

@@ -26,7 +26,7 @@ const KAPPA_SIGMA: f64 = 1e10;
 /// Attempts at a factorisation, τ raised ×8 after each failure.
 const MAX_FACTORISATIONS: usize = 40;
 /// The kept constraints whose values and gradients the assembly keeps for the multiplier step
-/// ([`KeptRows`]): fig3's phase 2 keeps about 7 of its 34.
+/// ([`KeptRows`]): fig3's phase 2 keeps at most 8 of its 34.
 pub(super) const KEPT_ROWS: usize = 12;
 
 /// `robots[1]` of a kept constraint on one robot ([`KeptRows`]).
@@ -41,9 +41,9 @@ const ONE_ROBOT: u8 = u8::MAX;
 ///
 /// Row r is constraint `k[r]` (its index in the order), its value (without the phase-1
 /// slack) and its gradient with respect to its robots' next positions `robots[r]` (robot b
-/// [`ONE_ROBOT`] for a constraint on one robot). Arrays of plain numbers, not of a row
-/// struct: so the firmware's Server is still built in its static at boot, not on the stack
-/// and moved (an array of rows took Hello's stack from 14 188 to 25 564 bytes).
+/// [`ONE_ROBOT`] for a constraint on one robot). 12 rows are 304 bytes of static RAM in f32:
+/// fig3 keeps at most 8, two-jammers more (8 rows: 310 640 instructions per tick at the
+/// median under QEMU, 12 and 16 rows: 289 360 and 289 720).
 #[derive(Clone)]
 pub(super) struct KeptRows<F> {
     pub values: [F; KEPT_ROWS],
@@ -154,7 +154,10 @@ pub(super) struct KktSystem<F: Real> {
     /// Largest diagonal entry of the objective's Hessian at the iterate: the scale of the
     /// damping.
     pub curvature_scale: F,
-    /// The kept constraints of the last assembly, for the multiplier step.
+    /// The kept constraints of the last assembly, for the multiplier step. Last: between
+    /// `free` and `curvature_scale` the MCU build no longer wrote the firmware's Server into
+    /// its static at boot but built it on the stack and copied it (boot and Hello's stack
+    /// 14 188 → 25 564 bytes, `qemu_session`).
     pub kept: KeptRows<F>,
 }
 

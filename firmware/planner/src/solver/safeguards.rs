@@ -42,8 +42,12 @@ impl ConeTipStrategy {
     /// carried by the other robots' progress: then the robot swings from side to side, one
     /// iteration each, until a step fails Armijo and `Rest` lands it at the tip (fig3 under
     /// QEMU, tick 58: two such iterations, the stationarity held at 1.9·10⁻³). Rest first
-    /// lands it at once, inside the core, where its Newton step is exact again; a robot whose
-    /// optimum is on the far side leaves the tip by that exact step at the next iteration.
+    /// lands it at once, inside the core, where its Newton step is exact again. It costs a
+    /// robot whose optimum is just off the tip a few iterations: at the tip the norm's
+    /// curvature w2/η makes its Newton steps out of it short (tick 30: 3·10⁻⁴, 8·10⁻³, then
+    /// 5.5·10⁻² m/s). Over fig3's 300 ticks the mean tick is 3.1 % cheaper, the p90 tick 8.7 %
+    /// (docs/PERFORMANCE.md); trying both and taking the better was 0.5 % dearer than this,
+    /// with 632 B more flash.
     pub const REST_FIRST: [ConeTipStrategy; 3] = [
         ConeTipStrategy::Rest,
         ConeTipStrategy::Newton,
