@@ -9,18 +9,23 @@
 //!
 //! ```text
 //! cargo run --release -p system-tests --example solve_trace --features trace -- \
-//!     [SCENARIO.toml] [--ticks N] [--detail ITERATIONS]
+//!     [SCENARIO.toml] [--ticks N] [--detail ITERATIONS] [--f64]
 //! ```
 //!
 //! Without a scenario file, the default scenario (fig3). The image is `$VIGIL_FIRMWARE_ELF`
-//! or firmware/mcu's release build. `--detail K`: every step of the ticks with ≥ K iterations.
+//! or firmware/mcu's release build. `--detail K`: every step of the ticks with ≥ K iterations,
+//! with the commands at each iterate. `--f64`: replay the same inputs on the host's f64
+//! planner instead (the paper formulation's f64 ticks at the cap, docs/PERFORMANCE.md, "A pass
+//! fewer per iteration"); its iterations are then compared with the f32 image's.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
 
 use hil_sim::link::serial::SerialLink;
 use hil_sim::scenario::{Scenario, DEFAULT_SCENARIO};
+use hil_sim::session::Exchange;
 use hil_sim::session::{run, RunOptions};
+use planner::kernel::Kernel;
 use planner::solver::trace::{self, Event};
 use planner::tick::{Planner, TickStatus};
 use planner::wire::{parse_config, parse_tick};
@@ -37,7 +42,8 @@ struct Step {
     damping: f64,
     /// The line search's trial points: α, accepted, strictly feasible.
     trials: Vec<(f64, bool, bool)>,
-    uu: Vec<f64>,
+    /// The commands at the iterate.
+    u: Vec<f64>,
     /// ‖u − u_end‖∞ at the iterate.
     dist: f64,
 }
@@ -124,7 +130,7 @@ fn analyse(events: &[Event]) -> TickTrace {
                     mu,
                     kkt,
                     damping,
-                    uu: u[..nv as usize].to_vec(),
+                    u: u[..nv as usize].to_vec(),
                     ..Step::default()
                 });
                 t.parts.push((stationarity, comp_max, grad_f));
@@ -188,15 +194,35 @@ fn percentile(sorted: &[u16], pct: usize) -> u16 {
     sorted[i]
 }
 
+/// A tick's replay: its iterations and status.
+type Replay = Box<dyn FnMut(&Exchange) -> (u16, &'static str)>;
+
+/// The host's planner in `F` on the session's wire Config, planning as the image does (its
+/// screening as its HelloAck says): a tick's replay gives its iterations and status.
+fn host_planner<F: Kernel>(config: &protocol::Config, screening: bool) -> Replay {
+    let mut host = Planner::<F>::new(parse_config::<F>(config).unwrap()).unwrap();
+    host.without_screening = !screening;
+    Box::new(move |x: &Exchange| {
+        let out = host.tick(&parse_tick::<F>(x.seq, &x.input)).unwrap();
+        let status = match out.status {
+            TickStatus::Planned(s) => s.as_str(),
+            _ => "not planned",
+        };
+        (out.iterations, status)
+    })
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let mut path = None;
     let mut ticks = None;
     let mut detail = u16::MAX;
+    let mut double = false;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--ticks" => ticks = args.next().and_then(|v| v.parse().ok()),
             "--detail" => detail = args.next().and_then(|v| v.parse().ok()).unwrap_or(30),
+            "--f64" => double = true,
             _ => path = Some(a),
         }
     }
@@ -216,27 +242,26 @@ fn main() {
     let mut link = SerialLink::boot_qemu(&elf).expect("boot QEMU");
     let log = run(&s, &mut link, &opts, &mut |_| {}).expect("the QEMU run");
 
-    let config = parse_config::<f32>(&log.wire_config).unwrap();
-    let mut host = Planner::<f32>::new(config).unwrap();
-    host.without_screening = !log.planner_features.screening;
+    let screening = log.planner_features.screening;
+    let mut replay: Replay = if double {
+        host_planner::<f64>(&log.wire_config, screening)
+    } else {
+        host_planner::<f32>(&log.wire_config, screening)
+    };
     let _ = trace::take();
     let mut traces: Vec<(TickTrace, &str)> = Vec::new();
     let (mut same_iterations, mut same_status) = (0, 0);
     for (k, x) in log.exchanges.iter().enumerate() {
-        let out = host.tick(&parse_tick::<f32>(x.seq, &x.input)).unwrap();
+        let (iterations, status) = replay(x);
         let events = trace::take();
         // An Infeasible tick may solve again (planner::infeasible): its rounds' iterations
         // are the tick's too; the start is the first solve's.
         let mut t = analyse(&events);
-        t.iterations = out.iterations;
+        t.iterations = iterations;
         let fw = x.output.as_ref().expect("a TickOutput");
-        if fw.telemetry.iterations == out.iterations {
+        if fw.telemetry.iterations == iterations {
             same_iterations += 1;
         }
-        let status = match out.status {
-            TickStatus::Planned(s) => s.as_str(),
-            _ => "not planned",
-        };
         if format!("{:?}", fw.telemetry.status) == status {
             same_status += 1;
         }
@@ -258,12 +283,10 @@ fn main() {
                     damping: damp,
                     trials,
                     dist: d,
-                    uu,
+                    u,
                 } = step;
-                println!(
-                    "      u {:?}",
-                    uu.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>()
-                );
+                let u: Vec<String> = u.iter().map(|v| format!("{v:.6}")).collect();
+                println!("      u [{}]", u.join(", "));
                 let tr: Vec<String> = trials
                     .iter()
                     .map(|(a, ok, feasible)| {
