@@ -86,6 +86,7 @@ impl<F: Real> Solver<F> {
         let Some(mut at) = self.merit_at_iterate(p, phase, barrier.mu()) else {
             return LoopEnd::Stopped(Status::Stalled);
         };
+        self.f_of_iterate = at.f;
         let mut best_f = at.f;
         // The floor stop: its converged end in any arithmetic, its stall and the stagnation
         // rule in one as coarse as f32's only (in f64 they stopped an instance of the IPOPT
@@ -171,6 +172,7 @@ impl<F: Real> Solver<F> {
                 .after_step(step.alpha, self.work.kkt.curvature_scale);
             self.step_to_trial(p, phase, mu, step.alpha, tau);
             at = step.merit;
+            self.f_of_iterate = at.f;
             if let Some(end) = self.track_progress(p, phase, at.f, &mut best_f) {
                 return end;
             }

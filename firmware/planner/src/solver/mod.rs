@@ -212,6 +212,9 @@ pub struct Solver<F: Real> {
     /// KKT residual at the last evaluated iterate (a solve that stalls before evaluating one
     /// reports the previous value).
     kkt_of_last: F,
+    /// The objective at the iterate, from the merit the loop last evaluated there (phase 2's
+    /// answer when the loop converged: [`Solver::finish`] need not evaluate it again).
+    f_of_iterate: F,
     /// The work units of this solve against its budget ([`WorkBudget`]).
     meter: Meter,
     /// The units of a value pass, a derivative pass and a factorisation of this solve's
@@ -234,6 +237,7 @@ impl<F: Real> Solver<F> {
             warm: WarmStart::new(),
             damping: Damping::new(),
             kkt_of_last: F::zero(),
+            f_of_iterate: F::zero(),
             meter: Meter::new(WorkBudget::UNLIMITED, 0),
             costs: budget::Costs::ZERO,
         }
@@ -247,6 +251,7 @@ impl<F: Real> Solver<F> {
         self.warm.reset();
         self.damping = Damping::new();
         self.kkt_of_last = F::zero();
+        self.f_of_iterate = F::zero();
         self.meter = Meter::new(WorkBudget::UNLIMITED, 0);
     }
 

@@ -168,7 +168,10 @@ impl<F: Real> Solver<F> {
         );
         let kkt = self.kkt_of_last;
         let status = match end {
-            LoopEnd::Converged => return self.finish(p, Status::Solved, iterations, kkt),
+            LoopEnd::Converged => {
+                let f = self.f_of_iterate;
+                return self.finish_with(p, Status::Solved, iterations, kkt, Some(f));
+            }
             LoopEnd::Stopped(status) => status,
             // Phase 2 has no slack to end on.
             LoopEnd::Feasible => Status::IterationLimit,
@@ -317,6 +320,21 @@ impl<F: Real> Solver<F> {
         iterations: u16,
         kkt: F,
     ) -> Result<Solution<F>, SolveError> {
+        self.finish_with(p, status, iterations, kkt, None)
+    }
+
+    /// [`Self::finish`], with `objective` the objective at the iterate when it is known (the
+    /// loop's last merit there): taken as the answer's when the projection leaves every
+    /// command as it is (the same value bit for bit: [`Problem::objective`] at the same
+    /// point), one objective evaluation fewer per converged solve.
+    fn finish_with(
+        &mut self,
+        p: &Problem<F>,
+        status: Status,
+        iterations: u16,
+        kkt: F,
+        objective: Option<F>,
+    ) -> Result<Solution<F>, SolveError> {
         let n = p.n_vars();
         let mut commands = [F::zero(); MAX_VARS];
         for k in 0..n {
@@ -327,6 +345,10 @@ impl<F: Real> Solver<F> {
             commands[k] = v;
         }
         p.project_command(&mut commands[..n]);
+        let objective = match objective {
+            Some(f) if commands[..n] == self.it.z[..n] => f,
+            _ => p.objective(&commands[..n]),
+        };
         trace!(trace::Event::End {
             iterations,
             u: trace::commands(&commands, n),
@@ -336,7 +358,7 @@ impl<F: Real> Solver<F> {
             commands,
             status,
             iterations,
-            objective: p.objective(&commands[..n]),
+            objective,
             kkt_residual: kkt,
             min_constraint: p.min_constraint(&commands[..n]),
             work: self.meter.used(),
