@@ -169,6 +169,47 @@ fn screening_keeps_the_status_and_the_optimal_value() {
     assert!(sum_on <= sum_off * (1.0 + 1e-4), "{sum_on} vs {sum_off}");
 }
 
+/// An answer's objective and smallest constraint are those of its commands, bit for bit,
+/// whether the solver evaluated them there or took them from its loop (a converged phase 2's
+/// last merit: the smallest kept constraint is the smallest of all when it is at most the
+/// margin). Random problems (flyable and the paper's box, cold starts, f64, with and without
+/// the warm-tick rules); the case the loop's values are taken in (Solved, some constraint
+/// dropped, the smallest kept one ≤ the margin) occurs, so the check is not vacuous.
+#[test]
+fn an_answer_reports_the_objective_and_the_smallest_constraint_at_its_commands() {
+    let mut rng = ChaCha8Rng::seed_from_u64(33);
+    let mut solver = Solver::<f64>::new();
+    let mut taken = 0;
+    for case in 0..200 {
+        let p = instance(&mut rng, case % 2 == 0);
+        let settings = Settings::<f64> {
+            fast_warm: case % 4 < 2,
+            ..Settings::default()
+        };
+        let sol = solver.solve(&p, &vec![0.0; p.n_vars()], &settings).unwrap();
+        let u = &sol.commands[..p.n_vars()];
+        assert_eq!(
+            sol.objective.to_bits(),
+            p.objective(u).to_bits(),
+            "case {case}: objective"
+        );
+        assert_eq!(
+            sol.min_constraint.to_bits(),
+            p.min_constraint(u).to_bits(),
+            "case {case}: smallest constraint"
+        );
+        let mut screen = Screen::NONE;
+        screen.set(&p);
+        if sol.status == Status::Solved && screen.any() && sol.min_constraint <= MARGIN {
+            taken += 1;
+        }
+    }
+    assert!(
+        taken >= 20,
+        "only {taken} answers with dropped constraints and one ≤ the margin"
+    );
+}
+
 /// Only the paper's limits (a per-axis box and nothing else) turn the planner's screening off.
 #[test]
 fn only_the_paper_limits_are_unscreened() {

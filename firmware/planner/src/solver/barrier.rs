@@ -70,6 +70,9 @@ pub(super) struct Merit<F> {
     pub barrier: F,
     /// The μ of `phi`.
     pub mu: F,
+    /// Phase 2: the smallest of the constraints the pass visited (its kept ones; +∞ without
+    /// any). Phase 1: +∞ (not tracked).
+    pub min_g: F,
 }
 
 impl<F: Real> Merit<F> {
@@ -101,7 +104,12 @@ pub(super) fn merit<F: Real>(
     let s = phase.slack(z, n);
     let mut barrier = NegLnSum::new();
     let mut ok = true;
+    let mut min_g = F::lit(f64::INFINITY);
+    let track = phase == Phase::Optimality;
     p.for_each_constraint_value(&z[..n], bounds.kept(phase), &mut |_, _, g| {
+        if track {
+            min_g = min_g.fmin(g);
+        }
         let g = g + s;
         if g > F::zero() {
             barrier.add(g);
@@ -141,6 +149,7 @@ pub(super) fn merit<F: Real>(
         f,
         barrier,
         mu,
+        min_g,
     })
 }
 

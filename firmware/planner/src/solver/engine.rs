@@ -86,7 +86,7 @@ impl<F: Real> Solver<F> {
         let Some(mut at) = self.merit_at_iterate(p, phase, barrier.mu()) else {
             return LoopEnd::Stopped(Status::Stalled);
         };
-        self.f_of_iterate = at.f;
+        self.at_iterate = (at.f, at.min_g);
         let mut best_f = at.f;
         // The floor stop: its converged end in any arithmetic, its stall and the stagnation
         // rule in one as coarse as f32's only (in f64 they stopped an instance of the IPOPT
@@ -172,7 +172,7 @@ impl<F: Real> Solver<F> {
                 .after_step(step.alpha, self.work.kkt.curvature_scale);
             self.step_to_trial(p, phase, mu, step.alpha, tau);
             at = step.merit;
-            self.f_of_iterate = at.f;
+            self.at_iterate = (at.f, at.min_g);
             if let Some(end) = self.track_progress(p, phase, at.f, &mut best_f) {
                 return end;
             }

@@ -212,9 +212,10 @@ pub struct Solver<F: Real> {
     /// KKT residual at the last evaluated iterate (a solve that stalls before evaluating one
     /// reports the previous value).
     kkt_of_last: F,
-    /// The objective at the iterate, from the merit the loop last evaluated there (phase 2's
-    /// answer when the loop converged: [`Solver::finish`] need not evaluate it again).
-    f_of_iterate: F,
+    /// The objective and the smallest kept constraint at the iterate, from the merit the loop
+    /// last evaluated there (phase 2's answer when the loop converged: the answer need not
+    /// evaluate them again).
+    at_iterate: (F, F),
     /// The work units of this solve against its budget ([`WorkBudget`]).
     meter: Meter,
     /// The units of a value pass, a derivative pass and a factorisation of this solve's
@@ -237,7 +238,7 @@ impl<F: Real> Solver<F> {
             warm: WarmStart::new(),
             damping: Damping::new(),
             kkt_of_last: F::zero(),
-            f_of_iterate: F::zero(),
+            at_iterate: (F::zero(), F::zero()),
             meter: Meter::new(WorkBudget::UNLIMITED, 0),
             costs: budget::Costs::ZERO,
         }
@@ -251,7 +252,7 @@ impl<F: Real> Solver<F> {
         self.warm.reset();
         self.damping = Damping::new();
         self.kkt_of_last = F::zero();
-        self.f_of_iterate = F::zero();
+        self.at_iterate = (F::zero(), F::zero());
         self.meter = Meter::new(WorkBudget::UNLIMITED, 0);
     }
 

@@ -3,7 +3,7 @@
 
 use crate::capacity::MAX_VARS;
 use crate::problem::Problem;
-use crate::screening::Screen;
+use crate::screening::{self, Screen};
 use crate::Real;
 
 use super::engine::{coarse, LoopEnd};
@@ -169,8 +169,8 @@ impl<F: Real> Solver<F> {
         let kkt = self.kkt_of_last;
         let status = match end {
             LoopEnd::Converged => {
-                let f = self.f_of_iterate;
-                return self.finish_with(p, Status::Solved, iterations, kkt, Some(f));
+                let known = self.at_iterate;
+                return self.finish_with(p, Status::Solved, iterations, kkt, Some(known));
             }
             LoopEnd::Stopped(status) => status,
             // Phase 2 has no slack to end on.
@@ -323,17 +323,20 @@ impl<F: Real> Solver<F> {
         self.finish_with(p, status, iterations, kkt, None)
     }
 
-    /// [`Self::finish`], with `objective` the objective at the iterate when it is known (the
-    /// loop's last merit there): taken as the answer's when the projection leaves every
-    /// command as it is (the same value bit for bit: [`Problem::objective`] at the same
-    /// point), one objective evaluation fewer per converged solve.
+    /// [`Self::finish`], with `known` the objective and the smallest kept constraint at the
+    /// iterate when phase 2's loop has them (its last merit there). When the projection leaves
+    /// every command as it is, they are the answer's, bit for bit ([`Problem::objective`] and
+    /// the same constraint values at the same point), and one objective evaluation is saved;
+    /// the smallest kept constraint is the smallest of all when nothing is dropped, or when it
+    /// is at most `screening::MARGIN`, below which no dropped constraint is at a point of
+    /// phase 2 (`choose_start`'s argument), which saves the value pass over all constraints.
     fn finish_with(
         &mut self,
         p: &Problem<F>,
         status: Status,
         iterations: u16,
         kkt: F,
-        objective: Option<F>,
+        known: Option<(F, F)>,
     ) -> Result<Solution<F>, SolveError> {
         let n = p.n_vars();
         let mut commands = [F::zero(); MAX_VARS];
@@ -345,9 +348,15 @@ impl<F: Real> Solver<F> {
             commands[k] = v;
         }
         p.project_command(&mut commands[..n]);
-        let objective = match objective {
-            Some(f) if commands[..n] == self.it.z[..n] => f,
-            _ => p.objective(&commands[..n]),
+        let known = known.filter(|_| commands[..n] == self.it.z[..n]);
+        let objective = match known {
+            Some((f, _)) => f,
+            None => p.objective(&commands[..n]),
+        };
+        let dropped = self.work.bounds.kept(Phase::Optimality).any();
+        let min_constraint = match known {
+            Some((_, m)) if m.finite() && (!dropped || m <= F::lit(screening::MARGIN)) => m,
+            _ => p.min_constraint(&commands[..n]),
         };
         trace!(trace::Event::End {
             iterations,
@@ -360,7 +369,7 @@ impl<F: Real> Solver<F> {
             iterations,
             objective,
             kkt_residual: kkt,
-            min_constraint: p.min_constraint(&commands[..n]),
+            min_constraint,
             work: self.meter.used(),
         })
     }
