@@ -107,8 +107,9 @@ pub(super) fn merit<F: Real>(
     let mut min_g = F::lit(f64::INFINITY);
     let track = phase == Phase::Optimality;
     p.for_each_constraint_value(&z[..n], bounds.kept(phase), &mut |_, _, g| {
-        if track {
-            min_g = min_g.fmin(g);
+        // A plain compare: the merit (and so `min_g`) exists only when every g is > 0.
+        if track && g < min_g {
+            min_g = g;
         }
         let g = g + s;
         if g > F::zero() {
