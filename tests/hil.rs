@@ -190,16 +190,16 @@ fn fig3_under_qemu_matches_the_host_f64_planner_on_the_same_inputs() {
 /// belief in the image; 245 680 with the constraint screening in it too, docs/PERFORMANCE.md
 /// "Safe constraint screening in the image": 420 000 before it; 215 160 with the start's passes
 /// over the kept constraints and the repair before the blends, docs/PERFORMANCE.md, "The start
-/// of a tick, and the floor rules under every formulation": 300 000 before them; 192 120 with
-/// the multiplier step's rows, one exponential and the cone tip's rest first, "A pass fewer
-/// per iteration": 250 000 before them).
+/// of a tick, and the floor rules under every formulation": 300 000 before them; 184 680 with
+/// the multiplier step's rows, one exponential, the cone tip's rest first and the answer's
+/// values from the loop, "A pass fewer per iteration": 250 000 before them).
 const FIG3_P50_INSTRUCTIONS: u64 = 225_000;
 /// The worst tick under QEMU may cost at most this many (1 223 040 before the repair,
 /// 1 134 680 with it; 1 400 040 with the belief, at a tick two after its first jamming onset,
 /// phase 1 and the refinement: docs/PERFORMANCE.md, "The zone belief in the image"; 1 117 480
 /// with the screening: 1 500 000 before it; 959 840 with the near start after an unsolved
 /// tick and 928 600 as the session ended, docs/PERFORMANCE.md, "The start of a tick, and the
-/// floor rules under every formulation": 1 300 000 before them; 885 600 with the multiplier
+/// floor rules under every formulation": 1 300 000 before them; 888 360 with the multiplier
 /// step's rows and the cone tip's rest first: 1 100 000 before them).
 const FIG3_MAX_INSTRUCTIONS: u64 = 1_050_000;
 /// At most this many of fig3's 300 ticks may end `Stalled` (the best strictly feasible iterate,
