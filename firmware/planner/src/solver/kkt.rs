@@ -42,8 +42,9 @@ const ONE_ROBOT: u8 = u8::MAX;
 /// Row r is constraint `k[r]` (its index in the order), its value (without the phase-1
 /// slack) and its gradient with respect to its robots' next positions `robots[r]` (robot b
 /// [`ONE_ROBOT`] for a constraint on one robot). 12 rows are 304 bytes of static RAM in f32:
-/// fig3 keeps at most 8, two-jammers more (8 rows: 310 640 instructions per tick at the
-/// median under QEMU, 12 and 16 rows: 289 360 and 289 720).
+/// fig3 keeps at most 8, two-jammers more (its median tick under QEMU: 310 640 instructions
+/// with 8 rows, 291 600 with 16; with the cone tip's rest first, 289 360 with 12 and 289 720
+/// with 16).
 #[derive(Clone)]
 pub(super) struct KeptRows<F> {
     pub values: [F; KEPT_ROWS],
