@@ -533,3 +533,43 @@ fn two_jammers_runs_that_stalled_at_the_floor_end_every_tick_solved_or_infeasibl
         }
     }
 }
+
+/// fig3 under the paper's formulation, in f64 (the host), seed 47: 9 ticks ran to the iteration
+/// cap. A robot held by a constraint a few mm/s outside its smoothed norm's core took the
+/// majorised (IRLS) step, which closes a few percent of its distance to the optimum per
+/// iteration; the step is now extrapolated (2α, 4α, … while φ_μ falls, docs/PERFORMANCE.md,
+/// "The majorised step extrapolated"), and every tick of the run ends Solved or Infeasible.
+#[test]
+fn fig3_under_the_paper_formulation_seed_47_has_no_tick_at_the_iteration_cap() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = Scenario::builtin_text(DEFAULT_SCENARIO).unwrap();
+    let scenario = dir.path().join("fig3-paper.toml");
+    fs::write(&scenario, format!("formulation = \"paper\"\n{text}")).unwrap();
+    let out = dir.path().join("out");
+    ok(&sil(&[
+        "--link",
+        "inproc",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--seed",
+        "47",
+        "--no-plots",
+        "--no-mcap",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let summary = summary_of(&out);
+    // The paper's limits: its per-axis box, and no acceleration bound.
+    let limits = &summary["motion"]["limits"];
+    assert_eq!(limits["speed"]["kind"], "box", "{limits}");
+    assert!(limits["accel"].is_null(), "{limits}");
+    let status = summary["solver"]["status"]
+        .as_object()
+        .expect("solver.status");
+    for (kind, n) in status {
+        assert!(
+            kind == "solved" || kind == "infeasible",
+            "{n} ticks {kind} ({status:?})"
+        );
+    }
+}
