@@ -101,7 +101,7 @@ impl<F: Real> Solver<F> {
         let warm_rules = settings.fast_warm && start.reuse_duals;
         let blends = if warm_rules { 0..1 } else { 0..BLENDS.len() };
         let mut best_min = self.choose_start(p, warm, start.push, blends, settings.fast_warm)?;
-        self.damping = Damping::new();
+        self.damping = Damping::new(settings.fast_warm);
         let mut iterations = 0u16;
         let (mut mu0, mut reuse_duals) = (start.mu0, start.reuse_duals);
         if warm_rules && !(best_min > F::zero()) {

@@ -103,31 +103,77 @@ pub(super) fn majorise_cone_tips<F: Real>(p: &Problem<F>, z: &[F; NP], kkt: &mut
 /// the norm's cone): the next factorisation starts from τ ≥ 10⁻⁴ × the objective's curvature,
 /// ×4 per further short step, ÷10 per full step (0 below 10⁻⁸ × the curvature), as a trust
 /// region would.
+///
+/// With `relax` ([`Settings::fast_warm`](super::Settings::fast_warm): every limits but the
+/// paper's) a step of α in [¼, 1) halves τ as well. Without it τ stays where it is after such
+/// a step, and a damping grown large in a run of short steps holds every later step at α = ¼
+/// (each one passing Armijo only there, so never a full step that would lower it): fig3 seed
+/// 195 under QEMU, tick 128, a refinement's phase 1 at τ = 7·10³ for 15 iterations, 3.06 M
+/// instructions (docs/PERFORMANCE.md, "The damping relaxed after a step of ¼ or more").
 #[derive(Clone, Copy)]
-pub(super) struct Damping<F>(F);
+pub(super) struct Damping<F> {
+    tau: F,
+    relax: bool,
+}
 
 impl<F: Real> Damping<F> {
-    /// No damping.
-    pub fn new() -> Self {
-        Self(F::zero())
+    /// No damping; `relax` as in the type's doc.
+    pub fn new(relax: bool) -> Self {
+        Self {
+            tau: F::zero(),
+            relax,
+        }
     }
 
     /// The τ the next factorisation starts from.
     #[inline(always)]
     pub fn tau(&self) -> F {
-        self.0
+        self.tau
     }
 
     /// After a step of length α, at an iterate whose objective curvature is `curvature_scale`.
     pub fn after_step(&mut self, alpha: F, curvature_scale: F) {
         if alpha < F::lit(0.25) {
             let floor = F::lit(1e-4) * curvature_scale;
-            self.0 = (self.0 * F::lit(4.0)).fmax(floor);
-        } else if alpha == F::one() {
-            self.0 /= F::lit(10.0);
-            if self.0 < F::lit(1e-8) * curvature_scale {
-                self.0 = F::zero();
+            self.tau = (self.tau * F::lit(4.0)).fmax(floor);
+            return;
+        }
+        let full = alpha == F::one();
+        if full || self.relax {
+            self.tau /= F::lit(if full { 10.0 } else { 2.0 });
+            if self.tau < F::lit(1e-8) * curvature_scale {
+                self.tau = F::zero();
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Damping;
+
+    /// A run of short steps grows τ; a step of ¼ then lowers it only under `relax`, and a full
+    /// step lowers it tenfold either way.
+    // The values are the rule's own products of the same τ, compared bit for bit.
+    #[test]
+    #[allow(clippy::float_cmp)]
+    fn the_damping_relaxes_after_a_quarter_step_only_when_asked() {
+        for relax in [false, true] {
+            let mut d = Damping::<f64>::new(relax);
+            d.after_step(0.01, 1.0);
+            assert_eq!(d.tau(), 1e-4);
+            d.after_step(0.01, 1.0);
+            assert_eq!(d.tau(), 4e-4);
+            d.after_step(0.25, 1.0);
+            assert_eq!(d.tau(), if relax { 2e-4 } else { 4e-4 }, "relax {relax}");
+            let before = d.tau();
+            d.after_step(1.0, 1.0);
+            assert_eq!(d.tau(), before / 10.0);
+            // Below 10⁻⁸ × the curvature it is dropped.
+            for _ in 0..8 {
+                d.after_step(1.0, 1.0);
+            }
+            assert_eq!(d.tau(), 0.0);
         }
     }
 }
