@@ -115,7 +115,11 @@ impl<F: Real> Solver<F> {
     /// The majorised step taken in full, then 2α, 4α, … (at most [`MAX_EXTRAPOLATIONS`]
     /// doublings, within the box's fraction to the boundary) while each point passes Armijo
     /// and lowers φ_μ below the last: the best of them, as the direction scaled by its α and
-    /// a step of 1. The majoriser's curvature w2/‖u_i‖ exceeds the norm's along u_i, so its
+    /// a step of 1, also when that α is the full step's (at most 1, the box's fraction to the
+    /// boundary): the multipliers then step to their linearised central values at the new
+    /// point, and the damping takes it as a full step. (Keeping the full step's own α there
+    /// measured the same at the cap, 159 against 161 of fig3-paper's 60 000 ticks, and did not
+    /// fit the image's flash.) The majoriser's curvature w2/‖u_i‖ exceeds the norm's along u_i, so its
     /// step toward the tip is short by that ratio: a robot near the tip held by a constraint
     /// closes a few percent of its distance to the optimum per iteration (fig3-paper in f64,
     /// seed 1, tick 47: 4 % per iteration, to the iteration cap).
