@@ -12,8 +12,6 @@ use super::Solver;
 
 /// Halvings of α before the line search gives up (`Stalled`).
 const MAX_BACKTRACKS: usize = 30;
-/// Doublings of the majorised step's α ([`Solver::extrapolate`]).
-const MAX_EXTRAPOLATIONS: usize = 6;
 /// Armijo's sufficient-decrease constant.
 const ARMIJO: f64 = 1e-4;
 /// The smallest fraction-to-boundary parameter τ.
@@ -103,74 +101,9 @@ impl<F: Real> Solver<F> {
                 majorise_cone_tips(p, &self.it.z, &mut self.work.kkt);
                 self.newton_direction(nn);
                 *trial = self.fraction_to_boundary_step(nn, tau);
-                let step = self.backtrack(p, phase, merit, *trial)?;
-                if step.alpha < trial.alpha {
-                    return Some(step);
-                }
-                Some(self.extrapolate(p, phase, merit, tau, step, trial.slope))
+                None
             }
         }
-    }
-
-    /// The majorised step taken in full, then 2α, 4α, … (at most [`MAX_EXTRAPOLATIONS`]
-    /// doublings, within the box's fraction to the boundary) while each point passes Armijo
-    /// and lowers φ_μ below the last: the best of them, as the direction scaled by its α and
-    /// a step of 1, also when that α is the full step's (at most 1, the box's fraction to the
-    /// boundary): the multipliers then step to their linearised central values at the new
-    /// point, and the damping takes it as a full step. (Keeping the full step's own α there
-    /// measured the same at the cap, 159 against 161 of fig3-paper's 60 000 ticks, and did not
-    /// fit the image's flash.) The majoriser's curvature w2/‖u_i‖ exceeds the norm's along u_i, so its
-    /// step toward the tip is short by that ratio: a robot near the tip held by a constraint
-    /// closes a few percent of its distance to the optimum per iteration (fig3-paper in f64,
-    /// seed 1, tick 47: 4 % per iteration, to the iteration cap).
-    fn extrapolate(
-        &mut self,
-        p: &Problem<F>,
-        phase: Phase,
-        merit: &Merit<F>,
-        tau: F,
-        full: Step<F>,
-        slope: F,
-    ) -> Step<F> {
-        let nn = phase.n_total(p.n_vars());
-        let limit = self.box_limit(nn, tau);
-        let mut best = full;
-        for _ in 0..MAX_EXTRAPOLATIONS {
-            let alpha = best.alpha * F::lit(2.0);
-            if alpha > limit {
-                break;
-            }
-            match self.try_step(p, phase, merit, Trial { alpha, slope }) {
-                Some(step) if step.merit.phi < best.merit.phi => best = step,
-                _ => break,
-            }
-        }
-        let a = best.alpha;
-        for k in 0..nn {
-            self.work.kkt.dir[k] *= a;
-            self.work.trial[k] = self.it.z[k] + self.work.kkt.dir[k];
-        }
-        Step {
-            alpha: F::one(),
-            merit: best.merit,
-        }
-    }
-
-    /// The largest α (unbounded: +∞ if none) that keeps every free variable 1 − τ of its
-    /// distance inside each bound of the box.
-    fn box_limit(&self, nn: usize, tau: F) -> F {
-        let (z, kkt, bounds) = (&self.it.z, &self.work.kkt, &self.work.bounds);
-        let inf = F::lit(f64::INFINITY);
-        let mut alpha = inf;
-        for k in 0..nn {
-            let d = kkt.dir[k];
-            if d < F::zero() && bounds.lo[k] > -inf {
-                alpha = alpha.fmin(tau * (z[k] - bounds.lo[k]) / -d);
-            } else if d > F::zero() && bounds.hi[k] < inf {
-                alpha = alpha.fmin(tau * (bounds.hi[k] - z[k]) / d);
-            }
-        }
-        alpha
     }
 
     /// Armijo backtracking: α, α/2, α/4, … at most [`MAX_BACKTRACKS`] times.
@@ -194,15 +127,20 @@ impl<F: Real> Solver<F> {
     /// variable 1 − τ of its distance inside each bound) and the directional derivative
     /// ∇φ_μᵀd.
     fn fraction_to_boundary_step(&self, nn: usize, tau: F) -> Trial<F> {
-        let kkt = &self.work.kkt;
+        let (z, kkt, bounds) = (&self.it.z, &self.work.kkt, &self.work.bounds);
+        let inf = F::lit(f64::INFINITY);
+        let mut alpha = F::one();
         let mut slope = F::zero();
         for k in 0..nn {
-            slope += kkt.grad[k] * kkt.dir[k];
+            let d = kkt.dir[k];
+            slope += kkt.grad[k] * d;
+            if d < F::zero() && bounds.lo[k] > -inf {
+                alpha = alpha.fmin(tau * (z[k] - bounds.lo[k]) / -d);
+            } else if d > F::zero() && bounds.hi[k] < inf {
+                alpha = alpha.fmin(tau * (bounds.hi[k] - z[k]) / d);
+            }
         }
-        Trial {
-            alpha: self.box_limit(nn, tau).fmin(F::one()),
-            slope,
-        }
+        Trial { alpha, slope }
     }
 
     /// Evaluates z + α·d into the workspace's `trial`; the step if it is strictly feasible and

@@ -109,7 +109,8 @@ pub(super) fn majorise_cone_tips<F: Real>(p: &Problem<F>, z: &[F; NP], kkt: &mut
 /// a step, and a damping grown large in a run of short steps holds every later step at α = ¼
 /// (each one passing Armijo only there, so never a full step that would lower it): fig3 seed
 /// 195 under QEMU, tick 128, a refinement's phase 1 at τ = 7·10³ for 15 iterations, 3.06 M
-/// instructions (docs/PERFORMANCE.md, "The damping relaxed after a step of ¼ or more").
+/// instructions (docs/PERFORMANCE.md, "The damping relaxed, and the majorised step
+/// extrapolated but not kept").
 #[derive(Clone, Copy)]
 pub(super) struct Damping<F> {
     tau: F,
