@@ -168,8 +168,11 @@ impl<F: Real> Solver<F> {
             } else {
                 short_steps = 0;
             }
-            self.damping
-                .after_step(step.alpha, self.work.kkt.curvature_scale);
+            self.damping.after_step(
+                step.alpha,
+                self.work.kkt.curvature_scale,
+                self.work.fast_warm,
+            );
             self.step_to_trial(p, phase, mu, step.alpha, tau);
             at = step.merit;
             self.at_iterate = (at.f, at.min_g);

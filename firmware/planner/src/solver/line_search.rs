@@ -52,7 +52,7 @@ impl<F: Real> Solver<F> {
         let mut trial = self.fraction_to_boundary_step(phase.n_total(p.n_vars()), tau);
         if phase == Phase::Optimality && crosses_cone_tip(p, &self.it.z, &self.work.kkt.dir) {
             trace!(trace::Event::ConeTip);
-            let chain = if self.work.rest_first {
+            let chain = if self.work.fast_warm {
                 ConeTipStrategy::REST_FIRST
             } else {
                 ConeTipStrategy::CHAIN
@@ -79,7 +79,7 @@ impl<F: Real> Solver<F> {
         let nn = phase.n_total(p.n_vars());
         match strategy {
             ConeTipStrategy::Newton => {
-                if self.work.rest_first {
+                if self.work.fast_warm {
                     // After Rest (first in this chain), which overwrote the direction.
                     self.work.kkt.resolve_direction(nn, &self.work.bounds);
                     *trial = self.fraction_to_boundary_step(nn, tau);

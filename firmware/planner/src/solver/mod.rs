@@ -236,7 +236,7 @@ impl<F: Real> Solver<F> {
             work: Workspace::new(),
             it: Iterate::new(),
             warm: WarmStart::new(),
-            damping: Damping::new(false),
+            damping: Damping::new(),
             kkt_of_last: F::zero(),
             at_iterate: (F::zero(), F::zero()),
             meter: Meter::new(WorkBudget::UNLIMITED, 0),
@@ -250,7 +250,7 @@ impl<F: Real> Solver<F> {
         self.work.reset();
         self.it.reset();
         self.warm.reset();
-        self.damping = Damping::new(false);
+        self.damping = Damping::new();
         self.kkt_of_last = F::zero();
         self.at_iterate = (F::zero(), F::zero());
         self.meter = Meter::new(WorkBudget::UNLIMITED, 0);

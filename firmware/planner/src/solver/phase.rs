@@ -90,7 +90,7 @@ impl<F: Real> Solver<F> {
         // The screening is paid from the work budget (`budget::screening`) when it fits.
         let screening = settings.screening && self.meter.try_charge_optional(self.costs.screening);
         self.work.bounds.set(p, screening);
-        self.work.rest_first = settings.fast_warm;
+        self.work.fast_warm = settings.fast_warm;
         trace!(trace::Event::Start {
             warm: start.reuse_duals,
             mu0: start.mu0.to_f64(),
@@ -101,7 +101,7 @@ impl<F: Real> Solver<F> {
         let warm_rules = settings.fast_warm && start.reuse_duals;
         let blends = if warm_rules { 0..1 } else { 0..BLENDS.len() };
         let mut best_min = self.choose_start(p, warm, start.push, blends, settings.fast_warm)?;
-        self.damping = Damping::new(settings.fast_warm);
+        self.damping = Damping::new();
         let mut iterations = 0u16;
         let (mut mu0, mut reuse_duals) = (start.mu0, start.reuse_duals);
         if warm_rules && !(best_min > F::zero()) {

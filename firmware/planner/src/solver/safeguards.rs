@@ -112,38 +112,33 @@ pub(super) fn majorise_cone_tips<F: Real>(p: &Problem<F>, z: &[F; NP], kkt: &mut
 /// instructions (docs/PERFORMANCE.md, "The damping relaxed, and the majorised step
 /// extrapolated but not kept").
 #[derive(Clone, Copy)]
-pub(super) struct Damping<F> {
-    tau: F,
-    relax: bool,
-}
+pub(super) struct Damping<F>(F);
 
 impl<F: Real> Damping<F> {
-    /// No damping; `relax` as in the type's doc.
-    pub fn new(relax: bool) -> Self {
-        Self {
-            tau: F::zero(),
-            relax,
-        }
+    /// No damping.
+    pub fn new() -> Self {
+        Self(F::zero())
     }
 
     /// The τ the next factorisation starts from.
     #[inline(always)]
     pub fn tau(&self) -> F {
-        self.tau
+        self.0
     }
 
-    /// After a step of length α, at an iterate whose objective curvature is `curvature_scale`.
-    pub fn after_step(&mut self, alpha: F, curvature_scale: F) {
+    /// After a step of length α, at an iterate whose objective curvature is `curvature_scale`;
+    /// `relax` as in the type's doc (the solve's `Settings::fast_warm`).
+    pub fn after_step(&mut self, alpha: F, curvature_scale: F, relax: bool) {
         if alpha < F::lit(0.25) {
             let floor = F::lit(1e-4) * curvature_scale;
-            self.tau = (self.tau * F::lit(4.0)).fmax(floor);
+            self.0 = (self.0 * F::lit(4.0)).fmax(floor);
             return;
         }
         let full = alpha == F::one();
-        if full || self.relax {
-            self.tau /= F::lit(if full { 10.0 } else { 2.0 });
-            if self.tau < F::lit(1e-8) * curvature_scale {
-                self.tau = F::zero();
+        if full || relax {
+            self.0 /= F::lit(if full { 10.0 } else { 2.0 });
+            if self.0 < F::lit(1e-8) * curvature_scale {
+                self.0 = F::zero();
             }
         }
     }
@@ -160,19 +155,19 @@ mod tests {
     #[allow(clippy::float_cmp)]
     fn the_damping_relaxes_after_a_quarter_step_only_when_asked() {
         for relax in [false, true] {
-            let mut d = Damping::<f64>::new(relax);
-            d.after_step(0.01, 1.0);
+            let mut d = Damping::<f64>::new();
+            d.after_step(0.01, 1.0, relax);
             assert_eq!(d.tau(), 1e-4);
-            d.after_step(0.01, 1.0);
+            d.after_step(0.01, 1.0, relax);
             assert_eq!(d.tau(), 4e-4);
-            d.after_step(0.25, 1.0);
+            d.after_step(0.25, 1.0, relax);
             assert_eq!(d.tau(), if relax { 2e-4 } else { 4e-4 }, "relax {relax}");
             let before = d.tau();
-            d.after_step(1.0, 1.0);
+            d.after_step(1.0, 1.0, relax);
             assert_eq!(d.tau(), before / 10.0);
             // Below 10⁻⁸ × the curvature it is dropped.
             for _ in 0..8 {
-                d.after_step(1.0, 1.0);
+                d.after_step(1.0, 1.0, relax);
             }
             assert_eq!(d.tau(), 0.0);
         }

@@ -28,10 +28,11 @@ pub(super) struct Workspace<F: Real> {
     pub best: [F; NP],
     /// Phase 1's proximal centre u₀ (the start).
     pub z_ref: [F; NP],
-    /// The cone-tip chain of this solve starts with `Rest`
-    /// ([`ConeTipStrategy::REST_FIRST`](super::safeguards::ConeTipStrategy::REST_FIRST), under
-    /// [`Settings::fast_warm`](super::Settings::fast_warm)).
-    pub rest_first: bool,
+    /// This solve's [`Settings::fast_warm`](super::Settings::fast_warm): its cone-tip chain
+    /// starts with `Rest`
+    /// ([`ConeTipStrategy::REST_FIRST`](super::safeguards::ConeTipStrategy::REST_FIRST)) and
+    /// its damping relaxes after a step of ¼ or more ([`Damping`](super::safeguards::Damping)).
+    pub fast_warm: bool,
 }
 
 impl<F: Real> Workspace<F> {
@@ -43,7 +44,7 @@ impl<F: Real> Workspace<F> {
             trial: z,
             best: z,
             z_ref: z,
-            rest_first: false,
+            fast_warm: false,
         }
     }
 
@@ -54,6 +55,6 @@ impl<F: Real> Workspace<F> {
         self.trial.fill(F::zero());
         self.best.fill(F::zero());
         self.z_ref.fill(F::zero());
-        self.rest_first = false;
+        self.fast_warm = false;
     }
 }
