@@ -70,7 +70,8 @@
 //!   chain is the named strategy `ConeTipStrategy`: Newton, Rest, Majorise.
 //! - **Damping.** A step that had to be cut below α = ¼ means the quadratic model is poor
 //!   there (the trace is not convex): the next factorisation starts from a Levenberg–Marquardt
-//!   τ ≥ 10⁻⁴ × the objective's curvature, ×4 per further short step, ÷10 per full step.
+//!   τ ≥ 10⁻⁴ × the objective's curvature, ×4 per further short step, ÷10 per full step
+//!   (and, under [`Settings::fast_warm`], ÷2 per step of α in [¼, 1)).
 //!
 //! The box is never violated: steps are cut to stay strictly inside it, and the returned
 //! command is projected onto it as a last safeguard.
